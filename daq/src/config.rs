@@ -1,0 +1,446 @@
+//! Recorder configuration: the TOML file of `bellows record --config`, and the
+//! `--source` shorthands that build the same thing without a file.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{DaqError, Result};
+use crate::source::candump::CandumpConfig;
+use crate::source::socketcan::SocketCanConfig;
+use crate::source::socketcand::{DEFAULT_PORT, SocketcandConfig};
+
+/// When the recorder calls fsync.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Fsync {
+    /// Never (the OS writes back in its own time; a power cut may lose ~30 s).
+    None,
+    /// After every chunk flush (default): a power cut loses at most one flush interval.
+    #[default]
+    Flush,
+    /// Only when a file is closed or rotated.
+    Rotate,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Compression {
+    #[default]
+    Zstd,
+    None,
+}
+
+/// Where and how files are written.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// Output directory (created if missing).
+    pub dir: PathBuf,
+    /// File names are `<prefix>-<UTC time>-<index>.mcap`.
+    pub prefix: String,
+    /// Start a new file when the current one reaches this many bytes.
+    pub rotate_bytes: Option<u64>,
+    /// Start a new file after this many seconds.
+    pub rotate_seconds: Option<f64>,
+    /// Close the open chunk this often, bounding what a crash can lose.
+    pub flush_interval_ms: u64,
+    pub fsync: Fsync,
+    pub compression: Compression,
+    /// zstd level; 0 is zstd's default (3), 1 is fastest.
+    pub zstd_level: u32,
+    /// Target uncompressed chunk size.
+    pub chunk_bytes: u64,
+    /// Bound of the queue between the bus threads and the writer, in batches of up to
+    /// 256 frames (so at most about 22 kB times this of frames in flight).
+    pub queue_batches: usize,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        OutputConfig {
+            dir: PathBuf::from("recordings"),
+            prefix: "bellows".into(),
+            rotate_bytes: None,
+            rotate_seconds: None,
+            flush_interval_ms: 1000,
+            fsync: Fsync::Flush,
+            compression: Compression::Zstd,
+            zstd_level: 1,
+            chunk_bytes: 4 << 20,
+            queue_batches: 512,
+        }
+    }
+}
+
+impl OutputConfig {
+    pub fn flush_interval(&self) -> Duration {
+        Duration::from_millis(self.flush_interval_ms.max(10))
+    }
+    pub fn rotate_duration(&self) -> Option<Duration> {
+        self.rotate_seconds
+            .map(|s| Duration::from_secs_f64(s.max(1.0)))
+    }
+}
+
+/// The test run, written as the `bellows.test_run` metadata record.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct MetadataConfig {
+    pub rig: Option<String>,
+    pub specimen: Option<String>,
+    pub operator: Option<String>,
+    pub test: Option<String>,
+    /// Any other key = value pair.
+    #[serde(flatten)]
+    pub extra: BTreeMap<String, toml::Value>,
+}
+
+impl MetadataConfig {
+    pub fn to_map(&self) -> BTreeMap<String, String> {
+        let mut m = BTreeMap::new();
+        for (k, v) in [
+            ("rig", &self.rig),
+            ("specimen", &self.specimen),
+            ("operator", &self.operator),
+            ("test", &self.test),
+        ] {
+            if let Some(v) = v {
+                m.insert(k.to_string(), v.clone());
+            }
+        }
+        for (k, v) in &self.extra {
+            let s = match v {
+                toml::Value::String(s) => s.clone(),
+                other => other.to_string(),
+            };
+            m.insert(k.clone(), s);
+        }
+        m
+    }
+}
+
+/// The control API.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControlConfig {
+    /// Unix socket path; default `$XDG_RUNTIME_DIR/bellows/record.sock`, or
+    /// `/tmp/bellows-<uid>/record.sock`.
+    pub socket: Option<PathBuf>,
+    /// Turn the control API off.
+    #[serde(default)]
+    pub disabled: bool,
+}
+
+/// One bus (or, for a candump log, the buses in it).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum BusConfig {
+    Socketcan(SocketCanConfig),
+    Socketcand(SocketcandConfig),
+    Candump(CandumpConfig),
+}
+
+impl BusConfig {
+    /// DBC file to attach to the recording, if any.
+    pub fn dbc(&self) -> Option<&Path> {
+        match self {
+            BusConfig::Socketcan(c) => c.dbc.as_deref(),
+            BusConfig::Socketcand(c) => c.dbc.as_deref(),
+            BusConfig::Candump(_) => None,
+        }
+    }
+}
+
+/// The whole recorder configuration.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecorderConfig {
+    #[serde(default)]
+    pub output: OutputConfig,
+    #[serde(default)]
+    pub metadata: MetadataConfig,
+    #[serde(default)]
+    pub control: ControlConfig,
+    #[serde(default, rename = "bus")]
+    pub buses: Vec<BusConfig>,
+    /// Where the config came from and its text, attached to every file.
+    #[serde(skip)]
+    pub origin: Option<(PathBuf, String)>,
+}
+
+impl RecorderConfig {
+    /// Parse a config file's text; errors name the file, line and column.
+    pub fn from_toml(path: &Path, text: &str) -> Result<RecorderConfig> {
+        let mut c: RecorderConfig = toml::from_str(text).map_err(|e| {
+            let where_ = e
+                .span()
+                .map(|s| {
+                    let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
+                    format!("line {line}: ")
+                })
+                .unwrap_or_default();
+            DaqError::Config {
+                path: path.to_path_buf(),
+                message: format!("{where_}{}", e.message()),
+            }
+        })?;
+        c.origin = Some((path.to_path_buf(), text.to_string()));
+        c.validate(path)?;
+        Ok(c)
+    }
+
+    pub fn load(path: &Path) -> Result<RecorderConfig> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| DaqError::io(path, "cannot read config", e))?;
+        Self::from_toml(path, &text)
+    }
+
+    /// Checks that do not fit serde: names usable in topics and file names, a bus to
+    /// record from.
+    pub fn validate(&self, path: &Path) -> Result<()> {
+        let err = |message: String| DaqError::Config {
+            path: path.to_path_buf(),
+            message,
+        };
+        if !safe_name(&self.output.prefix) {
+            return Err(err(format!(
+                "output.prefix `{}` may only hold letters, digits, `_`, `-` and `.`, so files stay inside the output directory",
+                self.output.prefix
+            )));
+        }
+        if self.buses.is_empty() {
+            return Err(err(
+                "no [[bus]] to record from: add one, or pass --source".into()
+            ));
+        }
+        for b in &self.buses {
+            let name = match b {
+                BusConfig::Socketcan(c) => c.name.as_deref(),
+                BusConfig::Socketcand(c) => c.name.as_deref(),
+                BusConfig::Candump(c) => c.bus.as_deref(),
+            };
+            if let Some(n) = name {
+                if !safe_name(n) {
+                    return Err(err(format!(
+                        "bus name `{n}` may only hold letters, digits, `_`, `-` and `.`"
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A `--meta KEY=VALUE` value: an integer or float when it reads as one, else text.
+pub fn meta_value(v: &str) -> toml::Value {
+    if let Ok(i) = v.parse::<i64>() {
+        toml::Value::Integer(i)
+    } else if let Ok(f) = v.parse::<f64>() {
+        toml::Value::Float(f)
+    } else {
+        toml::Value::String(v.to_string())
+    }
+}
+
+/// A name that is safe as a topic segment and a file name.
+pub fn safe_name(s: &str) -> bool {
+    !s.is_empty()
+        && s.len() <= 64
+        && s != "."
+        && s != ".."
+        && s.bytes()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, b'_' | b'-' | b'.'))
+}
+
+/// Parse a `--source` shorthand.
+pub fn parse_source_spec(spec: &str, realtime: bool) -> Result<BusConfig> {
+    let bad = |message: &str| DaqError::SourceSpec {
+        spec: spec.to_string(),
+        message: message.to_string(),
+    };
+    let (kind, rest) = spec.split_once(':').ok_or_else(|| bad("missing `kind:`"))?;
+    match kind {
+        "socketcan" => {
+            if rest.is_empty() {
+                return Err(bad("missing interface name"));
+            }
+            Ok(BusConfig::Socketcan(SocketCanConfig::new(rest)))
+        }
+        "socketcand" => {
+            let (addr, bus) = rest
+                .rsplit_once('/')
+                .ok_or_else(|| bad("missing `/BUS` after the address"))?;
+            if bus.is_empty() || addr.is_empty() {
+                return Err(bad("address and bus must not be empty"));
+            }
+            let address = if addr
+                .rsplit_once(':')
+                .is_some_and(|(_, p)| p.parse::<u16>().is_ok())
+            {
+                addr.to_string()
+            } else {
+                format!("{addr}:{DEFAULT_PORT}")
+            };
+            Ok(BusConfig::Socketcand(SocketcandConfig {
+                name: None,
+                address,
+                channel: bus.to_string(),
+                dbc: None,
+                bitrate: None,
+            }))
+        }
+        "candump" => {
+            if rest.is_empty() {
+                return Err(bad("missing file name"));
+            }
+            Ok(BusConfig::Candump(CandumpConfig {
+                path: PathBuf::from(rest),
+                bus: None,
+                realtime,
+            }))
+        }
+        _ => Err(bad(&format!("unknown kind `{kind}`"))),
+    }
+}
+
+/// `<prefix>-<YYYYMMDDTHHMMSSZ>-<index>.mcap` for a file opened at `time_ns`.
+pub fn file_name(prefix: &str, time_ns: u64, index: u32) -> String {
+    let secs = (time_ns / 1_000_000_000) as i64;
+    let (days, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let (y, m, d) = civil_from_days(days);
+    format!(
+        "{prefix}-{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z-{index:03}.mcap",
+        sod / 3600,
+        sod / 60 % 60,
+        sod % 60
+    )
+}
+
+/// Gregorian date of a day count since 1970-01-01 (H. Hinnant's algorithm).
+fn civil_from_days(z: i64) -> (i64, u32, u32) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    (yoe + era * 400 + i64::from(m <= 2), m, d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn file_names_use_utc_calendar_time() {
+        // 2015-07-10 06:17:32 UTC, the timestamp of the candump example.
+        assert_eq!(
+            file_name("rig", 1_436_509_052_249_713_000, 1),
+            "rig-20150710T061732Z-001.mcap"
+        );
+        assert_eq!(file_name("x", 0, 12), "x-19700101T000000Z-012.mcap");
+        // Leap day.
+        assert_eq!(
+            file_name("x", 951_782_400 * 1_000_000_000, 1),
+            "x-20000229T000000Z-001.mcap"
+        );
+    }
+
+    #[test]
+    fn full_config_parses() {
+        let text = r#"
+[output]
+dir = "/data/rig"
+prefix = "airspring"
+rotate_seconds = 3600
+flush_interval_ms = 500
+
+[metadata]
+rig = "MTS 831"
+specimen = "diaphragm spring 2B"
+operator = "L. Chen"
+initial_pressure_pa = 500000
+
+[[bus]]
+kind = "socketcan"
+interface = "can0"
+name = "rig"
+filters = ["123:7FF", "18FF0000:1FFF0000"]
+
+[[bus]]
+kind = "socketcand"
+address = "127.0.0.1:29536"
+channel = "can1"
+
+[[bus]]
+kind = "candump"
+path = "old.log"
+realtime = true
+"#;
+        let c = RecorderConfig::from_toml(Path::new("rig.toml"), text).unwrap();
+        assert_eq!(c.output.flush_interval_ms, 500);
+        assert_eq!(c.buses.len(), 3);
+        assert_eq!(c.metadata.to_map()["initial_pressure_pa"], "500000");
+        assert_eq!(c.metadata.to_map()["operator"], "L. Chen");
+        assert!(matches!(&c.buses[2], BusConfig::Candump(d) if d.realtime));
+    }
+
+    #[test]
+    fn config_errors_name_file_line_and_problem() {
+        let text = "[output]\ndir = \"x\"\n\n[[bus]]\nkind = \"serial\"\ninterface = \"ttyS0\"\n";
+        let e = RecorderConfig::from_toml(Path::new("rig.toml"), text)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("rig.toml")
+                && e.contains("line 5")
+                && e.contains("serial")
+                && e.contains("socketcan"),
+            "{e}"
+        );
+
+        let e = RecorderConfig::from_toml(
+            Path::new("r.toml"),
+            "[[bus]]\nkind = \"socketcan\"\ninterface = \"can0\"\nfiltres = []\n",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("filtres"), "{e}");
+
+        let e = RecorderConfig::from_toml(Path::new("r.toml"), "[output]\nprefix = \"../escape\"\n[[bus]]\nkind = \"socketcan\"\ninterface = \"can0\"\n").unwrap_err().to_string();
+        assert!(e.contains("prefix"), "{e}");
+
+        let e = RecorderConfig::from_toml(Path::new("r.toml"), "")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("no [[bus]]"), "{e}");
+    }
+
+    #[test]
+    fn source_specs() {
+        match parse_source_spec("socketcand:gw.local/can1", false).unwrap() {
+            BusConfig::Socketcand(c) => assert_eq!(
+                (c.address.as_str(), c.channel.as_str()),
+                ("gw.local:29536", "can1")
+            ),
+            other => panic!("{other:?}"),
+        }
+        match parse_source_spec("socketcand:127.0.0.1:4000/vcan0", false).unwrap() {
+            BusConfig::Socketcand(c) => assert_eq!(c.address, "127.0.0.1:4000"),
+            other => panic!("{other:?}"),
+        }
+        assert!(
+            matches!(parse_source_spec("candump:a.log", true).unwrap(), BusConfig::Candump(c) if c.realtime)
+        );
+        assert!(
+            matches!(parse_source_spec("socketcan:vcan0", false).unwrap(), BusConfig::Socketcan(c) if c.interface == "vcan0")
+        );
+        for bad in ["serial:ttyS0", "socketcan:", "socketcand:host", "nothing"] {
+            assert!(parse_source_spec(bad, false).is_err(), "{bad}");
+        }
+    }
+}

@@ -1,0 +1,226 @@
+//! The control API: newline-delimited JSON over a Unix socket that only its owner can
+//! reach (the socket is 0600 inside a 0700 directory). It takes commands, never file
+//! paths, so nothing on it can make the recorder read or write elsewhere.
+//!
+//! Requests: `{"cmd":"status"}`, `{"cmd":"mark","text":"..."}`, `{"cmd":"split"}`,
+//! `{"cmd":"stop"}`. Each gets one line back: `{"ok":true,...}` or
+//! `{"ok":false,"error":"..."}`.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::os::unix::fs::PermissionsExt;
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use crossbeam_channel::Sender;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{DaqError, Result};
+use crate::shutdown::Shutdown;
+use crate::source::now_ns;
+use crate::status::{Status, lock};
+use crate::writer::{Event, WriterMsg};
+
+/// Longest request line accepted.
+const MAX_REQUEST: u64 = 64 * 1024;
+/// Longest operator mark kept.
+const MAX_MARK: usize = 1000;
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "cmd", rename_all = "lowercase")]
+pub enum Request {
+    Status,
+    Mark { text: String },
+    Split,
+    Stop,
+}
+
+/// Where the socket goes when the config does not say.
+pub fn default_socket_path() -> PathBuf {
+    match std::env::var_os("XDG_RUNTIME_DIR") {
+        Some(d) if !d.is_empty() => PathBuf::from(d).join("bellows").join("record.sock"),
+        // SAFETY: getuid has no preconditions and cannot fail.
+        _ => {
+            PathBuf::from(format!("/tmp/bellows-{}", unsafe { libc::getuid() })).join("record.sock")
+        }
+    }
+}
+
+fn control_err(path: &Path, message: impl Into<String>) -> DaqError {
+    DaqError::Control {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
+}
+
+/// The listening side, run by the recorder.
+pub struct ControlServer {
+    path: PathBuf,
+    stop: Shutdown,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl ControlServer {
+    pub fn start(
+        path: &Path,
+        status: Arc<Status>,
+        tx: Sender<WriterMsg>,
+        recorder_stop: Shutdown,
+    ) -> Result<ControlServer> {
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| control_err(path, format!("cannot create directory: {e}")))?;
+            std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o700)).map_err(|e| {
+                control_err(path, format!("cannot restrict directory to its owner: {e}"))
+            })?;
+        }
+        if path.exists() {
+            if UnixStream::connect(path).is_ok() {
+                return Err(control_err(
+                    path,
+                    "another recorder is already running here: stop it, or give this one its own [control] socket",
+                ));
+            }
+            std::fs::remove_file(path)
+                .map_err(|e| control_err(path, format!("cannot remove stale socket: {e}")))?;
+        }
+        let listener = UnixListener::bind(path)
+            .map_err(|e| control_err(path, format!("cannot listen: {e}")))?;
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600))
+            .map_err(|e| control_err(path, format!("cannot set mode 0600: {e}")))?;
+        listener
+            .set_nonblocking(true)
+            .map_err(|e| control_err(path, format!("cannot set non-blocking: {e}")))?;
+        let stop = Shutdown::new();
+        let (s, p) = (stop.clone(), path.to_path_buf());
+        let thread = std::thread::Builder::new()
+            .name("control".into())
+            .spawn(move || serve(listener, status, tx, recorder_stop, s, p))
+            .map_err(|e| control_err(path, format!("cannot start thread: {e}")))?;
+        tracing::info!(socket = %path.display(), "control API listening");
+        Ok(ControlServer {
+            path: path.to_path_buf(),
+            stop,
+            thread: Some(thread),
+        })
+    }
+
+    pub fn stop(mut self) {
+        self.stop.request();
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+fn serve(
+    listener: UnixListener,
+    status: Arc<Status>,
+    tx: Sender<WriterMsg>,
+    recorder_stop: Shutdown,
+    stop: Shutdown,
+    path: PathBuf,
+) {
+    while !stop.requested() {
+        match listener.accept() {
+            Ok((conn, _)) => {
+                if let Err(e) = handle(conn, &status, &tx, &recorder_stop) {
+                    tracing::warn!(socket = %path.display(), "control request failed: {e}");
+                }
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                std::thread::sleep(Duration::from_millis(50))
+            }
+            Err(e) => {
+                tracing::warn!(socket = %path.display(), "accept failed: {e}");
+                std::thread::sleep(Duration::from_millis(200));
+            }
+        }
+    }
+}
+
+fn handle(
+    conn: UnixStream,
+    status: &Status,
+    tx: &Sender<WriterMsg>,
+    recorder_stop: &Shutdown,
+) -> std::io::Result<()> {
+    conn.set_nonblocking(false)?;
+    conn.set_read_timeout(Some(Duration::from_secs(2)))?;
+    conn.set_write_timeout(Some(Duration::from_secs(2)))?;
+    let mut line = String::new();
+    BufReader::new((&conn).take(MAX_REQUEST)).read_line(&mut line)?;
+    let reply = match serde_json::from_str::<Request>(line.trim()) {
+        Err(e) => serde_json::json!({"ok": false, "error": format!("bad request: {e}")}),
+        Ok(req) => answer(req, status, tx, recorder_stop),
+    };
+    let mut w = &conn;
+    writeln!(w, "{reply}")?;
+    Ok(())
+}
+
+fn answer(
+    req: Request,
+    status: &Status,
+    tx: &Sender<WriterMsg>,
+    recorder_stop: &Shutdown,
+) -> serde_json::Value {
+    let send = |m: WriterMsg| tx.send(m).map_err(|_| "the writer has stopped");
+    let result = match req {
+        Request::Status => {
+            let started = status.started_ns.load(std::sync::atomic::Ordering::Relaxed);
+            return serde_json::json!({
+                "ok": true,
+                "started_ns": started,
+                "uptime_s": now_ns().saturating_sub(started) as f64 / 1e9,
+                "writer": *lock(&status.writer),
+                "buses": status.snapshot(),
+            });
+        }
+        Request::Mark { text } => {
+            let text: String = text.chars().take(MAX_MARK).collect();
+            send(WriterMsg::Event(Event {
+                time_ns: now_ns(),
+                kind: "mark".into(),
+                bus: None,
+                text,
+                count: 0,
+            }))
+        }
+        Request::Split => send(WriterMsg::Split),
+        Request::Stop => {
+            recorder_stop.request();
+            Ok(())
+        }
+    };
+    match result {
+        Ok(()) => serde_json::json!({"ok": true}),
+        Err(e) => serde_json::json!({"ok": false, "error": e}),
+    }
+}
+
+/// Send one request to a running recorder and return its reply.
+pub fn request(path: &Path, req: &Request) -> Result<serde_json::Value> {
+    let mut conn = UnixStream::connect(path).map_err(|e| control_err(path, format!("cannot connect: {e} (is `bellows record` running? pass --socket if it uses another one)")))?;
+    conn.set_read_timeout(Some(Duration::from_secs(5)))
+        .map_err(|e| control_err(path, e.to_string()))?;
+    let line = serde_json::to_string(req).map_err(|e| control_err(path, e.to_string()))?;
+    writeln!(conn, "{line}").map_err(|e| control_err(path, format!("cannot send: {e}")))?;
+    let mut reply = String::new();
+    BufReader::new(conn.take(16 << 20))
+        .read_line(&mut reply)
+        .map_err(|e| control_err(path, format!("no reply: {e}")))?;
+    let v: serde_json::Value =
+        serde_json::from_str(&reply).map_err(|e| control_err(path, format!("bad reply: {e}")))?;
+    if v["ok"] == serde_json::Value::Bool(true) {
+        Ok(v)
+    } else {
+        Err(control_err(
+            path,
+            v["error"].as_str().unwrap_or("request failed").to_string(),
+        ))
+    }
+}

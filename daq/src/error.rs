@@ -1,0 +1,74 @@
+//! The daq error type. Every variant names what went wrong, where (file, line,
+//! interface, address or byte offset) and, where there is one, what to do about it.
+
+use std::path::PathBuf;
+
+/// Errors from sources, the MCAP writer and reader, configuration and control.
+#[derive(Debug, thiserror::Error)]
+pub enum DaqError {
+    #[error("{path}: {action}: {source}")]
+    Io {
+        path: PathBuf,
+        action: &'static str,
+        #[source]
+        source: std::io::Error,
+    },
+
+    #[error("{path}: config error: {message}")]
+    Config { path: PathBuf, message: String },
+
+    #[error(
+        "invalid source spec `{spec}`: {message} (expected socketcan:IFACE, socketcand:HOST:PORT/BUS or candump:FILE)"
+    )]
+    SourceSpec { spec: String, message: String },
+
+    #[error("{path}:{line}: malformed candump line: {message}: `{text}`")]
+    Candump {
+        path: PathBuf,
+        line: u64,
+        message: String,
+        text: String,
+    },
+
+    #[error("socketcand {addr}: {message}")]
+    Socketcand { addr: String, message: String },
+
+    #[error("socketcan {interface}: {action}: {source}{hint}")]
+    SocketCan {
+        interface: String,
+        action: &'static str,
+        #[source]
+        source: std::io::Error,
+        hint: &'static str,
+    },
+
+    #[error("{path}: MCAP {action} failed: {source}")]
+    Mcap {
+        path: PathBuf,
+        action: &'static str,
+        #[source]
+        source: mcap::McapError,
+    },
+
+    #[error("{path}: not a readable MCAP file: {message}")]
+    BadMcap { path: PathBuf, message: String },
+
+    #[error("control socket {path}: {message}")]
+    Control { path: PathBuf, message: String },
+}
+
+impl DaqError {
+    pub(crate) fn io(
+        path: impl Into<PathBuf>,
+        action: &'static str,
+        source: std::io::Error,
+    ) -> Self {
+        DaqError::Io {
+            path: path.into(),
+            action,
+            source,
+        }
+    }
+}
+
+pub type Result<T, E = DaqError> = std::result::Result<T, E>;

@@ -1,0 +1,453 @@
+//! Reading recordings back: `bellows info` (what a file holds, whether it is complete)
+//! and `bellows recover` (rebuild a file a crash left truncated).
+//!
+//! A crash leaves the file without its summary and with the open chunk cut short (its
+//! length is still the writer's placeholder). [`scan`] walks the records from the
+//! start, checks every length against the bytes that are really there, and stops at
+//! the first record that is not whole, so everything before it is used and nothing is
+//! read past the end of the file.
+
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use mcap::records::Record;
+use serde::Serialize;
+
+use crate::error::{DaqError, Result};
+
+const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
+/// Where and why a scan stopped before the end of a file.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Stop {
+    /// Byte offset of the first record that could not be used.
+    pub offset: u64,
+    pub reason: String,
+}
+
+/// The outcome of a linear scan.
+#[derive(Debug, Clone, Serialize)]
+pub struct Scan {
+    /// The footer and closing magic were found.
+    pub complete: bool,
+    /// Set when the scan stopped at damage or truncation.
+    pub stopped: Option<Stop>,
+    /// Bytes from the start that were usable.
+    pub good_bytes: u64,
+}
+
+/// Memory-map a file for reading.
+pub fn map(path: &Path) -> Result<memmap2::Mmap> {
+    let file = File::open(path).map_err(|e| DaqError::io(path, "cannot open", e))?;
+    // SAFETY: the map is read-only and private to this process. If another process
+    // truncates the file while we read it, access past the new end faults; recorders
+    // only ever append, and `recover` writes to a different file.
+    unsafe { memmap2::Mmap::map(&file) }.map_err(|e| DaqError::io(path, "cannot map", e))
+}
+
+/// Why a scan could not run at all.
+#[derive(Debug)]
+pub enum ScanError {
+    /// The bytes are not MCAP.
+    NotMcap(String),
+    /// The visitor failed (a write error while recovering, say).
+    Visit(DaqError),
+}
+
+impl ScanError {
+    fn into_daq(self, path: &Path) -> DaqError {
+        match self {
+            ScanError::NotMcap(message) => DaqError::BadMcap {
+                path: path.to_path_buf(),
+                message,
+            },
+            ScanError::Visit(e) => e,
+        }
+    }
+}
+
+/// Walk every record of `buf` from the start, descending into chunks, calling `visit`
+/// for each. Stops at the footer or at the first record that is not whole.
+pub fn scan(
+    buf: &[u8],
+    visit: &mut dyn FnMut(Record<'_>) -> Result<()>,
+) -> Result<Scan, ScanError> {
+    if buf.len() < MAGIC.len() || &buf[..MAGIC.len()] != MAGIC {
+        return Err(ScanError::NotMcap(
+            "does not start with the MCAP magic bytes".into(),
+        ));
+    }
+    let mut pos = MAGIC.len();
+    let stop = |offset: usize, reason: String, good: usize| {
+        Ok(Scan {
+            complete: false,
+            stopped: Some(Stop {
+                offset: offset as u64,
+                reason,
+            }),
+            good_bytes: good as u64,
+        })
+    };
+    while pos < buf.len() {
+        let left = buf.len() - pos;
+        if left < 9 {
+            return stop(
+                pos,
+                format!("file ends {left} bytes into a record header"),
+                pos,
+            );
+        }
+        let op = buf[pos];
+        let len = u64::from_le_bytes(buf[pos + 1..pos + 9].try_into().expect("8 bytes"));
+        if len > (left - 9) as u64 {
+            let what = if len == u64::MAX {
+                "a chunk that was still open when writing stopped".to_string()
+            } else {
+                format!("a record of {len} bytes with only {} left", left - 9)
+            };
+            return stop(pos, format!("file ends inside {what}"), pos);
+        }
+        let body = &buf[pos + 9..pos + 9 + len as usize];
+        let record = match mcap::parse_record(op, body) {
+            Ok(r) => r,
+            Err(e) => {
+                return stop(
+                    pos,
+                    format!("record with opcode {op:#04x} is damaged: {e}"),
+                    pos,
+                );
+            }
+        };
+        let next = pos + 9 + len as usize;
+        match record {
+            Record::Footer(_) => {
+                let complete = &buf[next..] == MAGIC;
+                return Ok(Scan {
+                    complete,
+                    stopped: (!complete).then(|| Stop {
+                        offset: next as u64,
+                        reason: "no closing magic after the footer".into(),
+                    }),
+                    good_bytes: buf.len() as u64,
+                });
+            }
+            Record::Chunk { header, data } => {
+                // Decode the whole chunk before handing anything on, so a damaged chunk
+                // contributes nothing rather than a part.
+                let reader = match mcap::read::ChunkReader::new(header, &data) {
+                    Ok(r) => r,
+                    Err(e) => return stop(pos, format!("chunk cannot be read: {e}"), pos),
+                };
+                let mut inner = Vec::new();
+                for r in reader {
+                    match r {
+                        Ok(r) => inner.push(r),
+                        Err(e) => return stop(pos, format!("chunk is damaged: {e}"), pos),
+                    }
+                }
+                for r in inner {
+                    visit(r).map_err(ScanError::Visit)?;
+                }
+            }
+            other => visit(other).map_err(ScanError::Visit)?,
+        }
+        pos = next;
+    }
+    stop(pos, "file ends without a footer".into(), pos)
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct ChannelInfo {
+    pub id: u16,
+    pub topic: String,
+    pub schema: String,
+    pub message_encoding: String,
+    pub messages: u64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct AttachmentInfo {
+    pub name: String,
+    pub media_type: String,
+    pub bytes: u64,
+}
+
+/// What `bellows info` prints.
+#[derive(Debug, Clone, Serialize)]
+pub struct FileInfo {
+    pub path: PathBuf,
+    pub bytes: u64,
+    /// The file has its summary and closing magic (it was closed cleanly).
+    pub complete: bool,
+    /// For an incomplete file: where the readable part ends and why.
+    pub stopped: Option<Stop>,
+    pub messages: u64,
+    pub start_ns: Option<u64>,
+    pub end_ns: Option<u64>,
+    pub duration_s: f64,
+    pub channels: Vec<ChannelInfo>,
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    pub attachments: Vec<AttachmentInfo>,
+}
+
+#[derive(Default)]
+struct Collect {
+    schemas: BTreeMap<u16, String>,
+    channels: BTreeMap<u16, ChannelInfo>,
+    metadata: BTreeMap<String, BTreeMap<String, String>>,
+    attachments: Vec<AttachmentInfo>,
+    messages: u64,
+    start: Option<u64>,
+    end: Option<u64>,
+}
+
+impl Collect {
+    fn visit(&mut self, r: &Record<'_>) {
+        match r {
+            Record::Schema { header, .. } => {
+                self.schemas.insert(header.id, header.name.clone());
+            }
+            Record::Channel(c) => {
+                let schema = self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                self.channels.entry(c.id).or_insert(ChannelInfo {
+                    id: c.id,
+                    topic: c.topic.clone(),
+                    schema,
+                    message_encoding: c.message_encoding.clone(),
+                    messages: 0,
+                });
+            }
+            Record::Message { header, .. } => {
+                self.messages += 1;
+                if let Some(c) = self.channels.get_mut(&header.channel_id) {
+                    c.messages += 1;
+                }
+                self.start = Some(
+                    self.start
+                        .map_or(header.log_time, |s| s.min(header.log_time)),
+                );
+                self.end = Some(self.end.map_or(header.log_time, |e| e.max(header.log_time)));
+            }
+            Record::Metadata(m) => {
+                self.metadata.insert(m.name.clone(), m.metadata.clone());
+            }
+            Record::Attachment { header, data, .. } => self.attachments.push(AttachmentInfo {
+                name: header.name.clone(),
+                media_type: header.media_type.clone(),
+                bytes: data.len() as u64,
+            }),
+            _ => {}
+        }
+    }
+}
+
+/// Describe a recording. Complete or not, every count comes from the records
+/// themselves, so a truncated file reports what it really holds.
+pub fn info(path: &Path) -> Result<FileInfo> {
+    let buf = map(path)?;
+    let mut c = Collect::default();
+    let s = scan(&buf, &mut |r| {
+        c.visit(&r);
+        Ok(())
+    })
+    .map_err(|e| e.into_daq(path))?;
+    let duration_s = match (c.start, c.end) {
+        (Some(a), Some(b)) => (b - a) as f64 / 1e9,
+        _ => 0.0,
+    };
+    Ok(FileInfo {
+        path: path.to_path_buf(),
+        bytes: buf.len() as u64,
+        complete: s.complete,
+        stopped: s.stopped,
+        messages: c.messages,
+        start_ns: c.start,
+        end_ns: c.end,
+        duration_s,
+        channels: c.channels.into_values().collect(),
+        metadata: c.metadata,
+        attachments: c.attachments,
+    })
+}
+
+/// Write the raw frames of a recording as candump log lines, in file order.
+pub fn dump_candump(
+    path: &Path,
+    only_bus: Option<&str>,
+    out: &mut dyn std::io::Write,
+) -> Result<()> {
+    use prost::Message as _;
+    let buf = map(path)?;
+    let mut topics: BTreeMap<u16, String> = BTreeMap::new();
+    let mut line = String::new();
+    let s = scan(&buf, &mut |r| {
+        match r {
+            Record::Channel(c) if c.message_encoding == crate::layout::ENCODING => {
+                if let Some(bus) = c
+                    .topic
+                    .strip_prefix("/can/")
+                    .and_then(|t| t.strip_suffix("/frames"))
+                {
+                    if only_bus.is_none_or(|b| b == bus) {
+                        topics.insert(c.id, bus.to_string());
+                    }
+                }
+            }
+            Record::Message { header, data } => {
+                if let Some(bus) = topics.get(&header.channel_id) {
+                    let msg = crate::layout::CanFrameMsg::decode(&data[..]).map_err(|e| {
+                        DaqError::BadMcap {
+                            path: path.to_path_buf(),
+                            message: format!(
+                                "frame message {} does not decode: {e}",
+                                header.sequence
+                            ),
+                        }
+                    })?;
+                    let frame = msg
+                        .to_frame(header.log_time)
+                        .ok_or_else(|| DaqError::BadMcap {
+                            path: path.to_path_buf(),
+                            message: format!("frame message {} is out of range", header.sequence),
+                        })?;
+                    line.clear();
+                    crate::source::candump::format_line(&frame, bus, &mut line);
+                    out.write_all(line.as_bytes())
+                        .map_err(|e| DaqError::io("stdout", "cannot write", e))?;
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    })
+    .map_err(|e| e.into_daq(path))?;
+    if let Some(stop) = s.stopped {
+        tracing::warn!(
+            "{}: stopped at byte {}: {}",
+            path.display(),
+            stop.offset,
+            stop.reason
+        );
+    }
+    Ok(())
+}
+
+/// What `bellows recover` did.
+#[derive(Debug, Clone, Serialize)]
+pub struct RecoverReport {
+    pub input: PathBuf,
+    pub output: PathBuf,
+    pub input_complete: bool,
+    pub messages: u64,
+    pub per_topic: BTreeMap<String, u64>,
+    /// Bytes at the end of the input that could not be used.
+    pub bytes_lost: u64,
+    pub stopped: Option<Stop>,
+    pub start_ns: Option<u64>,
+    pub end_ns: Option<u64>,
+}
+
+/// Copy everything readable from `input` into a new, complete and indexed `output`.
+pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
+    if input.canonicalize().ok() == output.canonicalize().ok() && output.exists() {
+        return Err(DaqError::BadMcap {
+            path: output.to_path_buf(),
+            message: "output must be a different file from the input".into(),
+        });
+    }
+    let buf = map(input)?;
+    let out = File::options()
+        .write(true)
+        .create_new(true)
+        .open(output)
+        .map_err(|e| DaqError::io(output, "cannot create (it must not exist yet)", e))?;
+    let mcap_err = |action: &'static str| {
+        move |source| DaqError::Mcap {
+            path: output.to_path_buf(),
+            action,
+            source,
+        }
+    };
+    let mut w = mcap::WriteOptions::new()
+        .library(concat!("bellows ", env!("CARGO_PKG_VERSION"), " recover"))
+        .compression_threads(0)
+        .create(BufWriter::new(out))
+        .map_err(mcap_err("create"))?;
+    let mut schemas: BTreeMap<u16, u16> = BTreeMap::new();
+    let mut channels: BTreeMap<u16, (u16, String)> = BTreeMap::new();
+    let mut per_topic: BTreeMap<String, u64> = BTreeMap::new();
+    let mut c = Collect::default();
+    let s = scan(&buf, &mut |r| {
+        c.visit(&r);
+        match r {
+            Record::Schema { header, data } => {
+                if let std::collections::btree_map::Entry::Vacant(e) = schemas.entry(header.id) {
+                    e.insert(
+                        w.add_schema(&header.name, &header.encoding, &data)
+                            .map_err(mcap_err("add schema"))?,
+                    );
+                }
+            }
+            Record::Channel(ch) => {
+                if !channels.contains_key(&ch.id) {
+                    let schema = if ch.schema_id == 0 {
+                        0
+                    } else {
+                        *schemas.get(&ch.schema_id).unwrap_or(&0)
+                    };
+                    let id = w
+                        .add_channel(schema, &ch.topic, &ch.message_encoding, &ch.metadata)
+                        .map_err(mcap_err("add channel"))?;
+                    channels.insert(ch.id, (id, ch.topic.clone()));
+                }
+            }
+            Record::Message { header, data } => {
+                // A message whose channel never appeared cannot be decoded by anyone:
+                // it counts as lost rather than being written under a made-up channel.
+                if let Some((id, topic)) = channels.get(&header.channel_id) {
+                    let h = mcap::records::MessageHeader {
+                        channel_id: *id,
+                        ..header
+                    };
+                    w.write_to_known_channel(&h, &data)
+                        .map_err(mcap_err("write"))?;
+                    *per_topic.entry(topic.clone()).or_default() += 1;
+                }
+            }
+            Record::Metadata(m) => w.write_metadata(&m).map_err(mcap_err("write metadata"))?,
+            Record::Attachment { header, data, .. } => w
+                .attach(&mcap::Attachment {
+                    log_time: header.log_time,
+                    create_time: header.create_time,
+                    name: header.name.clone(),
+                    media_type: header.media_type.clone(),
+                    data: Cow::Borrowed(&data),
+                })
+                .map_err(mcap_err("attach"))?,
+            _ => {}
+        }
+        Ok(())
+    })
+    .map_err(|e| e.into_daq(input))?;
+    w.finish().map_err(mcap_err("finish"))?;
+    let inner = w.into_inner();
+    let file = inner
+        .into_inner()
+        .map_err(|e| DaqError::io(output, "cannot flush", e.into_error()))?;
+    file.sync_all()
+        .map_err(|e| DaqError::io(output, "cannot fsync", e))?;
+    Ok(RecoverReport {
+        input: input.to_path_buf(),
+        output: output.to_path_buf(),
+        input_complete: s.complete,
+        messages: per_topic.values().sum(),
+        per_topic,
+        bytes_lost: buf.len() as u64 - s.good_bytes,
+        stopped: s.stopped,
+        start_ns: c.start,
+        end_ns: c.end,
+    })
+}

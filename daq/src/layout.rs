@@ -1,0 +1,273 @@
+//! The MCAP layout of a Bellows recording: topics, schemas, message encoding and the
+//! test-run metadata. This module is the only place that knows it; `docs/FORMAT.md`
+//! describes the same thing for people.
+//!
+//! Messages are protobuf, with the schema stored as a `FileDescriptorSet`, so the
+//! official readers (`mcap` + `mcap-protobuf-support` in Python, Foxglove) decode them
+//! without anything from Bellows.
+
+use prost::Message as _;
+use prost_types::field_descriptor_proto::{Label, Type};
+use prost_types::{DescriptorProto, FieldDescriptorProto, FileDescriptorProto, FileDescriptorSet};
+
+use crate::frame::Frame;
+
+/// Schema name of raw CAN frames.
+pub const FRAME_SCHEMA: &str = "bellows.CanFrame";
+/// Schema name of recorder and operator events.
+pub const EVENT_SCHEMA: &str = "bellows.Event";
+/// Topic of recorder and operator events.
+pub const EVENTS_TOPIC: &str = "/bellows/events";
+/// Name of the metadata record that describes the test run.
+pub const TEST_RUN_METADATA: &str = "bellows.test_run";
+/// MCAP profile string written in the header.
+pub const PROFILE: &str = "";
+/// Message and schema encoding.
+pub const ENCODING: &str = "protobuf";
+
+/// Topic of the raw frames of one bus.
+pub fn frames_topic(bus: &str) -> String {
+    format!("/can/{bus}/frames")
+}
+
+/// The wire form of one raw frame (`bellows.CanFrame`).
+#[derive(Clone, PartialEq, prost::Message)]
+pub struct CanFrameMsg {
+    #[prost(uint32, tag = "1")]
+    pub id: u32,
+    #[prost(bool, tag = "2")]
+    pub extended: bool,
+    #[prost(bool, tag = "3")]
+    pub rtr: bool,
+    #[prost(bool, tag = "4")]
+    pub error: bool,
+    #[prost(bool, tag = "5")]
+    pub fd: bool,
+    #[prost(bool, tag = "6")]
+    pub brs: bool,
+    #[prost(bool, tag = "7")]
+    pub esi: bool,
+    #[prost(uint32, tag = "8")]
+    pub dlc: u32,
+    #[prost(bytes = "vec", tag = "9")]
+    pub data: Vec<u8>,
+    #[prost(uint64, tag = "10")]
+    pub hw_time_ns: u64,
+}
+
+impl CanFrameMsg {
+    /// Fill `self` from a frame, reusing the data buffer.
+    pub fn set(&mut self, f: &Frame) {
+        self.id = f.id;
+        self.extended = f.is_extended();
+        self.rtr = f.is_rtr();
+        self.error = f.is_error();
+        self.fd = f.is_fd();
+        self.brs = f.is_brs();
+        self.esi = f.is_esi();
+        self.dlc = f.dlc as u32;
+        self.data.clear();
+        self.data.extend_from_slice(f.payload());
+        self.hw_time_ns = f.hw_time_ns;
+    }
+
+    /// Rebuild the frame; `time_ns` is the message's `log_time`.
+    pub fn to_frame(&self, time_ns: u64) -> Option<Frame> {
+        use crate::frame::flags;
+        if self.data.len() > crate::frame::MAX_DATA_LEN || self.dlc > 15 {
+            return None;
+        }
+        let mut f = Frame {
+            time_ns,
+            id: self.id,
+            dlc: self.dlc as u8,
+            len: self.data.len() as u8,
+            hw_time_ns: self.hw_time_ns,
+            ..Frame::default()
+        };
+        for (set, bit) in [
+            (self.extended, flags::EXTENDED),
+            (self.rtr, flags::RTR),
+            (self.error, flags::ERROR),
+            (self.fd, flags::FD),
+            (self.brs, flags::BRS),
+            (self.esi, flags::ESI),
+        ] {
+            if set {
+                f.flags |= bit;
+            }
+        }
+        f.data[..self.data.len()].copy_from_slice(&self.data);
+        Some(f)
+    }
+
+    pub fn encode_into(&self, buf: &mut Vec<u8>) {
+        buf.clear();
+        // Vec<u8> grows as needed, so encoding cannot fail.
+        self.encode(buf).expect("Vec<u8> has unbounded capacity");
+    }
+}
+
+/// The wire form of an event (`bellows.Event`).
+#[derive(Clone, PartialEq, prost::Message)]
+pub struct EventMsg {
+    /// One of `start`, `stop`, `mark`, `split`, `source_lost`, `source_restored`,
+    /// `drops`, `kernel_drops`, `gap`, `error`.
+    #[prost(string, tag = "1")]
+    pub kind: String,
+    /// Bus the event concerns, empty for the whole recorder.
+    #[prost(string, tag = "2")]
+    pub bus: String,
+    /// Human-readable text.
+    #[prost(string, tag = "3")]
+    pub text: String,
+    /// A count when the event has one (frames dropped, for example).
+    #[prost(uint64, tag = "4")]
+    pub count: u64,
+}
+
+fn field(name: &str, number: i32, ty: Type) -> FieldDescriptorProto {
+    FieldDescriptorProto {
+        name: Some(name.into()),
+        number: Some(number),
+        label: Some(Label::Optional as i32),
+        r#type: Some(ty as i32),
+        json_name: Some(name.into()),
+        ..Default::default()
+    }
+}
+
+fn descriptor_set(message: DescriptorProto) -> Vec<u8> {
+    let name = message.name.clone().unwrap_or_default();
+    let set = FileDescriptorSet {
+        file: vec![FileDescriptorProto {
+            name: Some(format!("bellows/{}.proto", name)),
+            package: Some("bellows".into()),
+            message_type: vec![message],
+            syntax: Some("proto3".into()),
+            ..Default::default()
+        }],
+    };
+    set.encode_to_vec()
+}
+
+/// `FileDescriptorSet` bytes of `bellows.CanFrame`, kept in step with [`CanFrameMsg`].
+pub fn frame_schema() -> Vec<u8> {
+    descriptor_set(DescriptorProto {
+        name: Some("CanFrame".into()),
+        field: vec![
+            field("id", 1, Type::Uint32),
+            field("extended", 2, Type::Bool),
+            field("rtr", 3, Type::Bool),
+            field("error", 4, Type::Bool),
+            field("fd", 5, Type::Bool),
+            field("brs", 6, Type::Bool),
+            field("esi", 7, Type::Bool),
+            field("dlc", 8, Type::Uint32),
+            field("data", 9, Type::Bytes),
+            field("hw_time_ns", 10, Type::Uint64),
+        ],
+        ..Default::default()
+    })
+}
+
+/// `FileDescriptorSet` bytes of `bellows.Event`, kept in step with [`EventMsg`].
+pub fn event_schema() -> Vec<u8> {
+    descriptor_set(DescriptorProto {
+        name: Some("Event".into()),
+        field: vec![
+            field("kind", 1, Type::String),
+            field("bus", 2, Type::String),
+            field("text", 3, Type::String),
+            field("count", 4, Type::Uint64),
+        ],
+        ..Default::default()
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The descriptor we embed and the prost struct we encode with must agree field by
+    /// field; a drift would make Foxglove and Python decode garbage.
+    #[test]
+    fn frame_descriptor_matches_encoding() {
+        let set = FileDescriptorSet::decode(frame_schema().as_slice()).unwrap();
+        let fields = &set.file[0].message_type[0].field;
+        // Encode a message with every field set to a distinct value, decode it by the
+        // descriptor's field numbers and check each lands under its own name.
+        let msg = CanFrameMsg {
+            id: 0x123,
+            extended: true,
+            rtr: true,
+            error: true,
+            fd: true,
+            brs: true,
+            esi: true,
+            dlc: 13,
+            data: vec![1, 2, 3],
+            hw_time_ns: 77,
+        };
+        let bytes = msg.encode_to_vec();
+        let mut seen = Vec::new();
+        let mut buf = bytes.as_slice();
+        while !buf.is_empty() {
+            let key = prost::encoding::decode_varint(&mut buf).unwrap();
+            let (num, wire) = ((key >> 3) as i32, key & 7);
+            let name = fields
+                .iter()
+                .find(|f| f.number == Some(num))
+                .and_then(|f| f.name.clone())
+                .unwrap();
+            match wire {
+                0 => {
+                    prost::encoding::decode_varint(&mut buf).unwrap();
+                }
+                2 => {
+                    let n = prost::encoding::decode_varint(&mut buf).unwrap() as usize;
+                    buf = &buf[n..];
+                }
+                _ => panic!("unexpected wire type {wire}"),
+            }
+            seen.push(name);
+        }
+        assert_eq!(
+            seen,
+            [
+                "id",
+                "extended",
+                "rtr",
+                "error",
+                "fd",
+                "brs",
+                "esi",
+                "dlc",
+                "data",
+                "hw_time_ns"
+            ]
+        );
+    }
+
+    #[test]
+    fn frame_round_trips_through_message() {
+        let f = Frame::fd_frame(
+            1_700_000_000_123_456_789,
+            0x1ABCDE,
+            true,
+            true,
+            false,
+            &[9; 12],
+        )
+        .unwrap();
+        let mut m = CanFrameMsg::default();
+        m.set(&f);
+        let mut buf = Vec::new();
+        m.encode_into(&mut buf);
+        let back = CanFrameMsg::decode(buf.as_slice())
+            .unwrap()
+            .to_frame(f.time_ns)
+            .unwrap();
+        assert_eq!(back, f);
+    }
+}

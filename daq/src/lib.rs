@@ -1,0 +1,23 @@
+//! Bellows data acquisition: CAN frame sources, the MCAP layout of a recording, the
+//! recorder daemon and its control API, and reading recordings back.
+//!
+//! This crate is the only one that knows CAN and MCAP. Everything downstream
+//! (identification, validation) gets plain series from here.
+
+pub mod config;
+pub mod control;
+pub mod error;
+pub mod frame;
+pub mod inspect;
+pub mod layout;
+pub mod recorder;
+pub mod shutdown;
+pub mod source;
+pub mod status;
+pub mod writer;
+
+pub use config::RecorderConfig;
+pub use error::{DaqError, Result};
+pub use frame::Frame;
+pub use recorder::{RunSummary, run};
+pub use shutdown::Shutdown;

@@ -1,0 +1,390 @@
+//! The recorder daemon: one thread per source, one writer thread that owns the file, a
+//! bounded channel between them, and the control API.
+//!
+//! ```text
+//!  source thread ─┐  batches of Frame           ┌─ MCAP file (rotated)
+//!  source thread ─┼──── bounded channel ──▶ writer thread
+//!  control thread ┘  events, split, stop        └─ Status (atomics) ◀── ctl status
+//! ```
+//!
+//! A live source (SocketCAN, socketcand) never blocks on the writer: when the channel is
+//! full its batch is counted as dropped, and the writer reports the count as an event.
+//! A file source waits instead, since waiting loses nothing.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::Ordering::Relaxed;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use crossbeam_channel::{Sender, TrySendError};
+use serde::Serialize;
+
+use crate::config::{BusConfig, RecorderConfig};
+use crate::control::{self, ControlServer};
+use crate::error::{DaqError, Result};
+use crate::frame::Frame;
+use crate::shutdown::Shutdown;
+use crate::source::candump::CandumpSource;
+use crate::source::socketcan::SocketCanSource;
+use crate::source::socketcand::SocketcandSource;
+use crate::source::{BusId, End, Output, Source, now_ns};
+use crate::status::{BusSnapshot, Status, lock};
+use crate::writer::{Event, FileHeader, Writer, WriterMsg};
+
+/// Frames per batch sent to the writer.
+pub const BATCH: usize = 256;
+/// A partly filled batch is handed over at the latest after this long.
+const BATCH_MAX_AGE: Duration = Duration::from_millis(50);
+
+/// What a finished run reports.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    pub files: Vec<PathBuf>,
+    pub buses: Vec<BusSnapshot>,
+    pub duration_s: f64,
+    /// Sources that ended with an error, with the error.
+    pub source_errors: Vec<String>,
+    pub writer_error: Option<String>,
+}
+
+/// The [`Output`] a source thread pushes into.
+struct QueueOutput {
+    tx: Sender<WriterMsg>,
+    status: Arc<Status>,
+    source: String,
+    live: bool,
+    batches: Vec<Vec<Frame>>,
+    last_send: Instant,
+    pushed: u32,
+    /// Set by the supervisor after a failure: (time lost, why).
+    lost: Option<(u64, String)>,
+    delivered: bool,
+}
+
+impl QueueOutput {
+    fn send(&mut self, bus: BusId) {
+        let batch = std::mem::replace(&mut self.batches[bus as usize], Vec::with_capacity(BATCH));
+        if batch.is_empty() {
+            return;
+        }
+        let Some(stats) = self.status.bus(bus) else {
+            return;
+        };
+        let n = batch.len() as u64;
+        stats.frames.fetch_add(n, Relaxed);
+        stats.error_frames.fetch_add(
+            batch.iter().filter(|f| f.is_error()).count() as u64,
+            Relaxed,
+        );
+        if let Some(last) = batch.last() {
+            stats.last_frame_ns.store(last.time_ns, Relaxed);
+        }
+        let msg = WriterMsg::Frames { bus, frames: batch };
+        let sent = if self.live {
+            match self.tx.try_send(msg) {
+                Ok(()) => true,
+                Err(TrySendError::Full(_)) => false,
+                Err(TrySendError::Disconnected(_)) => false,
+            }
+        } else {
+            self.tx.send(msg).is_ok()
+        };
+        if !sent {
+            stats.dropped.fetch_add(n, Relaxed);
+        }
+    }
+
+    fn send_event(&self, e: Event) {
+        // Events are rare; waiting for the writer is fine and never loses one.
+        let _ = self.tx.send(WriterMsg::Event(e));
+    }
+}
+
+impl Output for QueueOutput {
+    fn open_bus(&mut self, name: &str) -> BusId {
+        let id = self.status.open_bus(name, &self.source);
+        if self.batches.len() <= id as usize {
+            self.batches
+                .resize_with(id as usize + 1, || Vec::with_capacity(BATCH));
+        }
+        id
+    }
+
+    fn frame(&mut self, bus: BusId, frame: &Frame) {
+        if let Some((since, why)) = self.lost.take() {
+            let gap_s = (frame.time_ns.saturating_sub(since)) as f64 / 1e9;
+            if let Some(s) = self.status.bus(bus) {
+                *lock(&s.state) = "recording".into();
+            }
+            self.send_event(Event {
+                time_ns: now_ns(),
+                kind: "source_restored".into(),
+                bus: Some(bus),
+                text: format!(
+                    "{} delivering again after a gap of {gap_s:.3} s ({why})",
+                    self.source
+                ),
+                count: (gap_s * 1000.0) as u64,
+            });
+        }
+        self.delivered = true;
+        let b = &mut self.batches[bus as usize];
+        b.push(*frame);
+        if b.len() >= BATCH {
+            self.send(bus);
+        }
+        self.pushed = self.pushed.wrapping_add(1);
+        if self.pushed % 64 == 0 && self.last_send.elapsed() >= BATCH_MAX_AGE {
+            self.flush();
+        }
+    }
+
+    fn lost_upstream(&mut self, bus: BusId, count: u64) {
+        if let Some(s) = self.status.bus(bus) {
+            s.lost_upstream.fetch_add(count, Relaxed);
+        }
+    }
+
+    fn event(&mut self, kind: &str, bus: Option<BusId>, text: &str, count: u64) {
+        self.send_event(Event {
+            time_ns: now_ns(),
+            kind: kind.into(),
+            bus,
+            text: text.into(),
+            count,
+        });
+    }
+
+    fn flush(&mut self) {
+        for bus in 0..self.batches.len() {
+            self.send(bus as BusId);
+        }
+        self.last_send = Instant::now();
+    }
+}
+
+fn build_source(bus: &BusConfig) -> Box<dyn Source> {
+    match bus {
+        BusConfig::Socketcan(c) => Box::new(SocketCanSource::new(c.clone())),
+        BusConfig::Socketcand(c) => Box::new(SocketcandSource::new(c.clone())),
+        BusConfig::Candump(c) => Box::new(CandumpSource::new(c.clone())),
+    }
+}
+
+/// Run one source until it ends, retrying a live source with backoff (0.5 s doubling
+/// to 10 s) and recording the loss and the gap as events. Returns the final error of
+/// a source that gave up (file sources do not retry: a parse error is final).
+fn supervise(mut source: Box<dyn Source>, mut out: QueueOutput, stop: Shutdown) -> Option<String> {
+    let name = source.describe();
+    let mut backoff = Duration::from_millis(500);
+    loop {
+        out.delivered = false;
+        match source.run(&mut out, &stop) {
+            Ok(End::Exhausted) => {
+                out.flush();
+                out.event("source_end", None, &format!("{name}: end of input"), 0);
+                return None;
+            }
+            Ok(End::Shutdown) => {
+                out.flush();
+                return None;
+            }
+            Err(e) => {
+                out.flush();
+                let text = e.to_string();
+                for b in 0..out.batches.len() {
+                    if let Some(s) = out.status.bus(b as BusId) {
+                        *lock(&s.state) = format!("lost: {text}");
+                    }
+                }
+                if !source.is_live() {
+                    tracing::error!("{text}");
+                    out.event(
+                        "source_lost",
+                        None,
+                        &format!(
+                            "{text} (this source is not retried; the other buses keep recording)"
+                        ),
+                        0,
+                    );
+                    return Some(text);
+                }
+                if out.delivered {
+                    backoff = Duration::from_millis(500);
+                }
+                if out.lost.is_none() {
+                    tracing::warn!("{text}; retrying");
+                    out.event(
+                        "source_lost",
+                        None,
+                        &format!("{text}; retrying every {:.1}-10 s", backoff.as_secs_f64()),
+                        0,
+                    );
+                    out.lost = Some((now_ns(), text));
+                }
+                if stop.sleep(backoff) {
+                    return None;
+                }
+                backoff = (backoff * 2).min(Duration::from_secs(10));
+            }
+        }
+    }
+}
+
+fn file_header(config: &RecorderConfig) -> Result<FileHeader> {
+    let mut metadata = config.metadata.to_map();
+    metadata.insert("bellows_version".into(), env!("CARGO_PKG_VERSION").into());
+    metadata.insert("start_time_ns".into(), now_ns().to_string());
+    let mut attachments = Vec::new();
+    let (name, text) = match &config.origin {
+        Some((path, text)) => (
+            path.file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "config.toml".into()),
+            text.clone(),
+        ),
+        None => (
+            "config.toml".to_string(),
+            toml::to_string(config).unwrap_or_default(),
+        ),
+    };
+    metadata.insert("config".into(), name.clone());
+    attachments.push((name, "application/toml".to_string(), text.into_bytes()));
+    for (i, bus) in config.buses.iter().enumerate() {
+        if let Some(dbc) = bus.dbc() {
+            let data = std::fs::read(dbc)
+                .map_err(|e| DaqError::io(dbc, "cannot read the DBC named in the config", e))?;
+            let name = dbc
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| format!("bus{i}.dbc"));
+            attachments.push((name, "text/x-dbc".into(), data));
+        }
+    }
+    Ok(FileHeader {
+        metadata,
+        attachments,
+    })
+}
+
+/// Record until every file source is exhausted (when there are only file sources),
+/// `shutdown` is set, or `bellows ctl stop` is received.
+pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
+    let started = Instant::now();
+    let status = Arc::new(Status::default());
+    status.started_ns.store(now_ns(), Relaxed);
+    let header = file_header(&config)?;
+    let (tx, rx) = crossbeam_channel::bounded::<WriterMsg>(config.output.queue_batches.max(2));
+    let stop = Shutdown::new();
+
+    let replay = config
+        .buses
+        .iter()
+        .all(|b| matches!(b, BusConfig::Candump(_)));
+    let writer = Writer::new(config.output.clone(), header, status.clone(), replay);
+    let start_event = Event {
+        time_ns: now_ns(),
+        kind: "start".into(),
+        bus: None,
+        text: format!(
+            "recording started with {} configured sources",
+            config.buses.len()
+        ),
+        count: config.buses.len() as u64,
+    };
+    let writer_thread = std::thread::Builder::new()
+        .name("writer".into())
+        .spawn(move || writer.run(rx, start_event))
+        .map_err(|e| DaqError::io(&config.output.dir, "cannot start writer thread", e))?;
+    // Fail fast when the first file cannot be created, before any source starts.
+    std::thread::sleep(Duration::from_millis(20));
+    if writer_thread.is_finished() {
+        return match writer_thread.join() {
+            Ok(Err(e)) => Err(e),
+            _ => Err(DaqError::Config {
+                path: config.output.dir.clone(),
+                message: "writer stopped at start".into(),
+            }),
+        };
+    }
+
+    let control = if config.control.disabled {
+        None
+    } else {
+        let path = config
+            .control
+            .socket
+            .clone()
+            .unwrap_or_else(control::default_socket_path);
+        Some(ControlServer::start(
+            &path,
+            status.clone(),
+            tx.clone(),
+            stop.clone(),
+        )?)
+    };
+
+    let mut threads: Vec<(bool, JoinHandle<Option<String>>)> = Vec::new();
+    for bus in &config.buses {
+        let source = build_source(bus);
+        let live = source.is_live();
+        let out = QueueOutput {
+            tx: tx.clone(),
+            status: status.clone(),
+            source: source.describe(),
+            live,
+            batches: Vec::new(),
+            last_send: Instant::now(),
+            pushed: 0,
+            lost: None,
+            delivered: false,
+        };
+        let stop = stop.clone();
+        let name = source.describe();
+        let handle = std::thread::Builder::new()
+            .name(format!("src {name}"))
+            .spawn(move || supervise(source, out, stop))
+            .map_err(|e| DaqError::io(&config.output.dir, "cannot start source thread", e))?;
+        threads.push((live, handle));
+    }
+    let any_live = threads.iter().any(|(live, _)| *live);
+    loop {
+        if shutdown.requested() {
+            stop.request();
+        }
+        if stop.requested() || (!any_live && threads.iter().all(|(_, t)| t.is_finished())) {
+            break;
+        }
+        if writer_thread.is_finished() {
+            stop.request();
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    stop.request();
+    let mut source_errors = Vec::new();
+    for (_, t) in threads {
+        if let Ok(Some(e)) = t.join() {
+            source_errors.push(e);
+        }
+    }
+    let _ = tx.send(WriterMsg::Stop);
+    drop(tx);
+    if let Some(c) = control {
+        c.stop();
+    }
+    let writer_error = match writer_thread.join() {
+        Ok(Ok(())) => None,
+        Ok(Err(e)) => Some(e.to_string()),
+        Err(_) => Some("writer thread panicked".into()),
+    };
+    let files = lock(&status.writer).files.clone();
+    Ok(RunSummary {
+        files,
+        buses: status.snapshot(),
+        duration_s: started.elapsed().as_secs_f64(),
+        source_errors,
+        writer_error,
+    })
+}

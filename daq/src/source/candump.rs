@@ -1,0 +1,430 @@
+//! candump log files (`candump -l`, `candump -L`, python-can's `.log` writer).
+//!
+//! Line format: `(SECONDS.FRACTION) IFACE FRAME [R|T]` where FRAME is
+//! - `ID#DATA` classic, `ID` 3 hex digits (11-bit) or 8 (29-bit; bit 29 set means an
+//!   error frame), `DATA` up to 8 bytes as hex pairs, optionally dot-separated, with an
+//!   optional `_D` raw DLC (9..F) after 8 bytes;
+//! - `ID#R` or `ID#Rd` a remote request with DLC d;
+//! - `ID##FDATA` CAN FD, `F` one hex digit of flags (1 = BRS, 2 = ESI), up to 64 bytes.
+//!
+//! The trailing ` R`/` T` is the direction that `candump -x` and python-can add.
+//! Replay keeps the log's own timestamps as `log_time`; `realtime` paces the replay by
+//! those timestamps instead of going as fast as the disk allows.
+
+use std::fs::File;
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use super::{BusId, End, Output, Source, hex_val, parse_decimal_ns, parse_hex_u32};
+use crate::error::{DaqError, Result};
+use crate::frame::{Frame, MAX_DATA_LEN, fd_dlc_to_len, flags, len_to_fd_dlc};
+use crate::shutdown::Shutdown;
+
+/// Configuration of a candump replay source.
+#[derive(Debug, Clone, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CandumpConfig {
+    /// The log file.
+    pub path: PathBuf,
+    /// Record every frame under this bus name instead of the interface in the log.
+    #[serde(default)]
+    pub bus: Option<String>,
+    /// Pace the replay by the log's timestamps.
+    #[serde(default)]
+    pub realtime: bool,
+}
+
+/// One parsed line: the frame and the interface name written in the log.
+#[derive(Debug, PartialEq, Eq)]
+pub struct Line<'a> {
+    pub frame: Frame,
+    pub interface: &'a str,
+}
+
+fn parse_data(s: &[u8], max: usize, out: &mut [u8; MAX_DATA_LEN]) -> Result<usize, String> {
+    let mut n = 0;
+    let mut i = 0;
+    while i < s.len() {
+        if s[i] == b'.' {
+            i += 1;
+            continue;
+        }
+        let hi = hex_val(s[i]).ok_or_else(|| format!("`{}` is not a hex digit", s[i] as char))?;
+        let lo = s
+            .get(i + 1)
+            .and_then(|&c| hex_val(c))
+            .ok_or("data has an odd number of hex digits")?;
+        if n == max {
+            return Err(format!("more than {max} data bytes"));
+        }
+        out[n] = (hi << 4) | lo;
+        n += 1;
+        i += 2;
+    }
+    Ok(n)
+}
+
+/// Parse one log line. `Ok(None)` for blank lines and `#` comments.
+pub fn parse_line(line: &str) -> Result<Option<Line<'_>>, String> {
+    let line = line.trim_end_matches(['\r', '\n']);
+    let b = line.as_bytes();
+    let trimmed = line.trim_start();
+    if trimmed.is_empty() || trimmed.starts_with('#') {
+        return Ok(None);
+    }
+    if b.first() != Some(&b'(') {
+        return Err("expected `(` and a timestamp at the start".into());
+    }
+    let close = line.find(')').ok_or("timestamp has no closing `)`")?;
+    let time_ns = parse_decimal_ns(&b[1..close]).ok_or("timestamp is not SECONDS.FRACTION")?;
+    let mut fields = line[close + 1..].split_ascii_whitespace();
+    let interface = fields.next().ok_or("missing interface name")?;
+    let frame_s = fields
+        .next()
+        .ok_or("missing frame after the interface name")?
+        .as_bytes();
+    match fields.next() {
+        None | Some("R") | Some("T") => {}
+        Some(other) => {
+            return Err(format!(
+                "unexpected `{other}` after the frame (only R or T may follow)"
+            ));
+        }
+    }
+    if let Some(extra) = fields.next() {
+        return Err(format!("unexpected `{extra}` at the end of the line"));
+    }
+
+    let hash = frame_s
+        .iter()
+        .position(|&c| c == b'#')
+        .ok_or("frame has no `#` between id and data")?;
+    let id_s = &frame_s[..hash];
+    let raw_id = parse_hex_u32(id_s).ok_or("id is not hex")?;
+    let mut f = Frame {
+        time_ns,
+        ..Frame::default()
+    };
+    match id_s.len() {
+        3 if raw_id <= 0x7FF => f.id = raw_id,
+        8 if raw_id & 0xE000_0000 == 0x2000_0000 => {
+            f.flags |= flags::ERROR;
+            f.id = raw_id & 0x1FFF_FFFF;
+        }
+        8 if raw_id <= 0x1FFF_FFFF => {
+            f.flags |= flags::EXTENDED;
+            f.id = raw_id;
+        }
+        _ => return Err("id must be 3 hex digits (11-bit, up to 7FF) or 8 (29-bit)".into()),
+    }
+    let rest = &frame_s[hash + 1..];
+    if let Some(fd) = rest.strip_prefix(b"#") {
+        if f.is_error() {
+            return Err("error frames cannot be CAN FD".into());
+        }
+        let fl = fd
+            .first()
+            .and_then(|&c| hex_val(c))
+            .ok_or("CAN FD frame needs a flags digit after `##`")?;
+        f.flags |= flags::FD;
+        if fl & 1 != 0 {
+            f.flags |= flags::BRS;
+        }
+        if fl & 2 != 0 {
+            f.flags |= flags::ESI;
+        }
+        let n = parse_data(&fd[1..], 64, &mut f.data)?;
+        f.dlc = len_to_fd_dlc(n).ok_or_else(|| {
+            format!("{n} bytes is not a CAN FD length (0-8, 12, 16, 20, 24, 32, 48, 64)")
+        })?;
+        debug_assert_eq!(fd_dlc_to_len(f.dlc), n);
+        f.len = n as u8;
+    } else if let Some(r) = rest.strip_prefix(b"R") {
+        f.flags |= flags::RTR;
+        f.dlc = match r {
+            [] => 0,
+            [d @ b'0'..=b'8'] => d - b'0',
+            _ => return Err("remote request takes at most one DLC digit (0-8) after `R`".into()),
+        };
+    } else {
+        let (data, raw_dlc) = match rest.iter().position(|&c| c == b'_') {
+            Some(p) => (&rest[..p], Some(&rest[p + 1..])),
+            None => (rest, None),
+        };
+        let n = parse_data(data, 8, &mut f.data)?;
+        f.len = n as u8;
+        f.dlc = n as u8;
+        if let Some(d) = raw_dlc {
+            match d {
+                [c] if n == 8 && matches!(hex_val(*c), Some(9..=15)) => {
+                    f.dlc = hex_val(*c).unwrap_or(8)
+                }
+                _ => return Err("raw DLC `_D` needs 8 data bytes and one hex digit 9-F".into()),
+            }
+        }
+    }
+    Ok(Some(Line {
+        frame: f,
+        interface,
+    }))
+}
+
+/// Write a frame as a candump log line (the inverse of [`parse_line`]).
+pub fn format_line(f: &Frame, interface: &str, out: &mut String) {
+    use std::fmt::Write;
+    let _ = write!(
+        out,
+        "({}.{:06}) {} ",
+        f.time_ns / 1_000_000_000,
+        (f.time_ns % 1_000_000_000) / 1000,
+        interface
+    );
+    if f.is_error() {
+        let _ = write!(out, "{:08X}#", f.id | 0x2000_0000);
+    } else if f.is_extended() {
+        let _ = write!(out, "{:08X}#", f.id);
+    } else {
+        let _ = write!(out, "{:03X}#", f.id);
+    }
+    if f.is_fd() {
+        let _ = write!(out, "#{:X}", (f.is_brs() as u8) | ((f.is_esi() as u8) << 1));
+    } else if f.is_rtr() {
+        out.push('R');
+        if f.dlc > 0 {
+            let _ = write!(out, "{}", f.dlc);
+        }
+        out.push('\n');
+        return;
+    }
+    for b in f.payload() {
+        let _ = write!(out, "{b:02X}");
+    }
+    if !f.is_fd() && f.dlc > 8 {
+        let _ = write!(out, "_{:X}", f.dlc);
+    }
+    out.push('\n');
+}
+
+/// Replays a candump log.
+#[derive(Debug)]
+pub struct CandumpSource {
+    config: CandumpConfig,
+}
+
+impl CandumpSource {
+    pub fn new(config: CandumpConfig) -> Self {
+        CandumpSource { config }
+    }
+}
+
+impl Source for CandumpSource {
+    fn describe(&self) -> String {
+        format!("candump:{}", self.config.path.display())
+    }
+
+    fn is_live(&self) -> bool {
+        false
+    }
+
+    fn run(&mut self, out: &mut dyn Output, shutdown: &Shutdown) -> Result<End> {
+        let path = &self.config.path;
+        let file =
+            File::open(path).map_err(|e| DaqError::io(path, "cannot open candump log", e))?;
+        let mut reader = BufReader::with_capacity(1 << 20, file);
+        let mut buses: Vec<(String, BusId)> = Vec::new();
+        let fixed_bus = self.config.bus.as_deref().map(|b| out.open_bus(b));
+        let mut line = String::new();
+        let mut line_no = 0u64;
+        let mut pace: Option<(u64, Instant)> = None;
+        loop {
+            line.clear();
+            let n = reader
+                .read_line(&mut line)
+                .map_err(|e| DaqError::io(path, "cannot read candump log", e))?;
+            if n == 0 {
+                out.flush();
+                return Ok(End::Exhausted);
+            }
+            line_no += 1;
+            if line_no % 4096 == 0 && shutdown.requested() {
+                out.flush();
+                return Ok(End::Shutdown);
+            }
+            let parsed = parse_line(&line).map_err(|message| DaqError::Candump {
+                path: path.clone(),
+                line: line_no,
+                message,
+                text: line.trim_end().chars().take(120).collect(),
+            })?;
+            let Some(Line { frame, interface }) = parsed else {
+                continue;
+            };
+            let bus = match fixed_bus {
+                Some(b) => b,
+                None => match buses.iter().find(|(name, _)| name == interface) {
+                    Some(&(_, id)) => id,
+                    None => {
+                        let id = out.open_bus(interface);
+                        buses.push((interface.to_string(), id));
+                        id
+                    }
+                },
+            };
+            if self.config.realtime {
+                let (t0, start) = *pace.get_or_insert((frame.time_ns, Instant::now()));
+                let due = Duration::from_nanos(frame.time_ns.saturating_sub(t0));
+                let elapsed = start.elapsed();
+                if due > elapsed {
+                    out.flush();
+                    if shutdown.sleep(due - elapsed) {
+                        return Ok(End::Shutdown);
+                    }
+                }
+            }
+            out.frame(bus, &frame);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(line: &str) -> Frame {
+        parse_line(line).unwrap().unwrap().frame
+    }
+
+    /// Data-driven: each case is a log line and what the frame must hold.
+    #[test]
+    fn parses_every_frame_kind() {
+        // (line, id, flags, dlc, payload)
+        let cases: &[(&str, u32, u8, u8, &[u8])] = &[
+            (
+                "(1436509052.249713) can0 123#DEADBEEF",
+                0x123,
+                0,
+                4,
+                &[0xDE, 0xAD, 0xBE, 0xEF],
+            ),
+            (
+                "(1436509052.249713) can0 123#DEADBEEF R",
+                0x123,
+                0,
+                4,
+                &[0xDE, 0xAD, 0xBE, 0xEF],
+            ),
+            ("(1436509052.249713) vcan1 7FF# T", 0x7FF, 0, 0, &[]),
+            (
+                "(0.5) can0 1F334455#11.22.33",
+                0x1F33_4455,
+                flags::EXTENDED,
+                3,
+                &[0x11, 0x22, 0x33],
+            ),
+            ("(0.5) can0 00000123#", 0x123, flags::EXTENDED, 0, &[]),
+            ("(0.5) can0 123#R", 0x123, flags::RTR, 0, &[]),
+            ("(0.5) can0 123#R5", 0x123, flags::RTR, 5, &[]),
+            (
+                "(0.5) can0 123#1122334455667788_E",
+                0x123,
+                0,
+                14,
+                &[0x11, 0x22, 0x33, 0x44, 0x55, 0x66, 0x77, 0x88],
+            ),
+            ("(0.5) can0 123##1", 0x123, flags::FD | flags::BRS, 0, &[]),
+            (
+                "(0.5) can0 123##3112233",
+                0x123,
+                flags::FD | flags::BRS | flags::ESI,
+                3,
+                &[0x11, 0x22, 0x33],
+            ),
+            (
+                "(0.5) can0 20000080#0000000000000000",
+                0x80,
+                flags::ERROR,
+                8,
+                &[0; 8],
+            ),
+        ];
+        for &(line, id, fl, dlc, data) in cases {
+            let f = frame(line);
+            assert_eq!(
+                (f.id, f.flags, f.dlc, f.payload()),
+                (id, fl, dlc, data),
+                "{line}"
+            );
+        }
+        let fd = frame("(0.5) can0 18FF0001##0000102030405060708090A0B");
+        assert_eq!((fd.len, fd.dlc, fd.is_extended()), (12, 9, true));
+        let big = format!("(0.5) can0 123##0{}", "AB".repeat(64));
+        assert_eq!(frame(&big).dlc, 15);
+        assert_eq!(
+            frame("(1436509052.249713) can0 123#").time_ns,
+            1_436_509_052_249_713_000
+        );
+        assert_eq!(
+            parse_line("(1.0) can0 123#00").unwrap().unwrap().interface,
+            "can0"
+        );
+    }
+
+    #[test]
+    fn skips_blank_and_comment_lines() {
+        assert_eq!(parse_line(""), Ok(None));
+        assert_eq!(parse_line("   \n"), Ok(None));
+        assert_eq!(parse_line("# comment"), Ok(None));
+    }
+
+    /// Malformed lines: each gives an error that says what is wrong.
+    #[test]
+    fn rejects_malformed_lines_with_a_reason() {
+        let cases: &[(&str, &str)] = &[
+            ("1436509052.249713 can0 123#00", "timestamp"),
+            ("(1436509052.249713 can0 123#00", "closing"),
+            ("(abc) can0 123#00", "SECONDS.FRACTION"),
+            ("(1.0) can0", "missing frame"),
+            ("(1.0) can0 12#00", "3 hex digits"),
+            ("(1.0) can0 800#00", "3 hex digits"),
+            ("(1.0) can0 20000080##000", "error frames"),
+            ("(1.0) can0 123#0", "odd number"),
+            ("(1.0) can0 123#0011223344556677889", "more than 8"),
+            ("(1.0) can0 123#0G", "hex digit"),
+            ("(1.0) can0 123##", "flags digit"),
+            ("(1.0) can0 123##0112233445566778899", "not a CAN FD length"),
+            ("(1.0) can0 123#R9", "DLC digit"),
+            ("(1.0) can0 123#00_E", "raw DLC"),
+            ("(1.0) can0 123#00 X", "only R or T"),
+            ("(1.0) can0 123#00 R extra", "at the end"),
+            ("(1.0) can0 12300", "no `#`"),
+        ];
+        for &(line, needle) in cases {
+            let err = parse_line(line).expect_err(line);
+            assert!(
+                err.contains(needle),
+                "{line}: error `{err}` should mention `{needle}`"
+            );
+        }
+        // An error frame is 29 bits plus the error flag: bit 30 set is neither.
+        assert!(parse_line("(1.0) can0 7FFFFFFF#00").is_err());
+    }
+
+    #[test]
+    fn format_is_the_inverse_of_parse() {
+        let lines = [
+            "(1436509052.249713) can0 123#DEADBEEF\n",
+            "(1436509052.249713) can0 1F334455#112233\n",
+            "(1436509052.249713) can0 123#R5\n",
+            "(1436509052.249713) can0 123#1122334455667788_E\n",
+            "(1436509052.249713) can0 123##3112233\n",
+            "(1436509052.249713) can0 20000080#0000000000000000\n",
+        ];
+        for l in lines {
+            let f = frame(l);
+            let mut s = String::new();
+            format_line(&f, "can0", &mut s);
+            assert_eq!(s, l);
+        }
+    }
+}

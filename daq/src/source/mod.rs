@@ -1,0 +1,147 @@
+//! Frame sources. Each source is one self-contained module with its config, its
+//! construction and its tests; they share only the push interface below.
+//!
+//! # Push model
+//! A source owns its reading loop. [`Source::run`] reads until the input is exhausted,
+//! shutdown is requested, or the input fails, and pushes every frame into an
+//! [`Output`] as soon as it has it. The source never waits for the writer: the output
+//! decides what back-pressure means (file sources wait, live sources count drops), so
+//! a source stays a plain loop over its input with no knowledge of threads or files.
+//!
+//! A source that fails returns an error saying why (interface down, connection refused,
+//! parse error at line N). Whether and when to retry is the recorder's decision, not the
+//! source's: `run` is simply called again, and reopens its input.
+
+pub mod candump;
+pub mod socketcan;
+pub mod socketcand;
+
+use crate::error::Result;
+use crate::frame::Frame;
+use crate::shutdown::Shutdown;
+
+/// Index of a bus inside one recording; handed out by [`Output::open_bus`].
+pub type BusId = u16;
+
+/// Why a source's `run` returned without error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum End {
+    /// The input has no more frames (end of a log file).
+    Exhausted,
+    /// Shutdown was requested.
+    Shutdown,
+}
+
+/// What a source pushes into.
+pub trait Output {
+    /// Register a bus by name and get its id; the same name gives the same id.
+    fn open_bus(&mut self, name: &str) -> BusId;
+    /// One received frame.
+    fn frame(&mut self, bus: BusId, frame: &Frame);
+    /// `count` more frames were lost before they reached us (the kernel's socket
+    /// receive-queue overflow counter).
+    fn lost_upstream(&mut self, bus: BusId, count: u64);
+    /// A recorder event (`kind` as in `bellows.Event`).
+    fn event(&mut self, kind: &str, bus: Option<BusId>, text: &str, count: u64);
+    /// Hand over anything buffered; sources call this when their input is idle.
+    fn flush(&mut self);
+}
+
+/// A CAN input.
+pub trait Source: Send {
+    /// How the source is named in logs, events and status (`candump:rig.log`).
+    fn describe(&self) -> String;
+    /// Live sources lose frames when not read in time; file sources do not.
+    fn is_live(&self) -> bool;
+    /// Read and push frames until the input ends, fails or shutdown is requested.
+    fn run(&mut self, out: &mut dyn Output, shutdown: &Shutdown) -> Result<End>;
+}
+
+/// Parse a hex digit table-free; `None` for anything else.
+#[inline]
+pub(crate) fn hex_val(c: u8) -> Option<u8> {
+    match c {
+        b'0'..=b'9' => Some(c - b'0'),
+        b'a'..=b'f' => Some(c - b'a' + 10),
+        b'A'..=b'F' => Some(c - b'A' + 10),
+        _ => None,
+    }
+}
+
+/// Parse a hex number of at most 8 digits.
+pub(crate) fn parse_hex_u32(s: &[u8]) -> Option<u32> {
+    if s.is_empty() || s.len() > 8 {
+        return None;
+    }
+    let mut v = 0u32;
+    for &c in s {
+        v = (v << 4) | hex_val(c)? as u32;
+    }
+    Some(v)
+}
+
+/// Parse `SECONDS[.FRACTION]` (fraction up to 9 digits) into nanoseconds, exactly.
+pub(crate) fn parse_decimal_ns(s: &[u8]) -> Option<u64> {
+    let (int, frac) = match s.iter().position(|&c| c == b'.') {
+        Some(p) => (&s[..p], &s[p + 1..]),
+        None => (s, &[][..]),
+    };
+    if int.is_empty() || int.len() > 11 || frac.len() > 9 {
+        return None;
+    }
+    let mut secs = 0u64;
+    for &c in int {
+        if !c.is_ascii_digit() {
+            return None;
+        }
+        secs = secs * 10 + (c - b'0') as u64;
+    }
+    let mut ns = 0u64;
+    for i in 0..9 {
+        let d = match frac.get(i) {
+            Some(&c) if c.is_ascii_digit() => (c - b'0') as u64,
+            Some(_) => return None,
+            None => 0,
+        };
+        ns = ns * 10 + d;
+    }
+    Some(secs * 1_000_000_000 + ns)
+}
+
+/// Wall-clock now, nanoseconds since the Unix epoch.
+pub fn now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn decimal_timestamps_are_exact() {
+        assert_eq!(
+            parse_decimal_ns(b"1436509052.249713"),
+            Some(1_436_509_052_249_713_000)
+        );
+        assert_eq!(parse_decimal_ns(b"0.000000001"), Some(1));
+        assert_eq!(parse_decimal_ns(b"12"), Some(12_000_000_000));
+        assert_eq!(parse_decimal_ns(b"1.0000000001"), None);
+        assert_eq!(parse_decimal_ns(b"1.2x"), None);
+        assert_eq!(parse_decimal_ns(b".5"), None);
+        assert_eq!(
+            parse_decimal_ns(b"123456789012"),
+            None,
+            "more than 11 integer digits overflows the year 5000"
+        );
+    }
+
+    #[test]
+    fn hex_ids() {
+        assert_eq!(parse_hex_u32(b"1fFfFfFf"), Some(0x1FFF_FFFF));
+        assert_eq!(parse_hex_u32(b"123456789"), None);
+        assert_eq!(parse_hex_u32(b"12G"), None);
+    }
+}

@@ -1,0 +1,117 @@
+//! Live counters shared by the source threads, the writer and the control API.
+//!
+//! Sources and the writer only touch atomics here on their hot paths; the mutexes are
+//! taken once per batch or per second.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+use std::sync::{Arc, Mutex};
+
+use serde::Serialize;
+
+use crate::source::BusId;
+
+/// Counters of one bus.
+#[derive(Debug, Default)]
+pub struct BusStats {
+    pub name: String,
+    pub source: String,
+    /// Frames received from the source.
+    pub frames: AtomicU64,
+    /// Error frames among them.
+    pub error_frames: AtomicU64,
+    /// Frames the recorder could not queue because the writer was behind.
+    pub dropped: AtomicU64,
+    /// Frames lost before they reached us (kernel socket overflow).
+    pub lost_upstream: AtomicU64,
+    /// Frames written to MCAP.
+    pub written: AtomicU64,
+    /// Receive time of the last frame, ns since the epoch.
+    pub last_frame_ns: AtomicU64,
+    /// Frames per second over the last writer tick, as f64 bits.
+    pub rate_bits: AtomicU64,
+    /// `recording`, or why the source is not delivering.
+    pub state: Mutex<String>,
+}
+
+/// What the writer reports.
+#[derive(Debug, Default, Clone, Serialize)]
+pub struct WriterStatus {
+    pub current_file: Option<PathBuf>,
+    pub current_file_bytes: u64,
+    pub files: Vec<PathBuf>,
+    pub messages: u64,
+    pub error: Option<String>,
+}
+
+/// Everything `bellows ctl status` shows.
+#[derive(Debug, Default)]
+pub struct Status {
+    buses: Mutex<Vec<Arc<BusStats>>>,
+    pub writer: Mutex<WriterStatus>,
+    pub started_ns: AtomicU64,
+}
+
+/// A snapshot of one bus for status output.
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
+pub struct BusSnapshot {
+    pub name: String,
+    pub source: String,
+    pub state: String,
+    pub frames: u64,
+    pub frames_per_s: f64,
+    pub error_frames: u64,
+    pub dropped: u64,
+    pub lost_upstream: u64,
+    pub written: u64,
+    pub last_frame_ns: u64,
+}
+
+impl Status {
+    /// The id of the bus called `name`, registering it (for `source`) if new.
+    pub fn open_bus(&self, name: &str, source: &str) -> BusId {
+        let mut buses = lock(&self.buses);
+        if let Some(i) = buses.iter().position(|b| b.name == name) {
+            return i as BusId;
+        }
+        buses.push(Arc::new(BusStats {
+            name: name.to_string(),
+            source: source.to_string(),
+            state: Mutex::new("recording".into()),
+            ..BusStats::default()
+        }));
+        (buses.len() - 1) as BusId
+    }
+
+    pub fn bus(&self, id: BusId) -> Option<Arc<BusStats>> {
+        lock(&self.buses).get(id as usize).cloned()
+    }
+
+    pub fn buses(&self) -> Vec<Arc<BusStats>> {
+        lock(&self.buses).clone()
+    }
+
+    pub fn snapshot(&self) -> Vec<BusSnapshot> {
+        self.buses()
+            .iter()
+            .map(|b| BusSnapshot {
+                name: b.name.clone(),
+                source: b.source.clone(),
+                state: lock(&b.state).clone(),
+                frames: b.frames.load(Relaxed),
+                frames_per_s: f64::from_bits(b.rate_bits.load(Relaxed)),
+                error_frames: b.error_frames.load(Relaxed),
+                dropped: b.dropped.load(Relaxed),
+                lost_upstream: b.lost_upstream.load(Relaxed),
+                written: b.written.load(Relaxed),
+                last_frame_ns: b.last_frame_ns.load(Relaxed),
+            })
+            .collect()
+    }
+}
+
+/// Lock, recovering the data if another thread panicked while holding it: counters
+/// stay meaningful and a status request must never take the recorder down.
+pub fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}

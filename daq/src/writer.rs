@@ -1,0 +1,609 @@
+//! The writer thread: the only owner of the open MCAP file.
+//!
+//! Source threads send batches of frames over a bounded channel; this thread encodes
+//! them, writes them, flushes the open chunk on a timer so a crash loses at most one
+//! flush interval, rotates files by size and duration, and turns the drop counters of
+//! the buses into `/bellows/events` messages.
+
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+use std::time::{Duration, Instant};
+
+use crossbeam_channel::{Receiver, RecvTimeoutError};
+use mcap::records::MessageHeader;
+
+use crate::config::{Fsync, OutputConfig};
+use crate::error::{DaqError, Result};
+use crate::frame::Frame;
+use crate::layout::{self, CanFrameMsg, EventMsg};
+use crate::source::{BusId, now_ns};
+use crate::status::{Status, lock};
+
+/// What the writer thread receives.
+#[derive(Debug)]
+pub enum WriterMsg {
+    Frames {
+        bus: BusId,
+        frames: Vec<Frame>,
+    },
+    Event(Event),
+    /// Close the current file and continue in a new one.
+    Split,
+    /// Finish the file and end the thread.
+    Stop,
+}
+
+/// A recorder or operator event.
+#[derive(Debug, Clone)]
+pub struct Event {
+    pub time_ns: u64,
+    pub kind: String,
+    pub bus: Option<BusId>,
+    pub text: String,
+    pub count: u64,
+}
+
+/// What goes at the head of every file: the test-run metadata and the attachments.
+#[derive(Debug, Clone, Default)]
+pub struct FileHeader {
+    pub metadata: BTreeMap<String, String>,
+    /// (name, media type, bytes)
+    pub attachments: Vec<(String, String, Vec<u8>)>,
+}
+
+/// The file underneath the MCAP writer: buffered, counts its size, and applies the
+/// fsync policy when the MCAP writer flushes.
+struct FileOut {
+    inner: BufWriter<File>,
+    pos: u64,
+    /// Bytes handed to the file so far, shared with [`OpenFile`] (the MCAP writer has
+    /// no accessor for the stream it owns).
+    len: Arc<AtomicU64>,
+    sync_on_flush: bool,
+}
+
+impl Write for FileOut {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.pos += n as u64;
+        self.len.fetch_max(self.pos, Relaxed);
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()?;
+        if self.sync_on_flush {
+            self.inner.get_ref().sync_data()?;
+        }
+        Ok(())
+    }
+}
+
+impl Seek for FileOut {
+    fn seek(&mut self, to: SeekFrom) -> std::io::Result<u64> {
+        self.pos = self.inner.seek(to)?;
+        Ok(self.pos)
+    }
+}
+
+/// One open recording file.
+struct OpenFile {
+    mcap: mcap::Writer<FileOut>,
+    path: PathBuf,
+    opened: Instant,
+    frame_schema: u16,
+    events_channel: u16,
+    /// MCAP channel per bus id, created on the bus's first frame.
+    channels: Vec<Option<u16>>,
+    sequence: u32,
+    len: Arc<AtomicU64>,
+}
+
+/// The writer's state across files.
+pub struct Writer {
+    config: OutputConfig,
+    header: FileHeader,
+    status: Arc<Status>,
+    file: Option<OpenFile>,
+    file_index: u32,
+    msg: CanFrameMsg,
+    buf: Vec<u8>,
+    /// Per bus: dropped and lost counts already reported as events.
+    reported: Vec<(u64, u64)>,
+    failed: bool,
+    /// Replaying logs only: events go on the log's timeline (the time of the latest
+    /// frame), not the wall clock, so the file's time range is the log's.
+    replay: bool,
+    /// log_time of the latest frame written.
+    data_clock_ns: Option<u64>,
+    /// Replay events that arrived before the first frame.
+    pending: Vec<Event>,
+}
+
+fn mcap_err<'a>(
+    path: &'a Path,
+    action: &'static str,
+) -> impl FnOnce(mcap::McapError) -> DaqError + 'a {
+    move |source| DaqError::Mcap {
+        path: path.to_path_buf(),
+        action,
+        source,
+    }
+}
+
+impl Writer {
+    /// `replay`: every source is a log file, so events are stamped on the log's clock.
+    pub fn new(
+        config: OutputConfig,
+        header: FileHeader,
+        status: Arc<Status>,
+        replay: bool,
+    ) -> Writer {
+        Writer {
+            config,
+            header,
+            status,
+            file: None,
+            file_index: 0,
+            msg: CanFrameMsg::default(),
+            buf: Vec::with_capacity(128),
+            reported: Vec::new(),
+            failed: false,
+            replay,
+            data_clock_ns: None,
+            pending: Vec::new(),
+        }
+    }
+
+    fn open(&mut self, first_event: Option<Event>) -> Result<()> {
+        let dir = &self.config.dir;
+        std::fs::create_dir_all(dir)
+            .map_err(|e| DaqError::io(dir, "cannot create output directory", e))?;
+        self.file_index += 1;
+        let name = crate::config::file_name(&self.config.prefix, now_ns(), self.file_index);
+        let path = dir.join(name);
+        let file = File::options()
+            .write(true)
+            .create_new(true)
+            .open(&path)
+            .map_err(|e| {
+                DaqError::io(
+                    &path,
+                    "cannot create recording file (does it already exist?)",
+                    e,
+                )
+            })?;
+        let len = Arc::new(AtomicU64::new(0));
+        let out = FileOut {
+            inner: BufWriter::with_capacity(1 << 20, file),
+            pos: 0,
+            len: len.clone(),
+            sync_on_flush: self.config.fsync == Fsync::Flush,
+        };
+        let compression = match self.config.compression {
+            crate::config::Compression::Zstd => Some(mcap::Compression::Zstd),
+            crate::config::Compression::None => None,
+        };
+        let options = mcap::WriteOptions::new()
+            .profile(layout::PROFILE)
+            .library(concat!("bellows ", env!("CARGO_PKG_VERSION")))
+            .compression(compression)
+            .compression_level(self.config.zstd_level)
+            .compression_threads(0)
+            .chunk_size(Some(self.config.chunk_bytes));
+        let mut mcap = options.create(out).map_err(mcap_err(&path, "create"))?;
+        let frame_schema = mcap
+            .add_schema(
+                layout::FRAME_SCHEMA,
+                layout::ENCODING,
+                &layout::frame_schema(),
+            )
+            .map_err(mcap_err(&path, "add schema"))?;
+        let event_schema = mcap
+            .add_schema(
+                layout::EVENT_SCHEMA,
+                layout::ENCODING,
+                &layout::event_schema(),
+            )
+            .map_err(mcap_err(&path, "add schema"))?;
+        let events_channel = mcap
+            .add_channel(
+                event_schema,
+                layout::EVENTS_TOPIC,
+                layout::ENCODING,
+                &BTreeMap::new(),
+            )
+            .map_err(mcap_err(&path, "add channel"))?;
+        let mut metadata = self.header.metadata.clone();
+        metadata.insert("file_index".into(), self.file_index.to_string());
+        mcap.write_metadata(&mcap::records::Metadata {
+            name: layout::TEST_RUN_METADATA.into(),
+            metadata,
+        })
+        .map_err(mcap_err(&path, "write metadata"))?;
+        let t = now_ns();
+        for (name, media_type, data) in &self.header.attachments {
+            mcap.attach(&mcap::Attachment {
+                log_time: t,
+                create_time: t,
+                name: name.clone(),
+                media_type: media_type.clone(),
+                data: Cow::Borrowed(data),
+            })
+            .map_err(mcap_err(&path, "attach"))?;
+        }
+        tracing::info!(file = %path.display(), "recording to new file");
+        {
+            let mut w = lock(&self.status.writer);
+            w.current_file = Some(path.clone());
+            w.current_file_bytes = 0;
+            w.files.push(path.clone());
+        }
+        self.file = Some(OpenFile {
+            mcap,
+            path,
+            opened: Instant::now(),
+            frame_schema,
+            events_channel,
+            channels: Vec::new(),
+            sequence: 0,
+            len,
+        });
+        if let Some(e) = first_event {
+            self.write_event(&e)?;
+        }
+        Ok(())
+    }
+
+    fn channel(&mut self, bus: BusId) -> Result<u16> {
+        let f = self.file.as_mut().expect("a file is open while writing");
+        let i = bus as usize;
+        if let Some(Some(c)) = f.channels.get(i) {
+            return Ok(*c);
+        }
+        let stats = self.status.bus(bus);
+        let name = stats
+            .as_ref()
+            .map(|s| s.name.clone())
+            .unwrap_or_else(|| format!("bus{bus}"));
+        let mut meta = BTreeMap::new();
+        meta.insert("bus".to_string(), name.clone());
+        if let Some(s) = &stats {
+            meta.insert("source".to_string(), s.source.clone());
+        }
+        let c = f
+            .mcap
+            .add_channel(
+                f.frame_schema,
+                &layout::frames_topic(&name),
+                layout::ENCODING,
+                &meta,
+            )
+            .map_err(mcap_err(&f.path, "add channel"))?;
+        if f.channels.len() <= i {
+            f.channels.resize(i + 1, None);
+        }
+        f.channels[i] = Some(c);
+        Ok(c)
+    }
+
+    fn write_frames(&mut self, bus: BusId, frames: &[Frame]) -> Result<()> {
+        if let Some(last) = frames.last() {
+            let first = self.data_clock_ns.is_none();
+            self.data_clock_ns = Some(
+                self.data_clock_ns
+                    .map_or(last.time_ns, |t| t.max(last.time_ns)),
+            );
+            if first && self.replay {
+                let t0 = frames[0].time_ns;
+                for mut e in std::mem::take(&mut self.pending) {
+                    e.time_ns = t0;
+                    self.write_event(&e)?;
+                }
+            }
+        }
+        let channel = self.channel(bus)?;
+        let f = self.file.as_mut().expect("a file is open while writing");
+        for fr in frames {
+            self.msg.set(fr);
+            self.msg.encode_into(&mut self.buf);
+            f.sequence = f.sequence.wrapping_add(1);
+            let header = MessageHeader {
+                channel_id: channel,
+                sequence: f.sequence,
+                log_time: fr.time_ns,
+                publish_time: fr.time_ns,
+            };
+            f.mcap
+                .write_to_known_channel(&header, &self.buf)
+                .map_err(mcap_err(&f.path, "write"))?;
+        }
+        if let Some(s) = self.status.bus(bus) {
+            s.written.fetch_add(frames.len() as u64, Relaxed);
+        }
+        Ok(())
+    }
+
+    fn write_event(&mut self, e: &Event) -> Result<()> {
+        let mut e = e.clone();
+        if self.replay {
+            match self.data_clock_ns {
+                Some(t) => e.time_ns = t,
+                None => {
+                    self.pending.push(e);
+                    return Ok(());
+                }
+            }
+        }
+        let e = &e;
+        let bus = e
+            .bus
+            .and_then(|b| self.status.bus(b))
+            .map(|s| s.name.clone())
+            .unwrap_or_default();
+        let msg = EventMsg {
+            kind: e.kind.clone(),
+            bus,
+            text: e.text.clone(),
+            count: e.count,
+        };
+        let data = prost::Message::encode_to_vec(&msg);
+        let f = self.file.as_mut().expect("a file is open while writing");
+        f.sequence = f.sequence.wrapping_add(1);
+        let header = MessageHeader {
+            channel_id: f.events_channel,
+            sequence: f.sequence,
+            log_time: e.time_ns,
+            publish_time: e.time_ns,
+        };
+        f.mcap
+            .write_to_known_channel(&header, &data)
+            .map_err(mcap_err(&f.path, "write event"))?;
+        tracing::info!(kind = %e.kind, text = %e.text, count = e.count, "event");
+        Ok(())
+    }
+
+    /// Close the current file cleanly: finish the summary, flush and fsync.
+    fn close(&mut self) -> Result<()> {
+        let Some(mut f) = self.file.take() else {
+            return Ok(());
+        };
+        f.mcap.finish().map_err(mcap_err(&f.path, "finish"))?;
+        let out = f.mcap.into_inner();
+        let mut inner = out.inner;
+        inner
+            .flush()
+            .map_err(|e| DaqError::io(&f.path, "cannot flush", e))?;
+        if self.config.fsync != Fsync::None {
+            inner
+                .get_ref()
+                .sync_all()
+                .map_err(|e| DaqError::io(&f.path, "cannot fsync", e))?;
+        }
+        lock(&self.status.writer).current_file = None;
+        Ok(())
+    }
+
+    /// End the open chunk so everything so far is readable after a crash.
+    fn flush(&mut self) -> Result<()> {
+        if let Some(f) = self.file.as_mut() {
+            f.mcap.flush().map_err(mcap_err(&f.path, "flush"))?;
+        }
+        Ok(())
+    }
+
+    fn rotate(&mut self, reason: &str) -> Result<()> {
+        let old = self.file.as_ref().map(|f| f.path.clone());
+        let next_index = self.file_index + 1;
+        self.write_event(&Event {
+            time_ns: now_ns(),
+            kind: "split".into(),
+            bus: None,
+            text: format!("{reason}: continues in file {next_index}"),
+            count: 0,
+        })?;
+        self.close()?;
+        let text = format!(
+            "{reason}: continued from {}",
+            old.map(|p| p.display().to_string()).unwrap_or_default()
+        );
+        self.open(Some(Event {
+            time_ns: now_ns(),
+            kind: "split".into(),
+            bus: None,
+            text,
+            count: 0,
+        }))
+    }
+
+    fn needs_rotation(&self) -> Option<&'static str> {
+        let f = self.file.as_ref()?;
+        let bytes = f.mcap_len();
+        if self.config.rotate_bytes.is_some_and(|max| bytes >= max) {
+            return Some("rotation by size");
+        }
+        if self
+            .config
+            .rotate_duration()
+            .is_some_and(|max| f.opened.elapsed() >= max)
+        {
+            return Some("rotation by duration");
+        }
+        None
+    }
+
+    /// Once per tick: frame rates, file size, and events for new drops.
+    fn tick(&mut self, dt: Duration, last_written: &mut Vec<u64>) -> Result<()> {
+        let buses = self.status.buses();
+        if self.reported.len() < buses.len() {
+            self.reported.resize(buses.len(), (0, 0));
+            last_written.resize(buses.len(), 0);
+        }
+        let mut events = Vec::new();
+        for (i, b) in buses.iter().enumerate() {
+            let frames = b.frames.load(Relaxed);
+            let rate = (frames - last_written[i].min(frames)) as f64 / dt.as_secs_f64().max(1e-9);
+            b.rate_bits.store(rate.to_bits(), Relaxed);
+            last_written[i] = frames;
+            let (dropped, lost) = (b.dropped.load(Relaxed), b.lost_upstream.load(Relaxed));
+            let (rd, rl) = self.reported[i];
+            if dropped > rd {
+                events.push(Event {
+                    time_ns: now_ns(),
+                    kind: "drops".into(),
+                    bus: Some(i as BusId),
+                    text: format!(
+                        "{} frames dropped: the writer fell behind (total {dropped})",
+                        dropped - rd
+                    ),
+                    count: dropped - rd,
+                });
+            }
+            if lost > rl {
+                events.push(Event {
+                    time_ns: now_ns(),
+                    kind: "kernel_drops".into(),
+                    bus: Some(i as BusId),
+                    text: format!(
+                        "{} frames lost in the socket receive queue (total {lost})",
+                        lost - rl
+                    ),
+                    count: lost - rl,
+                });
+            }
+            self.reported[i] = (dropped, lost);
+        }
+        for e in events {
+            tracing::warn!(text = %e.text, "frames lost");
+            self.write_event(&e)?;
+        }
+        if let Some(f) = &self.file {
+            lock(&self.status.writer).current_file_bytes = f.mcap_len();
+        }
+        Ok(())
+    }
+
+    /// Count frames that could not be written after a failure, so nothing is lost silently.
+    fn count_unwritten(&self, msg: &WriterMsg) {
+        if let WriterMsg::Frames { bus, frames } = msg {
+            if let Some(s) = self.status.bus(*bus) {
+                s.dropped.fetch_add(frames.len() as u64, Relaxed);
+            }
+        }
+    }
+
+    fn fail(&mut self, e: &DaqError) {
+        tracing::error!(
+            "{e}; recording stopped, the file so far stays recoverable with `bellows recover`"
+        );
+        lock(&self.status.writer).error = Some(e.to_string());
+        self.failed = true;
+        // Leave the file as it is: everything up to the last flush is intact and
+        // recoverable. Finishing would append to a file that just failed to write.
+        if let Some(f) = self.file.take() {
+            drop(f.mcap.into_inner());
+        }
+    }
+
+    /// The writer thread's body. Returns the first write error, after having counted
+    /// everything it could not write as dropped.
+    pub fn run(mut self, rx: Receiver<WriterMsg>, start: Event) -> Result<()> {
+        if let Err(e) = self.open(Some(start)) {
+            lock(&self.status.writer).error = Some(e.to_string());
+            return Err(e);
+        }
+        let interval = self.config.flush_interval();
+        let mut next_flush = Instant::now() + interval;
+        let mut last_tick = Instant::now();
+        let mut last_frames = Vec::new();
+        let mut first_error = None;
+        loop {
+            let wait = next_flush.saturating_duration_since(Instant::now());
+            let msg = match rx.recv_timeout(wait) {
+                Ok(m) => Some(m),
+                Err(RecvTimeoutError::Timeout) => None,
+                Err(RecvTimeoutError::Disconnected) => Some(WriterMsg::Stop),
+            };
+            if self.failed {
+                match msg {
+                    Some(WriterMsg::Stop) => break,
+                    Some(m) => self.count_unwritten(&m),
+                    None => {}
+                }
+                next_flush = Instant::now() + interval;
+                continue;
+            }
+            let result = match msg {
+                Some(WriterMsg::Frames { bus, frames }) => {
+                    self.write_frames(bus, &frames).or_else(|e| {
+                        self.count_unwritten(&WriterMsg::Frames { bus, frames });
+                        Err(e)
+                    })
+                }
+                Some(WriterMsg::Event(e)) => self.write_event(&e),
+                Some(WriterMsg::Split) => self.rotate("split requested"),
+                Some(WriterMsg::Stop) => {
+                    if self.data_clock_ns.is_none() {
+                        // A replay that delivered nothing: its events keep wall-clock time.
+                        self.replay = false;
+                        for e in std::mem::take(&mut self.pending) {
+                            if let Err(err) = self.write_event(&e) {
+                                tracing::error!("{err}");
+                            }
+                        }
+                    }
+                    let r = self.write_event(&Event {
+                        time_ns: now_ns(),
+                        kind: "stop".into(),
+                        bus: None,
+                        text: "recording stopped".into(),
+                        count: 0,
+                    });
+                    let r = r.and_then(|_| {
+                        let dt = last_tick.elapsed();
+                        self.tick(dt, &mut last_frames)
+                    });
+                    let r = r.and_then(|_| self.close());
+                    if let Err(e) = r {
+                        self.fail(&e);
+                        first_error.get_or_insert(e);
+                    }
+                    break;
+                }
+                None => Ok(()),
+            };
+            let result = result.and_then(|_| {
+                if Instant::now() >= next_flush {
+                    let dt = last_tick.elapsed();
+                    last_tick = Instant::now();
+                    next_flush = Instant::now() + interval;
+                    self.tick(dt, &mut last_frames)?;
+                    self.flush()?;
+                }
+                match self.needs_rotation() {
+                    Some(reason) => self.rotate(reason),
+                    None => Ok(()),
+                }
+            });
+            if let Err(e) = result {
+                self.fail(&e);
+                first_error.get_or_insert(e);
+            }
+        }
+        match first_error {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+}
+
+impl OpenFile {
+    /// Size of the file once the buffer is flushed.
+    fn mcap_len(&self) -> u64 {
+        self.len.load(Relaxed)
+    }
+}

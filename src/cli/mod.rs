@@ -1,0 +1,244 @@
+//! Argument definitions and the dispatch to library `run` functions.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+use daq::config::{BusConfig, RecorderConfig, parse_source_spec};
+use daq::control::{self, Request};
+
+#[derive(Parser, Debug)]
+#[command(name = "bellows", version, about = "Air-suspension test rigs: record CAN into MCAP, identify air springs, validate models", long_about = None)]
+pub struct Cli {
+    /// Only print warnings and errors on stderr (BELLOWS_LOG overrides, e.g. BELLOWS_LOG=debug).
+    #[arg(short, long, global = true)]
+    pub quiet: bool,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Record CAN buses into MCAP files (runs in the foreground; SIGINT/SIGTERM finish the file).
+    Record(RecordArgs),
+    /// Talk to a running recorder.
+    Ctl(CtlArgs),
+    /// Describe an MCAP recording: channels, counts, time range, metadata, completeness.
+    Info {
+        file: PathBuf,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Rebuild a truncated recording (what a crash leaves) into a complete, indexed file.
+    Recover {
+        input: PathBuf,
+        output: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print the raw frames of a recording as candump log lines.
+    Dump {
+        file: PathBuf,
+        /// Only this bus.
+        #[arg(long)]
+        bus: Option<String>,
+    },
+    /// Run the whole job on built-in data and write everything to one folder.
+    Demo {
+        /// Output folder.
+        #[arg(long, default_value = "bellows-demo")]
+        out: PathBuf,
+    },
+}
+
+#[derive(Args, Debug)]
+pub struct RecordArgs {
+    /// Recorder config (TOML); see docs/RECORDING.md.
+    #[arg(long, short)]
+    pub config: Option<PathBuf>,
+    /// A source without a config file: socketcan:IFACE, socketcand:HOST[:PORT]/BUS or candump:FILE. Repeatable.
+    #[arg(long = "source", short = 's')]
+    pub sources: Vec<String>,
+    /// Replay candump sources at the pace of their timestamps.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Output directory (overrides the config).
+    #[arg(long, short)]
+    pub out: Option<PathBuf>,
+    /// File name prefix (overrides the config).
+    #[arg(long)]
+    pub prefix: Option<String>,
+    /// Flush interval in ms: the most a crash can lose (default 1000).
+    #[arg(long)]
+    pub flush_ms: Option<u64>,
+    /// Rotate files at this size in MB.
+    #[arg(long)]
+    pub rotate_mb: Option<u64>,
+    /// Rotate files after this many seconds.
+    #[arg(long)]
+    pub rotate_s: Option<f64>,
+    /// Control socket path (overrides the config).
+    #[arg(long)]
+    pub socket: Option<PathBuf>,
+    /// Do not open the control socket.
+    #[arg(long)]
+    pub no_control: bool,
+    /// Test-run metadata KEY=VALUE (rig, specimen, operator or any key). Repeatable.
+    #[arg(long = "meta", short = 'm')]
+    pub meta: Vec<String>,
+    /// Print the run summary as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct CtlArgs {
+    /// The recorder's control socket (default as `bellows record` uses).
+    #[arg(long, global = true)]
+    pub socket: Option<PathBuf>,
+    #[command(subcommand)]
+    pub command: CtlCommand,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum CtlCommand {
+    /// Per bus: frames, frames/s, errors, drops, last frame; the current file and its size.
+    Status {
+        #[arg(long)]
+        json: bool,
+    },
+    /// Put an operator mark into the recording.
+    Mark { text: String },
+    /// Close the current file and continue in a new one.
+    Split,
+    /// Stop recording and close the file.
+    Stop,
+}
+
+pub fn run(cli: Cli) -> Result<ExitCode> {
+    match cli.command {
+        Command::Record(a) => record(a),
+        Command::Ctl(a) => ctl(a),
+        Command::Info { file, json } => {
+            let info = daq::inspect::info(&file)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&info)?);
+            } else {
+                print!("{}", crate::cli::report::info_text(&info));
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Recover {
+            input,
+            output,
+            json,
+        } => {
+            let r = daq::inspect::recover(&input, &output)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                print!("{}", report::recover_text(&r));
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Dump { file, bus } => {
+            daq::inspect::dump_candump(&file, bus.as_deref(), &mut std::io::stdout().lock())?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Demo { out } => crate::cli::demo::run(&out),
+    }
+}
+
+fn record(a: RecordArgs) -> Result<ExitCode> {
+    let mut config = match &a.config {
+        Some(path) => RecorderConfig::load(path)?,
+        None => RecorderConfig::default(),
+    };
+    for spec in &a.sources {
+        config.buses.push(parse_source_spec(spec, a.realtime)?);
+    }
+    if a.realtime {
+        for b in &mut config.buses {
+            if let BusConfig::Candump(c) = b {
+                c.realtime = true;
+            }
+        }
+    }
+    if let Some(o) = a.out {
+        config.output.dir = o;
+    }
+    if let Some(p) = a.prefix {
+        config.output.prefix = p;
+    }
+    if let Some(f) = a.flush_ms {
+        config.output.flush_interval_ms = f;
+    }
+    if let Some(m) = a.rotate_mb {
+        config.output.rotate_bytes = Some(m * 1_000_000);
+    }
+    if a.rotate_s.is_some() {
+        config.output.rotate_seconds = a.rotate_s;
+    }
+    if let Some(s) = a.socket {
+        config.control.socket = Some(s);
+    }
+    if a.no_control {
+        config.control.disabled = true;
+    }
+    for kv in &a.meta {
+        let (k, v) = kv
+            .split_once('=')
+            .with_context(|| format!("--meta `{kv}` is not KEY=VALUE"))?;
+        config
+            .metadata
+            .extra
+            .insert(k.to_string(), daq::config::meta_value(v));
+    }
+    config.validate(
+        a.config
+            .as_deref()
+            .unwrap_or(std::path::Path::new("command line")),
+    )?;
+
+    let shutdown = daq::Shutdown::new();
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, shutdown.flag())
+            .context("cannot install signal handler")?;
+    }
+    let summary = daq::run(config, shutdown)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        eprint!("{}", report::summary_text(&summary));
+    }
+    if let Some(e) = &summary.writer_error {
+        bail!("recording stopped early: {e}");
+    }
+    Ok(if summary.source_errors.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(2)
+    })
+}
+
+fn ctl(a: CtlArgs) -> Result<ExitCode> {
+    let path = a.socket.unwrap_or_else(control::default_socket_path);
+    let (req, json) = match a.command {
+        CtlCommand::Status { json } => (Request::Status, json),
+        CtlCommand::Mark { text } => (Request::Mark { text }, false),
+        CtlCommand::Split => (Request::Split, false),
+        CtlCommand::Stop => (Request::Stop, false),
+    };
+    let reply = control::request(&path, &req)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&reply)?);
+    } else if req == Request::Status {
+        print!("{}", report::status_text(&reply));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub mod demo;
+pub mod report;

@@ -1,0 +1,154 @@
+//! Human-readable text for the CLI's outputs (the `--json` forms are the structs).
+
+use std::fmt::Write;
+
+use daq::inspect::{FileInfo, RecoverReport};
+use daq::recorder::RunSummary;
+
+fn time(ns: Option<u64>) -> String {
+    match ns {
+        Some(ns) => format!("{}.{:09}", ns / 1_000_000_000, ns % 1_000_000_000),
+        None => "-".into(),
+    }
+}
+
+pub fn info_text(i: &FileInfo) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "file:       {}", i.path.display());
+    let _ = writeln!(s, "size:       {} bytes", i.bytes);
+    match &i.stopped {
+        None => {
+            let _ = writeln!(s, "complete:   yes");
+        }
+        Some(st) => {
+            let _ = writeln!(
+                s,
+                "complete:   NO: readable up to byte {} ({}); run `bellows recover {} OUT.mcap`",
+                st.offset,
+                st.reason,
+                i.path.display()
+            );
+        }
+    }
+    let _ = writeln!(s, "messages:   {}", i.messages);
+    let _ = writeln!(
+        s,
+        "time:       {} .. {} ({:.3} s)",
+        time(i.start_ns),
+        time(i.end_ns),
+        i.duration_s
+    );
+    let _ = writeln!(s, "channels:");
+    for c in &i.channels {
+        let _ = writeln!(
+            s,
+            "  {:>3} {:<32} {:>10} msgs  {} ({})",
+            c.id, c.topic, c.messages, c.schema, c.message_encoding
+        );
+    }
+    for (name, m) in &i.metadata {
+        let _ = writeln!(s, "metadata {name}:");
+        for (k, v) in m {
+            let _ = writeln!(s, "  {k} = {v}");
+        }
+    }
+    if !i.attachments.is_empty() {
+        let _ = writeln!(s, "attachments:");
+        for a in &i.attachments {
+            let _ = writeln!(s, "  {} ({}, {} bytes)", a.name, a.media_type, a.bytes);
+        }
+    }
+    s
+}
+
+pub fn recover_text(r: &RecoverReport) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "recovered {} messages from {} into {}",
+        r.messages,
+        r.input.display(),
+        r.output.display()
+    );
+    for (t, n) in &r.per_topic {
+        let _ = writeln!(s, "  {t:<32} {n:>10}");
+    }
+    let _ = writeln!(s, "time range: {} .. {}", time(r.start_ns), time(r.end_ns));
+    match &r.stopped {
+        None => {
+            let _ = writeln!(s, "the input was complete; nothing was lost");
+        }
+        Some(st) => {
+            let _ = writeln!(
+                s,
+                "lost: the last {} bytes (from byte {}: {})",
+                r.bytes_lost, st.offset, st.reason
+            );
+        }
+    }
+    s
+}
+
+pub fn summary_text(r: &RunSummary) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "recorded for {:.1} s into {} file(s):",
+        r.duration_s,
+        r.files.len()
+    );
+    for f in &r.files {
+        let _ = writeln!(s, "  {}", f.display());
+    }
+    for b in &r.buses {
+        let _ = writeln!(
+            s,
+            "  bus {:<12} {:>10} frames, {:>8} written, {} error frames, {} dropped, {} lost in kernel  [{}]",
+            b.name, b.frames, b.written, b.error_frames, b.dropped, b.lost_upstream, b.source
+        );
+    }
+    for e in &r.source_errors {
+        let _ = writeln!(s, "source error: {e}");
+    }
+    if let Some(e) = &r.writer_error {
+        let _ = writeln!(s, "writer error: {e}");
+    }
+    s
+}
+
+pub fn status_text(v: &serde_json::Value) -> String {
+    let mut s = String::new();
+    let w = &v["writer"];
+    let _ = writeln!(
+        s,
+        "uptime {:.1} s; file {} ({} bytes); {} file(s) so far",
+        v["uptime_s"].as_f64().unwrap_or(0.0),
+        w["current_file"].as_str().unwrap_or("-"),
+        w["current_file_bytes"],
+        w["files"].as_array().map_or(0, |a| a.len())
+    );
+    if let Some(e) = w["error"].as_str() {
+        let _ = writeln!(s, "WRITER ERROR: {e}");
+    }
+    let _ = writeln!(
+        s,
+        "{:<12} {:>12} {:>10} {:>8} {:>8} {:>8}  {:<20} state",
+        "bus", "frames", "frames/s", "errors", "dropped", "kernel", "last frame"
+    );
+    for b in v["buses"].as_array().into_iter().flatten() {
+        let last = b["last_frame_ns"].as_u64().unwrap_or(0);
+        let _ = writeln!(
+            s,
+            "{:<12} {:>12} {:>10.1} {:>8} {:>8} {:>8}  {:<20} {}",
+            b["name"].as_str().unwrap_or(""),
+            b["frames"],
+            b["frames_per_s"].as_f64().unwrap_or(0.0),
+            b["error_frames"],
+            b["dropped"],
+            b["lost_upstream"],
+            time((last > 0).then_some(last)),
+            b["state"].as_str().unwrap_or("")
+        );
+    }
+    s
+}
