@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# Installs what Bellows' tests and demo need on a fresh Debian machine:
+#  - apt: qemu (the real-SocketCAN VM test), busybox-static and cpio (its initramfs),
+#    can-utils (cangen/candump inside the VM), iproute2 (`ip link add ... type vcan`);
+#  - a Debian kernel package with the CAN modules, unpacked under .cache/vm/;
+#  - a Python venv in .venv with the official MCAP reader and python-can, the
+#    independent peers the interop tests compare against.
+# Safe to re-run: each step is skipped when already done.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+SUDO=""
+[ "$(id -u)" -eq 0 ] || SUDO="sudo"
+
+need_apt=()
+for pair in qemu-system-x86_64:qemu-system-x86 busybox:busybox-static cpio:cpio cangen:can-utils ip:iproute2 python3:python3; do
+  command -v "${pair%%:*}" >/dev/null 2>&1 || need_apt+=("${pair#*:}")
+done
+python3 -c 'import venv, ensurepip' 2>/dev/null || need_apt+=(python3-venv)
+if [ ${#need_apt[@]} -gt 0 ]; then
+  echo "setup: apt-get install ${need_apt[*]}"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${need_apt[@]}" >/dev/null
+fi
+
+# The kernel for the VM test: exactly the package linux-image-amd64 depends on (a
+# wildcard would fetch every version).
+mkdir -p .cache/vm
+if ! ls .cache/vm/kernel/boot/vmlinuz-* >/dev/null 2>&1; then
+  [ -n "$(apt-cache depends linux-image-amd64 2>/dev/null)" ] || $SUDO apt-get update -qq
+  pkg=$(apt-cache depends linux-image-amd64 | awk '/Depends: linux-image-[0-9]/ {print $2; exit}')
+  [ -n "$pkg" ] || { echo "setup: cannot find the kernel package linux-image-amd64 depends on" >&2; exit 1; }
+  echo "setup: fetching $pkg"
+  (cd .cache/vm && rm -f linux-image-*.deb && apt-get download "$pkg" >/dev/null && dpkg -x linux-image-*.deb kernel && rm -f linux-image-*.deb)
+fi
+
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c 'import mcap, mcap_protobuf, can' 2>/dev/null; then
+  echo "setup: python venv with mcap, mcap-protobuf-support, python-can"
+  python3 -m venv .venv
+  .venv/bin/pip install -q --disable-pip-version-check -r tests/interop/requirements.txt
+fi
+echo "setup: done"

@@ -1,0 +1,114 @@
+//! Helpers shared by the end-to-end tests: run the real `bellows` binary, generate
+//! reference traffic, and read recordings back through the official Python reader.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use datasets::traffic::{GenFrame, Plan};
+
+pub fn bellows() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_bellows"));
+    c.env("BELLOWS_LOG", "warn");
+    c
+}
+
+pub fn run_ok(cmd: &mut Command) -> Output {
+    let out = cmd.output().expect("bellows runs");
+    assert!(
+        out.status.success(),
+        "{cmd:?} failed: {}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// The venv that scripts/setup.sh creates; the interop tests need it.
+pub fn python() -> PathBuf {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
+    assert!(
+        p.exists(),
+        "{} is missing: run scripts/setup.sh first (it installs the official MCAP reader the interop tests compare against)",
+        p.display()
+    );
+    p
+}
+
+/// What the official Python reader sees in a recording (tests/interop/read_mcap.py).
+pub fn read_with_python(mcap: &Path) -> serde_json::Value {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/read_mcap.py");
+    let out = Command::new(python())
+        .arg(script)
+        .arg(mcap)
+        .output()
+        .expect("python runs");
+    assert!(
+        out.status.success(),
+        "python mcap reader failed on {}:\n{}",
+        mcap.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("reader prints JSON")
+}
+
+pub fn write_log(plan: &Plan, path: &Path) -> u64 {
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+    let n = plan.write_candump(&mut f).unwrap();
+    std::io::Write::flush(&mut f).unwrap();
+    n
+}
+
+/// The only `.mcap` in `dir` (panics if there are several or none).
+pub fn single_mcap(dir: &Path) -> PathBuf {
+    let files = mcap_files(dir);
+    assert_eq!(
+        files.len(),
+        1,
+        "expected one recording in {}, found {files:?}",
+        dir.display()
+    );
+    files.into_iter().next().unwrap()
+}
+
+pub fn mcap_files(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .collect();
+    v.sort();
+    v
+}
+
+/// A generated frame as the Python reader reports it:
+/// [log_time, id, extended, rtr, error, fd, brs, esi, dlc, DATA].
+pub fn expected_row(f: &GenFrame) -> serde_json::Value {
+    let hex: String = f.data.iter().map(|b| format!("{b:02X}")).collect();
+    serde_json::json!([
+        f.time_ns / 1000 * 1000,
+        f.id,
+        f.extended,
+        false,
+        false,
+        false,
+        false,
+        false,
+        8,
+        hex
+    ])
+}
+
+/// Frames decoded by Rust from every file in `dir`, in file order, as (bus, frame).
+pub fn frames_in(dir: &Path) -> Vec<(String, daq::Frame)> {
+    let mut out = Vec::new();
+    for f in mcap_files(dir) {
+        let mut text = Vec::new();
+        daq::inspect::dump_candump(&f, None, &mut text).unwrap();
+        for line in String::from_utf8(text).unwrap().lines() {
+            let l = daq::source::candump::parse_line(line).unwrap().unwrap();
+            out.push((l.interface.to_string(), l.frame));
+        }
+    }
+    out
+}

@@ -1,0 +1,38 @@
+"""Read a Bellows recording with the official MCAP reader and its protobuf decoder.
+
+Prints one JSON object: per topic the message count, the decoded frames (as
+candump-style tuples) for /can/*/frames, events, metadata and attachments. The Rust
+test compares this with what it sent. Nothing here comes from Bellows: schemas are
+taken from the file and decoded by google.protobuf.
+"""
+import json
+import sys
+
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+
+def main(path):
+    out = {"topics": {}, "frames": {}, "events": [], "metadata": {}, "attachments": [], "schemas": {}}
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        out["has_summary"] = summary is not None
+        for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
+            out["topics"][channel.topic] = out["topics"].get(channel.topic, 0) + 1
+            out["schemas"][channel.topic] = [schema.name, schema.encoding, channel.message_encoding]
+            if channel.topic.startswith("/can/"):
+                out["frames"].setdefault(channel.topic, []).append(
+                    [message.log_time, decoded.id, decoded.extended, decoded.rtr, decoded.error,
+                     decoded.fd, decoded.brs, decoded.esi, decoded.dlc, decoded.data.hex().upper()])
+            elif channel.topic == "/bellows/events":
+                out["events"].append([message.log_time, decoded.kind, decoded.bus, decoded.text, decoded.count])
+        for m in reader.iter_metadata():
+            out["metadata"][m.name] = dict(m.metadata)
+        for a in reader.iter_attachments():
+            out["attachments"].append([a.name, a.media_type, len(a.data)])
+    json.dump(out, sys.stdout)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1])

@@ -1,0 +1,270 @@
+//! Recording a candump log and reading it back with the official Python MCAP reader.
+
+mod common;
+
+use common::*;
+use datasets::traffic::{Plan, Stream};
+
+/// Two buses, standard and extended ids, 4 s: the file must hold every frame, and the
+/// official reader (mcap + mcap-protobuf-support, schema from the file) must decode
+/// each one to the bytes we generated, with the log's own timestamps as log_time.
+#[test]
+fn official_reader_decodes_every_frame_of_a_replay() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut plan = Plan::uniform(2, 2, 500.0, 4.0, 42);
+    plan.streams.push(Stream {
+        bus: 1,
+        id: 0x18FF_1234,
+        extended: true,
+        rate_hz: 250.0,
+    });
+    let log = dir.path().join("in.log");
+    let sent = write_log(&plan, &log);
+    let out = dir.path().join("rec");
+    run_ok(
+        bellows()
+            .args([
+                "record",
+                "--no-control",
+                "--meta",
+                "specimen=2B-12",
+                "--meta",
+                "initial_pressure_pa=500000",
+                "--out",
+            ])
+            .arg(&out)
+            .arg("--source")
+            .arg(format!("candump:{}", log.display())),
+    );
+
+    let file = single_mcap(&out);
+    let py = read_with_python(&file);
+    assert_eq!(py["has_summary"], true);
+    assert_eq!(py["topics"]["/can/can0/frames"], 4000);
+    assert_eq!(py["topics"]["/can/can1/frames"], 4000 + 1000);
+    assert_eq!(sent, 9000);
+    assert_eq!(
+        py["schemas"]["/can/can0/frames"],
+        serde_json::json!(["bellows.CanFrame", "protobuf", "protobuf"])
+    );
+    for (bus, topic) in [(0u8, "/can/can0/frames"), (1, "/can/can1/frames")] {
+        let want: Vec<_> = plan
+            .frames()
+            .filter(|f| f.bus == bus)
+            .map(|f| expected_row(&f))
+            .collect();
+        let got = py["frames"][topic].as_array().unwrap();
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(&want) {
+            assert_eq!(g, w);
+        }
+    }
+    // Metadata and attachments as the reader sees them.
+    let meta = &py["metadata"]["bellows.test_run"];
+    assert_eq!(meta["specimen"], "2B-12");
+    assert_eq!(meta["initial_pressure_pa"], "500000");
+    let attachments = py["attachments"].as_array().unwrap();
+    assert!(
+        attachments
+            .iter()
+            .any(|a| a[0] == "config.toml" && a[1] == "application/toml"),
+        "{attachments:?}"
+    );
+    // Events: start first, stop last, all on the log's timeline.
+    let events = py["events"].as_array().unwrap();
+    let kinds: Vec<_> = events.iter().map(|e| e[1].as_str().unwrap()).collect();
+    assert_eq!(kinds.first(), Some(&"start"));
+    assert_eq!(kinds.last(), Some(&"stop"));
+    assert!(kinds.contains(&"source_end"));
+    let first_frame = plan.frames().next().unwrap().time_ns;
+    assert!(
+        events
+            .iter()
+            .all(|e| e[0].as_u64().unwrap() >= first_frame / 1000 * 1000
+                && e[0].as_u64().unwrap() < first_frame + 5_000_000_000)
+    );
+}
+
+/// Every frame kind survives the trip: FD with BRS/ESI, RTR, raw DLC, error frames,
+/// direction suffixes. Compared field by field with what the official reader decodes.
+#[test]
+fn every_frame_kind_round_trips_through_the_official_reader() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("kinds.log");
+    let lines = [
+        "(1797206400.000001) can0 123#DEADBEEF R",
+        "(1797206400.000002) can0 1F334455#112233 T",
+        "(1797206400.000003) can0 123#R5",
+        "(1797206400.000004) can0 123#1122334455667788_E",
+        "(1797206400.000005) can0 123##3112233",
+        &format!("(1797206400.000006) can0 18FF0001##1{}", "A5".repeat(64)),
+        "(1797206400.000007) can0 20000080#0000000000000000",
+    ];
+    std::fs::write(&log, lines.join("\n") + "\n").unwrap();
+    let out = dir.path().join("rec");
+    run_ok(
+        bellows()
+            .args(["record", "--no-control", "--out"])
+            .arg(&out)
+            .arg("--source")
+            .arg(format!("candump:{}", log.display())),
+    );
+    let py = read_with_python(&single_mcap(&out));
+    let rows = py["frames"]["/can/can0/frames"].as_array().unwrap();
+    let t = |us: u64| 1_797_206_400_000_000_000u64 + us * 1000;
+    let want = serde_json::json!([
+        [
+            t(1),
+            0x123,
+            false,
+            false,
+            false,
+            false,
+            false,
+            false,
+            4,
+            "DEADBEEF"
+        ],
+        [
+            t(2),
+            0x1F334455,
+            true,
+            false,
+            false,
+            false,
+            false,
+            false,
+            3,
+            "112233"
+        ],
+        [t(3), 0x123, false, true, false, false, false, false, 5, ""],
+        [
+            t(4),
+            0x123,
+            false,
+            false,
+            false,
+            false,
+            false,
+            false,
+            14,
+            "1122334455667788"
+        ],
+        [
+            t(5),
+            0x123,
+            false,
+            false,
+            false,
+            true,
+            true,
+            true,
+            3,
+            "112233"
+        ],
+        [
+            t(6),
+            0x18FF0001,
+            true,
+            false,
+            false,
+            true,
+            true,
+            false,
+            15,
+            "A5".repeat(64)
+        ],
+        [
+            t(7),
+            0x80,
+            false,
+            false,
+            true,
+            false,
+            false,
+            false,
+            8,
+            "0000000000000000"
+        ],
+    ]);
+    assert_eq!(&serde_json::Value::Array(rows.clone()), &want);
+    // And `bellows dump` gives back the lines (without direction suffixes).
+    let dumped = run_ok(bellows().arg("dump").arg(single_mcap(&out))).stdout;
+    let expect: String = lines
+        .iter()
+        .map(|l| l.trim_end_matches(" R").trim_end_matches(" T").to_string() + "\n")
+        .collect();
+    assert_eq!(String::from_utf8(dumped).unwrap(), expect);
+}
+
+/// A malformed line stops that source with an error naming file and line; every frame
+/// before it is in a complete file.
+#[test]
+fn malformed_line_is_reported_with_its_line_and_nothing_before_it_is_lost() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("bad.log");
+    let plan = Plan::uniform(1, 1, 100.0, 1.0, 1);
+    let mut text = Vec::new();
+    plan.write_candump(&mut text).unwrap();
+    let mut text = String::from_utf8(text).unwrap();
+    text.push_str("(1797206401.000000) can0 123#XYZ\n(1797206401.000100) can0 123#00\n");
+    std::fs::write(&log, text).unwrap();
+    let out = dir.path().join("rec");
+    let o = bellows()
+        .args(["record", "--no-control", "--out"])
+        .arg(&out)
+        .arg("--source")
+        .arg(format!("candump:{}", log.display()))
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "a source error gives exit status 2"
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("bad.log:101") && err.contains("not a hex digit"),
+        "{err}"
+    );
+    let info = daq::inspect::info(&single_mcap(&out)).unwrap();
+    assert!(info.complete);
+    let frames: u64 = info
+        .channels
+        .iter()
+        .filter(|c| c.topic == "/can/can0/frames")
+        .map(|c| c.messages)
+        .sum();
+    assert_eq!(frames, 100);
+}
+
+/// Config errors: what, where (file and line), and the choices.
+#[test]
+fn unknown_bus_kind_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("rig.toml");
+    std::fs::write(
+        &cfg,
+        "[output]\ndir = \"x\"\n\n[[bus]]\nkind = \"canbus\"\ninterface = \"can0\"\n",
+    )
+    .unwrap();
+    let o = bellows()
+        .arg("record")
+        .arg("--config")
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("rig.toml")
+            && err.contains("line 5")
+            && err.contains("canbus")
+            && err.contains("socketcand"),
+        "{err}"
+    );
+    assert!(
+        !dir.path().join("x").exists(),
+        "nothing is created for a bad config"
+    );
+}
