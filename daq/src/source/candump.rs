@@ -5,7 +5,8 @@
 //!   error frame), `DATA` up to 8 bytes as hex pairs, optionally dot-separated, with an
 //!   optional `_D` raw DLC (9..F) after 8 bytes;
 //! - `ID#R` or `ID#Rd` a remote request with DLC d;
-//! - `ID##FDATA` CAN FD, `F` one hex digit of flags (1 = BRS, 2 = ESI), up to 64 bytes.
+//! - `ID##FDATA` CAN FD, `F` one hex digit of flags (1 = BRS, 2 = ESI, 4 = FDF, which
+//!   can-utils sets on every FD frame and older logs leave out), up to 64 bytes.
 //!
 //! The trailing ` R`/` T` is the direction that `candump -x` and python-can add.
 //! Replay keeps the log's own timestamps as `log_time`; `realtime` paces the replay by
@@ -188,7 +189,8 @@ pub fn format_line(f: &Frame, interface: &str, out: &mut String) {
         let _ = write!(out, "{:03X}#", f.id);
     }
     if f.is_fd() {
-        let _ = write!(out, "#{:X}", (f.is_brs() as u8) | ((f.is_esi() as u8) << 1));
+        // As can-utils writes it: BRS 1, ESI 2, and FDF 4 (set on every FD frame).
+        let _ = write!(out, "#{:X}", (f.is_brs() as u8) | ((f.is_esi() as u8) << 1) | 4);
     } else if f.is_rtr() {
         out.push('R');
         if f.dlc > 0 {
@@ -417,7 +419,7 @@ mod tests {
             "(1436509052.249713) can0 1F334455#112233\n",
             "(1436509052.249713) can0 123#R5\n",
             "(1436509052.249713) can0 123#1122334455667788_E\n",
-            "(1436509052.249713) can0 123##3112233\n",
+            "(1436509052.249713) can0 123##7112233\n",
             "(1436509052.249713) can0 20000080#0000000000000000\n",
         ];
         for l in lines {

@@ -116,6 +116,39 @@ pub fn now_ns() -> u64 {
         .unwrap_or(0)
 }
 
+/// An [`Output`] that keeps everything, for source unit tests.
+#[cfg(test)]
+#[derive(Debug, Default)]
+pub(crate) struct Collect {
+    pub buses: Vec<String>,
+    pub frames: Vec<(BusId, Frame)>,
+    pub lost: u64,
+    pub events: Vec<(String, String)>,
+}
+
+#[cfg(test)]
+impl Output for Collect {
+    fn open_bus(&mut self, name: &str) -> BusId {
+        match self.buses.iter().position(|b| b == name) {
+            Some(i) => i as BusId,
+            None => {
+                self.buses.push(name.into());
+                (self.buses.len() - 1) as BusId
+            }
+        }
+    }
+    fn frame(&mut self, bus: BusId, frame: &Frame) {
+        self.frames.push((bus, *frame));
+    }
+    fn lost_upstream(&mut self, _bus: BusId, count: u64) {
+        self.lost += count;
+    }
+    fn event(&mut self, kind: &str, _bus: Option<BusId>, text: &str, _count: u64) {
+        self.events.push((kind.into(), text.into()));
+    }
+    fn flush(&mut self) {}
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

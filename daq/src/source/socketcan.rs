@@ -418,6 +418,52 @@ mod tests {
         );
     }
 
+    /// The source's real read path (recvmsg, control messages, decoding, push) without
+    /// kernel CAN: one end of a Unix datagram pair becomes the `CanFdSocket`, the other
+    /// injects frames in the kernel's byte layout. Mocked: only the socket family; the
+    /// interface open, filters and kernel overflow counter need the VM test.
+    #[test]
+    fn reads_injected_frames_through_recvmsg() {
+        use std::os::fd::OwnedFd;
+        use std::os::unix::net::UnixDatagram;
+        let (tx, rx) = UnixDatagram::pair().unwrap();
+        let sock = CanFdSocket::from(OwnedFd::from(rx));
+        let mut src = SocketCanSource::with_socket(SocketCanConfig::new("vcan9"), sock);
+        let sent = [
+            raw_classic(0x123, &[1, 2, 3, 4], 0),
+            raw_classic(0x18FF_0001 | CAN_EFF_FLAG, &[9; 8], 15),
+            raw_fd(0x42, 0x03, &[0xAB; 64]),
+            raw_classic(CAN_ERR_FLAG | 0x04, &[0, 0x08, 0, 0, 0, 0, 0, 0], 0),
+            vec![0u8; 5], // not a CAN frame: reported, not fatal
+        ];
+        for d in &sent {
+            tx.send(d).unwrap();
+        }
+        let shutdown = Shutdown::new();
+        let stopper = {
+            let s = shutdown.clone();
+            std::thread::spawn(move || {
+                std::thread::sleep(Duration::from_millis(300));
+                s.request();
+            })
+        };
+        let before = now_ns();
+        let mut out = crate::source::Collect::default();
+        assert_eq!(src.run(&mut out, &shutdown).unwrap(), End::Shutdown);
+        stopper.join().unwrap();
+        assert_eq!(out.buses, ["vcan9"]);
+        let f: Vec<Frame> = out.frames.iter().map(|(_, f)| *f).collect();
+        assert_eq!(f.len(), 4);
+        assert_eq!((f[0].id, f[0].payload()), (0x123, &[1u8, 2, 3, 4][..]));
+        assert_eq!((f[1].id, f[1].dlc, f[1].is_extended()), (0x18FF_0001, 15, true));
+        assert_eq!((f[2].len, f[2].is_brs(), f[2].is_esi()), (64, true, true));
+        assert!(f[3].is_error());
+        // Stamped on receipt by the kernel (SO_TIMESTAMPNS) or, failing that, by us.
+        assert!(f.iter().all(|x| x.time_ns >= before - 1_000_000_000 && x.time_ns <= now_ns()));
+        assert_eq!(out.events.len(), 1);
+        assert!(out.events[0].1.contains("5-byte read"), "{:?}", out.events);
+    }
+
     #[test]
     fn filters_keep_formats_apart() {
         assert_eq!(parse_filter("123:7FF"), Ok((0x123, 0x7FF | CAN_EFF_FLAG)));

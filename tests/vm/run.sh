@@ -1,0 +1,89 @@
+#!/usr/bin/env bash
+# Real SocketCAN, end to end: boots the Debian kernel fetched by scripts/setup.sh in
+# qemu (TCG; KVM hangs on these machines), with an initramfs holding busybox, the CAN
+# modules, iproute2, can-utils and the bellows binary. Inside, on vcan0 (classic) and
+# vcan1 (CAN FD), cangen sends known traffic while both `bellows record` and
+# `candump -L` listen; every frame bellows recorded is compared with candump's,
+# timestamps included (both read the same kernel receive time).
+#
+# Usage: tests/vm/run.sh BELLOWS_BINARY   Prints "BELLOWS-VM: PASS ..." on success.
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+root=$(cd "$here/../.." && pwd)
+bin=${1:?usage: run.sh BELLOWS_BINARY}
+kdir="$root/.cache/vm/kernel"
+vmlinuz=$(ls "$kdir"/boot/vmlinuz-* 2>/dev/null | head -1)
+[ -n "$vmlinuz" ] || { echo "no kernel in $kdir: run scripts/setup.sh" >&2; exit 1; }
+kver=$(basename "$vmlinuz" | sed 's/^vmlinuz-//')
+mods="$kdir/lib/modules/$kver/kernel"
+
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+init="$work/root"
+mkdir -p "$init"/{bin,sbin,proc,sys,dev,tmp,mod,rec}
+cp /usr/bin/busybox "$init/bin/busybox"
+for m in net/can/can.ko net/can/can-raw.ko drivers/net/can/dev/can-dev.ko drivers/net/can/vcan.ko; do
+  cp "$mods/$m" "$init/mod/"
+done
+copy_with_libs() {
+  local exe=$1 dest=$2
+  mkdir -p "$init$(dirname "$dest")"
+  cp "$exe" "$init$dest"
+  ldd "$exe" | awk '/=> \// {print $3} /^\s*\/lib/ {print $1}' | while read -r lib; do
+    mkdir -p "$init$(dirname "$lib")"
+    cp -L "$lib" "$init$lib"
+  done
+}
+copy_with_libs "$bin" /bin/bellows
+copy_with_libs "$(command -v ip)" /sbin/ip
+copy_with_libs "$(command -v cangen)" /bin/cangen
+copy_with_libs "$(command -v candump)" /bin/candump
+# The dynamic loader itself.
+mkdir -p "$init/lib64" && cp -L /lib64/ld-linux-x86-64.so.2 "$init/lib64/"
+
+cat > "$init/init" <<'INIT'
+#!/bin/busybox sh
+/bin/busybox --install -s /bin
+mount -t proc proc /proc; mount -t sysfs sys /sys; mount -t devtmpfs dev /dev
+for m in can can-raw can-dev vcan; do insmod /mod/$m.ko || echo "BELLOWS-VM: FAIL insmod $m"; done
+ip link add dev vcan0 type vcan && ip link set up vcan0
+ip link add dev vcan1 type vcan && ip link set vcan1 mtu 72 && ip link set up vcan1
+export BELLOWS_LOG=warn
+bellows record --source socketcan:vcan0 --source socketcan:vcan1 --out /rec --prefix vm --socket /tmp/ctl.sock --flush-ms 200 > /tmp/summary.json --json 2>/tmp/record.err &
+rec=$!
+i=0; while [ ! -S /tmp/ctl.sock ] && [ $i -lt 100 ]; do sleep 0.1; i=$((i+1)); done
+candump -L vcan0 vcan1 > /tmp/ref.log &
+dump=$!
+sleep 0.5
+# Known traffic: incrementing payloads on classic CAN; extended FD frames with BRS and
+# random lengths; remote requests.
+cangen vcan0 -g 0 -I 123 -L 8 -D i -n 3000 -p 10 &
+g0=$!
+cangen vcan1 -g 0 -e -f -b -n 1000 -p 10 &
+g1=$!
+cangen vcan0 -g 1 -R -I 7FF -n 100 -p 10
+wait $g0 $g1
+sleep 1
+bellows ctl --socket /tmp/ctl.sock status --json > /tmp/status.json
+bellows ctl --socket /tmp/ctl.sock stop
+wait $rec; rc=$?
+kill $dump
+f=$(ls /rec/*.mcap)
+ok=1
+for b in vcan0 vcan1; do
+  bellows dump --bus $b "$f" > /tmp/got.$b
+  grep " $b " /tmp/ref.log > /tmp/want.$b
+  if ! cmp -s /tmp/got.$b /tmp/want.$b; then ok=0; echo "BELLOWS-VM: MISMATCH on $b"; diff /tmp/want.$b /tmp/got.$b | head -6 | sed "s/^/BELLOWS-VM: /"; fi
+  echo "BELLOWS-VM: $b recorded $(wc -l < /tmp/got.$b) candump saw $(wc -l < /tmp/want.$b)"
+done
+bellows info "$f" | grep -q 'complete:   yes' || { ok=0; echo "BELLOWS-VM: file not complete"; }
+grep -q '"dropped": 0' /tmp/status.json || { ok=0; echo "BELLOWS-VM: drops"; cat /tmp/status.json; }
+[ "$rc" = 0 ] || { ok=0; echo "BELLOWS-VM: record exit $rc"; cat /tmp/record.err; }
+n=$(cat /tmp/got.vcan0 /tmp/got.vcan1 | wc -l)
+if [ $ok = 1 ] && [ "$n" -ge 4100 ]; then echo "BELLOWS-VM: PASS frames=$n"; else echo "BELLOWS-VM: FAIL frames=$n"; cat /tmp/record.err; fi
+poweroff -f
+INIT
+chmod +x "$init/init"
+(cd "$init" && find . | cpio -o -H newc 2>/dev/null | gzip -1 > "$work/initrd.gz")
+timeout 300 qemu-system-x86_64 -accel tcg -m 512 -smp 1 -kernel "$vmlinuz" -initrd "$work/initrd.gz" \
+  -append "console=ttyS0 panic=-1 quiet" -nographic -no-reboot </dev/null 2>&1 | tr -d '\r' | grep -a 'BELLOWS-VM' || true
