@@ -188,11 +188,18 @@ fn every_frame_kind_round_trips_through_the_official_reader() {
         ],
     ]);
     assert_eq!(&serde_json::Value::Array(rows.clone()), &want);
-    // And `bellows dump` gives back the lines (without direction suffixes).
+    // And `bellows dump` gives back the lines, without direction suffixes and with the
+    // FD flags as can-utils writes them (FDF, 4, set on every FD frame).
     let dumped = run_ok(bellows().arg("dump").arg(single_mcap(&out))).stdout;
     let expect: String = lines
         .iter()
-        .map(|l| l.trim_end_matches(" R").trim_end_matches(" T").to_string() + "\n")
+        .map(|l| {
+            l.trim_end_matches(" R")
+                .trim_end_matches(" T")
+                .replace("##3", "##7")
+                .replace("##1", "##5")
+                + "\n"
+        })
         .collect();
     assert_eq!(String::from_utf8(dumped).unwrap(), expect);
 }

@@ -221,12 +221,12 @@ impl RecorderConfig {
                 BusConfig::Socketcand(c) => c.name.as_deref(),
                 BusConfig::Candump(c) => c.bus.as_deref(),
             };
-            if let Some(n) = name {
-                if !safe_name(n) {
-                    return Err(err(format!(
-                        "bus name `{n}` may only hold letters, digits, `_`, `-` and `.`"
-                    )));
-                }
+            if let Some(n) = name
+                && !safe_name(n)
+            {
+                return Err(err(format!(
+                    "bus name `{n}` may only hold letters, digits, `_`, `-` and `.`"
+                )));
             }
         }
         Ok(())

@@ -290,10 +290,9 @@ pub fn dump_candump(
                     .topic
                     .strip_prefix("/can/")
                     .and_then(|t| t.strip_suffix("/frames"))
+                    && only_bus.is_none_or(|b| b == bus)
                 {
-                    if only_bus.is_none_or(|b| b == bus) {
-                        topics.insert(c.id, bus.to_string());
-                    }
+                    topics.insert(c.id, bus.to_string());
                 }
             }
             Record::Message { header, data } => {
@@ -392,7 +391,7 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
                 }
             }
             Record::Channel(ch) => {
-                if !channels.contains_key(&ch.id) {
+                if let std::collections::btree_map::Entry::Vacant(e) = channels.entry(ch.id) {
                     let schema = if ch.schema_id == 0 {
                         0
                     } else {
@@ -401,7 +400,7 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
                     let id = w
                         .add_channel(schema, &ch.topic, &ch.message_encoding, &ch.metadata)
                         .map_err(mcap_err("add channel"))?;
-                    channels.insert(ch.id, (id, ch.topic.clone()));
+                    e.insert((id, ch.topic.clone()));
                 }
             }
             Record::Message { header, data } => {

@@ -135,7 +135,7 @@ impl Output for QueueOutput {
             self.send(bus);
         }
         self.pushed = self.pushed.wrapping_add(1);
-        if self.pushed % 64 == 0 && self.last_send.elapsed() >= BATCH_MAX_AGE {
+        if self.pushed.is_multiple_of(64) && self.last_send.elapsed() >= BATCH_MAX_AGE {
             self.flush();
         }
     }

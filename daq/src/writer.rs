@@ -489,10 +489,10 @@ impl Writer {
 
     /// Count frames that could not be written after a failure, so nothing is lost silently.
     fn count_unwritten(&self, msg: &WriterMsg) {
-        if let WriterMsg::Frames { bus, frames } = msg {
-            if let Some(s) = self.status.bus(*bus) {
-                s.dropped.fetch_add(frames.len() as u64, Relaxed);
-            }
+        if let WriterMsg::Frames { bus, frames } = msg
+            && let Some(s) = self.status.bus(*bus)
+        {
+            s.dropped.fetch_add(frames.len() as u64, Relaxed);
         }
     }
 
@@ -539,9 +539,8 @@ impl Writer {
             }
             let result = match msg {
                 Some(WriterMsg::Frames { bus, frames }) => {
-                    self.write_frames(bus, &frames).or_else(|e| {
+                    self.write_frames(bus, &frames).inspect_err(|_| {
                         self.count_unwritten(&WriterMsg::Frames { bus, frames });
-                        Err(e)
                     })
                 }
                 Some(WriterMsg::Event(e)) => self.write_event(&e),

@@ -45,6 +45,27 @@ pub enum Command {
         #[arg(long)]
         bus: Option<String>,
     },
+    /// Write seeded, sequence-counted reference traffic as a candump log (for bus and
+    /// recorder checks: every frame carries its stream and sequence number).
+    Gen {
+        /// Output log file.
+        #[arg(short, long)]
+        out: PathBuf,
+        /// Buses (named can0, can1, ...).
+        #[arg(long, default_value_t = 1)]
+        buses: usize,
+        /// CAN ids per bus (0x100, 0x101, ...).
+        #[arg(long, default_value_t = 4)]
+        ids: usize,
+        /// Frames per second per id.
+        #[arg(long, default_value_t = 1000.0)]
+        rate_hz: f64,
+        /// Duration in seconds.
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
     /// Run the whole job on built-in data and write everything to one folder.
     Demo {
         /// Output folder.
@@ -148,6 +169,37 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Demo { out } => crate::cli::demo::run(&out),
+        Command::Gen {
+            out,
+            buses,
+            ids,
+            rate_hz,
+            seconds,
+            seed,
+        } => {
+            let positive = |x: f64| x > 0.0 && x.is_finite();
+            if !positive(rate_hz)
+                || !positive(seconds)
+                || buses == 0
+                || ids == 0
+                || buses * ids > 255
+            {
+                bail!(
+                    "--rate-hz and --seconds must be positive, and buses x ids between 1 and 255"
+                );
+            }
+            let plan = datasets::traffic::Plan::uniform(buses, ids, rate_hz, seconds, seed);
+            let file = std::fs::File::create(&out)
+                .with_context(|| format!("cannot create {}", out.display()))?;
+            let mut w = std::io::BufWriter::with_capacity(1 << 20, file);
+            let n = plan
+                .write_candump(&mut w)
+                .with_context(|| format!("cannot write {}", out.display()))?;
+            std::io::Write::flush(&mut w)
+                .with_context(|| format!("cannot write {}", out.display()))?;
+            eprintln!("wrote {n} frames to {}", out.display());
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 

@@ -4,7 +4,8 @@
 # modules, iproute2, can-utils and the bellows binary. Inside, on vcan0 (classic) and
 # vcan1 (CAN FD), cangen sends known traffic while both `bellows record` and
 # `candump -L` listen; every frame bellows recorded is compared with candump's,
-# timestamps included (both read the same kernel receive time).
+# timestamps included (both read the same kernel receive time). A third bus reads
+# vcan0 through a kernel ID filter and must hold exactly its id-123 frames.
 #
 # Usage: tests/vm/run.sh BELLOWS_BINARY   Prints "BELLOWS-VM: PASS ..." on success.
 set -euo pipefail
@@ -49,7 +50,29 @@ for m in can can-raw can-dev vcan; do insmod /mod/$m.ko || echo "BELLOWS-VM: FAI
 ip link add dev vcan0 type vcan && ip link set up vcan0
 ip link add dev vcan1 type vcan && ip link set vcan1 mtu 72 && ip link set up vcan1
 export BELLOWS_LOG=warn
-bellows record --source socketcan:vcan0 --source socketcan:vcan1 --out /rec --prefix vm --socket /tmp/ctl.sock --flush-ms 200 > /tmp/summary.json --json 2>/tmp/record.err &
+cat > /tmp/rig.toml <<CFG
+[output]
+dir = "/rec"
+prefix = "vm"
+flush_interval_ms = 200
+[metadata]
+rig = "qemu vcan"
+[control]
+socket = "/tmp/ctl.sock"
+[[bus]]
+kind = "socketcan"
+interface = "vcan0"
+[[bus]]
+kind = "socketcan"
+interface = "vcan1"
+# The same interface again through a kernel filter: only id 123 may arrive.
+[[bus]]
+kind = "socketcan"
+interface = "vcan0"
+name = "only123"
+filters = ["123:7FF"]
+CFG
+bellows record --config /tmp/rig.toml --json > /tmp/summary.json 2>/tmp/record.err &
 rec=$!
 i=0; while [ ! -S /tmp/ctl.sock ] && [ $i -lt 100 ]; do sleep 0.1; i=$((i+1)); done
 candump -L vcan0 vcan1 > /tmp/ref.log &
@@ -77,6 +100,11 @@ for b in vcan0 vcan1; do
   echo "BELLOWS-VM: $b recorded $(wc -l < /tmp/got.$b) candump saw $(wc -l < /tmp/want.$b)"
 done
 bellows info "$f" | grep -q 'complete:   yes' || { ok=0; echo "BELLOWS-VM: file not complete"; }
+# The filtered bus holds exactly candump's id-123 frames of vcan0.
+bellows dump --bus only123 "$f" | sed 's/ only123 / vcan0 /' > /tmp/got.only123
+grep ' vcan0 123#' /tmp/ref.log > /tmp/want.only123
+cmp -s /tmp/got.only123 /tmp/want.only123 || { ok=0; echo "BELLOWS-VM: filter mismatch"; }
+echo "BELLOWS-VM: only123 recorded $(wc -l < /tmp/got.only123) candump saw $(wc -l < /tmp/want.only123) with id 123"
 grep -q '"dropped": 0' /tmp/status.json || { ok=0; echo "BELLOWS-VM: drops"; cat /tmp/status.json; }
 [ "$rc" = 0 ] || { ok=0; echo "BELLOWS-VM: record exit $rc"; cat /tmp/record.err; }
 n=$(cat /tmp/got.vcan0 /tmp/got.vcan1 | wc -l)

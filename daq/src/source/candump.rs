@@ -190,7 +190,11 @@ pub fn format_line(f: &Frame, interface: &str, out: &mut String) {
     }
     if f.is_fd() {
         // As can-utils writes it: BRS 1, ESI 2, and FDF 4 (set on every FD frame).
-        let _ = write!(out, "#{:X}", (f.is_brs() as u8) | ((f.is_esi() as u8) << 1) | 4);
+        let _ = write!(
+            out,
+            "#{:X}",
+            (f.is_brs() as u8) | ((f.is_esi() as u8) << 1) | 4
+        );
     } else if f.is_rtr() {
         out.push('R');
         if f.dlc > 0 {
@@ -249,7 +253,7 @@ impl Source for CandumpSource {
                 return Ok(End::Exhausted);
             }
             line_no += 1;
-            if line_no % 4096 == 0 && shutdown.requested() {
+            if line_no.is_multiple_of(4096) && shutdown.requested() {
                 out.flush();
                 return Ok(End::Shutdown);
             }

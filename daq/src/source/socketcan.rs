@@ -455,11 +455,17 @@ mod tests {
         let f: Vec<Frame> = out.frames.iter().map(|(_, f)| *f).collect();
         assert_eq!(f.len(), 4);
         assert_eq!((f[0].id, f[0].payload()), (0x123, &[1u8, 2, 3, 4][..]));
-        assert_eq!((f[1].id, f[1].dlc, f[1].is_extended()), (0x18FF_0001, 15, true));
+        assert_eq!(
+            (f[1].id, f[1].dlc, f[1].is_extended()),
+            (0x18FF_0001, 15, true)
+        );
         assert_eq!((f[2].len, f[2].is_brs(), f[2].is_esi()), (64, true, true));
         assert!(f[3].is_error());
         // Stamped on receipt by the kernel (SO_TIMESTAMPNS) or, failing that, by us.
-        assert!(f.iter().all(|x| x.time_ns >= before - 1_000_000_000 && x.time_ns <= now_ns()));
+        assert!(
+            f.iter()
+                .all(|x| x.time_ns >= before - 1_000_000_000 && x.time_ns <= now_ns())
+        );
         assert_eq!(out.events.len(), 1);
         assert!(out.events[0].1.contains("5-byte read"), "{:?}", out.events);
     }

@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# Recorder benchmarks (figures for the recorder issue's closing note). Not part of
+# the test suite: speed targets live here, never in timed tests.
+#
+# 1. Replay throughput: a candump log into zstd MCAP, pinned to one core, versus
+#    python-can's `can.logconvert` of the same log to BLF, in the same run.
+# 2. Live load: 4 buses at about 8,000 frames/s each (a full 1 Mbit/s bus) for
+#    DURATION seconds, replayed in real time (--realtime), pinned to one core: CPU
+#    used and whether the recorder kept pace.
+#
+# Usage: bench/recorder.sh [FRAMES_MILLIONS=1] [DURATION=60]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+millions=${1:-1}
+duration=${2:-60}
+cargo build --release -q
+bin=${CARGO_TARGET_DIR:-target}/release/bellows
+py=.venv/bin/python
+[ -x "$py" ] || { echo "run scripts/setup.sh first" >&2; exit 1; }
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+
+# 8 ids at 12.5 kHz on one bus: 100 k frames per second of log.
+secs=$(awk "BEGIN {print $millions * 10}")
+$bin -q gen --out "$work/big.log" --buses 1 --ids 8 --rate-hz 12500 --seconds "$secs"
+frames=$(wc -l < "$work/big.log")
+echo "== replay: $frames frames, $(du -m "$work/big.log" | cut -f1) MB of candump log"
+for i in 1 2 3; do
+  rm -rf "$work/rec"
+  t0=$(date +%s.%N)
+  taskset -c 0 $bin -q record --no-control --out "$work/rec" --source "candump:$work/big.log" --json > "$work/sum.json"
+  t1=$(date +%s.%N)
+  awk -v n="$frames" -v a="$t0" -v b="$t1" 'BEGIN {printf "bellows run %d: %.2f s, %.2f M frames/s (one core, zstd level 1)\n", '"$i"', b-a, n/(b-a)/1e6}'
+done
+ls -l "$work"/rec/*.mcap | awk '{printf "mcap size: %.1f MB (%.1f bytes/frame)\n", $5/1e6, $5/'"$frames"'}'
+t0=$(date +%s.%N)
+taskset -c 0 "$py" -m can.logconvert "$work/big.log" "$work/big.blf" > /dev/null 2>&1
+t1=$(date +%s.%N)
+awk -v n="$frames" -v a="$t0" -v b="$t1" 'BEGIN {printf "python-can logconvert to BLF: %.2f s, %.3f M frames/s\n", b-a, n/(b-a)/1e6}'
+
+echo "== live: 4 buses x 8000 frames/s for $duration s, paced replay, one core"
+$bin -q gen --out "$work/live.log" --buses 4 --ids 8 --rate-hz 1000 --seconds "$duration"
+rm -rf "$work/rec"
+/usr/bin/time -f "%U %S %e %M" -o "$work/time" taskset -c 0 $bin -q record --no-control --realtime --out "$work/rec" --source "candump:$work/live.log" --json > "$work/sum.json"
+read -r user sys wall maxrss < "$work/time"
+"$py" - "$work/sum.json" "$user" "$sys" "$wall" "$maxrss" "$duration" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))
+user, sys_, wall, rss, dur = map(float, sys.argv[2:7])
+for b in s["buses"]:
+    print(f"bus {b['name']}: {b['frames']} frames, written {b['written']}, dropped {b['dropped']}")
+cpu = user + sys_
+print(f"wall {wall:.2f} s for {dur:.0f} s of traffic (lag {wall - dur:.2f} s); CPU {cpu:.2f} s = {100 * cpu / wall:.1f} % of one core, {100 * cpu / wall / 4:.1f} % per bus; max RSS {rss / 1024:.1f} MB")
+PY
