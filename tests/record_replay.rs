@@ -275,3 +275,34 @@ fn unknown_bus_kind_is_a_clear_error() {
         "nothing is created for a bad config"
     );
 }
+
+/// An output directory that cannot be created stops the recorder before any source
+/// starts, with the path and the reason.
+#[test]
+fn unwritable_output_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let blocker = dir.path().join("file");
+    std::fs::write(&blocker, "not a directory").unwrap();
+    let o = bellows()
+        .args([
+            "record",
+            "--no-control",
+            "--source",
+            "socketcan:can0",
+            "--out",
+        ])
+        .arg(blocker.join("rec"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("cannot create output directory") && err.contains("file/rec"),
+        "{err}"
+    );
+    let o = bellows().args(["record", "--no-control"]).output().unwrap();
+    assert!(
+        String::from_utf8_lossy(&o.stderr)
+            .contains("no [[bus]] to record from: add one, or pass --source")
+    );
+}

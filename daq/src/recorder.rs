@@ -282,8 +282,8 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
         .buses
         .iter()
         .all(|b| matches!(b, BusConfig::Candump(_)));
-    let writer = Writer::new(config.output.clone(), header, status.clone(), replay);
-    let start_event = Event {
+    let mut writer = Writer::new(config.output.clone(), header, status.clone(), replay);
+    writer.start(Event {
         time_ns: now_ns(),
         kind: "start".into(),
         bus: None,
@@ -292,22 +292,11 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
             config.buses.len()
         ),
         count: config.buses.len() as u64,
-    };
+    })?;
     let writer_thread = std::thread::Builder::new()
         .name("writer".into())
-        .spawn(move || writer.run(rx, start_event))
+        .spawn(move || writer.run(rx))
         .map_err(|e| DaqError::io(&config.output.dir, "cannot start writer thread", e))?;
-    // Fail fast when the first file cannot be created, before any source starts.
-    std::thread::sleep(Duration::from_millis(20));
-    if writer_thread.is_finished() {
-        return match writer_thread.join() {
-            Ok(Err(e)) => Err(e),
-            _ => Err(DaqError::Config {
-                path: config.output.dir.clone(),
-                message: "writer stopped at start".into(),
-            }),
-        };
-    }
 
     let control = if config.control.disabled {
         None

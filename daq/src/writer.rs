@@ -509,13 +509,15 @@ impl Writer {
         }
     }
 
-    /// The writer thread's body. Returns the first write error, after having counted
-    /// everything it could not write as dropped.
-    pub fn run(mut self, rx: Receiver<WriterMsg>, start: Event) -> Result<()> {
-        if let Err(e) = self.open(Some(start)) {
-            lock(&self.status.writer).error = Some(e.to_string());
-            return Err(e);
-        }
+    /// Open the first file, in the caller's thread, so a recorder that cannot create
+    /// its output fails before any source starts.
+    pub fn start(&mut self, start: Event) -> Result<()> {
+        self.open(Some(start))
+            .inspect_err(|e| lock(&self.status.writer).error = Some(e.to_string()))
+    }
+
+    /// The thread body, after [`Writer::start`].
+    pub fn run(mut self, rx: Receiver<WriterMsg>) -> Result<()> {
         let interval = self.config.flush_interval();
         let mut next_flush = Instant::now() + interval;
         let mut last_tick = Instant::now();
