@@ -32,5 +32,9 @@ fn records_vcan_traffic_frame_for_frame_like_candump() {
         .trim()
         .parse()
         .unwrap();
-    assert_eq!(frames, 3000 + 1000 + 100, "every frame cangen sent");
+    assert_eq!(
+        frames,
+        3000 + 1000 + 100 + 2 + 150 + 5,
+        "every frame cangen and cansend sent"
+    );
 }

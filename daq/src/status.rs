@@ -40,7 +40,6 @@ pub struct WriterStatus {
     pub current_file: Option<PathBuf>,
     pub current_file_bytes: u64,
     pub files: Vec<PathBuf>,
-    pub messages: u64,
     pub error: Option<String>,
 }
 

@@ -39,6 +39,7 @@ copy_with_libs "$bin" /bin/bellows
 copy_with_libs "$(command -v ip)" /sbin/ip
 copy_with_libs "$(command -v cangen)" /bin/cangen
 copy_with_libs "$(command -v candump)" /bin/candump
+copy_with_libs "$(command -v cansend)" /bin/cansend
 # The dynamic loader itself.
 mkdir -p "$init/lib64" && cp -L /lib64/ld-linux-x86-64.so.2 "$init/lib64/"
 
@@ -71,11 +72,18 @@ kind = "socketcan"
 interface = "vcan0"
 name = "only123"
 filters = ["123:7FF"]
+# And again with the smallest receive buffer the kernel allows: the burst below must
+# overflow it, and every frame is then either recorded or counted by SO_RXQ_OVFL.
+[[bus]]
+kind = "socketcan"
+interface = "vcan0"
+name = "tiny"
+receive_buffer_bytes = 1
 CFG
 bellows record --config /tmp/rig.toml --json > /tmp/summary.json 2>/tmp/record.err &
 rec=$!
 i=0; while [ ! -S /tmp/ctl.sock ] && [ $i -lt 100 ]; do sleep 0.1; i=$((i+1)); done
-candump -L vcan0 vcan1 > /tmp/ref.log &
+candump -L vcan0,0:0,#FFFFFFFF vcan1 > /tmp/ref.log &
 dump=$!
 sleep 0.5
 # Known traffic: incrementing payloads on classic CAN; extended FD frames with BRS and
@@ -86,6 +94,16 @@ cangen vcan1 -g 0 -e -f -b -n 1000 -p 10 &
 g1=$!
 cangen vcan0 -g 1 -R -I 7FF -n 100 -p 10
 wait $g0 $g1
+# Error frames (a controller-problem and a bus-off class), then a slow tail so the
+# kernel reports any overflow that happened after the last queued burst frame.
+cansend vcan0 20000004#0004000000000000
+cansend vcan0 20000040#0000000000000000
+# A burst while the recorder is stopped: the default receive buffers hold 150 frames,
+# the tiny one cannot, so the kernel drops frames on that socket only.
+kill -STOP $rec
+cangen vcan0 -g 0 -I 125 -L 8 -n 150
+kill -CONT $rec
+cangen vcan0 -g 20 -I 124 -L 2 -n 5
 sleep 1
 bellows ctl --socket /tmp/ctl.sock status --json > /tmp/status.json
 bellows ctl --socket /tmp/ctl.sock stop
@@ -102,13 +120,22 @@ done
 bellows info "$f" | grep -q 'complete:   yes' || { ok=0; echo "BELLOWS-VM: file not complete"; }
 # The filtered bus holds exactly candump's id-123 frames of vcan0.
 bellows dump --bus only123 "$f" | sed 's/ only123 / vcan0 /' > /tmp/got.only123
-grep ' vcan0 123#' /tmp/ref.log > /tmp/want.only123
+# (error frames pass too: the error mask is independent of the id filters)
+grep -E ' vcan0 (123|200000[0-9A-F]{2})#' /tmp/ref.log > /tmp/want.only123
 cmp -s /tmp/got.only123 /tmp/want.only123 || { ok=0; echo "BELLOWS-VM: filter mismatch"; }
-echo "BELLOWS-VM: only123 recorded $(wc -l < /tmp/got.only123) candump saw $(wc -l < /tmp/want.only123) with id 123"
+echo "BELLOWS-VM: only123 recorded $(wc -l < /tmp/got.only123) candump saw $(wc -l < /tmp/want.only123) with id 123 or error frames"
 grep -q '"dropped": 0' /tmp/status.json || { ok=0; echo "BELLOWS-VM: drops"; cat /tmp/status.json; }
 [ "$rc" = 0 ] || { ok=0; echo "BELLOWS-VM: record exit $rc"; cat /tmp/record.err; }
+# Kernel drop accounting on the tiny-buffer bus.
+sent0=$(wc -l < /tmp/want.vcan0)
+tiny=$(bellows dump --bus tiny "$f" | wc -l)
+lost=$(tr -d ' \n' < /tmp/status.json | sed 's/},{/}\n{/g' | grep '"name":"tiny"' | sed 's/.*"lost_upstream":\([0-9]*\).*/\1/')
+echo "BELLOWS-VM: tiny recorded $tiny, kernel lost $lost, sent $sent0"
+[ $((tiny + lost)) = "$sent0" ] && [ "$lost" -gt 0 ] || { ok=0; echo "BELLOWS-VM: overflow accounting mismatch"; }
+errs=$(grep -c ' vcan0 200000' /tmp/got.vcan0)
+[ "$errs" = 2 ] || { ok=0; echo "BELLOWS-VM: expected 2 error frames, got $errs"; }
 n=$(cat /tmp/got.vcan0 /tmp/got.vcan1 | wc -l)
-if [ $ok = 1 ] && [ "$n" -ge 4100 ]; then echo "BELLOWS-VM: PASS frames=$n"; else echo "BELLOWS-VM: FAIL frames=$n"; cat /tmp/record.err; fi
+if [ $ok = 1 ] && [ "$n" -ge 4257 ]; then echo "BELLOWS-VM: PASS frames=$n"; else echo "BELLOWS-VM: FAIL frames=$n"; cat /tmp/record.err; fi
 poweroff -f
 INIT
 chmod +x "$init/init"

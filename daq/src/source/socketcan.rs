@@ -33,6 +33,10 @@ pub struct SocketCanConfig {
     /// Record error frames (default true).
     #[serde(default = "yes")]
     pub error_frames: bool,
+    /// Socket receive buffer (`SO_RCVBUF`), in bytes; default the system's. Raise it on
+    /// busy buses if `kernel_drops` events appear.
+    #[serde(default)]
+    pub receive_buffer_bytes: Option<usize>,
     /// Nominal bit rate, for the record only: Bellows never reconfigures an interface.
     #[serde(default)]
     pub bitrate: Option<u32>,
@@ -52,6 +56,7 @@ impl SocketCanConfig {
             interface: interface.into(),
             filters: Vec::new(),
             error_frames: true,
+            receive_buffer_bytes: None,
             bitrate: None,
             dbc: None,
         }
@@ -281,6 +286,11 @@ impl SocketCanSource {
             if self.config.error_frames {
                 sock.set_error_filter_accept_all()
                     .map_err(|e| can_err(&self.config, "cannot enable error frames", e))?;
+            }
+            if let Some(n) = self.config.receive_buffer_bytes {
+                sock.as_raw_socket()
+                    .set_recv_buffer_size(n)
+                    .map_err(|e| can_err(&self.config, "cannot set SO_RCVBUF", e))?;
             }
             if sock.has_hw_timestamps() {
                 use socketcan::timestamp::*;
