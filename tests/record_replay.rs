@@ -112,80 +112,16 @@ fn every_frame_kind_round_trips_through_the_official_reader() {
     let py = read_with_python(&single_mcap(&out));
     let rows = py["frames"]["/can/can0/frames"].as_array().unwrap();
     let t = |us: u64| 1_797_206_400_000_000_000u64 + us * 1000;
+    // [log_time, id, extended, rtr, error, fd, brs, esi, dlc, data]
+    #[rustfmt::skip]
     let want = serde_json::json!([
-        [
-            t(1),
-            0x123,
-            false,
-            false,
-            false,
-            false,
-            false,
-            false,
-            4,
-            "DEADBEEF"
-        ],
-        [
-            t(2),
-            0x1F334455,
-            true,
-            false,
-            false,
-            false,
-            false,
-            false,
-            3,
-            "112233"
-        ],
-        [t(3), 0x123, false, true, false, false, false, false, 5, ""],
-        [
-            t(4),
-            0x123,
-            false,
-            false,
-            false,
-            false,
-            false,
-            false,
-            14,
-            "1122334455667788"
-        ],
-        [
-            t(5),
-            0x123,
-            false,
-            false,
-            false,
-            true,
-            true,
-            true,
-            3,
-            "112233"
-        ],
-        [
-            t(6),
-            0x18FF0001,
-            true,
-            false,
-            false,
-            true,
-            true,
-            false,
-            15,
-            "A5".repeat(64)
-        ],
-        [
-            t(7),
-            0x80,
-            false,
-            false,
-            true,
-            false,
-            false,
-            false,
-            8,
-            "0000000000000000"
-        ],
+        [t(1), 0x123,      false, false, false, false, false, false, 4,  "DEADBEEF"],
+        [t(2), 0x1F334455, true,  false, false, false, false, false, 3,  "112233"],
+        [t(3), 0x123,      false, true,  false, false, false, false, 5,  ""],
+        [t(4), 0x123,      false, false, false, false, false, false, 14, "1122334455667788"],
+        [t(5), 0x123,      false, false, false, true,  true,  true,  3,  "112233"],
+        [t(6), 0x18FF0001, true,  false, false, true,  true,  false, 15, "A5".repeat(64)],
+        [t(7), 0x80,       false, false, true,  false, false, false, 8,  "0000000000000000"],
     ]);
     assert_eq!(&serde_json::Value::Array(rows.clone()), &want);
     // And `bellows dump` gives back the lines, without direction suffixes and with the

@@ -294,8 +294,12 @@ impl SocketCanSource {
             }
             if sock.has_hw_timestamps() {
                 use socketcan::timestamp::*;
-                sock.set_timestamping(SOF_TIMESTAMPING_RX_HARDWARE | SOF_TIMESTAMPING_RAW_HARDWARE)
-                    .map_err(|e| can_err(&self.config, "cannot enable hardware timestamps", e))?;
+                sock.set_timestamping(
+                    SOF_TIMESTAMPING_RX_HARDWARE
+                        | SOF_TIMESTAMPING_RAW_HARDWARE
+                        | SOF_TIMESTAMPING_OPT_CMSG,
+                )
+                .map_err(|e| can_err(&self.config, "cannot enable hardware timestamps", e))?;
             }
         }
         sock.set_recv_timestamp(true)
