@@ -215,19 +215,27 @@ impl RecorderConfig {
                 "no [[bus]] to record from: add one, or pass --source".into()
             ));
         }
+        let mut seen: Vec<&str> = Vec::new();
         for b in &self.buses {
+            // The name the bus is recorded under (a candump log without `bus` names its
+            // buses from the file, so it is checked when read).
             let name = match b {
-                BusConfig::Socketcan(c) => c.name.as_deref(),
-                BusConfig::Socketcand(c) => c.name.as_deref(),
+                BusConfig::Socketcan(c) => Some(c.name.as_deref().unwrap_or(&c.interface)),
+                BusConfig::Socketcand(c) => Some(c.name.as_deref().unwrap_or(&c.channel)),
                 BusConfig::Candump(c) => c.bus.as_deref(),
             };
-            if let Some(n) = name
-                && !safe_name(n)
-            {
+            let Some(n) = name else { continue };
+            if !safe_name(n) {
                 return Err(err(format!(
                     "bus name `{n}` may only hold letters, digits, `_`, `-` and `.`"
                 )));
             }
+            if seen.contains(&n) {
+                return Err(err(format!(
+                    "two buses are named `{n}`: their frames would mix in one channel; give each a distinct `name`"
+                )));
+            }
+            seen.push(n);
         }
         Ok(())
     }
@@ -418,6 +426,18 @@ realtime = true
             .unwrap_err()
             .to_string();
         assert!(e.contains("no [[bus]]"), "{e}");
+
+        let two = "[[bus]]\nkind = \"socketcand\"\naddress = \"a:1\"\nchannel = \"can0\"\n[[bus]]\nkind = \"socketcand\"\naddress = \"b:1\"\nchannel = \"can0\"\n";
+        let e = RecorderConfig::from_toml(Path::new("r.toml"), two)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("two buses are named `can0`"), "{e}");
+        let renamed = two.replacen(
+            "channel = \"can0\"\n",
+            "channel = \"can0\"\nname = \"front\"\n",
+            1,
+        );
+        assert!(RecorderConfig::from_toml(Path::new("r.toml"), &renamed).is_ok());
     }
 
     #[test]

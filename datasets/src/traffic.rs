@@ -5,7 +5,6 @@
 //! xorshift generator, so two runs with the same seed give the same bytes and a
 //! recording can be compared against a fresh generation without storing the input.
 
-use std::fmt::Write as _;
 use std::io::Write;
 
 /// One generated frame (classic CAN, 8 bytes).
@@ -96,24 +95,17 @@ impl Plan {
     }
 }
 
+impl GenFrame {
+    /// The frame as the recorder sees it.
+    pub fn frame(&self) -> daq::Frame {
+        daq::Frame::data_frame(self.time_ns, self.id, self.extended, &self.data)
+            .expect("generated ids fit their format")
+    }
+}
+
 /// Format a generated frame as a candump log line.
 pub fn candump_line(f: &GenFrame, bus: &str, out: &mut String) {
-    let _ = write!(
-        out,
-        "({}.{:06}) {} ",
-        f.time_ns / 1_000_000_000,
-        f.time_ns % 1_000_000_000 / 1000,
-        bus
-    );
-    if f.extended {
-        let _ = write!(out, "{:08X}#", f.id);
-    } else {
-        let _ = write!(out, "{:03X}#", f.id);
-    }
-    for b in f.data {
-        let _ = write!(out, "{b:02X}");
-    }
-    out.push('\n');
+    daq::source::candump::format_line(&f.frame(), bus, out);
 }
 
 /// The payload of frame `seq` of stream `stream` under `seed`; the check side calls
