@@ -5,8 +5,8 @@
 # 1. Replay throughput: a candump log into zstd MCAP, pinned to one core, versus
 #    python-can's `can.logconvert` of the same log to BLF, in the same run.
 # 2. Live load: 4 buses at about 8,000 frames/s each (a full 1 Mbit/s bus) for
-#    DURATION seconds, replayed in real time (--realtime), pinned to one core: CPU
-#    used and whether the recorder kept pace.
+#    DURATION seconds from `bellows gen --serve` (socketcand on loopback, core 1) into
+#    `bellows record` (core 0): frames dropped, CPU and memory of the recorder.
 #
 # Usage: bench/recorder.sh [FRAMES_MILLIONS=1] [DURATION=60]
 set -euo pipefail
@@ -38,17 +38,28 @@ taskset -c 0 "$py" -m can.logconvert "$work/big.log" "$work/big.blf" > /dev/null
 t1=$(date +%s.%N)
 awk -v n="$frames" -v a="$t0" -v b="$t1" 'BEGIN {printf "python-can logconvert to BLF: %.2f s, %.3f M frames/s\n", b-a, n/(b-a)/1e6}'
 
-echo "== live: 4 buses x 8000 frames/s for $duration s, paced replay, one core"
-$bin -q gen --out "$work/live.log" --buses 4 --ids 8 --rate-hz 1000 --seconds "$duration"
+echo "== live: 4 buses x 8000 frames/s for $duration s through socketcand on loopback; recorder on core 0, server on core 1"
 rm -rf "$work/rec"
-/usr/bin/time -f "%U %S %e %M" -o "$work/time" taskset -c 0 $bin -q record --no-control --realtime --out "$work/rec" --source "candump:$work/live.log" --json > "$work/sum.json"
+taskset -c 1 $bin gen --serve 127.0.0.1:0 --wait-clients 4 --buses 4 --ids 8 --rate-hz 1000 --seconds "$duration" 2> "$work/gen.err" &
+gen=$!
+for _ in $(seq 100); do grep -q 'socketcand server on' "$work/gen.err" 2>/dev/null && break; sleep 0.1; done
+addr=$(grep -o '127.0.0.1:[0-9]*' "$work/gen.err" | head -1)
+sources=()
+for b in 0 1 2 3; do sources+=(--source "socketcand:$addr/can$b"); done
+/usr/bin/time -f "%U %S %e %M" -o "$work/time" taskset -c 0 $bin -q record --out "$work/rec" --socket "$work/ctl.sock" "${sources[@]}" --json > "$work/sum.json" &
+rec=$!
+wait $gen
+sleep 1
+$bin ctl --socket "$work/ctl.sock" stop
+wait $rec || true
 read -r user sys wall maxrss < "$work/time"
 "$py" - "$work/sum.json" "$user" "$sys" "$wall" "$maxrss" "$duration" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
 user, sys_, wall, rss, dur = map(float, sys.argv[2:7])
+sent = int(dur * 8 * 1000)
 for b in s["buses"]:
-    print(f"bus {b['name']}: {b['frames']} frames, written {b['written']}, dropped {b['dropped']}")
+    print(f"bus {b['name']}: sent {sent}, received {b['frames']}, written {b['written']}, dropped {b['dropped']}")
 cpu = user + sys_
-print(f"wall {wall:.2f} s for {dur:.0f} s of traffic (lag {wall - dur:.2f} s); CPU {cpu:.2f} s = {100 * cpu / wall:.1f} % of one core, {100 * cpu / wall / 4:.1f} % per bus; max RSS {rss / 1024:.1f} MB")
+print(f"recorder CPU {cpu:.2f} s over {wall:.1f} s = {100 * cpu / wall:.1f} % of one core, {100 * cpu / wall / 4:.1f} % per bus; max RSS {rss / 1024:.1f} MB")
 PY

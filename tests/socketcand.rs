@@ -271,3 +271,112 @@ fn garbage_from_the_server_is_a_clear_error_and_other_buses_keep_recording() {
         .any(|e| e[1] == "source_lost" && e[3].as_str().unwrap().contains("HTTP/1.1"));
     assert!(lost, "{}", py["events"]);
 }
+
+/// `bellows gen --serve` is a socketcand server that two independent clients, python-
+/// can's socketcand interface and `bellows record`, both read correctly: every frame of
+/// the plan, in order, with the plan's bytes and wall-clock timestamps.
+#[test]
+fn gen_server_feeds_python_can_and_the_recorder_alike() {
+    use std::io::BufRead;
+    let dir = tempfile::tempdir().unwrap();
+    let mut server = bellows()
+        .env("BELLOWS_LOG", "info")
+        .args([
+            "gen",
+            "--serve",
+            "127.0.0.1:0",
+            "--wait-clients",
+            "2",
+            "--buses",
+            "1",
+            "--ids",
+            "2",
+            "--rate-hz",
+            "200",
+            "--seconds",
+            "2",
+            "--seed",
+            "5",
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(server.stderr.take().unwrap()).lines();
+    let first = lines.next().unwrap().unwrap();
+    let addr = first
+        .split_whitespace()
+        .find(|w| w.starts_with("127.0.0.1:"))
+        .unwrap_or_else(|| panic!("no address in `{first}`"))
+        .to_string();
+    let port = addr.rsplit(':').next().unwrap().to_string();
+    std::thread::spawn(move || for _ in lines {});
+    let plan = datasets::traffic::Plan::uniform(1, 2, 200.0, 2.0, 5);
+    let n = plan.frames().count();
+
+    let socket = dir.path().join("ctl.sock");
+    let out = dir.path().join("rec");
+    let mut rec = bellows()
+        .args(["record", "--out"])
+        .arg(&out)
+        .arg("--socket")
+        .arg(&socket)
+        .arg("--source")
+        .arg(format!("socketcand:{addr}/can0"))
+        .spawn()
+        .unwrap();
+    let script = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/interop/socketcand_client.py"
+    );
+    let py = std::process::Command::new(python())
+        .arg(script)
+        .args(["127.0.0.1", &port, "can0", &n.to_string()])
+        .output()
+        .unwrap();
+    assert!(
+        py.status.success(),
+        "{}",
+        String::from_utf8_lossy(&py.stderr)
+    );
+    assert!(server.wait().unwrap().success());
+    wait_for(
+        "the recorder to have everything",
+        Duration::from_secs(10),
+        || bus(&ctl(&socket, &["status", "--json"]), "can0")["written"] == n as u64,
+    );
+    ctl(&socket, &["stop"]);
+    assert!(wait_exit(&mut rec).success());
+
+    let want: Vec<(u64, String)> = plan
+        .frames()
+        .map(|f| {
+            (
+                f.id as u64,
+                f.data.iter().map(|b| format!("{b:02X}")).collect(),
+            )
+        })
+        .collect();
+    let got_py: Vec<serde_json::Value> = serde_json::from_slice(&py.stdout).unwrap();
+    let got_py: Vec<(u64, String)> = got_py
+        .iter()
+        .map(|r| (r[0].as_u64().unwrap(), r[2].as_str().unwrap().to_string()))
+        .collect();
+    assert_eq!(got_py, want, "python-can");
+    let recorded = read_with_python(&single_mcap(&out));
+    let got_rec: Vec<(u64, String)> = recorded["frames"]["/can/can0/frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| (r[1].as_u64().unwrap(), r[9].as_str().unwrap().to_string()))
+        .collect();
+    assert_eq!(got_rec, want, "bellows record");
+    // Live traffic carries the wall clock of the moment it was sent.
+    let t0 = recorded["frames"]["/can/can0/frames"][0][0]
+        .as_u64()
+        .unwrap();
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64;
+    assert!(now - t0 < 60_000_000_000, "first frame at {t0}, now {now}");
+}

@@ -12,6 +12,7 @@ pub mod inspect;
 pub mod layout;
 pub mod recorder;
 pub mod shutdown;
+pub mod socketcand_server;
 pub mod source;
 pub mod status;
 pub mod writer;

@@ -49,8 +49,8 @@ pub enum Command {
     /// recorder checks: every frame carries its stream and sequence number).
     Gen {
         /// Output log file.
-        #[arg(short, long)]
-        out: PathBuf,
+        #[arg(short, long, required_unless_present = "serve")]
+        out: Option<PathBuf>,
         /// Buses (named can0, can1, ...).
         #[arg(long, default_value_t = 1)]
         buses: usize,
@@ -65,6 +65,13 @@ pub enum Command {
         seconds: f64,
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Instead of a log, serve the traffic in real time as a socketcand server on
+        /// this address (e.g. 127.0.0.1:29536); it starts once --wait-clients are in.
+        #[arg(long, value_name = "ADDR", conflicts_with = "out")]
+        serve: Option<String>,
+        /// With --serve: clients to wait for before sending (at most 60 s).
+        #[arg(long, default_value_t = 1)]
+        wait_clients: usize,
     },
     /// Run the whole job on built-in data and write everything to one folder.
     Demo {
@@ -176,6 +183,8 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             rate_hz,
             seconds,
             seed,
+            serve,
+            wait_clients,
         } => {
             let positive = |x: f64| x > 0.0 && x.is_finite();
             if !positive(rate_hz)
@@ -189,6 +198,30 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
                 );
             }
             let plan = datasets::traffic::Plan::uniform(buses, ids, rate_hz, seconds, seed);
+            if let Some(addr) = serve {
+                let shutdown = daq::Shutdown::new();
+                for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+                    signal_hook::flag::register(sig, shutdown.flag())
+                        .context("cannot install signal handler")?;
+                }
+                let mut server = daq::socketcand_server::Server::bind(&addr, plan.buses.clone())?;
+                eprintln!(
+                    "socketcand server on {} serving {}; waiting for {wait_clients} client(s)",
+                    server.local_addr(),
+                    plan.buses.join(", ")
+                );
+                if !server.wait_clients(wait_clients, std::time::Duration::from_secs(60), &shutdown)
+                {
+                    bail!(
+                        "only {} of {wait_clients} client(s) connected within 60 s",
+                        server.clients()
+                    );
+                }
+                let n = plan.serve_socketcand(&mut server, &shutdown);
+                eprintln!("sent {n} frames");
+                return Ok(ExitCode::SUCCESS);
+            }
+            let out = out.context("--out is required without --serve")?;
             let file = std::fs::File::create(&out)
                 .with_context(|| format!("cannot create {}", out.display()))?;
             let mut w = std::io::BufWriter::with_capacity(1 << 20, file);
