@@ -30,6 +30,9 @@ pub enum DaqError {
         text: String,
     },
 
+    #[error("{path}: malformed DBC: {message}")]
+    Dbc { path: PathBuf, message: String },
+
     #[error("socketcand {addr}: {message}")]
     Socketcand { addr: String, message: String },
 

@@ -6,6 +6,7 @@
 
 pub mod config;
 pub mod control;
+pub mod dbc;
 pub mod error;
 pub mod frame;
 pub mod inspect;

@@ -1,0 +1,444 @@
+//! DBC signal definitions and decoding.
+//!
+//! [`Database::parse`] reads a DBC with the `can-dbc` crate and keeps what decoding
+//! needs. [`MessageDef::decode`] is pure: payload bytes in, one value per signal out.
+//! It handles Intel (little-endian) and Motorola (big-endian) byte order, signed and
+//! unsigned raw values, IEEE float and double signals (`SIG_VALTYPE_`), scale and
+//! offset, value tables (choices), simple multiplexing (one switch, `m<N>` signals), and
+//! payloads up to 64 bytes (CAN FD). A signal that the frame does not carry (another
+//! multiplexer value, or a payload too short for it) decodes to `None`, never to 0.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use can_dbc::{ByteOrder, MessageId, MultiplexIndicator, SignalExtendedValueType, ValueType};
+
+use crate::error::{DaqError, Result};
+use crate::frame::Frame;
+
+/// How a signal's raw bits become a number.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RawKind {
+    Unsigned,
+    Signed,
+    /// IEEE 754 single (32-bit signal).
+    Float32,
+    /// IEEE 754 double (64-bit signal).
+    Float64,
+}
+
+/// Whether a signal is always present or depends on the multiplexer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mux {
+    Plain,
+    /// The multiplexer switch itself.
+    Switch,
+    /// Present only when the switch's raw value is this.
+    When(u64),
+}
+
+#[derive(Debug, Clone)]
+pub struct SignalDef {
+    pub name: String,
+    pub start_bit: u32,
+    pub size: u32,
+    pub little_endian: bool,
+    pub kind: RawKind,
+    pub factor: f64,
+    pub offset: f64,
+    pub min: f64,
+    pub max: f64,
+    pub unit: String,
+    pub mux: Mux,
+    /// Value table: raw value to label.
+    pub choices: Vec<(i64, String)>,
+    pub comment: Option<String>,
+}
+
+#[derive(Debug, Clone)]
+pub struct MessageDef {
+    pub name: String,
+    /// Identifier without the extended flag.
+    pub id: u32,
+    pub extended: bool,
+    /// Payload size declared in the DBC, bytes.
+    pub size: u32,
+    pub signals: Vec<SignalDef>,
+    /// Index of the multiplexer switch in `signals`.
+    pub switch: Option<usize>,
+    pub comment: Option<String>,
+}
+
+/// The messages of one DBC file.
+#[derive(Debug, Clone, Default)]
+pub struct Database {
+    pub path: PathBuf,
+    pub messages: Vec<MessageDef>,
+    by_id: HashMap<(u32, bool), usize>,
+}
+
+fn numeric(v: &can_dbc::NumericValue) -> f64 {
+    match v {
+        can_dbc::NumericValue::Uint(u) => *u as f64,
+        can_dbc::NumericValue::Int(i) => *i as f64,
+        can_dbc::NumericValue::Double(d) => *d,
+    }
+}
+
+impl Database {
+    /// Read and parse a DBC file.
+    pub fn load(path: &Path) -> Result<Database> {
+        let bytes = std::fs::read(path).map_err(|e| DaqError::io(path, "cannot read DBC", e))?;
+        // DBC files are often Windows-1252; every byte we need (identifiers, numbers) is
+        // ASCII, so anything else is replaced rather than refused.
+        let text = String::from_utf8_lossy(&bytes);
+        Self::parse(path, &text)
+    }
+
+    /// Parse DBC text; `path` is only used in messages.
+    pub fn parse(path: &Path, text: &str) -> Result<Database> {
+        let bad = |message: String| DaqError::Dbc {
+            path: path.to_path_buf(),
+            message,
+        };
+        let dbc = can_dbc::Dbc::try_from(text).map_err(|e| match e {
+            can_dbc::DbcError::Pest(p) => {
+                let (line, col) = match p.line_col {
+                    pest::error::LineColLocation::Pos(lc) | pest::error::LineColLocation::Span(lc, _) => lc,
+                };
+                let src = text.lines().nth(line.saturating_sub(1)).unwrap_or("").trim();
+                bad(format!("line {line}, column {col}: syntax error near `{}` (expected a DBC statement)", src.chars().take(80).collect::<String>()))
+            }
+            other => bad(format!("{other} (the DBC parser does not say where; check the numbers in BO_ and SG_ lines)")),
+        })?;
+        let mut db = Database {
+            path: path.to_path_buf(),
+            ..Default::default()
+        };
+        for m in &dbc.messages {
+            let (id, extended) = match m.id {
+                MessageId::Standard(id) => (id as u32, false),
+                MessageId::Extended(id) => (id, true),
+            };
+            if m.size > 64 {
+                return Err(bad(format!(
+                    "message {} declares {} bytes; CAN FD carries at most 64",
+                    m.name, m.size
+                )));
+            }
+            let mut signals = Vec::with_capacity(m.signals.len());
+            let mut switch = None;
+            for s in &m.signals {
+                if s.size == 0 || s.size > 64 {
+                    return Err(bad(format!(
+                        "signal {}.{} is {} bits; a signal has 1 to 64",
+                        m.name, s.name, s.size
+                    )));
+                }
+                let kind = match dbc.extended_value_type_for_signal(m.id, &s.name) {
+                    Some(SignalExtendedValueType::IEEEfloat32Bit) => RawKind::Float32,
+                    Some(SignalExtendedValueType::IEEEdouble64bit) => RawKind::Float64,
+                    _ if s.value_type == ValueType::Signed => RawKind::Signed,
+                    _ => RawKind::Unsigned,
+                };
+                if (kind == RawKind::Float32 && s.size != 32)
+                    || (kind == RawKind::Float64 && s.size != 64)
+                {
+                    return Err(bad(format!(
+                        "signal {}.{} is declared float but is {} bits",
+                        m.name, s.name, s.size
+                    )));
+                }
+                let mux = match s.multiplexer_indicator {
+                    MultiplexIndicator::Plain => Mux::Plain,
+                    MultiplexIndicator::Multiplexor => {
+                        switch = Some(signals.len());
+                        Mux::Switch
+                    }
+                    MultiplexIndicator::MultiplexedSignal(v)
+                    | MultiplexIndicator::MultiplexorAndMultiplexedSignal(v) => Mux::When(v),
+                };
+                let choices = dbc
+                    .value_descriptions_for_signal(m.id, &s.name)
+                    .map(|v| v.iter().map(|d| (d.id, d.description.clone())).collect())
+                    .unwrap_or_default();
+                let little_endian = s.byte_order == ByteOrder::LittleEndian;
+                let def = SignalDef {
+                    name: s.name.clone(),
+                    start_bit: s.start_bit as u32,
+                    size: s.size as u32,
+                    little_endian,
+                    kind,
+                    factor: s.factor,
+                    offset: s.offset,
+                    min: numeric(&s.min),
+                    max: numeric(&s.max),
+                    unit: s.unit.clone(),
+                    mux,
+                    choices,
+                    comment: dbc.signal_comment(m.id, &s.name).map(str::to_string),
+                };
+                let last = def.last_bit();
+                if last >= 512 {
+                    return Err(bad(format!(
+                        "signal {}.{} ends at bit {last}, beyond 64 bytes",
+                        m.name, s.name
+                    )));
+                }
+                signals.push(def);
+            }
+            let idx = db.messages.len();
+            if db.by_id.insert((id, extended), idx).is_some() {
+                return Err(bad(format!("message id {id:#X} is defined twice")));
+            }
+            db.messages.push(MessageDef {
+                name: m.name.clone(),
+                id,
+                extended,
+                size: m.size as u32,
+                signals,
+                switch,
+                comment: dbc.message_comment(m.id).map(str::to_string),
+            });
+        }
+        Ok(db)
+    }
+
+    /// The message a frame belongs to, if the DBC knows it.
+    pub fn message_for(&self, frame: &Frame) -> Option<&MessageDef> {
+        if frame.is_error() || frame.is_rtr() {
+            return None;
+        }
+        self.by_id
+            .get(&(frame.id, frame.is_extended()))
+            .map(|&i| &self.messages[i])
+    }
+
+    pub fn message(&self, name: &str) -> Option<&MessageDef> {
+        self.messages.iter().find(|m| m.name == name)
+    }
+}
+
+impl SignalDef {
+    /// Highest payload bit (in the linear LSB-first numbering) the signal touches.
+    fn last_bit(&self) -> u32 {
+        if self.little_endian {
+            self.start_bit + self.size - 1
+        } else {
+            // Motorola: walk from the MSB downward in DBC's sawtooth numbering.
+            let msb_linear = (self.start_bit / 8) * 8 + (7 - self.start_bit % 8);
+            let lsb_linear = msb_linear + self.size - 1;
+            (lsb_linear / 8) * 8 + (7 - lsb_linear % 8)
+        }
+    }
+
+    /// The raw bits, or `None` if the payload is too short to hold them.
+    pub fn raw(&self, data: &[u8]) -> Option<u64> {
+        let mut v: u64 = 0;
+        if self.little_endian {
+            let end = self.start_bit as usize + self.size as usize;
+            if end > data.len() * 8 {
+                return None;
+            }
+            for k in (0..self.size as usize).rev() {
+                let bit = self.start_bit as usize + k;
+                v = (v << 1) | ((data[bit / 8] >> (bit % 8)) & 1) as u64;
+            }
+        } else {
+            // Big-endian linear position of the MSB, then MSB-first.
+            let msb = (self.start_bit as usize / 8) * 8 + (7 - self.start_bit as usize % 8);
+            if msb + self.size as usize > data.len() * 8 {
+                return None;
+            }
+            for k in 0..self.size as usize {
+                let l = msb + k;
+                v = (v << 1) | ((data[l / 8] >> (7 - l % 8)) & 1) as u64;
+            }
+        }
+        Some(v)
+    }
+
+    /// The raw value as the integer (or float) it stands for, before scaling.
+    pub fn raw_number(&self, raw: u64) -> f64 {
+        match self.kind {
+            RawKind::Unsigned => raw as f64,
+            RawKind::Signed => {
+                let shift = 64 - self.size;
+                (((raw << shift) as i64) >> shift) as f64
+            }
+            RawKind::Float32 => f32::from_bits(raw as u32) as f64,
+            RawKind::Float64 => f64::from_bits(raw),
+        }
+    }
+
+    /// Physical value: raw × factor + offset.
+    pub fn physical(&self, raw: u64) -> f64 {
+        self.raw_number(raw) * self.factor + self.offset
+    }
+
+    /// The value-table label of a raw value.
+    pub fn label(&self, raw: u64) -> Option<&str> {
+        let key = self.raw_number(raw) as i64;
+        self.choices
+            .iter()
+            .find(|(v, _)| *v == key)
+            .map(|(_, l)| l.as_str())
+    }
+}
+
+impl MessageDef {
+    /// Decode every signal: `out[i]` is the physical value of `signals[i]`, or `None`
+    /// when this frame does not carry it.
+    pub fn decode(&self, data: &[u8], out: &mut Vec<Option<f64>>) {
+        out.clear();
+        let switch = self.switch.and_then(|i| self.signals[i].raw(data));
+        for s in &self.signals {
+            let present = match s.mux {
+                Mux::Plain | Mux::Switch => true,
+                Mux::When(v) => switch == Some(v),
+            };
+            out.push(if present {
+                s.raw(data).map(|r| s.physical(r))
+            } else {
+                None
+            });
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DBC: &str = r#"VERSION ""
+
+NS_ :
+
+BS_:
+
+BU_: RIG PC
+
+BO_ 256 Motion: 8 RIG
+ SG_ displacement_m : 0|24@1- (1E-006,0) [-0.3|0.3] "m" PC
+ SG_ load_n : 24|24@1- (0.01,0) [-80000|80000] "N" PC
+ SG_ counter : 48|16@1+ (1,0) [0|65535] "" PC
+
+BO_ 257 BigEndian: 8 RIG
+ SG_ pressure_pa : 7|24@0+ (1,0) [0|2000000] "Pa" PC
+ SG_ temp_c : 31|12@0- (0.1,-10) [-50|150] "degC" PC
+ SG_ state : 35|4@0+ (1,0) [0|15] "" PC
+
+BO_ 2566914048 Ext: 8 RIG
+ SG_ mode M : 0|8@1+ (1,0) [0|255] "" PC
+ SG_ a m0 : 8|16@1+ (0.5,0) [0|1000] "" PC
+ SG_ b m1 : 8|16@1- (1,100) [0|1000] "" PC
+
+BO_ 300 Fd64: 64 RIG
+ SG_ last : 504|8@1+ (1,0) [0|255] "" PC
+ SG_ f32 : 0|32@1- (1,0) [0|0] "" PC
+
+CM_ SG_ 256 load_n "Load cell, tension positive";
+VAL_ 257 state 0 "idle" 1 "running" 2 "hold" 3 "fault" ;
+SIG_VALTYPE_ 300 f32 : 1;
+"#;
+
+    fn db() -> Database {
+        Database::parse(Path::new("test.dbc"), DBC).unwrap()
+    }
+
+    /// Frames worked out by hand from the bit layouts above.
+    #[test]
+    fn decodes_hand_computed_frames() {
+        let db = db();
+        let mut out = Vec::new();
+        // Motion: displacement = -1000 (0xFFFC18) µm, load = 12345.67 N (1234567 =
+        // 0x12D687), counter = 0xBEEF. Intel: LSB first.
+        let m = db.message("Motion").unwrap();
+        m.decode(&[0x18, 0xFC, 0xFF, 0x87, 0xD6, 0x12, 0xEF, 0xBE], &mut out);
+        assert!((out[0].unwrap() - -0.001).abs() < 1e-12);
+        assert!((out[1].unwrap() - 12345.67).abs() < 1e-9);
+        assert_eq!(out[2], Some(48879.0));
+        // BigEndian: pressure_pa 7|24@0+ = bytes 0..3 MSB first = 0x07A120 = 500000;
+        // temp_c 31|12@0- starts at byte 3 bit 7: byte 3 and the top nibble of byte 4, 0xFF6 = -10 →
+        // -10 * 0.1 - 10 = -11.0; state 35|4@0+ = byte 4 bits 3..0 = 2.
+        let b = db.message("BigEndian").unwrap();
+        b.decode(&[0x07, 0xA1, 0x20, 0xFF, 0x62, 0, 0, 0], &mut out);
+        assert_eq!(out[0], Some(500_000.0));
+        assert!((out[1].unwrap() - -11.0).abs() < 1e-12, "{:?}", out[1]);
+        assert_eq!(out[2], Some(2.0));
+        assert_eq!(b.signals[2].label(2), Some("hold"));
+        assert_eq!(
+            db.message("Motion").unwrap().signals[1].comment.as_deref(),
+            Some("Load cell, tension positive")
+        );
+    }
+
+    #[test]
+    fn multiplexed_signals_are_absent_not_zero() {
+        let db = db();
+        let m = db.message("Ext").unwrap();
+        assert!(m.extended && m.id == 2566914048 - 0x8000_0000);
+        let mut out = Vec::new();
+        m.decode(&[0, 0x10, 0x00, 0, 0, 0, 0, 0], &mut out);
+        assert_eq!(out, vec![Some(0.0), Some(8.0), None]);
+        m.decode(&[1, 0xFF, 0xFF, 0, 0, 0, 0, 0], &mut out);
+        assert_eq!(out, vec![Some(1.0), None, Some(99.0)]);
+        m.decode(&[7, 0xFF, 0xFF, 0, 0, 0, 0, 0], &mut out);
+        assert_eq!(out, vec![Some(7.0), None, None]);
+    }
+
+    #[test]
+    fn fd_payloads_floats_and_short_frames() {
+        let db = db();
+        let m = db.message("Fd64").unwrap();
+        let mut data = [0u8; 64];
+        data[63] = 0xAB;
+        data[..4].copy_from_slice(&(-2.5f32).to_bits().to_le_bytes());
+        let mut out = Vec::new();
+        m.decode(&data, &mut out);
+        assert_eq!(out, vec![Some(171.0), Some(-2.5)]);
+        // A 12-byte frame does not reach bit 504.
+        m.decode(&data[..12], &mut out);
+        assert_eq!(out, vec![None, Some(-2.5)]);
+    }
+
+    #[test]
+    fn frames_find_their_message_by_id_and_format() {
+        let db = db();
+        let f = Frame::data_frame(0, 256, false, &[0; 8]).unwrap();
+        assert_eq!(db.message_for(&f).unwrap().name, "Motion");
+        let f = Frame::data_frame(0, 256, true, &[0; 8]).unwrap();
+        assert!(
+            db.message_for(&f).is_none(),
+            "29-bit 0x100 is another message"
+        );
+        let f = Frame::data_frame(0, 0x18FF_0000 + 0x1A00, true, &[0; 8]).unwrap();
+        assert!(db.message_for(&f).is_none());
+    }
+
+    #[test]
+    fn malformed_dbc_names_file_and_line() {
+        let bad = DBC.replace(
+            " SG_ counter : 48|16@1+ (1,0) [0|65535] \"\" PC",
+            " SG_ counter : 48|16@1+ (1,0 [0|65535] \"\" PC",
+        );
+        let e = Database::parse(Path::new("rig.dbc"), &bad)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("rig.dbc") && e.contains("line 12"), "{e}");
+        let e = Database::parse(
+            Path::new("x.dbc"),
+            &DBC.replace("BO_ 300 Fd64: 64", "BO_ 300 Fd64: 65"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("at most 64"), "{e}");
+        let e = Database::parse(
+            Path::new("x.dbc"),
+            &DBC.replace("BO_ 257 BigEndian", "BO_ 256 BigEndian"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("defined twice"), "{e}");
+    }
+}
