@@ -148,7 +148,7 @@ impl BusConfig {
         match self {
             BusConfig::Socketcan(c) => c.dbc.as_deref(),
             BusConfig::Socketcand(c) => c.dbc.as_deref(),
-            BusConfig::Candump(_) => None,
+            BusConfig::Candump(c) => c.dbc.as_deref(),
         }
     }
 }
@@ -307,6 +307,7 @@ pub fn parse_source_spec(spec: &str, realtime: bool) -> Result<BusConfig> {
                 path: PathBuf::from(rest),
                 bus: None,
                 realtime,
+                dbc: None,
             }))
         }
         _ => Err(bad(&format!("unknown kind `{kind}`"))),

@@ -206,12 +206,15 @@ impl Database {
 
     /// The message a frame belongs to, if the DBC knows it.
     pub fn message_for(&self, frame: &Frame) -> Option<&MessageDef> {
+        self.message_index(frame).map(|i| &self.messages[i])
+    }
+
+    /// Index in `messages` of the frame's message (none for error and remote frames).
+    pub fn message_index(&self, frame: &Frame) -> Option<usize> {
         if frame.is_error() || frame.is_rtr() {
             return None;
         }
-        self.by_id
-            .get(&(frame.id, frame.is_extended()))
-            .map(|&i| &self.messages[i])
+        self.by_id.get(&(frame.id, frame.is_extended())).copied()
     }
 
     pub fn message(&self, name: &str) -> Option<&MessageDef> {

@@ -342,6 +342,10 @@ pub struct RecoverReport {
     pub input_complete: bool,
     pub messages: u64,
     pub per_topic: BTreeMap<String, u64>,
+    /// With a DBC: messages written to decoded channels, and raw frames whose id the
+    /// DBC does not define.
+    pub decoded: u64,
+    pub unknown_ids: u64,
     /// Bytes at the end of the input that could not be used.
     pub bytes_lost: u64,
     pub stopped: Option<Stop>,
@@ -351,6 +355,36 @@ pub struct RecoverReport {
 
 /// Copy everything readable from `input` into a new, complete and indexed `output`.
 pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
+    rewrite(input, output, None)
+}
+
+/// What `bellows decode` adds: decoded channels from this DBC, for one bus or all.
+pub struct Decode {
+    pub db: std::sync::Arc<crate::dbc::Database>,
+    pub bus: Option<String>,
+}
+
+impl Decode {
+    fn applies_to(&self, bus: &str) -> bool {
+        self.bus.as_deref().is_none_or(|b| b == bus)
+    }
+}
+
+/// Decode the raw frames of a recording with a DBC into a new file holding everything
+/// the input had plus `/signals/<bus>/<Message>` channels (replacing decoded channels
+/// of the same buses that the input already had).
+pub fn decode(input: &Path, output: &Path, decode: Decode) -> Result<RecoverReport> {
+    rewrite(input, output, Some(decode))
+}
+
+fn bus_of_frames_topic(topic: &str) -> Option<&str> {
+    topic
+        .strip_prefix("/can/")
+        .and_then(|t| t.strip_suffix("/frames"))
+}
+
+fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<RecoverReport> {
+    use prost::Message as _;
     if input.canonicalize().ok() == output.canonicalize().ok() && output.exists() {
         return Err(DaqError::BadMcap {
             path: output.to_path_buf(),
@@ -371,13 +405,19 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
         }
     };
     let mut w = mcap::WriteOptions::new()
-        .library(concat!("bellows ", env!("CARGO_PKG_VERSION"), " recover"))
+        .library(if decode.is_some() {
+            concat!("bellows ", env!("CARGO_PKG_VERSION"), " decode")
+        } else {
+            concat!("bellows ", env!("CARGO_PKG_VERSION"), " recover")
+        })
         .compression_threads(0)
         .create(BufWriter::new(out))
         .map_err(mcap_err("create"))?;
     let mut schemas: BTreeMap<u16, u16> = BTreeMap::new();
     let mut channels: BTreeMap<u16, (u16, String)> = BTreeMap::new();
     let mut per_topic: BTreeMap<String, u64> = BTreeMap::new();
+    let mut decoders: BTreeMap<u16, crate::signals::SignalChannels> = BTreeMap::new();
+    let mut decoded = 0u64;
     let mut c = Collect::default();
     let s = scan(&buf, &mut |r| {
         c.visit(&r);
@@ -391,6 +431,21 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
                 }
             }
             Record::Channel(ch) => {
+                if let Some(d) = &decode {
+                    let replaced = ch
+                        .topic
+                        .strip_prefix("/signals/")
+                        .and_then(|t| t.split('/').next())
+                        .is_some_and(|b| d.applies_to(b));
+                    if replaced {
+                        return Ok(());
+                    }
+                    if let Some(bus) = bus_of_frames_topic(&ch.topic).filter(|b| d.applies_to(b)) {
+                        decoders.entry(ch.id).or_insert_with(|| {
+                            crate::signals::SignalChannels::new(d.db.clone(), bus)
+                        });
+                    }
+                }
                 if let std::collections::btree_map::Entry::Vacant(e) = channels.entry(ch.id) {
                     let schema = if ch.schema_id == 0 {
                         0
@@ -415,6 +470,18 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
                         .map_err(mcap_err("write"))?;
                     *per_topic.entry(topic.clone()).or_default() += 1;
                 }
+                if let Some(sig) = decoders.get_mut(&header.channel_id) {
+                    let frame = crate::layout::CanFrameMsg::decode(&data[..])
+                        .ok()
+                        .and_then(|m| m.to_frame(header.log_time));
+                    if let Some(frame) = frame
+                        && sig
+                            .write(&mut w, &frame, header.sequence)
+                            .map_err(mcap_err("write decoded"))?
+                    {
+                        decoded += 1;
+                    }
+                }
             }
             Record::Metadata(m) => w.write_metadata(&m).map_err(mcap_err("write metadata"))?,
             Record::Attachment { header, data, .. } => w
@@ -431,6 +498,25 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
         Ok(())
     })
     .map_err(|e| e.into_daq(input))?;
+    if let Some(d) = &decode {
+        let data = std::fs::read(&d.db.path)
+            .map_err(|e| DaqError::io(&d.db.path, "cannot read DBC", e))?;
+        let t = crate::source::now_ns();
+        let name =
+            d.db.path
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "decode.dbc".into());
+        w.attach(&mcap::Attachment {
+            log_time: t,
+            create_time: t,
+            name,
+            media_type: "text/x-dbc".into(),
+            data: Cow::Owned(data),
+        })
+        .map_err(mcap_err("attach"))?;
+    }
+    let unknown_ids = decoders.values().map(|d| d.unknown).sum();
     w.finish().map_err(mcap_err("finish"))?;
     let inner = w.into_inner();
     let file = inner
@@ -443,6 +529,8 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
         output: output.to_path_buf(),
         input_complete: s.complete,
         messages: per_topic.values().sum(),
+        decoded,
+        unknown_ids,
         per_topic,
         bytes_lost: buf.len() as u64 - s.good_bytes,
         stopped: s.stopped,

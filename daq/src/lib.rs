@@ -13,6 +13,7 @@ pub mod inspect;
 pub mod layout;
 pub mod recorder;
 pub mod shutdown;
+pub mod signals;
 pub mod socketcand_server;
 pub mod source;
 pub mod status;

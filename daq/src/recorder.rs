@@ -22,6 +22,7 @@ use serde::Serialize;
 
 use crate::config::{BusConfig, RecorderConfig};
 use crate::control::{self, ControlServer};
+use crate::dbc::Database;
 use crate::error::{DaqError, Result};
 use crate::frame::Frame;
 use crate::shutdown::Shutdown;
@@ -53,6 +54,7 @@ struct QueueOutput {
     tx: Sender<WriterMsg>,
     status: Arc<Status>,
     source: String,
+    dbc: Option<Arc<Database>>,
     live: bool,
     batches: Vec<Vec<Frame>>,
     last_send: Instant,
@@ -103,7 +105,7 @@ impl QueueOutput {
 
 impl Output for QueueOutput {
     fn open_bus(&mut self, name: &str) -> BusId {
-        let id = self.status.open_bus(name, &self.source);
+        let id = self.status.open_bus(name, &self.source, self.dbc.clone());
         if self.batches.len() <= id as usize {
             self.batches
                 .resize_with(id as usize + 1, || Vec::with_capacity(BATCH));
@@ -275,6 +277,12 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
     let status = Arc::new(Status::default());
     status.started_ns.store(now_ns(), Relaxed);
     let header = file_header(&config)?;
+    // DBCs are parsed before anything starts, so a malformed one stops the run at once.
+    let dbcs = config
+        .buses
+        .iter()
+        .map(|b| b.dbc().map(|p| Database::load(p).map(Arc::new)).transpose())
+        .collect::<Result<Vec<_>>>()?;
     let (tx, rx) = crossbeam_channel::bounded::<WriterMsg>(config.output.queue_batches.max(2));
     let stop = Shutdown::new();
 
@@ -315,13 +323,14 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
     };
 
     let mut threads: Vec<(bool, JoinHandle<Option<String>>)> = Vec::new();
-    for bus in &config.buses {
+    for (bus, dbc) in config.buses.iter().zip(dbcs) {
         let source = build_source(bus);
         let live = source.is_live();
         let out = QueueOutput {
             tx: tx.clone(),
             status: status.clone(),
             source: source.describe(),
+            dbc,
             live,
             batches: Vec::new(),
             last_send: Instant::now(),

@@ -32,6 +32,10 @@ pub struct BusStats {
     pub rate_bits: AtomicU64,
     /// `recording`, or why the source is not delivering.
     pub state: Mutex<String>,
+    /// The bus's DBC, when it has one: the writer adds decoded channels.
+    pub dbc: Option<Arc<crate::dbc::Database>>,
+    /// Frames whose id the DBC does not define (kept in the raw channel only).
+    pub unknown_ids: AtomicU64,
 }
 
 /// What the writer reports.
@@ -64,11 +68,18 @@ pub struct BusSnapshot {
     pub lost_upstream: u64,
     pub written: u64,
     pub last_frame_ns: u64,
+    /// Frames with ids the bus's DBC does not define.
+    pub unknown_ids: u64,
 }
 
 impl Status {
     /// The id of the bus called `name`, registering it (for `source`) if new.
-    pub fn open_bus(&self, name: &str, source: &str) -> BusId {
+    pub fn open_bus(
+        &self,
+        name: &str,
+        source: &str,
+        dbc: Option<Arc<crate::dbc::Database>>,
+    ) -> BusId {
         let mut buses = lock(&self.buses);
         if let Some(i) = buses.iter().position(|b| b.name == name) {
             return i as BusId;
@@ -77,6 +88,7 @@ impl Status {
             name: name.to_string(),
             source: source.to_string(),
             state: Mutex::new("recording".into()),
+            dbc,
             ..BusStats::default()
         }));
         (buses.len() - 1) as BusId
@@ -104,6 +116,7 @@ impl Status {
                 lost_upstream: b.lost_upstream.load(Relaxed),
                 written: b.written.load(Relaxed),
                 last_frame_ns: b.last_frame_ns.load(Relaxed),
+                unknown_ids: b.unknown_ids.load(Relaxed),
             })
             .collect()
     }

@@ -21,6 +21,7 @@ use crate::config::{Fsync, OutputConfig};
 use crate::error::{DaqError, Result};
 use crate::frame::Frame;
 use crate::layout::{self, CanFrameMsg, EventMsg};
+use crate::signals::SignalChannels;
 use crate::source::{BusId, now_ns};
 use crate::status::{Status, lock};
 
@@ -99,6 +100,8 @@ struct OpenFile {
     events_channel: u16,
     /// MCAP channel per bus id, created on the bus's first frame.
     channels: Vec<Option<u16>>,
+    /// Decoded channels per bus id, for buses with a DBC.
+    signals: Vec<Option<SignalChannels>>,
     sequence: u32,
     len: Arc<AtomicU64>,
 }
@@ -250,6 +253,7 @@ impl Writer {
             frame_schema,
             events_channel,
             channels: Vec::new(),
+            signals: Vec::new(),
             sequence: 0,
             len,
         });
@@ -286,8 +290,13 @@ impl Writer {
             .map_err(mcap_err(&f.path, "add channel"))?;
         if f.channels.len() <= i {
             f.channels.resize(i + 1, None);
+            f.signals.resize_with(i + 1, || None);
         }
         f.channels[i] = Some(c);
+        f.signals[i] = stats
+            .as_ref()
+            .and_then(|s| s.dbc.clone())
+            .map(|db| SignalChannels::new(db, &name));
         Ok(c)
     }
 
@@ -308,6 +317,7 @@ impl Writer {
         }
         let channel = self.channel(bus)?;
         let f = self.file.as_mut().expect("a file is open while writing");
+        let mut unknown = 0u64;
         for fr in frames {
             self.msg.set(fr);
             self.msg.encode_into(&mut self.buf);
@@ -321,9 +331,19 @@ impl Writer {
             f.mcap
                 .write_to_known_channel(&header, &self.buf)
                 .map_err(mcap_err(&f.path, "write"))?;
+            if let Some(sig) = f.signals.get_mut(bus as usize).and_then(Option::as_mut) {
+                f.sequence = f.sequence.wrapping_add(1);
+                let known = sig
+                    .write(&mut f.mcap, fr, f.sequence)
+                    .map_err(mcap_err(&f.path, "write decoded"))?;
+                if !known && !fr.is_error() {
+                    unknown += 1;
+                }
+            }
         }
         if let Some(s) = self.status.bus(bus) {
             s.written.fetch_add(frames.len() as u64, Relaxed);
+            s.unknown_ids.fetch_add(unknown, Relaxed);
         }
         Ok(())
     }
@@ -369,6 +389,22 @@ impl Writer {
 
     /// Close the current file cleanly: finish the summary, flush and fsync.
     fn close(&mut self) -> Result<()> {
+        let unknown: Vec<(BusId, u64, String)> = match &self.file {
+            Some(f) => f
+                .signals
+                .iter()
+                .enumerate()
+                .filter_map(|(b, s)| {
+                    s.as_ref()
+                        .filter(|s| s.unknown > 0)
+                        .map(|s| (b as BusId, s.unknown, s.dbc_name()))
+                })
+                .collect(),
+            None => Vec::new(),
+        };
+        for (bus, n, dbc) in unknown {
+            self.write_event(&Event { time_ns: now_ns(), kind: "unknown_ids".into(), bus: Some(bus), text: format!("{n} frames in this file have ids that {dbc} does not define; they are in the raw channel only"), count: n })?;
+        }
         let Some(mut f) = self.file.take() else {
             return Ok(());
         };

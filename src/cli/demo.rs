@@ -69,6 +69,7 @@ pub fn run(out: &Path) -> Result<ExitCode> {
         path: log.clone(),
         bus: None,
         realtime: false,
+        dbc: None,
     }));
     let summary = daq::run(config, daq::Shutdown::new())?;
     let file = summary

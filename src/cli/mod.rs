@@ -38,6 +38,20 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Decode the raw frames of a recording with a DBC into a new file with
+    /// /signals/<bus>/<Message> channels (everything else is copied).
+    Decode {
+        input: PathBuf,
+        #[arg(long)]
+        dbc: PathBuf,
+        /// Only this bus (default: every bus).
+        #[arg(long)]
+        bus: Option<String>,
+        #[arg(short, long)]
+        output: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
     /// Print the raw frames of a recording as candump log lines.
     Dump {
         file: PathBuf,
@@ -116,6 +130,9 @@ pub struct RecordArgs {
     /// Test-run metadata KEY=VALUE (rig, specimen, operator or any key). Repeatable.
     #[arg(long = "meta", short = 'm')]
     pub meta: Vec<String>,
+    /// DBC for every bus that has none in the config: adds decoded /signals channels.
+    #[arg(long)]
+    pub dbc: Option<PathBuf>,
     /// Print the run summary as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -168,6 +185,28 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
                 println!("{}", serde_json::to_string_pretty(&r)?);
             } else {
                 print!("{}", report::recover_text(&r));
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Decode {
+            input,
+            dbc,
+            bus,
+            output,
+            json,
+        } => {
+            let db = std::sync::Arc::new(daq::dbc::Database::load(&dbc)?);
+            let r = daq::inspect::decode(&input, &output, daq::inspect::Decode { db, bus })?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                println!(
+                    "decoded {} frames into {} ({} frames had ids {} does not define)",
+                    r.decoded,
+                    r.output.display(),
+                    r.unknown_ids,
+                    dbc.display()
+                );
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -249,6 +288,16 @@ fn record(a: RecordArgs) -> Result<ExitCode> {
             if let BusConfig::Candump(c) = b {
                 c.realtime = true;
             }
+        }
+    }
+    if let Some(dbc) = &a.dbc {
+        for b in &mut config.buses {
+            let slot = match b {
+                BusConfig::Socketcan(c) => &mut c.dbc,
+                BusConfig::Socketcand(c) => &mut c.dbc,
+                BusConfig::Candump(c) => &mut c.dbc,
+            };
+            slot.get_or_insert_with(|| dbc.clone());
         }
     }
     if let Some(o) = a.out {

@@ -34,6 +34,9 @@ pub struct CandumpConfig {
     /// Pace the replay by the log's timestamps.
     #[serde(default)]
     pub realtime: bool,
+    /// DBC to decode the frames with (and attach to the recording).
+    #[serde(default)]
+    pub dbc: Option<PathBuf>,
 }
 
 /// One parsed line: the frame and the interface name written in the log.
