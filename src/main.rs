@@ -9,9 +9,8 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     let args = cli::Cli::parse();
-    let filter = tracing_subscriber::EnvFilter::try_from_env("BELLOWS_LOG").unwrap_or_else(|_| {
-        tracing_subscriber::EnvFilter::new(if args.quiet { "warn" } else { "info" })
-    });
+    let filter = tracing_subscriber::EnvFilter::try_from_env("BELLOWS_LOG")
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(if args.quiet { "warn" } else { "info" }));
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
@@ -30,8 +29,5 @@ fn main() -> ExitCode {
 
 /// `bellows dump ... | head` closes our stdout early; that is not an error.
 fn broken_pipe(e: &anyhow::Error) -> bool {
-    e.chain().any(|c| {
-        c.downcast_ref::<std::io::Error>()
-            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
-    })
+    e.chain().any(|c| c.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe))
 }

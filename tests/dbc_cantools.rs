@@ -36,18 +36,9 @@ fn check(dbc: &Path, frames_per_message: usize) -> usize {
     }
     let input: Vec<serde_json::Value> = frames
         .iter()
-        .map(|(m, d)| {
-            serde_json::json!([
-                m.id,
-                m.extended,
-                d.iter().map(|b| format!("{b:02X}")).collect::<String>()
-            ])
-        })
+        .map(|(m, d)| serde_json::json!([m.id, m.extended, d.iter().map(|b| format!("{b:02X}")).collect::<String>()]))
         .collect();
-    let script = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/interop/cantools_decode.py"
-    );
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/interop/cantools_decode.py");
     let mut child = std::process::Command::new(python())
         .arg(script)
         .arg(dbc)
@@ -58,26 +49,17 @@ fn check(dbc: &Path, frames_per_message: usize) -> usize {
     serde_json::to_writer(child.stdin.take().unwrap(), &input).unwrap();
     let out = child.wait_with_output().unwrap();
     assert!(out.status.success());
-    let reference: Vec<serde_json::Map<String, serde_json::Value>> =
-        serde_json::from_slice(&out.stdout).unwrap();
+    let reference: Vec<serde_json::Map<String, serde_json::Value>> = serde_json::from_slice(&out.stdout).unwrap();
     let mut values = Vec::new();
     for ((m, data), want) in frames.iter().zip(&reference) {
         m.decode(data, &mut values);
-        let got: Vec<(&str, f64)> = m
-            .signals
-            .iter()
-            .zip(&values)
-            .filter_map(|(s, v)| v.map(|v| (s.name.as_str(), v)))
-            .collect();
+        let got: Vec<(&str, f64)> =
+            m.signals.iter().zip(&values).filter_map(|(s, v)| v.map(|v| (s.name.as_str(), v))).collect();
         let mut names: Vec<&str> = got.iter().map(|(n, _)| *n).collect();
         let mut want_names: Vec<&str> = want.keys().map(|k| k.as_str()).collect();
         names.sort();
         want_names.sort();
-        assert_eq!(
-            names, want_names,
-            "{}: signals present for {data:02X?}",
-            m.name
-        );
+        assert_eq!(names, want_names, "{}: signals present for {data:02X?}", m.name);
         for (name, v) in got {
             match &want[name] {
                 serde_json::Value::String(special) => {
@@ -87,11 +69,7 @@ fn check(dbc: &Path, frames_per_message: usize) -> usize {
                         "-inf" => v == f64::NEG_INFINITY,
                         other => panic!("unexpected {other}"),
                     };
-                    assert!(
-                        ok,
-                        "{}.{name} of {data:02X?}: bellows {v}, cantools {special}",
-                        m.name
-                    );
+                    assert!(ok, "{}.{name} of {data:02X?}: bellows {v}, cantools {special}", m.name);
                 }
                 w => {
                     let w = w.as_f64().unwrap();

@@ -12,12 +12,7 @@ use datasets::traffic::{Plan, Stream};
 fn official_reader_decodes_every_frame_of_a_replay() {
     let dir = tempfile::tempdir().unwrap();
     let mut plan = Plan::uniform(2, 2, 500.0, 4.0, 42);
-    plan.streams.push(Stream {
-        bus: 1,
-        id: 0x18FF_1234,
-        extended: true,
-        rate_hz: 250.0,
-    });
+    plan.streams.push(Stream { bus: 1, id: 0x18FF_1234, extended: true, rate_hz: 250.0 });
     let log = dir.path().join("in.log");
     let sent = write_log(&plan, &log);
     let out = dir.path().join("rec");
@@ -43,16 +38,9 @@ fn official_reader_decodes_every_frame_of_a_replay() {
     assert_eq!(py["topics"]["/can/can0/frames"], 4000);
     assert_eq!(py["topics"]["/can/can1/frames"], 4000 + 1000);
     assert_eq!(sent, 9000);
-    assert_eq!(
-        py["schemas"]["/can/can0/frames"],
-        serde_json::json!(["bellows.CanFrame", "protobuf", "protobuf"])
-    );
+    assert_eq!(py["schemas"]["/can/can0/frames"], serde_json::json!(["bellows.CanFrame", "protobuf", "protobuf"]));
     for (bus, topic) in [(0u8, "/can/can0/frames"), (1, "/can/can1/frames")] {
-        let want: Vec<_> = plan
-            .frames()
-            .filter(|f| f.bus == bus)
-            .map(|f| expected_row(&f))
-            .collect();
+        let want: Vec<_> = plan.frames().filter(|f| f.bus == bus).map(|f| expected_row(&f)).collect();
         let got = py["frames"][topic].as_array().unwrap();
         assert_eq!(got.len(), want.len());
         for (g, w) in got.iter().zip(&want) {
@@ -64,12 +52,7 @@ fn official_reader_decodes_every_frame_of_a_replay() {
     assert_eq!(meta["specimen"], "2B-12");
     assert_eq!(meta["initial_pressure_pa"], "500000");
     let attachments = py["attachments"].as_array().unwrap();
-    assert!(
-        attachments
-            .iter()
-            .any(|a| a[0] == "config.toml" && a[1] == "application/toml"),
-        "{attachments:?}"
-    );
+    assert!(attachments.iter().any(|a| a[0] == "config.toml" && a[1] == "application/toml"), "{attachments:?}");
     // Events: start first, stop last, all on the log's timeline.
     let events = py["events"].as_array().unwrap();
     let kinds: Vec<_> = events.iter().map(|e| e[1].as_str().unwrap()).collect();
@@ -78,10 +61,8 @@ fn official_reader_decodes_every_frame_of_a_replay() {
     assert!(kinds.contains(&"source_end"));
     let first_frame = plan.frames().next().unwrap().time_ns;
     assert!(
-        events
-            .iter()
-            .all(|e| e[0].as_u64().unwrap() >= first_frame / 1000 * 1000
-                && e[0].as_u64().unwrap() < first_frame + 5_000_000_000)
+        events.iter().all(|e| e[0].as_u64().unwrap() >= first_frame / 1000 * 1000
+            && e[0].as_u64().unwrap() < first_frame + 5_000_000_000)
     );
 }
 
@@ -129,13 +110,7 @@ fn every_frame_kind_round_trips_through_the_official_reader() {
     let dumped = run_ok(bellows().arg("dump").arg(single_mcap(&out))).stdout;
     let expect: String = lines
         .iter()
-        .map(|l| {
-            l.trim_end_matches(" R")
-                .trim_end_matches(" T")
-                .replace("##3", "##7")
-                .replace("##1", "##5")
-                + "\n"
-        })
+        .map(|l| l.trim_end_matches(" R").trim_end_matches(" T").replace("##3", "##7").replace("##1", "##5") + "\n")
         .collect();
     assert_eq!(String::from_utf8(dumped).unwrap(), expect);
 }
@@ -160,24 +135,12 @@ fn malformed_line_is_reported_with_its_line_and_nothing_before_it_is_lost() {
         .arg(format!("candump:{}", log.display()))
         .output()
         .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(2),
-        "a source error gives exit status 2"
-    );
+    assert_eq!(o.status.code(), Some(2), "a source error gives exit status 2");
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("bad.log:101") && err.contains("not a hex digit"),
-        "{err}"
-    );
+    assert!(err.contains("bad.log:101") && err.contains("not a hex digit"), "{err}");
     let info = daq::inspect::info(&single_mcap(&out)).unwrap();
     assert!(info.complete);
-    let frames: u64 = info
-        .channels
-        .iter()
-        .filter(|c| c.topic == "/can/can0/frames")
-        .map(|c| c.messages)
-        .sum();
+    let frames: u64 = info.channels.iter().filter(|c| c.topic == "/can/can0/frames").map(|c| c.messages).sum();
     assert_eq!(frames, 100);
 }
 
@@ -186,30 +149,15 @@ fn malformed_line_is_reported_with_its_line_and_nothing_before_it_is_lost() {
 fn unknown_bus_kind_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("rig.toml");
-    std::fs::write(
-        &cfg,
-        "[output]\ndir = \"x\"\n\n[[bus]]\nkind = \"canbus\"\ninterface = \"can0\"\n",
-    )
-    .unwrap();
-    let o = bellows()
-        .arg("record")
-        .arg("--config")
-        .arg(&cfg)
-        .output()
-        .unwrap();
+    std::fs::write(&cfg, "[output]\ndir = \"x\"\n\n[[bus]]\nkind = \"canbus\"\ninterface = \"can0\"\n").unwrap();
+    let o = bellows().arg("record").arg("--config").arg(&cfg).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        err.contains("rig.toml")
-            && err.contains("line 5")
-            && err.contains("canbus")
-            && err.contains("socketcand"),
+        err.contains("rig.toml") && err.contains("line 5") && err.contains("canbus") && err.contains("socketcand"),
         "{err}"
     );
-    assert!(
-        !dir.path().join("x").exists(),
-        "nothing is created for a bad config"
-    );
+    assert!(!dir.path().join("x").exists(), "nothing is created for a bad config");
 }
 
 /// An output directory that cannot be created stops the recorder before any source
@@ -220,25 +168,13 @@ fn unwritable_output_is_a_clear_error() {
     let blocker = dir.path().join("file");
     std::fs::write(&blocker, "not a directory").unwrap();
     let o = bellows()
-        .args([
-            "record",
-            "--no-control",
-            "--source",
-            "socketcan:can0",
-            "--out",
-        ])
+        .args(["record", "--no-control", "--source", "socketcan:can0", "--out"])
         .arg(blocker.join("rec"))
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("cannot create output directory") && err.contains("file/rec"),
-        "{err}"
-    );
+    assert!(err.contains("cannot create output directory") && err.contains("file/rec"), "{err}");
     let o = bellows().args(["record", "--no-control"]).output().unwrap();
-    assert!(
-        String::from_utf8_lossy(&o.stderr)
-            .contains("no [[bus]] to record from: add one, or pass --source")
-    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no [[bus]] to record from: add one, or pass --source"));
 }

@@ -9,21 +9,9 @@ use common::*;
 use datasets::traffic::{Plan, Stream};
 
 fn check_signals(mcap: &Path, dbc: &Path) -> serde_json::Value {
-    let script = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/interop/check_signals.py"
-    );
-    let out = std::process::Command::new(python())
-        .arg(script)
-        .arg(mcap)
-        .arg(dbc)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/interop/check_signals.py");
+    let out = std::process::Command::new(python()).arg(script).arg(mcap).arg(dbc).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
@@ -32,12 +20,7 @@ fn rig_plan() -> Plan {
     let mut p = Plan::uniform(1, 0, 500.0, 2.0, 11);
     p.buses = vec!["rig".into()];
     for id in [0x100, 0x101, 0x102, 0x103] {
-        p.streams.push(Stream {
-            bus: 0,
-            id,
-            extended: false,
-            rate_hz: 500.0,
-        });
+        p.streams.push(Stream { bus: 0, id, extended: false, rate_hz: 500.0 });
     }
     p
 }
@@ -59,46 +42,23 @@ fn recorder_writes_decoded_channels_that_match_cantools() {
             .arg(format!("candump:{}", log.display())),
     );
     let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(
-        summary["buses"][0]["unknown_ids"], 1000,
-        "0x103 is not in the DBC"
-    );
+    assert_eq!(summary["buses"][0]["unknown_ids"], 1000, "0x103 is not in the DBC");
 
     let file = single_mcap(&out);
     let s = check_signals(&file, &dbc);
     let rig = &s["buses"]["rig"];
-    assert_eq!(
-        (rig["raw_known"].as_u64(), rig["decoded"].as_u64()),
-        (Some(3000), Some(3000))
-    );
+    assert_eq!((rig["raw_known"].as_u64(), rig["decoded"].as_u64()), (Some(3000), Some(3000)));
     assert_eq!(rig["mismatches"], serde_json::json!([]));
     assert_eq!(s["unknown"]["rig"], 1000);
     assert_eq!(s["units"]["/signals/rig/RigMotion:load_n"], "N");
-    assert_eq!(
-        s["units"]["/signals/rig/RigPneumatic:spring_pressure_pa"],
-        "Pa"
-    );
-    assert_eq!(
-        s["schemas"]["/signals/rig/RigMotion"],
-        "bellows.signals.rig.RigMotion"
-    );
+    assert_eq!(s["units"]["/signals/rig/RigPneumatic:spring_pressure_pa"], "Pa");
+    assert_eq!(s["schemas"]["/signals/rig/RigMotion"], "bellows.signals.rig.RigMotion");
     // Unknown ids stay in the raw channel, and an event says how many.
     let py = read_with_python(&file);
     assert_eq!(py["topics"]["/can/rig/frames"], 4000);
-    let ev = py["events"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|e| e[1] == "unknown_ids")
-        .expect("unknown_ids event");
+    let ev = py["events"].as_array().unwrap().iter().find(|e| e[1] == "unknown_ids").expect("unknown_ids event");
     assert_eq!(ev[4], 1000);
-    assert!(
-        py["attachments"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .any(|a| a[0] == "mts_rig.dbc")
-    );
+    assert!(py["attachments"].as_array().unwrap().iter().any(|a| a[0] == "mts_rig.dbc"));
 }
 
 #[test]
@@ -118,37 +78,16 @@ fn offline_decode_matches_cantools_and_replaces_old_decoded_channels() {
     let raw = single_mcap(&out);
     let dec = dir.path().join("dec.mcap");
     let r: serde_json::Value = serde_json::from_slice(
-        &run_ok(
-            bellows()
-                .arg("decode")
-                .arg(&raw)
-                .arg("--dbc")
-                .arg(&dbc)
-                .arg("-o")
-                .arg(&dec)
-                .arg("--json"),
-        )
-        .stdout,
+        &run_ok(bellows().arg("decode").arg(&raw).arg("--dbc").arg(&dbc).arg("-o").arg(&dec).arg("--json")).stdout,
     )
     .unwrap();
-    assert_eq!(
-        (r["decoded"].as_u64(), r["unknown_ids"].as_u64()),
-        (Some(3000), Some(1000))
-    );
+    assert_eq!((r["decoded"].as_u64(), r["unknown_ids"].as_u64()), (Some(3000), Some(1000)));
     let s = check_signals(&dec, &dbc);
     assert_eq!(s["buses"]["rig"]["decoded"], 3000);
     assert_eq!(s["buses"]["rig"]["mismatches"], serde_json::json!([]));
     // Decoding the decoded file again replaces its decoded channels instead of doubling them.
     let again = dir.path().join("again.mcap");
-    run_ok(
-        bellows()
-            .arg("decode")
-            .arg(&dec)
-            .arg("--dbc")
-            .arg(&dbc)
-            .arg("-o")
-            .arg(&again),
-    );
+    run_ok(bellows().arg("decode").arg(&dec).arg("--dbc").arg(&dbc).arg("-o").arg(&again));
     let s = check_signals(&again, &dbc);
     assert_eq!(s["buses"]["rig"]["decoded"], 3000);
     assert_eq!(s["buses"]["rig"]["mismatches"], serde_json::json!([]));
@@ -156,10 +95,9 @@ fn offline_decode_matches_cantools_and_replaces_old_decoded_channels() {
     let bad = dir.path().join("bad.dbc");
     std::fs::write(
         &bad,
-        std::fs::read_to_string(&dbc).unwrap().replace(
-            " SG_ load_n : 24|24@1- (0.01,0)",
-            " SG_ load_n : 24|24@1- (0.01,0",
-        ),
+        std::fs::read_to_string(&dbc)
+            .unwrap()
+            .replace(" SG_ load_n : 24|24@1- (0.01,0)", " SG_ load_n : 24|24@1- (0.01,0"),
     )
     .unwrap();
     let o = bellows()
@@ -172,9 +110,6 @@ fn offline_decode_matches_cantools_and_replaces_old_decoded_channels() {
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        !o.status.success() && err.contains("bad.dbc") && err.contains("line 16"),
-        "{err}"
-    );
+    assert!(!o.status.success() && err.contains("bad.dbc") && err.contains("line 16"), "{err}");
     assert!(!dir.path().join("x.mcap").exists());
 }

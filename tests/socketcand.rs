@@ -36,10 +36,7 @@ fn handshake(s: &mut TcpStream, bus: &str) {
 }
 
 fn now_us() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .as_micros() as u64
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_micros() as u64
 }
 
 /// Send frames `from..to` of id 0x123 (payload = seq as u32 LE) and id 1ABCDEF0.
@@ -58,11 +55,7 @@ fn send_frames(s: &mut TcpStream, from: u32, to: u32) {
             d[3]
         ));
         if seq % 10 == 0 {
-            text.push_str(&format!(
-                "< frame 1ABCDEF0 {}.{:06} >",
-                t / 1_000_000,
-                t % 1_000_000
-            ));
+            text.push_str(&format!("< frame 1ABCDEF0 {}.{:06} >", t / 1_000_000, t % 1_000_000));
         }
     }
     s.write_all(text.as_bytes()).unwrap();
@@ -70,11 +63,7 @@ fn send_frames(s: &mut TcpStream, from: u32, to: u32) {
 
 fn ctl(socket: &Path, args: &[&str]) -> serde_json::Value {
     let out = run_ok(bellows().arg("ctl").arg("--socket").arg(socket).args(args));
-    if args.contains(&"--json") {
-        serde_json::from_slice(&out.stdout).unwrap()
-    } else {
-        serde_json::Value::Null
-    }
+    if args.contains(&"--json") { serde_json::from_slice(&out.stdout).unwrap() } else { serde_json::Value::Null }
 }
 
 fn wait_for(what: &str, timeout: Duration, mut f: impl FnMut() -> bool) {
@@ -100,10 +89,7 @@ fn wait_exit(child: &mut Child) -> std::process::ExitStatus {
         if let Some(s) = child.try_wait().unwrap() {
             return s;
         }
-        assert!(
-            t.elapsed() < Duration::from_secs(10),
-            "recorder did not stop"
-        );
+        assert!(t.elapsed() < Duration::from_secs(10), "recorder did not stop");
         std::thread::sleep(Duration::from_millis(20));
     }
 }
@@ -145,28 +131,15 @@ fn reconnects_records_the_gap_and_obeys_the_control_api() {
     });
     let status = ctl(&socket, &["status", "--json"]);
     let b = bus(&status, "can0");
-    assert_eq!(
-        (b["dropped"].as_u64(), b["state"].as_str()),
-        (Some(0), Some("recording"))
-    );
-    assert!(
-        status["writer"]["current_file"]
-            .as_str()
-            .unwrap()
-            .contains("gw-")
-    );
+    assert_eq!((b["dropped"].as_u64(), b["state"].as_str()), (Some(0), Some("recording")));
+    assert!(status["writer"]["current_file"].as_str().unwrap().contains("gw-"));
     // The socket is for its owner only.
     use std::os::unix::fs::PermissionsExt;
-    assert_eq!(
-        std::fs::metadata(&socket).unwrap().permissions().mode() & 0o777,
-        0o600
-    );
+    assert_eq!(std::fs::metadata(&socket).unwrap().permissions().mode() & 0o777, 0o600);
 
     ctl(&socket, &["mark", "operator: spring 2B at 0.5 MPa"]);
     ctl(&socket, &["split"]);
-    wait_for("the split", Duration::from_secs(5), || {
-        mcap_files(&out).len() == 2
-    });
+    wait_for("the split", Duration::from_secs(5), || mcap_files(&out).len() == 2);
     ctl(&socket, &["stop"]);
     assert!(wait_exit(&mut child).success());
     tx.send(()).unwrap();
@@ -178,11 +151,7 @@ fn reconnects_records_the_gap_and_obeys_the_control_api() {
     let mut events = Vec::new();
     for f in &files {
         let py = read_with_python(f);
-        for r in py["frames"]["/can/can0/frames"]
-            .as_array()
-            .into_iter()
-            .flatten()
-        {
+        for r in py["frames"]["/can/can0/frames"].as_array().into_iter().flatten() {
             if r[1] == 0x123 {
                 seqs.push(
                     u32::from_str_radix(&r[9].as_str().unwrap()[..2], 16).unwrap()
@@ -190,12 +159,13 @@ fn reconnects_records_the_gap_and_obeys_the_control_api() {
                 );
             }
         }
-        events.extend(py["events"].as_array().unwrap().iter().map(|e| {
-            (
-                e[1].as_str().unwrap().to_string(),
-                e[3].as_str().unwrap().to_string(),
-            )
-        }));
+        events.extend(
+            py["events"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|e| (e[1].as_str().unwrap().to_string(), e[3].as_str().unwrap().to_string())),
+        );
     }
     assert_eq!(
         seqs,
@@ -203,10 +173,7 @@ fn reconnects_records_the_gap_and_obeys_the_control_api() {
         "every frame exactly once, in order, across the reconnect and the split"
     );
     let has = |kind: &str, text: &str| events.iter().any(|(k, t)| k == kind && t.contains(text));
-    assert!(
-        has("source_lost", "server closed the connection"),
-        "{events:?}"
-    );
+    assert!(has("source_lost", "server closed the connection"), "{events:?}");
     assert!(has("source_restored", "after a gap of"), "{events:?}");
     assert!(has("mark", "spring 2B at 0.5 MPa"), "{events:?}");
     assert!(has("split", "split requested"), "{events:?}");
@@ -248,18 +215,8 @@ fn garbage_from_the_server_is_a_clear_error_and_other_buses_keep_recording() {
     });
     let status = ctl(&socket, &["status", "--json"]);
     let gw = bus(&status, "can7");
-    assert!(
-        gw["state"]
-            .as_str()
-            .unwrap()
-            .contains("is this a socketcand server"),
-        "{gw}"
-    );
-    std::process::Command::new("kill")
-        .arg("-TERM")
-        .arg(child.id().to_string())
-        .status()
-        .unwrap();
+    assert!(gw["state"].as_str().unwrap().contains("is this a socketcand server"), "{gw}");
+    std::process::Command::new("kill").arg("-TERM").arg(child.id().to_string()).status().unwrap();
     assert!(wait_exit(&mut child).success());
     let py = read_with_python(&single_mcap(&out));
     assert_eq!(py["has_summary"], true, "SIGTERM finishes the file");
@@ -324,43 +281,25 @@ fn gen_server_feeds_python_can_and_the_recorder_alike() {
         .arg(format!("socketcand:{addr}/can0"))
         .spawn()
         .unwrap();
-    let script = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/interop/socketcand_client.py"
-    );
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/interop/socketcand_client.py");
     let py = std::process::Command::new(python())
         .arg(script)
         .args(["127.0.0.1", &port, "can0", &n.to_string()])
         .output()
         .unwrap();
-    assert!(
-        py.status.success(),
-        "{}",
-        String::from_utf8_lossy(&py.stderr)
-    );
+    assert!(py.status.success(), "{}", String::from_utf8_lossy(&py.stderr));
     assert!(server.wait().unwrap().success());
-    wait_for(
-        "the recorder to have everything",
-        Duration::from_secs(10),
-        || bus(&ctl(&socket, &["status", "--json"]), "can0")["written"] == n as u64,
-    );
+    wait_for("the recorder to have everything", Duration::from_secs(10), || {
+        bus(&ctl(&socket, &["status", "--json"]), "can0")["written"] == n as u64
+    });
     ctl(&socket, &["stop"]);
     assert!(wait_exit(&mut rec).success());
 
-    let want: Vec<(u64, String)> = plan
-        .frames()
-        .map(|f| {
-            (
-                f.id as u64,
-                f.data.iter().map(|b| format!("{b:02X}")).collect(),
-            )
-        })
-        .collect();
+    let want: Vec<(u64, String)> =
+        plan.frames().map(|f| (f.id as u64, f.data.iter().map(|b| format!("{b:02X}")).collect())).collect();
     let got_py: Vec<serde_json::Value> = serde_json::from_slice(&py.stdout).unwrap();
-    let got_py: Vec<(u64, String)> = got_py
-        .iter()
-        .map(|r| (r[0].as_u64().unwrap(), r[2].as_str().unwrap().to_string()))
-        .collect();
+    let got_py: Vec<(u64, String)> =
+        got_py.iter().map(|r| (r[0].as_u64().unwrap(), r[2].as_str().unwrap().to_string())).collect();
     assert_eq!(got_py, want, "python-can");
     let recorded = read_with_python(&single_mcap(&out));
     let got_rec: Vec<(u64, String)> = recorded["frames"]["/can/can0/frames"]
@@ -371,12 +310,7 @@ fn gen_server_feeds_python_can_and_the_recorder_alike() {
         .collect();
     assert_eq!(got_rec, want, "bellows record");
     // Live traffic carries the wall clock of the moment it was sent.
-    let t0 = recorded["frames"]["/can/can0/frames"][0][0]
-        .as_u64()
-        .unwrap();
-    let now = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .as_nanos() as u64;
+    let t0 = recorded["frames"]["/can/can0/frames"][0][0].as_u64().unwrap();
+    let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as u64;
     assert!(now - t0 < 60_000_000_000, "first frame at {t0}, now {now}");
 }

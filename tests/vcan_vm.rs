@@ -8,33 +8,15 @@ use std::process::Command;
 #[test]
 fn records_vcan_traffic_frame_for_frame_like_candump() {
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/vm/run.sh");
-    let out = Command::new("bash")
-        .arg(script)
-        .arg(env!("CARGO_BIN_EXE_bellows"))
-        .output()
-        .expect("bash runs");
+    let out = Command::new("bash").arg(script).arg(env!("CARGO_BIN_EXE_bellows")).output().expect("bash runs");
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     eprintln!("{stdout}");
-    assert!(
-        out.status.success(),
-        "VM script failed ({}):\n{stderr}",
-        out.status
-    );
+    assert!(out.status.success(), "VM script failed ({}):\n{stderr}", out.status);
     let pass = stdout
         .lines()
         .find(|l| l.contains("BELLOWS-VM: PASS"))
         .unwrap_or_else(|| panic!("no PASS verdict from the VM:\n{stdout}\n{stderr}"));
-    let frames: u64 = pass
-        .rsplit("frames=")
-        .next()
-        .unwrap()
-        .trim()
-        .parse()
-        .unwrap();
-    assert_eq!(
-        frames,
-        3000 + 1000 + 100 + 2 + 150 + 5,
-        "every frame cangen and cansend sent"
-    );
+    let frames: u64 = pass.rsplit("frames=").next().unwrap().trim().parse().unwrap();
+    assert_eq!(frames, 3000 + 1000 + 100 + 2 + 150 + 5, "every frame cangen and cansend sent");
 }

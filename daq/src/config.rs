@@ -80,8 +80,7 @@ impl OutputConfig {
         Duration::from_millis(self.flush_interval_ms.max(10))
     }
     pub fn rotate_duration(&self) -> Option<Duration> {
-        self.rotate_seconds
-            .map(|s| Duration::from_secs_f64(s.max(1.0)))
+        self.rotate_seconds.map(|s| Duration::from_secs_f64(s.max(1.0)))
     }
 }
 
@@ -100,12 +99,9 @@ pub struct MetadataConfig {
 impl MetadataConfig {
     pub fn to_map(&self) -> BTreeMap<String, String> {
         let mut m = BTreeMap::new();
-        for (k, v) in [
-            ("rig", &self.rig),
-            ("specimen", &self.specimen),
-            ("operator", &self.operator),
-            ("test", &self.test),
-        ] {
+        for (k, v) in
+            [("rig", &self.rig), ("specimen", &self.specimen), ("operator", &self.operator), ("test", &self.test)]
+        {
             if let Some(v) = v {
                 m.insert(k.to_string(), v.clone());
             }
@@ -181,10 +177,7 @@ impl RecorderConfig {
                     format!("line {line}: ")
                 })
                 .unwrap_or_default();
-            DaqError::Config {
-                path: path.to_path_buf(),
-                message: format!("{where_}{}", e.message()),
-            }
+            DaqError::Config { path: path.to_path_buf(), message: format!("{where_}{}", e.message()) }
         })?;
         c.origin = Some((path.to_path_buf(), text.to_string()));
         c.validate(path)?;
@@ -192,18 +185,14 @@ impl RecorderConfig {
     }
 
     pub fn load(path: &Path) -> Result<RecorderConfig> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| DaqError::io(path, "cannot read config", e))?;
+        let text = std::fs::read_to_string(path).map_err(|e| DaqError::io(path, "cannot read config", e))?;
         Self::from_toml(path, &text)
     }
 
     /// Checks that do not fit serde: names usable in topics and file names, a bus to
     /// record from.
     pub fn validate(&self, path: &Path) -> Result<()> {
-        let err = |message: String| DaqError::Config {
-            path: path.to_path_buf(),
-            message,
-        };
+        let err = |message: String| DaqError::Config { path: path.to_path_buf(), message };
         if !safe_name(&self.output.prefix) {
             return Err(err(format!(
                 "output.prefix `{}` may only hold letters, digits, `_`, `-` and `.`, so files stay inside the output directory",
@@ -211,9 +200,7 @@ impl RecorderConfig {
             )));
         }
         if self.buses.is_empty() {
-            return Err(err(
-                "no [[bus]] to record from: add one, or pass --source".into()
-            ));
+            return Err(err("no [[bus]] to record from: add one, or pass --source".into()));
         }
         let mut seen: Vec<&str> = Vec::new();
         for b in &self.buses {
@@ -226,9 +213,7 @@ impl RecorderConfig {
             };
             let Some(n) = name else { continue };
             if !safe_name(n) {
-                return Err(err(format!(
-                    "bus name `{n}` may only hold letters, digits, `_`, `-` and `.`"
-                )));
+                return Err(err(format!("bus name `{n}` may only hold letters, digits, `_`, `-` and `.`")));
             }
             if seen.contains(&n) {
                 return Err(err(format!(
@@ -258,16 +243,12 @@ pub fn safe_name(s: &str) -> bool {
         && s.len() <= 64
         && s != "."
         && s != ".."
-        && s.bytes()
-            .all(|c| c.is_ascii_alphanumeric() || matches!(c, b'_' | b'-' | b'.'))
+        && s.bytes().all(|c| c.is_ascii_alphanumeric() || matches!(c, b'_' | b'-' | b'.'))
 }
 
 /// Parse a `--source` shorthand.
 pub fn parse_source_spec(spec: &str, realtime: bool) -> Result<BusConfig> {
-    let bad = |message: &str| DaqError::SourceSpec {
-        spec: spec.to_string(),
-        message: message.to_string(),
-    };
+    let bad = |message: &str| DaqError::SourceSpec { spec: spec.to_string(), message: message.to_string() };
     let (kind, rest) = spec.split_once(':').ok_or_else(|| bad("missing `kind:`"))?;
     match kind {
         "socketcan" => {
@@ -277,16 +258,11 @@ pub fn parse_source_spec(spec: &str, realtime: bool) -> Result<BusConfig> {
             Ok(BusConfig::Socketcan(SocketCanConfig::new(rest)))
         }
         "socketcand" => {
-            let (addr, bus) = rest
-                .rsplit_once('/')
-                .ok_or_else(|| bad("missing `/BUS` after the address"))?;
+            let (addr, bus) = rest.rsplit_once('/').ok_or_else(|| bad("missing `/BUS` after the address"))?;
             if bus.is_empty() || addr.is_empty() {
                 return Err(bad("address and bus must not be empty"));
             }
-            let address = if addr
-                .rsplit_once(':')
-                .is_some_and(|(_, p)| p.parse::<u16>().is_ok())
-            {
+            let address = if addr.rsplit_once(':').is_some_and(|(_, p)| p.parse::<u16>().is_ok()) {
                 addr.to_string()
             } else {
                 format!("{addr}:{DEFAULT_PORT}")
@@ -303,12 +279,7 @@ pub fn parse_source_spec(spec: &str, realtime: bool) -> Result<BusConfig> {
             if rest.is_empty() {
                 return Err(bad("missing file name"));
             }
-            Ok(BusConfig::Candump(CandumpConfig {
-                path: PathBuf::from(rest),
-                bus: None,
-                realtime,
-                dbc: None,
-            }))
+            Ok(BusConfig::Candump(CandumpConfig { path: PathBuf::from(rest), bus: None, realtime, dbc: None }))
         }
         _ => Err(bad(&format!("unknown kind `{kind}`"))),
     }
@@ -319,12 +290,7 @@ pub fn file_name(prefix: &str, time_ns: u64, index: u32) -> String {
     let secs = (time_ns / 1_000_000_000) as i64;
     let (days, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
     let (y, m, d) = civil_from_days(days);
-    format!(
-        "{prefix}-{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z-{index:03}.mcap",
-        sod / 3600,
-        sod / 60 % 60,
-        sod % 60
-    )
+    format!("{prefix}-{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z-{index:03}.mcap", sod / 3600, sod / 60 % 60, sod % 60)
 }
 
 /// Gregorian date of a day count since 1970-01-01 (H. Hinnant's algorithm).
@@ -347,16 +313,10 @@ mod tests {
     #[test]
     fn file_names_use_utc_calendar_time() {
         // 2015-07-10 06:17:32 UTC, the timestamp of the candump example.
-        assert_eq!(
-            file_name("rig", 1_436_509_052_249_713_000, 1),
-            "rig-20150710T061732Z-001.mcap"
-        );
+        assert_eq!(file_name("rig", 1_436_509_052_249_713_000, 1), "rig-20150710T061732Z-001.mcap");
         assert_eq!(file_name("x", 0, 12), "x-19700101T000000Z-012.mcap");
         // Leap day.
-        assert_eq!(
-            file_name("x", 951_782_400 * 1_000_000_000, 1),
-            "x-20000229T000000Z-001.mcap"
-        );
+        assert_eq!(file_name("x", 951_782_400 * 1_000_000_000, 1), "x-20000229T000000Z-001.mcap");
     }
 
     #[test]
@@ -401,14 +361,9 @@ realtime = true
     #[test]
     fn config_errors_name_file_line_and_problem() {
         let text = "[output]\ndir = \"x\"\n\n[[bus]]\nkind = \"serial\"\ninterface = \"ttyS0\"\n";
-        let e = RecorderConfig::from_toml(Path::new("rig.toml"), text)
-            .unwrap_err()
-            .to_string();
+        let e = RecorderConfig::from_toml(Path::new("rig.toml"), text).unwrap_err().to_string();
         assert!(
-            e.contains("rig.toml")
-                && e.contains("line 5")
-                && e.contains("serial")
-                && e.contains("socketcan"),
+            e.contains("rig.toml") && e.contains("line 5") && e.contains("serial") && e.contains("socketcan"),
             "{e}"
         );
 
@@ -420,43 +375,37 @@ realtime = true
         .to_string();
         assert!(e.contains("filtres"), "{e}");
 
-        let e = RecorderConfig::from_toml(Path::new("r.toml"), "[output]\nprefix = \"../escape\"\n[[bus]]\nkind = \"socketcan\"\ninterface = \"can0\"\n").unwrap_err().to_string();
+        let e = RecorderConfig::from_toml(
+            Path::new("r.toml"),
+            "[output]\nprefix = \"../escape\"\n[[bus]]\nkind = \"socketcan\"\ninterface = \"can0\"\n",
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("prefix"), "{e}");
 
-        let e = RecorderConfig::from_toml(Path::new("r.toml"), "")
-            .unwrap_err()
-            .to_string();
+        let e = RecorderConfig::from_toml(Path::new("r.toml"), "").unwrap_err().to_string();
         assert!(e.contains("no [[bus]]"), "{e}");
 
         let two = "[[bus]]\nkind = \"socketcand\"\naddress = \"a:1\"\nchannel = \"can0\"\n[[bus]]\nkind = \"socketcand\"\naddress = \"b:1\"\nchannel = \"can0\"\n";
-        let e = RecorderConfig::from_toml(Path::new("r.toml"), two)
-            .unwrap_err()
-            .to_string();
+        let e = RecorderConfig::from_toml(Path::new("r.toml"), two).unwrap_err().to_string();
         assert!(e.contains("two buses are named `can0`"), "{e}");
-        let renamed = two.replacen(
-            "channel = \"can0\"\n",
-            "channel = \"can0\"\nname = \"front\"\n",
-            1,
-        );
+        let renamed = two.replacen("channel = \"can0\"\n", "channel = \"can0\"\nname = \"front\"\n", 1);
         assert!(RecorderConfig::from_toml(Path::new("r.toml"), &renamed).is_ok());
     }
 
     #[test]
     fn source_specs() {
         match parse_source_spec("socketcand:gw.local/can1", false).unwrap() {
-            BusConfig::Socketcand(c) => assert_eq!(
-                (c.address.as_str(), c.channel.as_str()),
-                ("gw.local:29536", "can1")
-            ),
+            BusConfig::Socketcand(c) => {
+                assert_eq!((c.address.as_str(), c.channel.as_str()), ("gw.local:29536", "can1"))
+            }
             other => panic!("{other:?}"),
         }
         match parse_source_spec("socketcand:127.0.0.1:4000/vcan0", false).unwrap() {
             BusConfig::Socketcand(c) => assert_eq!(c.address, "127.0.0.1:4000"),
             other => panic!("{other:?}"),
         }
-        assert!(
-            matches!(parse_source_spec("candump:a.log", true).unwrap(), BusConfig::Candump(c) if c.realtime)
-        );
+        assert!(matches!(parse_source_spec("candump:a.log", true).unwrap(), BusConfig::Candump(c) if c.realtime));
         assert!(
             matches!(parse_source_spec("socketcan:vcan0", false).unwrap(), BusConfig::Socketcan(c) if c.interface == "vcan0")
         );

@@ -42,17 +42,12 @@ pub fn default_socket_path() -> PathBuf {
     match std::env::var_os("XDG_RUNTIME_DIR") {
         Some(d) if !d.is_empty() => PathBuf::from(d).join("bellows").join("record.sock"),
         // SAFETY: getuid has no preconditions and cannot fail.
-        _ => {
-            PathBuf::from(format!("/tmp/bellows-{}", unsafe { libc::getuid() })).join("record.sock")
-        }
+        _ => PathBuf::from(format!("/tmp/bellows-{}", unsafe { libc::getuid() })).join("record.sock"),
     }
 }
 
 fn control_err(path: &Path, message: impl Into<String>) -> DaqError {
-    DaqError::Control {
-        path: path.to_path_buf(),
-        message: message.into(),
-    }
+    DaqError::Control { path: path.to_path_buf(), message: message.into() }
 }
 
 /// The listening side, run by the recorder.
@@ -70,11 +65,9 @@ impl ControlServer {
         recorder_stop: Shutdown,
     ) -> Result<ControlServer> {
         if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| control_err(path, format!("cannot create directory: {e}")))?;
-            std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o700)).map_err(|e| {
-                control_err(path, format!("cannot restrict directory to its owner: {e}"))
-            })?;
+            std::fs::create_dir_all(dir).map_err(|e| control_err(path, format!("cannot create directory: {e}")))?;
+            std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o700))
+                .map_err(|e| control_err(path, format!("cannot restrict directory to its owner: {e}")))?;
         }
         if path.exists() {
             if UnixStream::connect(path).is_ok() {
@@ -83,16 +76,12 @@ impl ControlServer {
                     "another recorder is already running here: stop it, or give this one its own [control] socket",
                 ));
             }
-            std::fs::remove_file(path)
-                .map_err(|e| control_err(path, format!("cannot remove stale socket: {e}")))?;
+            std::fs::remove_file(path).map_err(|e| control_err(path, format!("cannot remove stale socket: {e}")))?;
         }
-        let listener = UnixListener::bind(path)
-            .map_err(|e| control_err(path, format!("cannot listen: {e}")))?;
+        let listener = UnixListener::bind(path).map_err(|e| control_err(path, format!("cannot listen: {e}")))?;
         std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600))
             .map_err(|e| control_err(path, format!("cannot set mode 0600: {e}")))?;
-        listener
-            .set_nonblocking(true)
-            .map_err(|e| control_err(path, format!("cannot set non-blocking: {e}")))?;
+        listener.set_nonblocking(true).map_err(|e| control_err(path, format!("cannot set non-blocking: {e}")))?;
         let stop = Shutdown::new();
         let (s, p) = (stop.clone(), path.to_path_buf());
         let thread = std::thread::Builder::new()
@@ -100,11 +89,7 @@ impl ControlServer {
             .spawn(move || serve(listener, status, tx, recorder_stop, s, p))
             .map_err(|e| control_err(path, format!("cannot start thread: {e}")))?;
         tracing::info!(socket = %path.display(), "control API listening");
-        Ok(ControlServer {
-            path: path.to_path_buf(),
-            stop,
-            thread: Some(thread),
-        })
+        Ok(ControlServer { path: path.to_path_buf(), stop, thread: Some(thread) })
     }
 
     pub fn stop(mut self) {
@@ -131,9 +116,7 @@ fn serve(
                     tracing::warn!(socket = %path.display(), "control request failed: {e}");
                 }
             }
-            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
-                std::thread::sleep(Duration::from_millis(50))
-            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => std::thread::sleep(Duration::from_millis(50)),
             Err(e) => {
                 tracing::warn!(socket = %path.display(), "accept failed: {e}");
                 std::thread::sleep(Duration::from_millis(200));
@@ -142,12 +125,7 @@ fn serve(
     }
 }
 
-fn handle(
-    conn: UnixStream,
-    status: &Status,
-    tx: &Sender<WriterMsg>,
-    recorder_stop: &Shutdown,
-) -> std::io::Result<()> {
+fn handle(conn: UnixStream, status: &Status, tx: &Sender<WriterMsg>, recorder_stop: &Shutdown) -> std::io::Result<()> {
     conn.set_nonblocking(false)?;
     conn.set_read_timeout(Some(Duration::from_secs(2)))?;
     conn.set_write_timeout(Some(Duration::from_secs(2)))?;
@@ -162,12 +140,7 @@ fn handle(
     Ok(())
 }
 
-fn answer(
-    req: Request,
-    status: &Status,
-    tx: &Sender<WriterMsg>,
-    recorder_stop: &Shutdown,
-) -> serde_json::Value {
+fn answer(req: Request, status: &Status, tx: &Sender<WriterMsg>, recorder_stop: &Shutdown) -> serde_json::Value {
     let send = |m: WriterMsg| tx.send(m).map_err(|_| "the writer has stopped");
     let result = match req {
         Request::Status => {
@@ -182,13 +155,7 @@ fn answer(
         }
         Request::Mark { text } => {
             let text: String = text.chars().take(MAX_MARK).collect();
-            send(WriterMsg::Event(Event {
-                time_ns: now_ns(),
-                kind: "mark".into(),
-                bus: None,
-                text,
-                count: 0,
-            }))
+            send(WriterMsg::Event(Event { time_ns: now_ns(), kind: "mark".into(), bus: None, text, count: 0 }))
         }
         Request::Split => send(WriterMsg::Split),
         Request::Stop => {
@@ -204,9 +171,13 @@ fn answer(
 
 /// Send one request to a running recorder and return its reply.
 pub fn request(path: &Path, req: &Request) -> Result<serde_json::Value> {
-    let mut conn = UnixStream::connect(path).map_err(|e| control_err(path, format!("cannot connect: {e} (is `bellows record` running? pass --socket if it uses another one)")))?;
-    conn.set_read_timeout(Some(Duration::from_secs(5)))
-        .map_err(|e| control_err(path, e.to_string()))?;
+    let mut conn = UnixStream::connect(path).map_err(|e| {
+        control_err(
+            path,
+            format!("cannot connect: {e} (is `bellows record` running? pass --socket if it uses another one)"),
+        )
+    })?;
+    conn.set_read_timeout(Some(Duration::from_secs(5))).map_err(|e| control_err(path, e.to_string()))?;
     let line = serde_json::to_string(req).map_err(|e| control_err(path, e.to_string()))?;
     writeln!(conn, "{line}").map_err(|e| control_err(path, format!("cannot send: {e}")))?;
     let mut reply = String::new();
@@ -218,9 +189,6 @@ pub fn request(path: &Path, req: &Request) -> Result<serde_json::Value> {
     if v["ok"] == serde_json::Value::Bool(true) {
         Ok(v)
     } else {
-        Err(control_err(
-            path,
-            v["error"].as_str().unwrap_or("request failed").to_string(),
-        ))
+        Err(control_err(path, v["error"].as_str().unwrap_or("request failed").to_string()))
     }
 }

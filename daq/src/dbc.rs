@@ -97,43 +97,36 @@ impl Database {
 
     /// Parse DBC text; `path` is only used in messages.
     pub fn parse(path: &Path, text: &str) -> Result<Database> {
-        let bad = |message: String| DaqError::Dbc {
-            path: path.to_path_buf(),
-            message,
-        };
+        let bad = |message: String| DaqError::Dbc { path: path.to_path_buf(), message };
         let dbc = can_dbc::Dbc::try_from(text).map_err(|e| match e {
             can_dbc::DbcError::Pest(p) => {
                 let (line, col) = match p.line_col {
                     pest::error::LineColLocation::Pos(lc) | pest::error::LineColLocation::Span(lc, _) => lc,
                 };
                 let src = text.lines().nth(line.saturating_sub(1)).unwrap_or("").trim();
-                bad(format!("line {line}, column {col}: syntax error near `{}` (expected a DBC statement)", src.chars().take(80).collect::<String>()))
+                bad(format!(
+                    "line {line}, column {col}: syntax error near `{}` (expected a DBC statement)",
+                    src.chars().take(80).collect::<String>()
+                ))
             }
-            other => bad(format!("{other} (the DBC parser does not say where; check the numbers in BO_ and SG_ lines)")),
+            other => {
+                bad(format!("{other} (the DBC parser does not say where; check the numbers in BO_ and SG_ lines)"))
+            }
         })?;
-        let mut db = Database {
-            path: path.to_path_buf(),
-            ..Default::default()
-        };
+        let mut db = Database { path: path.to_path_buf(), ..Default::default() };
         for m in &dbc.messages {
             let (id, extended) = match m.id {
                 MessageId::Standard(id) => (id as u32, false),
                 MessageId::Extended(id) => (id, true),
             };
             if m.size > 64 {
-                return Err(bad(format!(
-                    "message {} declares {} bytes; CAN FD carries at most 64",
-                    m.name, m.size
-                )));
+                return Err(bad(format!("message {} declares {} bytes; CAN FD carries at most 64", m.name, m.size)));
             }
             let mut signals = Vec::with_capacity(m.signals.len());
             let mut switch = None;
             for s in &m.signals {
                 if s.size == 0 || s.size > 64 {
-                    return Err(bad(format!(
-                        "signal {}.{} is {} bits; a signal has 1 to 64",
-                        m.name, s.name, s.size
-                    )));
+                    return Err(bad(format!("signal {}.{} is {} bits; a signal has 1 to 64", m.name, s.name, s.size)));
                 }
                 let kind = match dbc.extended_value_type_for_signal(m.id, &s.name) {
                     Some(SignalExtendedValueType::IEEEfloat32Bit) => RawKind::Float32,
@@ -141,13 +134,8 @@ impl Database {
                     _ if s.value_type == ValueType::Signed => RawKind::Signed,
                     _ => RawKind::Unsigned,
                 };
-                if (kind == RawKind::Float32 && s.size != 32)
-                    || (kind == RawKind::Float64 && s.size != 64)
-                {
-                    return Err(bad(format!(
-                        "signal {}.{} is declared float but is {} bits",
-                        m.name, s.name, s.size
-                    )));
+                if (kind == RawKind::Float32 && s.size != 32) || (kind == RawKind::Float64 && s.size != 64) {
+                    return Err(bad(format!("signal {}.{} is declared float but is {} bits", m.name, s.name, s.size)));
                 }
                 let mux = match s.multiplexer_indicator {
                     MultiplexIndicator::Plain => Mux::Plain,
@@ -180,10 +168,7 @@ impl Database {
                 };
                 let last = def.last_bit();
                 if last >= 512 {
-                    return Err(bad(format!(
-                        "signal {}.{} ends at bit {last}, beyond 64 bytes",
-                        m.name, s.name
-                    )));
+                    return Err(bad(format!("signal {}.{} ends at bit {last}, beyond 64 bytes", m.name, s.name)));
                 }
                 signals.push(def);
             }
@@ -282,10 +267,7 @@ impl SignalDef {
     /// The value-table label of a raw value.
     pub fn label(&self, raw: u64) -> Option<&str> {
         let key = self.raw_number(raw) as i64;
-        self.choices
-            .iter()
-            .find(|(v, _)| *v == key)
-            .map(|(_, l)| l.as_str())
+        self.choices.iter().find(|(v, _)| *v == key).map(|(_, l)| l.as_str())
     }
 }
 
@@ -300,11 +282,7 @@ impl MessageDef {
                 Mux::Plain | Mux::Switch => true,
                 Mux::When(v) => switch == Some(v),
             };
-            out.push(if present {
-                s.raw(data).map(|r| s.physical(r))
-            } else {
-                None
-            });
+            out.push(if present { s.raw(data).map(|r| s.physical(r)) } else { None });
         }
     }
 }
@@ -370,10 +348,7 @@ SIG_VALTYPE_ 300 f32 : 1;
         assert!((out[1].unwrap() - -11.0).abs() < 1e-12, "{:?}", out[1]);
         assert_eq!(out[2], Some(2.0));
         assert_eq!(b.signals[2].label(2), Some("hold"));
-        assert_eq!(
-            db.message("Motion").unwrap().signals[1].comment.as_deref(),
-            Some("Load cell, tension positive")
-        );
+        assert_eq!(db.message("Motion").unwrap().signals[1].comment.as_deref(), Some("Load cell, tension positive"));
     }
 
     #[test]
@@ -411,10 +386,7 @@ SIG_VALTYPE_ 300 f32 : 1;
         let f = Frame::data_frame(0, 256, false, &[0; 8]).unwrap();
         assert_eq!(db.message_for(&f).unwrap().name, "Motion");
         let f = Frame::data_frame(0, 256, true, &[0; 8]).unwrap();
-        assert!(
-            db.message_for(&f).is_none(),
-            "29-bit 0x100 is another message"
-        );
+        assert!(db.message_for(&f).is_none(), "29-bit 0x100 is another message");
         let f = Frame::data_frame(0, 0x18FF_0000 + 0x1A00, true, &[0; 8]).unwrap();
         assert!(db.message_for(&f).is_none());
     }
@@ -425,23 +397,15 @@ SIG_VALTYPE_ 300 f32 : 1;
             " SG_ counter : 48|16@1+ (1,0) [0|65535] \"\" PC",
             " SG_ counter : 48|16@1+ (1,0 [0|65535] \"\" PC",
         );
-        let e = Database::parse(Path::new("rig.dbc"), &bad)
+        let e = Database::parse(Path::new("rig.dbc"), &bad).unwrap_err().to_string();
+        assert!(e.contains("rig.dbc") && e.contains("line 12"), "{e}");
+        let e = Database::parse(Path::new("x.dbc"), &DBC.replace("BO_ 300 Fd64: 64", "BO_ 300 Fd64: 65"))
             .unwrap_err()
             .to_string();
-        assert!(e.contains("rig.dbc") && e.contains("line 12"), "{e}");
-        let e = Database::parse(
-            Path::new("x.dbc"),
-            &DBC.replace("BO_ 300 Fd64: 64", "BO_ 300 Fd64: 65"),
-        )
-        .unwrap_err()
-        .to_string();
         assert!(e.contains("at most 64"), "{e}");
-        let e = Database::parse(
-            Path::new("x.dbc"),
-            &DBC.replace("BO_ 257 BigEndian", "BO_ 256 BigEndian"),
-        )
-        .unwrap_err()
-        .to_string();
+        let e = Database::parse(Path::new("x.dbc"), &DBC.replace("BO_ 257 BigEndian", "BO_ 256 BigEndian"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("defined twice"), "{e}");
     }
 }

@@ -23,12 +23,7 @@ pub enum DaqError {
     SourceSpec { spec: String, message: String },
 
     #[error("{path}:{line}: malformed candump line: {message}: `{text}`")]
-    Candump {
-        path: PathBuf,
-        line: u64,
-        message: String,
-        text: String,
-    },
+    Candump { path: PathBuf, line: u64, message: String, text: String },
 
     #[error("{path}: malformed DBC: {message}")]
     Dbc { path: PathBuf, message: String },
@@ -61,16 +56,8 @@ pub enum DaqError {
 }
 
 impl DaqError {
-    pub(crate) fn io(
-        path: impl Into<PathBuf>,
-        action: &'static str,
-        source: std::io::Error,
-    ) -> Self {
-        DaqError::Io {
-            path: path.into(),
-            action,
-            source,
-        }
+    pub(crate) fn io(path: impl Into<PathBuf>, action: &'static str, source: std::io::Error) -> Self {
+        DaqError::Io { path: path.into(), action, source }
     }
 }
 

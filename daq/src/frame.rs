@@ -48,15 +48,7 @@ pub struct Frame {
 
 impl Default for Frame {
     fn default() -> Self {
-        Frame {
-            time_ns: 0,
-            id: 0,
-            flags: 0,
-            dlc: 0,
-            len: 0,
-            hw_time_ns: 0,
-            data: [0; MAX_DATA_LEN],
-        }
+        Frame { time_ns: 0, id: 0, flags: 0, dlc: 0, len: 0, hw_time_ns: 0, data: [0; MAX_DATA_LEN] }
     }
 }
 
@@ -67,11 +59,7 @@ impl Frame {
         if payload.len() > 8 || id > max_id(extended) {
             return None;
         }
-        let mut f = Frame {
-            time_ns,
-            id,
-            ..Frame::default()
-        };
+        let mut f = Frame { time_ns, id, ..Frame::default() };
         if extended {
             f.flags |= flags::EXTENDED;
         }
@@ -83,26 +71,12 @@ impl Frame {
 
     /// A CAN FD frame. `payload.len()` must be a valid FD length (0..=8, 12, 16, 20,
     /// 24, 32, 48, 64).
-    pub fn fd_frame(
-        time_ns: u64,
-        id: u32,
-        extended: bool,
-        brs: bool,
-        esi: bool,
-        payload: &[u8],
-    ) -> Option<Frame> {
+    pub fn fd_frame(time_ns: u64, id: u32, extended: bool, brs: bool, esi: bool, payload: &[u8]) -> Option<Frame> {
         let dlc = len_to_fd_dlc(payload.len())?;
         if id > max_id(extended) {
             return None;
         }
-        let mut f = Frame {
-            time_ns,
-            id,
-            flags: flags::FD,
-            dlc,
-            len: payload.len() as u8,
-            ..Frame::default()
-        };
+        let mut f = Frame { time_ns, id, flags: flags::FD, dlc, len: payload.len() as u8, ..Frame::default() };
         if extended {
             f.flags |= flags::EXTENDED;
         }
@@ -216,14 +190,7 @@ mod tests {
         assert!(Frame::fd_frame(0, 1, false, true, false, &[0; 13]).is_none());
         let f = Frame::fd_frame(5, 0x1ABCDEF0, true, true, true, &[7; 48]).unwrap();
         assert_eq!(
-            (
-                f.dlc,
-                f.len,
-                f.is_fd(),
-                f.is_brs(),
-                f.is_esi(),
-                f.is_extended()
-            ),
+            (f.dlc, f.len, f.is_fd(), f.is_brs(), f.is_esi(), f.is_extended()),
             (14, 48, true, true, true, true)
         );
     }

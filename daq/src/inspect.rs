@@ -60,10 +60,7 @@ pub enum ScanError {
 impl ScanError {
     fn into_daq(self, path: &Path) -> DaqError {
         match self {
-            ScanError::NotMcap(message) => DaqError::BadMcap {
-                path: path.to_path_buf(),
-                message,
-            },
+            ScanError::NotMcap(message) => DaqError::BadMcap { path: path.to_path_buf(), message },
             ScanError::Visit(e) => e,
         }
     }
@@ -71,34 +68,18 @@ impl ScanError {
 
 /// Walk every record of `buf` from the start, descending into chunks, calling `visit`
 /// for each. Stops at the footer or at the first record that is not whole.
-pub fn scan(
-    buf: &[u8],
-    visit: &mut dyn FnMut(Record<'_>) -> Result<()>,
-) -> Result<Scan, ScanError> {
+pub fn scan(buf: &[u8], visit: &mut dyn FnMut(Record<'_>) -> Result<()>) -> Result<Scan, ScanError> {
     if buf.len() < MAGIC.len() || &buf[..MAGIC.len()] != MAGIC {
-        return Err(ScanError::NotMcap(
-            "does not start with the MCAP magic bytes".into(),
-        ));
+        return Err(ScanError::NotMcap("does not start with the MCAP magic bytes".into()));
     }
     let mut pos = MAGIC.len();
     let stop = |offset: usize, reason: String, good: usize| {
-        Ok(Scan {
-            complete: false,
-            stopped: Some(Stop {
-                offset: offset as u64,
-                reason,
-            }),
-            good_bytes: good as u64,
-        })
+        Ok(Scan { complete: false, stopped: Some(Stop { offset: offset as u64, reason }), good_bytes: good as u64 })
     };
     while pos < buf.len() {
         let left = buf.len() - pos;
         if left < 9 {
-            return stop(
-                pos,
-                format!("file ends {left} bytes into a record header"),
-                pos,
-            );
+            return stop(pos, format!("file ends {left} bytes into a record header"), pos);
         }
         let op = buf[pos];
         let len = u64::from_le_bytes(buf[pos + 1..pos + 9].try_into().expect("8 bytes"));
@@ -114,11 +95,7 @@ pub fn scan(
         let record = match mcap::parse_record(op, body) {
             Ok(r) => r,
             Err(e) => {
-                return stop(
-                    pos,
-                    format!("record with opcode {op:#04x} is damaged: {e}"),
-                    pos,
-                );
+                return stop(pos, format!("record with opcode {op:#04x} is damaged: {e}"), pos);
             }
         };
         let next = pos + 9 + len as usize;
@@ -127,10 +104,8 @@ pub fn scan(
                 let complete = &buf[next..] == MAGIC;
                 return Ok(Scan {
                     complete,
-                    stopped: (!complete).then(|| Stop {
-                        offset: next as u64,
-                        reason: "no closing magic after the footer".into(),
-                    }),
+                    stopped: (!complete)
+                        .then(|| Stop { offset: next as u64, reason: "no closing magic after the footer".into() }),
                     good_bytes: buf.len() as u64,
                 });
             }
@@ -225,10 +200,7 @@ impl Collect {
                 if let Some(c) = self.channels.get_mut(&header.channel_id) {
                     c.messages += 1;
                 }
-                self.start = Some(
-                    self.start
-                        .map_or(header.log_time, |s| s.min(header.log_time)),
-                );
+                self.start = Some(self.start.map_or(header.log_time, |s| s.min(header.log_time)));
                 self.end = Some(self.end.map_or(header.log_time, |e| e.max(header.log_time)));
             }
             Record::Metadata(m) => {
@@ -274,11 +246,7 @@ pub fn info(path: &Path) -> Result<FileInfo> {
 }
 
 /// Write the raw frames of a recording as candump log lines, in file order.
-pub fn dump_candump(
-    path: &Path,
-    only_bus: Option<&str>,
-    out: &mut dyn std::io::Write,
-) -> Result<()> {
+pub fn dump_candump(path: &Path, only_bus: Option<&str>, out: &mut dyn std::io::Write) -> Result<()> {
     use prost::Message as _;
     let buf = map(path)?;
     let mut topics: BTreeMap<u16, String> = BTreeMap::new();
@@ -286,10 +254,7 @@ pub fn dump_candump(
     let s = scan(&buf, &mut |r| {
         match r {
             Record::Channel(c) if c.message_encoding == crate::layout::ENCODING => {
-                if let Some(bus) = c
-                    .topic
-                    .strip_prefix("/can/")
-                    .and_then(|t| t.strip_suffix("/frames"))
+                if let Some(bus) = c.topic.strip_prefix("/can/").and_then(|t| t.strip_suffix("/frames"))
                     && only_bus.is_none_or(|b| b == bus)
                 {
                     topics.insert(c.id, bus.to_string());
@@ -297,25 +262,17 @@ pub fn dump_candump(
             }
             Record::Message { header, data } => {
                 if let Some(bus) = topics.get(&header.channel_id) {
-                    let msg = crate::layout::CanFrameMsg::decode(&data[..]).map_err(|e| {
-                        DaqError::BadMcap {
-                            path: path.to_path_buf(),
-                            message: format!(
-                                "frame message {} does not decode: {e}",
-                                header.sequence
-                            ),
-                        }
+                    let msg = crate::layout::CanFrameMsg::decode(&data[..]).map_err(|e| DaqError::BadMcap {
+                        path: path.to_path_buf(),
+                        message: format!("frame message {} does not decode: {e}", header.sequence),
                     })?;
-                    let frame = msg
-                        .to_frame(header.log_time)
-                        .ok_or_else(|| DaqError::BadMcap {
-                            path: path.to_path_buf(),
-                            message: format!("frame message {} is out of range", header.sequence),
-                        })?;
+                    let frame = msg.to_frame(header.log_time).ok_or_else(|| DaqError::BadMcap {
+                        path: path.to_path_buf(),
+                        message: format!("frame message {} is out of range", header.sequence),
+                    })?;
                     line.clear();
                     crate::source::candump::format_line(&frame, bus, &mut line);
-                    out.write_all(line.as_bytes())
-                        .map_err(|e| DaqError::io("stdout", "cannot write", e))?;
+                    out.write_all(line.as_bytes()).map_err(|e| DaqError::io("stdout", "cannot write", e))?;
                 }
             }
             _ => {}
@@ -324,12 +281,7 @@ pub fn dump_candump(
     })
     .map_err(|e| e.into_daq(path))?;
     if let Some(stop) = s.stopped {
-        tracing::warn!(
-            "{}: stopped at byte {}: {}",
-            path.display(),
-            stop.offset,
-            stop.reason
-        );
+        tracing::warn!("{}: stopped at byte {}: {}", path.display(), stop.offset, stop.reason);
     }
     Ok(())
 }
@@ -378,9 +330,7 @@ pub fn decode(input: &Path, output: &Path, decode: Decode) -> Result<RecoverRepo
 }
 
 fn bus_of_frames_topic(topic: &str) -> Option<&str> {
-    topic
-        .strip_prefix("/can/")
-        .and_then(|t| t.strip_suffix("/frames"))
+    topic.strip_prefix("/can/").and_then(|t| t.strip_suffix("/frames"))
 }
 
 fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<RecoverReport> {
@@ -397,13 +347,7 @@ fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<Recove
         .create_new(true)
         .open(output)
         .map_err(|e| DaqError::io(output, "cannot create (it must not exist yet)", e))?;
-    let mcap_err = |action: &'static str| {
-        move |source| DaqError::Mcap {
-            path: output.to_path_buf(),
-            action,
-            source,
-        }
-    };
+    let mcap_err = |action: &'static str| move |source| DaqError::Mcap { path: output.to_path_buf(), action, source };
     let mut w = mcap::WriteOptions::new()
         .library(if decode.is_some() {
             concat!("bellows ", env!("CARGO_PKG_VERSION"), " decode")
@@ -424,10 +368,7 @@ fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<Recove
         match r {
             Record::Schema { header, data } => {
                 if let std::collections::btree_map::Entry::Vacant(e) = schemas.entry(header.id) {
-                    e.insert(
-                        w.add_schema(&header.name, &header.encoding, &data)
-                            .map_err(mcap_err("add schema"))?,
-                    );
+                    e.insert(w.add_schema(&header.name, &header.encoding, &data).map_err(mcap_err("add schema"))?);
                 }
             }
             Record::Channel(ch) => {
@@ -441,17 +382,11 @@ fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<Recove
                         return Ok(());
                     }
                     if let Some(bus) = bus_of_frames_topic(&ch.topic).filter(|b| d.applies_to(b)) {
-                        decoders.entry(ch.id).or_insert_with(|| {
-                            crate::signals::SignalChannels::new(d.db.clone(), bus)
-                        });
+                        decoders.entry(ch.id).or_insert_with(|| crate::signals::SignalChannels::new(d.db.clone(), bus));
                     }
                 }
                 if let std::collections::btree_map::Entry::Vacant(e) = channels.entry(ch.id) {
-                    let schema = if ch.schema_id == 0 {
-                        0
-                    } else {
-                        *schemas.get(&ch.schema_id).unwrap_or(&0)
-                    };
+                    let schema = if ch.schema_id == 0 { 0 } else { *schemas.get(&ch.schema_id).unwrap_or(&0) };
                     let id = w
                         .add_channel(schema, &ch.topic, &ch.message_encoding, &ch.metadata)
                         .map_err(mcap_err("add channel"))?;
@@ -462,22 +397,15 @@ fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<Recove
                 // A message whose channel never appeared cannot be decoded by anyone:
                 // it counts as lost rather than being written under a made-up channel.
                 if let Some((id, topic)) = channels.get(&header.channel_id) {
-                    let h = mcap::records::MessageHeader {
-                        channel_id: *id,
-                        ..header
-                    };
-                    w.write_to_known_channel(&h, &data)
-                        .map_err(mcap_err("write"))?;
+                    let h = mcap::records::MessageHeader { channel_id: *id, ..header };
+                    w.write_to_known_channel(&h, &data).map_err(mcap_err("write"))?;
                     *per_topic.entry(topic.clone()).or_default() += 1;
                 }
                 if let Some(sig) = decoders.get_mut(&header.channel_id) {
-                    let frame = crate::layout::CanFrameMsg::decode(&data[..])
-                        .ok()
-                        .and_then(|m| m.to_frame(header.log_time));
+                    let frame =
+                        crate::layout::CanFrameMsg::decode(&data[..]).ok().and_then(|m| m.to_frame(header.log_time));
                     if let Some(frame) = frame
-                        && sig
-                            .write(&mut w, &frame, header.sequence)
-                            .map_err(mcap_err("write decoded"))?
+                        && sig.write(&mut w, &frame, header.sequence).map_err(mcap_err("write decoded"))?
                     {
                         decoded += 1;
                     }
@@ -499,14 +427,10 @@ fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<Recove
     })
     .map_err(|e| e.into_daq(input))?;
     if let Some(d) = &decode {
-        let data = std::fs::read(&d.db.path)
-            .map_err(|e| DaqError::io(&d.db.path, "cannot read DBC", e))?;
+        let data = std::fs::read(&d.db.path).map_err(|e| DaqError::io(&d.db.path, "cannot read DBC", e))?;
         let t = crate::source::now_ns();
         let name =
-            d.db.path
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "decode.dbc".into());
+            d.db.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "decode.dbc".into());
         w.attach(&mcap::Attachment {
             log_time: t,
             create_time: t,
@@ -519,11 +443,8 @@ fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<Recove
     let unknown_ids = decoders.values().map(|d| d.unknown).sum();
     w.finish().map_err(mcap_err("finish"))?;
     let inner = w.into_inner();
-    let file = inner
-        .into_inner()
-        .map_err(|e| DaqError::io(output, "cannot flush", e.into_error()))?;
-    file.sync_all()
-        .map_err(|e| DaqError::io(output, "cannot fsync", e))?;
+    let file = inner.into_inner().map_err(|e| DaqError::io(output, "cannot flush", e.into_error()))?;
+    file.sync_all().map_err(|e| DaqError::io(output, "cannot fsync", e))?;
     Ok(RecoverReport {
         input: input.to_path_buf(),
         output: output.to_path_buf(),

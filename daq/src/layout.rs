@@ -215,11 +215,7 @@ mod tests {
         while !buf.is_empty() {
             let key = prost::encoding::decode_varint(&mut buf).unwrap();
             let (num, wire) = ((key >> 3) as i32, key & 7);
-            let name = fields
-                .iter()
-                .find(|f| f.number == Some(num))
-                .and_then(|f| f.name.clone())
-                .unwrap();
+            let name = fields.iter().find(|f| f.number == Some(num)).and_then(|f| f.name.clone()).unwrap();
             match wire {
                 0 => {
                     prost::encoding::decode_varint(&mut buf).unwrap();
@@ -232,42 +228,17 @@ mod tests {
             }
             seen.push(name);
         }
-        assert_eq!(
-            seen,
-            [
-                "id",
-                "extended",
-                "rtr",
-                "error",
-                "fd",
-                "brs",
-                "esi",
-                "dlc",
-                "data",
-                "hw_time_ns"
-            ]
-        );
+        assert_eq!(seen, ["id", "extended", "rtr", "error", "fd", "brs", "esi", "dlc", "data", "hw_time_ns"]);
     }
 
     #[test]
     fn frame_round_trips_through_message() {
-        let f = Frame::fd_frame(
-            1_700_000_000_123_456_789,
-            0x1ABCDE,
-            true,
-            true,
-            false,
-            &[9; 12],
-        )
-        .unwrap();
+        let f = Frame::fd_frame(1_700_000_000_123_456_789, 0x1ABCDE, true, true, false, &[9; 12]).unwrap();
         let mut m = CanFrameMsg::default();
         m.set(&f);
         let mut buf = Vec::new();
         m.encode_into(&mut buf);
-        let back = CanFrameMsg::decode(buf.as_slice())
-            .unwrap()
-            .to_frame(f.time_ns)
-            .unwrap();
+        let back = CanFrameMsg::decode(buf.as_slice()).unwrap().to_frame(f.time_ns).unwrap();
         assert_eq!(back, f);
     }
 }

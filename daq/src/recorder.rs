@@ -75,10 +75,7 @@ impl QueueOutput {
         };
         let n = batch.len() as u64;
         stats.frames.fetch_add(n, Relaxed);
-        stats.error_frames.fetch_add(
-            batch.iter().filter(|f| f.is_error()).count() as u64,
-            Relaxed,
-        );
+        stats.error_frames.fetch_add(batch.iter().filter(|f| f.is_error()).count() as u64, Relaxed);
         if let Some(last) = batch.last() {
             stats.last_frame_ns.store(last.time_ns, Relaxed);
         }
@@ -107,8 +104,7 @@ impl Output for QueueOutput {
     fn open_bus(&mut self, name: &str) -> BusId {
         let id = self.status.open_bus(name, &self.source, self.dbc.clone());
         if self.batches.len() <= id as usize {
-            self.batches
-                .resize_with(id as usize + 1, || Vec::with_capacity(BATCH));
+            self.batches.resize_with(id as usize + 1, || Vec::with_capacity(BATCH));
         }
         id
     }
@@ -123,10 +119,7 @@ impl Output for QueueOutput {
                 time_ns: now_ns(),
                 kind: "source_restored".into(),
                 bus: Some(bus),
-                text: format!(
-                    "{} delivering again after a gap of {gap_s:.3} s ({why})",
-                    self.source
-                ),
+                text: format!("{} delivering again after a gap of {gap_s:.3} s ({why})", self.source),
                 count: (gap_s * 1000.0) as u64,
             });
         }
@@ -149,13 +142,7 @@ impl Output for QueueOutput {
     }
 
     fn event(&mut self, kind: &str, bus: Option<BusId>, text: &str, count: u64) {
-        self.send_event(Event {
-            time_ns: now_ns(),
-            kind: kind.into(),
-            bus,
-            text: text.into(),
-            count,
-        });
+        self.send_event(Event { time_ns: now_ns(), kind: kind.into(), bus, text: text.into(), count });
     }
 
     fn flush(&mut self) {
@@ -205,9 +192,7 @@ fn supervise(mut source: Box<dyn Source>, mut out: QueueOutput, stop: Shutdown) 
                     out.event(
                         "source_lost",
                         None,
-                        &format!(
-                            "{text} (this source is not retried; the other buses keep recording)"
-                        ),
+                        &format!("{text} (this source is not retried; the other buses keep recording)"),
                         0,
                     );
                     return Some(text);
@@ -241,33 +226,23 @@ fn file_header(config: &RecorderConfig) -> Result<FileHeader> {
     let mut attachments = Vec::new();
     let (name, text) = match &config.origin {
         Some((path, text)) => (
-            path.file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "config.toml".into()),
+            path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "config.toml".into()),
             text.clone(),
         ),
-        None => (
-            "config.toml".to_string(),
-            toml::to_string(config).unwrap_or_default(),
-        ),
+        None => ("config.toml".to_string(), toml::to_string(config).unwrap_or_default()),
     };
     metadata.insert("config".into(), name.clone());
     attachments.push((name, "application/toml".to_string(), text.into_bytes()));
     for (i, bus) in config.buses.iter().enumerate() {
         if let Some(dbc) = bus.dbc() {
-            let data = std::fs::read(dbc)
-                .map_err(|e| DaqError::io(dbc, "cannot read the DBC named in the config", e))?;
-            let name = dbc
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_else(|| format!("bus{i}.dbc"));
+            let data =
+                std::fs::read(dbc).map_err(|e| DaqError::io(dbc, "cannot read the DBC named in the config", e))?;
+            let name =
+                dbc.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| format!("bus{i}.dbc"));
             attachments.push((name, "text/x-dbc".into(), data));
         }
     }
-    Ok(FileHeader {
-        metadata,
-        attachments,
-    })
+    Ok(FileHeader { metadata, attachments })
 }
 
 /// Record until every file source is exhausted (when there are only file sources),
@@ -286,19 +261,13 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
     let (tx, rx) = crossbeam_channel::bounded::<WriterMsg>(config.output.queue_batches.max(2));
     let stop = Shutdown::new();
 
-    let replay = config
-        .buses
-        .iter()
-        .all(|b| matches!(b, BusConfig::Candump(_)));
+    let replay = config.buses.iter().all(|b| matches!(b, BusConfig::Candump(_)));
     let mut writer = Writer::new(config.output.clone(), header, status.clone(), replay);
     writer.start(Event {
         time_ns: now_ns(),
         kind: "start".into(),
         bus: None,
-        text: format!(
-            "recording started with {} configured sources",
-            config.buses.len()
-        ),
+        text: format!("recording started with {} configured sources", config.buses.len()),
         count: config.buses.len() as u64,
     })?;
     let writer_thread = std::thread::Builder::new()
@@ -309,17 +278,8 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
     let control = if config.control.disabled {
         None
     } else {
-        let path = config
-            .control
-            .socket
-            .clone()
-            .unwrap_or_else(control::default_socket_path);
-        Some(ControlServer::start(
-            &path,
-            status.clone(),
-            tx.clone(),
-            stop.clone(),
-        )?)
+        let path = config.control.socket.clone().unwrap_or_else(control::default_socket_path);
+        Some(ControlServer::start(&path, status.clone(), tx.clone(), stop.clone())?)
     };
 
     let mut threads: Vec<(bool, JoinHandle<Option<String>>)> = Vec::new();

@@ -14,9 +14,7 @@ use mcap::records::MessageHeader;
 use prost::Message as _;
 use prost_types::field_descriptor_proto::{Label, Type};
 use prost_types::source_code_info::Location;
-use prost_types::{
-    DescriptorProto, FieldDescriptorProto, FileDescriptorProto, FileDescriptorSet, SourceCodeInfo,
-};
+use prost_types::{DescriptorProto, FieldDescriptorProto, FileDescriptorProto, FileDescriptorSet, SourceCodeInfo};
 
 use crate::dbc::{Database, MessageDef};
 use crate::frame::Frame;
@@ -29,16 +27,7 @@ pub fn topic(bus: &str, message: &str) -> String {
 
 /// A protobuf identifier from a DBC or bus name.
 fn ident(s: &str) -> String {
-    let mut out: String = s
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '_' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect();
+    let mut out: String = s.chars().map(|c| if c.is_ascii_alphanumeric() || c == '_' { c } else { '_' }).collect();
     if out.is_empty() || out.as_bytes()[0].is_ascii_digit() {
         out.insert(0, '_');
     }
@@ -54,17 +43,12 @@ pub fn schema(bus: &str, m: &MessageDef) -> (String, Vec<u8>) {
         .iter()
         .enumerate()
         .map(|(i, s)| {
-            let mut comment = if s.unit.is_empty() {
-                String::new()
-            } else {
-                format!(" unit: {}", s.unit)
-            };
+            let mut comment = if s.unit.is_empty() { String::new() } else { format!(" unit: {}", s.unit) };
             if let Some(c) = &s.comment {
                 comment.push_str(&format!(" {c}"));
             }
             if !s.choices.is_empty() {
-                let table: Vec<String> =
-                    s.choices.iter().map(|(v, l)| format!("{v}={l}")).collect();
+                let table: Vec<String> = s.choices.iter().map(|(v, l)| format!("{v}={l}")).collect();
                 comment.push_str(&format!(" values: {}", table.join(", ")));
             }
             if !comment.is_empty() {
@@ -92,15 +76,9 @@ pub fn schema(bus: &str, m: &MessageDef) -> (String, Vec<u8>) {
         file: vec![FileDescriptorProto {
             name: Some(format!("{}/{}.proto", package.replace('.', "/"), name)),
             package: Some(package.clone()),
-            message_type: vec![DescriptorProto {
-                name: Some(name.clone()),
-                field: fields,
-                ..Default::default()
-            }],
+            message_type: vec![DescriptorProto { name: Some(name.clone()), field: fields, ..Default::default() }],
             syntax: Some("proto2".into()),
-            source_code_info: Some(SourceCodeInfo {
-                location: locations,
-            }),
+            source_code_info: Some(SourceCodeInfo { location: locations }),
             ..Default::default()
         }],
     };
@@ -110,13 +88,7 @@ pub fn schema(bus: &str, m: &MessageDef) -> (String, Vec<u8>) {
 /// Channel metadata of a decoded message: the DBC file, ids and units.
 pub fn channel_metadata(db: &Database, m: &MessageDef) -> BTreeMap<String, String> {
     let mut meta = BTreeMap::new();
-    meta.insert(
-        "dbc".into(),
-        db.path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-    );
+    meta.insert("dbc".into(), db.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
     meta.insert("can_id".into(), format!("{:#X}", m.id));
     meta.insert("extended".into(), m.extended.to_string());
     for s in &m.signals {
@@ -165,11 +137,7 @@ impl SignalChannels {
 
     /// File name of the DBC, for messages.
     pub fn dbc_name(&self) -> String {
-        self.db
-            .path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default()
+        self.db.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
     }
 
     /// Decode a frame into its message's channel. Returns whether the DBC knew it.
@@ -191,12 +159,8 @@ impl SignalChannels {
             None => {
                 let (name, data) = schema(&self.bus, m);
                 let schema_id = mcap.add_schema(&name, ENCODING, &data)?;
-                let c = mcap.add_channel(
-                    schema_id,
-                    &topic(&self.bus, &m.name),
-                    ENCODING,
-                    &channel_metadata(&self.db, m),
-                )?;
+                let c =
+                    mcap.add_channel(schema_id, &topic(&self.bus, &m.name), ENCODING, &channel_metadata(&self.db, m))?;
                 self.channels[idx] = Some(c);
                 c
             }
@@ -204,12 +168,7 @@ impl SignalChannels {
         m.decode(frame.payload(), &mut self.values);
         encode(&self.values, &mut self.buf);
         mcap.write_to_known_channel(
-            &MessageHeader {
-                channel_id: channel,
-                sequence,
-                log_time: frame.time_ns,
-                publish_time: frame.time_ns,
-            },
+            &MessageHeader { channel_id: channel, sequence, log_time: frame.time_ns, publish_time: frame.time_ns },
             &self.buf,
         )?;
         Ok(true)

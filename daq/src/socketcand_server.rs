@@ -35,10 +35,7 @@ pub struct Server {
 }
 
 fn err(addr: impl std::fmt::Display, message: impl Into<String>) -> DaqError {
-    DaqError::Socketcand {
-        addr: addr.to_string(),
-        message: message.into(),
-    }
+    DaqError::Socketcand { addr: addr.to_string(), message: message.into() }
 }
 
 /// Read one `< ... >` command, bounded.
@@ -65,12 +62,7 @@ fn handshake(mut s: TcpStream, buses: &[String]) -> std::io::Result<Client> {
     s.set_read_timeout(Some(Duration::from_secs(5)))?;
     s.write_all(b"< hi >")?;
     let open = read_command(&mut s)?;
-    let bus = open
-        .strip_prefix("< open ")
-        .and_then(|r| r.strip_suffix(" >"))
-        .map(str::trim)
-        .unwrap_or("")
-        .to_string();
+    let bus = open.strip_prefix("< open ").and_then(|r| r.strip_suffix(" >")).map(str::trim).unwrap_or("").to_string();
     if !buses.contains(&bus) {
         s.write_all(b"< error no such bus >")?;
         return Err(std::io::Error::other(format!("client asked for `{open}`")));
@@ -79,29 +71,19 @@ fn handshake(mut s: TcpStream, buses: &[String]) -> std::io::Result<Client> {
     let raw = read_command(&mut s)?;
     if raw.trim() != "< rawmode >" {
         s.write_all(b"< error only rawmode is served >")?;
-        return Err(std::io::Error::other(format!(
-            "client sent `{raw}` instead of rawmode"
-        )));
+        return Err(std::io::Error::other(format!("client sent `{raw}` instead of rawmode")));
     }
     s.write_all(b"< ok >")?;
     s.set_nodelay(true)?;
     s.set_write_timeout(Some(Duration::from_secs(2)))?;
-    Ok(Client {
-        bus,
-        stream: s,
-        peer,
-    })
+    Ok(Client { bus, stream: s, peer })
 }
 
 /// Append one frame in socketcand's format.
 pub fn format_frame(f: &Frame, out: &mut String) {
     let secs = f.time_ns / 1_000_000_000;
     let usecs = f.time_ns % 1_000_000_000 / 1000;
-    let id = if f.is_extended() || f.is_error() {
-        format!("{:08X}", f.id)
-    } else {
-        format!("{:03X}", f.id)
-    };
+    let id = if f.is_extended() || f.is_error() { format!("{:08X}", f.id) } else { format!("{:03X}", f.id) };
     if f.is_error() {
         let _ = write!(out, "< error {id} {secs}.{usecs:06} >");
         return;
@@ -111,11 +93,7 @@ pub fn format_frame(f: &Frame, out: &mut String) {
         return;
     }
     if f.is_fd() {
-        let _ = write!(
-            out,
-            "< fdframe {id} {:02X} {secs}.{usecs:06} ",
-            (f.is_brs() as u8) | ((f.is_esi() as u8) << 1)
-        );
+        let _ = write!(out, "< fdframe {id} {:02X} {secs}.{usecs:06} ", (f.is_brs() as u8) | ((f.is_esi() as u8) << 1));
     } else {
         let _ = write!(out, "< frame {id} {secs}.{usecs:06} ");
     }
@@ -128,14 +106,9 @@ pub fn format_frame(f: &Frame, out: &mut String) {
 impl Server {
     /// Listen on `addr` for clients of `buses`.
     pub fn bind(addr: &str, buses: Vec<String>) -> Result<Server> {
-        let listener =
-            TcpListener::bind(addr).map_err(|e| err(addr, format!("cannot listen: {e}")))?;
-        let local = listener
-            .local_addr()
-            .map_err(|e| err(addr, e.to_string()))?;
-        listener
-            .set_nonblocking(true)
-            .map_err(|e| err(addr, e.to_string()))?;
+        let listener = TcpListener::bind(addr).map_err(|e| err(addr, format!("cannot listen: {e}")))?;
+        let local = listener.local_addr().map_err(|e| err(addr, e.to_string()))?;
+        listener.set_nonblocking(true).map_err(|e| err(addr, e.to_string()))?;
         let clients = Arc::new(Mutex::new(Vec::new()));
         let stop = Shutdown::new();
         let (c, s, b) = (clients.clone(), stop.clone(), buses.clone());
@@ -163,12 +136,7 @@ impl Server {
                 }
             })
             .map_err(|e| err(addr, format!("cannot start thread: {e}")))?;
-        Ok(Server {
-            addr: local,
-            clients,
-            stop,
-            pending: buses.into_iter().map(|b| (b, String::new())).collect(),
-        })
+        Ok(Server { addr: local, clients, stop, pending: buses.into_iter().map(|b| (b, String::new())).collect() })
     }
 
     pub fn local_addr(&self) -> SocketAddr {
@@ -243,15 +211,7 @@ mod tests {
         let frames = [
             Frame::data_frame(1_797_206_400_123_456_000, 0x123, false, &[1, 2, 3]).unwrap(),
             Frame::data_frame(1_797_206_400_000_001_000, 0x1ABCDEF0, true, &[]).unwrap(),
-            Frame::fd_frame(
-                1_797_206_400_000_002_000,
-                0x42,
-                false,
-                true,
-                false,
-                &[7; 24],
-            )
-            .unwrap(),
+            Frame::fd_frame(1_797_206_400_000_002_000, 0x42, false, true, false, &[7; 24]).unwrap(),
         ];
         for f in frames {
             let mut s = String::new();

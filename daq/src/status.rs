@@ -74,12 +74,7 @@ pub struct BusSnapshot {
 
 impl Status {
     /// The id of the bus called `name`, registering it (for `source`) if new.
-    pub fn open_bus(
-        &self,
-        name: &str,
-        source: &str,
-        dbc: Option<Arc<crate::dbc::Database>>,
-    ) -> BusId {
+    pub fn open_bus(&self, name: &str, source: &str, dbc: Option<Arc<crate::dbc::Database>>) -> BusId {
         let mut buses = lock(&self.buses);
         if let Some(i) = buses.iter().position(|b| b.name == name) {
             return i as BusId;

@@ -127,25 +127,13 @@ pub struct Writer {
     pending: Vec<Event>,
 }
 
-fn mcap_err<'a>(
-    path: &'a Path,
-    action: &'static str,
-) -> impl FnOnce(mcap::McapError) -> DaqError + 'a {
-    move |source| DaqError::Mcap {
-        path: path.to_path_buf(),
-        action,
-        source,
-    }
+fn mcap_err<'a>(path: &'a Path, action: &'static str) -> impl FnOnce(mcap::McapError) -> DaqError + 'a {
+    move |source| DaqError::Mcap { path: path.to_path_buf(), action, source }
 }
 
 impl Writer {
     /// `replay`: every source is a log file, so events are stamped on the log's clock.
-    pub fn new(
-        config: OutputConfig,
-        header: FileHeader,
-        status: Arc<Status>,
-        replay: bool,
-    ) -> Writer {
+    pub fn new(config: OutputConfig, header: FileHeader, status: Arc<Status>, replay: bool) -> Writer {
         Writer {
             config,
             header,
@@ -164,8 +152,7 @@ impl Writer {
 
     fn open(&mut self, first_event: Option<Event>) -> Result<()> {
         let dir = &self.config.dir;
-        std::fs::create_dir_all(dir)
-            .map_err(|e| DaqError::io(dir, "cannot create output directory", e))?;
+        std::fs::create_dir_all(dir).map_err(|e| DaqError::io(dir, "cannot create output directory", e))?;
         self.file_index += 1;
         let name = crate::config::file_name(&self.config.prefix, now_ns(), self.file_index);
         let path = dir.join(name);
@@ -173,13 +160,7 @@ impl Writer {
             .write(true)
             .create_new(true)
             .open(&path)
-            .map_err(|e| {
-                DaqError::io(
-                    &path,
-                    "cannot create recording file (does it already exist?)",
-                    e,
-                )
-            })?;
+            .map_err(|e| DaqError::io(&path, "cannot create recording file (does it already exist?)", e))?;
         let len = Arc::new(AtomicU64::new(0));
         let out = FileOut {
             inner: BufWriter::with_capacity(1 << 20, file),
@@ -200,34 +181,18 @@ impl Writer {
             .chunk_size(Some(self.config.chunk_bytes));
         let mut mcap = options.create(out).map_err(mcap_err(&path, "create"))?;
         let frame_schema = mcap
-            .add_schema(
-                layout::FRAME_SCHEMA,
-                layout::ENCODING,
-                &layout::frame_schema(),
-            )
+            .add_schema(layout::FRAME_SCHEMA, layout::ENCODING, &layout::frame_schema())
             .map_err(mcap_err(&path, "add schema"))?;
         let event_schema = mcap
-            .add_schema(
-                layout::EVENT_SCHEMA,
-                layout::ENCODING,
-                &layout::event_schema(),
-            )
+            .add_schema(layout::EVENT_SCHEMA, layout::ENCODING, &layout::event_schema())
             .map_err(mcap_err(&path, "add schema"))?;
         let events_channel = mcap
-            .add_channel(
-                event_schema,
-                layout::EVENTS_TOPIC,
-                layout::ENCODING,
-                &BTreeMap::new(),
-            )
+            .add_channel(event_schema, layout::EVENTS_TOPIC, layout::ENCODING, &BTreeMap::new())
             .map_err(mcap_err(&path, "add channel"))?;
         let mut metadata = self.header.metadata.clone();
         metadata.insert("file_index".into(), self.file_index.to_string());
-        mcap.write_metadata(&mcap::records::Metadata {
-            name: layout::TEST_RUN_METADATA.into(),
-            metadata,
-        })
-        .map_err(mcap_err(&path, "write metadata"))?;
+        mcap.write_metadata(&mcap::records::Metadata { name: layout::TEST_RUN_METADATA.into(), metadata })
+            .map_err(mcap_err(&path, "write metadata"))?;
         let t = now_ns();
         for (name, media_type, data) in &self.header.attachments {
             mcap.attach(&mcap::Attachment {
@@ -270,10 +235,7 @@ impl Writer {
             return Ok(*c);
         }
         let stats = self.status.bus(bus);
-        let name = stats
-            .as_ref()
-            .map(|s| s.name.clone())
-            .unwrap_or_else(|| format!("bus{bus}"));
+        let name = stats.as_ref().map(|s| s.name.clone()).unwrap_or_else(|| format!("bus{bus}"));
         let mut meta = BTreeMap::new();
         meta.insert("bus".to_string(), name.clone());
         if let Some(s) = &stats {
@@ -281,32 +243,21 @@ impl Writer {
         }
         let c = f
             .mcap
-            .add_channel(
-                f.frame_schema,
-                &layout::frames_topic(&name),
-                layout::ENCODING,
-                &meta,
-            )
+            .add_channel(f.frame_schema, &layout::frames_topic(&name), layout::ENCODING, &meta)
             .map_err(mcap_err(&f.path, "add channel"))?;
         if f.channels.len() <= i {
             f.channels.resize(i + 1, None);
             f.signals.resize_with(i + 1, || None);
         }
         f.channels[i] = Some(c);
-        f.signals[i] = stats
-            .as_ref()
-            .and_then(|s| s.dbc.clone())
-            .map(|db| SignalChannels::new(db, &name));
+        f.signals[i] = stats.as_ref().and_then(|s| s.dbc.clone()).map(|db| SignalChannels::new(db, &name));
         Ok(c)
     }
 
     fn write_frames(&mut self, bus: BusId, frames: &[Frame]) -> Result<()> {
         if let Some(last) = frames.last() {
             let first = self.data_clock_ns.is_none();
-            self.data_clock_ns = Some(
-                self.data_clock_ns
-                    .map_or(last.time_ns, |t| t.max(last.time_ns)),
-            );
+            self.data_clock_ns = Some(self.data_clock_ns.map_or(last.time_ns, |t| t.max(last.time_ns)));
             if first && self.replay {
                 let t0 = frames[0].time_ns;
                 for mut e in std::mem::take(&mut self.pending) {
@@ -328,14 +279,10 @@ impl Writer {
                 log_time: fr.time_ns,
                 publish_time: fr.time_ns,
             };
-            f.mcap
-                .write_to_known_channel(&header, &self.buf)
-                .map_err(mcap_err(&f.path, "write"))?;
+            f.mcap.write_to_known_channel(&header, &self.buf).map_err(mcap_err(&f.path, "write"))?;
             if let Some(sig) = f.signals.get_mut(bus as usize).and_then(Option::as_mut) {
                 f.sequence = f.sequence.wrapping_add(1);
-                let known = sig
-                    .write(&mut f.mcap, fr, f.sequence)
-                    .map_err(mcap_err(&f.path, "write decoded"))?;
+                let known = sig.write(&mut f.mcap, fr, f.sequence).map_err(mcap_err(&f.path, "write decoded"))?;
                 if !known && !fr.is_error() {
                     unknown += 1;
                 }
@@ -360,17 +307,8 @@ impl Writer {
             }
         }
         let e = &e;
-        let bus = e
-            .bus
-            .and_then(|b| self.status.bus(b))
-            .map(|s| s.name.clone())
-            .unwrap_or_default();
-        let msg = EventMsg {
-            kind: e.kind.clone(),
-            bus,
-            text: e.text.clone(),
-            count: e.count,
-        };
+        let bus = e.bus.and_then(|b| self.status.bus(b)).map(|s| s.name.clone()).unwrap_or_default();
+        let msg = EventMsg { kind: e.kind.clone(), bus, text: e.text.clone(), count: e.count };
         let data = prost::Message::encode_to_vec(&msg);
         let f = self.file.as_mut().expect("a file is open while writing");
         f.sequence = f.sequence.wrapping_add(1);
@@ -380,9 +318,7 @@ impl Writer {
             log_time: e.time_ns,
             publish_time: e.time_ns,
         };
-        f.mcap
-            .write_to_known_channel(&header, &data)
-            .map_err(mcap_err(&f.path, "write event"))?;
+        f.mcap.write_to_known_channel(&header, &data).map_err(mcap_err(&f.path, "write event"))?;
         tracing::info!(kind = %e.kind, text = %e.text, count = e.count, "event");
         Ok(())
     }
@@ -395,15 +331,21 @@ impl Writer {
                 .iter()
                 .enumerate()
                 .filter_map(|(b, s)| {
-                    s.as_ref()
-                        .filter(|s| s.unknown > 0)
-                        .map(|s| (b as BusId, s.unknown, s.dbc_name()))
+                    s.as_ref().filter(|s| s.unknown > 0).map(|s| (b as BusId, s.unknown, s.dbc_name()))
                 })
                 .collect(),
             None => Vec::new(),
         };
         for (bus, n, dbc) in unknown {
-            self.write_event(&Event { time_ns: now_ns(), kind: "unknown_ids".into(), bus: Some(bus), text: format!("{n} frames in this file have ids that {dbc} does not define; they are in the raw channel only"), count: n })?;
+            self.write_event(&Event {
+                time_ns: now_ns(),
+                kind: "unknown_ids".into(),
+                bus: Some(bus),
+                text: format!(
+                    "{n} frames in this file have ids that {dbc} does not define; they are in the raw channel only"
+                ),
+                count: n,
+            })?;
         }
         let Some(mut f) = self.file.take() else {
             return Ok(());
@@ -411,14 +353,9 @@ impl Writer {
         f.mcap.finish().map_err(mcap_err(&f.path, "finish"))?;
         let out = f.mcap.into_inner();
         let mut inner = out.inner;
-        inner
-            .flush()
-            .map_err(|e| DaqError::io(&f.path, "cannot flush", e))?;
+        inner.flush().map_err(|e| DaqError::io(&f.path, "cannot flush", e))?;
         if self.config.fsync != Fsync::None {
-            inner
-                .get_ref()
-                .sync_all()
-                .map_err(|e| DaqError::io(&f.path, "cannot fsync", e))?;
+            inner.get_ref().sync_all().map_err(|e| DaqError::io(&f.path, "cannot fsync", e))?;
         }
         lock(&self.status.writer).current_file = None;
         Ok(())
@@ -443,17 +380,8 @@ impl Writer {
             count: 0,
         })?;
         self.close()?;
-        let text = format!(
-            "{reason}: continued from {}",
-            old.map(|p| p.display().to_string()).unwrap_or_default()
-        );
-        self.open(Some(Event {
-            time_ns: now_ns(),
-            kind: "split".into(),
-            bus: None,
-            text,
-            count: 0,
-        }))
+        let text = format!("{reason}: continued from {}", old.map(|p| p.display().to_string()).unwrap_or_default());
+        self.open(Some(Event { time_ns: now_ns(), kind: "split".into(), bus: None, text, count: 0 }))
     }
 
     fn needs_rotation(&self) -> Option<&'static str> {
@@ -462,11 +390,7 @@ impl Writer {
         if self.config.rotate_bytes.is_some_and(|max| bytes >= max) {
             return Some("rotation by size");
         }
-        if self
-            .config
-            .rotate_duration()
-            .is_some_and(|max| f.opened.elapsed() >= max)
-        {
+        if self.config.rotate_duration().is_some_and(|max| f.opened.elapsed() >= max) {
             return Some("rotation by duration");
         }
         None
@@ -492,10 +416,7 @@ impl Writer {
                     time_ns: now_ns(),
                     kind: "drops".into(),
                     bus: Some(i as BusId),
-                    text: format!(
-                        "{} frames dropped: the writer fell behind (total {dropped})",
-                        dropped - rd
-                    ),
+                    text: format!("{} frames dropped: the writer fell behind (total {dropped})", dropped - rd),
                     count: dropped - rd,
                 });
             }
@@ -504,10 +425,7 @@ impl Writer {
                     time_ns: now_ns(),
                     kind: "kernel_drops".into(),
                     bus: Some(i as BusId),
-                    text: format!(
-                        "{} frames lost in the socket receive queue (total {lost})",
-                        lost - rl
-                    ),
+                    text: format!("{} frames lost in the socket receive queue (total {lost})", lost - rl),
                     count: lost - rl,
                 });
             }
@@ -533,9 +451,7 @@ impl Writer {
     }
 
     fn fail(&mut self, e: &DaqError) {
-        tracing::error!(
-            "{e}; recording stopped, the file so far stays recoverable with `bellows recover`"
-        );
+        tracing::error!("{e}; recording stopped, the file so far stays recoverable with `bellows recover`");
         lock(&self.status.writer).error = Some(e.to_string());
         self.failed = true;
         // Leave the file as it is: everything up to the last flush is intact and
@@ -548,8 +464,7 @@ impl Writer {
     /// Open the first file, in the caller's thread, so a recorder that cannot create
     /// its output fails before any source starts.
     pub fn start(&mut self, start: Event) -> Result<()> {
-        self.open(Some(start))
-            .inspect_err(|e| lock(&self.status.writer).error = Some(e.to_string()))
+        self.open(Some(start)).inspect_err(|e| lock(&self.status.writer).error = Some(e.to_string()))
     }
 
     /// The thread body, after [`Writer::start`].
@@ -576,11 +491,9 @@ impl Writer {
                 continue;
             }
             let result = match msg {
-                Some(WriterMsg::Frames { bus, frames }) => {
-                    self.write_frames(bus, &frames).inspect_err(|_| {
-                        self.count_unwritten(&WriterMsg::Frames { bus, frames });
-                    })
-                }
+                Some(WriterMsg::Frames { bus, frames }) => self.write_frames(bus, &frames).inspect_err(|_| {
+                    self.count_unwritten(&WriterMsg::Frames { bus, frames });
+                }),
                 Some(WriterMsg::Event(e)) => self.write_event(&e),
                 Some(WriterMsg::Split) => self.rotate("split requested"),
                 Some(WriterMsg::Stop) => {

@@ -44,31 +44,14 @@ pub const DEFAULT_START_NS: u64 = 1_797_206_400_000_000_000;
 
 impl Plan {
     /// `buses` buses, each with `ids_per_bus` 11-bit ids at `rate_hz`.
-    pub fn uniform(
-        buses: usize,
-        ids_per_bus: usize,
-        rate_hz: f64,
-        duration_s: f64,
-        seed: u64,
-    ) -> Plan {
+    pub fn uniform(buses: usize, ids_per_bus: usize, rate_hz: f64, duration_s: f64, seed: u64) -> Plan {
         let names = (0..buses).map(|b| format!("can{b}")).collect();
         let streams = (0..buses)
             .flat_map(|b| {
-                (0..ids_per_bus).map(move |i| Stream {
-                    bus: b as u8,
-                    id: 0x100 + i as u32,
-                    extended: false,
-                    rate_hz,
-                })
+                (0..ids_per_bus).map(move |i| Stream { bus: b as u8, id: 0x100 + i as u32, extended: false, rate_hz })
             })
             .collect();
-        Plan {
-            buses: names,
-            streams,
-            start_ns: DEFAULT_START_NS,
-            duration_s,
-            seed,
-        }
+        Plan { buses: names, streams, start_ns: DEFAULT_START_NS, duration_s, seed }
     }
 
     /// Frames each stream sends.
@@ -109,11 +92,7 @@ impl Plan {
     /// Frames due within the same millisecond go out in one write per client. Returns
     /// the number of frames sent, or stops early (with the count so far) on shutdown or
     /// when every client has gone.
-    pub fn serve_socketcand(
-        &self,
-        server: &mut daq::socketcand_server::Server,
-        shutdown: &daq::Shutdown,
-    ) -> u64 {
+    pub fn serve_socketcand(&self, server: &mut daq::socketcand_server::Server, shutdown: &daq::Shutdown) -> u64 {
         let wall0 = daq::source::now_ns();
         let t0 = std::time::Instant::now();
         let mut sent = 0;
@@ -163,11 +142,7 @@ struct Frames<'a> {
 impl<'a> Frames<'a> {
     fn new(plan: &'a Plan) -> Self {
         let counts = plan.streams.iter().map(|s| plan.count(s)).collect();
-        Frames {
-            plan,
-            next_seq: vec![0; plan.streams.len()],
-            counts,
-        }
+        Frames { plan, next_seq: vec![0; plan.streams.len()], counts }
     }
     fn time_of(&self, i: usize, seq: u64) -> u64 {
         self.plan.start_ns + (seq as f64 * 1e9 / self.plan.streams[i].rate_hz).round() as u64
@@ -218,9 +193,11 @@ mod tests {
         // Stream 4 (bus 1, id 0x101): 500 frames 1 ms apart, sequence 0..500.
         let s4: Vec<_> = frames.iter().filter(|f| f.stream == 4).collect();
         assert_eq!((s4.len(), s4[0].bus, s4[0].id), (500, 1, 0x101));
-        assert!(s4.iter().enumerate().all(
-            |(i, f)| f.seq == i as u32 && f.time_ns == DEFAULT_START_NS + i as u64 * 1_000_000
-        ));
+        assert!(
+            s4.iter()
+                .enumerate()
+                .all(|(i, f)| f.seq == i as u32 && f.time_ns == DEFAULT_START_NS + i as u64 * 1_000_000)
+        );
     }
 
     #[test]
@@ -229,10 +206,7 @@ mod tests {
         let b: Vec<_> = Plan::uniform(1, 2, 100.0, 1.0, 1).frames().collect();
         let c: Vec<_> = Plan::uniform(1, 2, 100.0, 1.0, 2).frames().collect();
         assert_eq!(a, b);
-        assert_ne!(
-            a.iter().map(|f| f.data).collect::<Vec<_>>(),
-            c.iter().map(|f| f.data).collect::<Vec<_>>()
-        );
+        assert_ne!(a.iter().map(|f| f.data).collect::<Vec<_>>(), c.iter().map(|f| f.data).collect::<Vec<_>>());
     }
 
     #[test]

@@ -175,11 +175,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Recover {
-            input,
-            output,
-            json,
-        } => {
+        Command::Recover { input, output, json } => {
             let r = daq::inspect::recover(&input, &output)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&r)?);
@@ -188,13 +184,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Decode {
-            input,
-            dbc,
-            bus,
-            output,
-            json,
-        } => {
+        Command::Decode { input, dbc, bus, output, json } => {
             let db = std::sync::Arc::new(daq::dbc::Database::load(&dbc)?);
             let r = daq::inspect::decode(&input, &output, daq::inspect::Decode { db, bus })?;
             if json {
@@ -215,33 +205,16 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Demo { out } => crate::cli::demo::run(&out),
-        Command::Gen {
-            out,
-            buses,
-            ids,
-            rate_hz,
-            seconds,
-            seed,
-            serve,
-            wait_clients,
-        } => {
+        Command::Gen { out, buses, ids, rate_hz, seconds, seed, serve, wait_clients } => {
             let positive = |x: f64| x > 0.0 && x.is_finite();
-            if !positive(rate_hz)
-                || !positive(seconds)
-                || buses == 0
-                || ids == 0
-                || buses * ids > 255
-            {
-                bail!(
-                    "--rate-hz and --seconds must be positive, and buses x ids between 1 and 255"
-                );
+            if !positive(rate_hz) || !positive(seconds) || buses == 0 || ids == 0 || buses * ids > 255 {
+                bail!("--rate-hz and --seconds must be positive, and buses x ids between 1 and 255");
             }
             let plan = datasets::traffic::Plan::uniform(buses, ids, rate_hz, seconds, seed);
             if let Some(addr) = serve {
                 let shutdown = daq::Shutdown::new();
                 for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-                    signal_hook::flag::register(sig, shutdown.flag())
-                        .context("cannot install signal handler")?;
+                    signal_hook::flag::register(sig, shutdown.flag()).context("cannot install signal handler")?;
                 }
                 let mut server = daq::socketcand_server::Server::bind(&addr, plan.buses.clone())?;
                 eprintln!(
@@ -249,26 +222,18 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
                     server.local_addr(),
                     plan.buses.join(", ")
                 );
-                if !server.wait_clients(wait_clients, std::time::Duration::from_secs(60), &shutdown)
-                {
-                    bail!(
-                        "only {} of {wait_clients} client(s) connected within 60 s",
-                        server.clients()
-                    );
+                if !server.wait_clients(wait_clients, std::time::Duration::from_secs(60), &shutdown) {
+                    bail!("only {} of {wait_clients} client(s) connected within 60 s", server.clients());
                 }
                 let n = plan.serve_socketcand(&mut server, &shutdown);
                 eprintln!("sent {n} frames");
                 return Ok(ExitCode::SUCCESS);
             }
             let out = out.context("--out is required without --serve")?;
-            let file = std::fs::File::create(&out)
-                .with_context(|| format!("cannot create {}", out.display()))?;
+            let file = std::fs::File::create(&out).with_context(|| format!("cannot create {}", out.display()))?;
             let mut w = std::io::BufWriter::with_capacity(1 << 20, file);
-            let n = plan
-                .write_candump(&mut w)
-                .with_context(|| format!("cannot write {}", out.display()))?;
-            std::io::Write::flush(&mut w)
-                .with_context(|| format!("cannot write {}", out.display()))?;
+            let n = plan.write_candump(&mut w).with_context(|| format!("cannot write {}", out.display()))?;
+            std::io::Write::flush(&mut w).with_context(|| format!("cannot write {}", out.display()))?;
             eprintln!("wrote {n} frames to {}", out.display());
             Ok(ExitCode::SUCCESS)
         }
@@ -322,24 +287,14 @@ fn record(a: RecordArgs) -> Result<ExitCode> {
         config.control.disabled = true;
     }
     for kv in &a.meta {
-        let (k, v) = kv
-            .split_once('=')
-            .with_context(|| format!("--meta `{kv}` is not KEY=VALUE"))?;
-        config
-            .metadata
-            .extra
-            .insert(k.to_string(), daq::config::meta_value(v));
+        let (k, v) = kv.split_once('=').with_context(|| format!("--meta `{kv}` is not KEY=VALUE"))?;
+        config.metadata.extra.insert(k.to_string(), daq::config::meta_value(v));
     }
-    config.validate(
-        a.config
-            .as_deref()
-            .unwrap_or(std::path::Path::new("command line")),
-    )?;
+    config.validate(a.config.as_deref().unwrap_or(std::path::Path::new("command line")))?;
 
     let shutdown = daq::Shutdown::new();
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, shutdown.flag())
-            .context("cannot install signal handler")?;
+        signal_hook::flag::register(sig, shutdown.flag()).context("cannot install signal handler")?;
     }
     let summary = daq::run(config, shutdown)?;
     if a.json {
@@ -350,11 +305,7 @@ fn record(a: RecordArgs) -> Result<ExitCode> {
     if let Some(e) = &summary.writer_error {
         bail!("recording stopped early: {e}");
     }
-    Ok(if summary.source_errors.is_empty() {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(2)
-    })
+    Ok(if summary.source_errors.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(2) })
 }
 
 fn ctl(a: CtlArgs) -> Result<ExitCode> {

@@ -31,20 +31,11 @@ pub fn info_text(i: &FileInfo) -> String {
         }
     }
     let _ = writeln!(s, "messages:   {}", i.messages);
-    let _ = writeln!(
-        s,
-        "time:       {} .. {} ({:.3} s)",
-        time(i.start_ns),
-        time(i.end_ns),
-        i.duration_s
-    );
+    let _ = writeln!(s, "time:       {} .. {} ({:.3} s)", time(i.start_ns), time(i.end_ns), i.duration_s);
     let _ = writeln!(s, "channels:");
     for c in &i.channels {
-        let _ = writeln!(
-            s,
-            "  {:>3} {:<32} {:>10} msgs  {} ({})",
-            c.id, c.topic, c.messages, c.schema, c.message_encoding
-        );
+        let _ =
+            writeln!(s, "  {:>3} {:<32} {:>10} msgs  {} ({})", c.id, c.topic, c.messages, c.schema, c.message_encoding);
     }
     for (name, m) in &i.metadata {
         let _ = writeln!(s, "metadata {name}:");
@@ -63,13 +54,7 @@ pub fn info_text(i: &FileInfo) -> String {
 
 pub fn recover_text(r: &RecoverReport) -> String {
     let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "recovered {} messages from {} into {}",
-        r.messages,
-        r.input.display(),
-        r.output.display()
-    );
+    let _ = writeln!(s, "recovered {} messages from {} into {}", r.messages, r.input.display(), r.output.display());
     for (t, n) in &r.per_topic {
         let _ = writeln!(s, "  {t:<32} {n:>10}");
     }
@@ -79,11 +64,7 @@ pub fn recover_text(r: &RecoverReport) -> String {
             let _ = writeln!(s, "the input was complete; nothing was lost");
         }
         Some(st) => {
-            let _ = writeln!(
-                s,
-                "lost: the last {} bytes (from byte {}: {})",
-                r.bytes_lost, st.offset, st.reason
-            );
+            let _ = writeln!(s, "lost: the last {} bytes (from byte {}: {})", r.bytes_lost, st.offset, st.reason);
         }
     }
     s
@@ -91,12 +72,7 @@ pub fn recover_text(r: &RecoverReport) -> String {
 
 pub fn summary_text(r: &RunSummary) -> String {
     let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "recorded for {:.1} s into {} file(s):",
-        r.duration_s,
-        r.files.len()
-    );
+    let _ = writeln!(s, "recorded for {:.1} s into {} file(s):", r.duration_s, r.files.len());
     for f in &r.files {
         let _ = writeln!(s, "  {}", f.display());
     }

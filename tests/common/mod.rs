@@ -15,12 +15,7 @@ pub fn bellows() -> Command {
 
 pub fn run_ok(cmd: &mut Command) -> Output {
     let out = cmd.output().expect("bellows runs");
-    assert!(
-        out.status.success(),
-        "{cmd:?} failed: {}\nstderr:\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{cmd:?} failed: {}\nstderr:\n{}", out.status, String::from_utf8_lossy(&out.stderr));
     out
 }
 
@@ -38,11 +33,7 @@ pub fn python() -> PathBuf {
 /// What the official Python reader sees in a recording (tests/interop/read_mcap.py).
 pub fn read_with_python(mcap: &Path) -> serde_json::Value {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/read_mcap.py");
-    let out = Command::new(python())
-        .arg(script)
-        .arg(mcap)
-        .output()
-        .expect("python runs");
+    let out = Command::new(python()).arg(script).arg(mcap).output().expect("python runs");
     assert!(
         out.status.success(),
         "python mcap reader failed on {}:\n{}",
@@ -62,12 +53,7 @@ pub fn write_log(plan: &Plan, path: &Path) -> u64 {
 /// The only `.mcap` in `dir` (panics if there are several or none).
 pub fn single_mcap(dir: &Path) -> PathBuf {
     let files = mcap_files(dir);
-    assert_eq!(
-        files.len(),
-        1,
-        "expected one recording in {}, found {files:?}",
-        dir.display()
-    );
+    assert_eq!(files.len(), 1, "expected one recording in {}, found {files:?}", dir.display());
     files.into_iter().next().unwrap()
 }
 
@@ -85,18 +71,7 @@ pub fn mcap_files(dir: &Path) -> Vec<PathBuf> {
 /// [log_time, id, extended, rtr, error, fd, brs, esi, dlc, DATA].
 pub fn expected_row(f: &GenFrame) -> serde_json::Value {
     let hex: String = f.data.iter().map(|b| format!("{b:02X}")).collect();
-    serde_json::json!([
-        f.time_ns / 1000 * 1000,
-        f.id,
-        f.extended,
-        false,
-        false,
-        false,
-        false,
-        false,
-        8,
-        hex
-    ])
+    serde_json::json!([f.time_ns / 1000 * 1000, f.id, f.extended, false, false, false, false, false, 8, hex])
 }
 
 /// Frames decoded by Rust from every file in `dir`, in file order, as (bus, frame).

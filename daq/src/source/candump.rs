@@ -55,10 +55,7 @@ fn parse_data(s: &[u8], max: usize, out: &mut [u8; MAX_DATA_LEN]) -> Result<usiz
             continue;
         }
         let hi = hex_val(s[i]).ok_or_else(|| format!("`{}` is not a hex digit", s[i] as char))?;
-        let lo = s
-            .get(i + 1)
-            .and_then(|&c| hex_val(c))
-            .ok_or("data has an odd number of hex digits")?;
+        let lo = s.get(i + 1).and_then(|&c| hex_val(c)).ok_or("data has an odd number of hex digits")?;
         if n == max {
             return Err(format!("more than {max} data bytes"));
         }
@@ -84,32 +81,21 @@ pub fn parse_line(line: &str) -> Result<Option<Line<'_>>, String> {
     let time_ns = parse_decimal_ns(&b[1..close]).ok_or("timestamp is not SECONDS.FRACTION")?;
     let mut fields = line[close + 1..].split_ascii_whitespace();
     let interface = fields.next().ok_or("missing interface name")?;
-    let frame_s = fields
-        .next()
-        .ok_or("missing frame after the interface name")?
-        .as_bytes();
+    let frame_s = fields.next().ok_or("missing frame after the interface name")?.as_bytes();
     match fields.next() {
         None | Some("R") | Some("T") => {}
         Some(other) => {
-            return Err(format!(
-                "unexpected `{other}` after the frame (only R or T may follow)"
-            ));
+            return Err(format!("unexpected `{other}` after the frame (only R or T may follow)"));
         }
     }
     if let Some(extra) = fields.next() {
         return Err(format!("unexpected `{extra}` at the end of the line"));
     }
 
-    let hash = frame_s
-        .iter()
-        .position(|&c| c == b'#')
-        .ok_or("frame has no `#` between id and data")?;
+    let hash = frame_s.iter().position(|&c| c == b'#').ok_or("frame has no `#` between id and data")?;
     let id_s = &frame_s[..hash];
     let raw_id = parse_hex_u32(id_s).ok_or("id is not hex")?;
-    let mut f = Frame {
-        time_ns,
-        ..Frame::default()
-    };
+    let mut f = Frame { time_ns, ..Frame::default() };
     match id_s.len() {
         3 if raw_id <= 0x7FF => f.id = raw_id,
         8 if raw_id & 0xE000_0000 == 0x2000_0000 => {
@@ -127,10 +113,7 @@ pub fn parse_line(line: &str) -> Result<Option<Line<'_>>, String> {
         if f.is_error() {
             return Err("error frames cannot be CAN FD".into());
         }
-        let fl = fd
-            .first()
-            .and_then(|&c| hex_val(c))
-            .ok_or("CAN FD frame needs a flags digit after `##`")?;
+        let fl = fd.first().and_then(|&c| hex_val(c)).ok_or("CAN FD frame needs a flags digit after `##`")?;
         f.flags |= flags::FD;
         if fl & 1 != 0 {
             f.flags |= flags::BRS;
@@ -139,9 +122,8 @@ pub fn parse_line(line: &str) -> Result<Option<Line<'_>>, String> {
             f.flags |= flags::ESI;
         }
         let n = parse_data(&fd[1..], 64, &mut f.data)?;
-        f.dlc = len_to_fd_dlc(n).ok_or_else(|| {
-            format!("{n} bytes is not a CAN FD length (0-8, 12, 16, 20, 24, 32, 48, 64)")
-        })?;
+        f.dlc = len_to_fd_dlc(n)
+            .ok_or_else(|| format!("{n} bytes is not a CAN FD length (0-8, 12, 16, 20, 24, 32, 48, 64)"))?;
         debug_assert_eq!(fd_dlc_to_len(f.dlc), n);
         f.len = n as u8;
     } else if let Some(r) = rest.strip_prefix(b"R") {
@@ -161,29 +143,18 @@ pub fn parse_line(line: &str) -> Result<Option<Line<'_>>, String> {
         f.dlc = n as u8;
         if let Some(d) = raw_dlc {
             match d {
-                [c] if n == 8 && matches!(hex_val(*c), Some(9..=15)) => {
-                    f.dlc = hex_val(*c).unwrap_or(8)
-                }
+                [c] if n == 8 && matches!(hex_val(*c), Some(9..=15)) => f.dlc = hex_val(*c).unwrap_or(8),
                 _ => return Err("raw DLC `_D` needs 8 data bytes and one hex digit 9-F".into()),
             }
         }
     }
-    Ok(Some(Line {
-        frame: f,
-        interface,
-    }))
+    Ok(Some(Line { frame: f, interface }))
 }
 
 /// Write a frame as a candump log line (the inverse of [`parse_line`]).
 pub fn format_line(f: &Frame, interface: &str, out: &mut String) {
     use std::fmt::Write;
-    let _ = write!(
-        out,
-        "({}.{:06}) {} ",
-        f.time_ns / 1_000_000_000,
-        (f.time_ns % 1_000_000_000) / 1000,
-        interface
-    );
+    let _ = write!(out, "({}.{:06}) {} ", f.time_ns / 1_000_000_000, (f.time_ns % 1_000_000_000) / 1000, interface);
     if f.is_error() {
         let _ = write!(out, "{:08X}#", f.id | 0x2000_0000);
     } else if f.is_extended() {
@@ -193,11 +164,7 @@ pub fn format_line(f: &Frame, interface: &str, out: &mut String) {
     }
     if f.is_fd() {
         // As can-utils writes it: BRS 1, ESI 2, and FDF 4 (set on every FD frame).
-        let _ = write!(
-            out,
-            "#{:X}",
-            (f.is_brs() as u8) | ((f.is_esi() as u8) << 1) | 4
-        );
+        let _ = write!(out, "#{:X}", (f.is_brs() as u8) | ((f.is_esi() as u8) << 1) | 4);
     } else if f.is_rtr() {
         out.push('R');
         if f.dlc > 0 {
@@ -238,8 +205,7 @@ impl Source for CandumpSource {
 
     fn run(&mut self, out: &mut dyn Output, shutdown: &Shutdown) -> Result<End> {
         let path = &self.config.path;
-        let file =
-            File::open(path).map_err(|e| DaqError::io(path, "cannot open candump log", e))?;
+        let file = File::open(path).map_err(|e| DaqError::io(path, "cannot open candump log", e))?;
         let mut reader = BufReader::with_capacity(1 << 20, file);
         let mut buses: Vec<(String, BusId)> = Vec::new();
         let fixed_bus = self.config.bus.as_deref().map(|b| out.open_bus(b));
@@ -248,9 +214,7 @@ impl Source for CandumpSource {
         let mut pace: Option<(u64, Instant)> = None;
         loop {
             line.clear();
-            let n = reader
-                .read_line(&mut line)
-                .map_err(|e| DaqError::io(path, "cannot read candump log", e))?;
+            let n = reader.read_line(&mut line).map_err(|e| DaqError::io(path, "cannot read candump log", e))?;
             if n == 0 {
                 out.flush();
                 return Ok(End::Exhausted);
@@ -309,74 +273,28 @@ mod tests {
     fn parses_every_frame_kind() {
         // (line, id, flags, dlc, payload)
         let cases: &[(&str, u32, u8, u8, &[u8])] = &[
-            (
-                "(1436509052.249713) can0 123#DEADBEEF",
-                0x123,
-                0,
-                4,
-                &[0xDE, 0xAD, 0xBE, 0xEF],
-            ),
-            (
-                "(1436509052.249713) can0 123#DEADBEEF R",
-                0x123,
-                0,
-                4,
-                &[0xDE, 0xAD, 0xBE, 0xEF],
-            ),
+            ("(1436509052.249713) can0 123#DEADBEEF", 0x123, 0, 4, &[0xDE, 0xAD, 0xBE, 0xEF]),
+            ("(1436509052.249713) can0 123#DEADBEEF R", 0x123, 0, 4, &[0xDE, 0xAD, 0xBE, 0xEF]),
             ("(1436509052.249713) vcan1 7FF# T", 0x7FF, 0, 0, &[]),
-            (
-                "(0.5) can0 1F334455#11.22.33",
-                0x1F33_4455,
-                flags::EXTENDED,
-                3,
-                &[0x11, 0x22, 0x33],
-            ),
+            ("(0.5) can0 1F334455#11.22.33", 0x1F33_4455, flags::EXTENDED, 3, &[0x11, 0x22, 0x33]),
             ("(0.5) can0 00000123#", 0x123, flags::EXTENDED, 0, &[]),
             ("(0.5) can0 123#R", 0x123, flags::RTR, 0, &[]),
             ("(0.5) can0 123#R5", 0x123, flags::RTR, 5, &[]),
-            (
-                "(0.5) can0 123#1122334455667788_E",
-                0x123,
-                0,
-                14,
-                &[0x11, 0x22, 0x33, 0x44, 0x55, 0x66, 0x77, 0x88],
-            ),
+            ("(0.5) can0 123#1122334455667788_E", 0x123, 0, 14, &[0x11, 0x22, 0x33, 0x44, 0x55, 0x66, 0x77, 0x88]),
             ("(0.5) can0 123##1", 0x123, flags::FD | flags::BRS, 0, &[]),
-            (
-                "(0.5) can0 123##3112233",
-                0x123,
-                flags::FD | flags::BRS | flags::ESI,
-                3,
-                &[0x11, 0x22, 0x33],
-            ),
-            (
-                "(0.5) can0 20000080#0000000000000000",
-                0x80,
-                flags::ERROR,
-                8,
-                &[0; 8],
-            ),
+            ("(0.5) can0 123##3112233", 0x123, flags::FD | flags::BRS | flags::ESI, 3, &[0x11, 0x22, 0x33]),
+            ("(0.5) can0 20000080#0000000000000000", 0x80, flags::ERROR, 8, &[0; 8]),
         ];
         for &(line, id, fl, dlc, data) in cases {
             let f = frame(line);
-            assert_eq!(
-                (f.id, f.flags, f.dlc, f.payload()),
-                (id, fl, dlc, data),
-                "{line}"
-            );
+            assert_eq!((f.id, f.flags, f.dlc, f.payload()), (id, fl, dlc, data), "{line}");
         }
         let fd = frame("(0.5) can0 18FF0001##0000102030405060708090A0B");
         assert_eq!((fd.len, fd.dlc, fd.is_extended()), (12, 9, true));
         let big = format!("(0.5) can0 123##0{}", "AB".repeat(64));
         assert_eq!(frame(&big).dlc, 15);
-        assert_eq!(
-            frame("(1436509052.249713) can0 123#").time_ns,
-            1_436_509_052_249_713_000
-        );
-        assert_eq!(
-            parse_line("(1.0) can0 123#00").unwrap().unwrap().interface,
-            "can0"
-        );
+        assert_eq!(frame("(1436509052.249713) can0 123#").time_ns, 1_436_509_052_249_713_000);
+        assert_eq!(parse_line("(1.0) can0 123#00").unwrap().unwrap().interface, "can0");
     }
 
     #[test]
@@ -410,10 +328,7 @@ mod tests {
         ];
         for &(line, needle) in cases {
             let err = parse_line(line).expect_err(line);
-            assert!(
-                err.contains(needle),
-                "{line}: error `{err}` should mention `{needle}`"
-            );
+            assert!(err.contains(needle), "{line}: error `{err}` should mention `{needle}`");
         }
         // An error frame is 29 bits plus the error flag: bit 30 set is neither.
         assert!(parse_line("(1.0) can0 7FFFFFFF#00").is_err());

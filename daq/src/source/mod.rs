@@ -110,10 +110,7 @@ pub(crate) fn parse_decimal_ns(s: &[u8]) -> Option<u64> {
 
 /// Wall-clock now, nanoseconds since the Unix epoch.
 pub fn now_ns() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos() as u64)
-        .unwrap_or(0)
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
 }
 
 /// An [`Output`] that keeps everything, for source unit tests.
@@ -155,20 +152,13 @@ mod tests {
 
     #[test]
     fn decimal_timestamps_are_exact() {
-        assert_eq!(
-            parse_decimal_ns(b"1436509052.249713"),
-            Some(1_436_509_052_249_713_000)
-        );
+        assert_eq!(parse_decimal_ns(b"1436509052.249713"), Some(1_436_509_052_249_713_000));
         assert_eq!(parse_decimal_ns(b"0.000000001"), Some(1));
         assert_eq!(parse_decimal_ns(b"12"), Some(12_000_000_000));
         assert_eq!(parse_decimal_ns(b"1.0000000001"), None);
         assert_eq!(parse_decimal_ns(b"1.2x"), None);
         assert_eq!(parse_decimal_ns(b".5"), None);
-        assert_eq!(
-            parse_decimal_ns(b"123456789012"),
-            None,
-            "more than 11 integer digits overflows the year 5000"
-        );
+        assert_eq!(parse_decimal_ns(b"123456789012"), None, "more than 11 integer digits overflows the year 5000");
     }
 
     #[test]

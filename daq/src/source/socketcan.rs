@@ -77,22 +77,14 @@ const CANFD_MTU: usize = 72;
 /// `ID:MASK` to the kernel's (can_id, can_mask), with the EFF flag in both so a filter
 /// matches only its own identifier format.
 pub fn parse_filter(s: &str) -> std::result::Result<(u32, u32), String> {
-    let (id_s, mask_s) = s
-        .split_once(':')
-        .ok_or_else(|| format!("filter `{s}` is not ID:MASK"))?;
-    let id = parse_hex_u32(id_s.as_bytes())
-        .ok_or_else(|| format!("filter `{s}`: `{id_s}` is not a hex id"))?;
-    let mask = parse_hex_u32(mask_s.as_bytes())
-        .ok_or_else(|| format!("filter `{s}`: `{mask_s}` is not a hex mask"))?;
+    let (id_s, mask_s) = s.split_once(':').ok_or_else(|| format!("filter `{s}` is not ID:MASK"))?;
+    let id = parse_hex_u32(id_s.as_bytes()).ok_or_else(|| format!("filter `{s}`: `{id_s}` is not a hex id"))?;
+    let mask = parse_hex_u32(mask_s.as_bytes()).ok_or_else(|| format!("filter `{s}`: `{mask_s}` is not a hex mask"))?;
     let extended = id_s.len() == 8 || id > 0x7FF;
     if id > 0x1FFF_FFFF || mask > 0x1FFF_FFFF {
         return Err(format!("filter `{s}`: id and mask are at most 29 bits"));
     }
-    Ok(if extended {
-        (id | CAN_EFF_FLAG, mask | CAN_EFF_FLAG)
-    } else {
-        (id, mask | CAN_EFF_FLAG)
-    })
+    Ok(if extended { (id | CAN_EFF_FLAG, mask | CAN_EFF_FLAG) } else { (id, mask | CAN_EFF_FLAG) })
 }
 
 /// Decode a `can_frame` (16 bytes) or `canfd_frame` (72 bytes) as the kernel lays them
@@ -110,11 +102,7 @@ pub fn decode_raw(buf: &[u8], time_ns: u64) -> Option<Frame> {
     if len > max {
         return None;
     }
-    let mut f = Frame {
-        time_ns,
-        len: len as u8,
-        ..Frame::default()
-    };
+    let mut f = Frame { time_ns, len: len as u8, ..Frame::default() };
     if can_id & CAN_ERR_FLAG != 0 {
         f.flags |= flags::ERROR;
         f.id = can_id & 0x1FFF_FFFF;
@@ -140,11 +128,7 @@ pub fn decode_raw(buf: &[u8], time_ns: u64) -> Option<Frame> {
             f.len = 0;
         }
         let len8_dlc = buf[7];
-        f.dlc = if len == 8 && (9..=15).contains(&len8_dlc) {
-            len8_dlc
-        } else {
-            len as u8
-        };
+        f.dlc = if len == 8 && (9..=15).contains(&len8_dlc) { len8_dlc } else { len as u8 };
     }
     f.data[..f.len as usize].copy_from_slice(&buf[8..8 + f.len as usize]);
     Some(f)
@@ -166,10 +150,7 @@ fn timespec_ns(ts: libc::timespec) -> u64 {
 }
 
 fn recv(fd: RawFd, buf: &mut [u8; CANFD_MTU]) -> io::Result<Received> {
-    let mut iov = libc::iovec {
-        iov_base: buf.as_mut_ptr().cast(),
-        iov_len: buf.len(),
-    };
+    let mut iov = libc::iovec { iov_base: buf.as_mut_ptr().cast(), iov_len: buf.len() };
     let mut ctrl = Ctrl([0; 256]);
     // SAFETY: msghdr is plain data; every pointer set below outlives the call.
     let mut msg: libc::msghdr = unsafe { std::mem::zeroed() };
@@ -182,12 +163,7 @@ fn recv(fd: RawFd, buf: &mut [u8; CANFD_MTU]) -> io::Result<Received> {
     if n < 0 {
         return Err(io::Error::last_os_error());
     }
-    let mut r = Received {
-        len: n as usize,
-        time_ns: None,
-        hw_ns: None,
-        overflow: None,
-    };
+    let mut r = Received { len: n as usize, time_ns: None, hw_ns: None, overflow: None };
     // SAFETY: the kernel filled msg_control with well-formed cmsgs of msg_controllen
     // bytes; CMSG_* walk them without leaving that buffer, and each payload is read
     // unaligned only after its length was checked.
@@ -226,62 +202,40 @@ pub struct SocketCanSource {
 
 fn can_err(config: &SocketCanConfig, action: &'static str, source: io::Error) -> DaqError {
     let hint = match source.raw_os_error() {
-        Some(libc::EAFNOSUPPORT) => {
-            " (this kernel has no CAN support: load the `can` and `can-raw` modules)"
-        }
+        Some(libc::EAFNOSUPPORT) => " (this kernel has no CAN support: load the `can` and `can-raw` modules)",
         Some(libc::ENODEV) => " (no such interface: check `ip link show`)",
         Some(libc::ENETDOWN) => " (interface is down: `ip link set <iface> up`)",
         _ => "",
     };
-    DaqError::SocketCan {
-        interface: config.interface.clone(),
-        action,
-        source,
-        hint,
-    }
+    DaqError::SocketCan { interface: config.interface.clone(), action, source, hint }
 }
 
 impl SocketCanSource {
     pub fn new(config: SocketCanConfig) -> Self {
-        SocketCanSource {
-            config,
-            preopened: None,
-        }
+        SocketCanSource { config, preopened: None }
     }
 
     /// Use an already open socket for the first run (any datagram socket works, which
     /// lets tests inject raw frames without kernel CAN).
     pub fn with_socket(config: SocketCanConfig, socket: CanFdSocket) -> Self {
-        SocketCanSource {
-            config,
-            preopened: Some(socket),
-        }
+        SocketCanSource { config, preopened: Some(socket) }
     }
 
     fn open(&mut self) -> Result<CanFdSocket> {
-        let filters = self.config.kernel_filters().map_err(|m| {
-            can_err(
-                &self.config,
-                "bad filter",
-                io::Error::new(io::ErrorKind::InvalidInput, m),
-            )
-        })?;
+        let filters = self
+            .config
+            .kernel_filters()
+            .map_err(|m| can_err(&self.config, "bad filter", io::Error::new(io::ErrorKind::InvalidInput, m)))?;
         let (sock, bound) = match self.preopened.take() {
             Some(s) => (s, false),
-            None => (
-                CanFdSocket::open(&self.config.interface)
-                    .map_err(|e| can_err(&self.config, "cannot open", e))?,
-                true,
-            ),
+            None => {
+                (CanFdSocket::open(&self.config.interface).map_err(|e| can_err(&self.config, "cannot open", e))?, true)
+            }
         };
         if bound {
             if !filters.is_empty() {
-                let f: Vec<CanFilter> = filters
-                    .iter()
-                    .map(|&(id, mask)| CanFilter::new(id, mask))
-                    .collect();
-                sock.set_filters(&f)
-                    .map_err(|e| can_err(&self.config, "cannot set filters", e))?;
+                let f: Vec<CanFilter> = filters.iter().map(|&(id, mask)| CanFilter::new(id, mask)).collect();
+                sock.set_filters(&f).map_err(|e| can_err(&self.config, "cannot set filters", e))?;
             }
             if self.config.error_frames {
                 sock.set_error_filter_accept_all()
@@ -295,15 +249,12 @@ impl SocketCanSource {
             if sock.has_hw_timestamps() {
                 use socketcan::timestamp::*;
                 sock.set_timestamping(
-                    SOF_TIMESTAMPING_RX_HARDWARE
-                        | SOF_TIMESTAMPING_RAW_HARDWARE
-                        | SOF_TIMESTAMPING_OPT_CMSG,
+                    SOF_TIMESTAMPING_RX_HARDWARE | SOF_TIMESTAMPING_RAW_HARDWARE | SOF_TIMESTAMPING_OPT_CMSG,
                 )
                 .map_err(|e| can_err(&self.config, "cannot enable hardware timestamps", e))?;
             }
         }
-        sock.set_recv_timestamp(true)
-            .map_err(|e| can_err(&self.config, "cannot enable SO_TIMESTAMPNS", e))?;
+        sock.set_recv_timestamp(true).map_err(|e| can_err(&self.config, "cannot enable SO_TIMESTAMPNS", e))?;
         sock.set_socket_option_int(libc::SOL_SOCKET, libc::SO_RXQ_OVFL, 1)
             .map_err(|e| can_err(&self.config, "cannot enable SO_RXQ_OVFL", e))?;
         sock.set_read_timeout(Duration::from_millis(100))
@@ -312,10 +263,7 @@ impl SocketCanSource {
     }
 
     fn bus_name(&self) -> &str {
-        self.config
-            .name
-            .as_deref()
-            .unwrap_or(&self.config.interface)
+        self.config.name.as_deref().unwrap_or(&self.config.interface)
     }
 }
 
@@ -344,9 +292,7 @@ impl Source for SocketCanSource {
                 Err(e)
                     if matches!(
                         e.kind(),
-                        io::ErrorKind::WouldBlock
-                            | io::ErrorKind::TimedOut
-                            | io::ErrorKind::Interrupted
+                        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut | io::ErrorKind::Interrupted
                     ) =>
                 {
                     out.flush();
@@ -373,10 +319,7 @@ impl Source for SocketCanSource {
                 None => out.event(
                     "error",
                     Some(bus),
-                    &format!(
-                        "{}: ignored a {}-byte read that is not a CAN frame",
-                        self.config.interface, r.len
-                    ),
+                    &format!("{}: ignored a {}-byte read that is not a CAN frame", self.config.interface, r.len),
                     1,
                 ),
             }
@@ -409,27 +352,17 @@ mod tests {
     #[test]
     fn decodes_kernel_frame_layouts() {
         let f = decode_raw(&raw_classic(0x123, &[1, 2, 3], 0), 5).unwrap();
-        assert_eq!(
-            (f.id, f.flags, f.dlc, f.payload(), f.time_ns),
-            (0x123, 0, 3, &[1u8, 2, 3][..], 5)
-        );
+        assert_eq!((f.id, f.flags, f.dlc, f.payload(), f.time_ns), (0x123, 0, 3, &[1u8, 2, 3][..], 5));
         let f = decode_raw(&raw_classic(0x1ABCDEF0 | CAN_EFF_FLAG, &[0; 8], 13), 0).unwrap();
         assert_eq!((f.id, f.flags, f.dlc), (0x1ABCDEF0, flags::EXTENDED, 13));
         let f = decode_raw(&raw_classic(0x7FF | CAN_RTR_FLAG, &[0; 4], 0), 0).unwrap();
         assert_eq!((f.flags, f.dlc, f.len), (flags::RTR, 4, 0));
-        let f = decode_raw(
-            &raw_classic(CAN_ERR_FLAG | 0x40, &[0, 0, 0, 0, 0, 0, 0, 0], 0),
-            0,
-        )
-        .unwrap();
+        let f = decode_raw(&raw_classic(CAN_ERR_FLAG | 0x40, &[0, 0, 0, 0, 0, 0, 0, 0], 0), 0).unwrap();
         assert_eq!((f.id, f.flags), (0x40, flags::ERROR));
         let f = decode_raw(&raw_fd(0x55, 0x01, &[7; 24]), 0).unwrap();
         assert_eq!((f.flags, f.dlc, f.len), (flags::FD | flags::BRS, 12, 24));
         assert!(decode_raw(&[0u8; 20], 0).is_none(), "neither MTU");
-        assert!(
-            decode_raw(&raw_fd(0x55, 0, &[7; 13]), 0).is_none(),
-            "13 is not an FD length"
-        );
+        assert!(decode_raw(&raw_fd(0x55, 0, &[7; 13]), 0).is_none(), "13 is not an FD length");
     }
 
     /// The source's real read path (recvmsg, control messages, decoding, push) without
@@ -469,17 +402,11 @@ mod tests {
         let f: Vec<Frame> = out.frames.iter().map(|(_, f)| *f).collect();
         assert_eq!(f.len(), 4);
         assert_eq!((f[0].id, f[0].payload()), (0x123, &[1u8, 2, 3, 4][..]));
-        assert_eq!(
-            (f[1].id, f[1].dlc, f[1].is_extended()),
-            (0x18FF_0001, 15, true)
-        );
+        assert_eq!((f[1].id, f[1].dlc, f[1].is_extended()), (0x18FF_0001, 15, true));
         assert_eq!((f[2].len, f[2].is_brs(), f[2].is_esi()), (64, true, true));
         assert!(f[3].is_error());
         // Stamped on receipt by the kernel (SO_TIMESTAMPNS) or, failing that, by us.
-        assert!(
-            f.iter()
-                .all(|x| x.time_ns >= before - 1_000_000_000 && x.time_ns <= now_ns())
-        );
+        assert!(f.iter().all(|x| x.time_ns >= before - 1_000_000_000 && x.time_ns <= now_ns()));
         assert_eq!(out.events.len(), 1);
         assert!(out.events[0].1.contains("5-byte read"), "{:?}", out.events);
     }
@@ -487,14 +414,8 @@ mod tests {
     #[test]
     fn filters_keep_formats_apart() {
         assert_eq!(parse_filter("123:7FF"), Ok((0x123, 0x7FF | CAN_EFF_FLAG)));
-        assert_eq!(
-            parse_filter("18FF0000:1FFF0000"),
-            Ok((0x18FF0000 | CAN_EFF_FLAG, 0x1FFF0000 | CAN_EFF_FLAG))
-        );
-        assert_eq!(
-            parse_filter("00000123:1FFFFFFF"),
-            Ok((0x123 | CAN_EFF_FLAG, 0x1FFFFFFF | CAN_EFF_FLAG))
-        );
+        assert_eq!(parse_filter("18FF0000:1FFF0000"), Ok((0x18FF0000 | CAN_EFF_FLAG, 0x1FFF0000 | CAN_EFF_FLAG)));
+        assert_eq!(parse_filter("00000123:1FFFFFFF"), Ok((0x123 | CAN_EFF_FLAG, 0x1FFFFFFF | CAN_EFF_FLAG)));
         assert!(parse_filter("123").is_err());
         assert!(parse_filter("XYZ:7FF").is_err());
         assert!(parse_filter("3FFFFFFF:0").is_err());

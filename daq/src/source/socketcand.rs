@@ -95,9 +95,7 @@ impl Framer {
         }
         let Some(end) = rest.iter().position(|&c| c == b'>') else {
             if rest.len() > MAX_MESSAGE {
-                return Err(format!(
-                    "message longer than {MAX_MESSAGE} bytes without a closing `>`"
-                ));
+                return Err(format!("message longer than {MAX_MESSAGE} bytes without a closing `>`"));
             }
             // Keep the partial message, drop what was consumed.
             let from = self.start + skip;
@@ -122,10 +120,7 @@ fn parse_id(s: &str) -> std::result::Result<(u32, bool), String> {
     Ok((id, extended))
 }
 
-fn parse_hex_data(
-    tokens: &[&str],
-    out: &mut [u8; MAX_DATA_LEN],
-) -> std::result::Result<usize, String> {
+fn parse_hex_data(tokens: &[&str], out: &mut [u8; MAX_DATA_LEN]) -> std::result::Result<usize, String> {
     let mut n = 0;
     for t in tokens {
         let b = t.as_bytes();
@@ -134,11 +129,7 @@ fn parse_hex_data(
         }
         let mut i = 0;
         while i < b.len() {
-            let (hi, lo) = if b.len() == 1 {
-                (Some(0), hex_val(b[0]))
-            } else {
-                (hex_val(b[i]), hex_val(b[i + 1]))
-            };
+            let (hi, lo) = if b.len() == 1 { (Some(0), hex_val(b[0])) } else { (hex_val(b[i]), hex_val(b[i + 1])) };
             let (Some(hi), Some(lo)) = (hi, lo) else {
                 return Err(format!("data `{t}` is not hex"));
             };
@@ -156,21 +147,15 @@ fn parse_hex_data(
 /// Parse the text inside `< >`.
 pub fn parse_message(text: &str) -> std::result::Result<Message, String> {
     let tokens: Vec<&str> = text.split_ascii_whitespace().collect();
-    let time = |s: &str| {
-        parse_decimal_ns(s.as_bytes())
-            .ok_or_else(|| format!("`{s}` is not a SECONDS.USECS timestamp"))
-    };
+    let time =
+        |s: &str| parse_decimal_ns(s.as_bytes()).ok_or_else(|| format!("`{s}` is not a SECONDS.USECS timestamp"));
     match tokens.as_slice() {
         ["hi"] => Ok(Message::Hi),
         ["ok"] => Ok(Message::Ok),
         ["echo"] => Ok(Message::Echo),
         ["frame", id, ts, data @ ..] => {
             let (id, extended) = parse_id(id)?;
-            let mut f = Frame {
-                time_ns: time(ts)?,
-                id,
-                ..Frame::default()
-            };
+            let mut f = Frame { time_ns: time(ts)?, id, ..Frame::default() };
             let n = parse_hex_data(data, &mut f.data)?;
             if n > 8 {
                 return Err(format!("classic frame with {n} data bytes"));
@@ -184,14 +169,8 @@ pub fn parse_message(text: &str) -> std::result::Result<Message, String> {
         }
         ["fdframe", id, fl, ts, data @ ..] => {
             let (id, extended) = parse_id(id)?;
-            let fl = parse_hex_u32(fl.as_bytes())
-                .ok_or_else(|| format!("`{fl}` is not hex FD flags"))?;
-            let mut f = Frame {
-                time_ns: time(ts)?,
-                id,
-                flags: flags::FD,
-                ..Frame::default()
-            };
+            let fl = parse_hex_u32(fl.as_bytes()).ok_or_else(|| format!("`{fl}` is not hex FD flags"))?;
+            let mut f = Frame { time_ns: time(ts)?, id, flags: flags::FD, ..Frame::default() };
             let n = parse_hex_data(data, &mut f.data)?;
             f.dlc = len_to_fd_dlc(n).ok_or_else(|| format!("{n} bytes is not a CAN FD length"))?;
             f.len = n as u8;
@@ -208,26 +187,15 @@ pub fn parse_message(text: &str) -> std::result::Result<Message, String> {
         }
         ["rtr", id, ts, dlc] => {
             let (id, extended) = parse_id(id)?;
-            let dlc: u8 = dlc
-                .parse()
-                .ok()
-                .filter(|d| *d <= 8)
-                .ok_or_else(|| format!("`{dlc}` is not a DLC 0-8"))?;
-            let mut f = Frame {
-                time_ns: time(ts)?,
-                id,
-                flags: flags::RTR,
-                dlc,
-                ..Frame::default()
-            };
+            let dlc: u8 = dlc.parse().ok().filter(|d| *d <= 8).ok_or_else(|| format!("`{dlc}` is not a DLC 0-8"))?;
+            let mut f = Frame { time_ns: time(ts)?, id, flags: flags::RTR, dlc, ..Frame::default() };
             if extended {
                 f.flags |= flags::EXTENDED;
             }
             Ok(Message::Frame(f))
         }
         ["error", class, ts]
-            if parse_hex_u32(class.as_bytes()).is_some()
-                && parse_decimal_ns(ts.as_bytes()).is_some() =>
+            if parse_hex_u32(class.as_bytes()).is_some() && parse_decimal_ns(ts.as_bytes()).is_some() =>
         {
             let class = parse_hex_u32(class.as_bytes()).unwrap_or(0) & 0x1FFF_FFFF;
             Ok(Message::Frame(Frame {
@@ -254,17 +222,11 @@ pub struct SocketcandSource {
 
 impl SocketcandSource {
     pub fn new(config: SocketcandConfig) -> Self {
-        SocketcandSource {
-            config,
-            warned_clock: false,
-        }
+        SocketcandSource { config, warned_clock: false }
     }
 
     fn err(&self, message: impl Into<String>) -> DaqError {
-        DaqError::Socketcand {
-            addr: self.config.address.clone(),
-            message: message.into(),
-        }
+        DaqError::Socketcand { addr: self.config.address.clone(), message: message.into() }
     }
 
     fn connect(&self) -> Result<TcpStream> {
@@ -283,41 +245,29 @@ impl SocketcandSource {
         }
         Err(self.err(format!(
             "cannot connect: {} (is socketcand running and listening there?)",
-            last.map(|e| e.to_string())
-                .unwrap_or_else(|| "no address".into())
+            last.map(|e| e.to_string()).unwrap_or_else(|| "no address".into())
         )))
     }
 
     /// Read until the framer yields a message, with a deadline.
-    fn expect(
-        &self,
-        stream: &mut TcpStream,
-        framer: &mut Framer,
-        what: &str,
-        deadline: Instant,
-    ) -> Result<Message> {
+    fn expect(&self, stream: &mut TcpStream, framer: &mut Framer, what: &str, deadline: Instant) -> Result<Message> {
         let mut chunk = [0u8; 4096];
         loop {
             if let Some(text) = framer.next_message().map_err(|m| self.err(m))? {
-                return parse_message(text)
-                    .map_err(|m| self.err(format!("bad message while waiting for {what}: {m}")));
+                return parse_message(text).map_err(|m| self.err(format!("bad message while waiting for {what}: {m}")));
             }
             if Instant::now() > deadline {
                 return Err(self.err(format!("timed out waiting for {what}")));
             }
             match stream.read(&mut chunk) {
                 Ok(0) => {
-                    return Err(self.err(format!(
-                        "server closed the connection while waiting for {what}"
-                    )));
+                    return Err(self.err(format!("server closed the connection while waiting for {what}")));
                 }
                 Ok(n) => framer.push(&chunk[..n]),
                 Err(e)
                     if matches!(
                         e.kind(),
-                        std::io::ErrorKind::WouldBlock
-                            | std::io::ErrorKind::TimedOut
-                            | std::io::ErrorKind::Interrupted
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut | std::io::ErrorKind::Interrupted
                     ) => {}
                 Err(e) => return Err(self.err(format!("read failed: {e}"))),
             }
@@ -331,15 +281,10 @@ impl SocketcandSource {
             other => return Err(self.err(format!("expected `< hi >`, got {other:?}"))),
         }
         for (cmd, what) in [
-            (
-                format!("< open {} >", self.config.channel),
-                "the reply to `open`",
-            ),
+            (format!("< open {} >", self.config.channel), "the reply to `open`"),
             ("< rawmode >".to_string(), "the reply to `rawmode`"),
         ] {
-            stream
-                .write_all(cmd.as_bytes())
-                .map_err(|e| self.err(format!("write failed: {e}")))?;
+            stream.write_all(cmd.as_bytes()).map_err(|e| self.err(format!("write failed: {e}")))?;
             match self.expect(stream, framer, what, deadline)? {
                 Message::Ok => {}
                 Message::Error(t) => {
@@ -379,9 +324,7 @@ impl Source for SocketcandSource {
         let mut chunk = vec![0u8; 64 * 1024];
         loop {
             while let Some(text) = framer.next_message().map_err(|m| self.err(m))? {
-                match parse_message(text)
-                    .map_err(|m| self.err(format!("bad message `< {text} >`: {m}")))?
-                {
+                match parse_message(text).map_err(|m| self.err(format!("bad message `< {text} >`: {m}")))? {
                     Message::Frame(mut f) => {
                         let now = now_ns();
                         if f.time_ns.abs_diff(now) > MAX_CLOCK_SKEW_NS {
@@ -411,9 +354,7 @@ impl Source for SocketcandSource {
                 Err(e)
                     if matches!(
                         e.kind(),
-                        std::io::ErrorKind::WouldBlock
-                            | std::io::ErrorKind::TimedOut
-                            | std::io::ErrorKind::Interrupted
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut | std::io::ErrorKind::Interrupted
                     ) =>
                 {
                     out.flush()
@@ -448,28 +389,16 @@ mod tests {
             (0x123, 0, &[0x11u8, 0x22, 0x33, 0x44][..], 23_424_242_000)
         );
         // The protocol document's spaced form.
-        assert_eq!(
-            frame("frame 123 23.424242 11 22 33 44").payload(),
-            &[0x11, 0x22, 0x33, 0x44]
-        );
+        assert_eq!(frame("frame 123 23.424242 11 22 33 44").payload(), &[0x11, 0x22, 0x33, 0x44]);
         assert_eq!(frame("frame 1AAAAAAA 1.5").flags, flags::EXTENDED);
         let f = frame("fdframe 00000123 01 1.000001 00112233445566778899AABB");
-        assert_eq!(
-            (f.flags, f.dlc, f.len, f.id),
-            (flags::FD | flags::BRS | flags::EXTENDED, 9, 12, 0x123)
-        );
+        assert_eq!((f.flags, f.dlc, f.len, f.id), (flags::FD | flags::BRS | flags::EXTENDED, 9, 12, 0x123));
         let f = frame("rtr 123 1.0 4");
         assert_eq!((f.flags, f.dlc), (flags::RTR, 4));
         let f = frame("error 004 1436509052.249713");
         assert_eq!((f.flags, f.id), (flags::ERROR, 4));
-        assert_eq!(
-            parse_message("error unknown command"),
-            Ok(Message::Error("unknown command".into()))
-        );
-        assert!(matches!(
-            parse_message("stat 1 2 3 4"),
-            Ok(Message::Other(_))
-        ));
+        assert_eq!(parse_message("error unknown command"), Ok(Message::Error("unknown command".into())));
+        assert!(matches!(parse_message("stat 1 2 3 4"), Ok(Message::Other(_))));
         for bad in [
             "frame 800 1.0 00",
             "frame 123 abc 00",
