@@ -113,3 +113,66 @@ fn offline_decode_matches_cantools_and_replaces_old_decoded_channels() {
     assert!(!o.status.success() && err.contains("bad.dbc") && err.contains("line 16"), "{err}");
     assert!(!dir.path().join("x.mcap").exists());
 }
+
+/// RigMotion frames whose sample_counter skips 3 values and later restarts: the live
+/// recorder writes a counter_gap event (3 missing, at the frame after the gap), a
+/// counter_reset and a summary; offline decode reports the same totals.
+#[test]
+fn sample_counter_gaps_and_resets_are_reported_with_where() {
+    let dir = tempfile::tempdir().unwrap();
+    let dbc = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/dbc/mts_rig.dbc");
+    let counters: Vec<u16> = (0..100).chain(103..200).chain(0..50).collect();
+    let t0 = 1_797_206_400_000_000u64; // µs
+    let mut log = String::new();
+    for (k, c) in counters.iter().enumerate() {
+        let t = t0 + k as u64 * 977; // 1024 Hz
+        let b = c.to_le_bytes();
+        log.push_str(&format!(
+            "({}.{:06}) rig 100#000000000000{:02X}{:02X}\n",
+            t / 1_000_000,
+            t % 1_000_000,
+            b[0],
+            b[1]
+        ));
+    }
+    let path = dir.path().join("rig.log");
+    std::fs::write(&path, log).unwrap();
+    let out = dir.path().join("rec");
+    run_ok(
+        bellows()
+            .args(["record", "--no-control", "--out"])
+            .arg(&out)
+            .arg("--dbc")
+            .arg(&dbc)
+            .arg("--source")
+            .arg(format!("candump:{}", path.display())),
+    );
+    let py = read_with_python(&single_mcap(&out));
+    let events: Vec<&serde_json::Value> = py["events"].as_array().unwrap().iter().collect();
+    let gap = events.iter().find(|e| e[1] == "counter_gap").expect("gap event");
+    assert_eq!(gap[4], 3);
+    assert_eq!(gap[0].as_u64().unwrap(), (t0 + 100 * 977) * 1000, "stamped at the first frame after the gap");
+    assert!(gap[3].as_str().unwrap().contains("RigMotion.sample_counter"));
+    let reset = events.iter().find(|e| e[1] == "counter_reset").expect("reset event");
+    assert_eq!(reset[0].as_u64().unwrap(), (t0 + 197 * 977) * 1000);
+    let summary = events.iter().find(|e| e[1] == "counter_summary").expect("summary event");
+    assert!(summary[3].as_str().unwrap().contains("1 gaps (3 samples missing), 1 resets, 0 repeats"), "{summary}");
+
+    let raw_dir = dir.path().join("raw");
+    run_ok(
+        bellows()
+            .args(["record", "--no-control", "--out"])
+            .arg(&raw_dir)
+            .arg("--source")
+            .arg(format!("candump:{}", path.display())),
+    );
+    let dec = dir.path().join("dec.mcap");
+    let r: serde_json::Value = serde_json::from_slice(
+        &run_ok(
+            bellows().arg("decode").arg(single_mcap(&raw_dir)).arg("--dbc").arg(&dbc).arg("-o").arg(&dec).arg("--json"),
+        )
+        .stdout,
+    )
+    .unwrap();
+    assert_eq!(r["counters"], serde_json::json!({"gaps": 1, "missing": 3, "resets": 1, "repeats": 0}));
+}

@@ -75,12 +75,20 @@ fn wait_for(what: &str, timeout: Duration, mut f: impl FnMut() -> bool) {
 }
 
 fn bus<'a>(status: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
-    status["buses"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|b| b["name"] == name)
-        .unwrap_or_else(|| panic!("no bus {name} in {status}"))
+    find_bus(status, name).unwrap_or_else(|| panic!("no bus {name} in {status}"))
+}
+
+/// For polling: a bus appears in the status only once its source has opened it.
+fn find_bus<'a>(status: &'a serde_json::Value, name: &str) -> Option<&'a serde_json::Value> {
+    status["buses"].as_array()?.iter().find(|b| b["name"] == name)
+}
+
+/// A bus's status counter `field`, 0 while the bus or the socket does not exist yet.
+fn count(socket: &Path, name: &str, field: &str) -> u64 {
+    if !socket.exists() {
+        return 0;
+    }
+    find_bus(&ctl(socket, &["status", "--json"]), name).and_then(|b| b[field].as_u64()).unwrap_or(0)
 }
 
 fn wait_exit(child: &mut Child) -> std::process::ExitStatus {
@@ -116,19 +124,19 @@ fn reconnects_records_the_gap_and_obeys_the_control_api() {
     });
     let socket = dir.path().join("ctl.sock");
     let out = dir.path().join("rec");
-    let mut child = bellows()
-        .args(["record", "--prefix", "gw", "--out"])
-        .arg(&out)
-        .arg("--socket")
-        .arg(&socket)
-        .arg("--source")
-        .arg(format!("socketcand:127.0.0.1:{port}/can0"))
-        .spawn()
-        .unwrap();
+    let mut child = Running(
+        bellows()
+            .args(["record", "--prefix", "gw", "--out"])
+            .arg(&out)
+            .arg("--socket")
+            .arg(&socket)
+            .arg("--source")
+            .arg(format!("socketcand:127.0.0.1:{port}/can0"))
+            .spawn()
+            .unwrap(),
+    );
 
-    wait_for("1000 + 100 frames", Duration::from_secs(15), || {
-        socket.exists() && bus(&ctl(&socket, &["status", "--json"]), "can0")["frames"] == 1100
-    });
+    wait_for("1000 + 100 frames", Duration::from_secs(15), || count(&socket, "can0", "frames") == 1100);
     let status = ctl(&socket, &["status", "--json"]);
     let b = bus(&status, "can0");
     assert_eq!((b["dropped"].as_u64(), b["state"].as_str()), (Some(0), Some("recording")));
@@ -141,7 +149,7 @@ fn reconnects_records_the_gap_and_obeys_the_control_api() {
     ctl(&socket, &["split"]);
     wait_for("the split", Duration::from_secs(5), || mcap_files(&out).len() == 2);
     ctl(&socket, &["stop"]);
-    assert!(wait_exit(&mut child).success());
+    assert!(wait_exit(&mut child.0).success());
     tx.send(()).unwrap();
     server.join().unwrap();
 
@@ -197,27 +205,27 @@ fn garbage_from_the_server_is_a_clear_error_and_other_buses_keep_recording() {
     write_log(&plan, &log);
     let out = dir.path().join("rec");
     let socket = dir.path().join("ctl.sock");
-    let mut child = bellows()
-        .args(["record", "--out"])
-        .arg(&out)
-        .arg("--socket")
-        .arg(&socket)
-        .args([
-            "--source",
-            &format!("socketcand:127.0.0.1:{port}/can7"),
-            "--source",
-            &format!("candump:{}", log.display()),
-        ])
-        .spawn()
-        .unwrap();
-    wait_for("the replay", Duration::from_secs(10), || {
-        socket.exists() && bus(&ctl(&socket, &["status", "--json"]), "can0")["written"] == 2000
-    });
+    let mut child = Running(
+        bellows()
+            .args(["record", "--out"])
+            .arg(&out)
+            .arg("--socket")
+            .arg(&socket)
+            .args([
+                "--source",
+                &format!("socketcand:127.0.0.1:{port}/can7"),
+                "--source",
+                &format!("candump:{}", log.display()),
+            ])
+            .spawn()
+            .unwrap(),
+    );
+    wait_for("the replay", Duration::from_secs(10), || count(&socket, "can0", "written") == 2000);
     let status = ctl(&socket, &["status", "--json"]);
     let gw = bus(&status, "can7");
     assert!(gw["state"].as_str().unwrap().contains("is this a socketcand server"), "{gw}");
-    std::process::Command::new("kill").arg("-TERM").arg(child.id().to_string()).status().unwrap();
-    assert!(wait_exit(&mut child).success());
+    std::process::Command::new("kill").arg("-TERM").arg(child.0.id().to_string()).status().unwrap();
+    assert!(wait_exit(&mut child.0).success());
     let py = read_with_python(&single_mcap(&out));
     assert_eq!(py["has_summary"], true, "SIGTERM finishes the file");
     assert_eq!(py["topics"]["/can/can0/frames"], 2000);
@@ -272,15 +280,17 @@ fn gen_server_feeds_python_can_and_the_recorder_alike() {
 
     let socket = dir.path().join("ctl.sock");
     let out = dir.path().join("rec");
-    let mut rec = bellows()
-        .args(["record", "--out"])
-        .arg(&out)
-        .arg("--socket")
-        .arg(&socket)
-        .arg("--source")
-        .arg(format!("socketcand:{addr}/can0"))
-        .spawn()
-        .unwrap();
+    let mut rec = Running(
+        bellows()
+            .args(["record", "--out"])
+            .arg(&out)
+            .arg("--socket")
+            .arg(&socket)
+            .arg("--source")
+            .arg(format!("socketcand:{addr}/can0"))
+            .spawn()
+            .unwrap(),
+    );
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/interop/socketcand_client.py");
     let py = std::process::Command::new(python())
         .arg(script)
@@ -290,10 +300,10 @@ fn gen_server_feeds_python_can_and_the_recorder_alike() {
     assert!(py.status.success(), "{}", String::from_utf8_lossy(&py.stderr));
     assert!(server.wait().unwrap().success());
     wait_for("the recorder to have everything", Duration::from_secs(10), || {
-        bus(&ctl(&socket, &["status", "--json"]), "can0")["written"] == n as u64
+        count(&socket, "can0", "written") == n as u64
     });
     ctl(&socket, &["stop"]);
-    assert!(wait_exit(&mut rec).success());
+    assert!(wait_exit(&mut rec.0).success());
 
     let want: Vec<(u64, String)> =
         plan.frames().map(|f| (f.id as u64, f.data.iter().map(|b| format!("{b:02X}")).collect())).collect();

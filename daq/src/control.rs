@@ -155,7 +155,14 @@ fn answer(req: Request, status: &Status, tx: &Sender<WriterMsg>, recorder_stop: 
         }
         Request::Mark { text } => {
             let text: String = text.chars().take(MAX_MARK).collect();
-            send(WriterMsg::Event(Event { time_ns: now_ns(), kind: "mark".into(), bus: None, text, count: 0 }))
+            send(WriterMsg::Event(Event {
+                data_time: false,
+                time_ns: now_ns(),
+                kind: "mark".into(),
+                bus: None,
+                text,
+                count: 0,
+            }))
         }
         Request::Split => send(WriterMsg::Split),
         Request::Stop => {

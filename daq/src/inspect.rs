@@ -298,6 +298,8 @@ pub struct RecoverReport {
     /// DBC does not define.
     pub decoded: u64,
     pub unknown_ids: u64,
+    /// Sample-counter gaps, resets and repeats found while decoding.
+    pub counters: crate::signals::CounterTotals,
     /// Bytes at the end of the input that could not be used.
     pub bytes_lost: u64,
     pub stopped: Option<Stop>,
@@ -441,6 +443,16 @@ fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<Recove
         .map_err(mcap_err("attach"))?;
     }
     let unknown_ids = decoders.values().map(|d| d.unknown).sum();
+    let mut counters = crate::signals::CounterTotals::default();
+    for d in decoders.values() {
+        let t = &d.counter_totals;
+        (counters.gaps, counters.missing, counters.resets, counters.repeats) = (
+            counters.gaps + t.gaps,
+            counters.missing + t.missing,
+            counters.resets + t.resets,
+            counters.repeats + t.repeats,
+        );
+    }
     w.finish().map_err(mcap_err("finish"))?;
     let inner = w.into_inner();
     let file = inner.into_inner().map_err(|e| DaqError::io(output, "cannot flush", e.into_error()))?;
@@ -452,6 +464,7 @@ fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<Recove
         messages: per_topic.values().sum(),
         decoded,
         unknown_ids,
+        counters,
         per_topic,
         bytes_lost: buf.len() as u64 - s.good_bytes,
         stopped: s.stopped,

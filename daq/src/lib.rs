@@ -6,6 +6,7 @@
 
 pub mod config;
 pub mod control;
+pub mod counter;
 pub mod dbc;
 pub mod error;
 pub mod frame;

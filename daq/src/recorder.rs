@@ -116,6 +116,7 @@ impl Output for QueueOutput {
                 *lock(&s.state) = "recording".into();
             }
             self.send_event(Event {
+                data_time: false,
                 time_ns: now_ns(),
                 kind: "source_restored".into(),
                 bus: Some(bus),
@@ -142,7 +143,14 @@ impl Output for QueueOutput {
     }
 
     fn event(&mut self, kind: &str, bus: Option<BusId>, text: &str, count: u64) {
-        self.send_event(Event { time_ns: now_ns(), kind: kind.into(), bus, text: text.into(), count });
+        self.send_event(Event {
+            data_time: false,
+            time_ns: now_ns(),
+            kind: kind.into(),
+            bus,
+            text: text.into(),
+            count,
+        });
     }
 
     fn flush(&mut self) {
@@ -264,6 +272,7 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
     let replay = config.buses.iter().all(|b| matches!(b, BusConfig::Candump(_)));
     let mut writer = Writer::new(config.output.clone(), header, status.clone(), replay);
     writer.start(Event {
+        data_time: false,
         time_ns: now_ns(),
         kind: "start".into(),
         bus: None,

@@ -16,6 +16,7 @@ use prost_types::field_descriptor_proto::{Label, Type};
 use prost_types::source_code_info::Location;
 use prost_types::{DescriptorProto, FieldDescriptorProto, FileDescriptorProto, FileDescriptorSet, SourceCodeInfo};
 
+use crate::counter::{Anomaly, Tracker};
 use crate::dbc::{Database, MessageDef};
 use crate::frame::Frame;
 use crate::layout::ENCODING;
@@ -120,11 +121,47 @@ pub struct SignalChannels {
     buf: Vec<u8>,
     /// Frames whose id the DBC does not define.
     pub unknown: u64,
+    /// Per DBC message: its sample counter (signal index and tracker), if it has one.
+    counters: Vec<Option<(usize, Tracker)>>,
+    /// Counter gaps and resets not yet taken by the writer.
+    anomalies: Vec<CounterAnomaly>,
+    /// Totals over the file.
+    pub counter_totals: CounterTotals,
+}
+
+/// One counter gap or reset, for an event.
+#[derive(Debug, Clone)]
+pub struct CounterAnomaly {
+    pub time_ns: u64,
+    pub message: String,
+    pub signal: String,
+    pub anomaly: Anomaly,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct CounterTotals {
+    pub gaps: u64,
+    pub missing: u64,
+    pub resets: u64,
+    pub repeats: u64,
+}
+
+/// Whether a signal is a sample counter (`sample_counter`, `frame_counter`, ...).
+pub fn is_counter(name: &str) -> bool {
+    name.to_ascii_lowercase().ends_with("counter")
 }
 
 impl SignalChannels {
     pub fn new(db: Arc<Database>, bus: &str) -> Self {
         let n = db.messages.len();
+        let counters = db
+            .messages
+            .iter()
+            .map(|m| {
+                let i = m.signals.iter().position(|s| is_counter(&s.name) && s.mux == crate::dbc::Mux::Plain)?;
+                Some((i, Tracker::new(m.signals[i].size)))
+            })
+            .collect();
         SignalChannels {
             db,
             bus: bus.to_string(),
@@ -132,7 +169,15 @@ impl SignalChannels {
             values: Vec::new(),
             buf: Vec::new(),
             unknown: 0,
+            counters,
+            anomalies: Vec::new(),
+            counter_totals: CounterTotals::default(),
         }
+    }
+
+    /// Counter gaps and resets since the last call.
+    pub fn take_anomalies(&mut self) -> Vec<CounterAnomaly> {
+        std::mem::take(&mut self.anomalies)
     }
 
     /// File name of the DBC, for messages.
@@ -166,6 +211,29 @@ impl SignalChannels {
             }
         };
         m.decode(frame.payload(), &mut self.values);
+        if let Some((i, tracker)) = self.counters[idx].as_mut()
+            && let Some(raw) = m.signals[*i].raw(frame.payload())
+            && let Some(a) = tracker.feed(raw)
+        {
+            let t = &mut self.counter_totals;
+            match a {
+                Anomaly::Gap { missing } => {
+                    t.gaps += 1;
+                    t.missing += missing;
+                }
+                Anomaly::Reset { .. } => t.resets += 1,
+                Anomaly::Repeat => t.repeats += 1,
+            }
+            if self.anomalies.len() < 10_000 {
+                let signal = m.signals[*i].name.clone();
+                self.anomalies.push(CounterAnomaly {
+                    time_ns: frame.time_ns,
+                    message: m.name.clone(),
+                    signal,
+                    anomaly: a,
+                });
+            }
+        }
         encode(&self.values, &mut self.buf);
         mcap.write_to_known_channel(
             &MessageHeader { channel_id: channel, sequence, log_time: frame.time_ns, publish_time: frame.time_ns },

@@ -18,10 +18,11 @@ use crossbeam_channel::{Receiver, RecvTimeoutError};
 use mcap::records::MessageHeader;
 
 use crate::config::{Fsync, OutputConfig};
+use crate::counter::Anomaly;
 use crate::error::{DaqError, Result};
 use crate::frame::Frame;
 use crate::layout::{self, CanFrameMsg, EventMsg};
-use crate::signals::SignalChannels;
+use crate::signals::{CounterTotals, SignalChannels};
 use crate::source::{BusId, now_ns};
 use crate::status::{Status, lock};
 
@@ -42,6 +43,8 @@ pub enum WriterMsg {
 /// A recorder or operator event.
 #[derive(Debug, Clone)]
 pub struct Event {
+    /// `time_ns` is already on the data's clock (a frame's time), so a replay keeps it.
+    pub data_time: bool,
     pub time_ns: u64,
     pub kind: String,
     pub bus: Option<BusId>,
@@ -125,7 +128,12 @@ pub struct Writer {
     data_clock_ns: Option<u64>,
     /// Replay events that arrived before the first frame.
     pending: Vec<Event>,
+    /// Counter events written to the current file (capped; the summary counts all).
+    counter_events: u32,
 }
+
+/// Counter gap/reset events per file; the `counter_summary` event at close counts all.
+const MAX_COUNTER_EVENTS: u32 = 1000;
 
 fn mcap_err<'a>(path: &'a Path, action: &'static str) -> impl FnOnce(mcap::McapError) -> DaqError + 'a {
     move |source| DaqError::Mcap { path: path.to_path_buf(), action, source }
@@ -147,6 +155,7 @@ impl Writer {
             replay,
             data_clock_ns: None,
             pending: Vec::new(),
+            counter_events: 0,
         }
     }
 
@@ -292,12 +301,42 @@ impl Writer {
             s.written.fetch_add(frames.len() as u64, Relaxed);
             s.unknown_ids.fetch_add(unknown, Relaxed);
         }
+        let anomalies = f.signals.get_mut(bus as usize).and_then(Option::as_mut).map(|s| s.take_anomalies());
+        for a in anomalies.unwrap_or_default() {
+            if self.counter_events >= MAX_COUNTER_EVENTS {
+                break;
+            }
+            self.counter_events += 1;
+            let (kind, text, count) = match a.anomaly {
+                Anomaly::Gap { missing } => (
+                    "counter_gap",
+                    format!("{}.{}: {missing} samples missing before this one", a.message, a.signal),
+                    missing,
+                ),
+                Anomaly::Reset { from, to } => {
+                    ("counter_reset", format!("{}.{}: counter restarted ({from} then {to})", a.message, a.signal), 0)
+                }
+                Anomaly::Repeat => (
+                    "counter_repeat",
+                    format!("{}.{}: the same value twice (a duplicated frame?)", a.message, a.signal),
+                    0,
+                ),
+            };
+            self.write_event(&Event {
+                data_time: true,
+                time_ns: a.time_ns,
+                kind: kind.into(),
+                bus: Some(bus),
+                text,
+                count,
+            })?;
+        }
         Ok(())
     }
 
     fn write_event(&mut self, e: &Event) -> Result<()> {
         let mut e = e.clone();
-        if self.replay {
+        if self.replay && !e.data_time {
             match self.data_clock_ns {
                 Some(t) => e.time_ns = t,
                 None => {
@@ -325,6 +364,31 @@ impl Writer {
 
     /// Close the current file cleanly: finish the summary, flush and fsync.
     fn close(&mut self) -> Result<()> {
+        let totals: Vec<(BusId, CounterTotals)> = match &self.file {
+            Some(f) => f
+                .signals
+                .iter()
+                .enumerate()
+                .filter_map(|(b, s)| Some((b as BusId, s.as_ref()?.counter_totals.clone())))
+                .filter(|(_, t)| *t != CounterTotals::default())
+                .collect(),
+            None => Vec::new(),
+        };
+        for (bus, t) in totals {
+            let text = format!(
+                "sample counters in this file: {} gaps ({} samples missing), {} resets, {} repeats",
+                t.gaps, t.missing, t.resets, t.repeats
+            );
+            self.write_event(&Event {
+                data_time: false,
+                time_ns: now_ns(),
+                kind: "counter_summary".into(),
+                bus: Some(bus),
+                text,
+                count: t.missing,
+            })?;
+        }
+        self.counter_events = 0;
         let unknown: Vec<(BusId, u64, String)> = match &self.file {
             Some(f) => f
                 .signals
@@ -338,6 +402,7 @@ impl Writer {
         };
         for (bus, n, dbc) in unknown {
             self.write_event(&Event {
+                data_time: false,
                 time_ns: now_ns(),
                 kind: "unknown_ids".into(),
                 bus: Some(bus),
@@ -373,6 +438,7 @@ impl Writer {
         let old = self.file.as_ref().map(|f| f.path.clone());
         let next_index = self.file_index + 1;
         self.write_event(&Event {
+            data_time: false,
             time_ns: now_ns(),
             kind: "split".into(),
             bus: None,
@@ -381,7 +447,7 @@ impl Writer {
         })?;
         self.close()?;
         let text = format!("{reason}: continued from {}", old.map(|p| p.display().to_string()).unwrap_or_default());
-        self.open(Some(Event { time_ns: now_ns(), kind: "split".into(), bus: None, text, count: 0 }))
+        self.open(Some(Event { data_time: false, time_ns: now_ns(), kind: "split".into(), bus: None, text, count: 0 }))
     }
 
     fn needs_rotation(&self) -> Option<&'static str> {
@@ -413,6 +479,7 @@ impl Writer {
             let (rd, rl) = self.reported[i];
             if dropped > rd {
                 events.push(Event {
+                    data_time: false,
                     time_ns: now_ns(),
                     kind: "drops".into(),
                     bus: Some(i as BusId),
@@ -422,6 +489,7 @@ impl Writer {
             }
             if lost > rl {
                 events.push(Event {
+                    data_time: false,
                     time_ns: now_ns(),
                     kind: "kernel_drops".into(),
                     bus: Some(i as BusId),
@@ -507,6 +575,7 @@ impl Writer {
                         }
                     }
                     let r = self.write_event(&Event {
+                        data_time: false,
                         time_ns: now_ns(),
                         kind: "stop".into(),
                         bus: None,

@@ -13,6 +13,17 @@ pub fn bellows() -> Command {
     c
 }
 
+/// A spawned process that is killed when the test ends, even by a panic, so a failed
+/// test never leaves a recorder running.
+pub struct Running(pub std::process::Child);
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 pub fn run_ok(cmd: &mut Command) -> Output {
     let out = cmd.output().expect("bellows runs");
     assert!(out.status.success(), "{cmd:?} failed: {}\nstderr:\n{}", out.status, String::from_utf8_lossy(&out.stderr));
