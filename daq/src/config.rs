@@ -8,7 +8,9 @@ use std::time::Duration;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{DaqError, Result};
+use crate::source::asc::AscConfig;
 use crate::source::candump::CandumpConfig;
+use crate::source::csvlog::CsvLogConfig;
 use crate::source::socketcan::SocketCanConfig;
 use crate::source::socketcand::{DEFAULT_PORT, SocketcandConfig};
 
@@ -136,16 +138,37 @@ pub enum BusConfig {
     Socketcan(SocketCanConfig),
     Socketcand(SocketcandConfig),
     Candump(CandumpConfig),
+    /// Vector ASC log.
+    Asc(AscConfig),
+    /// python-can CSV log.
+    Csv(CsvLogConfig),
 }
 
 impl BusConfig {
-    /// DBC file to attach to the recording, if any.
+    /// DBC file to decode with and attach to the recording, if any.
     pub fn dbc(&self) -> Option<&Path> {
         match self {
             BusConfig::Socketcan(c) => c.dbc.as_deref(),
             BusConfig::Socketcand(c) => c.dbc.as_deref(),
             BusConfig::Candump(c) => c.dbc.as_deref(),
+            BusConfig::Asc(c) => c.dbc.as_deref(),
+            BusConfig::Csv(c) => c.dbc.as_deref(),
         }
+    }
+
+    pub fn dbc_mut(&mut self) -> &mut Option<PathBuf> {
+        match self {
+            BusConfig::Socketcan(c) => &mut c.dbc,
+            BusConfig::Socketcand(c) => &mut c.dbc,
+            BusConfig::Candump(c) => &mut c.dbc,
+            BusConfig::Asc(c) => &mut c.dbc,
+            BusConfig::Csv(c) => &mut c.dbc,
+        }
+    }
+
+    /// A log file (as opposed to a live bus).
+    pub fn is_file(&self) -> bool {
+        matches!(self, BusConfig::Candump(_) | BusConfig::Asc(_) | BusConfig::Csv(_))
     }
 }
 
@@ -210,6 +233,8 @@ impl RecorderConfig {
                 BusConfig::Socketcan(c) => Some(c.name.as_deref().unwrap_or(&c.interface)),
                 BusConfig::Socketcand(c) => Some(c.name.as_deref().unwrap_or(&c.channel)),
                 BusConfig::Candump(c) => c.bus.as_deref(),
+                BusConfig::Asc(c) => c.bus.as_deref(),
+                BusConfig::Csv(c) => Some(c.bus.as_deref().unwrap_or("can0")),
             };
             let Some(n) = name else { continue };
             if !safe_name(n) {
@@ -281,6 +306,9 @@ pub fn parse_source_spec(spec: &str, realtime: bool) -> Result<BusConfig> {
             }
             Ok(BusConfig::Candump(CandumpConfig { path: PathBuf::from(rest), bus: None, realtime, dbc: None }))
         }
+        "asc" | "csv" if rest.is_empty() => Err(bad("missing file name")),
+        "asc" => Ok(BusConfig::Asc(AscConfig { path: PathBuf::from(rest), bus: None, dbc: None })),
+        "csv" => Ok(BusConfig::Csv(CsvLogConfig { path: PathBuf::from(rest), bus: None, dbc: None })),
         _ => Err(bad(&format!("unknown kind `{kind}`"))),
     }
 }
@@ -291,6 +319,17 @@ pub fn file_name(prefix: &str, time_ns: u64, index: u32) -> String {
     let (days, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
     let (y, m, d) = civil_from_days(days);
     format!("{prefix}-{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z-{index:03}.mcap", sod / 3600, sod / 60 % 60, sod % 60)
+}
+
+/// Days since 1970-01-01 of a Gregorian date (H. Hinnant's algorithm).
+pub(crate) fn days_from_civil(y: i64, m: u32, d: u32) -> i64 {
+    let y = if m <= 2 { y - 1 } else { y };
+    let era = y.div_euclid(400);
+    let yoe = y.rem_euclid(400);
+    let mp = (m as i64 + 9) % 12;
+    let doy = (153 * mp + 2) / 5 + d as i64 - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    era * 146_097 + doe - 719_468
 }
 
 /// Gregorian date of a day count since 1970-01-01 (H. Hinnant's algorithm).
@@ -309,6 +348,15 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn day_counts_round_trip() {
+        for z in [-800_000i64, -1, 0, 1, 11_016, 20_801, 2_000_000] {
+            let (y, m, d) = civil_from_days(z);
+            assert_eq!(days_from_civil(y, m, d), z);
+        }
+        assert_eq!(days_from_civil(2026, 12, 14), 20_801);
+    }
 
     #[test]
     fn file_names_use_utc_calendar_time() {

@@ -18,7 +18,7 @@ pub enum DaqError {
     Config { path: PathBuf, message: String },
 
     #[error(
-        "invalid source spec `{spec}`: {message} (expected socketcan:IFACE, socketcand:HOST:PORT/BUS or candump:FILE)"
+        "invalid source spec `{spec}`: {message} (expected socketcan:IFACE, socketcand:HOST[:PORT]/BUS, candump:FILE, asc:FILE or csv:FILE)"
     )]
     SourceSpec { spec: String, message: String },
 
@@ -27,6 +27,9 @@ pub enum DaqError {
 
     #[error("{path}: malformed DBC: {message}")]
     Dbc { path: PathBuf, message: String },
+
+    #[error("{path}:{line}: malformed {format} line: {message}: `{text}`")]
+    LogLine { path: PathBuf, line: u64, format: &'static str, message: String, text: String },
 
     #[error("socketcand {addr}: {message}")]
     Socketcand { addr: String, message: String },

@@ -166,6 +166,8 @@ fn build_source(bus: &BusConfig) -> Box<dyn Source> {
         BusConfig::Socketcan(c) => Box::new(SocketCanSource::new(c.clone())),
         BusConfig::Socketcand(c) => Box::new(SocketcandSource::new(c.clone())),
         BusConfig::Candump(c) => Box::new(CandumpSource::new(c.clone())),
+        BusConfig::Asc(c) => Box::new(crate::source::asc::AscSource::new(c.clone())),
+        BusConfig::Csv(c) => Box::new(crate::source::csvlog::CsvLogSource::new(c.clone())),
     }
 }
 
@@ -269,7 +271,7 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
     let (tx, rx) = crossbeam_channel::bounded::<WriterMsg>(config.output.queue_batches.max(2));
     let stop = Shutdown::new();
 
-    let replay = config.buses.iter().all(|b| matches!(b, BusConfig::Candump(_)));
+    let replay = config.buses.iter().all(BusConfig::is_file);
     let mut writer = Writer::new(config.output.clone(), header, status.clone(), replay);
     writer.start(Event {
         data_time: false,

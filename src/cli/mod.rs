@@ -38,6 +38,21 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Import a CAN log into MCAP: candump .log, Vector .asc or python-can .csv. With a
+    /// DBC it also writes decoded /signals channels. A malformed line stops the import
+    /// there: what came before is kept, and the error names the line.
+    Import {
+        file: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+        #[arg(long)]
+        dbc: Option<PathBuf>,
+        /// Format, when the extension does not say: log, asc or csv.
+        #[arg(long)]
+        format: Option<String>,
+        #[arg(long)]
+        json: bool,
+    },
     /// Decode the raw frames of a recording with a DBC into a new file with
     /// /signals/<bus>/<Message> channels (everything else is copied).
     Decode {
@@ -184,6 +199,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
+        Command::Import { file, output, dbc, format, json } => import(&file, &output, dbc, format.as_deref(), json),
         Command::Decode { input, dbc, bus, output, json } => {
             let db = std::sync::Arc::new(daq::dbc::Database::load(&dbc)?);
             let r = daq::inspect::decode(&input, &output, daq::inspect::Decode { db, bus })?;
@@ -257,12 +273,7 @@ fn record(a: RecordArgs) -> Result<ExitCode> {
     }
     if let Some(dbc) = &a.dbc {
         for b in &mut config.buses {
-            let slot = match b {
-                BusConfig::Socketcan(c) => &mut c.dbc,
-                BusConfig::Socketcand(c) => &mut c.dbc,
-                BusConfig::Candump(c) => &mut c.dbc,
-            };
-            slot.get_or_insert_with(|| dbc.clone());
+            b.dbc_mut().get_or_insert_with(|| dbc.clone());
         }
     }
     if let Some(o) = a.out {
@@ -304,6 +315,67 @@ fn record(a: RecordArgs) -> Result<ExitCode> {
     }
     if let Some(e) = &summary.writer_error {
         bail!("recording stopped early: {e}");
+    }
+    Ok(if summary.source_errors.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(2) })
+}
+
+fn import(
+    file: &std::path::Path,
+    output: &std::path::Path,
+    dbc: Option<PathBuf>,
+    format: Option<&str>,
+    json: bool,
+) -> Result<ExitCode> {
+    let ext = file.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let kind = match format.map(str::to_string).or(ext).as_deref() {
+        Some("log") | Some("candump") => "candump",
+        Some("asc") => "asc",
+        Some("csv") => "csv",
+        Some("blf") => bail!(
+            "{}: BLF import is not supported yet; convert it with `python -m can.logconvert {} out.asc` and import that",
+            file.display(),
+            file.display()
+        ),
+        other => bail!(
+            "{}: cannot tell the log format from {:?}; pass --format log|asc|csv",
+            file.display(),
+            other.unwrap_or("no extension")
+        ),
+    };
+    if output.exists() {
+        bail!("{} already exists; importing never overwrites", output.display());
+    }
+    let mut bus = parse_source_spec(&format!("{kind}:{}", file.display()), false)?;
+    *bus.dbc_mut() = dbc;
+    let staging = output
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(std::path::Path::new("."))
+        .join(format!(".bellows-import-{}", std::process::id()));
+    let mut config = RecorderConfig::default();
+    config.output.dir = staging.clone();
+    config.output.prefix = "import".into();
+    config.control.disabled = true;
+    config.metadata.extra.insert("imported_from".into(), daq::config::meta_value(&file.display().to_string()));
+    config.buses.push(bus);
+    let summary = daq::run(config, daq::Shutdown::new());
+    let moved = summary.as_ref().ok().and_then(|s| s.files.first()).map(|f| std::fs::rename(f, output));
+    let _ = std::fs::remove_dir_all(&staging);
+    let summary = summary?;
+    moved
+        .context("the import wrote no file")?
+        .with_context(|| format!("cannot move the import to {}", output.display()))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        let frames: u64 = summary.buses.iter().map(|b| b.written).sum();
+        eprintln!("imported {frames} frames from {} into {}", file.display(), output.display());
+        for e in &summary.source_errors {
+            eprintln!("stopped early: {e}");
+        }
+    }
+    if let Some(e) = &summary.writer_error {
+        bail!("import stopped: {e}");
     }
     Ok(if summary.source_errors.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(2) })
 }

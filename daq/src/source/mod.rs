@@ -12,7 +12,9 @@
 //! parse error at line N). Whether and when to retry is the recorder's decision, not the
 //! source's: `run` is simply called again, and reopens its input.
 
+pub mod asc;
 pub mod candump;
+pub mod csvlog;
 pub mod socketcan;
 pub mod socketcand;
 

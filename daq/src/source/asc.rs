@@ -1,0 +1,350 @@
+//! Vector ASC logs (CANoe/CANalyzer, and python-can's `ASCWriter`).
+//!
+//! Header lines give the number base (`base hex|dec`) and the start of the measurement
+//! (`Begin Triggerblock <weekday> <month> <day> <hh:mm:ss.fff> [am|pm] <year>`); event
+//! lines are `SECONDS EVENT`, seconds relative to that start. Events read:
+//! - `CH  ID[x]  Rx|Tx  d DLC B0 B1 ...` (classic; trailing fields after the data ignored),
+//! - `CH  ID[x]  Rx|Tx  r DLC` (remote request),
+//! - `CANFD CH Rx|Tx ID[x] [NAME] BRS ESI DLC LEN B0 ...` (FD),
+//! - `CH  ErrorFrame` (error frame; ASC does not keep its error class).
+//!
+//! Other events (statistics, comments, J1939 and so on) are skipped. The start time is
+//! read as UTC: ASC stores local time without a zone, so a log written in another zone
+//! is shifted by its UTC offset. Channel `N` becomes bus `canN-1`, as python-can does.
+
+use std::fs::File;
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+
+use super::{BusId, End, Output, Source, hex_val};
+use crate::error::{DaqError, Result};
+use crate::frame::{Frame, fd_dlc_to_len, flags, len_to_fd_dlc};
+use crate::shutdown::Shutdown;
+
+#[derive(Debug, Clone, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct AscConfig {
+    pub path: PathBuf,
+    /// Record every frame under this bus name instead of `can<N-1>`.
+    #[serde(default)]
+    pub bus: Option<String>,
+    #[serde(default)]
+    pub dbc: Option<PathBuf>,
+}
+
+/// State carried from the header into the events.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AscState {
+    pub hex: bool,
+    /// Measurement start, ns since the epoch.
+    pub start_ns: Option<u64>,
+}
+
+impl Default for AscState {
+    fn default() -> Self {
+        AscState { hex: true, start_ns: None }
+    }
+}
+
+/// One line's meaning.
+#[derive(Debug, PartialEq)]
+pub enum AscLine {
+    /// A frame on channel `channel` (1-based as in the file).
+    Frame {
+        channel: u32,
+        frame: Frame,
+    },
+    Skip,
+}
+
+const MONTHS: [&str; 12] = ["jan", "feb", "mar", "apr", "may", "jun", "jul", "aug", "sep", "oct", "nov", "dec"];
+
+/// `Mon Dec 14 09:30:05.123 2026` or `Mon Dec 14 09:30:05.123 am 2026`, as UTC.
+pub fn parse_date(s: &str) -> Option<u64> {
+    let t: Vec<&str> = s.split_whitespace().collect();
+    let (month, day, time, rest) = match t.as_slice() {
+        [_, month, day, time, rest @ ..] => (month, day, time, rest),
+        _ => return None,
+    };
+    let (ampm, year) = match rest {
+        [y] => (None, y),
+        [p, y] => (Some(p.to_ascii_lowercase()), y),
+        _ => return None,
+    };
+    let m = MONTHS.iter().position(|n| month.to_ascii_lowercase().starts_with(n))? as u32 + 1;
+    let d: u32 = day.parse().ok()?;
+    let y: i64 = year.parse().ok()?;
+    let mut hms = time.split(':');
+    let mut h: u64 = hms.next()?.parse().ok()?;
+    let mi: u64 = hms.next()?.parse().ok()?;
+    let sec_ns = super::parse_decimal_ns(hms.next()?.as_bytes())?;
+    match ampm.as_deref() {
+        Some("pm") if h < 12 => h += 12,
+        Some("am") if h == 12 => h = 0,
+        Some("am") | Some("pm") | None => {}
+        Some(_) => return None,
+    }
+    let days = crate::config::days_from_civil(y, m, d);
+    let secs = days * 86_400 + (h * 3600 + mi * 60) as i64;
+    u64::try_from(secs).ok().map(|s| s * 1_000_000_000 + sec_ns)
+}
+
+fn num(s: &str, hex: bool) -> Option<u32> {
+    if hex { u32::from_str_radix(s, 16).ok() } else { s.parse().ok() }
+}
+
+fn byte(s: &str, hex: bool) -> Option<u8> {
+    if hex {
+        match s.as_bytes() {
+            [a] => hex_val(*a),
+            [a, b] => Some(hex_val(*a)? << 4 | hex_val(*b)?),
+            _ => None,
+        }
+    } else {
+        s.parse().ok()
+    }
+}
+
+fn parse_id(s: &str, hex: bool) -> std::result::Result<(u32, bool), String> {
+    let (digits, extended) = match s.strip_suffix(['x', 'X']) {
+        Some(d) => (d, true),
+        None => (s, false),
+    };
+    let id = num(digits, hex).ok_or_else(|| format!("`{s}` is not a CAN id"))?;
+    if id > crate::frame::max_id(extended) {
+        return Err(format!("id `{s}` out of range"));
+    }
+    Ok((id, extended))
+}
+
+/// Parse one line, updating `state` from header lines.
+pub fn parse_line(line: &str, state: &mut AscState) -> std::result::Result<AscLine, String> {
+    let line = line.trim();
+    let lower = line.to_ascii_lowercase();
+    if line.is_empty() || line.starts_with("//") {
+        return Ok(AscLine::Skip);
+    }
+    if let Some(rest) = lower.strip_prefix("base ") {
+        state.hex = rest.starts_with("hex");
+        return Ok(AscLine::Skip);
+    }
+    if lower.starts_with("begin triggerblock") {
+        let date = line["begin triggerblock".len()..].trim();
+        if !date.is_empty() {
+            state.start_ns = Some(parse_date(date).ok_or_else(|| format!("cannot read the date `{date}`"))?);
+        }
+        return Ok(AscLine::Skip);
+    }
+    if lower.starts_with("date ") {
+        if state.start_ns.is_none() {
+            state.start_ns = parse_date(line[5..].trim());
+        }
+        return Ok(AscLine::Skip);
+    }
+    let mut tok = line.split_whitespace();
+    let Some(t) = tok.next() else { return Ok(AscLine::Skip) };
+    let Some(rel_ns) = super::parse_decimal_ns(t.as_bytes()) else {
+        // Header lines we do not need (internal events logged, End TriggerBlock, ...).
+        return Ok(AscLine::Skip);
+    };
+    let start = state.start_ns.ok_or("event before any `Begin Triggerblock` date: the log cannot be placed in time")?;
+    let time_ns = start + rel_ns;
+    let t: Vec<&str> = tok.collect();
+    let hex = state.hex;
+    match t.as_slice() {
+        [ch, e] if e.eq_ignore_ascii_case("errorframe") => {
+            let channel = ch.parse().map_err(|_| format!("`{ch}` is not a channel number"))?;
+            Ok(AscLine::Frame { channel, frame: Frame { time_ns, flags: flags::ERROR, ..Frame::default() } })
+        }
+        [fd, ch, dir, id, rest @ ..] if fd.eq_ignore_ascii_case("canfd") && matches!(*dir, "Rx" | "Tx") => {
+            let channel = ch.parse().map_err(|_| format!("`{ch}` is not a channel number"))?;
+            let (id, extended) = parse_id(id, hex)?;
+            // An optional symbolic name sits between the id and the BRS flag.
+            let rest = match rest.first() {
+                Some(&"0") | Some(&"1") => rest,
+                Some(_) => &rest[1..],
+                None => rest,
+            };
+            let [brs, esi, dlc, len, data @ ..] = rest else { return Err("CAN FD line too short".into()) };
+            let dlc =
+                u8::from_str_radix(dlc, 16).ok().filter(|d| *d <= 15).ok_or_else(|| format!("`{dlc}` is not a DLC"))?;
+            let len: usize = len.parse().map_err(|_| format!("`{len}` is not a data length"))?;
+            if len != fd_dlc_to_len(dlc) || data.len() < len {
+                return Err(format!("DLC {dlc:X} and length {len} disagree, or fewer than {len} data bytes"));
+            }
+            let mut f = Frame { time_ns, id, flags: flags::FD, dlc, len: len as u8, ..Frame::default() };
+            if extended {
+                f.flags |= flags::EXTENDED;
+            }
+            if *brs == "1" {
+                f.flags |= flags::BRS;
+            }
+            if *esi == "1" {
+                f.flags |= flags::ESI;
+            }
+            for (i, b) in data[..len].iter().enumerate() {
+                f.data[i] = byte(b, hex).ok_or_else(|| format!("`{b}` is not a data byte"))?;
+            }
+            debug_assert_eq!(len_to_fd_dlc(len), Some(dlc));
+            Ok(AscLine::Frame { channel, frame: f })
+        }
+        [ch, id, dir, kind, dlc, data @ ..]
+            if ch.parse::<u32>().is_ok() && matches!(*dir, "Rx" | "Tx") && matches!(*kind, "d" | "r") =>
+        {
+            let channel = ch.parse().unwrap_or(1);
+            let (id, extended) = parse_id(id, hex)?;
+            let dlc =
+                u8::from_str_radix(dlc, 16).ok().filter(|d| *d <= 15).ok_or_else(|| format!("`{dlc}` is not a DLC"))?;
+            let mut f = Frame { time_ns, id, dlc, ..Frame::default() };
+            if extended {
+                f.flags |= flags::EXTENDED;
+            }
+            if *kind == "r" {
+                f.flags |= flags::RTR;
+            } else {
+                let len = dlc.min(8) as usize;
+                if data.len() < len {
+                    return Err(format!("DLC {dlc} but {} data bytes", data.len()));
+                }
+                for (i, b) in data[..len].iter().enumerate() {
+                    f.data[i] = byte(b, hex).ok_or_else(|| format!("`{b}` is not a data byte"))?;
+                }
+                f.len = len as u8;
+            }
+            Ok(AscLine::Frame { channel, frame: f })
+        }
+        _ => Ok(AscLine::Skip),
+    }
+}
+
+#[derive(Debug)]
+pub struct AscSource {
+    config: AscConfig,
+}
+
+impl AscSource {
+    pub fn new(config: AscConfig) -> Self {
+        AscSource { config }
+    }
+}
+
+impl Source for AscSource {
+    fn describe(&self) -> String {
+        format!("asc:{}", self.config.path.display())
+    }
+    fn is_live(&self) -> bool {
+        false
+    }
+    fn run(&mut self, out: &mut dyn Output, shutdown: &Shutdown) -> Result<End> {
+        let path = &self.config.path;
+        let file = File::open(path).map_err(|e| DaqError::io(path, "cannot open ASC log", e))?;
+        let mut reader = BufReader::with_capacity(1 << 20, file);
+        let mut state = AscState::default();
+        let mut buses: Vec<(u32, BusId)> = Vec::new();
+        let fixed = self.config.bus.as_deref().map(|b| out.open_bus(b));
+        let mut line = String::new();
+        let mut n = 0u64;
+        loop {
+            line.clear();
+            if reader.read_line(&mut line).map_err(|e| DaqError::io(path, "cannot read ASC log", e))? == 0 {
+                out.flush();
+                return Ok(End::Exhausted);
+            }
+            n += 1;
+            if n.is_multiple_of(4096) && shutdown.requested() {
+                out.flush();
+                return Ok(End::Shutdown);
+            }
+            let parsed = parse_line(&line, &mut state).map_err(|message| DaqError::LogLine {
+                path: path.clone(),
+                line: n,
+                format: "ASC",
+                message,
+                text: line.trim_end().chars().take(120).collect(),
+            })?;
+            if let AscLine::Frame { channel, frame } = parsed {
+                let bus = match fixed {
+                    Some(b) => b,
+                    None => match buses.iter().find(|(c, _)| *c == channel) {
+                        Some(&(_, b)) => b,
+                        None => {
+                            let b = out.open_bus(&format!("can{}", channel.saturating_sub(1)));
+                            buses.push((channel, b));
+                            b
+                        }
+                    },
+                };
+                out.frame(bus, &frame);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dates_as_written_by_python_can_and_canoe() {
+        assert_eq!(parse_date("Mon Dec 14 00:00:00.0 2026"), Some(1_797_206_400_000_000_000));
+        assert_eq!(
+            parse_date("Mon Dec 14 01:02:03.456 pm 2026"),
+            Some(1_797_206_400_000_000_000 + (13 * 3600 + 2 * 60 + 3) * 1_000_000_000 + 456_000_000)
+        );
+        assert_eq!(parse_date("Mon Dec 14 12:00:00.000 am 2026"), Some(1_797_206_400_000_000_000));
+        assert_eq!(parse_date("Mon Foo 14 00:00:00.0 2026"), None);
+    }
+
+    /// Data-driven: lines from python-can's writer and CANoe, with what they must give.
+    #[test]
+    fn parses_events() {
+        let mut st = AscState { hex: true, start_ns: Some(1_000_000_000) };
+        let frame = |line: &str, st: &mut AscState| match parse_line(line, st).unwrap() {
+            AscLine::Frame { channel, frame } => (channel, frame),
+            AscLine::Skip => panic!("skipped {line}"),
+        };
+        let (ch, f) = frame(" 0.000001 2  1F334455x       Rx   d 3 11 22 33", &mut st);
+        assert_eq!(
+            (ch, f.id, f.flags, f.dlc, f.payload(), f.time_ns),
+            (2, 0x1F334455, flags::EXTENDED, 3, &[0x11u8, 0x22, 0x33][..], 1_000_001_000)
+        );
+        let (_, f) = frame(" 0.5 1  123             Rx   r 4 ", &mut st);
+        assert_eq!((f.flags, f.dlc, f.len), (flags::RTR, 4, 0));
+        let (_, f) = frame("   1.000 1  7FF  Tx   d 2 0A 0B  Length = 0 BitCount = 0 ID = 2047", &mut st);
+        assert_eq!(f.payload(), &[0x0A, 0x0B]);
+        let (_, f) = frame(
+            " 0.000005 CANFD   1 Rx   18FF0001x                                   1 1 9 12 A5 A5 A5 A5 A5 A5 A5 A5 A5 A5 A5 A5        0    0     7000        0        0        0        0        0",
+            &mut st,
+        );
+        assert_eq!((f.flags, f.dlc, f.len), (flags::FD | flags::BRS | flags::ESI | flags::EXTENDED, 9, 12));
+        let (_, f) = frame(" 0.1 CANFD   1 Rx   123  EngineData  0 0 3  3 11 22 33  0 0 1000 0 0 0 0 0", &mut st);
+        assert_eq!((f.flags, f.payload()), (flags::FD, &[0x11u8, 0x22, 0x33][..]));
+        let (ch, f) = frame(" 0.000006 1  ErrorFrame", &mut st);
+        assert_eq!((ch, f.flags), (1, flags::ERROR));
+        for skip in [
+            " 0.000000 Start of measurement",
+            "internal events logged",
+            "End TriggerBlock",
+            " 2.0 1  Statistic: D 0 R 0",
+        ] {
+            assert_eq!(parse_line(skip, &mut st), Ok(AscLine::Skip), "{skip}");
+        }
+        let mut dec = AscState { hex: false, start_ns: Some(0) };
+        let (_, f) = frame(" 0.1 1  291  Rx  d 2 10 255", &mut dec);
+        assert_eq!((f.id, f.payload()), (291, &[10u8, 255][..]));
+    }
+
+    #[test]
+    fn header_sets_base_and_start_and_errors_say_why() {
+        let mut st = AscState::default();
+        parse_line("base dec  timestamps absolute", &mut st).unwrap();
+        parse_line("Begin Triggerblock Mon Dec 14 00:00:00.0 2026", &mut st).unwrap();
+        assert_eq!(st, AscState { hex: false, start_ns: Some(1_797_206_400_000_000_000) });
+        let mut none = AscState::default();
+        assert!(parse_line(" 0.1 1  123 Rx d 1 00", &mut none).unwrap_err().contains("Begin Triggerblock"));
+        let mut st = AscState { hex: true, start_ns: Some(0) };
+        assert!(parse_line(" 0.1 1  123 Rx d 4 00 11", &mut st).unwrap_err().contains("DLC 4 but 2"));
+        assert!(parse_line(" 0.1 1  800 Rx d 1 00", &mut st).unwrap_err().contains("out of range"));
+        assert!(parse_line(" 0.1 CANFD 1 Rx 123 1 0 9 11 00", &mut st).unwrap_err().contains("disagree"));
+    }
+}

@@ -1,0 +1,186 @@
+//! python-can CSV logs (`can.CSVWriter`): a header
+//! `timestamp,arbitration_id,extended,remote,error,dlc,data`, then one row per frame:
+//! seconds, id (`0x123` or decimal), three 0/1 flags, DLC, data in base64.
+//!
+//! The format has no channel and no CAN FD flags: every frame goes to one bus (`can0`
+//! unless configured), and a frame with more than 8 bytes is taken as CAN FD without
+//! bit-rate switch.
+
+use std::fs::File;
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+
+use base64::Engine as _;
+
+use super::{End, Output, Source, parse_decimal_ns};
+use crate::error::{DaqError, Result};
+use crate::frame::{Frame, MAX_DATA_LEN, flags, len_to_fd_dlc};
+use crate::shutdown::Shutdown;
+
+pub const HEADER: &str = "timestamp,arbitration_id,extended,remote,error,dlc,data";
+
+#[derive(Debug, Clone, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CsvLogConfig {
+    pub path: PathBuf,
+    #[serde(default)]
+    pub bus: Option<String>,
+    #[serde(default)]
+    pub dbc: Option<PathBuf>,
+}
+
+fn flag(s: &str, what: &str) -> std::result::Result<bool, String> {
+    match s {
+        "0" => Ok(false),
+        "1" => Ok(true),
+        _ => Err(format!("{what} must be 0 or 1, not `{s}`")),
+    }
+}
+
+/// Seconds as written by Python's `repr(float)`: plain decimal, or with an exponent.
+fn seconds_ns(s: &str) -> Option<u64> {
+    parse_decimal_ns(s.as_bytes()).or_else(|| {
+        let v: f64 = s.parse().ok()?;
+        (v.is_finite() && v >= 0.0).then(|| (v * 1e9).round() as u64)
+    })
+}
+
+/// Parse one data row.
+pub fn parse_row(row: &str) -> std::result::Result<Frame, String> {
+    let cols: Vec<&str> = row.trim_end_matches(['\r', '\n']).split(',').collect();
+    let [ts, id, ext, rtr, err, dlc, data] = cols.as_slice() else {
+        return Err(format!("expected 7 columns ({HEADER}), found {}", cols.len()));
+    };
+    let time_ns = seconds_ns(ts).ok_or_else(|| format!("`{ts}` is not a timestamp in seconds"))?;
+    let id_v = match id.strip_prefix("0x").or_else(|| id.strip_prefix("0X")) {
+        Some(h) => u32::from_str_radix(h, 16),
+        None => id.parse(),
+    }
+    .map_err(|_| format!("`{id}` is not an id"))?;
+    let (extended, remote, error) = (flag(ext, "extended")?, flag(rtr, "remote")?, flag(err, "error")?);
+    let dlc: usize = dlc.parse().map_err(|_| format!("`{dlc}` is not a DLC"))?;
+    let bytes = base64::engine::general_purpose::STANDARD
+        .decode(data)
+        .map_err(|e| format!("data `{data}` is not base64: {e}"))?;
+    if bytes.len() > MAX_DATA_LEN {
+        return Err(format!("{} data bytes; CAN carries at most 64", bytes.len()));
+    }
+    let mut f = Frame { time_ns, ..Frame::default() };
+    if error {
+        f.flags = flags::ERROR;
+        f.id = id_v & 0x1FFF_FFFF;
+    } else {
+        if id_v > crate::frame::max_id(extended) {
+            return Err(format!("id `{id}` does not fit {} bits", if extended { 29 } else { 11 }));
+        }
+        f.id = id_v;
+        if extended {
+            f.flags |= flags::EXTENDED;
+        }
+    }
+    if remote {
+        f.flags |= flags::RTR;
+        f.dlc = dlc.min(15) as u8;
+    } else if bytes.len() > 8 {
+        f.flags |= flags::FD;
+        f.dlc = len_to_fd_dlc(bytes.len()).ok_or_else(|| format!("{} bytes is not a CAN FD length", bytes.len()))?;
+    } else {
+        if dlc < bytes.len() || dlc > 15 {
+            return Err(format!("DLC {dlc} with {} data bytes", bytes.len()));
+        }
+        f.dlc = dlc as u8;
+    }
+    f.len = if remote { 0 } else { bytes.len() as u8 };
+    f.data[..f.len as usize].copy_from_slice(&bytes[..f.len as usize]);
+    Ok(f)
+}
+
+#[derive(Debug)]
+pub struct CsvLogSource {
+    config: CsvLogConfig,
+}
+
+impl CsvLogSource {
+    pub fn new(config: CsvLogConfig) -> Self {
+        CsvLogSource { config }
+    }
+}
+
+impl Source for CsvLogSource {
+    fn describe(&self) -> String {
+        format!("csv:{}", self.config.path.display())
+    }
+    fn is_live(&self) -> bool {
+        false
+    }
+    fn run(&mut self, out: &mut dyn Output, shutdown: &Shutdown) -> Result<End> {
+        let path = &self.config.path;
+        let file = File::open(path).map_err(|e| DaqError::io(path, "cannot open CSV log", e))?;
+        let mut reader = BufReader::with_capacity(1 << 20, file);
+        let bus = out.open_bus(self.config.bus.as_deref().unwrap_or("can0"));
+        let mut line = String::new();
+        let mut n = 0u64;
+        let err = |n: u64, line: &str, message: String| DaqError::LogLine {
+            path: path.clone(),
+            line: n,
+            format: "CSV",
+            message,
+            text: line.trim_end().chars().take(120).collect(),
+        };
+        loop {
+            line.clear();
+            if reader.read_line(&mut line).map_err(|e| DaqError::io(path, "cannot read CSV log", e))? == 0 {
+                out.flush();
+                return Ok(End::Exhausted);
+            }
+            n += 1;
+            if n == 1 {
+                if line.trim_end() != HEADER {
+                    return Err(err(n, &line, format!("expected the python-can header `{HEADER}`")));
+                }
+                continue;
+            }
+            if line.trim().is_empty() {
+                continue;
+            }
+            if n.is_multiple_of(4096) && shutdown.requested() {
+                out.flush();
+                return Ok(End::Shutdown);
+            }
+            let f = parse_row(&line).map_err(|m| err(n, &line, m))?;
+            out.frame(bus, &f);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_as_python_can_writes_them() {
+        let f = parse_row("1797206400.000001,0x123,0,0,0,4,3q2+7w==").unwrap();
+        assert_eq!(
+            (f.time_ns, f.id, f.flags, f.dlc, f.payload()),
+            (1_797_206_400_000_001_000, 0x123, 0, 4, &[0xDE, 0xAD, 0xBE, 0xEF][..])
+        );
+        let f = parse_row("1797206400.000006,0x18ff0001,1,0,0,12,paWlpaWlpaWlpaWl").unwrap();
+        assert_eq!((f.flags, f.dlc, f.len), (flags::EXTENDED | flags::FD, 9, 12));
+        let f = parse_row("1797206400.000003,0x123,0,1,0,5,").unwrap();
+        assert_eq!((f.flags, f.dlc, f.len), (flags::RTR, 5, 0));
+        let f = parse_row("1797206400.000007,0x0,1,0,1,0,").unwrap();
+        assert_eq!(f.flags, flags::ERROR);
+        assert_eq!(parse_row("1e-05,291,0,0,0,0,").unwrap().time_ns, 10_000);
+        for (bad, why) in [
+            ("1,0x123,0,0,0,4", "7 columns"),
+            ("x,0x123,0,0,0,0,", "timestamp"),
+            ("1,0x800,0,0,0,0,", "11 bits"),
+            ("1,0x1,2,0,0,0,", "0 or 1"),
+            ("1,0x1,0,0,0,1,@@", "base64"),
+            ("1,0x1,0,0,0,1,AAAA", "DLC 1 with 3"),
+        ] {
+            let e = parse_row(bad).unwrap_err();
+            assert!(e.contains(why), "{bad}: {e}");
+        }
+    }
+}

@@ -1,0 +1,129 @@
+//! `bellows import` of Vector ASC and python-can CSV, frame for frame against python-can
+//! reading the same files. python-can also writes them (`can.logconvert` of a candump
+//! log), so the files are what a real peer produces.
+
+mod common;
+
+use std::path::Path;
+
+use common::*;
+use datasets::traffic::Plan;
+
+fn pycan(file: &Path) -> Vec<serde_json::Value> {
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/interop/pycan_read.py");
+    let out = std::process::Command::new(python()).arg(script).arg(file).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn convert(from: &Path, to: &Path) {
+    let out = std::process::Command::new(python()).args(["-m", "can.logconvert"]).arg(from).arg(to).output().unwrap();
+    assert!(out.status.success(), "logconvert: {}", String::from_utf8_lossy(&out.stderr));
+}
+
+/// A candump log with every frame kind on two buses plus 2,000 generated frames.
+fn source_log(dir: &Path) -> std::path::PathBuf {
+    let mut text = String::from(
+        "(1797206400.000001) can0 123#DEADBEEF\n(1797206400.000002) can1 1F334455#112233\n(1797206400.000003) can0 123#R\n\
+         (1797206400.000005) can0 123##1112233\n(1797206400.000006) can1 18FF0001##3A5A5A5A5A5A5A5A5A5A5A5A5\n\
+         (1797206400.000007) can0 20000080#0000000000000000\n",
+    );
+    let mut body = Vec::new();
+    let mut plan = Plan::uniform(2, 2, 500.0, 1.0, 8);
+    plan.start_ns += 1_000_000_000;
+    plan.write_candump(&mut body).unwrap();
+    text.push_str(&String::from_utf8(body).unwrap());
+    let p = dir.join("src.log");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Compare what `bellows import` recorded with python-can's reading of the same file.
+/// `with_fd`: the format carries FD flags (ASC does, CSV does not). `by_bus`: the
+/// format carries channels (ASC does).
+fn compare(file: &Path, mcap: &Path, with_fd: bool, by_bus: bool) -> usize {
+    let want = pycan(file);
+    let py = read_with_python(mcap);
+    let mut got: Vec<(String, serde_json::Value)> = Vec::new();
+    for (topic, rows) in py["frames"].as_object().unwrap() {
+        let bus = topic.split('/').nth(2).unwrap().to_string();
+        got.extend(rows.as_array().unwrap().iter().map(|r| (bus.clone(), r.clone())));
+    }
+    // python-can gives file order; ours is per bus, so compare bus by bus in order.
+    let buses: Vec<String> = if by_bus { vec!["can0".into(), "can1".into()] } else { vec!["can0".into()] };
+    let mut n = 0;
+    for bus in buses {
+        let w: Vec<&serde_json::Value> =
+            want.iter().filter(|r| !by_bus || r[1] == bus.trim_start_matches("can").parse::<u64>().unwrap()).collect();
+        let g: Vec<&serde_json::Value> = got.iter().filter(|(b, _)| *b == bus).map(|(_, r)| r).collect();
+        assert_eq!(g.len(), w.len(), "{bus}: frame count");
+        for (g, w) in g.iter().zip(&w) {
+            let ctx = format!("{bus}: ours {g} python-can {w}");
+            assert_eq!(g[0].as_u64().unwrap() / 1000, w[0].as_u64().unwrap(), "time, {ctx}");
+            let error = w[5] == true;
+            assert_eq!(g[4], w[5], "error flag, {ctx}");
+            if !error {
+                assert_eq!(g[1], w[2], "id, {ctx}");
+                assert_eq!((&g[2], &g[3]), (&w[3], &w[4]), "extended, remote, {ctx}");
+                assert_eq!(g[9], w[10], "data, {ctx}");
+            }
+            if with_fd {
+                assert_eq!((&g[5], &g[6], &g[7]), (&w[6], &w[7], &w[8]), "fd, brs, esi, {ctx}");
+            }
+            // python-can's dlc is the byte count for FD frames; ours is the DLC code.
+            if g[5] == false && !error {
+                assert_eq!(g[8], w[9], "dlc, {ctx}");
+            }
+            n += 1;
+        }
+    }
+    n
+}
+
+#[test]
+fn asc_written_by_python_can_imports_frame_for_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let asc = dir.path().join("log.asc");
+    convert(&source_log(dir.path()), &asc);
+    let mcap = dir.path().join("asc.mcap");
+    run_ok(bellows().arg("import").arg(&asc).arg("-o").arg(&mcap));
+    assert_eq!(compare(&asc, &mcap, true, true), 2006);
+}
+
+#[test]
+fn csv_written_by_python_can_imports_frame_for_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("log.csv");
+    convert(&source_log(dir.path()), &csv);
+    let mcap = dir.path().join("csv.mcap");
+    run_ok(bellows().arg("import").arg(&csv).arg("-o").arg(&mcap));
+    assert_eq!(compare(&csv, &mcap, false, false), 2006);
+}
+
+/// A log cut off mid-line (a crash of the logger, or a partial copy): everything before
+/// the cut is imported, and the error names the line.
+#[test]
+fn truncated_asc_imports_what_it_can_and_says_where_it_stopped() {
+    let dir = tempfile::tempdir().unwrap();
+    let asc = dir.path().join("log.asc");
+    convert(&source_log(dir.path()), &asc);
+    let text = std::fs::read_to_string(&asc).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    // Keep the header and 1,000 events, then half of the next line.
+    let head = lines.iter().position(|l| l.contains("Start of measurement")).unwrap();
+    let cut = head + 1 + 1000;
+    let mut t = lines[..cut].join("\n");
+    t.push('\n');
+    t.push_str(&lines[cut][..lines[cut].len() - 6]);
+    let cut_file = dir.path().join("cut.asc");
+    std::fs::write(&cut_file, t).unwrap();
+    let mcap = dir.path().join("cut.mcap");
+    let o = bellows().arg("import").arg(&cut_file).arg("-o").arg(&mcap).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains(&format!("cut.asc:{}", cut + 1)) && err.contains("malformed ASC line"), "{err}");
+    let info = daq::inspect::info(&mcap).unwrap();
+    let frames: u64 = info.channels.iter().filter(|c| c.topic.starts_with("/can/")).map(|c| c.messages).sum();
+    assert_eq!(frames, 1000);
+    assert!(info.complete);
+}
