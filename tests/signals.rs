@@ -176,3 +176,42 @@ fn sample_counter_gaps_and_resets_are_reported_with_where() {
     .unwrap();
     assert_eq!(r["counters"], serde_json::json!({"gaps": 1, "missing": 3, "resets": 1, "repeats": 0}));
 }
+
+/// The Rust series API (what identify and validate read) gives, for a signal, exactly
+/// the values and times the official Python reader finds in its decoded channel.
+#[test]
+fn series_api_reads_what_the_official_reader_reads() {
+    let dir = tempfile::tempdir().unwrap();
+    let dbc = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/dbc/mts_rig.dbc");
+    let log = dir.path().join("rig.log");
+    write_log(&rig_plan(), &log);
+    let out = dir.path().join("rec");
+    run_ok(
+        bellows()
+            .args(["record", "--no-control", "--out"])
+            .arg(&out)
+            .arg("--dbc")
+            .arg(&dbc)
+            .arg("--source")
+            .arg(format!("candump:{}", log.display())),
+    );
+    let file = single_mcap(&out);
+    let py = read_with_python(&file);
+    let rows = py["signals"]["/signals/rig/RigMotion"].as_array().unwrap();
+    let start = py["frames"]["/can/rig/frames"][0][0].as_u64().unwrap();
+
+    let s = daq::series::read_signal(&file, "load_n").unwrap();
+    assert_eq!((s.name.as_str(), s.unit.as_str(), s.start_ns), ("rig/RigMotion.load_n", "N", start));
+    assert_eq!(s.values.len(), rows.len());
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(s.values[k], r[1]["load_n"].as_f64().unwrap());
+        assert!((s.time_s[k] - (r[0].as_u64().unwrap() - start) as f64 / 1e9).abs() < 1e-12);
+    }
+    assert_eq!(s.time_s[1] - s.time_s[0], 0.002, "500 Hz");
+
+    let e = daq::series::read_signal(&file, "sample_counter").unwrap_err().to_string();
+    assert!(e.contains("ambiguous") && e.contains("rig/RigPneumatic.sample_counter"), "{e}");
+    assert_eq!(daq::series::read_signal(&file, "RigPneumatic.sample_counter").unwrap().values.len(), 1000);
+    let e = daq::series::read_signal(&file, "pressure").unwrap_err().to_string();
+    assert!(e.contains("no signal `pressure`") && e.contains("rig/RigPneumatic.spring_pressure_pa"), "{e}");
+}

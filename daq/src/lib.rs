@@ -13,6 +13,7 @@ pub mod frame;
 pub mod inspect;
 pub mod layout;
 pub mod recorder;
+pub mod series;
 pub mod shutdown;
 pub mod signals;
 pub mod socketcand_server;

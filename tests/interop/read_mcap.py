@@ -25,6 +25,9 @@ def main(path):
                 out["frames"].setdefault(channel.topic, []).append(
                     [message.log_time, decoded.id, decoded.extended, decoded.rtr, decoded.error,
                      decoded.fd, decoded.brs, decoded.esi, decoded.dlc, decoded.data.hex().upper()])
+            elif channel.topic.startswith("/signals/"):
+                out.setdefault("signals", {}).setdefault(channel.topic, []).append(
+                    [message.log_time, {fd.name: v for fd, v in decoded.ListFields()}])
             elif channel.topic == "/bellows/events":
                 out["events"].append([message.log_time, decoded.kind, decoded.bus, decoded.text, decoded.count])
         for m in reader.iter_metadata():
