@@ -59,7 +59,10 @@ fn compare(file: &Path, mcap: &Path, with_fd: bool, by_bus: bool) -> usize {
         assert_eq!(g.len(), w.len(), "{bus}: frame count");
         for (g, w) in g.iter().zip(&w) {
             let ctx = format!("{bus}: ours {g} python-can {w}");
-            assert_eq!(g[0].as_u64().unwrap() / 1000, w[0].as_u64().unwrap(), "time, {ctx}");
+            // python-can holds times as float seconds, about 0.24 µs apart at 1.8e9 s,
+            // and rounds them to µs here; we keep the file's exact nanoseconds.
+            let dt = g[0].as_u64().unwrap() as i64 - w[0].as_u64().unwrap() as i64 * 1000;
+            assert!(dt.abs() <= 1000, "time differs by {dt} ns, {ctx}");
             let error = w[5] == true;
             assert_eq!(g[4], w[5], "error flag, {ctx}");
             if !error {
@@ -126,4 +129,48 @@ fn truncated_asc_imports_what_it_can_and_says_where_it_stopped() {
     let frames: u64 = info.channels.iter().filter(|c| c.topic.starts_with("/can/")).map(|c| c.messages).sum();
     assert_eq!(frames, 1000);
     assert!(info.complete);
+}
+
+#[test]
+fn blf_written_by_python_can_imports_frame_for_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let blf = dir.path().join("log.blf");
+    convert(&source_log(dir.path()), &blf);
+    let mcap = dir.path().join("blf.mcap");
+    run_ok(bellows().arg("import").arg(&blf).arg("-o").arg(&mcap));
+    assert_eq!(compare(&blf, &mcap, true, true), 2006);
+}
+
+/// A BLF cut in the middle of a compressed container: every object before the cut is
+/// imported (the cut container is inflated as far as it goes), in python-can's order,
+/// and the error gives the byte offset.
+#[test]
+fn truncated_blf_imports_what_it_can_and_says_where_it_stopped() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("big.log");
+    // 20,000 frames: several of python-can's 128 KiB containers.
+    write_log(&Plan::uniform(2, 4, 1000.0, 2.5, 3), &log);
+    let blf = dir.path().join("big.blf");
+    convert(&log, &blf);
+    let full = pycan(&blf);
+    assert_eq!(full.len(), 20_000);
+    let bytes = std::fs::read(&blf).unwrap();
+    let cut = dir.path().join("cut.blf");
+    std::fs::write(&cut, &bytes[..bytes.len() * 6 / 10]).unwrap();
+    let mcap = dir.path().join("cut.mcap");
+    let o = bellows().arg("import").arg(&cut).arg("-o").arg(&mcap).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("cut.blf: BLF log, byte") && err.contains("file ends inside"), "{err}");
+    let py = read_with_python(&mcap);
+    let mut total = 0;
+    for (bus, ch) in [("can0", 0u64), ("can1", 1)] {
+        let got = py["frames"][format!("/can/{bus}/frames")].as_array().unwrap();
+        let want: Vec<&serde_json::Value> = full.iter().filter(|r| r[1] == ch).collect();
+        for (g, w) in got.iter().zip(&want) {
+            assert_eq!((&g[1], &g[9]), (&w[2], &w[10]), "{bus}: a prefix of python-can's reading");
+        }
+        total += got.len();
+    }
+    assert!((10_000..20_000).contains(&total), "imported {total} of 20000 from 60 % of the file");
 }

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{DaqError, Result};
 use crate::source::asc::AscConfig;
+use crate::source::blf::BlfConfig;
 use crate::source::candump::CandumpConfig;
 use crate::source::csvlog::CsvLogConfig;
 use crate::source::socketcan::SocketCanConfig;
@@ -142,6 +143,8 @@ pub enum BusConfig {
     Asc(AscConfig),
     /// python-can CSV log.
     Csv(CsvLogConfig),
+    /// Vector BLF log.
+    Blf(BlfConfig),
 }
 
 impl BusConfig {
@@ -153,6 +156,7 @@ impl BusConfig {
             BusConfig::Candump(c) => c.dbc.as_deref(),
             BusConfig::Asc(c) => c.dbc.as_deref(),
             BusConfig::Csv(c) => c.dbc.as_deref(),
+            BusConfig::Blf(c) => c.dbc.as_deref(),
         }
     }
 
@@ -163,12 +167,13 @@ impl BusConfig {
             BusConfig::Candump(c) => &mut c.dbc,
             BusConfig::Asc(c) => &mut c.dbc,
             BusConfig::Csv(c) => &mut c.dbc,
+            BusConfig::Blf(c) => &mut c.dbc,
         }
     }
 
     /// A log file (as opposed to a live bus).
     pub fn is_file(&self) -> bool {
-        matches!(self, BusConfig::Candump(_) | BusConfig::Asc(_) | BusConfig::Csv(_))
+        matches!(self, BusConfig::Candump(_) | BusConfig::Asc(_) | BusConfig::Csv(_) | BusConfig::Blf(_))
     }
 }
 
@@ -234,6 +239,7 @@ impl RecorderConfig {
                 BusConfig::Socketcand(c) => Some(c.name.as_deref().unwrap_or(&c.channel)),
                 BusConfig::Candump(c) => c.bus.as_deref(),
                 BusConfig::Asc(c) => c.bus.as_deref(),
+                BusConfig::Blf(c) => c.bus.as_deref(),
                 BusConfig::Csv(c) => Some(c.bus.as_deref().unwrap_or("can0")),
             };
             let Some(n) = name else { continue };
@@ -306,7 +312,8 @@ pub fn parse_source_spec(spec: &str, realtime: bool) -> Result<BusConfig> {
             }
             Ok(BusConfig::Candump(CandumpConfig { path: PathBuf::from(rest), bus: None, realtime, dbc: None }))
         }
-        "asc" | "csv" if rest.is_empty() => Err(bad("missing file name")),
+        "asc" | "csv" | "blf" if rest.is_empty() => Err(bad("missing file name")),
+        "blf" => Ok(BusConfig::Blf(BlfConfig { path: PathBuf::from(rest), bus: None, dbc: None })),
         "asc" => Ok(BusConfig::Asc(AscConfig { path: PathBuf::from(rest), bus: None, dbc: None })),
         "csv" => Ok(BusConfig::Csv(CsvLogConfig { path: PathBuf::from(rest), bus: None, dbc: None })),
         _ => Err(bad(&format!("unknown kind `{kind}`"))),

@@ -18,7 +18,7 @@ pub enum DaqError {
     Config { path: PathBuf, message: String },
 
     #[error(
-        "invalid source spec `{spec}`: {message} (expected socketcan:IFACE, socketcand:HOST[:PORT]/BUS, candump:FILE, asc:FILE or csv:FILE)"
+        "invalid source spec `{spec}`: {message} (expected socketcan:IFACE, socketcand:HOST[:PORT]/BUS, candump:FILE, asc:FILE, blf:FILE or csv:FILE)"
     )]
     SourceSpec { spec: String, message: String },
 
@@ -30,6 +30,9 @@ pub enum DaqError {
 
     #[error("{path}:{line}: malformed {format} line: {message}: `{text}`")]
     LogLine { path: PathBuf, line: u64, format: &'static str, message: String, text: String },
+
+    #[error("{path}: {format} log, byte {offset}: {message}")]
+    BadLog { path: PathBuf, format: &'static str, offset: u64, message: String },
 
     #[error("socketcand {addr}: {message}")]
     Socketcand { addr: String, message: String },

@@ -168,6 +168,7 @@ fn build_source(bus: &BusConfig) -> Box<dyn Source> {
         BusConfig::Candump(c) => Box::new(CandumpSource::new(c.clone())),
         BusConfig::Asc(c) => Box::new(crate::source::asc::AscSource::new(c.clone())),
         BusConfig::Csv(c) => Box::new(crate::source::csvlog::CsvLogSource::new(c.clone())),
+        BusConfig::Blf(c) => Box::new(crate::source::blf::BlfSource::new(c.clone())),
     }
 }
 

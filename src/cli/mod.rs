@@ -38,7 +38,7 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Import a CAN log into MCAP: candump .log, Vector .asc or python-can .csv. With a
+    /// Import a CAN log into MCAP: candump .log, Vector .asc or .blf, python-can .csv. With a
     /// DBC it also writes decoded /signals channels. A malformed line stops the import
     /// there: what came before is kept, and the error names the line.
     Import {
@@ -47,7 +47,7 @@ pub enum Command {
         output: PathBuf,
         #[arg(long)]
         dbc: Option<PathBuf>,
-        /// Format, when the extension does not say: log, asc or csv.
+        /// Format, when the extension does not say: log, asc, blf or csv.
         #[arg(long)]
         format: Option<String>,
         #[arg(long)]
@@ -331,13 +331,9 @@ fn import(
         Some("log") | Some("candump") => "candump",
         Some("asc") => "asc",
         Some("csv") => "csv",
-        Some("blf") => bail!(
-            "{}: BLF import is not supported yet; convert it with `python -m can.logconvert {} out.asc` and import that",
-            file.display(),
-            file.display()
-        ),
+        Some("blf") => "blf",
         other => bail!(
-            "{}: cannot tell the log format from {:?}; pass --format log|asc|csv",
+            "{}: cannot tell the log format from {:?}; pass --format log|asc|blf|csv",
             file.display(),
             other.unwrap_or("no extension")
         ),

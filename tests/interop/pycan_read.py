@@ -8,6 +8,8 @@ import can
 path = sys.argv[1]
 if path.endswith(".asc"):
     reader = can.ASCReader(path, relative_timestamp=False)
+elif path.endswith(".blf"):
+    reader = can.BLFReader(path)
 elif path.endswith(".csv"):
     reader = can.CSVReader(path)
 else:

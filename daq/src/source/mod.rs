@@ -13,6 +13,7 @@
 //! source's: `run` is simply called again, and reopens its input.
 
 pub mod asc;
+pub mod blf;
 pub mod candump;
 pub mod csvlog;
 pub mod socketcan;
