@@ -174,3 +174,42 @@ fn truncated_blf_imports_what_it_can_and_says_where_it_stopped() {
     }
     assert!((10_000..20_000).contains(&total), "imported {total} of 20000 from 60 % of the file");
 }
+
+/// candump logs too: python-can's candump reader and bellows agree on every frame
+/// (the candump parser is also tested line by line in daq).
+#[test]
+fn candump_imports_frame_for_frame_as_python_can_reads_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = source_log(dir.path());
+    let mcap = dir.path().join("log.mcap");
+    run_ok(bellows().arg("import").arg(&log).arg("-o").arg(&mcap));
+    assert_eq!(compare_candump(&log, &mcap), 2006);
+}
+
+fn compare_candump(log: &Path, mcap: &Path) -> usize {
+    let want = pycan(log);
+    let py = read_with_python(mcap);
+    let mut n = 0;
+    let mut our_errors = Vec::new();
+    for bus in ["can0", "can1"] {
+        let g: Vec<&serde_json::Value> =
+            py["frames"][format!("/can/{bus}/frames")].as_array().unwrap().iter().collect();
+        our_errors.extend(g.iter().filter(|r| r[4] == true).map(|r| r[0].as_u64().unwrap() / 1000));
+        let g: Vec<&&serde_json::Value> = g.iter().filter(|r| r[4] == false).collect();
+        // python-can's candump reader does not keep the channel of error frames, so
+        // they are compared across buses below.
+        let w: Vec<&serde_json::Value> = want.iter().filter(|r| r[1] == bus && r[5] == false).collect();
+        assert_eq!(g.len(), w.len(), "{bus}");
+        for (g, w) in g.iter().zip(&w) {
+            let ctx = format!("{bus}: ours {g} python-can {w}");
+            let dt = g[0].as_u64().unwrap() as i64 - w[0].as_u64().unwrap() as i64 * 1000;
+            assert!(dt.abs() <= 1000, "time, {ctx}");
+            assert_eq!((&g[1], &g[2], &g[3], &g[9]), (&w[2], &w[3], &w[4], &w[10]), "{ctx}");
+            assert_eq!((&g[5], &g[6], &g[7]), (&w[6], &w[7], &w[8]), "fd flags, {ctx}");
+            n += 1;
+        }
+    }
+    let their_errors: Vec<u64> = want.iter().filter(|r| r[5] == true).map(|r| r[0].as_u64().unwrap()).collect();
+    assert_eq!(our_errors, their_errors, "error frames");
+    n + our_errors.len()
+}

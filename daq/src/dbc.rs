@@ -222,28 +222,32 @@ impl SignalDef {
 
     /// The raw bits, or `None` if the payload is too short to hold them.
     pub fn raw(&self, data: &[u8]) -> Option<u64> {
-        let mut v: u64 = 0;
+        // The signal spans at most 9 bytes (64 bits at any bit offset): load them into
+        // a u128 window in the byte order of the signal, then shift and mask once.
+        let size = self.size as usize;
+        let mask = if size == 64 { u64::MAX } else { (1u64 << size) - 1 };
         if self.little_endian {
-            let end = self.start_bit as usize + self.size as usize;
-            if end > data.len() * 8 {
-                return None;
+            let start = self.start_bit as usize;
+            let (first, last) = (start / 8, (start + size - 1) / 8);
+            let bytes = data.get(first..=last)?;
+            let mut v: u128 = 0;
+            for (i, &b) in bytes.iter().enumerate() {
+                v |= (b as u128) << (8 * i);
             }
-            for k in (0..self.size as usize).rev() {
-                let bit = self.start_bit as usize + k;
-                v = (v << 1) | ((data[bit / 8] >> (bit % 8)) & 1) as u64;
-            }
+            Some((v >> (start % 8)) as u64 & mask)
         } else {
-            // Big-endian linear position of the MSB, then MSB-first.
+            // Big-endian linear numbering: bit 0 is the MSB of byte 0.
             let msb = (self.start_bit as usize / 8) * 8 + (7 - self.start_bit as usize % 8);
-            if msb + self.size as usize > data.len() * 8 {
-                return None;
+            let lsb = msb + size - 1;
+            let (first, last) = (msb / 8, lsb / 8);
+            let bytes = data.get(first..=last)?;
+            let mut v: u128 = 0;
+            for &b in bytes {
+                v = (v << 8) | b as u128;
             }
-            for k in 0..self.size as usize {
-                let l = msb + k;
-                v = (v << 1) | ((data[l / 8] >> (7 - l % 8)) & 1) as u64;
-            }
+            let shift = (last - first + 1) * 8 - 1 - (lsb - first * 8);
+            Some((v >> shift) as u64 & mask)
         }
-        Some(v)
     }
 
     /// The raw value as the integer (or float) it stands for, before scaling.

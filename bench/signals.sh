@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Signals benchmark (figures for the signals issue's closing note): import plus DBC
+# decode of a candump log into MCAP with decoded channels, pinned to one core, versus
+# python-can reading the same log plus cantools decoding it, in one run.
+# Usage: bench/signals.sh [FRAMES_MILLIONS=10]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+millions=${1:-10}
+cargo build --release -q
+bin=${CARGO_TARGET_DIR:-target}/release/bellows
+py=.venv/bin/python
+dbc=datasets/dbc/mts_rig.dbc
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+# The three rig messages (0x100-0x102) at 100 kHz each: 300 k frames per second of log.
+secs=$(awk "BEGIN {print $millions * 1e6 / 300000}")
+$bin -q gen --out "$work/rig.log" --buses 1 --ids 3 --rate-hz 100000 --seconds "$secs"
+frames=$(wc -l < "$work/rig.log")
+echo "== import + decode: $frames frames, $(du -m "$work/rig.log" | cut -f1) MB candump log, $dbc"
+t0=$(date +%s.%N)
+taskset -c 0 $bin -q import "$work/rig.log" --dbc "$dbc" -o "$work/rig.mcap"
+t1=$(date +%s.%N)
+ours=$(awk -v a="$t0" -v b="$t1" 'BEGIN {print b-a}')
+awk -v n="$frames" -v s="$ours" 'BEGIN {printf "bellows import --dbc: %.2f s, %.2f M frames/s (one core)\n", s, n/s/1e6}'
+ls -l "$work/rig.mcap" | awk '{printf "mcap: %.1f MB\n", $5/1e6}'
+read -r n dec secs_py < <(taskset -c 0 "$py" bench/pycan_cantools.py "$work/rig.log" "$dbc")
+awk -v n="$n" -v s="$secs_py" -v o="$ours" 'BEGIN {printf "python-can + cantools: %.1f s, %.3f M frames/s; bellows is %.0fx faster\n", s, n/s/1e6, s/o}'
