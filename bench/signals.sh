@@ -25,3 +25,20 @@ awk -v n="$frames" -v s="$ours" 'BEGIN {printf "bellows import --dbc: %.2f s, %.
 ls -l "$work/rig.mcap" | awk '{printf "mcap: %.1f MB\n", $5/1e6}'
 read -r n dec secs_py < <(taskset -c 0 "$py" bench/pycan_cantools.py "$work/rig.log" "$dbc")
 awk -v n="$n" -v s="$secs_py" -v o="$ours" 'BEGIN {printf "python-can + cantools: %.1f s, %.3f M frames/s; bellows is %.0fx faster\n", s, n/s/1e6, s/o}'
+
+echo "== export of that recording to Parquet vs the official Python mcap reader iterating it"
+t0=$(date +%s.%N)
+taskset -c 0 $bin export "$work/rig.mcap" --format parquet -o "$work/parquet" > /dev/null
+t1=$(date +%s.%N)
+awk -v a="$t0" -v b="$t1" 'BEGIN {printf "bellows export --format parquet: %.2f s\n", b-a}'
+du -sm "$work/parquet" | awk '{print "parquet: " $1 " MB"}'
+taskset -c 0 "$py" - "$work/rig.mcap" <<'PY'
+import sys, time
+from mcap.reader import make_reader
+t0 = time.perf_counter()
+n = 0
+with open(sys.argv[1], "rb") as f:
+    for _ in make_reader(f).iter_messages(log_time_order=False):
+        n += 1
+print(f"python mcap iter_messages (no decoding): {time.perf_counter() - t0:.2f} s for {n} messages")
+PY

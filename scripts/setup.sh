@@ -34,7 +34,7 @@ if ! ls .cache/vm/kernel/boot/vmlinuz-* >/dev/null 2>&1; then
   (cd .cache/vm && rm -f linux-image-*.deb && apt-get download "$pkg" >/dev/null && dpkg -x linux-image-*.deb kernel && rm -f linux-image-*.deb)
 fi
 
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c 'import mcap, mcap_protobuf, can, cantools' 2>/dev/null; then
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c 'import mcap, mcap_protobuf, can, cantools, pyarrow' 2>/dev/null; then
   echo "setup: python venv with mcap, mcap-protobuf-support, python-can, cantools"
   python3 -m venv .venv
   .venv/bin/pip install -q --disable-pip-version-check -r tests/interop/requirements.txt

@@ -67,6 +67,27 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Export decoded signals to tables: one CSV or Parquet file per message, with a
+    /// time_s column (seconds since the recording's start) and one column per signal.
+    Export {
+        input: PathBuf,
+        #[arg(long, value_parser = ["csv", "parquet"], default_value = "csv")]
+        format: String,
+        /// Output directory.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Only these signals (comma-separated; name, Message.signal or bus/Message.signal).
+        #[arg(long, value_delimiter = ',')]
+        signals: Vec<String>,
+        /// From this many seconds after the recording's start.
+        #[arg(long)]
+        start: Option<f64>,
+        /// Up to this many seconds after the recording's start.
+        #[arg(long)]
+        end: Option<f64>,
+        #[arg(long)]
+        json: bool,
+    },
     /// Print the raw frames of a recording as candump log lines.
     Dump {
         file: PathBuf,
@@ -213,6 +234,19 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
                     r.unknown_ids,
                     dbc.display()
                 );
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Export { input, format, output, signals, start, end, json } => {
+            let format = if format == "parquet" { export::Format::Parquet } else { export::Format::Csv };
+            let r =
+                export::export(&input, format, &output, &export::Selection { signals, start_s: start, end_s: end })?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                for t in &r.tables {
+                    println!("{}: {} rows, {}", t.file.display(), t.rows, t.columns.join(", "));
+                }
             }
             Ok(ExitCode::SUCCESS)
         }

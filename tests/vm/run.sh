@@ -35,7 +35,10 @@ copy_with_libs() {
     cp -L "$lib" "$init$lib"
   done
 }
-copy_with_libs "$bin" /bin/bellows
+# Stripped: the release build keeps debug info for profiling, hundreds of MB the
+# initramfs (unpacked into the guest's RAM) does not need.
+strip -o "$work/bellows" "$bin"
+copy_with_libs "$work/bellows" /bin/bellows
 copy_with_libs "$(command -v ip)" /sbin/ip
 copy_with_libs "$(command -v cangen)" /bin/cangen
 copy_with_libs "$(command -v candump)" /bin/candump
@@ -140,5 +143,5 @@ poweroff -f
 INIT
 chmod +x "$init/init"
 (cd "$init" && find . | cpio -o -H newc 2>/dev/null | gzip -1 > "$work/initrd.gz")
-timeout 300 qemu-system-x86_64 -accel tcg -m 512 -smp 1 -kernel "$vmlinuz" -initrd "$work/initrd.gz" \
+timeout 300 qemu-system-x86_64 -accel tcg -m 1024 -smp 1 -kernel "$vmlinuz" -initrd "$work/initrd.gz" \
   -append "console=ttyS0 panic=-1 quiet" -nographic -no-reboot </dev/null 2>&1 | tr -d '\r' | grep -a 'BELLOWS-VM' || true

@@ -1,0 +1,198 @@
+//! Bellows export: the decoded channels of a recording as tables, through polars.
+//!
+//! One table per decoded message: a `time_s` column (seconds since the recording's
+//! start) and one column per signal, named `signal [unit]`. A multiplexed signal that a
+//! frame did not carry is null (an empty CSV cell), never 0. The absolute start goes
+//! into `recording.json` beside the tables and, for Parquet, into each file's key-value
+//! metadata (`bellows.start_ns`, `bellows.source`). This is the only crate that
+//! depends on polars.
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+use daq::series::{Table, read_tables};
+use polars::prelude::*;
+
+/// Export errors: what, and which file.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    #[error(transparent)]
+    Read(#[from] daq::DaqError),
+    #[error("{path}: {action}: {source}")]
+    Io { path: PathBuf, action: &'static str, source: std::io::Error },
+    #[error("{path}: cannot write the table: {source}")]
+    Polars { path: PathBuf, source: PolarsError },
+    #[error("{0}")]
+    Selection(String),
+}
+
+pub type Result<T, E = ExportError> = std::result::Result<T, E>;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    Csv,
+    Parquet,
+}
+
+impl Format {
+    fn ext(self) -> &'static str {
+        match self {
+            Format::Csv => "csv",
+            Format::Parquet => "parquet",
+        }
+    }
+}
+
+/// What to export.
+#[derive(Debug, Clone, Default)]
+pub struct Selection {
+    /// Only these signals (names, `Message.signal` or `bus/Message.signal`); all if empty.
+    pub signals: Vec<String>,
+    /// Time window in seconds since the recording's start.
+    pub start_s: Option<f64>,
+    pub end_s: Option<f64>,
+}
+
+impl Selection {
+    fn wants(&self, t: &Table, signal: &str) -> bool {
+        self.signals.is_empty()
+            || self.signals.iter().any(|s| {
+                s == signal
+                    || *s == format!("{}.{signal}", t.message)
+                    || *s == format!("{}/{}.{signal}", t.bus, t.message)
+            })
+    }
+}
+
+/// A decoded message as a DataFrame: `time_s` then `signal [unit]` columns.
+pub fn to_dataframe(t: &Table, start_ns: u64, sel: &Selection) -> PolarsResult<DataFrame> {
+    let rows: Vec<usize> = (0..t.time_ns.len())
+        .filter(|&k| {
+            let ts = t.time_ns[k].saturating_sub(start_ns) as f64 / 1e9;
+            sel.start_s.is_none_or(|s| ts >= s) && sel.end_s.is_none_or(|e| ts <= e)
+        })
+        .collect();
+    let time: Vec<f64> = rows.iter().map(|&k| t.time_ns[k].saturating_sub(start_ns) as f64 / 1e9).collect();
+    let mut columns = vec![Column::new("time_s".into(), time)];
+    for (i, name) in t.signals.iter().enumerate() {
+        if !sel.wants(t, name) {
+            continue;
+        }
+        let header = if t.units[i].is_empty() { name.clone() } else { format!("{name} [{}]", t.units[i]) };
+        let values: Vec<Option<f64>> = rows.iter().map(|&k| t.columns[i][k]).collect();
+        columns.push(Column::new(header.into(), values));
+    }
+    DataFrame::new_infer_height(columns)
+}
+
+/// One message of a recording as a DataFrame (`Message` or `bus/Message`).
+pub fn dataframe(path: &Path, message: &str) -> Result<DataFrame> {
+    let (tables, start) = read_tables(path)?;
+    let t = tables.iter().find(|t| t.message == message || format!("{}/{}", t.bus, t.message) == message).ok_or_else(
+        || {
+            ExportError::Selection(format!(
+                "{}: no decoded message `{message}`; it has: {}",
+                path.display(),
+                names(&tables)
+            ))
+        },
+    )?;
+    to_dataframe(t, start, &Selection::default())
+        .map_err(|source| ExportError::Polars { path: path.to_path_buf(), source })
+}
+
+fn names(tables: &[Table]) -> String {
+    tables.iter().map(|t| format!("{}/{}", t.bus, t.message)).collect::<Vec<_>>().join(", ")
+}
+
+/// What `bellows export` wrote.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ExportReport {
+    pub source: PathBuf,
+    pub start_ns: u64,
+    pub tables: Vec<TableReport>,
+}
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TableReport {
+    pub file: PathBuf,
+    pub bus: String,
+    pub message: String,
+    pub rows: usize,
+    pub columns: Vec<String>,
+}
+
+/// Write every decoded message of `input` (as selected) into `dir`, one table each,
+/// plus `recording.json`.
+pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Result<ExportReport> {
+    if let (Some(s), Some(e)) = (sel.start_s, sel.end_s)
+        && s > e
+    {
+        return Err(ExportError::Selection(format!("--start {s} is after --end {e}")));
+    }
+    let (tables, start_ns) = read_tables(input)?;
+    if tables.is_empty() {
+        return Err(ExportError::Selection(format!(
+            "{}: no decoded channels to export; decode it first with `bellows decode {} --dbc X.dbc -o OUT.mcap`",
+            input.display(),
+            input.display()
+        )));
+    }
+    let chosen: Vec<&Table> = tables.iter().filter(|t| t.signals.iter().any(|s| sel.wants(t, s))).collect();
+    if chosen.is_empty() {
+        return Err(ExportError::Selection(format!(
+            "none of {:?} is in {}; it has: {}",
+            sel.signals,
+            input.display(),
+            names(&tables)
+        )));
+    }
+    std::fs::create_dir_all(dir).map_err(|source| ExportError::Io {
+        path: dir.to_path_buf(),
+        action: "cannot create",
+        source,
+    })?;
+    let mut report = ExportReport { source: input.to_path_buf(), start_ns, tables: Vec::new() };
+    for t in chosen {
+        // Two buses may carry messages of the same name.
+        let clash = tables.iter().filter(|o| o.message == t.message).count() > 1;
+        let stem = if clash { format!("{}_{}", t.bus, t.message) } else { t.message.clone() };
+        let path = dir.join(format!("{stem}.{}", format.ext()));
+        let mut df =
+            to_dataframe(t, start_ns, sel).map_err(|source| ExportError::Polars { path: path.clone(), source })?;
+        let mut file = File::create(&path).map_err(|source| ExportError::Io {
+            path: path.clone(),
+            action: "cannot create",
+            source,
+        })?;
+        let res = match format {
+            Format::Csv => CsvWriter::new(&mut file).include_header(true).finish(&mut df),
+            Format::Parquet => {
+                let meta = KeyValueMetadata::from_static(vec![
+                    ("bellows.start_ns".into(), start_ns.to_string()),
+                    ("bellows.source".into(), input.display().to_string()),
+                    ("bellows.bus".into(), t.bus.clone()),
+                    ("bellows.message".into(), t.message.clone()),
+                ]);
+                ParquetWriter::new(&mut file).with_key_value_metadata(Some(meta)).finish(&mut df).map(|_| ())
+            }
+        };
+        res.map_err(|source| ExportError::Polars { path: path.clone(), source })?;
+        let columns = df.get_column_names().iter().map(|c| c.to_string()).collect();
+        report.tables.push(TableReport {
+            file: path,
+            bus: t.bus.clone(),
+            message: t.message.clone(),
+            rows: df.height(),
+            columns,
+        });
+    }
+    let sidecar = dir.join("recording.json");
+    let json = serde_json::to_string_pretty(&report).expect("plain data serializes");
+    std::fs::write(&sidecar, json).map_err(|source| ExportError::Io {
+        path: sidecar,
+        action: "cannot write",
+        source,
+    })?;
+    Ok(report)
+}

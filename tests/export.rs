@@ -1,0 +1,154 @@
+//! `bellows export` to CSV and Parquet, read back by independent readers (Python's
+//! csv module, pyarrow) and compared with the decoded values the official MCAP reader
+//! sees.
+
+mod common;
+
+use std::path::Path;
+
+use common::*;
+
+fn read_table(file: &Path) -> serde_json::Value {
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/interop/read_table.py");
+    let out = std::process::Command::new(python()).arg(script).arg(file).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// A recording of the rig (units) and of a multiplexed message (absent signals).
+fn recording(dir: &Path) -> std::path::PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    // Rig frames of mts_rig.dbc on bus rig, ExtMux frames of decode_cases.dbc on bus mux.
+    let mut rig = String::new();
+    let mut mux = String::new();
+    for k in 0..200u64 {
+        let t = 1_797_206_400_000_000 + k * 1000;
+        let load = (k as i32 * 100 - 5000).to_le_bytes();
+        rig.push_str(&format!(
+            "({}.{:06}) rig 100#102700{:02X}{:02X}{:02X}{:02X}00\n",
+            t / 1_000_000,
+            t % 1_000_000,
+            load[0],
+            load[1],
+            load[2],
+            k as u8
+        ));
+        let sel = k % 2;
+        mux.push_str(&format!(
+            "({}.{:06}) mux 00000200#{:02X}{:02X}0000000000{:02X}\n",
+            t / 1_000_000,
+            t % 1_000_000,
+            sel,
+            k as u8,
+            k as u8
+        ));
+    }
+    std::fs::write(dir.join("rig.log"), rig).unwrap();
+    std::fs::write(dir.join("mux.log"), mux).unwrap();
+    let cfg = format!(
+        "[output]\ndir = \"{}\"\n[control]\ndisabled = true\n[[bus]]\nkind = \"candump\"\npath = \"{}\"\ndbc = \"{}\"\n[[bus]]\nkind = \"candump\"\npath = \"{}\"\ndbc = \"{}\"\n",
+        dir.join("rec").display(),
+        dir.join("rig.log").display(),
+        root.join("datasets/dbc/mts_rig.dbc").display(),
+        dir.join("mux.log").display(),
+        root.join("tests/data/decode_cases.dbc").display()
+    );
+    std::fs::write(dir.join("rec.toml"), cfg).unwrap();
+    run_ok(bellows().arg("record").arg("--config").arg(dir.join("rec.toml")));
+    single_mcap(&dir.join("rec"))
+}
+
+#[test]
+fn csv_and_parquet_hold_the_decoded_values_with_units_and_nulls() {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = recording(dir.path());
+    let py = read_with_python(&mcap);
+    let start = py["frames"]["/can/rig/frames"][0][0]
+        .as_u64()
+        .unwrap()
+        .min(py["frames"]["/can/mux/frames"][0][0].as_u64().unwrap());
+    for format in ["csv", "parquet"] {
+        let out = dir.path().join(format);
+        run_ok(bellows().arg("export").arg(&mcap).args(["--format", format, "-o"]).arg(&out));
+        let rig = read_table(&out.join(format!("RigMotion.{format}")));
+        assert_eq!(
+            rig["columns"],
+            serde_json::json!(["time_s", "actuator_displacement_m [m]", "load_n [N]", "sample_counter"])
+        );
+        let want = py["signals"]["/signals/rig/RigMotion"].as_array().unwrap();
+        let rows = rig["rows"].as_array().unwrap();
+        assert_eq!(rows.len(), 200);
+        for (r, w) in rows.iter().zip(want) {
+            let t = (w[0].as_u64().unwrap() - start) as f64 / 1e9;
+            assert!((r[0].as_f64().unwrap() - t).abs() < 1e-9, "{format} time");
+            assert_eq!(r[2], w[1]["load_n"], "{format} load_n");
+            assert_eq!(r[1], w[1]["actuator_displacement_m"]);
+        }
+        // Multiplexed signals a frame does not carry are empty, not zero.
+        let m = read_table(&out.join(format!("ExtMux.{format}")));
+        assert_eq!(m["columns"], serde_json::json!(["time_s", "sel", "v0", "v1", "v2", "always"]));
+        let rows = m["rows"].as_array().unwrap();
+        assert_eq!(
+            (rows[0][1].as_f64(), rows[0][2].is_null(), rows[0][3].is_null()),
+            (Some(0.0), false, true),
+            "{format}: {}",
+            rows[0]
+        );
+        assert_eq!(
+            (rows[1][1].as_f64(), rows[1][2].is_null(), rows[1][3].as_f64()),
+            (Some(1.0), true, Some(32768.0)),
+            "{format}: {}",
+            rows[1]
+        );
+        // The absolute start: sidecar always, Parquet metadata too.
+        let side: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("recording.json")).unwrap()).unwrap();
+        assert_eq!(side["start_ns"], start);
+        if format == "parquet" {
+            assert_eq!(rig["metadata"]["bellows.start_ns"], start.to_string());
+        }
+    }
+}
+
+#[test]
+fn signal_selection_and_time_window() {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = recording(dir.path());
+    let out = dir.path().join("sel");
+    run_ok(
+        bellows()
+            .arg("export")
+            .arg(&mcap)
+            .args(["--signals", "load_n,ExtMux.always", "--start", "0.050", "--end", "0.0995", "-o"])
+            .arg(&out),
+    );
+    let rig = read_table(&out.join("RigMotion.csv"));
+    assert_eq!(rig["columns"], serde_json::json!(["time_s", "load_n [N]"]));
+    let rows = rig["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 50, "frames at 50.0 .. 99.0 ms");
+    assert!((rows[0][0].as_f64().unwrap() - 0.050).abs() < 1e-9);
+    let m = read_table(&out.join("ExtMux.csv"));
+    assert_eq!(m["columns"], serde_json::json!(["time_s", "always"]));
+    assert!(!out.join("RigPneumatic.csv").exists());
+    let o = bellows()
+        .arg("export")
+        .arg(&mcap)
+        .args(["--signals", "nope", "-o"])
+        .arg(dir.path().join("x"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("nope") && err.contains("rig/RigMotion"), "{err}");
+}
+
+/// The Rust API identify and validate can use: a DataFrame per message.
+#[test]
+fn dataframe_api() {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = recording(dir.path());
+    let df = export::dataframe(&mcap, "RigMotion").unwrap();
+    assert_eq!(df.height(), 200);
+    let load = df.column("load_n [N]").unwrap().f64().unwrap();
+    assert_eq!(load.get(0), Some(-50.0), "raw -5000 x 0.01 N");
+    assert!(export::dataframe(&mcap, "Nope").unwrap_err().to_string().contains("rig/RigMotion"));
+}
