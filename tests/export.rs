@@ -152,3 +152,60 @@ fn dataframe_api() {
     assert_eq!(load.get(0), Some(-50.0), "raw -5000 x 0.01 N");
     assert!(export::dataframe(&mcap, "Nope").unwrap_err().to_string().contains("rig/RigMotion"));
 }
+
+/// Receive times jitter; the sample counter does not. With the nominal rate, export
+/// rebuilds time_s on the 1024 Hz grid (a gap leaves its hole) to within a small
+/// fraction of the jitter; without it, time_s is the jittered receive time.
+#[test]
+fn counter_time_base_removes_receive_jitter() {
+    let dir = tempfile::tempdir().unwrap();
+    let dbc = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/dbc/mts_rig.dbc");
+    let mut rng = 99u64;
+    let mut log = String::new();
+    let mut truth = Vec::new();
+    for k in (0..2048u64).filter(|k| !(1000..1004).contains(k)) {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        let jitter_us = (rng % 801) as i64 - 400;
+        let t_true_us = (k as f64 * 1e6 / 1024.0).round() as i64;
+        let t = 1_797_206_400_000_000i64 + 1000 + t_true_us + jitter_us;
+        let c = (k as u16).to_le_bytes();
+        log.push_str(&format!(
+            "({}.{:06}) rig 100#000000000000{:02X}{:02X}\n",
+            t / 1_000_000,
+            t % 1_000_000,
+            c[0],
+            c[1]
+        ));
+        truth.push(k as f64 / 1024.0);
+    }
+    let path = dir.path().join("rig.log");
+    std::fs::write(&path, log).unwrap();
+    let out = dir.path().join("rec");
+    run_ok(
+        bellows()
+            .args(["record", "--no-control", "--out"])
+            .arg(&out)
+            .arg("--dbc")
+            .arg(&dbc)
+            .arg("--source")
+            .arg(format!("candump:{}", path.display())),
+    );
+    let mcap = single_mcap(&out);
+    let worst = |dir: &Path| {
+        let t = read_table(&dir.join("RigMotion.csv"));
+        let rows = t["rows"].as_array().unwrap();
+        assert_eq!(rows.len(), truth.len());
+        // Compare shapes: both relative to their first sample.
+        let first = rows[0][0].as_f64().unwrap();
+        rows.iter().zip(&truth).map(|(r, want)| (r[0].as_f64().unwrap() - first - want).abs()).fold(0.0, f64::max)
+    };
+    let raw = dir.path().join("raw");
+    run_ok(bellows().arg("export").arg(&mcap).arg("-o").arg(&raw));
+    let rebuilt = dir.path().join("rebuilt");
+    run_ok(bellows().arg("export").arg(&mcap).args(["--counter-rate-hz", "1024", "-o"]).arg(&rebuilt));
+    let (w_raw, w_rebuilt) = (worst(&raw), worst(&rebuilt));
+    assert!(w_raw > 0.5e-3, "the jitter is real: {w_raw}");
+    assert!(w_rebuilt < 0.1e-3, "rebuilt time base off by {w_rebuilt} s (raw {w_raw} s)");
+}

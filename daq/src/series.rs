@@ -12,6 +12,7 @@ use mcap::records::Record;
 use prost::Message as _;
 use prost_types::FileDescriptorSet;
 
+use crate::counter::{CounterReport, reconstruct};
 use crate::error::{DaqError, Result};
 use crate::inspect::{map, scan};
 
@@ -27,6 +28,35 @@ pub struct Table {
     pub time_ns: Vec<u64>,
     /// `columns[i][k]`: signal `i` of sample `k`.
     pub columns: Vec<Vec<Option<f64>>>,
+    /// The message's sample counter: (signal index, width in bits).
+    pub counter: Option<(usize, u32)>,
+}
+
+impl Table {
+    /// Times in seconds since `start_ns`: the receive times, or, with a nominal rate
+    /// and a sample counter, the time base rebuilt from the counter (receive times
+    /// jitter, the counter does not). Also returns the counter's gaps and resets.
+    pub fn times_s(
+        &self,
+        start_ns: u64,
+        counter_rate_hz: Option<f64>,
+    ) -> Result<(Vec<f64>, Option<CounterReport>), String> {
+        let received: Vec<f64> = self.time_ns.iter().map(|t| t.saturating_sub(start_ns) as f64 / 1e9).collect();
+        let Some(rate) = counter_rate_hz else { return Ok((received, None)) };
+        if !(rate.is_finite() && rate > 0.0) {
+            return Err(format!("the nominal rate must be a positive number of Hz, not {rate}"));
+        }
+        let Some((i, bits)) = self.counter else {
+            return Err(format!("{}/{} has no sample counter to rebuild its time base from", self.bus, self.message));
+        };
+        let counters: Option<Vec<u64>> =
+            self.columns[i].iter().map(|v| v.filter(|x| *x >= 0.0 && x.fract() == 0.0).map(|x| x as u64)).collect();
+        let counters = counters.ok_or_else(|| {
+            format!("{}/{}.{} is not a whole, non-negative counter", self.bus, self.message, self.signals[i])
+        })?;
+        let (t, report) = reconstruct(&counters, &received, bits, rate);
+        Ok((t, Some(report)))
+    }
 }
 
 /// One signal over time.
@@ -78,6 +108,10 @@ pub fn read_tables(path: &Path) -> Result<(Vec<Table>, u64)> {
                             .map(|s| c.metadata.get(&format!("unit.{s}")).cloned().unwrap_or_default())
                             .collect();
                         let n = signals.len();
+                        let counter = c.metadata.get("counter").and_then(|name| {
+                            let i = signals.iter().position(|s| s == name)?;
+                            Some((i, c.metadata.get("counter_bits")?.parse().ok()?))
+                        });
                         tables.push(Table {
                             bus,
                             message,
@@ -85,6 +119,7 @@ pub fn read_tables(path: &Path) -> Result<(Vec<Table>, u64)> {
                             units,
                             time_ns: Vec::new(),
                             columns: vec![Vec::new(); n],
+                            counter,
                         });
                         tables.len() - 1
                     }

@@ -97,6 +97,12 @@ pub fn channel_metadata(db: &Database, m: &MessageDef) -> BTreeMap<String, Strin
             meta.insert(format!("unit.{}", s.name), s.unit.clone());
         }
     }
+    // The sample counter and its width, so a reader can unwrap it and rebuild the
+    // time base (daq::counter::reconstruct).
+    if let Some(c) = m.signals.iter().find(|s| is_counter(&s.name) && s.mux == crate::dbc::Mux::Plain) {
+        meta.insert("counter".into(), c.name.clone());
+        meta.insert("counter_bits".into(), c.size.to_string());
+    }
     meta
 }
 

@@ -51,6 +51,8 @@ pub struct Selection {
     /// Time window in seconds since the recording's start.
     pub start_s: Option<f64>,
     pub end_s: Option<f64>,
+    /// Rebuild `time_s` from each message's sample counter at this nominal rate.
+    pub counter_rate_hz: Option<f64>,
 }
 
 impl Selection {
@@ -65,14 +67,12 @@ impl Selection {
 }
 
 /// A decoded message as a DataFrame: `time_s` then `signal [unit]` columns.
-pub fn to_dataframe(t: &Table, start_ns: u64, sel: &Selection) -> PolarsResult<DataFrame> {
+pub fn to_dataframe(t: &Table, start_ns: u64, sel: &Selection) -> Result<DataFrame> {
+    let (times, _) = t.times_s(start_ns, sel.counter_rate_hz).map_err(ExportError::Selection)?;
     let rows: Vec<usize> = (0..t.time_ns.len())
-        .filter(|&k| {
-            let ts = t.time_ns[k].saturating_sub(start_ns) as f64 / 1e9;
-            sel.start_s.is_none_or(|s| ts >= s) && sel.end_s.is_none_or(|e| ts <= e)
-        })
+        .filter(|&k| sel.start_s.is_none_or(|s| times[k] >= s) && sel.end_s.is_none_or(|e| times[k] <= e))
         .collect();
-    let time: Vec<f64> = rows.iter().map(|&k| t.time_ns[k].saturating_sub(start_ns) as f64 / 1e9).collect();
+    let time: Vec<f64> = rows.iter().map(|&k| times[k]).collect();
     let mut columns = vec![Column::new("time_s".into(), time)];
     for (i, name) in t.signals.iter().enumerate() {
         if !sel.wants(t, name) {
@@ -83,6 +83,7 @@ pub fn to_dataframe(t: &Table, start_ns: u64, sel: &Selection) -> PolarsResult<D
         columns.push(Column::new(header.into(), values));
     }
     DataFrame::new_infer_height(columns)
+        .map_err(|source| ExportError::Polars { path: PathBuf::from(format!("{}/{}", t.bus, t.message)), source })
 }
 
 /// One message of a recording as a DataFrame (`Message` or `bus/Message`).
@@ -98,7 +99,6 @@ pub fn dataframe(path: &Path, message: &str) -> Result<DataFrame> {
         },
     )?;
     to_dataframe(t, start, &Selection::default())
-        .map_err(|source| ExportError::Polars { path: path.to_path_buf(), source })
 }
 
 fn names(tables: &[Table]) -> String {
@@ -158,8 +158,9 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
         let clash = tables.iter().filter(|o| o.message == t.message).count() > 1;
         let stem = if clash { format!("{}_{}", t.bus, t.message) } else { t.message.clone() };
         let path = dir.join(format!("{stem}.{}", format.ext()));
-        let mut df =
-            to_dataframe(t, start_ns, sel).map_err(|source| ExportError::Polars { path: path.clone(), source })?;
+        // Messages without a counter keep their receive times under --counter-rate-hz.
+        let own = Selection { counter_rate_hz: sel.counter_rate_hz.filter(|_| t.counter.is_some()), ..sel.clone() };
+        let mut df = to_dataframe(t, start_ns, &own)?;
         let mut file = File::create(&path).map_err(|source| ExportError::Io {
             path: path.clone(),
             action: "cannot create",

@@ -85,6 +85,10 @@ pub enum Command {
         /// Up to this many seconds after the recording's start.
         #[arg(long)]
         end: Option<f64>,
+        /// Rebuild time_s from each message's sample counter at this nominal rate (Hz)
+        /// instead of using the jittering receive times.
+        #[arg(long)]
+        counter_rate_hz: Option<f64>,
         #[arg(long)]
         json: bool,
     },
@@ -237,10 +241,14 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Export { input, format, output, signals, start, end, json } => {
+        Command::Export { input, format, output, signals, start, end, counter_rate_hz, json } => {
             let format = if format == "parquet" { export::Format::Parquet } else { export::Format::Csv };
-            let r =
-                export::export(&input, format, &output, &export::Selection { signals, start_s: start, end_s: end })?;
+            let r = export::export(
+                &input,
+                format,
+                &output,
+                &export::Selection { signals, start_s: start, end_s: end, counter_rate_hz },
+            )?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&r)?);
             } else {
