@@ -22,9 +22,6 @@ pub enum DaqError {
     )]
     SourceSpec { spec: String, message: String },
 
-    #[error("{path}:{line}: malformed candump line: {message}: `{text}`")]
-    Candump { path: PathBuf, line: u64, message: String, text: String },
-
     #[error("{path}: malformed DBC: {message}")]
     Dbc { path: PathBuf, message: String },
 

@@ -12,12 +12,10 @@
 //! read as UTC: ASC stores local time without a zone, so a log written in another zone
 //! is shifted by its UTC offset. Channel `N` becomes bus `canN-1`, as python-can does.
 
-use std::fs::File;
-use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 
-use super::{BusId, End, Output, Source, hex_val};
-use crate::error::{DaqError, Result};
+use super::{BusMap, End, Flow, Output, Source, hex_val, read_text_log};
+use crate::error::Result;
 use crate::frame::{Frame, fd_dlc_to_len, flags, len_to_fd_dlc};
 use crate::shutdown::Shutdown;
 
@@ -236,47 +234,15 @@ impl Source for AscSource {
         false
     }
     fn run(&mut self, out: &mut dyn Output, shutdown: &Shutdown) -> Result<End> {
-        let path = &self.config.path;
-        let file = File::open(path).map_err(|e| DaqError::io(path, "cannot open ASC log", e))?;
-        let mut reader = BufReader::with_capacity(1 << 20, file);
         let mut state = AscState::default();
-        let mut buses: Vec<(u32, BusId)> = Vec::new();
-        let fixed = self.config.bus.as_deref().map(|b| out.open_bus(b));
-        let mut line = String::new();
-        let mut n = 0u64;
-        loop {
-            line.clear();
-            if reader.read_line(&mut line).map_err(|e| DaqError::io(path, "cannot read ASC log", e))? == 0 {
-                out.flush();
-                return Ok(End::Exhausted);
-            }
-            n += 1;
-            if n.is_multiple_of(4096) && shutdown.requested() {
-                out.flush();
-                return Ok(End::Shutdown);
-            }
-            let parsed = parse_line(&line, &mut state).map_err(|message| DaqError::LogLine {
-                path: path.clone(),
-                line: n,
-                format: "ASC",
-                message,
-                text: line.trim_end().chars().take(120).collect(),
-            })?;
-            if let AscLine::Frame { channel, frame } = parsed {
-                let bus = match fixed {
-                    Some(b) => b,
-                    None => match buses.iter().find(|(c, _)| *c == channel) {
-                        Some(&(_, b)) => b,
-                        None => {
-                            let b = out.open_bus(&format!("can{}", channel.saturating_sub(1)));
-                            buses.push((channel, b));
-                            b
-                        }
-                    },
-                };
+        let mut buses: BusMap<u32> = BusMap::new(self.config.bus.as_deref(), out);
+        read_text_log(&self.config.path, "ASC", out, shutdown, |line, _, out| {
+            if let AscLine::Frame { channel, frame } = parse_line(line, &mut state)? {
+                let bus = buses.bus(&channel, out, |c| (*c, format!("can{}", c.saturating_sub(1))));
                 out.frame(bus, &frame);
             }
-        }
+            Ok(Flow::Next)
+        })
     }
 }
 

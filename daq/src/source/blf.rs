@@ -18,7 +18,7 @@ use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::PathBuf;
 
-use super::{BusId, End, Output, Source};
+use super::{BusMap, End, Output, Source};
 use crate::error::{DaqError, Result};
 use crate::frame::{Frame, flags, len_to_fd_dlc};
 use crate::shutdown::Shutdown;
@@ -236,22 +236,11 @@ impl Source for BlfSource {
         std::io::copy(&mut (&mut r).take((hsize - 144) as u64), &mut std::io::sink())
             .map_err(|e| DaqError::io(&path, "cannot read BLF log", e))?;
         let mut offset = hsize as u64;
-        let fixed = self.config.bus.as_deref().map(|b| out.open_bus(b));
-        let mut buses: Vec<(u16, BusId)> = Vec::new();
+        let mut buses: BusMap<u16> = BusMap::new(self.config.bus.as_deref(), out);
         let mut inner = Inner::default();
         let mut objects = 0u64;
         let mut emit = |ch: u16, f: Frame, out: &mut dyn Output| {
-            let bus = match fixed {
-                Some(b) => b,
-                None => match buses.iter().find(|(c, _)| *c == ch) {
-                    Some(&(_, b)) => b,
-                    None => {
-                        let b = out.open_bus(&format!("can{}", ch.saturating_sub(1)));
-                        buses.push((ch, b));
-                        b
-                    }
-                },
-            };
+            let bus = buses.bus(&ch, out, |c| (*c, format!("can{}", c.saturating_sub(1))));
             out.frame(bus, &f);
         };
         loop {

@@ -12,13 +12,11 @@
 //! Replay keeps the log's own timestamps as `log_time`; `realtime` paces the replay by
 //! those timestamps instead of going as fast as the disk allows.
 
-use std::fs::File;
-use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use super::{BusId, End, Output, Source, hex_val, parse_decimal_ns, parse_hex_u32};
-use crate::error::{DaqError, Result};
+use super::{BusMap, End, Flow, Output, Source, hex_val, parse_decimal_ns, parse_hex_u32, read_text_log};
+use crate::error::Result;
 use crate::frame::{Frame, MAX_DATA_LEN, fd_dlc_to_len, flags, len_to_fd_dlc};
 use crate::shutdown::Shutdown;
 
@@ -204,59 +202,26 @@ impl Source for CandumpSource {
     }
 
     fn run(&mut self, out: &mut dyn Output, shutdown: &Shutdown) -> Result<End> {
-        let path = &self.config.path;
-        let file = File::open(path).map_err(|e| DaqError::io(path, "cannot open candump log", e))?;
-        let mut reader = BufReader::with_capacity(1 << 20, file);
-        let mut buses: Vec<(String, BusId)> = Vec::new();
-        let fixed_bus = self.config.bus.as_deref().map(|b| out.open_bus(b));
-        let mut line = String::new();
-        let mut line_no = 0u64;
+        let mut buses: BusMap<String> = BusMap::new(self.config.bus.as_deref(), out);
         let mut pace: Option<(u64, Instant)> = None;
-        loop {
-            line.clear();
-            let n = reader.read_line(&mut line).map_err(|e| DaqError::io(path, "cannot read candump log", e))?;
-            if n == 0 {
-                out.flush();
-                return Ok(End::Exhausted);
-            }
-            line_no += 1;
-            if line_no.is_multiple_of(4096) && shutdown.requested() {
-                out.flush();
-                return Ok(End::Shutdown);
-            }
-            let parsed = parse_line(&line).map_err(|message| DaqError::Candump {
-                path: path.clone(),
-                line: line_no,
-                message,
-                text: line.trim_end().chars().take(120).collect(),
-            })?;
-            let Some(Line { frame, interface }) = parsed else {
-                continue;
-            };
-            let bus = match fixed_bus {
-                Some(b) => b,
-                None => match buses.iter().find(|(name, _)| name == interface) {
-                    Some(&(_, id)) => id,
-                    None => {
-                        let id = out.open_bus(interface);
-                        buses.push((interface.to_string(), id));
-                        id
-                    }
-                },
-            };
-            if self.config.realtime {
+        let realtime = self.config.realtime;
+        read_text_log(&self.config.path, "candump", out, shutdown, |line, _, out| {
+            let Some(Line { frame, interface }) = parse_line(line)? else { return Ok(Flow::Next) };
+            let bus = buses.bus(interface, out, |i| (i.to_string(), i.to_string()));
+            if realtime {
                 let (t0, start) = *pace.get_or_insert((frame.time_ns, Instant::now()));
                 let due = Duration::from_nanos(frame.time_ns.saturating_sub(t0));
                 let elapsed = start.elapsed();
                 if due > elapsed {
                     out.flush();
                     if shutdown.sleep(due - elapsed) {
-                        return Ok(End::Shutdown);
+                        return Ok(Flow::Stop);
                     }
                 }
             }
             out.frame(bus, &frame);
-        }
+            Ok(Flow::Next)
+        })
     }
 }
 

@@ -6,14 +6,12 @@
 //! unless configured), and a frame with more than 8 bytes is taken as CAN FD without
 //! bit-rate switch.
 
-use std::fs::File;
-use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 
 use base64::Engine as _;
 
-use super::{End, Output, Source, parse_decimal_ns};
-use crate::error::{DaqError, Result};
+use super::{End, Flow, Output, Source, parse_decimal_ns, read_text_log};
+use crate::error::Result;
 use crate::frame::{Frame, MAX_DATA_LEN, flags, len_to_fd_dlc};
 use crate::shutdown::Shutdown;
 
@@ -114,42 +112,20 @@ impl Source for CsvLogSource {
         false
     }
     fn run(&mut self, out: &mut dyn Output, shutdown: &Shutdown) -> Result<End> {
-        let path = &self.config.path;
-        let file = File::open(path).map_err(|e| DaqError::io(path, "cannot open CSV log", e))?;
-        let mut reader = BufReader::with_capacity(1 << 20, file);
         let bus = out.open_bus(self.config.bus.as_deref().unwrap_or("can0"));
-        let mut line = String::new();
-        let mut n = 0u64;
-        let err = |n: u64, line: &str, message: String| DaqError::LogLine {
-            path: path.clone(),
-            line: n,
-            format: "CSV",
-            message,
-            text: line.trim_end().chars().take(120).collect(),
-        };
-        loop {
-            line.clear();
-            if reader.read_line(&mut line).map_err(|e| DaqError::io(path, "cannot read CSV log", e))? == 0 {
-                out.flush();
-                return Ok(End::Exhausted);
-            }
-            n += 1;
+        read_text_log(&self.config.path, "CSV", out, shutdown, |line, n, out| {
             if n == 1 {
-                if line.trim_end() != HEADER {
-                    return Err(err(n, &line, format!("expected the python-can header `{HEADER}`")));
-                }
-                continue;
+                return if line.trim_end() == HEADER {
+                    Ok(Flow::Next)
+                } else {
+                    Err(format!("expected the python-can header `{HEADER}`"))
+                };
             }
-            if line.trim().is_empty() {
-                continue;
+            if !line.trim().is_empty() {
+                out.frame(bus, &parse_row(line)?);
             }
-            if n.is_multiple_of(4096) && shutdown.requested() {
-                out.flush();
-                return Ok(End::Shutdown);
-            }
-            let f = parse_row(&line).map_err(|m| err(n, &line, m))?;
-            out.frame(bus, &f);
-        }
+            Ok(Flow::Next)
+        })
     }
 }
 

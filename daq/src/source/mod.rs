@@ -60,6 +60,94 @@ pub trait Source: Send {
     fn run(&mut self, out: &mut dyn Output, shutdown: &Shutdown) -> Result<End>;
 }
 
+/// Bus ids of a log whose lines name their bus (candump's interface, ASC and BLF
+/// channels), or one fixed bus for all when the config gives one.
+pub(crate) struct BusMap<K> {
+    fixed: Option<BusId>,
+    known: Vec<(K, BusId)>,
+}
+
+impl<K: PartialEq> BusMap<K> {
+    pub(crate) fn new(fixed: Option<&str>, out: &mut dyn Output) -> Self {
+        BusMap { fixed: fixed.map(|b| out.open_bus(b)), known: Vec::new() }
+    }
+
+    /// The bus for `key`, opening it under `name(&key)` the first time.
+    pub(crate) fn bus<Q: ?Sized>(
+        &mut self,
+        key: &Q,
+        out: &mut dyn Output,
+        name: impl FnOnce(&Q) -> (K, String),
+    ) -> BusId
+    where
+        K: PartialEq<Q>,
+    {
+        if let Some(b) = self.fixed {
+            return b;
+        }
+        if let Some(&(_, b)) = self.known.iter().find(|(k, _)| k == key) {
+            return b;
+        }
+        let (k, n) = name(key);
+        let b = out.open_bus(&n);
+        self.known.push((k, b));
+        b
+    }
+}
+
+/// What a text log's line handler wants next.
+pub(crate) enum Flow {
+    Next,
+    /// Shutdown was requested while the handler waited (realtime pacing).
+    Stop,
+}
+
+/// Read a text log line by line, handing each line to `each`. An error from `each`
+/// stops the source with the file, line number, format and the line's text; everything
+/// pushed before it stays recorded.
+pub(crate) fn read_text_log(
+    path: &std::path::Path,
+    format: &'static str,
+    out: &mut dyn Output,
+    shutdown: &Shutdown,
+    mut each: impl FnMut(&str, u64, &mut dyn Output) -> std::result::Result<Flow, String>,
+) -> Result<End> {
+    use std::io::BufRead;
+    let file = std::fs::File::open(path).map_err(|e| crate::error::DaqError::io(path, "cannot open log", e))?;
+    let mut reader = std::io::BufReader::with_capacity(1 << 20, file);
+    let mut line = String::new();
+    let mut n = 0u64;
+    loop {
+        line.clear();
+        if reader.read_line(&mut line).map_err(|e| crate::error::DaqError::io(path, "cannot read log", e))? == 0 {
+            out.flush();
+            return Ok(End::Exhausted);
+        }
+        n += 1;
+        if n.is_multiple_of(4096) && shutdown.requested() {
+            out.flush();
+            return Ok(End::Shutdown);
+        }
+        match each(&line, n, out) {
+            Ok(Flow::Next) => {}
+            Ok(Flow::Stop) => {
+                out.flush();
+                return Ok(End::Shutdown);
+            }
+            Err(message) => {
+                out.flush();
+                return Err(crate::error::DaqError::LogLine {
+                    path: path.to_path_buf(),
+                    line: n,
+                    format,
+                    message,
+                    text: line.trim_end().chars().take(120).collect(),
+                });
+            }
+        }
+    }
+}
+
 /// Parse a hex digit table-free; `None` for anything else.
 #[inline]
 pub(crate) fn hex_val(c: u8) -> Option<u8> {
