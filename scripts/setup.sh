@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs what Bellows' tests and demo need on a fresh Debian machine:
 #  - apt: qemu (the real-SocketCAN VM test), busybox-static and cpio (its initramfs),
-#    can-utils (cangen/candump inside the VM), iproute2 (`ip link add ... type vcan`);
+#    can-utils (cangen/candump inside the VM), iproute2 (`ip link add ... type vcan`),
+#    binutils (strip, for the binary copied into the VM);
 #  - a Debian kernel package with the CAN modules, unpacked under .cache/vm/;
 #  - a Python venv in .venv with the official MCAP reader and python-can, the
 #    independent peers the interop tests compare against.
@@ -13,7 +14,7 @@ SUDO=""
 [ "$(id -u)" -eq 0 ] || SUDO="sudo"
 
 need_apt=()
-for pair in qemu-system-x86_64:qemu-system-x86 busybox:busybox-static cpio:cpio cangen:can-utils ip:iproute2 python3:python3; do
+for pair in qemu-system-x86_64:qemu-system-x86 busybox:busybox-static cpio:cpio cangen:can-utils ip:iproute2 strip:binutils python3:python3; do
   command -v "${pair%%:*}" >/dev/null 2>&1 || need_apt+=("${pair#*:}")
 done
 python3 -c 'import venv, ensurepip' 2>/dev/null || need_apt+=(python3-venv)
