@@ -4,7 +4,8 @@
 #    can-utils (cangen/candump inside the VM), iproute2 (`ip link add ... type vcan`),
 #    binutils (strip, for the binary copied into the VM);
 #  - a Debian kernel package with the CAN modules, unpacked under .cache/vm/;
-#  - a Python venv in .venv with the official MCAP reader and python-can, the
+#  - a Python venv in .venv with the official MCAP reader, python-can, cantools and
+#    pyarrow (tests/interop/requirements.txt), the
 #    independent peers the interop tests compare against.
 # Safe to re-run: each step is skipped when already done.
 set -euo pipefail
