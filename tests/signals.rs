@@ -215,3 +215,62 @@ fn series_api_reads_what_the_official_reader_reads() {
     let e = daq::series::read_signal(&file, "pressure").unwrap_err().to_string();
     assert!(e.contains("no signal `pressure`") && e.contains("rig/RigPneumatic.spring_pressure_pa"), "{e}");
 }
+
+/// Loads beyond the load cell's ±50 kN DBC range are kept but counted: an
+/// out_of_range event per file, the count in the offline decode report, and the range
+/// in the channel metadata.
+#[test]
+fn values_outside_the_dbc_range_are_kept_and_counted() {
+    let dir = tempfile::tempdir().unwrap();
+    let dbc = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/dbc/mts_rig.dbc");
+    let loads_n: [i32; 10] = [0, 1000, -49_999, 60_000, 50_000, -70_000, 12_345, 55_000, -50_000, 7];
+    let mut log = String::new();
+    for (k, l) in loads_n.iter().enumerate() {
+        let raw = (l * 100).to_le_bytes(); // 0.01 N per bit
+        log.push_str(&format!(
+            "(1797206400.{:06}) rig 100#000000{:02X}{:02X}{:02X}{:02X}00\n",
+            k * 1000,
+            raw[0],
+            raw[1],
+            raw[2],
+            k as u8
+        ));
+    }
+    let path = dir.path().join("rig.log");
+    std::fs::write(&path, log).unwrap();
+    let out = dir.path().join("rec");
+    run_ok(
+        bellows()
+            .args(["record", "--no-control", "--out"])
+            .arg(&out)
+            .arg("--dbc")
+            .arg(&dbc)
+            .arg("--source")
+            .arg(format!("candump:{}", path.display())),
+    );
+    let file = single_mcap(&out);
+    let py = read_with_python(&file);
+    let ev = py["events"].as_array().unwrap().iter().find(|e| e[1] == "out_of_range").expect("out_of_range event");
+    assert_eq!(ev[4], 3);
+    assert!(ev[3].as_str().unwrap().contains("RigMotion.load_n 3 (range -50000 to 50000 N)"), "{ev}");
+    let s = daq::series::read_signal(&file, "load_n").unwrap();
+    assert_eq!(s.values, loads_n.iter().map(|&l| l as f64).collect::<Vec<_>>(), "kept as decoded");
+
+    let raw_dir = dir.path().join("raw");
+    run_ok(
+        bellows()
+            .args(["record", "--no-control", "--out"])
+            .arg(&raw_dir)
+            .arg("--source")
+            .arg(format!("candump:{}", path.display())),
+    );
+    let dec = dir.path().join("dec.mcap");
+    let r: serde_json::Value = serde_json::from_slice(
+        &run_ok(
+            bellows().arg("decode").arg(single_mcap(&raw_dir)).arg("--dbc").arg(&dbc).arg("-o").arg(&dec).arg("--json"),
+        )
+        .stdout,
+    )
+    .unwrap();
+    assert_eq!(r["out_of_range"], 3);
+}

@@ -298,6 +298,8 @@ pub struct RecoverReport {
     /// DBC does not define.
     pub decoded: u64,
     pub unknown_ids: u64,
+    /// Decoded values outside their signal's DBC [min, max].
+    pub out_of_range: u64,
     /// Sample-counter gaps, resets and repeats found while decoding.
     pub counters: crate::signals::CounterTotals,
     /// Bytes at the end of the input that could not be used.
@@ -443,6 +445,7 @@ fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<Recove
         .map_err(mcap_err("attach"))?;
     }
     let unknown_ids = decoders.values().map(|d| d.unknown).sum();
+    let out_of_range = decoders.values().flat_map(|d| d.out_of_range.values()).sum();
     let mut counters = crate::signals::CounterTotals::default();
     for d in decoders.values() {
         let t = &d.counter_totals;
@@ -464,6 +467,7 @@ fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<Recove
         messages: per_topic.values().sum(),
         decoded,
         unknown_ids,
+        out_of_range,
         counters,
         per_topic,
         bytes_lost: buf.len() as u64 - s.good_bytes,

@@ -96,6 +96,10 @@ pub fn channel_metadata(db: &Database, m: &MessageDef) -> BTreeMap<String, Strin
         if !s.unit.is_empty() {
             meta.insert(format!("unit.{}", s.name), s.unit.clone());
         }
+        if s.min < s.max {
+            meta.insert(format!("min.{}", s.name), s.min.to_string());
+            meta.insert(format!("max.{}", s.name), s.max.to_string());
+        }
     }
     // The sample counter and its width, so a reader can unwrap it and rebuild the
     // time base (daq::counter::reconstruct).
@@ -133,6 +137,8 @@ pub struct SignalChannels {
     anomalies: Vec<CounterAnomaly>,
     /// Totals over the file.
     pub counter_totals: CounterTotals,
+    /// Per (message, signal) index: decoded values outside the DBC's [min, max].
+    pub out_of_range: std::collections::BTreeMap<(usize, usize), u64>,
 }
 
 /// One counter gap or reset, for an event.
@@ -178,7 +184,24 @@ impl SignalChannels {
             counters,
             anomalies: Vec::new(),
             counter_totals: CounterTotals::default(),
+            out_of_range: Default::default(),
         }
+    }
+
+    /// `Message.signal: count` for every signal that left its DBC range, and the total.
+    pub fn out_of_range_summary(&self) -> Option<(String, u64)> {
+        if self.out_of_range.is_empty() {
+            return None;
+        }
+        let parts: Vec<String> = self
+            .out_of_range
+            .iter()
+            .map(|(&(m, i), n)| {
+                let (m, sd) = (&self.db.messages[m], &self.db.messages[m].signals[i]);
+                format!("{}.{} {n} (range {} to {} {})", m.name, sd.name, sd.min, sd.max, sd.unit)
+            })
+            .collect();
+        Some((parts.join("; "), self.out_of_range.values().sum()))
     }
 
     /// Counter gaps and resets since the last call.
@@ -217,6 +240,16 @@ impl SignalChannels {
             }
         };
         m.decode(frame.payload(), &mut self.values);
+        // A DBC range with min < max is a physical limit: values outside are kept but
+        // counted (a sensor fault, a wrong DBC, or an overload). min = max = 0 means none.
+        for (i, (sd, v)) in m.signals.iter().zip(&self.values).enumerate() {
+            if let Some(v) = v
+                && sd.min < sd.max
+                && !(sd.min..=sd.max).contains(v)
+            {
+                *self.out_of_range.entry((idx, i)).or_default() += 1;
+            }
+        }
         if let Some((i, tracker)) = self.counters[idx].as_mut()
             && let Some(raw) = m.signals[*i].raw(frame.payload())
             && let Some(a) = tracker.feed(raw)

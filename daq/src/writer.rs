@@ -389,6 +389,26 @@ impl Writer {
             })?;
         }
         self.counter_events = 0;
+        let ranges: Vec<(BusId, String, u64)> = match &self.file {
+            Some(f) => f
+                .signals
+                .iter()
+                .enumerate()
+                .filter_map(|(b, s)| s.as_ref()?.out_of_range_summary().map(|(t, n)| (b as BusId, t, n)))
+                .collect(),
+            None => Vec::new(),
+        };
+        for (bus, text, count) in ranges {
+            let text = format!("decoded values outside their DBC range in this file: {text}");
+            self.write_event(&Event {
+                data_time: false,
+                time_ns: now_ns(),
+                kind: "out_of_range".into(),
+                bus: Some(bus),
+                text,
+                count,
+            })?;
+        }
         let unknown: Vec<(BusId, u64, String)> = match &self.file {
             Some(f) => f
                 .signals
