@@ -1,0 +1,138 @@
+//! Frequency weightings of ISO 2631-1:1997 (as GB/T 4970-2009 applies them) and BS 6841,
+//! in their analogue definition (ISO 8041-1:2017, Table 2 and its formulas).
+//!
+//! `W(s) = Hh · Hl · Ht · Hs` with `s = j2πf`:
+//! - band-limiting high-pass `Hh = 1 / (1 + ω1/(Q1 s) + (ω1/s)²)`,
+//! - band-limiting low-pass `Hl = 1 / (1 + s/(Q2 ω2) + (s/ω2)²)`, `Q1 = Q2 = 1/√2`,
+//! - acceleration-velocity transition `Ht = K (1 + s/ω3) / (1 + s/(Q4 ω4) + (s/ω4)²)`,
+//! - upward step `Hs = (1 + s/(Q5 ω5) + (s/ω5)²) / (1 + s/(Q6 ω6) + (s/ω6)²) · (ω5/ω6)²`.
+//!
+//! A corner the standard leaves out makes its factor 1. This is the reference that the
+//! digital (sampled) weighting filters are measured against.
+
+use std::f64::consts::{FRAC_1_SQRT_2, PI};
+
+use num_complex::Complex64;
+
+/// The weightings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Weighting {
+    /// Vertical (z), seated, standing and recumbent; feet.
+    Wk,
+    /// Horizontal (x, y).
+    Wd,
+    /// Seat back, x.
+    Wc,
+    /// Rotation.
+    We,
+    /// Head, recumbent, vertical.
+    Wj,
+    /// Motion sickness.
+    Wf,
+    /// BS 6841 / ISO 2631-4 vertical (rail).
+    Wb,
+}
+
+/// Corner frequencies (Hz), quality factors and gain of one weighting.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Params {
+    pub f1: f64,
+    pub f2: f64,
+    pub f3: Option<f64>,
+    pub f4: Option<(f64, f64)>,
+    /// (f5, Q5, f6, Q6)
+    pub step: Option<(f64, f64, f64, f64)>,
+    pub k: f64,
+}
+
+impl Weighting {
+    pub const ALL: [Weighting; 7] =
+        [Weighting::Wk, Weighting::Wd, Weighting::Wc, Weighting::We, Weighting::Wj, Weighting::Wf, Weighting::Wb];
+
+    /// ISO 8041-1:2017 Table 2 (Wb: BS 6841).
+    pub fn params(self) -> Params {
+        use Weighting::*;
+        let p = |f1, f2, f3, f4, step, k| Params { f1, f2, f3, f4, step, k };
+        match self {
+            Wk => p(0.4, 100.0, Some(12.5), Some((12.5, 0.63)), Some((2.37, 0.91, 3.35, 0.91)), 1.0),
+            Wd => p(0.4, 100.0, Some(2.0), Some((2.0, 0.63)), None, 1.0),
+            Wc => p(0.4, 100.0, Some(8.0), Some((8.0, 0.63)), None, 1.0),
+            We => p(0.4, 100.0, Some(1.0), Some((1.0, 0.63)), None, 1.0),
+            Wj => p(0.4, 100.0, None, None, Some((3.75, 0.91, 5.32, 0.91)), 1.0),
+            Wf => p(0.08, 0.63, None, Some((0.25, 0.86)), Some((0.0625, 0.80, 0.10, 0.80)), 1.0),
+            Wb => p(0.4, 100.0, Some(16.0), Some((16.0, 0.55)), Some((2.5, 0.9, 4.0, 0.95)), 1.024),
+        }
+    }
+
+    /// The complex response at `freq_hz`.
+    pub fn response(self, freq_hz: f64) -> Complex64 {
+        let p = self.params();
+        let s = Complex64::new(0.0, 2.0 * PI * freq_hz);
+        let w = |f: f64| 2.0 * PI * f;
+        let one = Complex64::new(1.0, 0.0);
+        let (w1, w2) = (w(p.f1), w(p.f2));
+        let hh = one / (one + w1 / (FRAC_1_SQRT_2 * s) + (w1 / s).powi(2));
+        let hl = one / (one + s / (FRAC_1_SQRT_2 * w2) + (s / w2).powi(2));
+        let ht = match p.f4 {
+            Some((f4, q4)) => {
+                let num = p.f3.map_or(one, |f3| one + s / w(f3));
+                p.k * num / (one + s / (q4 * w(f4)) + (s / w(f4)).powi(2))
+            }
+            None => Complex64::new(p.k, 0.0),
+        };
+        let hs = match p.step {
+            Some((f5, q5, f6, q6)) => {
+                let (w5, w6) = (w(f5), w(f6));
+                (one + s / (q5 * w5) + (s / w5).powi(2)) / (one + s / (q6 * w6) + (s / w6).powi(2)) * (w5 / w6).powi(2)
+            }
+            None => one,
+        };
+        hh * hl * ht * hs
+    }
+
+    /// |W(f)|, the weighting factor.
+    pub fn factor(self, freq_hz: f64) -> f64 {
+        self.response(freq_hz).norm()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// ISO 8041-1:2017 Annex B: weighting factors at the exact one-third-octave centres
+    /// 10^(n/10) Hz (four significant digits, so agreement to 0.1 % is expected).
+    #[test]
+    fn factors_match_iso_8041_annex_b() {
+        let cases = [
+            (Weighting::Wk, 0, 0.4825),
+            (Weighting::Wk, 6, 0.9648),
+            (Weighting::Wk, 8, 1.054),
+            (Weighting::Wk, 10, 0.9884),
+            (Weighting::Wk, 12, 0.7743),
+            (Weighting::Wk, 20, 0.08873),
+            (Weighting::Wd, 0, 1.011),
+            (Weighting::Wd, 6, 0.5143),
+            (Weighting::Wd, 10, 0.2017),
+            (Weighting::Wd, 20, 0.01414),
+        ];
+        for (w, n, want) in cases {
+            let f = 10f64.powf(n as f64 / 10.0);
+            let got = w.factor(f);
+            assert!((got - want).abs() / want < 1e-3, "{w:?} at {f:.3} Hz: {got:.5}, ISO 8041-1 gives {want}");
+        }
+    }
+
+    /// Asymptotes: every weighting falls away outside its band (the band-limiting
+    /// filters are second order), and Wk passes about 1 in the 5-8 Hz range where
+    /// people are most sensitive to vertical vibration.
+    #[test]
+    fn band_limits() {
+        for w in Weighting::ALL {
+            let p = w.params();
+            assert!(w.factor(p.f1 / 100.0) < 1e-3, "{w:?} below band");
+            assert!(w.factor(p.f2 * 100.0) < 1e-3, "{w:?} above band");
+        }
+        assert!((0.99..1.07).contains(&Weighting::Wk.factor(6.3)));
+    }
+}
