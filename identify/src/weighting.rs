@@ -96,9 +96,137 @@ impl Weighting {
     }
 }
 
+/// One second-order section `(b0 + b1 z⁻¹ + b2 z⁻²) / (1 + a1 z⁻¹ + a2 z⁻²)`, run in
+/// transposed direct form II.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Biquad {
+    pub b: [f64; 3],
+    pub a: [f64; 2],
+    z: [f64; 2],
+}
+
+impl Biquad {
+    /// Bilinear transform (s = 2 fs (1 − z⁻¹)/(1 + z⁻¹), no pre-warping) of
+    /// `(n0 + n1 s + n2 s²) / (d0 + d1 s + d2 s²)`.
+    fn bilinear(n: [f64; 3], d: [f64; 3], sample_rate_hz: f64) -> Biquad {
+        let k = 2.0 * sample_rate_hz;
+        let t = |c: [f64; 3]| {
+            [c[0] + c[1] * k + c[2] * k * k, 2.0 * c[0] - 2.0 * c[2] * k * k, c[0] - c[1] * k + c[2] * k * k]
+        };
+        let (nb, da) = (t(n), t(d));
+        Biquad { b: [nb[0] / da[0], nb[1] / da[0], nb[2] / da[0]], a: [da[1] / da[0], da[2] / da[0]], z: [0.0; 2] }
+    }
+
+    #[inline]
+    pub fn step(&mut self, x: f64) -> f64 {
+        let y = self.b[0] * x + self.z[0];
+        self.z[0] = self.b[1] * x - self.a[0] * y + self.z[1];
+        self.z[1] = self.b[2] * x - self.a[1] * y;
+        y
+    }
+}
+
+/// A weighting as a digital filter: the analogue sections, each bilinear-transformed
+/// at the sample rate. Without pre-warping the error grows towards Nyquist: at 1280 Hz,
+/// |W| is within 0.1 % of the analogue definition below 20 Hz and 2.1 % low at 80 Hz.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Filter {
+    sections: Vec<Biquad>,
+}
+
+impl Filter {
+    /// `None` when the sample rate is not finite and positive, or too low for the
+    /// weighting's upper band limit (the bilinear map needs f2 below Nyquist).
+    pub fn new(w: Weighting, sample_rate_hz: f64) -> Option<Filter> {
+        let p = w.params();
+        if !(sample_rate_hz.is_finite() && sample_rate_hz > 2.0 * p.f2) {
+            return None;
+        }
+        let om = |f: f64| 2.0 * PI * f;
+        let (w1, w2) = (om(p.f1), om(p.f2));
+        let q = FRAC_1_SQRT_2;
+        let mut sections = vec![
+            Biquad::bilinear([0.0, 0.0, 1.0], [w1 * w1, w1 / q, 1.0], sample_rate_hz),
+            Biquad::bilinear([1.0, 0.0, 0.0], [1.0, 1.0 / (q * w2), 1.0 / (w2 * w2)], sample_rate_hz),
+        ];
+        match p.f4 {
+            Some((f4, q4)) => {
+                let w4 = om(f4);
+                let n1 = p.f3.map_or(0.0, |f3| p.k / om(f3));
+                sections.push(Biquad::bilinear(
+                    [p.k, n1, 0.0],
+                    [1.0, 1.0 / (q4 * w4), 1.0 / (w4 * w4)],
+                    sample_rate_hz,
+                ));
+            }
+            None if p.k != 1.0 => sections.push(Biquad::bilinear([p.k, 0.0, 0.0], [1.0, 0.0, 0.0], sample_rate_hz)),
+            None => {}
+        }
+        if let Some((f5, q5, f6, q6)) = p.step {
+            let (w5, w6) = (om(f5), om(f6));
+            let g = (w5 / w6).powi(2);
+            sections.push(Biquad::bilinear(
+                [g, g / (q5 * w5), g / (w5 * w5)],
+                [1.0, 1.0 / (q6 * w6), 1.0 / (w6 * w6)],
+                sample_rate_hz,
+            ));
+        }
+        Some(Filter { sections })
+    }
+
+    /// Filter one sample.
+    #[inline]
+    pub fn step(&mut self, x: f64) -> f64 {
+        self.sections.iter_mut().fold(x, |v, s| s.step(v))
+    }
+
+    /// Filter a whole signal from rest.
+    pub fn apply(&mut self, x: &[f64]) -> Vec<f64> {
+        x.iter().map(|&v| self.step(v)).collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Steady-state gain of the digital filter for a sine, by least-squares fit of the
+    /// output's last whole seconds to sin and cos at that frequency.
+    fn digital_gain(w: Weighting, fs: f64, f: f64) -> f64 {
+        let mut filt = Filter::new(w, fs).unwrap();
+        let settle = (60.0 / f.min(1.0) * fs) as usize; // long enough for 0.1 Hz corners to settle
+        let n = settle + (20.0 * fs) as usize;
+        let (mut ss, mut sc) = (0.0, 0.0);
+        let mut count = 0.0;
+        for i in 0..n {
+            let t = i as f64 / fs;
+            let y = filt.step((2.0 * PI * f * t).sin());
+            if i >= settle {
+                ss += y * (2.0 * PI * f * t).sin();
+                sc += y * (2.0 * PI * f * t).cos();
+                count += 1.0;
+            }
+        }
+        2.0 * (ss * ss + sc * sc).sqrt() / count
+    }
+
+    /// The digital Wk and Wd at 1280 Hz against their analogue definition (itself
+    /// checked against ISO 8041-1 Annex B): the bilinear transform's known error is
+    /// under 0.1 % below 20 Hz, 0.57 % low at 50 Hz and 2.1 % low at 80 Hz.
+    #[test]
+    fn digital_filter_follows_the_analogue_weighting() {
+        for w in [Weighting::Wk, Weighting::Wd] {
+            for f in [0.5, 1.0, 2.0, 4.0, 8.0, 12.5, 16.0, 20.0] {
+                let (d, a) = (digital_gain(w, 1280.0, f), w.factor(f));
+                assert!((d - a).abs() / a < 1e-3, "{w:?} {f} Hz: digital {d:.5}, analogue {a:.5}");
+            }
+        }
+        let low = |f: f64| 1.0 - digital_gain(Weighting::Wk, 1280.0, f) / Weighting::Wk.factor(f);
+        assert!((0.004..0.008).contains(&low(50.0)), "50 Hz: {:.4}", low(50.0));
+        assert!((0.018..0.024).contains(&low(80.0)), "80 Hz: {:.4}", low(80.0));
+        assert!(Filter::new(Weighting::Wk, 150.0).is_none(), "below 2 f2 the map folds the band");
+        assert!(Filter::new(Weighting::Wk, f64::NAN).is_none());
+    }
 
     /// ISO 8041-1:2017 Annex B: weighting factors at the exact one-third-octave centres
     /// 10^(n/10) Hz (four significant digits, so agreement to 0.1 % is expected).
