@@ -2,7 +2,11 @@
 //! ISO 2631-1 weighted vibration, spectra.
 //!
 //! Pure numerics on slices and sample rates: no I/O, no CAN, no MCAP. So far it holds
-//! the frequency weightings ([`weighting`]); the rest of the identification issue is
-//! still to come.
+//! the frequency weightings ([`weighting`]) and the ISO 2631-1 ride values
+//! ([`comfort`]); the rest of the identification issue is still to come.
 
+pub mod comfort;
+pub mod error;
 pub mod weighting;
+
+pub use error::{IdentifyError, Result};
