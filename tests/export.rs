@@ -183,16 +183,7 @@ fn counter_time_base_removes_receive_jitter() {
     let path = dir.path().join("rig.log");
     std::fs::write(&path, log).unwrap();
     let out = dir.path().join("rec");
-    run_ok(
-        bellows()
-            .args(["record", "--no-control", "--out"])
-            .arg(&out)
-            .arg("--dbc")
-            .arg(&dbc)
-            .arg("--source")
-            .arg(format!("candump:{}", path.display())),
-    );
-    let mcap = single_mcap(&out);
+    let mcap = record_log(&path, &out, Some(&dbc));
     let worst = |dir: &Path| {
         let t = read_table(&dir.join("RigMotion.csv"));
         let rows = t["rows"].as_array().unwrap();

@@ -83,14 +83,7 @@ fn every_frame_kind_round_trips_through_the_official_reader() {
     ];
     std::fs::write(&log, lines.join("\n") + "\n").unwrap();
     let out = dir.path().join("rec");
-    run_ok(
-        bellows()
-            .args(["record", "--no-control", "--out"])
-            .arg(&out)
-            .arg("--source")
-            .arg(format!("candump:{}", log.display())),
-    );
-    let py = read_with_python(&single_mcap(&out));
+    let py = read_with_python(&record_log(&log, &out, None));
     let rows = py["frames"]["/can/can0/frames"].as_array().unwrap();
     let t = |us: u64| 1_797_206_400_000_000_000u64 + us * 1000;
     // [log_time, id, extended, rtr, error, fd, brs, esi, dlc, data]

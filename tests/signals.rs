@@ -68,19 +68,9 @@ fn offline_decode_matches_cantools_and_replaces_old_decoded_channels() {
     let log = dir.path().join("rig.log");
     write_log(&rig_plan(), &log);
     let out = dir.path().join("raw");
-    run_ok(
-        bellows()
-            .args(["record", "--no-control", "--out"])
-            .arg(&out)
-            .arg("--source")
-            .arg(format!("candump:{}", log.display())),
-    );
-    let raw = single_mcap(&out);
+    let raw = record_log(&log, &out, None);
     let dec = dir.path().join("dec.mcap");
-    let r: serde_json::Value = serde_json::from_slice(
-        &run_ok(bellows().arg("decode").arg(&raw).arg("--dbc").arg(&dbc).arg("-o").arg(&dec).arg("--json")).stdout,
-    )
-    .unwrap();
+    let r = decode_json(&raw, &dbc, &dec);
     assert_eq!((r["decoded"].as_u64(), r["unknown_ids"].as_u64()), (Some(3000), Some(1000)));
     let s = check_signals(&dec, &dbc);
     assert_eq!(s["buses"]["rig"]["decoded"], 3000);
@@ -138,16 +128,7 @@ fn sample_counter_gaps_and_resets_are_reported_with_where() {
     let path = dir.path().join("rig.log");
     std::fs::write(&path, log).unwrap();
     let out = dir.path().join("rec");
-    run_ok(
-        bellows()
-            .args(["record", "--no-control", "--out"])
-            .arg(&out)
-            .arg("--dbc")
-            .arg(&dbc)
-            .arg("--source")
-            .arg(format!("candump:{}", path.display())),
-    );
-    let py = read_with_python(&single_mcap(&out));
+    let py = read_with_python(&record_log(&path, &out, Some(&dbc)));
     let events: Vec<&serde_json::Value> = py["events"].as_array().unwrap().iter().collect();
     let gap = events.iter().find(|e| e[1] == "counter_gap").expect("gap event");
     assert_eq!(gap[4], 3);
@@ -159,21 +140,9 @@ fn sample_counter_gaps_and_resets_are_reported_with_where() {
     assert!(summary[3].as_str().unwrap().contains("1 gaps (3 samples missing), 1 resets, 0 repeats"), "{summary}");
 
     let raw_dir = dir.path().join("raw");
-    run_ok(
-        bellows()
-            .args(["record", "--no-control", "--out"])
-            .arg(&raw_dir)
-            .arg("--source")
-            .arg(format!("candump:{}", path.display())),
-    );
+    let raw = record_log(&path, &raw_dir, None);
     let dec = dir.path().join("dec.mcap");
-    let r: serde_json::Value = serde_json::from_slice(
-        &run_ok(
-            bellows().arg("decode").arg(single_mcap(&raw_dir)).arg("--dbc").arg(&dbc).arg("-o").arg(&dec).arg("--json"),
-        )
-        .stdout,
-    )
-    .unwrap();
+    let r = decode_json(&raw, &dbc, &dec);
     assert_eq!(r["counters"], serde_json::json!({"gaps": 1, "missing": 3, "resets": 1, "repeats": 0}));
 }
 
@@ -186,16 +155,7 @@ fn series_api_reads_what_the_official_reader_reads() {
     let log = dir.path().join("rig.log");
     write_log(&rig_plan(), &log);
     let out = dir.path().join("rec");
-    run_ok(
-        bellows()
-            .args(["record", "--no-control", "--out"])
-            .arg(&out)
-            .arg("--dbc")
-            .arg(&dbc)
-            .arg("--source")
-            .arg(format!("candump:{}", log.display())),
-    );
-    let file = single_mcap(&out);
+    let file = record_log(&log, &out, Some(&dbc));
     let py = read_with_python(&file);
     let rows = py["signals"]["/signals/rig/RigMotion"].as_array().unwrap();
     let start = py["frames"]["/can/rig/frames"][0][0].as_u64().unwrap();
@@ -239,16 +199,7 @@ fn values_outside_the_dbc_range_are_kept_and_counted() {
     let path = dir.path().join("rig.log");
     std::fs::write(&path, log).unwrap();
     let out = dir.path().join("rec");
-    run_ok(
-        bellows()
-            .args(["record", "--no-control", "--out"])
-            .arg(&out)
-            .arg("--dbc")
-            .arg(&dbc)
-            .arg("--source")
-            .arg(format!("candump:{}", path.display())),
-    );
-    let file = single_mcap(&out);
+    let file = record_log(&path, &out, Some(&dbc));
     let py = read_with_python(&file);
     let ev = py["events"].as_array().unwrap().iter().find(|e| e[1] == "out_of_range").expect("out_of_range event");
     assert_eq!(ev[4], 3);
@@ -257,20 +208,8 @@ fn values_outside_the_dbc_range_are_kept_and_counted() {
     assert_eq!(s.values, loads_n.iter().map(|&l| l as f64).collect::<Vec<_>>(), "kept as decoded");
 
     let raw_dir = dir.path().join("raw");
-    run_ok(
-        bellows()
-            .args(["record", "--no-control", "--out"])
-            .arg(&raw_dir)
-            .arg("--source")
-            .arg(format!("candump:{}", path.display())),
-    );
+    let raw = record_log(&path, &raw_dir, None);
     let dec = dir.path().join("dec.mcap");
-    let r: serde_json::Value = serde_json::from_slice(
-        &run_ok(
-            bellows().arg("decode").arg(single_mcap(&raw_dir)).arg("--dbc").arg(&dbc).arg("-o").arg(&dec).arg("--json"),
-        )
-        .stdout,
-    )
-    .unwrap();
+    let r = decode_json(&raw, &dbc, &dec);
     assert_eq!(r["out_of_range"], 3);
 }

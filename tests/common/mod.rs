@@ -54,6 +54,23 @@ pub fn read_with_python(mcap: &Path) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).expect("reader prints JSON")
 }
 
+/// `bellows record` of a candump log into `out` (with a DBC if given); the one file.
+pub fn record_log(log: &Path, out: &Path, dbc: Option<&Path>) -> PathBuf {
+    let mut cmd = bellows();
+    cmd.args(["record", "--no-control", "--out"]).arg(out);
+    if let Some(d) = dbc {
+        cmd.arg("--dbc").arg(d);
+    }
+    run_ok(cmd.arg("--source").arg(format!("candump:{}", log.display())));
+    single_mcap(out)
+}
+
+/// `bellows decode --json` of `input` with `dbc` into `output`; the report.
+pub fn decode_json(input: &Path, dbc: &Path, output: &Path) -> serde_json::Value {
+    let out = run_ok(bellows().arg("decode").arg(input).arg("--dbc").arg(dbc).arg("-o").arg(output).arg("--json"));
+    serde_json::from_slice(&out.stdout).expect("decode prints JSON")
+}
+
 pub fn write_log(plan: &Plan, path: &Path) -> u64 {
     let mut f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
     let n = plan.write_candump(&mut f).unwrap();
