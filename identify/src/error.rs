@@ -10,6 +10,12 @@ pub enum IdentifyError {
     BadRate { what: &'static str, rate_hz: f64, why: &'static str },
     #[error("{what}: {samples} samples at {rate_hz} Hz is {seconds:.3} s, shorter than the {needed_s} s it needs")]
     TooShort { what: &'static str, samples: usize, rate_hz: f64, seconds: f64, needed_s: f64 },
+    #[error("{what}: {name} = {value} is not usable ({why})")]
+    BadParameter { what: &'static str, name: &'static str, value: f64, why: &'static str },
+    #[error("{what}: the two signals differ in length ({left} and {right} samples); resample them onto one time base")]
+    LengthMismatch { what: &'static str, left: usize, right: usize },
+    #[error("{what}: {why}")]
+    NotFound { what: &'static str, why: String },
 }
 
 pub type Result<T, E = IdentifyError> = std::result::Result<T, E>;

@@ -7,6 +7,8 @@
 
 pub mod comfort;
 pub mod error;
+pub mod model;
+pub mod spectral;
 pub mod weighting;
 
 pub use error::{IdentifyError, Result};

@@ -1,0 +1,394 @@
+//! Spectra by Welch's method: auto- and cross-spectral densities, frequency response
+//! functions (H1, H2) with coherence, and interpolated peaks.
+//!
+//! Conventions are scipy.signal's (`welch`, `csd`, `coherence`), so results can be
+//! checked against it: a periodic Hann window, constant (mean) detrend per segment,
+//! density scaling `1 / (fs · Σw²)`, one-sided spectra with every bin but DC and
+//! Nyquist doubled, and `Pxy = mean(conj(X) · Y)`.
+
+use std::f64::consts::PI;
+use std::sync::Arc;
+
+use num_complex::Complex64;
+use rustfft::{Fft, FftPlanner};
+
+use crate::error::{IdentifyError, Result, check_finite, check_rate};
+
+/// How to cut a record into segments.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Welch {
+    /// Samples per segment; the frequency resolution is `rate / segment_len`.
+    pub segment_len: usize,
+    /// Samples shared by neighbouring segments (scipy's default is half a segment).
+    pub overlap: usize,
+}
+
+impl Welch {
+    /// Segments of `segment_len` samples with 50 % overlap.
+    pub fn new(segment_len: usize) -> Welch {
+        Welch { segment_len, overlap: segment_len / 2 }
+    }
+
+    /// The shortest segment that resolves `resolution_hz` at `rate_hz`: a body mode at
+    /// 1.2 Hz needs about 0.05 Hz (20 s segments), which scipy's default 256 samples do
+    /// not give (5 Hz bins at 1280 Hz).
+    pub fn for_resolution(rate_hz: f64, resolution_hz: f64) -> Result<Welch> {
+        check_rate("Welch spectrum", rate_hz)?;
+        if !(resolution_hz.is_finite() && resolution_hz > 0.0 && resolution_hz < rate_hz / 2.0) {
+            return Err(IdentifyError::BadParameter {
+                what: "Welch spectrum",
+                name: "resolution_hz",
+                value: resolution_hz,
+                why: "it must be positive and below half the sample rate",
+            });
+        }
+        Ok(Welch::new((rate_hz / resolution_hz).ceil() as usize))
+    }
+
+    fn check(&self, what: &'static str, samples: usize, rate_hz: f64) -> Result<()> {
+        check_rate(what, rate_hz)?;
+        if self.segment_len < 2 || self.overlap >= self.segment_len {
+            return Err(IdentifyError::BadParameter {
+                what,
+                name: "segment_len",
+                value: self.segment_len as f64,
+                why: "a segment needs at least 2 samples and more samples than its overlap",
+            });
+        }
+        if samples < self.segment_len {
+            return Err(IdentifyError::TooShort {
+                what,
+                samples,
+                rate_hz,
+                seconds: samples as f64 / rate_hz,
+                needed_s: self.segment_len as f64 / rate_hz,
+            });
+        }
+        Ok(())
+    }
+
+    /// Number of whole segments in `samples` (a partial tail segment is not used).
+    pub fn segments(&self, samples: usize) -> usize {
+        if samples < self.segment_len {
+            0
+        } else {
+            (samples - self.segment_len) / (self.segment_len - self.overlap) + 1
+        }
+    }
+}
+
+/// A one-sided real spectrum: density in (unit)²/Hz at each frequency.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Spectrum {
+    pub freq_hz: Vec<f64>,
+    pub density: Vec<f64>,
+    /// Segments averaged (the estimate's variance falls as 1/segments).
+    pub segments: usize,
+    pub resolution_hz: f64,
+}
+
+impl Spectrum {
+    /// Power between two frequencies (inclusive of the bins they fall in): the
+    /// density integrated by the rectangle rule, in (unit)².
+    pub fn band_power(&self, low_hz: f64, high_hz: f64) -> f64 {
+        self.freq_hz
+            .iter()
+            .zip(&self.density)
+            .filter(|(f, _)| **f >= low_hz && **f <= high_hz)
+            .map(|(_, d)| d * self.resolution_hz)
+            .sum()
+    }
+
+    /// Total power (the signal's variance, by Parseval).
+    pub fn total_power(&self) -> f64 {
+        self.density.iter().sum::<f64>() * self.resolution_hz
+    }
+
+    /// The largest value between `low_hz` and `high_hz`, see [`peak`].
+    pub fn peak(&self, low_hz: f64, high_hz: f64) -> Option<Peak> {
+        peak(&self.freq_hz, &self.density, low_hz, high_hz)
+    }
+}
+
+/// Frequency response between an input and an output, with coherence.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frf {
+    pub freq_hz: Vec<f64>,
+    /// H1 = Pxy / Pxx: unbiased by noise on the output.
+    pub h1: Vec<Complex64>,
+    /// H2 = Pyy / Pyx: unbiased by noise on the input.
+    pub h2: Vec<Complex64>,
+    /// γ² = |Pxy|² / (Pxx · Pyy), 0 to 1.
+    pub coherence: Vec<f64>,
+    pub segments: usize,
+    pub resolution_hz: f64,
+}
+
+/// An interpolated spectral peak.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Peak {
+    pub freq_hz: f64,
+    pub value: f64,
+    /// The bin the maximum fell in, before interpolation.
+    pub bin: usize,
+}
+
+/// The largest value of `values` with `low_hz <= f <= high_hz`, its frequency refined by
+/// a parabola through the logarithms of the three bins around it (exact for a
+/// Gaussian-shaped peak, and close for the Hann window's main lobe). A maximum on the
+/// edge of the range, or with a zero neighbour, is returned unrefined.
+pub fn peak(freq_hz: &[f64], values: &[f64], low_hz: f64, high_hz: f64) -> Option<Peak> {
+    let (bin, &value) = freq_hz
+        .iter()
+        .zip(values)
+        .enumerate()
+        .filter(|(_, (f, v))| **f >= low_hz && **f <= high_hz && v.is_finite())
+        .map(|(i, (_, v))| (i, v))
+        .max_by(|a, b| a.1.total_cmp(b.1))?;
+    let mut out = Peak { freq_hz: freq_hz[bin], value, bin };
+    if bin == 0 || bin + 1 >= values.len() || freq_hz[bin - 1] < low_hz || freq_hz[bin + 1] > high_hz {
+        return Some(out);
+    }
+    let (a, b, c) = (values[bin - 1], value, values[bin + 1]);
+    if a <= 0.0 || c <= 0.0 {
+        return Some(out);
+    }
+    let (la, lb, lc) = (a.ln(), b.ln(), c.ln());
+    let denom = la - 2.0 * lb + lc;
+    if denom < 0.0 {
+        let p = 0.5 * (la - lc) / denom;
+        out.freq_hz += p * (freq_hz[bin + 1] - freq_hz[bin]);
+        out.value = (lb - 0.25 * (la - lc) * p).exp();
+    }
+    Some(out)
+}
+
+/// Welch auto-spectral density of `x`.
+pub fn psd(x: &[f64], rate_hz: f64, welch: Welch) -> Result<Spectrum> {
+    check_finite("PSD input", x)?;
+    welch.check("PSD", x.len(), rate_hz)?;
+    let mut est = Estimator::new(welch, rate_hz);
+    let mut acc = vec![0.0; est.bins()];
+    for start in est.starts(x.len()) {
+        let s = est.transform(&x[start..start + welch.segment_len]);
+        for (a, v) in acc.iter_mut().zip(s) {
+            *a += v.norm_sqr();
+        }
+    }
+    let segments = welch.segments(x.len());
+    let density = est.scale(acc.into_iter(), segments).collect();
+    Ok(Spectrum { freq_hz: est.freqs(), density, segments, resolution_hz: rate_hz / welch.segment_len as f64 })
+}
+
+/// Auto- and cross-spectral densities of two signals, on the bins of [`Spectrum`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct CrossSpectra {
+    pub pxx: Vec<f64>,
+    pub pyy: Vec<f64>,
+    /// `Pxy = mean(conj(X) · Y)`, scaled as the auto-spectra.
+    pub pxy: Vec<Complex64>,
+    pub welch: Welch,
+}
+
+/// Welch cross-spectral density with the auto-spectra of both signals.
+pub fn csd(x: &[f64], y: &[f64], rate_hz: f64, welch: Welch) -> Result<CrossSpectra> {
+    check_finite("FRF input", x)?;
+    check_finite("FRF output", y)?;
+    if x.len() != y.len() {
+        return Err(IdentifyError::LengthMismatch { what: "FRF", left: x.len(), right: y.len() });
+    }
+    welch.check("FRF", x.len(), rate_hz)?;
+    let mut est = Estimator::new(welch, rate_hz);
+    let n = est.bins();
+    let (mut pxx, mut pyy, mut pxy) = (vec![0.0; n], vec![0.0; n], vec![Complex64::new(0.0, 0.0); n]);
+    for start in est.starts(x.len()) {
+        let fx = est.transform(&x[start..start + welch.segment_len]).to_vec();
+        let fy = est.transform(&y[start..start + welch.segment_len]);
+        for k in 0..n {
+            pxx[k] += fx[k].norm_sqr();
+            pyy[k] += fy[k].norm_sqr();
+            pxy[k] += fx[k].conj() * fy[k];
+        }
+    }
+    let segments = welch.segments(x.len());
+    let pxx = est.scale(pxx.into_iter(), segments).collect();
+    let pyy = est.scale(pyy.into_iter(), segments).collect();
+    let factors: Vec<f64> = est.scale(std::iter::repeat_n(1.0, n), segments).collect();
+    let pxy = pxy.into_iter().zip(factors).map(|(v, f)| v * f).collect();
+    Ok(CrossSpectra { pxx, pyy, pxy, welch })
+}
+
+/// Frequency response from `input` to `output` (H1, H2) and their coherence.
+pub fn frf(input: &[f64], output: &[f64], rate_hz: f64, welch: Welch) -> Result<Frf> {
+    let CrossSpectra { pxx, pyy, pxy, welch } = csd(input, output, rate_hz, welch)?;
+    let tiny = f64::MIN_POSITIVE;
+    let h1 = pxy.iter().zip(&pxx).map(|(c, a)| c / a.max(tiny)).collect();
+    let h2 = pxy.iter().zip(&pyy).map(|(c, b)| Complex64::new(*b, 0.0) / c.conj()).collect();
+    let coherence = pxy.iter().zip(pxx.iter().zip(&pyy)).map(|(c, (a, b))| c.norm_sqr() / (a * b).max(tiny)).collect();
+    let est = Estimator::new(welch, rate_hz);
+    Ok(Frf {
+        freq_hz: est.freqs(),
+        h1,
+        h2,
+        coherence,
+        segments: welch.segments(input.len()),
+        resolution_hz: rate_hz / welch.segment_len as f64,
+    })
+}
+
+/// Windowed FFT of segments, shared by the auto- and cross-spectra.
+struct Estimator {
+    welch: Welch,
+    rate_hz: f64,
+    window: Vec<f64>,
+    window_power: f64,
+    fft: Arc<dyn Fft<f64>>,
+    buf: Vec<Complex64>,
+    scratch: Vec<Complex64>,
+}
+
+impl Estimator {
+    fn new(welch: Welch, rate_hz: f64) -> Estimator {
+        let n = welch.segment_len;
+        // Periodic ("DFT-even") Hann, as scipy.signal.get_window('hann', n).
+        let window: Vec<f64> = (0..n).map(|i| 0.5 - 0.5 * (2.0 * PI * i as f64 / n as f64).cos()).collect();
+        let window_power = window.iter().map(|w| w * w).sum();
+        let fft = FftPlanner::new().plan_fft_forward(n);
+        let scratch = vec![Complex64::new(0.0, 0.0); fft.get_inplace_scratch_len()];
+        Estimator { welch, rate_hz, window, window_power, fft, buf: vec![Complex64::new(0.0, 0.0); n], scratch }
+    }
+
+    fn bins(&self) -> usize {
+        self.welch.segment_len / 2 + 1
+    }
+
+    fn freqs(&self) -> Vec<f64> {
+        let df = self.rate_hz / self.welch.segment_len as f64;
+        (0..self.bins()).map(|k| k as f64 * df).collect()
+    }
+
+    fn starts(&self, samples: usize) -> impl Iterator<Item = usize> + use<> {
+        let step = self.welch.segment_len - self.welch.overlap;
+        (0..self.welch.segments(samples)).map(move |i| i * step)
+    }
+
+    /// Mean-removed, windowed FFT of one segment; returns the one-sided bins.
+    fn transform(&mut self, seg: &[f64]) -> &[Complex64] {
+        let mean = seg.iter().sum::<f64>() / seg.len() as f64;
+        for ((b, &v), w) in self.buf.iter_mut().zip(seg).zip(&self.window) {
+            *b = Complex64::new((v - mean) * w, 0.0);
+        }
+        self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
+        let bins = self.bins();
+        &self.buf[..bins]
+    }
+
+    /// Density scaling, averaging over segments and the one-sided doubling.
+    fn scale(&self, sums: impl Iterator<Item = f64>, segments: usize) -> impl Iterator<Item = f64> {
+        let base = 1.0 / (self.rate_hz * self.window_power * segments as f64);
+        let n = self.welch.segment_len;
+        let last = self.bins() - 1;
+        sums.enumerate().map(move |(k, v)| {
+            let edge = k == 0 || (n.is_multiple_of(2) && k == last);
+            v * base * if edge { 1.0 } else { 2.0 }
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+
+    fn sine(amp: f64, f: f64, fs: f64, n: usize, phase: f64) -> Vec<f64> {
+        (0..n).map(|i| amp * (2.0 * PI * f * i as f64 / fs + phase).sin()).collect()
+    }
+
+    /// Hand-computed reference: a single segment of a cosine exactly on bin 4 of a
+    /// 32-point periodic Hann window. X[4] = A·N/4 (the window's mean is 1/2, split
+    /// over ±4), so the one-sided density is 2·(A·N/4)² / (fs·Σw²) with Σw² = 3N/8.
+    #[test]
+    fn cosine_on_a_bin_matches_the_closed_form() {
+        let (n, fs, a) = (32usize, 64.0, 3.0);
+        let x: Vec<f64> = (0..n).map(|i| a * (2.0 * PI * 4.0 * i as f64 / n as f64).cos()).collect();
+        let s = psd(&x, fs, Welch { segment_len: n, overlap: 0 }).unwrap();
+        let want = 2.0 * (a * n as f64 / 4.0).powi(2) / (fs * 3.0 * n as f64 / 8.0);
+        assert!((s.density[4] - want).abs() / want < 1e-12, "{} vs {want}", s.density[4]);
+        assert!((s.freq_hz[4] - 8.0).abs() < 1e-12);
+        // The Hann main lobe leaks a quarter of the amplitude into each neighbour.
+        assert!((s.density[3] / want - 0.25).abs() < 1e-12);
+        assert!(s.density[10] < 1e-20 * want);
+    }
+
+    /// White noise of variance σ²: flat density σ²/(fs/2) and total power σ², from a
+    /// seeded generator.
+    #[test]
+    fn white_noise_is_flat_at_its_variance() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+        let sigma = 0.3;
+        let normal = Normal::new(0.0, sigma).unwrap();
+        let fs = 1280.0;
+        let x: Vec<f64> = (0..400_000).map(|_| normal.sample(&mut rng)).collect();
+        let s = psd(&x, fs, Welch::new(1024)).unwrap();
+        let level = sigma * sigma / (fs / 2.0);
+        let mid: Vec<f64> = s.density[10..500].to_vec();
+        let mean = mid.iter().sum::<f64>() / mid.len() as f64;
+        assert!((mean / level - 1.0).abs() < 0.01, "mean density {mean:e}, want {level:e}");
+        assert!((s.total_power() / (sigma * sigma) - 1.0).abs() < 0.01);
+        assert_eq!(s.segments, (400_000 - 1024) / 512 + 1);
+    }
+
+    /// FRF of a known filter (a two-tap average, H(f) = (1 + e^{-jωT})/2) recovered from
+    /// white noise; coherence is 1 where no noise is added.
+    #[test]
+    fn frf_recovers_a_known_filter() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+        let normal = Normal::new(0.0, 1.0).unwrap();
+        let fs = 100.0;
+        let x: Vec<f64> = (0..50_000).map(|_| normal.sample(&mut rng)).collect();
+        let y: Vec<f64> = (0..x.len()).map(|i| 0.5 * (x[i] + if i > 0 { x[i - 1] } else { 0.0 })).collect();
+        let r = frf(&x, &y, fs, Welch::new(256)).unwrap();
+        for k in [5, 40, 100] {
+            let w = 2.0 * PI * r.freq_hz[k] / fs;
+            let want = (Complex64::new(1.0, 0.0) + Complex64::from_polar(1.0, -w)) * 0.5;
+            assert!((r.h1[k] - want).norm() < 0.01, "bin {k}: H1 {} vs {want}", r.h1[k]);
+            assert!((r.h2[k] - want).norm() < 0.01, "bin {k}: H2 {} vs {want}", r.h2[k]);
+            assert!(r.coherence[k] > 0.99, "bin {k}: coherence {}", r.coherence[k]);
+        }
+    }
+
+    #[test]
+    fn errors_say_what_is_wrong() {
+        let x = vec![0.0; 100];
+        let e = psd(&x, 1280.0, Welch::for_resolution(1280.0, 0.05).unwrap()).unwrap_err();
+        assert!(matches!(e, IdentifyError::TooShort { needed_s, .. } if (needed_s - 20.0).abs() < 1e-9), "{e}");
+        assert!(e.to_string().contains("20 s"), "{e}");
+        let mut bad = x.clone();
+        bad[17] = f64::NAN;
+        assert!(matches!(psd(&bad, 1280.0, Welch::new(32)), Err(IdentifyError::NonFinite { index: 17, .. })));
+        assert!(matches!(frf(&x, &x[..50], 1280.0, Welch::new(32)), Err(IdentifyError::LengthMismatch { .. })));
+        assert!(psd(&x, -1.0, Welch::new(32)).is_err());
+        assert!(Welch::for_resolution(1280.0, 0.0).is_err());
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// A sine's PSD peak lies within one bin of its frequency, and its power
+        /// (A²/2) is the spectrum's integral (Parseval), for any frequency away from
+        /// DC and Nyquist, any amplitude and phase.
+        #[test]
+        fn sine_peak_and_parseval(f in 2.0f64..600.0, amp in 0.01f64..100.0, phase in 0.0f64..std::f64::consts::TAU) {
+            let fs = 1280.0;
+            let welch = Welch::new(1024);
+            let x = sine(amp, f, fs, 16 * 1024, phase);
+            let s = psd(&x, fs, welch).unwrap();
+            let p = s.peak(0.0, fs / 2.0).unwrap();
+            prop_assert!((p.freq_hz - f).abs() <= s.resolution_hz, "peak {} Hz for {} Hz", p.freq_hz, f);
+            let power = s.total_power();
+            prop_assert!((power / (amp * amp / 2.0) - 1.0).abs() < 0.02, "power {} for amplitude {}", power, amp);
+        }
+    }
+}
