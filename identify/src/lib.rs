@@ -8,6 +8,7 @@
 pub mod comfort;
 pub mod error;
 pub mod model;
+pub mod natfreq;
 pub mod spectral;
 pub mod weighting;
 

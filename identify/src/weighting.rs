@@ -117,6 +117,17 @@ impl Biquad {
         Biquad { b: [nb[0] / da[0], nb[1] / da[0], nb[2] / da[0]], a: [da[1] / da[0], da[2] / da[0]], z: [0.0; 2] }
     }
 
+    /// [`Biquad::bilinear`] for the crate's other filters.
+    pub(crate) fn from_analog(n: [f64; 3], d: [f64; 3], sample_rate_hz: f64) -> Biquad {
+        Biquad::bilinear(n, d, sample_rate_hz)
+    }
+
+    /// Put the state where a constant input `x` would have left it.
+    pub fn settle(&mut self, x: f64) {
+        let y = x * (self.b[0] + self.b[1] + self.b[2]) / (1.0 + self.a[0] + self.a[1]);
+        self.z = [y - self.b[0] * x, self.b[2] * x - self.a[1] * y];
+    }
+
     #[inline]
     pub fn step(&mut self, x: f64) -> f64 {
         let y = self.b[0] * x + self.z[0];
