@@ -5,6 +5,7 @@
 //! the frequency weightings ([`weighting`]) and the ISO 2631-1 ride values
 //! ([`comfort`]); the rest of the identification issue is still to come.
 
+pub mod airspring_fit;
 pub mod comfort;
 pub mod error;
 pub mod model;

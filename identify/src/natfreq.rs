@@ -189,7 +189,7 @@ pub fn free_decay(x: &[f64], rate_hz: f64, opts: DecayOptions) -> Result<Decay> 
 
 /// Indices of alternating maxima and minima, each confirmed by a retreat of more than
 /// `hysteresis` from it.
-fn turning_points(y: &[f64], hysteresis: f64) -> Vec<usize> {
+pub(crate) fn turning_points(y: &[f64], hysteresis: f64) -> Vec<usize> {
     let mut out = Vec::new();
     let (mut hi, mut lo) = (0usize, 0usize);
     let mut dir = 0i8; // 1 seeking a maximum, −1 a minimum
