@@ -10,6 +10,8 @@
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
+pub mod input;
+
 use daq::series::{Table, read_tables};
 use polars::prelude::*;
 

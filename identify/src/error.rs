@@ -8,7 +8,10 @@ pub enum IdentifyError {
     NonFinite { what: &'static str, index: usize, value: f64 },
     #[error("{what}: sample rate {rate_hz} Hz is not usable ({why})")]
     BadRate { what: &'static str, rate_hz: f64, why: &'static str },
-    #[error("{what}: {samples} samples at {rate_hz} Hz is {seconds:.3} s, shorter than the {needed_s} s it needs")]
+    #[error(
+        "{what}: {samples} samples at {rate_hz:.3} Hz is {seconds:.3} s, shorter than the {needed_s:.3} s it needs \
+         (use a longer record, or ask for less: a coarser resolution or fewer cycles)"
+    )]
     TooShort { what: &'static str, samples: usize, rate_hz: f64, seconds: f64, needed_s: f64 },
     #[error("{what}: {name} = {value} is not usable ({why})")]
     BadParameter { what: &'static str, name: &'static str, value: f64, why: &'static str },

@@ -131,8 +131,10 @@ pub fn free_decay(x: &[f64], rate_hz: f64, opts: DecayOptions) -> Result<Decay> 
         end += 1;
     }
     // Turning points from extrema[start] to extrema[end]; times refined by parabola.
-    let times: Vec<f64> = extrema[start..=end].iter().map(|&i| refine(&y, i) / rate_hz).collect();
-    let half_cycles = times.len() - 1;
+    // The first is left out of the timing: the release (a step or a drop) distorts the
+    // first half cycle, and the low-pass moves that turn.
+    let times: Vec<f64> = extrema[start + 1..=end].iter().map(|&i| refine(&y, i) / rate_hz).collect();
+    let half_cycles = times.len().saturating_sub(1);
     let cycles = half_cycles / 2;
     if cycles < opts.min_cycles {
         return Err(IdentifyError::NotFound {
@@ -145,10 +147,20 @@ pub fn free_decay(x: &[f64], rate_hz: f64, opts: DecayOptions) -> Result<Decay> 
             ),
         });
     }
-    // Periods from turning points two apart (max to max, min to min).
-    let periods: Vec<f64> = times.windows(3).map(|w| w[2] - w[0]).collect();
-    let freqs: Vec<f64> = periods.iter().map(|p| 1.0 / p).collect();
-    let damped = (2 * cycles) as f64 / (2.0 * (times[2 * cycles] - times[0]));
+    // Periods from turning points two apart (max to max, min to min) for the spread;
+    // the frequency from the least-squares slope of turn time against half-cycle index.
+    let freqs: Vec<f64> = times.windows(3).map(|w| 1.0 / (w[2] - w[0])).collect();
+    let slope = {
+        let k = times.len() as f64;
+        let xm = (k - 1.0) / 2.0;
+        let tm = times.iter().sum::<f64>() / k;
+        let (sxy, sxx) = times.iter().enumerate().fold((0.0, 0.0), |(a, b), (i, t)| {
+            let dx = i as f64 - xm;
+            (a + dx * (t - tm), b + dx * dx)
+        });
+        sxy / sxx
+    };
+    let damped = 1.0 / (2.0 * slope);
     let fmean = freqs.iter().sum::<f64>() / freqs.len() as f64;
     let fstd = (freqs.iter().map(|f| (f - fmean).powi(2)).sum::<f64>() / freqs.len() as f64).sqrt();
     // Swings decay by e^(−δ/2) per half cycle: least-squares slope of ln(swing).
@@ -173,7 +185,7 @@ pub fn free_decay(x: &[f64], rate_hz: f64, opts: DecayOptions) -> Result<Decay> 
         warnings.push(format!("damping ratio {zeta:.2} is high: few cycles; the spectral SDOF fit may be better"));
     }
     Ok(Decay {
-        start_s: times[0],
+        start_s: refine(&y, extrema[start]) / rate_hz,
         end_s: times[times.len() - 1],
         peak_times_s: times.iter().step_by(2).copied().collect(),
         swings: used,

@@ -42,7 +42,8 @@ impl Welch {
                 why: "it must be positive and below half the sample rate",
             });
         }
-        Ok(Welch::new((rate_hz / resolution_hz).ceil() as usize))
+        // Rounding in a rate from time stamps (100.000000001 Hz) must not add a sample.
+        Ok(Welch::new((rate_hz / resolution_hz * (1.0 - 1e-9)).ceil() as usize))
     }
 
     fn check(&self, what: &'static str, samples: usize, rate_hz: f64) -> Result<()> {
@@ -364,7 +365,7 @@ mod tests {
         let x = vec![0.0; 100];
         let e = psd(&x, 1280.0, Welch::for_resolution(1280.0, 0.05).unwrap()).unwrap_err();
         assert!(matches!(e, IdentifyError::TooShort { needed_s, .. } if (needed_s - 20.0).abs() < 1e-9), "{e}");
-        assert!(e.to_string().contains("20 s"), "{e}");
+        assert!(e.to_string().contains("20.000 s it needs"), "{e}");
         let mut bad = x.clone();
         bad[17] = f64::NAN;
         assert!(matches!(psd(&bad, 1280.0, Welch::new(32)), Err(IdentifyError::NonFinite { index: 17, .. })));

@@ -127,6 +127,16 @@ pub enum Command {
         #[arg(long, default_value_t = 1)]
         wait_clients: usize,
     },
+    /// Power spectral density of a signal (Welch), with its peak.
+    Psd(crate::cli::analyze::PsdArgs),
+    /// Natural frequency and damping: time-history method on a free decay (Cai & Gu)
+    /// and/or the spectral peak, with an SDOF fit when the input is given.
+    Natfreq(crate::cli::analyze::NatfreqArgs),
+    /// ISO 2631-1 / GB/T 4970 weighted vibration: aw, Leq, VDV, MTVV per axis and combined.
+    Leq(crate::cli::analyze::LeqArgs),
+    /// Fit characteristics to test data.
+    #[command(subcommand)]
+    Fit(crate::cli::analyze::FitCommand),
     /// Run the whole job on built-in data and write everything to one folder.
     Demo {
         /// Output folder.
@@ -263,6 +273,10 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Demo { out } => crate::cli::demo::run(&out),
+        Command::Psd(a) => crate::cli::analyze::psd(a),
+        Command::Natfreq(a) => crate::cli::analyze::natfreq(a),
+        Command::Leq(a) => crate::cli::analyze::leq(a),
+        Command::Fit(c) => crate::cli::analyze::fit(c),
         Command::Gen { out, buses, ids, rate_hz, seconds, seed, serve, wait_clients } => {
             let positive = |x: f64| x > 0.0 && x.is_finite();
             if !positive(rate_hz) || !positive(seconds) || buses == 0 || ids == 0 || buses * ids > 255 {
@@ -435,5 +449,6 @@ fn ctl(a: CtlArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+pub mod analyze;
 pub mod demo;
 pub mod report;

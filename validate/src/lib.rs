@@ -1,5 +1,25 @@
-//! Bellows validation: simulation versus measurement (ISO/TS 18571 and other metrics)
-//! and the HTML reports.
+//! Bellows validation: simulation versus measurement, metrics and reports.
 //!
-//! Nothing is here yet; the work is tracked in the validation issue and lands with its
-//! tests.
+//! So far it holds [`analyze`], the analysis commands' library side (read and check
+//! signals, run the identification, draw), and [`plot`], the SVG charts they and the
+//! reports draw; the metrics and the report writer come with the validation issue.
+
+pub mod analyze;
+pub mod plot;
+
+/// Errors of validation and reporting.
+#[derive(Debug, thiserror::Error)]
+pub enum ValidateError {
+    #[error("{path}: cannot write the plot: {message}")]
+    Plot { path: std::path::PathBuf, message: String },
+    #[error("{path}: {message}")]
+    Input { path: std::path::PathBuf, message: String },
+    #[error("{path}: {signal}: {message}")]
+    Data { path: std::path::PathBuf, signal: String, message: String },
+    #[error("{path}: {action}: {message}")]
+    Io { path: std::path::PathBuf, action: &'static str, message: String },
+    #[error("{0}")]
+    Usage(String),
+}
+
+pub type Result<T, E = ValidateError> = std::result::Result<T, E>;

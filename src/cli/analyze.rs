@@ -1,0 +1,432 @@
+//! Arguments of the analysis commands (`psd`, `natfreq`, `leq`, `fit airspring`) and
+//! their text output; the work is `validate::analyze`.
+
+use std::fmt::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Result, bail};
+use clap::{Args, Subcommand};
+use validate::analyze::{self as an, HeightSource, NatfreqMethod, Posture, SpringModel, Window};
+
+/// Input and window options shared by the analysis commands.
+#[derive(Args, Debug, Clone)]
+pub struct WindowArgs {
+    /// Start of the analysed window, s since the recording's start.
+    #[arg(long)]
+    pub start: Option<f64>,
+    /// End of the analysed window, s.
+    #[arg(long)]
+    pub end: Option<f64>,
+    /// Sample rate to assume, Hz (default: from the time stamps).
+    #[arg(long)]
+    pub rate_hz: Option<f64>,
+    /// Print the full result as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Write SVG plots into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<PathBuf>,
+}
+
+impl WindowArgs {
+    fn window(&self) -> Window {
+        Window { start_s: self.start, end_s: self.end, rate_hz: self.rate_hz }
+    }
+}
+
+fn band(s: &str) -> Result<(f64, f64), String> {
+    let (a, b) = s.split_once(',').ok_or("give the band as LOW,HIGH in Hz, e.g. 0.5,3")?;
+    let (a, b): (f64, f64) =
+        (a.trim().parse().map_err(|_| "LOW is not a number")?, b.trim().parse().map_err(|_| "HIGH is not a number")?);
+    if !(a >= 0.0 && b > a) {
+        return Err("the band needs 0 <= LOW < HIGH".into());
+    }
+    Ok((a, b))
+}
+
+#[derive(Args, Debug)]
+pub struct PsdArgs {
+    /// MCAP recording (decoded channels) or CSV/Parquet table with a time_s column.
+    pub file: PathBuf,
+    /// Signal: name, Message.signal or bus/Message.signal; for tables the column.
+    #[arg(long)]
+    pub signal: String,
+    /// Frequency resolution, Hz (sets the Welch segment length).
+    #[arg(long, default_value_t = 0.05)]
+    pub resolution_hz: f64,
+    /// Band in which to report the peak, Hz.
+    #[arg(long, value_parser = band, default_value = "0.3,80")]
+    pub band: (f64, f64),
+    #[command(flatten)]
+    pub w: WindowArgs,
+}
+
+#[derive(Args, Debug)]
+pub struct NatfreqArgs {
+    pub file: PathBuf,
+    /// The body response (acceleration or displacement).
+    #[arg(long)]
+    pub signal: String,
+    /// The excitation below it (axle), for the FRF and an SDOF fit.
+    #[arg(long)]
+    pub input: Option<String>,
+    /// decay (time history of a free decay), spectral, or both.
+    #[arg(long, value_parser = ["decay", "spectral", "both"], default_value = "both")]
+    pub method: String,
+    /// Low-pass before peak picking, Hz (Cai & Gu: 20).
+    #[arg(long, default_value_t = 20.0)]
+    pub lowpass_hz: f64,
+    /// Where to look for the mode, Hz.
+    #[arg(long, value_parser = band, default_value = "0.5,3")]
+    pub band: (f64, f64),
+    /// Spectral resolution, Hz.
+    #[arg(long, default_value_t = 0.05)]
+    pub resolution_hz: f64,
+    #[command(flatten)]
+    pub w: WindowArgs,
+}
+
+#[derive(Args, Debug)]
+pub struct LeqArgs {
+    pub file: PathBuf,
+    /// Fore-aft acceleration signal (m/s²).
+    #[arg(long)]
+    pub x: Option<String>,
+    /// Lateral acceleration signal.
+    #[arg(long)]
+    pub y: Option<String>,
+    /// Vertical acceleration signal.
+    #[arg(long)]
+    pub z: Option<String>,
+    /// seated (x, y Wd with k 1.4; z Wk) or standing (all k 1).
+    #[arg(long, value_parser = ["seated", "standing"], default_value = "seated")]
+    pub posture: String,
+    #[command(flatten)]
+    pub w: WindowArgs,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum FitCommand {
+    /// Fit air-spring characteristics to MTS rig tests (one file per test), or to a load
+    /// table (--table) with height, pressure and load columns.
+    Airspring(AirspringArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct AirspringArgs {
+    /// Rig test recordings or tables, one per test; with --table, one load table.
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// physical (joint gas-law and friction fit of all tests) or poly (per test only).
+    #[arg(long, value_parser = ["physical", "poly"], default_value = "physical")]
+    pub model: String,
+    /// The file is a load table (height, pressure, load columns), not rig tests.
+    #[arg(long)]
+    pub table: bool,
+    /// Height signal, m.
+    #[arg(long, conflicts_with = "displacement")]
+    pub height: Option<String>,
+    /// Actuator displacement signal (compression positive, m), with --initial-height-mm.
+    #[arg(long, default_value = "actuator_displacement_m")]
+    pub displacement: String,
+    /// Height at zero displacement, mm.
+    #[arg(long)]
+    pub initial_height_mm: Option<f64>,
+    #[arg(long, default_value = "load_n")]
+    pub load: String,
+    #[arg(long, default_value = "spring_pressure_pa")]
+    pub pressure: String,
+    /// Degree of the per-test polynomials (and of the table's area fit).
+    #[arg(long, default_value_t = 3)]
+    pub degree: usize,
+    /// Heights of the load-capacity table, mm.
+    #[arg(long, value_delimiter = ',', default_value = "415,340,290,240,175")]
+    pub table_heights_mm: Vec<f64>,
+    /// Pressures of the load-capacity table, MPa.
+    #[arg(long, value_delimiter = ',', default_value = "0.3,0.5,0.8")]
+    pub table_pressures_mpa: Vec<f64>,
+    #[command(flatten)]
+    pub w: WindowArgs,
+}
+
+fn emit<T: serde::Serialize>(json: bool, value: &T, text: impl FnOnce(&T) -> String) -> Result<ExitCode> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(value)?);
+    } else {
+        print!("{}", text(value));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn plots(s: &mut String, p: &[PathBuf]) {
+    for p in p {
+        let _ = writeln!(s, "plot: {}", p.display());
+    }
+}
+
+pub fn psd(a: PsdArgs) -> Result<ExitCode> {
+    let r = an::psd(&an::PsdConfig {
+        file: a.file,
+        signal: a.signal,
+        window: a.w.window(),
+        resolution_hz: a.resolution_hz,
+        band_hz: a.band,
+        plot_dir: a.w.plot.clone(),
+    })?;
+    emit(a.w.json, &r, |r| {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "signal:     {} [{}], {:.3} Hz, {:.1} s",
+            r.signal.name,
+            r.signal.unit,
+            r.signal.rate_hz,
+            r.signal.duration_s()
+        );
+        let _ = writeln!(
+            s,
+            "welch:      {} segments of {} samples, resolution {:.4} Hz",
+            r.segments, r.segment_len, r.resolution_hz
+        );
+        let _ = writeln!(s, "r.m.s.:     {:.6} {}", r.rms, r.signal.unit);
+        if let Some(p) = r.peak {
+            let _ = writeln!(s, "peak:       {:.4} Hz ({:.4e} {}²/Hz)", p.freq_hz, p.value, r.signal.unit);
+        }
+        plots(&mut s, &r.plots);
+        s
+    })
+}
+
+pub fn natfreq(a: NatfreqArgs) -> Result<ExitCode> {
+    let method = match a.method.as_str() {
+        "decay" => NatfreqMethod::Decay,
+        "spectral" => NatfreqMethod::Spectral,
+        _ => NatfreqMethod::Both,
+    };
+    let r = an::natfreq(&an::NatfreqConfig {
+        file: a.file,
+        signal: a.signal,
+        input: a.input,
+        window: a.w.window(),
+        method,
+        lowpass_hz: a.lowpass_hz,
+        band_hz: a.band,
+        resolution_hz: a.resolution_hz,
+        plot_dir: a.w.plot.clone(),
+    })?;
+    emit(a.w.json, &r, |r| {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "signal:       {} [{}], {:.3} Hz, {:.1} s",
+            r.signal.name,
+            r.signal.unit,
+            r.signal.rate_hz,
+            r.signal.duration_s()
+        );
+        match (&r.decay, &r.decay_error) {
+            (Some(d), _) => {
+                let _ = writeln!(
+                    s,
+                    "time history: fn {:.4} Hz (damped {:.4} ± {:.4} Hz), ζ {:.4} (δ {:.4}), {} cycles from {:.2} to {:.2} s",
+                    d.natural_freq_hz,
+                    d.damped_freq_hz,
+                    d.damped_freq_std_hz,
+                    d.damping_ratio,
+                    d.log_decrement,
+                    d.cycles,
+                    d.start_s,
+                    d.end_s
+                );
+                for w in &d.warnings {
+                    let _ = writeln!(s, "  warning: {w}");
+                }
+            }
+            (None, Some(e)) => {
+                let _ = writeln!(s, "time history: none ({e})");
+            }
+            _ => {}
+        }
+        match (&r.spectral, &r.spectral_error) {
+            (Some(m), _) => {
+                let _ = writeln!(
+                    s,
+                    "spectrum:     peak {:.4} Hz (resolution {:.4} Hz, {} segments)",
+                    m.peak_freq_hz, m.resolution_hz, m.segments
+                );
+                if let Some(f) = &m.sdof {
+                    let _ = writeln!(
+                        s,
+                        "SDOF fit:     fn {:.4} ± {:.4} Hz, ζ {:.4} ± {:.4}, R² {:.4} over {:.2}-{:.2} Hz",
+                        f.natural_freq_hz,
+                        f.natural_freq_se_hz,
+                        f.damping_ratio,
+                        f.damping_ratio_se,
+                        f.r_squared,
+                        f.band_hz.0,
+                        f.band_hz.1
+                    );
+                }
+                for w in &m.warnings {
+                    let _ = writeln!(s, "  warning: {w}");
+                }
+            }
+            (None, Some(e)) => {
+                let _ = writeln!(s, "spectrum:     none ({e})");
+            }
+            _ => {}
+        }
+        plots(&mut s, &r.plots);
+        s
+    })
+}
+
+pub fn leq(a: LeqArgs) -> Result<ExitCode> {
+    let posture = if a.posture == "standing" { Posture::Standing } else { Posture::Seated };
+    let r = an::leq(&an::LeqConfig {
+        file: a.file,
+        axes: [a.x, a.y, a.z],
+        posture,
+        window: a.w.window(),
+        plot_dir: a.w.plot.clone(),
+    })?;
+    emit(a.w.json, &r, |r| {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "{:<4} {:<32} {:<3} {:>4} {:>10} {:>8} {:>10} {:>10} {:>6}",
+            "axis", "signal", "W", "k", "aw m/s²", "Leq dB", "VDV", "MTVV", "crest"
+        );
+        for x in &r.axes {
+            let _ = writeln!(
+                s,
+                "{:<4} {:<32} {:<3} {:>4.1} {:>10.4} {:>8.2} {:>10.4} {:>10.4} {:>6.2}",
+                x.axis, x.signal.name, x.weighting, x.k, x.aw_m_s2, x.leq_db, x.vdv_m_s175, x.mtvv_m_s2, x.crest_factor
+            );
+        }
+        let _ = writeln!(
+            s,
+            "total: av {:.4} m/s², Leq {:.2} dB ({:?}); comfort: {}",
+            r.total_aw_m_s2,
+            r.total_leq_db,
+            r.posture,
+            r.comfort.join(" / ")
+        );
+        for w in &r.warnings {
+            let _ = writeln!(s, "warning: {w}");
+        }
+        plots(&mut s, &r.plots);
+        s
+    })
+}
+
+pub fn fit(c: FitCommand) -> Result<ExitCode> {
+    let FitCommand::Airspring(a) = c;
+    if a.table {
+        let [file] = a.files.as_slice() else { bail!("--table takes one table file") };
+        let r = an::airspring_table(file, a.degree)?;
+        return emit(a.w.json, &r, |r| {
+            let mut s = String::new();
+            let _ = writeln!(
+                s,
+                "effective area fit (degree {}): R² {:.4}, r.m.s. {:.5} m²",
+                r.fit.area.coefficients.len() - 1,
+                r.fit.area.r_squared,
+                r.fit.area.rms_residual
+            );
+            for &i in &r.fit.flagged_rows {
+                let row = r.rows[i];
+                let _ = writeln!(
+                    s,
+                    "flagged row {}: {:.0} mm, {:.2} MPa, {:.0} N ({:+.1} % from the fit), left out of the fit",
+                    i + 1,
+                    row.height_m * 1e3,
+                    row.pressure_pa / 1e6,
+                    row.load_n,
+                    r.fit.relative_residuals[i] * 100.0
+                );
+            }
+            capacity(&mut s, &r.heights_m, &r.pressures_pa, &r.capacity_kg);
+            s
+        });
+    }
+    let height = match (a.height, a.initial_height_mm) {
+        (Some(h), _) => HeightSource::Height(h),
+        (None, Some(h0)) => HeightSource::Displacement { signal: a.displacement, initial_height_m: h0 / 1e3 },
+        (None, None) => {
+            bail!("give --height SIGNAL, or --initial-height-mm H to use the displacement ({})", a.displacement)
+        }
+    };
+    let r = an::airspring(&an::AirspringConfig {
+        files: a.files,
+        model: if a.model == "poly" { SpringModel::Poly } else { SpringModel::Physical },
+        height,
+        load: a.load,
+        pressure: a.pressure,
+        window: a.w.window(),
+        degree: a.degree,
+        plot_dir: a.w.plot.clone(),
+        table_heights_m: a.table_heights_mm.iter().map(|h| h / 1e3).collect(),
+        table_pressures_pa: a.table_pressures_mpa.iter().map(|p| p * 1e6).collect(),
+    })?;
+    emit(a.w.json, &r, |r| {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "{:<24} {:>10} {:>12} {:>10} {:>12} {:>10}",
+            "test", "load R²", "load rms N", "p R²", "p rms Pa", "loop J"
+        );
+        for e in &r.empirical {
+            let _ = writeln!(
+                s,
+                "{:<24} {:>10.5} {:>12.1} {:>10.5} {:>12.0} {:>10}",
+                e.test,
+                e.load.r_squared,
+                e.load.rms_residual,
+                e.pressure.r_squared,
+                e.pressure.rms_residual,
+                e.loop_area_j.map_or("-".into(), |a| format!("{a:.1}"))
+            );
+        }
+        if let Some(p) = &r.physical {
+            let _ = writeln!(
+                s,
+                "\njoint physical fit over {} points: load r.m.s. {:.1} N, pressure r.m.s. {:.0} Pa",
+                p.points, p.load_rms_n, p.pressure_rms_pa
+            );
+            for e in &p.parameters {
+                let _ = writeln!(s, "  {:<36} {:>14.6e} ± {:<10.2e} {}", e.name, e.value, e.std_error, e.unit);
+            }
+            for t in p.tests.iter().filter(|t| t.flagged) {
+                let _ = writeln!(
+                    s,
+                    "  FLAGGED {}: load r.m.s. {:.0} N, pressure r.m.s. {:.0} Pa",
+                    t.test, t.load_rms_n, t.pressure_rms_pa
+                );
+            }
+            for w in &p.warnings {
+                let _ = writeln!(s, "  warning: {w}");
+            }
+        }
+        if let Some(c) = &r.characteristics {
+            capacity(&mut s, &c.heights_m, &c.pressures_pa, &c.load_kg);
+            let _ = writeln!(s, "natural frequency of the carried mass, Hz:");
+            for (i, h) in c.heights_m.iter().enumerate() {
+                let row: Vec<String> = c.natural_freq_hz[i].iter().map(|f| format!("{f:>8.3}")).collect();
+                let _ = writeln!(s, "  {:>6.0} mm {}", h * 1e3, row.join(""));
+            }
+        }
+        plots(&mut s, &r.plots);
+        s
+    })
+}
+
+fn capacity(s: &mut String, heights: &[f64], pressures: &[f64], kg: &[Vec<f64>]) {
+    let head: Vec<String> = pressures.iter().map(|p| format!("{:>8.2}", p / 1e6)).collect();
+    let _ = writeln!(s, "\nload capacity, kg (Table 1 layout; columns MPa):\n  height   {}", head.join(""));
+    for (i, h) in heights.iter().enumerate() {
+        let row: Vec<String> = kg[i].iter().map(|v| format!("{v:>8.0}")).collect();
+        let _ = writeln!(s, "  {:>6.0} mm{}", h * 1e3, row.join(""));
+    }
+}

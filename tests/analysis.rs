@@ -1,0 +1,231 @@
+//! The analysis commands end to end (`psd`, `natfreq`, `leq`, `fit airspring`) on
+//! tables whose answers are known independently: ISO 8041-1 Annex B weighting factors,
+//! Cai & Gu's Table 1, damped sines of known frequency and damping, and rig tests made
+//! by the air-spring model with known parameters and seeded noise.
+
+mod common;
+
+use std::f64::consts::PI;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use common::{bellows, run_ok};
+use identify::model::airspring::AirSpring;
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+
+/// A CSV table: `time_s` at `rate` and the given columns.
+fn write_table(path: &Path, rate: f64, columns: &[(&str, Vec<f64>)]) {
+    let mut s = String::from("time_s");
+    for (h, _) in columns {
+        let _ = write!(s, ",{h}");
+    }
+    s.push('\n');
+    for i in 0..columns[0].1.len() {
+        let _ = write!(s, "{}", i as f64 / rate);
+        for (_, c) in columns {
+            let _ = write!(s, ",{}", c[i]);
+        }
+        s.push('\n');
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+fn json(cmd: &mut std::process::Command) -> serde_json::Value {
+    let out = run_ok(cmd.arg("--json"));
+    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
+}
+
+fn close(got: f64, want: f64, rel: f64, what: &str) {
+    assert!((got / want - 1.0).abs() < rel, "{what}: {got} vs {want}");
+}
+
+/// Sines at one-third-octave centres through the seated weightings: aw = A/√2 times the
+/// ISO 8041-1 Annex B factor (Wk 0.9648 at 10^0.6 Hz, Wd 1.011 at 1 Hz), Leq =
+/// 20·lg(aw/1e-6), and the seated total with kx = 1.4.
+#[test]
+fn leq_of_sines_matches_iso_8041_factors() {
+    let dir = tempfile::tempdir().unwrap();
+    let rate = 1280.0;
+    let n = (120.0 * rate) as usize;
+    let (fz, fx) = (10f64.powf(0.6), 1.0);
+    let z: Vec<f64> = (0..n).map(|i| 1.5 * (2.0 * PI * fz * i as f64 / rate).sin()).collect();
+    let x: Vec<f64> = (0..n).map(|i| 0.8 * (2.0 * PI * fx * i as f64 / rate).sin()).collect();
+    let table = dir.path().join("seat.csv");
+    write_table(&table, rate, &[("seat_z [m/s^2]", z), ("seat_x [m/s^2]", x)]);
+    let plots = dir.path().join("plots");
+    let r = json(bellows().arg("leq").arg(&table).args(["--z", "seat_z", "--x", "seat_x", "--plot"]).arg(&plots));
+    let axes = r["axes"].as_array().unwrap();
+    let (ax, az) = (&axes[0], &axes[1]);
+    assert_eq!((ax["axis"].as_str(), az["axis"].as_str()), (Some("x"), Some("z")));
+    let awz = 1.5 / 2f64.sqrt() * 0.9648;
+    let awx = 0.8 / 2f64.sqrt() * 1.011;
+    // The filter starts from rest, so the first second's transient costs a little.
+    close(az["aw_m_s2"].as_f64().unwrap(), awz, 3e-3, "aw z");
+    close(ax["aw_m_s2"].as_f64().unwrap(), awx, 3e-3, "aw x");
+    let leq = az["leq_db"].as_f64().unwrap();
+    assert!((leq - 20.0 * (awz / 1e-6).log10()).abs() < 0.03, "Leq {leq}");
+    close(r["total_aw_m_s2"].as_f64().unwrap(), ((1.4 * awx).powi(2) + awz.powi(2)).sqrt(), 3e-3, "total");
+    // A sine's crest factor is √2 and its MTVV its r.m.s. (the weighting filter
+    // starts from rest, and its start-up overshoot lifts the peak by a few per cent).
+    close(az["crest_factor"].as_f64().unwrap(), 2f64.sqrt(), 0.05, "crest");
+    close(az["mtvv_m_s2"].as_f64().unwrap(), awz, 0.01, "MTVV");
+    assert!(plots.join("running_rms.svg").exists());
+}
+
+/// A damped oscillation (fn 1.28 Hz, ζ 0.12, the paper's measured bus frequency) in a
+/// table: the time-history method and the spectrum find it; text output names both.
+#[test]
+fn natfreq_of_a_free_decay() {
+    let dir = tempfile::tempdir().unwrap();
+    let (rate, fn_hz, zeta) = (256.0, 1.28, 0.12);
+    let fd = fn_hz * (1.0f64 - zeta * zeta).sqrt();
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(8);
+    let noise = Normal::new(0.0, 0.01).unwrap();
+    let a: Vec<f64> = (0..(30.0 * rate) as usize)
+        .map(|i| {
+            let t = i as f64 / rate - 3.0;
+            let v = if t < 0.0 { 0.0 } else { 2.0 * (-zeta * 2.0 * PI * fn_hz * t).exp() * (2.0 * PI * fd * t).cos() };
+            v + noise.sample(&mut rng)
+        })
+        .collect();
+    let table = dir.path().join("drop.csv");
+    write_table(&table, rate, &[("body_z [m/s^2]", a)]);
+    let r = json(bellows().arg("natfreq").arg(&table).args(["--signal", "body_z", "--method", "decay"]));
+    let d = &r["decay"];
+    assert!((d["natural_freq_hz"].as_f64().unwrap() - fn_hz).abs() < 0.015, "{d}");
+    assert!((d["damping_ratio"].as_f64().unwrap() - zeta).abs() < 0.01, "{d}");
+    let text = run_ok(bellows().arg("natfreq").arg(&table).args(["--signal", "body_z", "--resolution-hz", "0.1"]));
+    let text = String::from_utf8(text.stdout).unwrap();
+    assert!(text.contains("time history: fn 1.2") && text.contains("spectrum:"), "{text}");
+}
+
+/// PSD of a sine in noise: peak within a bin of its frequency, r.m.s. from Parseval.
+#[test]
+fn psd_peak_and_rms() {
+    let dir = tempfile::tempdir().unwrap();
+    let rate = 512.0;
+    let v: Vec<f64> = (0..(200.0 * rate) as usize).map(|i| 3.0 * (2.0 * PI * 7.3 * i as f64 / rate).sin()).collect();
+    let table = dir.path().join("s.csv");
+    write_table(&table, rate, &[("v [m/s^2]", v)]);
+    let r = json(
+        bellows().arg("psd").arg(&table).args(["--signal", "v", "--resolution-hz", "0.1", "--plot"]).arg(dir.path()),
+    );
+    assert!((r["peak"]["freq_hz"].as_f64().unwrap() - 7.3).abs() < 0.1, "{}", r["peak"]);
+    close(r["rms"].as_f64().unwrap(), 3.0 / 2f64.sqrt(), 0.01, "rms");
+    assert!(dir.path().join("psd_v.svg").exists());
+}
+
+/// Table 1 of Cai & Gu as a CSV in its own units (mm, MPa, kg): the fit flags the one
+/// inconsistent entry and prints the capacity table from the fit.
+#[test]
+fn fit_table_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let table = dir.path().join("table1.csv");
+    let rows = [
+        (415, [620, 1020, 1620]),
+        (340, [980, 1610, 2720]),
+        (290, [1020, 1760, 2800]),
+        (240, [1470, 1350, 3700]),
+        (175, [2300, 3400, 5200]),
+    ];
+    let mut s = String::from("height [mm],pressure [MPa],load [kg]\n");
+    for (h, loads) in rows {
+        for (p, l) in [0.3, 0.5, 0.8].iter().zip(loads) {
+            let _ = writeln!(s, "{h},{p},{l}");
+        }
+    }
+    std::fs::write(&table, s).unwrap();
+    let r = json(bellows().args(["fit", "airspring", "--table"]).arg(&table));
+    assert_eq!(r["fit"]["flagged_rows"], serde_json::json!([10]));
+    let cap = &r["capacity_kg"];
+    close(cap[1][1].as_f64().unwrap(), 1610.0, 0.1, "340 mm, 0.5 MPa");
+    close(cap[4][2].as_f64().unwrap(), 5200.0, 0.1, "175 mm, 0.8 MPa");
+}
+
+/// Three rig tests made by the air-spring model (n = 1.15) with seeded sensor noise,
+/// written as tables with the rig DBC's signal names: the joint physical fit recovers
+/// the polytropic exponent and the volume; `--model poly` fits each test alone.
+#[test]
+fn fit_airspring_recovers_the_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = AirSpring { polytropic_n: 1.15, ..AirSpring::sri1r230a() };
+    let rate = 512.0;
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(21);
+    let (nl, np) = (Normal::new(0.0, 20.0).unwrap(), Normal::new(0.0, 300.0).unwrap());
+    let mut files = Vec::new();
+    for (h0, p0) in [(0.30, 0.3e6), (0.32, 0.5e6), (0.34, 0.8e6)] {
+        // Displacement (compression positive) of a 40 mm triangle at 20 mm/s, 3 cycles.
+        let n = (3.0 * 8.0 * rate) as usize;
+        let disp: Vec<f64> = (0..n)
+            .map(|i| {
+                let u = (i as f64 / rate / 8.0).fract();
+                0.04 * if u < 0.25 {
+                    4.0 * u
+                } else if u < 0.75 {
+                    2.0 - 4.0 * u
+                } else {
+                    4.0 * u - 4.0
+                }
+            })
+            .collect();
+        let h: Vec<f64> = disp.iter().map(|d| h0 - d).collect();
+        let (load, pressure) = truth.simulate(truth.charge(p0, h[0]), &h, rate);
+        let path = dir.path().join(format!("rig_{:.0}kPa_{:.0}mm.csv", p0 / 1e3, h0 * 1e3));
+        let noisy = |v: &[f64], d: &Normal<f64>, rng: &mut rand_pcg::Pcg64| {
+            v.iter().map(|x| x + d.sample(rng)).collect::<Vec<_>>()
+        };
+        let load = noisy(&load, &nl, &mut rng);
+        let pressure = noisy(&pressure, &np, &mut rng);
+        write_table(&path, rate, &[("height_m [m]", h), ("load_n [N]", load), ("spring_pressure_pa [Pa]", pressure)]);
+        files.push(path);
+    }
+    let plots = dir.path().join("plots");
+    let r = json(bellows().args(["fit", "airspring", "--height", "height_m", "--plot"]).arg(&plots).args(&files));
+    let p = &r["physical"];
+    let get = |name: &str| p["parameters"].as_array().unwrap().iter().find(|e| e["name"] == name).unwrap().clone();
+    let n = get("polytropic_n");
+    let (v, se) = (n["value"].as_f64().unwrap(), n["std_error"].as_f64().unwrap());
+    assert!((v - 1.15).abs() < 3.0 * se + 0.01, "n = {v} ± {se}");
+    let vol = get("ref_volume");
+    close(vol["value"].as_f64().unwrap(), truth.ref_volume_m3, 0.03, "volume");
+    assert_eq!(r["tests"].as_array().unwrap().len(), 3);
+    assert!(r["characteristics"]["natural_freq_hz"][1][1].as_f64().unwrap() > 1.0);
+    for f in ["load_vs_height.svg", "pressure_vs_height.svg", "natural_frequency.svg"] {
+        assert!(plots.join(f).exists(), "{f}");
+    }
+    let poly = json(bellows().args(["fit", "airspring", "--model", "poly", "--height", "height_m"]).args(&files));
+    assert!(poly["physical"].is_null());
+    assert!(poly["empirical"][0]["pressure"]["r_squared"].as_f64().unwrap() > 0.99);
+}
+
+/// Bad input: a gap, a NaN, a missing signal and a record too short for the asked
+/// resolution each give an error that names the file, the signal and what to do.
+#[test]
+fn bad_input_is_explained() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.csv");
+    let mut s = String::from("time_s,a [m/s^2]\n");
+    for i in 0..2000 {
+        let t = if i >= 1000 { i as f64 / 100.0 + 1.0 } else { i as f64 / 100.0 };
+        let v = if i == 500 { "NaN".to_string() } else { format!("{}", (i as f64 * 0.1).sin()) };
+        let _ = writeln!(s, "{t},{v}");
+    }
+    std::fs::write(&path, s).unwrap();
+    let err = |args: &[&str]| {
+        let out = bellows().args(args).output().unwrap();
+        assert!(!out.status.success(), "{args:?} should fail");
+        String::from_utf8(out.stderr).unwrap()
+    };
+    let p = path.to_str().unwrap();
+    let e = err(&["psd", p, "--signal", "a"]);
+    assert!(e.contains("bad.csv") && e.contains("gap of 1.01") && e.contains("--start/--end"), "{e}");
+    let e = err(&["psd", p, "--signal", "a", "--end", "9"]);
+    assert!(e.contains("value at 5.0000 s is NaN"), "{e}");
+    let e = err(&["psd", p, "--signal", "b"]);
+    assert!(e.contains("no column `b`") && e.contains("a [m/s^2]"), "{e}");
+    let e = err(&["psd", p, "--signal", "a", "--start", "6", "--end", "9.9"]);
+    assert!(e.contains("shorter than the 20.000 s it needs") && e.contains("coarser resolution"), "{e}");
+    let e = err(&["leq", p]);
+    assert!(e.contains("--x, --y, --z"), "{e}");
+}

@@ -1,0 +1,690 @@
+//! The analysis commands behind `bellows psd`, `natfreq`, `leq` and `fit airspring`:
+//! read signals from a recording or a table, check them (uniform sampling, no gaps, no
+//! NaN), run the identification numerics, and draw plots when asked.
+//!
+//! Each function takes a plain config struct and returns a serialisable report; the
+//! binary only parses arguments and prints.
+
+use std::path::{Path, PathBuf};
+
+use identify::natfreq::{self, Decay, DecayOptions, SpectralMode};
+use identify::spectral::{self, Peak, Welch};
+use identify::weighting::{Filter, Weighting};
+use identify::{airspring_fit as fit, comfort};
+use serde::Serialize;
+
+use crate::plot::{self, Chart, Line, Scale};
+use crate::{Result, ValidateError};
+
+/// Which part of a signal to analyse.
+#[derive(Debug, Clone, Default)]
+pub struct Window {
+    /// Seconds since the recording's (or table's) start.
+    pub start_s: Option<f64>,
+    pub end_s: Option<f64>,
+    /// Sample rate to assume instead of the one the time stamps give.
+    pub rate_hz: Option<f64>,
+}
+
+/// A uniformly sampled, checked signal.
+#[derive(Debug, Clone, Serialize)]
+pub struct Signal {
+    pub file: PathBuf,
+    pub name: String,
+    pub unit: String,
+    pub rate_hz: f64,
+    pub start_s: f64,
+    pub samples: usize,
+    #[serde(skip)]
+    pub values: Vec<f64>,
+}
+
+impl Signal {
+    pub fn duration_s(&self) -> f64 {
+        self.samples as f64 / self.rate_hz
+    }
+}
+
+/// Read `name` from `file` and check it: times increase, the spacing is uniform
+/// within 50 % (CAN receive times jitter; a gap is more), no NaN or infinite value.
+pub fn load(file: &Path, name: &str, w: &Window) -> Result<Signal> {
+    let s = export::input::read_series(file, name)
+        .map_err(|e| ValidateError::Input { path: file.to_path_buf(), message: e.to_string() })?;
+    let data = |message: String| ValidateError::Data { path: file.to_path_buf(), signal: s.name.clone(), message };
+    if let (Some(a), Some(b)) = (w.start_s, w.end_s)
+        && a >= b
+    {
+        return Err(data(format!("--start {a} is not before --end {b}")));
+    }
+    let keep: Vec<usize> = (0..s.time_s.len())
+        .filter(|&k| w.start_s.is_none_or(|a| s.time_s[k] >= a) && w.end_s.is_none_or(|b| s.time_s[k] <= b))
+        .collect();
+    if keep.len() < 2 {
+        return Err(data(format!(
+            "{} sample(s) in the window{}; the signal spans {:.3} to {:.3} s",
+            keep.len(),
+            match (w.start_s, w.end_s) {
+                (None, None) => String::new(),
+                (a, b) => format!(" {:?} to {:?} s", a, b),
+            },
+            s.time_s.first().copied().unwrap_or(0.0),
+            s.time_s.last().copied().unwrap_or(0.0)
+        )));
+    }
+    let t: Vec<f64> = keep.iter().map(|&k| s.time_s[k]).collect();
+    let values: Vec<f64> = keep.iter().map(|&k| s.values[k]).collect();
+    if let Some(i) = t.iter().position(|v| !v.is_finite()) {
+        return Err(data(format!("time stamp {} is not a number", keep[i] + 1)));
+    }
+    let mut dts: Vec<f64> = t.windows(2).map(|p| p[1] - p[0]).collect();
+    if let Some(i) = dts.iter().position(|d| *d <= 0.0) {
+        return Err(data(format!("time goes backwards or repeats at {:.6} s (sample {})", t[i + 1], keep[i + 1] + 1)));
+    }
+    let mut sorted = dts.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2];
+    if let Some(i) = dts.iter().position(|d| *d > 1.5 * median) {
+        return Err(data(format!(
+            "gap of {:.4} s at {:.4} s (the signal is sampled every {:.6} s); analyse a window without it (--start/--end) \
+             or fill it first",
+            dts[i], t[i], median
+        )));
+    }
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        return Err(data(format!(
+            "value at {:.4} s is {} (a gap or a sensor fault); analyse a window without it (--start/--end)",
+            t[i], values[i]
+        )));
+    }
+    dts.clear();
+    let rate_hz = w.rate_hz.unwrap_or((t.len() - 1) as f64 / (t[t.len() - 1] - t[0]));
+    Ok(Signal {
+        file: file.to_path_buf(),
+        name: s.name,
+        unit: s.unit,
+        rate_hz,
+        start_s: t[0],
+        samples: values.len(),
+        values,
+    })
+}
+
+fn identify_err(sig: &Signal, e: identify::IdentifyError) -> ValidateError {
+    ValidateError::Data { path: sig.file.clone(), signal: sig.name.clone(), message: e.to_string() }
+}
+
+fn plot_path(dir: &Path, name: &str) -> Result<PathBuf> {
+    std::fs::create_dir_all(dir).map_err(|e| ValidateError::Io {
+        path: dir.to_path_buf(),
+        action: "cannot create",
+        message: e.to_string(),
+    })?;
+    Ok(dir.join(name))
+}
+
+/// Make a signal name safe as a file name.
+fn stem(name: &str) -> String {
+    name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '_' || c == '-' { c } else { '_' }).collect()
+}
+
+// ---------------------------------------------------------------------------- psd
+
+#[derive(Debug, Clone)]
+pub struct PsdConfig {
+    pub file: PathBuf,
+    pub signal: String,
+    pub window: Window,
+    pub resolution_hz: f64,
+    /// Where to look for the peak.
+    pub band_hz: (f64, f64),
+    pub plot_dir: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct PsdReport {
+    pub signal: Signal,
+    pub resolution_hz: f64,
+    pub segments: usize,
+    pub segment_len: usize,
+    /// r.m.s. of the mean-removed signal from the spectrum (Parseval).
+    pub rms: f64,
+    pub peak: Option<Peak>,
+    pub freq_hz: Vec<f64>,
+    /// (unit)²/Hz.
+    pub density: Vec<f64>,
+    pub plots: Vec<PathBuf>,
+}
+
+pub fn psd(c: &PsdConfig) -> Result<PsdReport> {
+    let sig = load(&c.file, &c.signal, &c.window)?;
+    let welch = Welch::for_resolution(sig.rate_hz, c.resolution_hz).map_err(|e| identify_err(&sig, e))?;
+    let s = spectral::psd(&sig.values, sig.rate_hz, welch).map_err(|e| identify_err(&sig, e))?;
+    let peak = s.peak(c.band_hz.0, c.band_hz.1);
+    let mut plots = Vec::new();
+    if let Some(dir) = &c.plot_dir {
+        let path = plot_path(dir, &format!("psd_{}.svg", stem(&sig.name)))?;
+        let y_label = format!("PSD [({})²/Hz]", if sig.unit.is_empty() { "1" } else { &sig.unit });
+        let title = format!("PSD of {} (Welch, {:.3} Hz, {} segments)", sig.name, s.resolution_hz, s.segments);
+        plot::draw(
+            &path,
+            &Chart {
+                title: &title,
+                x_label: "frequency [Hz]",
+                y_label: &y_label,
+                lines: vec![Line { label: "", x: &s.freq_hz[1..], y: &s.density[1..] }],
+                scale: Scale::LogLog,
+            },
+        )?;
+        plots.push(path);
+    }
+    Ok(PsdReport {
+        rms: s.total_power().sqrt(),
+        resolution_hz: s.resolution_hz,
+        segments: s.segments,
+        segment_len: welch.segment_len,
+        peak,
+        freq_hz: s.freq_hz,
+        density: s.density,
+        signal: sig,
+        plots,
+    })
+}
+
+// ------------------------------------------------------------------------ natfreq
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NatfreqMethod {
+    Decay,
+    Spectral,
+    Both,
+}
+
+#[derive(Debug, Clone)]
+pub struct NatfreqConfig {
+    pub file: PathBuf,
+    pub signal: String,
+    /// The excitation (axle under the body) for the FRF and SDOF fit.
+    pub input: Option<String>,
+    pub window: Window,
+    pub method: NatfreqMethod,
+    pub lowpass_hz: f64,
+    pub band_hz: (f64, f64),
+    pub resolution_hz: f64,
+    pub plot_dir: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct NatfreqReport {
+    pub signal: Signal,
+    pub decay: Option<Decay>,
+    /// Why the time-history method gave nothing, when it was asked for.
+    pub decay_error: Option<String>,
+    pub spectral: Option<SpectralMode>,
+    pub spectral_error: Option<String>,
+    pub plots: Vec<PathBuf>,
+}
+
+pub fn natfreq(c: &NatfreqConfig) -> Result<NatfreqReport> {
+    let sig = load(&c.file, &c.signal, &c.window)?;
+    let mut report = NatfreqReport {
+        signal: sig.clone(),
+        decay: None,
+        decay_error: None,
+        spectral: None,
+        spectral_error: None,
+        plots: vec![],
+    };
+    if c.method != NatfreqMethod::Spectral {
+        let opts = DecayOptions { lowpass_hz: c.lowpass_hz.min(0.45 * sig.rate_hz), ..DecayOptions::default() };
+        match natfreq::free_decay(&sig.values, sig.rate_hz, opts) {
+            Ok(d) => report.decay = Some(d),
+            Err(e) if c.method == NatfreqMethod::Both => report.decay_error = Some(e.to_string()),
+            Err(e) => return Err(identify_err(&sig, e)),
+        }
+    }
+    if c.method != NatfreqMethod::Decay {
+        let input = match &c.input {
+            Some(name) => {
+                let u = load(&c.file, name, &c.window)?;
+                if u.samples != sig.samples {
+                    return Err(ValidateError::Data {
+                        path: c.file.clone(),
+                        signal: u.name,
+                        message: format!(
+                            "{} samples against {} of {}; both must come from the same sample clock",
+                            u.samples, sig.samples, sig.name
+                        ),
+                    });
+                }
+                Some(u.values)
+            }
+            None => None,
+        };
+        match natfreq::spectral(&sig.values, input.as_deref(), sig.rate_hz, c.band_hz, c.resolution_hz) {
+            Ok(m) => report.spectral = Some(m),
+            Err(e) if c.method == NatfreqMethod::Both => report.spectral_error = Some(e.to_string()),
+            Err(e) => return Err(identify_err(&sig, e)),
+        }
+    }
+    if report.decay.is_none() && report.spectral.is_none() {
+        return Err(ValidateError::Data {
+            path: c.file.clone(),
+            signal: sig.name.clone(),
+            message: format!(
+                "neither method found a mode: time history: {}; spectral: {}",
+                report.decay_error.as_deref().unwrap_or("-"),
+                report.spectral_error.as_deref().unwrap_or("-")
+            ),
+        });
+    }
+    if let (Some(dir), Some(d)) = (&c.plot_dir, &report.decay) {
+        let filtered = natfreq::lowpass_zero_phase(&sig.values, sig.rate_hz, c.lowpass_hz.min(0.45 * sig.rate_hz))
+            .map_err(|e| identify_err(&sig, e))?;
+        let t: Vec<f64> = (0..sig.samples).map(|i| sig.start_s + i as f64 / sig.rate_hz).collect();
+        let (a, b) = ((d.start_s - 1.0).max(0.0), d.end_s + 1.0);
+        let range: Vec<usize> =
+            (0..sig.samples).filter(|&i| t[i] - sig.start_s >= a && t[i] - sig.start_s <= b).collect();
+        let (lo, hi) = (range[0], range[range.len() - 1] + 1);
+        let path = plot_path(dir, &format!("decay_{}.svg", stem(&sig.name)))?;
+        let title = format!(
+            "Free decay of {}: fn {:.3} Hz, ζ {:.3} ({} cycles)",
+            sig.name, d.natural_freq_hz, d.damping_ratio, d.cycles
+        );
+        let y_label = format!("{} [{}]", sig.name, sig.unit);
+        plot::draw(
+            &path,
+            &Chart {
+                title: &title,
+                x_label: "time [s]",
+                y_label: &y_label,
+                lines: vec![
+                    Line { label: "measured", x: &t[lo..hi], y: &sig.values[lo..hi] },
+                    Line { label: "low-passed", x: &t[lo..hi], y: &filtered[lo..hi] },
+                ],
+                scale: Scale::Linear,
+            },
+        )?;
+        report.plots.push(path);
+    }
+    Ok(report)
+}
+
+// ---------------------------------------------------------------------------- leq
+
+/// Posture, which sets the axis weightings and multiplying factors (ISO 2631-1 7.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Posture {
+    /// x, y Wd with k = 1.4; z Wk with k = 1 (as GB/T 4970 combines them).
+    Seated,
+    /// x, y Wd, z Wk, all k = 1.
+    Standing,
+}
+
+#[derive(Debug, Clone)]
+pub struct LeqConfig {
+    pub file: PathBuf,
+    /// Signals for x, y and z; any may be absent.
+    pub axes: [Option<String>; 3],
+    pub posture: Posture,
+    pub window: Window,
+    pub plot_dir: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct AxisValues {
+    pub axis: &'static str,
+    pub signal: Signal,
+    pub weighting: &'static str,
+    pub k: f64,
+    /// Weighted r.m.s., m/s².
+    pub aw_m_s2: f64,
+    pub leq_db: f64,
+    pub vdv_m_s175: f64,
+    pub mtvv_m_s2: f64,
+    pub crest_factor: f64,
+    pub unweighted_rms_m_s2: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct LeqReport {
+    pub posture: Posture,
+    pub axes: Vec<AxisValues>,
+    /// √Σ (k·aw)², m/s².
+    pub total_aw_m_s2: f64,
+    pub total_leq_db: f64,
+    pub comfort: Vec<&'static str>,
+    pub warnings: Vec<String>,
+    pub plots: Vec<PathBuf>,
+}
+
+pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
+    if c.axes.iter().all(Option::is_none) {
+        return Err(ValidateError::Usage("give at least one of --x, --y, --z".into()));
+    }
+    let names = ["x", "y", "z"];
+    let (weights, ks) = match c.posture {
+        Posture::Seated => ([Weighting::Wd, Weighting::Wd, Weighting::Wk], [1.4, 1.4, 1.0]),
+        Posture::Standing => ([Weighting::Wd, Weighting::Wd, Weighting::Wk], [1.0, 1.0, 1.0]),
+    };
+    let mut axes = Vec::new();
+    let mut warnings = Vec::new();
+    let mut weighted_series = Vec::new();
+    for i in 0..3 {
+        let Some(name) = &c.axes[i] else { continue };
+        let sig = load(&c.file, name, &c.window)?;
+        if !sig.unit.is_empty() && !matches!(sig.unit.as_str(), "m/s^2" | "m/s²" | "m/s2" | "m s-2") {
+            warnings.push(format!("{} is in `{}`, not m/s²: the values assume m/s²", sig.name, sig.unit));
+        }
+        let mut filt = Filter::new(weights[i], sig.rate_hz).ok_or_else(|| ValidateError::Data {
+            path: c.file.clone(),
+            signal: sig.name.clone(),
+            message: format!(
+                "sample rate {:.1} Hz is too low for the {:?} weighting (it needs more than 200 Hz)",
+                sig.rate_hz, weights[i]
+            ),
+        })?;
+        let mean = sig.values.iter().sum::<f64>() / sig.samples as f64;
+        let centred: Vec<f64> = sig.values.iter().map(|v| v - mean).collect();
+        let aw_series = filt.apply(&centred);
+        let e = |e| identify_err(&sig, e);
+        let aw = comfort::aw(&aw_series).map_err(e)?;
+        let crest = comfort::crest_factor(&aw_series).map_err(e)?;
+        let vdv = comfort::vdv(&aw_series, sig.rate_hz).map_err(e)?;
+        let mtvv = comfort::mtvv(&aw_series, sig.rate_hz).map_err(e)?;
+        if crest > 9.0 {
+            warnings.push(format!(
+                "{}: crest factor {crest:.1} > 9: the r.m.s. method underrates shocks; use VDV",
+                sig.name
+            ));
+        }
+        if mtvv / aw > 1.5 {
+            warnings.push(format!(
+                "{}: MTVV/aw = {:.2} > 1.5: report MTVV as well (ISO 2631-1 6.3.3)",
+                sig.name,
+                mtvv / aw
+            ));
+        }
+        let t = sig.duration_s();
+        if vdv / (aw * t.powf(0.25)) > 1.75 {
+            warnings.push(format!("{}: VDV/(aw·T^¼) > 1.75: report VDV as well (ISO 2631-1 6.3.3)", sig.name));
+        }
+        if t < 60.0 {
+            warnings.push(format!("{}: only {t:.0} s of data; GB/T 4970 asks for about three minutes", sig.name));
+        }
+        axes.push(AxisValues {
+            axis: names[i],
+            weighting: match weights[i] {
+                Weighting::Wd => "Wd",
+                _ => "Wk",
+            },
+            k: ks[i],
+            aw_m_s2: aw,
+            leq_db: comfort::leq_db(aw),
+            vdv_m_s175: vdv,
+            mtvv_m_s2: mtvv,
+            crest_factor: crest,
+            unweighted_rms_m_s2: comfort::aw(&centred).map_err(e)?,
+            signal: sig,
+        });
+        weighted_series.push(aw_series);
+    }
+    let total = axes.iter().map(|a| (a.k * a.aw_m_s2).powi(2)).sum::<f64>().sqrt();
+    let mut plots = Vec::new();
+    if let Some(dir) = &c.plot_dir {
+        let mut rms_lines = Vec::new();
+        for (a, w) in axes.iter().zip(&weighted_series) {
+            if let Ok(r) = comfort::running_rms(w, a.signal.rate_hz, 1.0) {
+                let t: Vec<f64> =
+                    (0..r.len()).map(|i| a.signal.start_s + (i as f64 + a.signal.rate_hz) / a.signal.rate_hz).collect();
+                rms_lines.push((format!("{} ({}, {})", a.axis, a.signal.name, a.weighting), t, r));
+            }
+        }
+        if !rms_lines.is_empty() {
+            let path = plot_path(dir, "running_rms.svg")?;
+            plot::draw(
+                &path,
+                &Chart {
+                    title: "Weighted acceleration, 1 s running r.m.s. (ISO 2631-1)",
+                    x_label: "time [s]",
+                    y_label: "aw(t) [m/s²]",
+                    lines: rms_lines.iter().map(|(l, t, r)| Line { label: l, x: t, y: r }).collect(),
+                    scale: Scale::Linear,
+                },
+            )?;
+            plots.push(path);
+        }
+    }
+    Ok(LeqReport {
+        posture: c.posture,
+        axes,
+        total_aw_m_s2: total,
+        total_leq_db: comfort::leq_db(total),
+        comfort: comfort::comfort(total),
+        warnings,
+        plots,
+    })
+}
+
+// ---------------------------------------------------------------------- airspring
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SpringModel {
+    Physical,
+    Poly,
+}
+
+/// Where a rig test's height comes from.
+#[derive(Debug, Clone)]
+pub enum HeightSource {
+    /// A height signal, m.
+    Height(String),
+    /// An actuator displacement (compression positive, m) from an initial height.
+    Displacement { signal: String, initial_height_m: f64 },
+}
+
+#[derive(Debug, Clone)]
+pub struct AirspringConfig {
+    pub files: Vec<PathBuf>,
+    pub model: SpringModel,
+    pub height: HeightSource,
+    pub load: String,
+    pub pressure: String,
+    pub window: Window,
+    pub degree: usize,
+    pub plot_dir: Option<PathBuf>,
+    /// Heights and pressures of the load-capacity table.
+    pub table_heights_m: Vec<f64>,
+    pub table_pressures_pa: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct AirspringReport {
+    pub tests: Vec<String>,
+    pub empirical: Vec<fit::EmpiricalFit>,
+    pub physical: Option<fit::PhysicalFit>,
+    pub characteristics: Option<fit::Characteristics>,
+    pub plots: Vec<PathBuf>,
+}
+
+fn rig_test(file: &Path, c: &AirspringConfig) -> Result<fit::RigTest> {
+    let (height_name, h0) = match &c.height {
+        HeightSource::Height(s) => (s.as_str(), None),
+        HeightSource::Displacement { signal, initial_height_m } => (signal.as_str(), Some(*initial_height_m)),
+    };
+    let h = load(file, height_name, &c.window)?;
+    let f = load(file, &c.load, &c.window)?;
+    let p = load(file, &c.pressure, &c.window)?;
+    let n = h.samples.min(f.samples).min(p.samples);
+    if [h.samples, f.samples, p.samples].iter().any(|&k| k > n + 2) {
+        return Err(ValidateError::Data {
+            path: file.to_path_buf(),
+            signal: c.load.clone(),
+            message: format!(
+                "height, load and pressure have {}, {} and {} samples; they must share one sample clock",
+                h.samples, f.samples, p.samples
+            ),
+        });
+    }
+    let height_m: Vec<f64> = match h0 {
+        None => h.values[..n].to_vec(),
+        Some(h0) => h.values[..n].iter().map(|d| h0 - d).collect(),
+    };
+    Ok(fit::RigTest {
+        name: file.file_stem().map_or_else(|| file.display().to_string(), |s| s.to_string_lossy().into_owned()),
+        rate_hz: h.rate_hz,
+        height_m,
+        load_n: f.values[..n].to_vec(),
+        pressure_pa: p.values[..n].to_vec(),
+    })
+}
+
+pub fn airspring(c: &AirspringConfig) -> Result<AirspringReport> {
+    if c.files.is_empty() {
+        return Err(ValidateError::Usage("give at least one rig test file".into()));
+    }
+    let tests: Vec<fit::RigTest> = c.files.iter().map(|f| rig_test(f, c)).collect::<Result<_>>()?;
+    let by_test = |t: &fit::RigTest, e: identify::IdentifyError| ValidateError::Data {
+        path: PathBuf::from(&t.name),
+        signal: c.load.clone(),
+        message: e.to_string(),
+    };
+    let empirical =
+        tests.iter().map(|t| fit::empirical_fit(t, c.degree).map_err(|e| by_test(t, e))).collect::<Result<Vec<_>>>()?;
+    let physical = match c.model {
+        SpringModel::Poly => None,
+        SpringModel::Physical => Some(fit::fit_physical(&tests, fit::FitOptions::default()).map_err(|e| {
+            ValidateError::Data { path: c.files[0].clone(), signal: "campaign".into(), message: e.to_string() }
+        })?),
+    };
+    let characteristics =
+        physical.as_ref().map(|p| fit::characteristics(&p.spring, &c.table_heights_m, &c.table_pressures_pa));
+    let mut plots = Vec::new();
+    if let Some(dir) = &c.plot_dir {
+        let disp: Vec<Vec<f64>> = tests.iter().map(|t| t.height_m.iter().map(|h| h * 1e3).collect()).collect();
+        let kn: Vec<Vec<f64>> = tests.iter().map(|t| t.load_n.iter().map(|f| f / 1e3).collect()).collect();
+        let mpa: Vec<Vec<f64>> = tests.iter().map(|t| t.pressure_pa.iter().map(|p| p / 1e6).collect()).collect();
+        for (name, title, y_label, ys) in [
+            ("load_vs_height.svg", "Load against height, per test", "load [kN]", &kn),
+            ("pressure_vs_height.svg", "Pressure against height, per test", "gauge pressure [MPa]", &mpa),
+        ] {
+            let path = plot_path(dir, name)?;
+            plot::draw(
+                &path,
+                &Chart {
+                    title,
+                    x_label: "height [mm]",
+                    y_label,
+                    lines: tests
+                        .iter()
+                        .enumerate()
+                        .map(|(i, t)| Line { label: &t.name, x: &disp[i], y: &ys[i] })
+                        .collect(),
+                    scale: Scale::Linear,
+                },
+            )?;
+            plots.push(path);
+        }
+        if let Some(ch) = &characteristics {
+            let h_mm: Vec<f64> = ch.heights_m.iter().map(|h| h * 1e3).collect();
+            let cols: Vec<(String, Vec<f64>)> = (0..ch.pressures_pa.len())
+                .map(|j| {
+                    (format!("{:.2} MPa", ch.pressures_pa[j] / 1e6), ch.natural_freq_hz.iter().map(|r| r[j]).collect())
+                })
+                .collect();
+            let path = plot_path(dir, "natural_frequency.svg")?;
+            plot::draw(
+                &path,
+                &Chart {
+                    title: "Natural frequency of the carried mass (fitted model)",
+                    x_label: "height [mm]",
+                    y_label: "natural frequency [Hz]",
+                    lines: cols.iter().map(|(l, y)| Line { label: l, x: &h_mm, y }).collect(),
+                    scale: Scale::Linear,
+                },
+            )?;
+            plots.push(path);
+        }
+    }
+    Ok(AirspringReport {
+        tests: tests.iter().map(|t| t.name.clone()).collect(),
+        empirical,
+        physical,
+        characteristics,
+        plots,
+    })
+}
+
+/// Fit the effective area to a load table alone (CSV or Parquet with height, pressure
+/// and load columns in m, Pa and N, or as their ` [unit]` headers say: mm, MPa, kPa,
+/// bar, kN, kg are converted).
+#[derive(Debug, Clone, Serialize)]
+pub struct TableReport {
+    pub file: PathBuf,
+    pub rows: Vec<fit::LoadPoint>,
+    pub fit: fit::TableFit,
+    pub heights_m: Vec<f64>,
+    pub pressures_pa: Vec<f64>,
+    /// Load capacity from the fit, kg, `[height][pressure]`.
+    pub capacity_kg: Vec<Vec<f64>>,
+}
+
+pub fn airspring_table(file: &Path, degree: usize) -> Result<TableReport> {
+    let df = export::input::read_frame(file)
+        .map_err(|e| ValidateError::Input { path: file.to_path_buf(), message: e.to_string() })?;
+    let headers: Vec<String> = df.get_column_names().iter().map(|c| c.to_string()).collect();
+    let find = |want: &str| -> Result<(String, f64)> {
+        let h =
+            headers.iter().find(|h| h.to_ascii_lowercase().starts_with(want)).ok_or_else(|| ValidateError::Data {
+                path: file.to_path_buf(),
+                signal: want.into(),
+                message: format!("no `{want}` column; it has: {}", headers.join(", ")),
+            })?;
+        let unit = h.rsplit_once('[').map(|(_, u)| u.trim_end_matches(']').trim().to_string()).unwrap_or_default();
+        let scale = match (want, unit.as_str()) {
+            ("height", "m" | "") | ("pressure", "Pa" | "") | ("load", "N" | "") => 1.0,
+            ("height", "mm") => 1e-3,
+            ("pressure", "MPa") => 1e6,
+            ("pressure", "kPa") => 1e3,
+            ("pressure", "bar") => 1e5,
+            ("load", "kN") => 1e3,
+            ("load", "kg") => identify::model::G_M_S2,
+            _ => {
+                return Err(ValidateError::Data {
+                    path: file.to_path_buf(),
+                    signal: h.clone(),
+                    message: format!("unit `{unit}` is not one Bellows converts for {want}"),
+                });
+            }
+        };
+        Ok((h.clone(), scale))
+    };
+    let col = |(h, scale): (String, f64)| -> Result<Vec<f64>> {
+        let s = export::input::read_series_from_frame(&df, &h)
+            .map_err(|e| ValidateError::Input { path: file.to_path_buf(), message: e.to_string() })?;
+        Ok(s.into_iter().map(|v| v * scale).collect())
+    };
+    let (h, p, l) = (col(find("height")?)?, col(find("pressure")?)?, col(find("load")?)?);
+    let rows: Vec<fit::LoadPoint> =
+        (0..h.len()).map(|i| fit::LoadPoint { height_m: h[i], pressure_pa: p[i], load_n: l[i] }).collect();
+    let f = fit::fit_table(&rows, degree).map_err(|e| ValidateError::Data {
+        path: file.to_path_buf(),
+        signal: "table".into(),
+        message: e.to_string(),
+    })?;
+    let mut heights: Vec<f64> = h.clone();
+    heights.sort_by(|a, b| b.total_cmp(a));
+    heights.dedup();
+    let mut pressures: Vec<f64> = p.clone();
+    pressures.sort_by(f64::total_cmp);
+    pressures.dedup();
+    let capacity = fit::load_capacity_kg(|x| f.area.eval(x), &heights, &pressures);
+    Ok(TableReport {
+        file: file.to_path_buf(),
+        rows,
+        fit: f,
+        heights_m: heights,
+        pressures_pa: pressures,
+        capacity_kg: capacity,
+    })
+}

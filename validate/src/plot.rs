@@ -1,0 +1,202 @@
+//! Line charts as SVG files, for `--plot DIR` and the reports.
+//!
+//! Only the SVG backend is used: text stays text, the browser draws it with its own
+//! fonts, so nothing here needs a font file or fontconfig.
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use crate::{Result, ValidateError};
+
+/// One line of a chart.
+#[derive(Debug, Clone, Copy)]
+pub struct Line<'a> {
+    pub label: &'a str,
+    pub x: &'a [f64],
+    pub y: &'a [f64],
+}
+
+/// Axes of a chart.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Scale {
+    #[default]
+    Linear,
+    /// Logarithmic y (spectra); non-positive values are left out.
+    LogY,
+    /// Logarithmic x and y.
+    LogLog,
+}
+
+/// A chart to draw.
+#[derive(Debug, Clone)]
+pub struct Chart<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    pub lines: Vec<Line<'a>>,
+    pub scale: Scale,
+}
+
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+/// At most this many points per line are drawn (evenly decimated, keeping each
+/// stretch's extremes), so an hour at 1280 Hz stays a small file.
+const MAX_POINTS: usize = 4000;
+
+fn decimate(x: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
+    let n = x.len().min(y.len());
+    if n <= MAX_POINTS {
+        return (0..n).map(|i| (x[i], y[i])).collect();
+    }
+    let per = n.div_ceil(MAX_POINTS / 2);
+    let mut out = Vec::with_capacity(MAX_POINTS + 2);
+    for c in (0..n).step_by(per) {
+        let end = (c + per).min(n);
+        let (mut lo, mut hi) = (c, c);
+        for i in c..end {
+            if y[i] < y[lo] {
+                lo = i;
+            }
+            if y[i] > y[hi] {
+                hi = i;
+            }
+        }
+        let (a, b) = if lo < hi { (lo, hi) } else { (hi, lo) };
+        out.push((x[a], y[a]));
+        if b != a {
+            out.push((x[b], y[b]));
+        }
+    }
+    out
+}
+
+/// Draw `chart` into `path` (SVG, 900 × 500).
+pub fn draw(path: &Path, chart: &Chart) -> Result<()> {
+    let err = |message: String| ValidateError::Plot { path: path.to_path_buf(), message };
+    let keep = |x: f64, y: f64| {
+        x.is_finite()
+            && y.is_finite()
+            && match chart.scale {
+                Scale::Linear => true,
+                Scale::LogY => y > 0.0,
+                Scale::LogLog => x > 0.0 && y > 0.0,
+            }
+    };
+    let lines: Vec<(&str, Vec<(f64, f64)>)> = chart
+        .lines
+        .iter()
+        .map(|l| (l.label, decimate(l.x, l.y).into_iter().filter(|&(x, y)| keep(x, y)).collect()))
+        .collect();
+    let all: Vec<(f64, f64)> = lines.iter().flat_map(|(_, p)| p.iter().copied()).collect();
+    if all.is_empty() {
+        return Err(err("no finite points to plot".into()));
+    }
+    let (mut x0, mut x1, mut y0, mut y1) = all
+        .iter()
+        .fold((f64::MAX, f64::MIN, f64::MAX, f64::MIN), |a, &(x, y)| (a.0.min(x), a.1.max(x), a.2.min(y), a.3.max(y)));
+    if x1 <= x0 {
+        x1 = x0 + 1.0;
+    }
+    if y1 <= y0 {
+        let d = if y0 == 0.0 { 1.0 } else { y0.abs() * 0.1 };
+        (y0, y1) = (y0 - d, y1 + d);
+    } else if chart.scale == Scale::Linear {
+        let pad = 0.05 * (y1 - y0);
+        (y0, y1) = (y0 - pad, y1 + pad);
+    }
+    if chart.scale == Scale::LogLog && x0 <= 0.0 {
+        x0 = x1 * 1e-3;
+    }
+    let root = SVGBackend::new(path, (900, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let mut builder = ChartBuilder::on(&root);
+    builder.caption(chart.title, ("sans-serif", 20)).margin(12).x_label_area_size(40).y_label_area_size(70);
+    macro_rules! body {
+        ($ctx:expr) => {{
+            let mut ctx = $ctx.map_err(|e| err(e.to_string()))?;
+            ctx.configure_mesh()
+                .x_desc(chart.x_label)
+                .y_desc(chart.y_label)
+                .light_line_style(RGBColor(235, 235, 235))
+                .draw()
+                .map_err(|e| err(e.to_string()))?;
+            for (i, (label, points)) in lines.iter().enumerate() {
+                let color = PALETTE[i % PALETTE.len()];
+                ctx.draw_series(LineSeries::new(points.iter().copied(), color.stroke_width(1)))
+                    .map_err(|e| err(e.to_string()))?
+                    .label(*label)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+            }
+            if lines.len() > 1 || !lines[0].0.is_empty() {
+                ctx.configure_series_labels()
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .draw()
+                    .map_err(|e| err(e.to_string()))?;
+            }
+        }};
+    }
+    match chart.scale {
+        Scale::Linear => body!(builder.build_cartesian_2d(x0..x1, y0..y1)),
+        Scale::LogY => body!(builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale())),
+        Scale::LogLog => body!(builder.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())),
+    }
+    root.present().map_err(|e| err(e.to_string()))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The file is SVG with the title, the axis labels and one path per line; a
+    /// million-point line is decimated but keeps its extremes.
+    #[test]
+    fn draws_an_svg_with_labels_and_lines() {
+        let dir = tempfile::tempdir().unwrap();
+        let x: Vec<f64> = (0..1_000_000).map(|i| i as f64 * 1e-3).collect();
+        let y: Vec<f64> =
+            x.iter().map(|t| (t * 3.0).sin() + if (*t - 500.0).abs() < 1e-9 { 7.0 } else { 0.0 }).collect();
+        let y2: Vec<f64> = y.iter().map(|v| v * 0.5).collect();
+        let path = dir.path().join("c.svg");
+        draw(
+            &path,
+            &Chart {
+                title: "Body acceleration",
+                x_label: "time [s]",
+                y_label: "a [m/s²]",
+                lines: vec![Line { label: "measured", x: &x, y: &y }, Line { label: "simulated", x: &x, y: &y2 }],
+                scale: Scale::Linear,
+            },
+        )
+        .unwrap();
+        let svg = std::fs::read_to_string(&path).unwrap();
+        assert!(svg.starts_with("<svg"), "{}", &svg[..100]);
+        for text in ["Body acceleration", "time [s]", "measured", "simulated"] {
+            assert!(svg.contains(text), "missing {text}");
+        }
+        assert!(svg.len() < 2_000_000, "{} bytes", svg.len());
+        let d = decimate(&x, &y);
+        assert!(d.len() <= MAX_POINTS + 2);
+        assert!(d.iter().any(|p| p.1 > 5.0), "the spike survives decimation");
+        let e = draw(
+            &dir.path().join("e.svg"),
+            &Chart {
+                title: "",
+                x_label: "",
+                y_label: "",
+                lines: vec![Line { label: "", x: &[1.0], y: &[-1.0] }],
+                scale: Scale::LogY,
+            },
+        );
+        assert!(e.unwrap_err().to_string().contains("no finite points"));
+    }
+}
