@@ -268,6 +268,50 @@ impl SignalDef {
         self.raw_number(raw) * self.factor + self.offset
     }
 
+    /// The raw bits for a physical value, as a sensor's encoder makes them: rounded to
+    /// the nearest step of `factor`, saturated at the limits of the raw field (a real
+    /// transmitter clips, it does not wrap), two's complement for signed fields.
+    pub fn encode_raw(&self, physical: f64) -> u64 {
+        let size = self.size.min(64);
+        let mask = if size == 64 { u64::MAX } else { (1u64 << size) - 1 };
+        match self.kind {
+            RawKind::Float32 => (physical as f32).to_bits() as u64,
+            RawKind::Float64 => physical.to_bits(),
+            RawKind::Unsigned => {
+                let v = ((physical - self.offset) / self.factor).round();
+                let v = if v.is_nan() { 0.0 } else { v.clamp(0.0, mask as f64) };
+                v as u64 & mask
+            }
+            RawKind::Signed => {
+                let half = if size == 64 { i64::MAX as f64 } else { (1u64 << (size - 1)) as f64 };
+                let v = ((physical - self.offset) / self.factor).round();
+                let v = if v.is_nan() { 0.0 } else { v.clamp(-half, half - 1.0) };
+                (v as i64 as u64) & mask
+            }
+        }
+    }
+
+    /// Write raw bits into the payload, in the signal's byte order; bits outside the
+    /// payload are left out.
+    pub fn put(&self, data: &mut [u8], raw: u64) {
+        let size = self.size as usize;
+        for j in 0..size {
+            // j counts from the value's least significant bit.
+            let bit = (raw >> j) & 1;
+            let (byte, shift) = if self.little_endian {
+                let pos = self.start_bit as usize + j;
+                (pos / 8, pos % 8)
+            } else {
+                let msb = (self.start_bit as usize / 8) * 8 + (7 - self.start_bit as usize % 8);
+                let pos = msb + size - 1 - j;
+                (pos / 8, 7 - pos % 8)
+            };
+            if let Some(b) = data.get_mut(byte) {
+                *b = (*b & !(1 << shift)) | ((bit as u8) << shift);
+            }
+        }
+    }
+
     /// The value-table label of a raw value.
     pub fn label(&self, raw: u64) -> Option<&str> {
         let key = self.raw_number(raw) as i64;
@@ -276,6 +320,23 @@ impl SignalDef {
 }
 
 impl MessageDef {
+    /// A payload of `size` bytes with the named signals set to physical values (others
+    /// zero). Unknown names are an error naming the message's signals.
+    pub fn encode(&self, values: &[(&str, f64)]) -> Result<Vec<u8>, String> {
+        let mut data = vec![0u8; self.size as usize];
+        for (name, v) in values {
+            let s = self.signals.iter().find(|s| s.name == *name).ok_or_else(|| {
+                format!(
+                    "message {} has no signal `{name}`; it has: {}",
+                    self.name,
+                    self.signals.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", ")
+                )
+            })?;
+            s.put(&mut data, s.encode_raw(*v));
+        }
+        Ok(data)
+    }
+
     /// Decode every signal: `out[i]` is the physical value of `signals[i]`, or `None`
     /// when this frame does not carry it.
     pub fn decode(&self, data: &[u8], out: &mut Vec<Option<f64>>) {
@@ -326,6 +387,34 @@ CM_ SG_ 256 load_n "Load cell, tension positive";
 VAL_ 257 state 0 "idle" 1 "running" 2 "hold" 3 "fault" ;
 SIG_VALTYPE_ 300 f32 : 1;
 "#;
+
+    /// Encoding is decoding's inverse to within half a step, for Intel and Motorola,
+    /// signed and unsigned, and saturates instead of wrapping; a hand-computed payload
+    /// pins the bit layout.
+    #[test]
+    fn encode_round_trips_and_saturates() {
+        let db = db();
+        let m = db.message("Motion").unwrap();
+        let data = m.encode(&[("displacement_m", -0.012345), ("load_n", 15234.56), ("counter", 513.0)]).unwrap();
+        // -12345 in 24-bit two's complement = 0xFFCFC7, little endian; 1523456 = 0x173F00.
+        assert_eq!(data, vec![0xC7, 0xCF, 0xFF, 0x00, 0x3F, 0x17, 0x01, 0x02]);
+        let mut out = Vec::new();
+        m.decode(&data, &mut out);
+        assert!((out[0].unwrap() + 0.012345).abs() < 0.5e-6);
+        assert!((out[1].unwrap() - 15234.56).abs() < 0.005);
+        let b = db.message("BigEndian").unwrap();
+        let data = b.encode(&[("pressure_pa", 812_345.0), ("temp_c", -23.4), ("state", 3.0)]).unwrap();
+        b.decode(&data, &mut out);
+        assert_eq!(out[0], Some(812_345.0));
+        assert!((out[1].unwrap() + 23.4).abs() < 0.05 + 1e-9, "{:?}", out[1]);
+        assert_eq!(out[2], Some(3.0));
+        // Saturation: 4-bit unsigned state 20 → 15; 12-bit signed far below → minimum.
+        let data = b.encode(&[("state", 20.0), ("temp_c", -1e9)]).unwrap();
+        b.decode(&data, &mut out);
+        assert_eq!(out[2], Some(15.0));
+        assert!((out[1].unwrap() - (-2048.0 * 0.1 - 10.0)).abs() < 1e-9);
+        assert!(m.encode(&[("nope", 1.0)]).unwrap_err().contains("displacement_m"));
+    }
 
     fn db() -> Database {
         Database::parse(Path::new("test.dbc"), DBC).unwrap()

@@ -4,4 +4,6 @@
 //! its stream and a sequence number, so a recording of it can be checked frame for
 //! frame: nothing lost, nothing duplicated, nothing reordered within a stream.
 
+pub mod deliver;
+pub mod sim;
 pub mod traffic;

@@ -694,6 +694,25 @@ pub fn fit_physical(tests: &[RigTest], opts: FitOptions) -> Result<PhysicalFit> 
             }
         }
     }
+    // The viscous term is told apart from friction only by speed: both flip with the
+    // direction of motion. Sweeps all at one speed leave it to the reversals alone.
+    let speeds: Vec<f64> = reduced
+        .iter()
+        .map(|t| {
+            let mut v: Vec<f64> = t.velocity.iter().map(|v| v.abs()).collect();
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        })
+        .collect();
+    let (vmin, vmax) = speeds.iter().fold((f64::MAX, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
+    if vmax < 2.0 * vmin {
+        warnings.push(format!(
+            "every test ran at about the same speed ({:.1} to {:.1} mm/s): the viscous term is hardly separable \
+             from friction and its value is not to be trusted; add sweeps at a second speed",
+            vmin * 1e3,
+            vmax * 1e3
+        ));
+    }
     // Per-test agreement.
     let o = problem.offsets();
     let per: Vec<(f64, f64, f64, usize)> = (0..tests.len())

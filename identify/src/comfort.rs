@@ -139,6 +139,6 @@ mod tests {
         let e = vdv(&[0.0, f64::NAN], 100.0).unwrap_err().to_string();
         assert!(e.contains("sample 1") && e.contains("NaN"), "{e}");
         assert!(vdv(&[0.0], -5.0).unwrap_err().to_string().contains("-5"));
-        assert!(mtvv(&[0.0; 10], 100.0).unwrap_err().to_string().contains("shorter than the 1 s"));
+        assert!(mtvv(&[0.0; 10], 100.0).unwrap_err().to_string().contains("shorter than the 1.000 s"));
     }
 }

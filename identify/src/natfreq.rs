@@ -32,7 +32,7 @@ pub struct DecayOptions {
 
 impl Default for DecayOptions {
     fn default() -> DecayOptions {
-        DecayOptions { lowpass_hz: 20.0, floor_fraction: 0.05, min_cycles: 2 }
+        DecayOptions { lowpass_hz: 20.0, floor_fraction: 0.05, min_cycles: 1 }
     }
 }
 
@@ -126,7 +126,12 @@ pub fn free_decay(x: &[f64], rate_hz: f64, opts: DecayOptions) -> Result<Decay> 
     };
     let mut used = vec![swings[start]];
     let mut end = start + 1;
-    while end < swings.len() && swings[end] >= opts.floor_fraction * first_swing && swings[end] < used[used.len() - 1] {
+    // Swings must keep falling (by the decay, or at least not grow by more than 10 %
+    // when two close modes beat), and stay above the noise floor.
+    while end < swings.len()
+        && swings[end] >= opts.floor_fraction * first_swing
+        && swings[end] < 1.1 * used[used.len() - 1]
+    {
         used.push(swings[end]);
         end += 1;
     }
@@ -179,6 +184,12 @@ pub fn free_decay(x: &[f64], rate_hz: f64, opts: DecayOptions) -> Result<Decay> 
         warnings.push(format!(
             "cycle frequencies spread by {:.1} % (nonlinear spring, a second mode, or noise)",
             100.0 * fstd / damped
+        ));
+    }
+    if cycles < 2 {
+        warnings.push(format!(
+            "only {cycles} whole cycle above the noise floor: the frequency rests on one period; a lighter-damped \
+             test or the spectral method gives more"
         ));
     }
     if zeta > 0.3 {

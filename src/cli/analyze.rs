@@ -409,6 +409,9 @@ pub fn fit(c: FitCommand) -> Result<ExitCode> {
                 let _ = writeln!(s, "  warning: {w}");
             }
         }
+        for w in &r.warnings {
+            let _ = writeln!(s, "warning: {w}");
+        }
         if let Some(c) = &r.characteristics {
             capacity(&mut s, &c.heights_m, &c.pressures_pa, &c.load_kg);
             let _ = writeln!(s, "natural frequency of the carried mass, Hz:");

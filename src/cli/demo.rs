@@ -1,67 +1,43 @@
-//! `bellows demo`: the whole job on built-in data, into one folder.
-//!
-//! Today that job is the recorder's: reference traffic for a rig bus and a vehicle bus
-//! (`datasets::traffic`, sequence-counted, seeded) is written as a candump log, replayed
-//! through the recorder into MCAP, and checked frame for frame. The physical rig and
-//! vehicle simulator, identification and validation join as they land.
+//! `bellows demo`: the whole job on the built-in simulated rig and bus
+//! (`validate::demo`), with progress on stderr and the result paths on stdout.
 
-use std::fs::File;
-use std::io::BufWriter;
-use std::path::Path;
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
-use daq::config::{BusConfig, RecorderConfig};
-use daq::source::candump::CandumpConfig;
-use datasets::traffic::{DEFAULT_START_NS, Plan, Stream};
 
-/// The demo's traffic: an MTS rig bus (displacement, load, pressure at 1 kHz) and a
-/// vehicle bus (five triaxial accelerometers at 1280 Hz), 10 s.
-pub fn plan() -> Plan {
-    let mut streams: Vec<Stream> =
-        (0..3).map(|i| Stream { bus: 0, id: 0x100 + i, extended: false, rate_hz: 1000.0 }).collect();
-    streams.extend((0..5).map(|i| Stream { bus: 1, id: 0x18FF_0000 + i, extended: true, rate_hz: 1280.0 }));
-    Plan {
-        buses: vec!["rig".into(), "vehicle".into()],
-        streams,
-        start_ns: DEFAULT_START_NS,
-        duration_s: 10.0,
-        seed: 2631,
+pub fn run(out: PathBuf, ride_seconds: f64, seed: u64, json: bool) -> Result<ExitCode> {
+    if !(ride_seconds >= 20.0 && ride_seconds <= 3600.0) {
+        bail!("--ride-seconds must be between 20 and 3600 (Leq needs a long enough record)");
     }
-}
-
-pub fn run(out: &Path) -> Result<ExitCode> {
-    let input = out.join("input");
-    std::fs::create_dir_all(&input).with_context(|| format!("cannot create {}", input.display()))?;
-    let log = input.join("demo.log");
-    let plan = plan();
-    let mut w = BufWriter::new(File::create(&log).with_context(|| format!("cannot create {}", log.display()))?);
-    let sent = plan.write_candump(&mut w).with_context(|| format!("cannot write {}", log.display()))?;
-    drop(w);
-    eprintln!("1/3 generated {sent} frames of reference traffic: {}", log.display());
-
-    let mut config = RecorderConfig::default();
-    config.output.dir = out.join("recording");
-    config.output.prefix = "demo".into();
-    config.control.disabled = true;
-    config.metadata.rig = Some("built-in reference traffic".into());
-    config.metadata.test = Some("bellows demo".into());
-    config.buses.push(BusConfig::Candump(CandumpConfig { path: log.clone(), bus: None, realtime: false, dbc: None }));
-    let summary = daq::run(config, daq::Shutdown::new())?;
-    let file = summary.files.first().context("the recorder wrote no file")?;
-    eprintln!("2/3 recorded {} into {}", summary.buses.iter().map(|b| b.written).sum::<u64>(), file.display());
-
-    let info = daq::inspect::info(file)?;
-    let json = out.join("recording-info.json");
-    std::fs::write(&json, serde_json::to_string_pretty(&info)?)
-        .with_context(|| format!("cannot write {}", json.display()))?;
-    let frames: u64 = info.channels.iter().filter(|c| c.topic.starts_with("/can/")).map(|c| c.messages).sum();
-    if !info.complete || frames != sent {
-        bail!("check failed: sent {sent} frames, the file holds {frames} (complete: {})", info.complete);
+    let shutdown = daq::Shutdown::new();
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, shutdown.flag()).context("cannot install signal handler")?;
     }
-    eprintln!("3/3 checked: all {sent} frames are in the file, which is complete ({} bytes)", info.bytes);
-    println!("results in {}", out.display());
-    println!("  {}  (open it in Foxglove, or `bellows info` it)", file.display());
-    println!("  {}", json.display());
+    let start = std::time::Instant::now();
+    let mut step = 0;
+    let mut progress = |what: &str| {
+        step += 1;
+        eprintln!("[{step:>2}/19 {:>5.1} s] {what}", start.elapsed().as_secs_f64());
+    };
+    let cfg = validate::demo::DemoConfig { out, ride_seconds, seed };
+    let r = validate::demo::run(&cfg, &shutdown, &mut progress)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("results in {} ({:.0} s)", r.out.display(), start.elapsed().as_secs_f64());
+    println!("  {}  (open it in a browser)", r.index.display());
+    println!("  {} recordings, {} CAN frames, all checked", r.recordings.len(), r.frames);
+    if let Some(d) = &r.natfreq.decay {
+        println!(
+            "  natural frequency {:.3} Hz from the drop test (model eigenvalue {:.3} Hz)",
+            d.natural_freq_hz, r.body_mode_hz
+        );
+    }
+    if let Some(p) = &r.airspring.physical {
+        let n = p.parameters.iter().find(|e| e.name == "polytropic_n").map_or(f64::NAN, |e| e.value);
+        println!("  air spring: polytropic exponent {n:.3}, load r.m.s. residual {:.1} N", p.load_rms_n);
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -127,6 +127,9 @@ pub enum Command {
         #[arg(long, default_value_t = 1)]
         wait_clients: usize,
     },
+    /// Simulate the rig or the vehicle and emit its CAN traffic (log, MCAP, socketcand, SocketCAN).
+    #[command(subcommand)]
+    Sim(crate::cli::sim::SimCommand),
     /// Power spectral density of a signal (Welch), with its peak.
     Psd(crate::cli::analyze::PsdArgs),
     /// Natural frequency and damping: time-history method on a free decay (Cai & Gu)
@@ -142,6 +145,14 @@ pub enum Command {
         /// Output folder.
         #[arg(long, default_value = "bellows-demo")]
         out: PathBuf,
+        /// Seconds of each random-road run (GB/T 4970 asks for about 180).
+        #[arg(long, default_value_t = 60.0)]
+        ride_seconds: f64,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Print the results as JSON.
+        #[arg(long)]
+        json: bool,
     },
 }
 
@@ -272,7 +283,8 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             daq::inspect::dump_candump(&file, bus.as_deref(), &mut std::io::stdout().lock())?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Demo { out } => crate::cli::demo::run(&out),
+        Command::Demo { out, ride_seconds, seed, json } => crate::cli::demo::run(out, ride_seconds, seed, json),
+        Command::Sim(c) => crate::cli::sim::run(c),
         Command::Psd(a) => crate::cli::analyze::psd(a),
         Command::Natfreq(a) => crate::cli::analyze::natfreq(a),
         Command::Leq(a) => crate::cli::analyze::leq(a),
@@ -452,3 +464,4 @@ fn ctl(a: CtlArgs) -> Result<ExitCode> {
 pub mod analyze;
 pub mod demo;
 pub mod report;
+pub mod sim;

@@ -237,7 +237,16 @@ pub fn natfreq(c: &NatfreqConfig) -> Result<NatfreqReport> {
     if c.method != NatfreqMethod::Spectral {
         let opts = DecayOptions { lowpass_hz: c.lowpass_hz.min(0.45 * sig.rate_hz), ..DecayOptions::default() };
         match natfreq::free_decay(&sig.values, sig.rate_hz, opts) {
-            Ok(d) => report.decay = Some(d),
+            Ok(mut d) => {
+                if d.natural_freq_hz < c.band_hz.0 || d.natural_freq_hz > c.band_hz.1 {
+                    d.warnings.push(format!(
+                        "the decay is at {:.2} Hz, outside the {:.2}-{:.2} Hz band asked for: another mode dominates \
+                         after the low-pass; lower --lowpass-hz (to about twice the band's top)",
+                        d.natural_freq_hz, c.band_hz.0, c.band_hz.1
+                    ));
+                }
+                report.decay = Some(d)
+            }
             Err(e) if c.method == NatfreqMethod::Both => report.decay_error = Some(e.to_string()),
             Err(e) => return Err(identify_err(&sig, e)),
         }
@@ -504,10 +513,13 @@ pub struct AirspringReport {
     pub empirical: Vec<fit::EmpiricalFit>,
     pub physical: Option<fit::PhysicalFit>,
     pub characteristics: Option<fit::Characteristics>,
+    /// About the campaign as a whole (the fit's own warnings are in `physical`).
+    pub warnings: Vec<String>,
     pub plots: Vec<PathBuf>,
 }
 
-fn rig_test(file: &Path, c: &AirspringConfig) -> Result<fit::RigTest> {
+/// One rig test read from a file as the config names its signals.
+pub fn rig_test(file: &Path, c: &AirspringConfig) -> Result<fit::RigTest> {
     let (height_name, h0) = match &c.height {
         HeightSource::Height(s) => (s.as_str(), None),
         HeightSource::Displacement { signal, initial_height_m } => (signal.as_str(), Some(*initial_height_m)),
@@ -544,23 +556,55 @@ pub fn airspring(c: &AirspringConfig) -> Result<AirspringReport> {
         return Err(ValidateError::Usage("give at least one rig test file".into()));
     }
     let tests: Vec<fit::RigTest> = c.files.iter().map(|f| rig_test(f, c)).collect::<Result<_>>()?;
+    airspring_tests(tests, c.model, c.degree, c.plot_dir.as_deref(), &c.table_heights_m, &c.table_pressures_pa)
+}
+
+/// The air-spring analysis of tests already read.
+pub fn airspring_tests(
+    tests: Vec<fit::RigTest>,
+    model: SpringModel,
+    degree: usize,
+    plot_dir: Option<&Path>,
+    table_heights_m: &[f64],
+    table_pressures_pa: &[f64],
+) -> Result<AirspringReport> {
     let by_test = |t: &fit::RigTest, e: identify::IdentifyError| ValidateError::Data {
         path: PathBuf::from(&t.name),
-        signal: c.load.clone(),
+        signal: "load".into(),
         message: e.to_string(),
     };
     let empirical =
-        tests.iter().map(|t| fit::empirical_fit(t, c.degree).map_err(|e| by_test(t, e))).collect::<Result<Vec<_>>>()?;
-    let physical = match c.model {
+        tests.iter().map(|t| fit::empirical_fit(t, degree).map_err(|e| by_test(t, e))).collect::<Result<Vec<_>>>()?;
+    let physical = match model {
         SpringModel::Poly => None,
-        SpringModel::Physical => Some(fit::fit_physical(&tests, fit::FitOptions::default()).map_err(|e| {
-            ValidateError::Data { path: c.files[0].clone(), signal: "campaign".into(), message: e.to_string() }
-        })?),
+        SpringModel::Physical => {
+            Some(fit::fit_physical(&tests, fit::FitOptions::default()).map_err(|e| ValidateError::Data {
+                path: PathBuf::from(&tests[0].name),
+                signal: "campaign".into(),
+                message: e.to_string(),
+            })?)
+        }
     };
     let characteristics =
-        physical.as_ref().map(|p| fit::characteristics(&p.spring, &c.table_heights_m, &c.table_pressures_pa));
+        physical.as_ref().map(|p| fit::characteristics(&p.spring, table_heights_m, table_pressures_pa));
+    let (hmin, hmax) =
+        tests.iter().flat_map(|t| t.height_m.iter()).fold((f64::MAX, f64::MIN), |(a, b), &h| (a.min(h), b.max(h)));
+    let mut warnings = Vec::new();
+    let outside: Vec<String> = table_heights_m
+        .iter()
+        .filter(|&&h| h < hmin - 1e-3 || h > hmax + 1e-3)
+        .map(|h| format!("{:.0}", h * 1e3))
+        .collect();
+    if physical.is_some() && !outside.is_empty() {
+        warnings.push(format!(
+            "the tests cover {:.0} to {:.0} mm: the table rows at {} mm extrapolate the fitted area polynomial",
+            hmin * 1e3,
+            hmax * 1e3,
+            outside.join(", ")
+        ));
+    }
     let mut plots = Vec::new();
-    if let Some(dir) = &c.plot_dir {
+    if let Some(dir) = plot_dir {
         let disp: Vec<Vec<f64>> = tests.iter().map(|t| t.height_m.iter().map(|h| h * 1e3).collect()).collect();
         let kn: Vec<Vec<f64>> = tests.iter().map(|t| t.load_n.iter().map(|f| f / 1e3).collect()).collect();
         let mpa: Vec<Vec<f64>> = tests.iter().map(|t| t.pressure_pa.iter().map(|p| p / 1e6).collect()).collect();
@@ -611,6 +655,7 @@ pub fn airspring(c: &AirspringConfig) -> Result<AirspringReport> {
         empirical,
         physical,
         characteristics,
+        warnings,
         plots,
     })
 }

@@ -5,6 +5,7 @@
 //! reports draw; the metrics and the report writer come with the validation issue.
 
 pub mod analyze;
+pub mod demo;
 pub mod plot;
 
 /// Errors of validation and reporting.

@@ -134,6 +134,82 @@ pub fn decode_raw(buf: &[u8], time_ns: u64) -> Option<Frame> {
     Some(f)
 }
 
+/// Encode a frame as the kernel's `can_frame` (classic) or `canfd_frame` (FD), the
+/// inverse of [`decode_raw`].
+pub fn encode_raw(f: &Frame) -> Vec<u8> {
+    let fd = f.is_fd();
+    let mut buf = vec![0u8; if fd { CANFD_MTU } else { CAN_MTU }];
+    let mut can_id = f.id;
+    if f.is_error() {
+        can_id |= CAN_ERR_FLAG;
+    } else if f.is_extended() {
+        can_id |= CAN_EFF_FLAG;
+    }
+    if f.is_rtr() && !fd {
+        can_id |= CAN_RTR_FLAG;
+    }
+    buf[0..4].copy_from_slice(&can_id.to_ne_bytes());
+    if fd {
+        buf[4] = f.len;
+        buf[5] = if f.is_brs() { 0x01 } else { 0 } | if f.is_esi() { 0x02 } else { 0 };
+    } else {
+        // An RTR frame's DLC is the length it asks for.
+        buf[4] = if f.is_rtr() { f.dlc.min(8) } else { f.len };
+        if f.len == 8 && (9..=15).contains(&f.dlc) {
+            buf[7] = f.dlc;
+        }
+    }
+    let n = f.len as usize;
+    buf[8..8 + n].copy_from_slice(&f.data[..n]);
+    buf
+}
+
+/// Send frames onto a SocketCAN interface (the simulator's `--to socketcan:IFACE`), in
+/// order; with `realtime`, paced by their time stamps from the first. A full transmit
+/// queue (ENOBUFS) is waited out, not dropped. Returns the number sent.
+pub fn send<'a>(
+    interface: &str,
+    frames: impl Iterator<Item = &'a Frame>,
+    realtime: bool,
+    shutdown: &Shutdown,
+) -> Result<u64> {
+    let config = SocketCanConfig::new(interface);
+    let sock = CanFdSocket::open(interface).map_err(|e| can_err(&config, "cannot open", e))?;
+    let fd = sock.as_raw_fd();
+    let start = std::time::Instant::now();
+    let mut first = None;
+    let mut sent = 0;
+    for f in frames {
+        if shutdown.requested() {
+            break;
+        }
+        if realtime {
+            let t0 = *first.get_or_insert(f.time_ns);
+            let due = Duration::from_nanos(f.time_ns.saturating_sub(t0));
+            let now = start.elapsed();
+            if due > now && shutdown.sleep(due - now) {
+                break;
+            }
+        }
+        let buf = encode_raw(f);
+        loop {
+            // SAFETY: fd is the open socket; buf is a live buffer of the stated length.
+            let n = unsafe { libc::write(fd, buf.as_ptr().cast(), buf.len()) };
+            if n == buf.len() as isize {
+                break;
+            }
+            let e = io::Error::last_os_error();
+            if e.raw_os_error() == Some(libc::ENOBUFS) || e.kind() == io::ErrorKind::WouldBlock {
+                std::thread::sleep(Duration::from_micros(200));
+                continue;
+            }
+            return Err(can_err(&config, "cannot send", e));
+        }
+        sent += 1;
+    }
+    Ok(sent)
+}
+
 /// What one `recvmsg` returned.
 struct Received {
     len: usize,
@@ -347,6 +423,23 @@ mod tests {
         b[5] = fl;
         b[8..8 + data.len()].copy_from_slice(data);
         b
+    }
+
+    /// Encoding for the sender is the decoder's inverse for every frame kind.
+    #[test]
+    fn encode_raw_inverts_decode_raw() {
+        let bufs = [
+            raw_classic(0x123, &[1, 2, 3], 0),
+            raw_classic(0x1ABCDEF0 | CAN_EFF_FLAG, &[9; 8], 13),
+            raw_classic(0x7FF | CAN_RTR_FLAG, &[0; 4], 0),
+            raw_classic(CAN_ERR_FLAG | 0x40, &[0, 1, 0, 0, 0, 0, 0, 0], 0),
+            raw_fd(0x55, 0x03, &[7; 24]),
+        ];
+        for b in bufs {
+            let f = decode_raw(&b, 0).unwrap();
+            let again = decode_raw(&encode_raw(&f), 0).unwrap();
+            assert_eq!(f, again);
+        }
     }
 
     #[test]

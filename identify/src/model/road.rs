@@ -99,11 +99,19 @@ impl Profile {
         Profile { spacing_m, height_m: h }
     }
 
-    /// Height at distance `x_m`, linearly interpolated; flat (0) beyond the ends.
+    /// Height at distance `x_m`, linearly interpolated; level with the first or last
+    /// point beyond the ends (an axle behind the start stands on the road's start).
     pub fn at(&self, x_m: f64) -> f64 {
         let u = x_m / self.spacing_m;
-        if u.is_nan() || u < 0.0 || u >= (self.height_m.len() - 1) as f64 {
+        let last = self.height_m.len().saturating_sub(1);
+        if self.height_m.is_empty() || u.is_nan() {
             return 0.0;
+        }
+        if u <= 0.0 {
+            return self.height_m[0];
+        }
+        if u >= last as f64 {
+            return self.height_m[last];
         }
         let i = u.floor() as usize;
         let f = u - i as f64;
@@ -164,6 +172,8 @@ mod tests {
         assert!((p.at(5.1) - 0.03).abs() < 1e-9);
         assert_eq!(p.at(4.0), 0.0);
         assert_eq!(p.at(-1.0), 0.0);
+        let step = Profile { spacing_m: 1.0, height_m: vec![0.5, 0.0] };
+        assert_eq!((step.at(-3.0), step.at(9.0)), (0.5, 0.0), "level beyond the ends");
         let under = p.under_axle(10.0, 100.0, 100, 0.0);
         assert!((under[52] - 0.06).abs() < 1e-9);
     }

@@ -1,0 +1,529 @@
+//! The simulator: a virtual MTS rig with an air spring in it, and an instrumented bus
+//! on a road, emitting the CAN traffic their sensors would, through the shipped DBC
+//! files.
+//!
+//! Physics comes from `identify::model` (the seed papers' models); this module adds
+//! what sits between physics and the bus: test programs, sensor noise, the DBC's
+//! quantisation and clipping, sample counters, and receive-time jitter. Everything is
+//! drawn from one seeded Pcg64, so the same seed gives the same frames.
+
+use std::collections::BTreeMap;
+use std::f64::consts::PI;
+use std::path::PathBuf;
+
+use daq::Frame;
+use daq::dbc::Database;
+use identify::model::airspring::AirSpring;
+use identify::model::road::{Profile, RoadClass};
+use identify::model::vehicle::HalfCar;
+use rand::{RngExt, SeedableRng};
+use rand_distr::{Distribution, Normal};
+use rand_pcg::Pcg64;
+
+use crate::traffic::DEFAULT_START_NS;
+
+/// Where the shipped DBC files are.
+pub fn dbc_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("dbc")
+}
+
+pub fn rig_dbc() -> PathBuf {
+    dbc_dir().join("mts_rig.dbc")
+}
+
+pub fn vehicle_dbc() -> PathBuf {
+    dbc_dir().join("vehicle_accel.dbc")
+}
+
+/// A simulated test: frames on named buses, time ordered, with the DBC of each bus and
+/// the test-run metadata that goes into the recording.
+#[derive(Debug, Clone)]
+pub struct SimRun {
+    pub name: String,
+    pub buses: Vec<String>,
+    pub dbc: Vec<PathBuf>,
+    /// `(bus index, frame)`, by time.
+    pub frames: Vec<(u8, Frame)>,
+    pub metadata: BTreeMap<String, String>,
+    pub duration_s: f64,
+}
+
+impl SimRun {
+    /// Write as a candump log (`(time) bus id#data`), the format every CAN tool reads.
+    pub fn write_candump(&self, out: &mut dyn std::io::Write) -> std::io::Result<u64> {
+        let mut line = String::new();
+        for (bus, f) in &self.frames {
+            line.clear();
+            daq::source::candump::format_line(f, &self.buses[*bus as usize], &mut line);
+            out.write_all(line.as_bytes())?;
+        }
+        Ok(self.frames.len() as u64)
+    }
+}
+
+/// Errors of the simulator (bad test parameters, a DBC that lacks a message).
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error("{0}")]
+    Dbc(#[from] daq::DaqError),
+    #[error("{0}")]
+    Layout(String),
+    #[error("{what}: {why}")]
+    Parameter { what: &'static str, why: String },
+}
+
+type Result<T, E = SimError> = std::result::Result<T, E>;
+
+/// Sensor noise levels (one standard deviation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Noise {
+    pub displacement_m: f64,
+    pub load_n: f64,
+    pub pressure_pa: f64,
+    pub temperature_k: f64,
+    pub acceleration_m_s2: f64,
+    /// Receive-time jitter of the CAN interface, s (the sample clock itself is exact).
+    pub jitter_s: f64,
+}
+
+impl Default for Noise {
+    /// Typical of an MTS LVDT (0.01 % of a 250 mm stroke), a 50 kN load cell (0.04 %),
+    /// a 1.6 MPa transducer (0.02 %), and MEMS accelerometers (about 0.02 m/s² r.m.s.
+    /// over 0 to 500 Hz).
+    fn default() -> Noise {
+        Noise {
+            displacement_m: 2.5e-5,
+            load_n: 20.0,
+            pressure_pa: 300.0,
+            temperature_k: 0.05,
+            acceleration_m_s2: 0.02,
+            jitter_s: 50e-6,
+        }
+    }
+}
+
+/// What the actuator does.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum RigProgram {
+    /// Quasi-static triangle: compress by `amplitude_m`, extend by as much, back, at
+    /// `speed_m_s`, for `cycles`.
+    Triangle { amplitude_m: f64, speed_m_s: f64, cycles: u32 },
+    /// Sinusoid about the initial height.
+    Sine { amplitude_m: f64, freq_hz: f64, cycles: u32 },
+}
+
+/// One rig test: a specimen charged to a pressure at an initial height, driven by a
+/// program.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigTest {
+    pub spring: AirSpring,
+    pub initial_pressure_pa: f64,
+    pub initial_height_m: f64,
+    pub program: RigProgram,
+}
+
+/// Sample rate of the rig bus (RigMotion and RigPneumatic), Hz.
+pub const RIG_RATE_HZ: f64 = 1024.0;
+/// Rate of the controller's setpoint message, Hz.
+pub const SETPOINT_RATE_HZ: f64 = 128.0;
+
+/// Polytropic exponent for a motion: heat flows out of the gas in a slow stroke
+/// (isothermal, n → 1) but not in a fast one (adiabatic, 1.4). A first-order blend
+/// with a thermal time constant of about 2 s for a spring of this size.
+pub fn polytropic_for(program: RigProgram) -> f64 {
+    let period_s = match program {
+        RigProgram::Triangle { amplitude_m, speed_m_s, .. } => 4.0 * amplitude_m / speed_m_s,
+        RigProgram::Sine { freq_hz, .. } => 1.0 / freq_hz,
+    };
+    let tau_s = 2.0;
+    let x = 2.0 * PI * tau_s / period_s;
+    1.0 + 0.4 * x * x / (1.0 + x * x)
+}
+
+/// The nine quasi-static tests of Cai & Gu: 0.3/0.5/0.8 MPa at 300/320/340 mm, each a
+/// ±50 mm triangle at 10 mm/s for three cycles (60 s).
+pub fn campaign(spring: AirSpring) -> Vec<RigTest> {
+    let mut out = Vec::new();
+    for h in [0.300, 0.320, 0.340] {
+        for p in [0.3e6, 0.5e6, 0.8e6] {
+            out.push(RigTest {
+                spring,
+                initial_pressure_pa: p,
+                initial_height_m: h,
+                program: RigProgram::Triangle { amplitude_m: 0.05, speed_m_s: 0.01, cycles: 3 },
+            });
+        }
+    }
+    out
+}
+
+impl RigTest {
+    pub fn name(&self) -> String {
+        let kind = match self.program {
+            RigProgram::Triangle { .. } => "sweep".to_string(),
+            RigProgram::Sine { freq_hz, amplitude_m, .. } => format!("sine_{freq_hz}Hz_{:.0}mm", amplitude_m * 1e3),
+        };
+        format!("rig_{kind}_{:.0}kPa_{:.0}mm", self.initial_pressure_pa / 1e3, self.initial_height_m * 1e3)
+    }
+
+    fn duration_s(&self) -> f64 {
+        match self.program {
+            RigProgram::Triangle { amplitude_m, speed_m_s, cycles } => cycles as f64 * 4.0 * amplitude_m / speed_m_s,
+            RigProgram::Sine { freq_hz, cycles, .. } => cycles as f64 / freq_hz,
+        }
+    }
+
+    /// Commanded compression at time t (positive = spring compressed), m.
+    fn command(&self, t: f64) -> f64 {
+        match self.program {
+            RigProgram::Triangle { amplitude_m, speed_m_s, .. } => {
+                let period = 4.0 * amplitude_m / speed_m_s;
+                let u = (t / period).fract();
+                amplitude_m
+                    * if u < 0.25 {
+                        4.0 * u
+                    } else if u < 0.75 {
+                        2.0 - 4.0 * u
+                    } else {
+                        4.0 * u - 4.0
+                    }
+            }
+            RigProgram::Sine { amplitude_m, freq_hz, .. } => amplitude_m * (2.0 * PI * freq_hz * t).sin(),
+        }
+    }
+
+    /// The test as CAN traffic on bus `rig` through `mts_rig.dbc`.
+    pub fn simulate(&self, seed: u64, noise: Noise) -> Result<SimRun> {
+        let h0 = self.initial_height_m;
+        if !(0.17..=0.43).contains(&h0) || !(self.initial_pressure_pa > 0.0 && self.initial_pressure_pa < 1.6e6) {
+            return Err(SimError::Parameter {
+                what: "rig test",
+                why: format!(
+                    "initial height {h0} m and pressure {} Pa must lie within the spring's 175-425 mm and the \
+                     transducer's 0-1.6 MPa",
+                    self.initial_pressure_pa
+                ),
+            });
+        }
+        let db = Database::load(&rig_dbc())?;
+        let msg = |name: &str| db.message(name).ok_or_else(|| SimError::Layout(format!("mts_rig.dbc has no {name}")));
+        let (motion, pneumatic, setpoint) = (msg("RigMotion")?, msg("RigPneumatic")?, msg("RigSetpoint")?);
+        let spring = AirSpring { polytropic_n: polytropic_for(self.program), ..self.spring };
+        let n = (self.duration_s() * RIG_RATE_HZ).round() as usize + 1;
+        // A servo follows its command with a small lag (first order, 5 ms).
+        let lag = (-1.0 / (RIG_RATE_HZ * 0.005)).exp();
+        let mut x = 0.0;
+        let compression: Vec<f64> = (0..n)
+            .map(|i| {
+                x = lag * x + (1.0 - lag) * self.command(i as f64 / RIG_RATE_HZ);
+                x
+            })
+            .collect();
+        let heights: Vec<f64> = compression.iter().map(|c| h0 - c).collect();
+        let (load, pressure) = spring.simulate(spring.charge(self.initial_pressure_pa, h0), &heights, RIG_RATE_HZ);
+        let mut rng = Pcg64::seed_from_u64(seed);
+        let gauss = |s: f64| Normal::new(0.0, s.max(1e-300)).expect("finite sigma");
+        let (nd, nl, np, nt) =
+            (gauss(noise.displacement_m), gauss(noise.load_n), gauss(noise.pressure_pa), gauss(noise.temperature_k));
+        let jitter = gauss(noise.jitter_s);
+        let mut frames = Vec::with_capacity(2 * n + n / 8);
+        let (freq, amp) = match self.program {
+            RigProgram::Triangle { amplitude_m, .. } => (0.0, amplitude_m),
+            RigProgram::Sine { freq_hz, amplitude_m, .. } => (freq_hz, amplitude_m),
+        };
+        let t0 = DEFAULT_START_NS;
+        let stamp = |i: usize, rate: f64, rng: &mut Pcg64| -> u64 {
+            let t = i as f64 / rate + jitter.sample(rng).abs();
+            t0 + (t * 1e9) as u64
+        };
+        let encode = |m: &daq::dbc::MessageDef, v: &[(&str, f64)]| m.encode(v).map_err(SimError::Layout);
+        for i in 0..n {
+            let counter = (i % 65536) as f64;
+            // Gas temperature follows the polytropic change: T/T0 = (p/p0)^((n-1)/n).
+            let p_abs = pressure[i] + identify::model::ATMOSPHERE_PA;
+            let p0_abs = self.initial_pressure_pa + identify::model::ATMOSPHERE_PA;
+            let temp = 296.15 * (p_abs / p0_abs).powf((spring.polytropic_n - 1.0) / spring.polytropic_n);
+            let state = if i + 1 == n { 0.0 } else { 1.0 };
+            let d1 = encode(
+                motion,
+                &[
+                    ("actuator_displacement_m", compression[i] + nd.sample(&mut rng)),
+                    ("load_n", load[i] + nl.sample(&mut rng)),
+                    ("sample_counter", counter),
+                ],
+            )?;
+            let d2 = encode(
+                pneumatic,
+                &[
+                    ("spring_pressure_pa", pressure[i] + np.sample(&mut rng)),
+                    ("spring_temperature_k", temp + nt.sample(&mut rng)),
+                    ("test_state", state),
+                    ("sample_counter", counter),
+                ],
+            )?;
+            let ts = stamp(i, RIG_RATE_HZ, &mut rng);
+            frames.push((0, Frame::data_frame(ts, motion.id, motion.extended, &d1).expect("8-byte frame")));
+            frames.push((
+                0,
+                Frame::data_frame(ts + 20_000, pneumatic.id, pneumatic.extended, &d2).expect("8-byte frame"),
+            ));
+            if i % (RIG_RATE_HZ / SETPOINT_RATE_HZ) as usize == 0 {
+                let k = i / (RIG_RATE_HZ / SETPOINT_RATE_HZ) as usize;
+                let d3 = encode(
+                    setpoint,
+                    &[
+                        ("command_displacement_m", self.command(i as f64 / RIG_RATE_HZ)),
+                        ("command_frequency_hz", freq),
+                        ("command_amplitude_m", amp),
+                        ("sample_counter", (k % 256) as f64),
+                    ],
+                )?;
+                frames.push((
+                    0,
+                    Frame::data_frame(ts + 40_000, setpoint.id, setpoint.extended, &d3).expect("8-byte frame"),
+                ));
+            }
+        }
+        frames.sort_by_key(|(_, f)| f.time_ns);
+        let mut metadata = BTreeMap::new();
+        metadata.insert("rig".into(), "MTS servo-hydraulic (simulated by bellows)".into());
+        metadata.insert("specimen".into(), "SRI1R230a diaphragm air spring (bellows model)".into());
+        metadata.insert("test".into(), self.name());
+        metadata.insert("test_kind".into(), "rig".into());
+        metadata.insert("initial_pressure_pa".into(), format!("{}", self.initial_pressure_pa));
+        metadata.insert("initial_height_m".into(), format!("{}", self.initial_height_m));
+        metadata.insert("program".into(), serde_json::to_string(&self.program).expect("plain data"));
+        metadata.insert("polytropic_n".into(), format!("{:.4}", spring.polytropic_n));
+        metadata.insert("seed".into(), seed.to_string());
+        Ok(SimRun {
+            name: self.name(),
+            buses: vec!["rig".into()],
+            dbc: vec![rig_dbc()],
+            frames,
+            metadata,
+            duration_s: self.duration_s(),
+        })
+    }
+}
+
+/// The road of a ride test.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum Road {
+    /// ISO 8608 random road of a class.
+    Random { class: RoadClass },
+    /// A triangular bump (the pulse-input test), after 2 s of flat road.
+    Pulse { height_m: f64, length_m: f64 },
+    /// Rolling off a block of `height_m` (a drop test) after 1 s: a free decay.
+    Drop { height_m: f64 },
+}
+
+/// A ride test of the bus.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RideTest {
+    pub vehicle: HalfCar,
+    pub speed_kmh: f64,
+    pub road: Road,
+    pub duration_s: f64,
+}
+
+/// Sample rate of the accelerometers, Hz (Cai & Gu sampled at 1280 Hz).
+pub const ACCEL_RATE_HZ: f64 = 1280.0;
+
+/// Height of the seat pans above the body's pitch axis, m: pitch shows up as fore-aft
+/// acceleration on the seats.
+const SEAT_HEIGHT_M: f64 = 1.1;
+
+impl RideTest {
+    pub fn name(&self) -> String {
+        let road = match self.road {
+            Road::Random { class } => format!("random_{class:?}"),
+            Road::Pulse { .. } => "pulse".into(),
+            Road::Drop { .. } => "drop".into(),
+        };
+        format!("ride_{road}_{:.0}kmh", self.speed_kmh)
+    }
+
+    /// The test as CAN traffic on buses `seats` and `axles` through
+    /// `vehicle_accel.dbc`. The half vehicle gives vertical motion and pitch; lateral
+    /// (y) channels carry sensor noise only, since the model has no roll.
+    pub fn simulate(&self, seed: u64, noise: Noise) -> Result<SimRun> {
+        if !(self.speed_kmh > 0.0 && self.speed_kmh <= 150.0) || !(self.duration_s > 0.0 && self.duration_s <= 3600.0) {
+            return Err(SimError::Parameter {
+                what: "ride test",
+                why: format!(
+                    "speed {} km/h and duration {} s must be in (0, 150] and (0, 3600]",
+                    self.speed_kmh, self.duration_s
+                ),
+            });
+        }
+        let db = Database::load(&vehicle_dbc())?;
+        let msg =
+            |name: &str| db.message(name).ok_or_else(|| SimError::Layout(format!("vehicle_accel.dbc has no {name}")));
+        let seat_msgs = [msg("AccelSeatFront")?, msg("AccelSeatMiddle")?, msg("AccelSeatRear")?];
+        let axle_msgs = [msg("AccelAxleFront")?, msg("AccelAxleRear")?];
+        let mut rng = Pcg64::seed_from_u64(seed);
+        let v = self.speed_kmh / 3.6;
+        let wheelbase = self.vehicle.front_axle_m + self.vehicle.rear_axle_m;
+        let length = v * self.duration_s + wheelbase + 20.0;
+        let profile = match self.road {
+            Road::Random { class } => {
+                Profile::iso8608(class, length, 0.01, (0.011, 20.0), || rng.random::<f64>() * 2.0 * PI)
+            }
+            Road::Pulse { height_m, length_m } => Profile::triangular_pulse(length, 0.005, 2.0 * v, height_m, length_m),
+            Road::Drop { height_m } => {
+                let n = (length / 0.005).ceil() as usize + 1;
+                // A block the vehicle stands on, with a 20 mm rounded edge so the tyre's
+                // footprint is not a perfect step.
+                let at = v * 1.0;
+                let h = (0..n)
+                    .map(|i| {
+                        let x = i as f64 * 0.005;
+                        height_m * (0.5 - 0.5 * ((x - at) / 0.02 * PI / 2.0).clamp(-PI / 2.0, PI / 2.0).sin())
+                    })
+                    .collect();
+                Profile { spacing_m: 0.005, height_m: h }
+            }
+        };
+        let n = (self.duration_s * ACCEL_RATE_HZ).round() as usize;
+        let front = profile.under_axle(v, ACCEL_RATE_HZ, n, 0.0);
+        let rear = profile.under_axle(v, ACCEL_RATE_HZ, n, wheelbase);
+        // A drop test starts on the block: the vehicle's equilibrium is raised by it.
+        let (front, rear) = match self.road {
+            Road::Drop { height_m } => (
+                front.iter().map(|q| q - height_m).collect::<Vec<_>>(),
+                rear.iter().map(|q| q - height_m).collect::<Vec<_>>(),
+            ),
+            _ => (front, rear),
+        };
+        let r = self.vehicle.simulate(&front, &rear, ACCEL_RATE_HZ, 2, [0.0; 4]);
+        let gauss = Normal::new(0.0, noise.acceleration_m_s2.max(1e-300)).expect("finite sigma");
+        let jitter = Normal::new(0.0, noise.jitter_s.max(1e-300)).expect("finite sigma");
+        let mut frames = Vec::with_capacity(5 * n);
+        let encode = |m: &daq::dbc::MessageDef, v: &[(&str, f64)]| m.encode(v).map_err(SimError::Layout);
+        let names = ["seat_front", "seat_middle", "seat_rear"];
+        for i in 0..n {
+            let t = DEFAULT_START_NS + (i as f64 / ACCEL_RATE_HZ * 1e9) as u64;
+            let counter = (i % 65536) as f64;
+            for (s, m) in seat_msgs.iter().enumerate() {
+                let x = -SEAT_HEIGHT_M * r.pitch_acc_rad_s2[i];
+                let sig = |axis: &str| format!("{}_{axis}_m_s2", names[s]);
+                let (sx, sy, sz) = (sig("x"), sig("y"), sig("z"));
+                let d = encode(
+                    m,
+                    &[
+                        (&sx, x + gauss.sample(&mut rng)),
+                        (&sy, gauss.sample(&mut rng)),
+                        (&sz, r.seat_acc_m_s2[s][i] + gauss.sample(&mut rng)),
+                        ("sample_counter", counter),
+                    ],
+                )?;
+                let ts = t + (jitter.sample(&mut rng).abs() * 1e9) as u64 + s as u64 * 15_000;
+                frames.push((0u8, Frame::data_frame(ts, m.id, m.extended, &d).expect("8-byte frame")));
+            }
+            for (a, m) in axle_msgs.iter().enumerate() {
+                let prefix = ["axle_front", "axle_rear"][a];
+                let (sx, sy, sz) = (format!("{prefix}_x_m_s2"), format!("{prefix}_y_m_s2"), format!("{prefix}_z_m_s2"));
+                let d = encode(
+                    m,
+                    &[
+                        (&sx, gauss.sample(&mut rng)),
+                        (&sy, gauss.sample(&mut rng)),
+                        (&sz, r.axle_acc_m_s2[a][i] + gauss.sample(&mut rng)),
+                        ("sample_counter", counter),
+                    ],
+                )?;
+                let ts = t + (jitter.sample(&mut rng).abs() * 1e9) as u64 + a as u64 * 15_000;
+                frames.push((1u8, Frame::data_frame(ts, m.id, m.extended, &d).expect("8-byte frame")));
+            }
+        }
+        frames.sort_by_key(|(_, f)| f.time_ns);
+        let mut metadata = BTreeMap::new();
+        metadata.insert("rig".into(), "instrumented city bus (simulated by bellows)".into());
+        metadata.insert("specimen".into(), "12 m city bus, half vehicle model on SRI1R230a air springs".into());
+        metadata.insert("test".into(), self.name());
+        metadata.insert("test_kind".into(), "ride".into());
+        metadata.insert("speed_kmh".into(), format!("{}", self.speed_kmh));
+        metadata.insert("road".into(), serde_json::to_string(&self.road).expect("plain data"));
+        metadata.insert("seed".into(), seed.to_string());
+        Ok(SimRun {
+            name: self.name(),
+            buses: vec!["seats".into(), "axles".into()],
+            dbc: vec![vehicle_dbc(), vehicle_dbc()],
+            frames,
+            metadata,
+            duration_s: self.duration_s,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Decoding the simulated frames with the shipped DBC gives back the model's
+    /// values to within noise and quantisation; the counter counts; the same seed
+    /// gives the same frames.
+    #[test]
+    fn rig_frames_decode_to_the_model() {
+        let test = RigTest {
+            spring: AirSpring::sri1r230a(),
+            initial_pressure_pa: 0.5e6,
+            initial_height_m: 0.32,
+            program: RigProgram::Triangle { amplitude_m: 0.05, speed_m_s: 0.05, cycles: 1 },
+        };
+        let quiet = Noise {
+            displacement_m: 0.0,
+            load_n: 0.0,
+            pressure_pa: 0.0,
+            temperature_k: 0.0,
+            acceleration_m_s2: 0.0,
+            jitter_s: 0.0,
+        };
+        let run = test.simulate(1, quiet).unwrap();
+        let db = Database::load(&rig_dbc()).unwrap();
+        let mut out = Vec::new();
+        let motion: Vec<&Frame> = run.frames.iter().map(|(_, f)| f).filter(|f| f.id == 0x100).collect();
+        let pneu: Vec<&Frame> = run.frames.iter().map(|(_, f)| f).filter(|f| f.id == 0x101).collect();
+        assert_eq!(motion.len(), (4.0 * RIG_RATE_HZ) as usize + 1);
+        db.message("RigPneumatic").unwrap().decode(pneu[0].payload(), &mut out);
+        assert_eq!(out[0], Some(500_000.0));
+        // Quarter way: fully compressed by 50 mm (the servo lag leaves it a little short).
+        db.message("RigMotion").unwrap().decode(motion[1024].payload(), &mut out);
+        let d = out[0].unwrap();
+        assert!((d - 0.05).abs() < 0.001, "{d}");
+        let s = AirSpring { polytropic_n: polytropic_for(test.program), ..test.spring };
+        let want = s.elastic_force_n(s.charge(0.5e6, 0.32), 0.32 - d);
+        assert!((out[1].unwrap() - want).abs() < 1.5 * s.friction_max_n, "{:?} vs {want}", out[1]);
+        db.message("RigMotion").unwrap().decode(motion[1025].payload(), &mut out);
+        assert_eq!(out[2], Some(1025.0));
+        let again = test.simulate(1, quiet).unwrap();
+        assert_eq!(run.frames, again.frames);
+        let other = test.simulate(2, Noise::default()).unwrap();
+        assert_ne!(run.frames, other.frames);
+    }
+
+    /// Slow strokes are nearly isothermal, fast ones nearly adiabatic.
+    #[test]
+    fn polytropic_exponent_follows_the_rate() {
+        let slow = polytropic_for(RigProgram::Triangle { amplitude_m: 0.05, speed_m_s: 0.001, cycles: 1 });
+        let fast = polytropic_for(RigProgram::Sine { amplitude_m: 0.01, freq_hz: 5.0, cycles: 1 });
+        assert!(slow < 1.05 && fast > 1.39, "{slow} {fast}");
+    }
+
+    #[test]
+    fn ride_frames_carry_the_seats_and_axles() {
+        let t = RideTest {
+            vehicle: HalfCar::city_bus(),
+            speed_kmh: 50.0,
+            road: Road::Random { class: RoadClass::C },
+            duration_s: 2.0,
+        };
+        let run = t.simulate(3, Noise::default()).unwrap();
+        assert_eq!(run.frames.len(), 5 * 2560);
+        assert!(run.frames.windows(2).all(|w| w[0].1.time_ns <= w[1].1.time_ns));
+        assert_eq!(run.frames.iter().filter(|(b, _)| *b == 1).count(), 2 * 2560);
+        assert!(t.simulate(3, Noise::default()).unwrap().frames == run.frames);
+    }
+}

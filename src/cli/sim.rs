@@ -1,0 +1,192 @@
+//! `bellows sim rig|ride`: the simulated rig and vehicle as CAN traffic.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Subcommand};
+use datasets::deliver::{Target, deliver};
+use datasets::sim::{Noise, RideTest, RigProgram, RigTest, Road, campaign};
+use identify::model::airspring::AirSpring;
+use identify::model::road::RoadClass;
+use identify::model::vehicle::HalfCar;
+
+#[derive(Subcommand, Debug)]
+pub enum SimCommand {
+    /// An MTS rig test of the air spring (quasi-static triangle or sinusoid), or with
+    /// --campaign the nine tests of Cai & Gu (0.3/0.5/0.8 MPa at 300/320/340 mm).
+    Rig(RigArgs),
+    /// A ride test of the bus: random road (ISO 8608), pulse (bump) or drop (free decay).
+    Ride(RideArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct TargetArgs {
+    /// FILE.log (candump), FILE.mcap (recorded through the recorder with the DBC and
+    /// the test metadata), socketcand:HOST:PORT (a server; waits for --clients) or
+    /// socketcan:IFACE.
+    #[arg(long)]
+    pub to: String,
+    /// Network and SocketCAN targets are paced in real time; send as fast as possible.
+    #[arg(long)]
+    pub fast: bool,
+    /// socketcand clients to wait for before sending.
+    #[arg(long, default_value_t = 1)]
+    pub clients: usize,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// No sensor noise or receive-time jitter (exact model values, quantised by the DBC).
+    #[arg(long)]
+    pub no_noise: bool,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct RigArgs {
+    /// Initial gauge pressure, MPa.
+    #[arg(long, default_value_t = 0.5)]
+    pub pressure_mpa: f64,
+    /// Initial height, mm.
+    #[arg(long, default_value_t = 320.0)]
+    pub height_mm: f64,
+    /// sweep (triangle) or sine.
+    #[arg(long, value_parser = ["sweep", "sine"], default_value = "sweep")]
+    pub program: String,
+    /// Compression amplitude, mm.
+    #[arg(long, default_value_t = 50.0)]
+    pub amplitude_mm: f64,
+    /// Sweep speed, mm/s.
+    #[arg(long, default_value_t = 10.0)]
+    pub speed_mm_s: f64,
+    /// Sine frequency, Hz.
+    #[arg(long, default_value_t = 1.0)]
+    pub freq_hz: f64,
+    #[arg(long, default_value_t = 3)]
+    pub cycles: u32,
+    /// Write the nine-test campaign into --to DIR (one MCAP per test) instead.
+    #[arg(long)]
+    pub campaign: bool,
+    #[command(flatten)]
+    pub t: TargetArgs,
+}
+
+#[derive(Args, Debug)]
+pub struct RideArgs {
+    #[arg(long, default_value_t = 50.0)]
+    pub speed_kmh: f64,
+    /// random, pulse or drop.
+    #[arg(long, value_parser = ["random", "pulse", "drop"], default_value = "random")]
+    pub road: String,
+    /// ISO 8608 class for the random road, A to H.
+    #[arg(long, default_value = "C")]
+    pub class: String,
+    /// Bump or block height, mm.
+    #[arg(long, default_value_t = 60.0)]
+    pub height_mm: f64,
+    /// Bump length, mm.
+    #[arg(long, default_value_t = 400.0)]
+    pub length_mm: f64,
+    #[arg(long, default_value_t = 180.0)]
+    pub seconds: f64,
+    #[command(flatten)]
+    pub t: TargetArgs,
+}
+
+fn noise(t: &TargetArgs) -> Noise {
+    if t.no_noise {
+        Noise {
+            displacement_m: 0.0,
+            load_n: 0.0,
+            pressure_pa: 0.0,
+            temperature_k: 0.0,
+            acceleration_m_s2: 0.0,
+            jitter_s: 0.0,
+        }
+    } else {
+        Noise::default()
+    }
+}
+
+fn shutdown() -> Result<daq::Shutdown> {
+    let s = daq::Shutdown::new();
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, s.flag()).context("cannot install signal handler")?;
+    }
+    Ok(s)
+}
+
+fn target(t: &TargetArgs) -> Result<Target> {
+    let mut target = Target::parse(&t.to).map_err(anyhow::Error::msg)?;
+    if let Target::Socketcand { clients, .. } = &mut target {
+        *clients = t.clients;
+    }
+    Ok(target)
+}
+
+fn report(json: bool, done: &[datasets::deliver::Delivered]) -> Result<ExitCode> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(done)?);
+    } else {
+        for d in done {
+            match &d.file {
+                Some(f) => println!("{}: {} frames into {}", d.test, d.frames, f.display()),
+                None => println!("{}: {} frames sent to {}", d.test, d.frames, d.target),
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn run(c: SimCommand) -> Result<ExitCode> {
+    let stop = shutdown()?;
+    match c {
+        SimCommand::Rig(a) => {
+            if a.campaign {
+                let dir = PathBuf::from(&a.t.to);
+                let mut done = Vec::new();
+                for (i, test) in campaign(AirSpring::sri1r230a()).iter().enumerate() {
+                    let run = test.simulate(a.t.seed + i as u64, noise(&a.t))?;
+                    let path = dir.join(format!("{}.mcap", run.name));
+                    eprintln!("[{}/9] {}", i + 1, run.name);
+                    done.push(deliver(&run, &Target::Mcap(path), false, &stop)?);
+                }
+                return report(a.t.json, &done);
+            }
+            let program = match a.program.as_str() {
+                "sine" => RigProgram::Sine { amplitude_m: a.amplitude_mm / 1e3, freq_hz: a.freq_hz, cycles: a.cycles },
+                _ => RigProgram::Triangle {
+                    amplitude_m: a.amplitude_mm / 1e3,
+                    speed_m_s: a.speed_mm_s / 1e3,
+                    cycles: a.cycles,
+                },
+            };
+            if !(a.amplitude_mm > 0.0 && a.speed_mm_s > 0.0 && a.freq_hz > 0.0 && a.cycles > 0) {
+                bail!("--amplitude-mm, --speed-mm-s, --freq-hz and --cycles must be positive");
+            }
+            let test = RigTest {
+                spring: AirSpring::sri1r230a(),
+                initial_pressure_pa: a.pressure_mpa * 1e6,
+                initial_height_m: a.height_mm / 1e3,
+                program,
+            };
+            let run = test.simulate(a.t.seed, noise(&a.t))?;
+            let done = deliver(&run, &target(&a.t)?, !a.t.fast, &stop)?;
+            report(a.t.json, &[done])
+        }
+        SimCommand::Ride(a) => {
+            let road = match a.road.as_str() {
+                "pulse" => Road::Pulse { height_m: a.height_mm / 1e3, length_m: a.length_mm / 1e3 },
+                "drop" => Road::Drop { height_m: a.height_mm / 1e3 },
+                _ => Road::Random {
+                    class: RoadClass::parse(&a.class)
+                        .with_context(|| format!("road class `{}` is not A to H", a.class))?,
+                },
+            };
+            let test = RideTest { vehicle: HalfCar::city_bus(), speed_kmh: a.speed_kmh, road, duration_s: a.seconds };
+            let run = test.simulate(a.t.seed, noise(&a.t))?;
+            let done = deliver(&run, &target(&a.t)?, !a.t.fast, &stop)?;
+            report(a.t.json, &[done])
+        }
+    }
+}
