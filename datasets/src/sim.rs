@@ -196,7 +196,7 @@ impl RigTest {
     /// The test as CAN traffic on bus `rig` through `mts_rig.dbc`.
     pub fn simulate(&self, seed: u64, noise: Noise) -> Result<SimRun> {
         let h0 = self.initial_height_m;
-        if !(0.17..=0.43).contains(&h0) || !(self.initial_pressure_pa > 0.0 && self.initial_pressure_pa < 1.6e6) {
+        if !((0.17..=0.43).contains(&h0) && self.initial_pressure_pa > 0.0 && self.initial_pressure_pa < 1.6e6) {
             return Err(SimError::Parameter {
                 what: "rig test",
                 why: format!(
@@ -349,7 +349,7 @@ impl RideTest {
     /// `vehicle_accel.dbc`. The half vehicle gives vertical motion and pitch; lateral
     /// (y) channels carry sensor noise only, since the model has no roll.
     pub fn simulate(&self, seed: u64, noise: Noise) -> Result<SimRun> {
-        if !(self.speed_kmh > 0.0 && self.speed_kmh <= 150.0) || !(self.duration_s > 0.0 && self.duration_s <= 3600.0) {
+        if !(self.speed_kmh > 0.0 && self.speed_kmh <= 150.0 && self.duration_s > 0.0 && self.duration_s <= 3600.0) {
             return Err(SimError::Parameter {
                 what: "ride test",
                 why: format!(

@@ -130,7 +130,8 @@ pub struct AirspringArgs {
     /// Actuator displacement signal (compression positive, m), with --initial-height-mm.
     #[arg(long, default_value = "actuator_displacement_m")]
     pub displacement: String,
-    /// Height at zero displacement, mm.
+    /// Height at zero displacement, mm (default: each recording's initial_height_m
+    /// metadata).
     #[arg(long)]
     pub initial_height_mm: Option<f64>,
     #[arg(long, default_value = "load_n")]
@@ -351,12 +352,12 @@ pub fn fit(c: FitCommand) -> Result<ExitCode> {
             s
         });
     }
-    let height = match (a.height, a.initial_height_mm) {
-        (Some(h), _) => HeightSource::Height(h),
-        (None, Some(h0)) => HeightSource::Displacement { signal: a.displacement, initial_height_m: h0 / 1e3 },
-        (None, None) => {
-            bail!("give --height SIGNAL, or --initial-height-mm H to use the displacement ({})", a.displacement)
-        }
+    let height = match a.height {
+        Some(h) => HeightSource::Height(h),
+        None => HeightSource::Displacement {
+            signal: a.displacement,
+            initial_height_m: a.initial_height_mm.map(|h| h / 1e3),
+        },
     };
     let r = an::airspring(&an::AirspringConfig {
         files: a.files,

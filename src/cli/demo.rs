@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 
 pub fn run(out: PathBuf, ride_seconds: f64, seed: u64, json: bool) -> Result<ExitCode> {
-    if !(ride_seconds >= 20.0 && ride_seconds <= 3600.0) {
+    if !(20.0..=3600.0).contains(&ride_seconds) {
         bail!("--ride-seconds must be between 20 and 3600 (Leq needs a long enough record)");
     }
     let shutdown = daq::Shutdown::new();

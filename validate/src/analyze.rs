@@ -488,8 +488,10 @@ pub enum SpringModel {
 pub enum HeightSource {
     /// A height signal, m.
     Height(String),
-    /// An actuator displacement (compression positive, m) from an initial height.
-    Displacement { signal: String, initial_height_m: f64 },
+    /// An actuator displacement (compression positive, m) from an initial height; with
+    /// none given, each MCAP recording's `initial_height_m` metadata (what the
+    /// simulator and a configured recorder write).
+    Displacement { signal: String, initial_height_m: Option<f64> },
 }
 
 #[derive(Debug, Clone)]
@@ -518,11 +520,37 @@ pub struct AirspringReport {
     pub plots: Vec<PathBuf>,
 }
 
+/// The `initial_height_m` a recording's test-run metadata gives.
+fn recorded_initial_height(file: &Path) -> Result<f64> {
+    let missing = |why: String| ValidateError::Data {
+        path: file.to_path_buf(),
+        signal: "initial_height_m".into(),
+        message: format!("{why}; give the height at zero displacement with --initial-height-mm"),
+    };
+    if file.extension().and_then(|e| e.to_str()) != Some("mcap") {
+        return Err(missing("a table carries no test-run metadata".into()));
+    }
+    let info = daq::inspect::info(file)
+        .map_err(|e| ValidateError::Input { path: file.to_path_buf(), message: e.to_string() })?;
+    let v = info
+        .metadata
+        .values()
+        .find_map(|m| m.get("initial_height_m"))
+        .ok_or_else(|| missing("the recording's metadata has no initial_height_m".into()))?;
+    v.parse::<f64>().map_err(|_| missing(format!("its initial_height_m `{v}` is not a number")))
+}
+
 /// One rig test read from a file as the config names its signals.
 pub fn rig_test(file: &Path, c: &AirspringConfig) -> Result<fit::RigTest> {
     let (height_name, h0) = match &c.height {
         HeightSource::Height(s) => (s.as_str(), None),
-        HeightSource::Displacement { signal, initial_height_m } => (signal.as_str(), Some(*initial_height_m)),
+        HeightSource::Displacement { signal, initial_height_m } => {
+            let h0 = match initial_height_m {
+                Some(h) => *h,
+                None => recorded_initial_height(file)?,
+            };
+            (signal.as_str(), Some(h0))
+        }
     };
     let h = load(file, height_name, &c.window)?;
     let f = load(file, &c.load, &c.window)?;

@@ -183,7 +183,10 @@ fn fit_campaign(files: &[(PathBuf, f64)], plots: &Path) -> Result<analyze::Airsp
         let cfg = analyze::AirspringConfig {
             files: vec![f.clone()],
             model: SpringModel::Poly,
-            height: HeightSource::Displacement { signal: "actuator_displacement_m".into(), initial_height_m: *h0 },
+            height: HeightSource::Displacement {
+                signal: "actuator_displacement_m".into(),
+                initial_height_m: Some(*h0),
+            },
             load: "load_n".into(),
             pressure: "spring_pressure_pa".into(),
             window: Window::default(),

@@ -1,0 +1,192 @@
+//! The simulator end to end: `bellows sim` into MCAP, candump and socketcand, checked
+//! by independent peers (cantools decodes the simulated frames as the recorder did,
+//! python-can receives them from the socketcand server) and by identification getting
+//! the simulated physics back.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+use common::{Running, bellows, python, run_ok};
+
+fn json(cmd: &mut Command) -> serde_json::Value {
+    let out = run_ok(cmd.arg("--json"));
+    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
+}
+
+fn interop(script: &str) -> String {
+    format!("{}/tests/interop/{script}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A rig test recorded into MCAP: cantools decodes every raw frame to the values of
+/// the decoded channels, and the test-run metadata says what the test was.
+#[test]
+fn sim_rig_mcap_decodes_like_cantools() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("rig.mcap");
+    let r = json(bellows().args(["sim", "rig", "--cycles", "1", "--speed-mm-s", "50", "--to"]).arg(&file));
+    let frames = r[0]["frames"].as_u64().unwrap();
+    // 4 s at 1024 Hz, two messages per sample, plus the 128 Hz setpoint.
+    assert_eq!(frames, 2 * 4097 + 513);
+    let db = datasets::sim::rig_dbc();
+    let out = Command::new(python()).arg(interop("check_signals.py")).arg(&file).arg(&db).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rig = &summary["buses"]["rig"];
+    assert_eq!(rig["mismatches"], serde_json::json!([]), "{summary}");
+    assert_eq!(rig["decoded"].as_u64(), Some(frames), "{summary}");
+    assert_eq!(rig["raw_known"].as_u64(), Some(frames), "{summary}");
+    let info = json(bellows().arg("info").arg(&file));
+    let meta = &info["metadata"]["bellows.test_run"];
+    assert_eq!(meta["initial_height_m"], "0.32");
+    assert_eq!(meta["test_kind"], "rig");
+}
+
+/// The nine-test campaign, fitted back from its recordings alone (initial heights from
+/// their metadata): the polytropic exponent the simulator used for the sweep rate and
+/// the specimen's area and volume come back.
+#[test]
+fn sim_campaign_is_fitted_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let camp = dir.path().join("camp");
+    let done = json(bellows().args(["sim", "rig", "--campaign", "--to"]).arg(&camp));
+    assert_eq!(done.as_array().unwrap().len(), 9);
+    let files: Vec<_> = std::fs::read_dir(&camp).unwrap().map(|e| e.unwrap().path()).collect();
+    let r = json(bellows().args(["fit", "airspring"]).args(&files));
+    let p = &r["physical"];
+    let get = |n: &str| {
+        p["parameters"].as_array().unwrap().iter().find(|e| e["name"] == n).unwrap()["value"].as_f64().unwrap()
+    };
+    let n_sim = datasets::sim::polytropic_for(datasets::sim::RigProgram::Triangle {
+        amplitude_m: 0.05,
+        speed_m_s: 0.01,
+        cycles: 3,
+    });
+    assert!((get("polytropic_n") - n_sim).abs() < 0.01, "n {} vs {n_sim}", get("polytropic_n"));
+    let spring = identify::model::airspring::AirSpring::sri1r230a();
+    assert!((get("area_a0") / spring.area_m2[0] - 1.0).abs() < 0.002);
+    assert!((get("ref_volume") / spring.ref_volume_m3 - 1.0).abs() < 0.02);
+    assert!((get("friction_max") / spring.friction_max_n - 1.0).abs() < 0.1);
+    assert!(r["physical"]["warnings"].as_array().unwrap().iter().any(|w| w.as_str().unwrap().contains("viscous")));
+}
+
+/// A drop test of the bus: the time-history method finds a body mode of the model (the
+/// seat above the rear axle sees bounce and pitch together, so either linearised
+/// eigenvalue, within 10 %).
+#[test]
+fn sim_drop_test_natural_frequency() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("drop.mcap");
+    run_ok(bellows().args(["sim", "ride", "--road", "drop", "--speed-kmh", "5", "--seconds", "12", "--to"]).arg(&file));
+    let r = json(bellows().arg("natfreq").arg(&file).args([
+        "--signal",
+        "seat_middle_z_m_s2",
+        "--method",
+        "decay",
+        "--lowpass-hz",
+        "4",
+    ]));
+    let f = r["decay"]["natural_freq_hz"].as_f64().unwrap();
+    let modes = identify::model::vehicle::HalfCar::city_bus().modes();
+    let near = modes[..2].iter().map(|m| (f / m.natural_freq_hz - 1.0).abs()).fold(f64::MAX, f64::min);
+    assert!(near < 0.1, "{f} Hz vs {modes:?}");
+}
+
+/// The same seed gives the same bytes; another seed other bytes.
+#[test]
+fn sim_is_deterministic() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = |name: &str, seed: &str| {
+        let p = dir.path().join(name);
+        run_ok(bellows().args(["sim", "ride", "--seconds", "1", "--seed", seed, "--to"]).arg(&p));
+        std::fs::read(p).unwrap()
+    };
+    let (a, b, c) = (log("a.log", "7"), log("b.log", "7"), log("c.log", "8"));
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+    let text = String::from_utf8(a).unwrap();
+    assert_eq!(text.lines().count(), 5 * 1280);
+    assert!(text.lines().next().unwrap().contains(" seats 20"), "{}", text.lines().next().unwrap());
+}
+
+/// `sim ride --to socketcand:…` is a server python-can's socketcand interface reads:
+/// every frame of the seats bus arrives, in order, with the payload the log form has.
+#[test]
+fn sim_socketcand_serves_python_can() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("ref.log");
+    run_ok(bellows().args(["sim", "ride", "--seconds", "1", "--seed", "3", "--to"]).arg(&log));
+    let want: Vec<String> = std::fs::read_to_string(&log)
+        .unwrap()
+        .lines()
+        .filter(|l| l.contains(" seats "))
+        .map(|l| l.rsplit('#').next().unwrap().to_string())
+        .collect();
+    let mut server = Running(
+        bellows()
+            .args(["sim", "ride", "--seconds", "1", "--seed", "3", "--fast", "--to", "socketcand:127.0.0.1:0"])
+            .stderr(Stdio::piped())
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let mut lines = BufReader::new(server.0.stderr.take().unwrap()).lines();
+    let first = lines.next().unwrap().unwrap();
+    let addr =
+        first.split_whitespace().find(|w| w.starts_with("127.0.0.1:")).unwrap_or_else(|| panic!("{first}")).to_string();
+    std::thread::spawn(move || for _ in lines {});
+    let port = addr.rsplit(':').next().unwrap().to_string();
+    let py = Command::new(python())
+        .arg(interop("socketcand_client.py"))
+        .args(["127.0.0.1", &port, "seats", &want.len().to_string()])
+        .output()
+        .unwrap();
+    assert!(py.status.success(), "{}", String::from_utf8_lossy(&py.stderr));
+    let got: Vec<serde_json::Value> = serde_json::from_slice(&py.stdout).unwrap();
+    let got: Vec<String> = got.iter().map(|r| r[2].as_str().unwrap().to_string()).collect();
+    assert_eq!(got.len(), want.len());
+    assert_eq!(got, want);
+    assert!(server.0.wait().unwrap().success());
+}
+
+/// `bellows demo` on a fresh folder: every file it names exists, the index links the
+/// plots, and the numbers are the simulated physics (the air spring's exponent, a body
+/// mode, Leq rising with speed).
+#[test]
+fn demo_runs_the_whole_job() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let r = json(bellows().args(["demo", "--ride-seconds", "20", "--out"]).arg(&out));
+    let index = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(index.contains("Load capacity") && index.contains("<img src=\"plots/"), "{}", &index[..500]);
+    for rec in r["recordings"].as_array().unwrap() {
+        assert!(Path::new(rec.as_str().unwrap()).exists(), "{rec}");
+    }
+    for p in r["airspring"]["plots"].as_array().unwrap() {
+        assert!(Path::new(p.as_str().unwrap()).exists(), "{p}");
+    }
+    let n = r["airspring"]["physical"]["parameters"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["name"] == "polytropic_n")
+        .unwrap()["value"]
+        .as_f64()
+        .unwrap();
+    assert!((n - 1.113).abs() < 0.01, "{n}");
+    let f = r["natfreq"]["decay"]["natural_freq_hz"].as_f64().unwrap();
+    let modes = r["body_modes_hz"].as_array().unwrap();
+    assert!(modes.iter().any(|m| (f / m.as_f64().unwrap() - 1.0).abs() < 0.1), "{f} vs {modes:?}");
+    // Leq of the seat above the rear axle at 40, 50, 60 km/h rises with speed.
+    let leq: Vec<f64> = r["leq"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .skip(1)
+        .step_by(3)
+        .map(|x| x[1]["total_leq_db"].as_f64().unwrap())
+        .collect();
+    assert!(leq.windows(2).all(|w| w[1] > w[0]), "{leq:?}");
+}
