@@ -138,6 +138,10 @@ fn fit_table_one() {
     std::fs::write(&table, s).unwrap();
     let r = json(bellows().args(["fit", "airspring", "--table"]).arg(&table));
     assert_eq!(r["fit"]["flagged_rows"], serde_json::json!([10]));
+    // The copy shipped in datasets/tables is the same table.
+    let shipped = datasets::samples::table("cai_gu_table1_load_capacity.csv");
+    let r2 = json(bellows().args(["fit", "airspring", "--table"]).arg(&shipped));
+    assert_eq!(r2["capacity_kg"], r["capacity_kg"]);
     let cap = &r["capacity_kg"];
     close(cap[1][1].as_f64().unwrap(), 1610.0, 0.1, "340 mm, 0.5 MPa");
     close(cap[4][2].as_f64().unwrap(), 5200.0, 0.1, "175 mm, 0.8 MPa");

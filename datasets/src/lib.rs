@@ -5,5 +5,6 @@
 //! frame: nothing lost, nothing duplicated, nothing reordered within a stream.
 
 pub mod deliver;
+pub mod samples;
 pub mod sim;
 pub mod traffic;

@@ -18,7 +18,7 @@ pub fn run(out: PathBuf, ride_seconds: f64, seed: u64, json: bool) -> Result<Exi
     let mut step = 0;
     let mut progress = |what: &str| {
         step += 1;
-        eprintln!("[{step:>2}/19 {:>5.1} s] {what}", start.elapsed().as_secs_f64());
+        eprintln!("[{step:>2}/22 {:>5.1} s] {what}", start.elapsed().as_secs_f64());
     };
     let cfg = validate::demo::DemoConfig { out, ride_seconds, seed };
     let r = validate::demo::run(&cfg, &shutdown, &mut progress)?;

@@ -78,8 +78,8 @@ pub struct RideArgs {
     /// random, pulse or drop.
     #[arg(long, value_parser = ["random", "pulse", "drop"], default_value = "random")]
     pub road: String,
-    /// ISO 8608 class for the random road, A to H.
-    #[arg(long, default_value = "C")]
+    /// ISO 8608 class for the random road, A to H (bus ride tests use B: QC/T 474).
+    #[arg(long, default_value = "B")]
     pub class: String,
     /// Bump or block height, mm.
     #[arg(long, default_value_t = 60.0)]

@@ -5,7 +5,8 @@
 # vcan1 (CAN FD), cangen sends known traffic while both `bellows record` and
 # `candump -L` listen; every frame bellows recorded is compared with candump's,
 # timestamps included (both read the same kernel receive time). A third bus reads
-# vcan0 through a kernel ID filter and must hold exactly its id-123 frames.
+# vcan0 through a kernel ID filter and must hold exactly its id-123 frames. Last,
+# `bellows sim --to socketcan:vcan0` sends a simulated ride that candump must see.
 #
 # Usage: tests/vm/run.sh BELLOWS_BINARY   Prints "BELLOWS-VM: PASS ..." on success.
 set -euo pipefail
@@ -137,6 +138,20 @@ echo "BELLOWS-VM: tiny recorded $tiny, kernel lost $lost, sent $sent0"
 [ $((tiny + lost)) = "$sent0" ] && [ "$lost" -gt 0 ] || { ok=0; echo "BELLOWS-VM: overflow accounting mismatch"; }
 errs=$(grep -c ' vcan0 200000' /tmp/got.vcan0)
 [ "$errs" = 2 ] || { ok=0; echo "BELLOWS-VM: expected 2 error frames, got $errs"; }
+# The simulator's SocketCAN target: one second of a ride test sent to vcan0 in real
+# time while candump listens; candump must see exactly the frames the same run writes
+# as a log (id and payload, in order).
+candump -L vcan0 > /tmp/sim.cd &
+cd=$!
+sleep 0.3
+bellows -q sim ride --seconds 1 --seed 4 --to socketcan:vcan0 > /dev/null 2>/tmp/sim.err || { ok=0; echo "BELLOWS-VM: sim failed"; cat /tmp/sim.err; }
+bellows -q sim ride --seconds 1 --seed 4 --to /tmp/sim.log > /dev/null
+sleep 0.5
+kill $cd
+cut -d' ' -f3 /tmp/sim.cd > /tmp/sim.got
+cut -d' ' -f3 /tmp/sim.log > /tmp/sim.want
+cmp -s /tmp/sim.got /tmp/sim.want || { ok=0; echo "BELLOWS-VM: sim mismatch"; diff /tmp/sim.want /tmp/sim.got | head -4 | sed "s/^/BELLOWS-VM: /"; }
+echo "BELLOWS-VM: sim sent to vcan0, candump saw $(wc -l < /tmp/sim.got) of $(wc -l < /tmp/sim.want)"
 n=$(cat /tmp/got.vcan0 /tmp/got.vcan1 | wc -l)
 if [ $ok = 1 ] && [ "$n" -ge 4257 ]; then echo "BELLOWS-VM: PASS frames=$n"; else echo "BELLOWS-VM: FAIL frames=$n"; cat /tmp/record.err; fi
 poweroff -f

@@ -1,8 +1,8 @@
 //! `bellows demo`: the whole job on the built-in simulated rig and bus, into one
 //! folder with an index page.
 //!
-//! 1. The nine rig tests of Cai & Gu and the ride tests (random road at 40/50/60 km/h,
-//!    a pulse, a drop) are simulated and recorded into MCAP through the recorder (the
+//! 1. The nine rig tests of Cai & Gu and the ride tests (class B random road at
+//!    40/50/60 km/h, a bump at 30 to 60 km/h, a drop) are simulated and recorded into MCAP through the recorder (the
 //!    same path a real bus takes), each file checked against the frames sent.
 //! 2. Identification on the recordings: the joint air-spring fit and its load-capacity
 //!    table, the natural frequency from the drop test, Leq per seat and speed (Table 2
@@ -44,7 +44,8 @@ pub struct DemoReport {
     /// Both body modes (bounce and pitch, coupled), Hz.
     pub body_modes_hz: [f64; 2],
     pub leq: Vec<(f64, analyze::LeqReport)>,
-    pub pulse_max_m_s2: Vec<(String, f64)>,
+    /// (speed km/h, seat, maximum |vertical acceleration| m/s²).
+    pub pulse_max_m_s2: Vec<(f64, String, f64)>,
 }
 
 fn io(path: &Path, e: impl std::fmt::Display) -> ValidateError {
@@ -85,26 +86,30 @@ pub fn run(c: &DemoConfig, shutdown: &daq::Shutdown, progress: &mut dyn FnMut(&s
     }
     let bus = HalfCar::city_bus();
     let mut ride = Vec::new();
+    // Bus ride tests run on class B asphalt (QC/T 474, after GB 7031 / ISO 8608).
     for (k, speed) in [40.0, 50.0, 60.0].into_iter().enumerate() {
-        progress(&format!("ride test: random road, class C, {speed} km/h, {} s", c.ride_seconds));
+        progress(&format!("ride test: random road, class B, {speed} km/h, {} s", c.ride_seconds));
         let t = RideTest {
             vehicle: bus,
             speed_kmh: speed,
-            road: Road::Random { class: RoadClass::C },
+            road: Road::Random { class: RoadClass::B },
             duration_s: c.ride_seconds,
         };
         let run = t.simulate(c.seed + 100 + k as u64, Noise::default()).map_err(|e| io(&ride_dir, e))?;
         ride.push((speed, record(run, ride_dir.join(format!("{}.mcap", t.name())))?));
     }
-    progress("ride test: pulse (60 mm bump) at 40 km/h");
-    let pulse = RideTest {
-        vehicle: bus,
-        speed_kmh: 40.0,
-        road: Road::Pulse { height_m: 0.06, length_m: 0.4 },
-        duration_s: 8.0,
-    };
-    let run = pulse.simulate(c.seed + 200, Noise::default()).map_err(|e| io(&ride_dir, e))?;
-    let pulse_file = record(run, ride_dir.join(format!("{}.mcap", pulse.name())))?;
+    let mut pulse_files = Vec::new();
+    for (k, speed) in [30.0, 40.0, 50.0, 60.0].into_iter().enumerate() {
+        progress(&format!("ride test: pulse (60 mm triangular bump) at {speed} km/h"));
+        let pulse = RideTest {
+            vehicle: bus,
+            speed_kmh: speed,
+            road: Road::Pulse { height_m: 0.06, length_m: 0.4 },
+            duration_s: 8.0,
+        };
+        let run = pulse.simulate(c.seed + 200 + k as u64, Noise::default()).map_err(|e| io(&ride_dir, e))?;
+        pulse_files.push((speed, record(run, ride_dir.join(format!("{}.mcap", pulse.name())))?));
+    }
     progress("ride test: drop from a 60 mm block at 5 km/h");
     let drop = RideTest { vehicle: bus, speed_kmh: 5.0, road: Road::Drop { height_m: 0.06 }, duration_s: 12.0 };
     let run = drop.simulate(c.seed + 300, Noise::default()).map_err(|e| io(&ride_dir, e))?;
@@ -146,9 +151,11 @@ pub fn run(c: &DemoConfig, shutdown: &daq::Shutdown, progress: &mut dyn FnMut(&s
         }
     }
     let mut pulse_max = Vec::new();
-    for seat in ["seat_front", "seat_middle", "seat_rear"] {
-        let s = analyze::load(&pulse_file, &format!("{seat}_z_m_s2"), &Window::default())?;
-        pulse_max.push((seat.to_string(), s.values.iter().fold(0.0f64, |m, v| m.max(v.abs()))));
+    for (speed, file) in &pulse_files {
+        for seat in ["seat_front", "seat_middle", "seat_rear"] {
+            let s = analyze::load(file, &format!("{seat}_z_m_s2"), &Window::default())?;
+            pulse_max.push((*speed, seat.to_string(), s.values.iter().fold(0.0f64, |m, v| m.max(v.abs()))));
+        }
     }
     let modes = bus.modes();
     let body_mode_hz = modes[0].natural_freq_hz;
@@ -205,6 +212,25 @@ fn fit_campaign(files: &[(PathBuf, f64)], plots: &Path) -> Result<analyze::Airsp
         &[0.415, 0.340, 0.290, 0.240, 0.175],
         &[0.3e6, 0.5e6, 0.8e6],
     )
+}
+
+/// A seed table of Cai & Gu as rows of (speed, seat, experiment, simulation).
+fn paper_table(name: &str) -> Vec<(f64, String, f64, f64)> {
+    let text = std::fs::read_to_string(datasets::samples::table(name)).unwrap_or_default();
+    text.lines()
+        .skip(1)
+        .filter_map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            Some((c.first()?.parse().ok()?, c.get(1)?.to_string(), c.get(2)?.parse().ok()?, c.get(3)?.parse().ok()?))
+        })
+        .collect()
+}
+
+fn paper_cell(t: &[(f64, String, f64, f64)], speed: f64, seat: &str) -> String {
+    match t.iter().find(|r| r.0 == speed && r.1 == seat) {
+        Some(r) => format!("<br><small>paper {:.1} / {:.1}</small>", r.2, r.3),
+        None => String::new(),
+    }
 }
 
 fn esc(s: &str) -> String {
@@ -305,29 +331,41 @@ fn index_html(r: &DemoReport, truth: &AirSpring) -> String {
         let rel = p.strip_prefix(&r.out).unwrap_or(p);
         let _ = write!(h, "<p><img src=\"{}\"></p>", esc(&rel.display().to_string()));
     }
-    // Leq.
-    let _ = write!(h, "<h2>Weighted vibration level Leq, dB (GB/T 4970, Table 2 layout)</h2><table><tr><th>speed</th>");
-    for seat in ["front seat", "seat above rear axle", "rear seat"] {
-        let _ = write!(h, "<th>{seat}</th>");
-    }
-    let _ = write!(h, "</tr>");
+    // Leq beside Cai & Gu's Table 2.
+    let paper2 = paper_table("cai_gu_table2_leq.csv");
+    let _ = write!(
+        h,
+        "<h2>Weighted vibration level Leq, dB (GB/T 4970, Table 2 layout)</h2><p>Random road, class B. Each cell: \
+         this simulation (aw), then Cai &amp; Gu's experiment / simulation where the paper has them.</p>\
+         <table><tr><th>speed</th><th>front seat</th><th>seat above rear axle</th><th>rear seat</th></tr>"
+    );
     for row in r.leq.chunks(3) {
         let _ = write!(h, "<tr><td>{:.0} km/h</td>", row[0].0);
-        for (_, l) in row {
-            let _ = write!(h, "<td>{:.1} (aw {:.3} m/s²)</td>", l.total_leq_db, l.total_aw_m_s2);
+        for ((speed, l), seat) in row.iter().zip(["front", "rear_axle", "rear"]) {
+            let _ = write!(
+                h,
+                "<td>{:.1} ({:.3} m/s²){}</td>",
+                l.total_leq_db,
+                l.total_aw_m_s2,
+                paper_cell(&paper2, *speed, seat)
+            );
         }
         let _ = write!(h, "</tr>");
     }
+    let paper3 = paper_table("cai_gu_table3_pulse_max.csv");
     let _ = write!(
         h,
-        "</table><h2>Pulse road at 40 km/h: maximum vertical seat acceleration (Table 3 layout)</h2><table><tr>"
+        "</table><h2>Pulse road: maximum vertical seat acceleration, m/s² (Table 3 layout)</h2><p>A 60 mm, \
+         400 mm triangular bump. Each cell: this simulation, then Cai &amp; Gu's experiment / simulation (their \
+         bump's size is not given in the seed text).</p><table><tr><th>speed</th><th>front seat</th>\
+         <th>middle seat</th><th>rear seat</th></tr>"
     );
-    for (seat, _) in &r.pulse_max_m_s2 {
-        let _ = write!(h, "<th>{}</th>", esc(seat));
-    }
-    let _ = write!(h, "</tr><tr>");
-    for (_, v) in &r.pulse_max_m_s2 {
-        let _ = write!(h, "<td>{v:.2} m/s²</td>");
+    for row in r.pulse_max_m_s2.chunks(3) {
+        let _ = write!(h, "<tr><td>{:.0} km/h</td>", row[0].0);
+        for ((speed, _, v), seat) in row.iter().zip(["front", "middle", "rear"]) {
+            let _ = write!(h, "<td>{v:.2}{}</td>", paper_cell(&paper3, *speed, seat));
+        }
+        let _ = write!(h, "</tr>");
     }
     let _ = write!(h, "</tr></table><p>All numbers: <a href=\"results.json\">results.json</a>.</p></body></html>");
     h

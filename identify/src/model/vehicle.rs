@@ -178,6 +178,11 @@ pub struct HalfCarResponse {
     pub deflection_m: [Vec<f64>; 2],
     /// Front and rear air-spring gauge pressure.
     pub pressure_pa: [Vec<f64>; 2],
+    /// Front and rear dynamic tyre force (add the static load for the total), N; it
+    /// never falls below minus the static load: the wheel lifts off instead.
+    pub tyre_force_n: [Vec<f64>; 2],
+    /// Static tyre loads, N.
+    pub tyre_static_n: [f64; 2],
 }
 
 impl HalfCar {
@@ -276,6 +281,12 @@ impl HalfCar {
         let counts = [self.front_springs as f64, self.rear_springs as f64];
         let damping = [self.front_damping_n_s_m, self.rear_damping_n_s_m];
         let tyres = [self.front_tyre_n_m, self.rear_tyre_n_m];
+        // Static tyre loads: the tyre pushes, it cannot pull, so the dynamic tyre force
+        // never goes below minus these (the wheel leaves the road).
+        let tyre_static = [
+            statics[0] * counts[0] + self.front_unsprung_kg * G_M_S2,
+            statics[1] * counts[1] + self.rear_unsprung_kg * G_M_S2,
+        ];
         let spring = self.spring;
         let h0 = self.design_height_m;
         // State y = [x (4), ẋ (4)]; road heights interpolated inside the sample step.
@@ -292,8 +303,8 @@ impl HalfCar {
                     force[j] -= f * g[j];
                 }
             }
-            force[2] += tyres[0] * (q[0] - y[2]);
-            force[3] += tyres[1] * (q[1] - y[3]);
+            force[2] += (tyres[0] * (q[0] - y[2])).max(-tyre_static[0]);
+            force[3] += (tyres[1] * (q[1] - y[3])).max(-tyre_static[1]);
             ([force[0] / mass[0], force[1] / mass[1], force[2] / mass[2], force[3] / mass[3]], pressure)
         };
         let n = front_road_m.len().min(rear_road_m.len());
@@ -302,7 +313,7 @@ impl HalfCar {
         for j in 0..4 {
             y[j] = initial[j];
         }
-        let mut out = HalfCarResponse::default();
+        let mut out = HalfCarResponse { tyre_static_n: tyre_static, ..HalfCarResponse::default() };
         for i in 0..n {
             let (a, p) = accel(&y, [front_road_m[i], rear_road_m[i]]);
             out.body_acc_m_s2.push(a[0]);
@@ -315,6 +326,8 @@ impl HalfCar {
             for s in 0..2 {
                 out.deflection_m[s].push((0..4).map(|j| gs[s][j] * y[j]).sum());
                 out.pressure_pa[s].push(p[s]);
+                let q = [front_road_m[i], rear_road_m[i]][s];
+                out.tyre_force_n[s].push((tyres[s] * (q - y[2 + s])).max(-tyre_static[s]));
             }
             if i + 1 == n {
                 break;
@@ -454,6 +467,24 @@ mod tests {
         assert!((1.0..1.6).contains(&modes[0].natural_freq_hz), "{modes:?}");
         assert!((1.0..1.8).contains(&modes[1].natural_freq_hz), "{modes:?}");
         assert!(modes[2].natural_freq_hz > 5.0, "{modes:?}");
+    }
+
+    /// A 120 mm bump at 60 km/h throws the front wheel off the road: the dynamic tyre
+    /// force reaches minus the static load and stays there while the wheel is in the
+    /// air, never pulling; a 10 mm bump keeps the wheel on the road.
+    #[test]
+    fn wheels_lift_off_instead_of_pulling() {
+        let h = HalfCar::city_bus();
+        let (fs, v) = (1280.0, 60.0 / 3.6);
+        for (height, lifts) in [(0.12, true), (0.01, false)] {
+            let road = crate::model::road::Profile::triangular_pulse(40.0, 0.005, 5.0, height, 0.4);
+            let n = (2.0 * fs) as usize;
+            let r = h.simulate(&road.under_axle(v, fs, n, 0.0), &road.under_axle(v, fs, n, 5.8), fs, 2, [0.0; 4]);
+            let min = r.tyre_force_n[0].iter().cloned().fold(f64::MAX, f64::min);
+            let at_limit = r.tyre_force_n[0].iter().filter(|f| **f <= -r.tyre_static_n[0] + 1e-6).count();
+            assert!(min >= -r.tyre_static_n[0] - 1e-6, "{min}");
+            assert_eq!(at_limit > 0, lifts, "{height} m: {at_limit} samples in the air, min {min}");
+        }
     }
 
     /// The tandem delay of Li & McLean: 1295.4 mm at 100 km/h is 0.047 s.
