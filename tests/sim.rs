@@ -9,7 +9,7 @@ use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Command, Stdio};
 
-use common::{Running, bellows, python, run_ok};
+use common::{Running, bellows, count, ctl, python, run_ok, wait_exit, wait_for};
 
 fn json(cmd: &mut Command) -> serde_json::Value {
     let out = run_ok(cmd.arg("--json"));
@@ -189,4 +189,115 @@ fn demo_runs_the_whole_job() {
         .map(|x| x[1]["total_leq_db"].as_f64().unwrap())
         .collect();
     assert!(leq.windows(2).all(|w| w[1] > w[0]), "{leq:?}");
+}
+
+/// The shipped gateway config records the simulator over socketcand: both buses, every
+/// frame, decoded with the DBC the config names.
+#[test]
+fn gateway_config_records_the_simulator() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = env!("CARGO_MANIFEST_DIR");
+    let log = dir.path().join("ref.log");
+    run_ok(bellows().args(["sim", "ride", "--seconds", "2", "--seed", "9", "--to"]).arg(&log));
+    let total = std::fs::read_to_string(&log).unwrap().lines().count() as u64;
+    let mut server = Running(
+        bellows()
+            .args([
+                "sim",
+                "ride",
+                "--seconds",
+                "2",
+                "--seed",
+                "9",
+                "--clients",
+                "2",
+                "--to",
+                "socketcand:127.0.0.1:29536",
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let socket = dir.path().join("ctl.sock");
+    let out = dir.path().join("rec");
+    let mut rec = Running(
+        bellows()
+            .current_dir(root)
+            .args(["record", "--config", "datasets/configs/gateway.toml", "--out"])
+            .arg(&out)
+            .arg("--socket")
+            .arg(&socket)
+            .spawn()
+            .unwrap(),
+    );
+    wait_for("every frame", std::time::Duration::from_secs(30), || {
+        count(&socket, "seats", "written") + count(&socket, "axles", "written") == total
+    });
+    assert!(server.0.wait().unwrap().success());
+    ctl(&socket, &["stop"]);
+    assert!(wait_exit(&mut rec.0).success());
+    let file = common::single_mcap(&out);
+    let info = json(bellows().arg("info").arg(&file));
+    let msgs = |topic: &str| {
+        info["channels"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["topic"] == topic)
+            .map_or(0, |c| c["messages"].as_u64().unwrap())
+    };
+    assert_eq!(msgs("/can/seats/frames") + msgs("/can/axles/frames"), total);
+    assert_eq!(msgs("/signals/seats/AccelSeatFront"), 2 * 1280);
+    assert_eq!(msgs("/signals/axles/AccelAxleRear"), 2 * 1280);
+    // The configs shipped beside it load.
+    for c in ["mts_rig.toml", "vehicle.toml", "gateway.toml"] {
+        let path = Path::new(root).join("datasets/configs").join(c);
+        daq::config::RecorderConfig::load(&path).unwrap_or_else(|e| panic!("{c}: {e}"));
+    }
+}
+
+/// The sine campaign through `fit airspring --model dynamic`: |K*| lies between the gas
+/// law's stiffness for the exponent the simulator used at that rate and that plus the
+/// most friction and the viscous term can add; it falls with amplitude (friction) and
+/// the loss angle grows with frequency (the viscous term).
+#[test]
+fn sine_campaign_dynamic_stiffness() {
+    let dir = tempfile::tempdir().unwrap();
+    let camp = dir.path().join("sine");
+    json(bellows().args(["sim", "rig", "--campaign", "sine", "--to"]).arg(&camp));
+    let files: Vec<_> = std::fs::read_dir(&camp).unwrap().map(|e| e.unwrap().path()).collect();
+    let r = json(bellows().args(["fit", "airspring", "--model", "dynamic"]).args(&files));
+    let d = r["dynamic"].as_array().unwrap();
+    assert_eq!(d.len(), 10);
+    let spring = identify::model::airspring::AirSpring::sri1r230a();
+    let get = |f: f64, mm: f64| {
+        d.iter()
+            .find(|x| {
+                (x["freq_hz"].as_f64().unwrap() - f).abs() < 0.01
+                    && (x["amplitude_m"].as_f64().unwrap() - mm / 1e3).abs() < 0.001
+            })
+            .unwrap()
+    };
+    for f in [0.5, 1.0, 2.0, 5.0, 10.0] {
+        let n = datasets::sim::polytropic_for(datasets::sim::RigProgram::Sine {
+            amplitude_m: 0.01,
+            freq_hz: f,
+            cycles: 10,
+        });
+        let s = identify::model::airspring::AirSpring { polytropic_n: n, ..spring };
+        let k = s.stiffness_n_m(s.charge(0.5e6, 0.32), 0.32);
+        let (k10, k5) =
+            (get(f, 10.0)["magnitude_n_m"].as_f64().unwrap(), get(f, 5.0)["magnitude_n_m"].as_f64().unwrap());
+        // A friction force bounded by Fmax has a first harmonic of at most 4·Fmax/π;
+        // the viscous term adds c·ω in quadrature.
+        let w = 2.0 * std::f64::consts::PI * f;
+        let bound = |a: f64| k + 4.0 * spring.friction_max_n / (std::f64::consts::PI * a) + spring.viscous_n_s_m * w;
+        assert!(k10 > k && k10 < bound(0.01), "{f} Hz: |K*| {k10} vs gas law {k}, bound {}", bound(0.01));
+        assert!(k5 > k && k5 < bound(0.005), "{f} Hz: |K*| {k5} vs gas law {k}, bound {}", bound(0.005));
+        assert!(k5 > k10, "{f} Hz: friction stiffens small amplitudes ({k5} vs {k10})");
+    }
+    let loss = |f: f64| get(f, 10.0)["loss_angle_deg"].as_f64().unwrap();
+    assert!(loss(10.0) > loss(2.0) && loss(2.0) > loss(0.5), "{} {} {}", loss(0.5), loss(2.0), loss(10.0));
 }

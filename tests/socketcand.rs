@@ -9,9 +9,7 @@ mod common;
 
 use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
-use std::path::Path;
-use std::process::Child;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use common::*;
 
@@ -59,47 +57,6 @@ fn send_frames(s: &mut TcpStream, from: u32, to: u32) {
         }
     }
     s.write_all(text.as_bytes()).unwrap();
-}
-
-fn ctl(socket: &Path, args: &[&str]) -> serde_json::Value {
-    let out = run_ok(bellows().arg("ctl").arg("--socket").arg(socket).args(args));
-    if args.contains(&"--json") { serde_json::from_slice(&out.stdout).unwrap() } else { serde_json::Value::Null }
-}
-
-fn wait_for(what: &str, timeout: Duration, mut f: impl FnMut() -> bool) {
-    let t = Instant::now();
-    while !f() {
-        assert!(t.elapsed() < timeout, "timed out waiting for {what}");
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
-
-fn bus<'a>(status: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
-    find_bus(status, name).unwrap_or_else(|| panic!("no bus {name} in {status}"))
-}
-
-/// For polling: a bus appears in the status only once its source has opened it.
-fn find_bus<'a>(status: &'a serde_json::Value, name: &str) -> Option<&'a serde_json::Value> {
-    status["buses"].as_array()?.iter().find(|b| b["name"] == name)
-}
-
-/// A bus's status counter `field`, 0 while the bus or the socket does not exist yet.
-fn count(socket: &Path, name: &str, field: &str) -> u64 {
-    if !socket.exists() {
-        return 0;
-    }
-    find_bus(&ctl(socket, &["status", "--json"]), name).and_then(|b| b[field].as_u64()).unwrap_or(0)
-}
-
-fn wait_exit(child: &mut Child) -> std::process::ExitStatus {
-    let t = Instant::now();
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        assert!(t.elapsed() < Duration::from_secs(10), "recorder did not stop");
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 /// Server goes away and comes back: the recorder reconnects with backoff, records the

@@ -76,6 +76,17 @@ pub fn deliver(run: &SimRun, target: &Target, realtime: bool, shutdown: &daq::Sh
             let stem = path.file_stem().map_or("sim".into(), |s| s.to_string_lossy().into_owned());
             let log = dir.join(format!(".{stem}.sim.log"));
             deliver(run, &Target::Candump(log.clone()), false, shutdown)?;
+            // The recorder decodes with, and attaches, a DBC file: write the embedded one.
+            let dbc_dir = dir.join(format!(".{stem}.dbc"));
+            let dbc = match run.dbc.first() {
+                Some(d) => {
+                    std::fs::create_dir_all(&dbc_dir).map_err(|e| io(&dbc_dir, e))?;
+                    let p = dbc_dir.join(d.name);
+                    std::fs::write(&p, d.text).map_err(|e| io(&p, e))?;
+                    Some(p)
+                }
+                None => None,
+            };
             let mut config = RecorderConfig::default();
             config.output.dir = dir.join(format!(".{stem}.sim"));
             config.output.prefix = stem.clone();
@@ -84,14 +95,10 @@ pub fn deliver(run: &SimRun, target: &Target, realtime: bool, shutdown: &daq::Sh
                 config.metadata.extra.insert(k.clone(), toml::Value::String(v.clone()));
             }
             // One log holds every bus; the buses of one run share a DBC.
-            config.buses.push(BusConfig::Candump(CandumpConfig {
-                path: log.clone(),
-                bus: None,
-                realtime: false,
-                dbc: run.dbc.first().cloned(),
-            }));
+            config.buses.push(BusConfig::Candump(CandumpConfig { path: log.clone(), bus: None, realtime: false, dbc }));
             let summary = daq::run(config, shutdown.clone());
             let _ = std::fs::remove_file(&log);
+            let _ = std::fs::remove_dir_all(&dbc_dir);
             let summary = summary?;
             let file = summary.files.first().ok_or_else(|| SimError::Layout("the recorder wrote no file".into()))?;
             std::fs::rename(file, path).map_err(|e| io(path, e))?;

@@ -30,7 +30,7 @@ pub fn samples_dir() -> PathBuf {
 /// One sample: its file name, DBC and how it is made.
 pub struct Sample {
     pub file: &'static str,
-    pub dbc: PathBuf,
+    pub dbc: crate::sim::EmbeddedDbc,
     pub make: fn() -> Result<SimRun, SimError>,
 }
 
@@ -57,8 +57,8 @@ fn ride_pulse() -> Result<SimRun, SimError> {
 /// The shipped samples.
 pub fn samples() -> Vec<Sample> {
     vec![
-        Sample { file: "rig_sine_2hz_500kPa_320mm.log", dbc: crate::sim::rig_dbc(), make: rig_sine },
-        Sample { file: "ride_pulse_40kmh.log", dbc: crate::sim::vehicle_dbc(), make: ride_pulse },
+        Sample { file: "rig_sine_2hz_500kPa_320mm.log", dbc: crate::sim::RIG_DBC, make: rig_sine },
+        Sample { file: "ride_pulse_40kmh.log", dbc: crate::sim::VEHICLE_DBC, make: ride_pulse },
     ]
 }
 

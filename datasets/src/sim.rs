@@ -9,7 +9,7 @@
 
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use daq::Frame;
 use daq::dbc::Database;
@@ -28,12 +28,30 @@ pub fn dbc_dir() -> PathBuf {
 }
 
 pub fn rig_dbc() -> PathBuf {
-    dbc_dir().join("mts_rig.dbc")
+    dbc_dir().join(RIG_DBC.name)
 }
 
 pub fn vehicle_dbc() -> PathBuf {
-    dbc_dir().join("vehicle_accel.dbc")
+    dbc_dir().join(VEHICLE_DBC.name)
 }
+
+/// A DBC file compiled into the binary, so the simulator works wherever `bellows` is
+/// installed, without the source tree.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EmbeddedDbc {
+    pub name: &'static str,
+    pub text: &'static str,
+}
+
+impl EmbeddedDbc {
+    pub fn database(&self) -> Result<Database> {
+        Ok(Database::parse(Path::new(self.name), self.text)?)
+    }
+}
+
+pub const RIG_DBC: EmbeddedDbc = EmbeddedDbc { name: "mts_rig.dbc", text: include_str!("../dbc/mts_rig.dbc") };
+pub const VEHICLE_DBC: EmbeddedDbc =
+    EmbeddedDbc { name: "vehicle_accel.dbc", text: include_str!("../dbc/vehicle_accel.dbc") };
 
 /// A simulated test: frames on named buses, time ordered, with the DBC of each bus and
 /// the test-run metadata that goes into the recording.
@@ -41,7 +59,8 @@ pub fn vehicle_dbc() -> PathBuf {
 pub struct SimRun {
     pub name: String,
     pub buses: Vec<String>,
-    pub dbc: Vec<PathBuf>,
+    /// The DBC of each bus.
+    pub dbc: Vec<EmbeddedDbc>,
     /// `(bus index, frame)`, by time.
     pub frames: Vec<(u8, Frame)>,
     pub metadata: BTreeMap<String, String>,
@@ -158,6 +177,23 @@ pub fn campaign(spring: AirSpring) -> Vec<RigTest> {
     out
 }
 
+/// Sinusoidal tests at 0.5 MPa and 320 mm: 0.5, 1, 2, 5 and 10 Hz at 5 and 10 mm,
+/// ten cycles each, for dynamic stiffness and loss angle against frequency.
+pub fn sine_campaign(spring: AirSpring) -> Vec<RigTest> {
+    let mut out = Vec::new();
+    for freq_hz in [0.5, 1.0, 2.0, 5.0, 10.0] {
+        for amplitude_m in [0.005, 0.010] {
+            out.push(RigTest {
+                spring,
+                initial_pressure_pa: 0.5e6,
+                initial_height_m: 0.32,
+                program: RigProgram::Sine { amplitude_m, freq_hz, cycles: 10 },
+            });
+        }
+    }
+    out
+}
+
 impl RigTest {
     pub fn name(&self) -> String {
         let kind = match self.program {
@@ -206,7 +242,7 @@ impl RigTest {
                 ),
             });
         }
-        let db = Database::load(&rig_dbc())?;
+        let db = RIG_DBC.database()?;
         let msg = |name: &str| db.message(name).ok_or_else(|| SimError::Layout(format!("mts_rig.dbc has no {name}")));
         let (motion, pneumatic, setpoint) = (msg("RigMotion")?, msg("RigPneumatic")?, msg("RigSetpoint")?);
         let spring = AirSpring { polytropic_n: polytropic_for(self.program), ..self.spring };
@@ -299,7 +335,7 @@ impl RigTest {
         Ok(SimRun {
             name: self.name(),
             buses: vec!["rig".into()],
-            dbc: vec![rig_dbc()],
+            dbc: vec![RIG_DBC],
             frames,
             metadata,
             duration_s: self.duration_s(),
@@ -358,7 +394,7 @@ impl RideTest {
                 ),
             });
         }
-        let db = Database::load(&vehicle_dbc())?;
+        let db = VEHICLE_DBC.database()?;
         let msg =
             |name: &str| db.message(name).ok_or_else(|| SimError::Layout(format!("vehicle_accel.dbc has no {name}")));
         let seat_msgs = [msg("AccelSeatFront")?, msg("AccelSeatMiddle")?, msg("AccelSeatRear")?];
@@ -450,7 +486,7 @@ impl RideTest {
         Ok(SimRun {
             name: self.name(),
             buses: vec!["seats".into(), "axles".into()],
-            dbc: vec![vehicle_dbc(), vehicle_dbc()],
+            dbc: vec![VEHICLE_DBC, VEHICLE_DBC],
             frames,
             metadata,
             duration_s: self.duration_s,

@@ -129,6 +129,36 @@ mod tests {
         assert!((aw(&x).unwrap() - (50.0 * 4.0 / 1000.0f64).sqrt()).abs() < 1e-12);
     }
 
+    /// ISO 8041-1:2017 Table 8 test signal: a 60 s sawtooth of 1 m/s² amplitude at
+    /// 100 rad/s, Wk weighted, gives r.m.s. 0.362 m/s², VDV 1.15 m/s^1.75 and MTVV 0.364
+    /// m/s². r.m.s. and VDV agree within half a unit of the last figure; MTVV (settled:
+    /// 0.3629) within 0.0015, a gap we have not traced (exponential averaging instead of
+    /// linear gives 0.3632, no closer). Sampled
+    /// at 10240 Hz so the sawtooth's harmonics stay well inside the bilinear map's
+    /// accurate range.
+    #[test]
+    fn iso_8041_sawtooth_test_signal() {
+        use crate::weighting::{Filter, Weighting};
+        let fs = 10240.0;
+        let f0 = 100.0 / (2.0 * std::f64::consts::PI);
+        let x: Vec<f64> = (0..(60.0 * fs) as usize)
+            .map(|i| {
+                let u = (i as f64 / fs * f0).fract();
+                2.0 * u - 1.0
+            })
+            .collect();
+        let w = Filter::new(Weighting::Wk, fs).unwrap().apply(&x);
+        let (r, v, m) = (aw(&w).unwrap(), vdv(&w, fs).unwrap(), mtvv(&w, fs).unwrap());
+        assert!((r - 0.362).abs() <= 0.0005, "r.m.s. {r}");
+        assert!((v - 1.15).abs() <= 0.005, "VDV {v}");
+        // The instrument of ISO 8041 is in steady state; a filter started from rest
+        // adds its start-up transient to the first second (whole record: 0.366). After
+        // 5 s of settling the 1 s running r.m.s. peaks at the standard's value.
+        let settled = mtvv(&w[5 * fs as usize..], fs).unwrap();
+        assert!((settled - 0.364).abs() <= 0.0015, "MTVV {settled}");
+        assert!(m >= settled && m < 0.368, "start-up transient {m}");
+    }
+
     #[test]
     fn combination_bands_and_bad_input() {
         assert!((seated_total(0.1, 0.2, 0.3) - (0.0196f64 + 0.0784 + 0.09).sqrt()).abs() < 1e-12);

@@ -164,6 +164,42 @@ pub fn peak(freq_hz: &[f64], values: &[f64], low_hz: f64, high_hz: f64) -> Optio
     Some(out)
 }
 
+/// Frequency of a periodic signal from its upward mean crossings (interpolated),
+/// for sinusoidal test programs too short for a fine spectrum: `None` with fewer than
+/// two crossings.
+pub fn crossing_frequency(x: &[f64], rate_hz: f64) -> Result<Option<f64>> {
+    check_finite("crossing frequency", x)?;
+    check_rate("crossing frequency", rate_hz)?;
+    let mean = x.iter().sum::<f64>() / x.len() as f64;
+    let range = x.iter().fold(0.0f64, |m, v| m.max((v - mean).abs()));
+    // A Schmitt trigger at ±10 % of the range: a cycle counts once the signal has gone
+    // below the low threshold and then above the high one, and its time is the last
+    // mean crossing in between (noise near the mean makes several; the last is the
+    // one the rise belongs to).
+    let (lo, hi) = (mean - 0.1 * range, mean + 0.1 * range);
+    let (mut armed, mut candidate) = (false, None);
+    let mut times = Vec::new();
+    for i in 1..x.len() {
+        if x[i] < lo {
+            armed = true;
+            candidate = None;
+        }
+        if armed && x[i - 1] < mean && x[i] >= mean {
+            candidate = Some((i - 1) as f64 + (mean - x[i - 1]) / (x[i] - x[i - 1]));
+        }
+        if armed && x[i] > hi {
+            if let Some(t) = candidate.take() {
+                times.push(t);
+            }
+            armed = false;
+        }
+    }
+    Ok(match times.as_slice() {
+        [first, .., last] if last > first => Some((times.len() - 1) as f64 * rate_hz / (last - first)),
+        _ => None,
+    })
+}
+
 /// Welch auto-spectral density of `x`.
 pub fn psd(x: &[f64], rate_hz: f64, welch: Welch) -> Result<Spectrum> {
     check_finite("PSD input", x)?;
@@ -358,6 +394,17 @@ mod tests {
             assert!((r.h2[k] - want).norm() < 0.01, "bin {k}: H2 {} vs {want}", r.h2[k]);
             assert!(r.coherence[k] > 0.99, "bin {k}: coherence {}", r.coherence[k]);
         }
+    }
+
+    #[test]
+    fn crossing_frequency_of_a_noisy_sine() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(4);
+        let n = Normal::new(0.0, 0.05).unwrap();
+        let x: Vec<f64> =
+            (0..10_240).map(|i| (2.0 * PI * 7.3 * i as f64 / 1024.0).sin() + n.sample(&mut rng)).collect();
+        let f = crossing_frequency(&x, 1024.0).unwrap().unwrap();
+        assert!((f - 7.3).abs() < 0.01, "{f}");
+        assert_eq!(crossing_frequency(&[1.0, 2.0, 3.0], 10.0).unwrap(), None);
     }
 
     #[test]

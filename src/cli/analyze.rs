@@ -118,8 +118,9 @@ pub struct AirspringArgs {
     /// Rig test recordings or tables, one per test; with --table, one load table.
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
-    /// physical (joint gas-law and friction fit of all tests) or poly (per test only).
-    #[arg(long, value_parser = ["physical", "poly"], default_value = "physical")]
+    /// physical (joint gas-law and friction fit of quasi-static tests), poly (per-test
+    /// polynomials only) or dynamic (sinusoidal tests: |K*| and loss angle per test).
+    #[arg(long, value_parser = ["physical", "poly", "dynamic"], default_value = "physical")]
     pub model: String,
     /// The file is a load table (height, pressure, load columns), not rig tests.
     #[arg(long)]
@@ -361,7 +362,11 @@ pub fn fit(c: FitCommand) -> Result<ExitCode> {
     };
     let r = an::airspring(&an::AirspringConfig {
         files: a.files,
-        model: if a.model == "poly" { SpringModel::Poly } else { SpringModel::Physical },
+        model: match a.model.as_str() {
+            "poly" => SpringModel::Poly,
+            "dynamic" => SpringModel::Dynamic,
+            _ => SpringModel::Physical,
+        },
         height,
         load: a.load,
         pressure: a.pressure,
@@ -408,6 +413,25 @@ pub fn fit(c: FitCommand) -> Result<ExitCode> {
             }
             for w in &p.warnings {
                 let _ = writeln!(s, "  warning: {w}");
+            }
+        }
+        if !r.dynamic.is_empty() {
+            let _ = writeln!(
+                s,
+                "\n{:<36} {:>8} {:>8} {:>12} {:>10} {:>8}",
+                "dynamic stiffness", "f Hz", "X mm", "|K*| kN/m", "loss °", "η"
+            );
+            for d in &r.dynamic {
+                let _ = writeln!(
+                    s,
+                    "{:<36} {:>8.3} {:>8.2} {:>12.2} {:>10.2} {:>8.4}",
+                    d.test,
+                    d.freq_hz,
+                    d.amplitude_m * 1e3,
+                    d.magnitude_n_m / 1e3,
+                    d.loss_angle_deg,
+                    d.loss_factor
+                );
             }
         }
         for w in &r.warnings {

@@ -64,9 +64,10 @@ pub struct RigArgs {
     pub freq_hz: f64,
     #[arg(long, default_value_t = 3)]
     pub cycles: u32,
-    /// Write the nine-test campaign into --to DIR (one MCAP per test) instead.
-    #[arg(long)]
-    pub campaign: bool,
+    /// Write a campaign into --to DIR, one MCAP per test: `sweep` (the nine quasi-static
+    /// tests) or `sine` (0.5 to 10 Hz at 5 and 10 mm).
+    #[arg(long, value_parser = ["sweep", "sine"], num_args = 0..=1, default_missing_value = "sweep")]
+    pub campaign: Option<String>,
     #[command(flatten)]
     pub t: TargetArgs,
 }
@@ -142,13 +143,18 @@ pub fn run(c: SimCommand) -> Result<ExitCode> {
     let stop = shutdown()?;
     match c {
         SimCommand::Rig(a) => {
-            if a.campaign {
+            if let Some(kind) = &a.campaign {
                 let dir = PathBuf::from(&a.t.to);
                 let mut done = Vec::new();
-                for (i, test) in campaign(AirSpring::sri1r230a()).iter().enumerate() {
+                let tests = if kind == "sine" {
+                    datasets::sim::sine_campaign(AirSpring::sri1r230a())
+                } else {
+                    campaign(AirSpring::sri1r230a())
+                };
+                for (i, test) in tests.iter().enumerate() {
                     let run = test.simulate(a.t.seed + i as u64, noise(&a.t))?;
                     let path = dir.join(format!("{}.mcap", run.name));
-                    eprintln!("[{}/9] {}", i + 1, run.name);
+                    eprintln!("[{}/{}] {}", i + 1, tests.len(), run.name);
                     done.push(deliver(&run, &Target::Mcap(path), false, &stop)?);
                 }
                 return report(a.t.json, &done);

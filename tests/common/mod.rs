@@ -115,3 +115,46 @@ pub fn frames_in(dir: &Path) -> Vec<(String, daq::Frame)> {
     }
     out
 }
+
+// Control-socket helpers for tests that run a recorder.
+
+pub fn ctl(socket: &Path, args: &[&str]) -> serde_json::Value {
+    let out = run_ok(bellows().arg("ctl").arg("--socket").arg(socket).args(args));
+    if args.contains(&"--json") { serde_json::from_slice(&out.stdout).unwrap() } else { serde_json::Value::Null }
+}
+
+pub fn wait_for(what: &str, timeout: std::time::Duration, mut f: impl FnMut() -> bool) {
+    let t = std::time::Instant::now();
+    while !f() {
+        assert!(t.elapsed() < timeout, "timed out waiting for {what}");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
+
+pub fn bus<'a>(status: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
+    find_bus(status, name).unwrap_or_else(|| panic!("no bus {name} in {status}"))
+}
+
+/// For polling: a bus appears in the status only once its source has opened it.
+pub fn find_bus<'a>(status: &'a serde_json::Value, name: &str) -> Option<&'a serde_json::Value> {
+    status["buses"].as_array()?.iter().find(|b| b["name"] == name)
+}
+
+/// A bus's status counter `field`, 0 while the bus or the socket does not exist yet.
+pub fn count(socket: &Path, name: &str, field: &str) -> u64 {
+    if !socket.exists() {
+        return 0;
+    }
+    find_bus(&ctl(socket, &["status", "--json"]), name).and_then(|b| b[field].as_u64()).unwrap_or(0)
+}
+
+pub fn wait_exit(child: &mut std::process::Child) -> std::process::ExitStatus {
+    let t = std::time::Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        assert!(t.elapsed() < std::time::Duration::from_secs(10), "recorder did not stop");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}

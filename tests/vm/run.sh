@@ -108,7 +108,17 @@ kill -STOP $rec
 cangen vcan0 -g 0 -I 125 -L 8 -n 150
 kill -CONT $rec
 cangen vcan0 -g 20 -I 124 -L 2 -n 5
-sleep 1
+# Stop only once the recorder has taken in everything that was sent (3257 frames on
+# vcan0, 1000 on vcan1; on the tiny bus, recorded plus kernel-dropped), or after 30 s:
+# a fixed sleep is too short when the emulated CPU is slow.
+field() { tr -d ' \n' < /tmp/status.json | sed 's/},{/}\n{/g' | grep "\"name\":\"$1\"" | sed "s/.*\"$2\":\([0-9]*\).*/\1/"; }
+for i in $(seq 1 120); do
+  bellows ctl --socket /tmp/ctl.sock status --json > /tmp/status.json
+  t=$(( $(field tiny frames) + $(field tiny lost_upstream) ))
+  [ "$(field vcan0 frames)" = 3257 ] && [ "$(field vcan1 frames)" = 1000 ] && [ "$t" = 3257 ] && break
+  sleep 0.25
+done
+sleep 0.5
 bellows ctl --socket /tmp/ctl.sock status --json > /tmp/status.json
 bellows ctl --socket /tmp/ctl.sock stop
 wait $rec; rc=$?

@@ -479,8 +479,12 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SpringModel {
+    /// The joint physical fit of quasi-static tests.
     Physical,
+    /// Per-test polynomials only.
     Poly,
+    /// Sinusoidal tests: dynamic stiffness and loss angle per test.
+    Dynamic,
 }
 
 /// Where a rig test's height comes from.
@@ -515,6 +519,8 @@ pub struct AirspringReport {
     pub empirical: Vec<fit::EmpiricalFit>,
     pub physical: Option<fit::PhysicalFit>,
     pub characteristics: Option<fit::Characteristics>,
+    /// Sinusoidal tests: dynamic stiffness per test (with `SpringModel::Dynamic`).
+    pub dynamic: Vec<DynamicResult>,
     /// About the campaign as a whole (the fit's own warnings are in `physical`).
     pub warnings: Vec<String>,
     pub plots: Vec<PathBuf>,
@@ -604,7 +610,7 @@ pub fn airspring_tests(
     let empirical =
         tests.iter().map(|t| fit::empirical_fit(t, degree).map_err(|e| by_test(t, e))).collect::<Result<Vec<_>>>()?;
     let physical = match model {
-        SpringModel::Poly => None,
+        SpringModel::Poly | SpringModel::Dynamic => None,
         SpringModel::Physical => {
             Some(fit::fit_physical(&tests, fit::FitOptions::default()).map_err(|e| ValidateError::Data {
                 path: PathBuf::from(&tests[0].name),
@@ -678,7 +684,9 @@ pub fn airspring_tests(
             plots.push(path);
         }
     }
+    let dynamic = if model == SpringModel::Dynamic { dynamic_stiffness(&tests)? } else { Vec::new() };
     Ok(AirspringReport {
+        dynamic,
         tests: tests.iter().map(|t| t.name.clone()).collect(),
         empirical,
         physical,
@@ -686,6 +694,51 @@ pub fn airspring_tests(
         warnings,
         plots,
     })
+}
+
+/// Dynamic stiffness of one sinusoidal rig test.
+#[derive(Debug, Clone, Serialize)]
+pub struct DynamicResult {
+    pub test: String,
+    /// From the displacement's mean crossings, Hz.
+    pub freq_hz: f64,
+    pub amplitude_m: f64,
+    pub magnitude_n_m: f64,
+    pub loss_angle_deg: f64,
+    pub loss_factor: f64,
+    pub cycles: usize,
+}
+
+/// Dynamic stiffness |K*| and loss angle of each sinusoidal test (ISO 10846-1 style,
+/// first harmonics over whole cycles, the first cycle left out as start-up).
+pub fn dynamic_stiffness(tests: &[fit::RigTest]) -> Result<Vec<DynamicResult>> {
+    let mut out = Vec::new();
+    for t in tests {
+        let e = |e: identify::IdentifyError| ValidateError::Data {
+            path: PathBuf::from(&t.name),
+            signal: "displacement".into(),
+            message: e.to_string(),
+        };
+        let compression: Vec<f64> = t.height_m.iter().map(|h| t.height_m[0] - h).collect();
+        let f = identify::spectral::crossing_frequency(&compression, t.rate_hz).map_err(e)?.ok_or_else(|| {
+            ValidateError::Data {
+                path: PathBuf::from(&t.name),
+                signal: "displacement".into(),
+                message: "not a sinusoidal test: the displacement does not cross its mean twice".into(),
+            }
+        })?;
+        let d = fit::dynamic_stiffness(&compression, &t.load_n, t.rate_hz, f, 1).map_err(e)?;
+        out.push(DynamicResult {
+            test: t.name.clone(),
+            freq_hz: f,
+            amplitude_m: d.amplitude_m,
+            magnitude_n_m: d.magnitude_n_m,
+            loss_angle_deg: d.loss_angle_rad.to_degrees(),
+            loss_factor: d.loss_factor,
+            cycles: d.cycles,
+        });
+    }
+    Ok(out)
 }
 
 /// Fit the effective area to a load table alone (CSV or Parquet with height, pressure

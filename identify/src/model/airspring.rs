@@ -41,7 +41,8 @@ impl AirSpring {
     /// Bellows' model of the SRI1R230a diaphragm spring of Cai & Gu: area fitted to
     /// their Table 1 (loads at 0.3/0.5/0.8 MPa from 175 to 415 mm; cubic, largest error
     /// 8.5 %, without the table's one outlier), volume chosen so that a mass on the spring sits near 1.25 Hz
-    /// (1.24 to 1.29 Hz from 0.8 to 0.3 MPa at 300 mm), as the paper's bus does, friction about 1 % of a mid load.
+    /// (1.24 to 1.29 Hz from 0.8 to 0.3 MPa at 300 mm), as the paper's bus does, friction about 1 % of a mid load,
+    /// and a viscous term that keeps the loss factor near 0.05 to 0.15 up to 10 Hz.
     /// The volume and the hysteresis terms are this project's choice, not the paper's.
     pub fn sri1r230a() -> AirSpring {
         AirSpring {
@@ -51,7 +52,7 @@ impl AirSpring {
             polytropic_n: 1.4,
             friction_max_n: 180.0,
             friction_x2_m: 0.002,
-            viscous_n_s_m: 1500.0,
+            viscous_n_s_m: 150.0,
         }
     }
 
