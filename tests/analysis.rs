@@ -195,12 +195,26 @@ fn fit_airspring_recovers_the_model() {
     close(vol["value"].as_f64().unwrap(), truth.ref_volume_m3, 0.03, "volume");
     assert_eq!(r["tests"].as_array().unwrap().len(), 3);
     assert!(r["characteristics"]["natural_freq_hz"][1][1].as_f64().unwrap() > 1.0);
-    for f in ["load_vs_height.svg", "pressure_vs_height.svg", "natural_frequency.svg"] {
+    for f in [
+        "load_vs_height.svg",
+        "pressure_vs_height.svg",
+        "natural_frequency.svg",
+        "backbone.svg",
+        "hysteresis_half_width.svg",
+    ] {
         assert!(plots.join(f).exists(), "{f}");
     }
     let poly = json(bellows().args(["fit", "airspring", "--model", "poly", "--height", "height_m"]).args(&files));
     assert!(poly["physical"].is_null());
     assert!(poly["empirical"][0]["pressure"]["r_squared"].as_f64().unwrap() > 0.99);
+    // The backbone lies between the branches, and the loop's half width is about the
+    // friction the model has (Berg friction tends to 180 N; its rise after each reversal
+    // keeps the average below that).
+    let bb = &poly["empirical"][1]["backbone"];
+    let (l, u) = (bb["loading_n"].as_array().unwrap(), bb["unloading_n"].as_array().unwrap());
+    let half: Vec<f64> = l.iter().zip(u).map(|(l, u)| (l.as_f64().unwrap() - u.as_f64().unwrap()) / 2.0).collect();
+    let mid = half[half.len() / 2];
+    assert!(mid > 0.5 * truth.friction_max_n && mid < 1.2 * truth.friction_max_n, "half width {mid} N");
 }
 
 /// Bad input: a gap, a NaN, a missing signal and a record too short for the asked

@@ -204,6 +204,8 @@ pub struct EmpiricalFit {
     pub load: PolyFit,
     pub pressure: PolyFit,
     pub loop_area_j: Option<f64>,
+    /// Loading and unloading branches and their mean on 1 mm height bins.
+    pub backbone: Backbone,
 }
 
 pub fn empirical_fit(test: &RigTest, degree: usize) -> Result<EmpiricalFit> {
@@ -213,6 +215,7 @@ pub fn empirical_fit(test: &RigTest, degree: usize) -> Result<EmpiricalFit> {
         load: poly_fit(&test.height_m, &test.load_n, degree)?,
         pressure: poly_fit(&test.height_m, &test.pressure_pa, degree)?,
         loop_area_j: loop_area_j(&test.height_m, &test.load_n)?,
+        backbone: backbone(&test.height_m, &test.load_n, 1e-3)?,
     })
 }
 

@@ -226,9 +226,15 @@ mod tests {
     /// under 0.1 % below 20 Hz, 0.57 % low at 50 Hz and 2.1 % low at 80 Hz.
     #[test]
     fn digital_filter_follows_the_analogue_weighting() {
-        for w in [Weighting::Wk, Weighting::Wd] {
-            for f in [0.5, 1.0, 2.0, 4.0, 8.0, 12.5, 16.0, 20.0] {
-                let (d, a) = (digital_gain(w, 1280.0, f), w.factor(f));
+        // Sines of known amplitude through every weighting: the steady-state gain is the
+        // analogue factor (Wf, for motion sickness, at a rate suited to its 0.08-0.63 Hz).
+        for w in Weighting::ALL {
+            let (fs, freqs): (f64, &[f64]) = match w {
+                Weighting::Wf => (64.0, &[0.1, 0.2, 0.3, 0.5]),
+                _ => (1280.0, &[0.5, 1.0, 2.0, 4.0, 8.0, 12.5, 16.0, 20.0]),
+            };
+            for &f in freqs {
+                let (d, a) = (digital_gain(w, fs, f), w.factor(f));
                 assert!((d - a).abs() / a < 1e-3, "{w:?} {f} Hz: digital {d:.5}, analogue {a:.5}");
             }
         }

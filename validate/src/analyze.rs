@@ -663,6 +663,41 @@ pub fn airspring_tests(
             )?;
             plots.push(path);
         }
+        // Backbone (mean of loading and unloading) with the loop's half width.
+        let bb: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = empirical
+            .iter()
+            .map(|e| {
+                let b = &e.backbone;
+                let h: Vec<f64> = b.height_m.iter().map(|h| h * 1e3).collect();
+                let mid: Vec<f64> = b.backbone_n.iter().map(|f| f / 1e3).collect();
+                let half: Vec<f64> = b.loading_n.iter().zip(&b.unloading_n).map(|(l, u)| (l - u) / 2.0).collect();
+                (h, mid, half)
+            })
+            .collect();
+        let path = plot_path(dir, "backbone.svg")?;
+        plot::draw(
+            &path,
+            &Chart {
+                title: "Backbone curves (mean of loading and unloading), per test",
+                x_label: "height [mm]",
+                y_label: "load [kN]",
+                lines: tests.iter().zip(&bb).map(|(t, (h, mid, _))| Line { label: &t.name, x: h, y: mid }).collect(),
+                scale: Scale::Linear,
+            },
+        )?;
+        plots.push(path);
+        let path = plot_path(dir, "hysteresis_half_width.svg")?;
+        plot::draw(
+            &path,
+            &Chart {
+                title: "Hysteresis: half the load gap between loading and unloading",
+                x_label: "height [mm]",
+                y_label: "half width [N]",
+                lines: tests.iter().zip(&bb).map(|(t, (h, _, half))| Line { label: &t.name, x: h, y: half }).collect(),
+                scale: Scale::Linear,
+            },
+        )?;
+        plots.push(path);
         if let Some(ch) = &characteristics {
             let h_mm: Vec<f64> = ch.heights_m.iter().map(|h| h * 1e3).collect();
             let cols: Vec<(String, Vec<f64>)> = (0..ch.pressures_pa.len())

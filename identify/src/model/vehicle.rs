@@ -487,10 +487,22 @@ mod tests {
         }
     }
 
-    /// The tandem delay of Li & McLean: 1295.4 mm at 100 km/h is 0.047 s.
+    /// The tandem delay of Li & McLean: 1295.4 mm at 100 km/h is 0.047 s; over a bump
+    /// the trailing axle's response is the leading one's, that much later (the speed
+    /// is chosen so the delay is a whole 64 samples).
     #[test]
     fn tandem_delay() {
         let t = Tandem::li_mclean();
         assert!((t.delay_s(100.0 / 3.6) - 0.0466).abs() < 0.0005);
+        let fs = 1280.0;
+        let v = t.spacing_m * fs / 64.0;
+        let road = crate::model::road::Profile::triangular_pulse(200.0, 0.005, 10.0, 0.03, 0.5);
+        let n = 4000;
+        let [lead, trail] = t.simulate(&road.under_axle(v, fs, n, 0.0), &road.under_axle(v, fs, n, t.spacing_m), fs, 2);
+        let peak = lead.body_acc_m_s2.iter().fold(0.0f64, |m, a| m.max(a.abs()));
+        assert!(peak > 0.1, "the bump moves the body: {peak}");
+        for k in 0..n - 64 {
+            assert!((trail.body_acc_m_s2[k + 64] - lead.body_acc_m_s2[k]).abs() < 1e-6 * peak, "sample {k}");
+        }
     }
 }
