@@ -105,6 +105,20 @@ pub struct Noise {
     pub jitter_s: f64,
 }
 
+impl Noise {
+    /// No noise and no jitter: the model's values, quantised by the DBC only.
+    pub fn none() -> Noise {
+        Noise {
+            displacement_m: 0.0,
+            load_n: 0.0,
+            pressure_pa: 0.0,
+            temperature_k: 0.0,
+            acceleration_m_s2: 0.0,
+            jitter_s: 0.0,
+        }
+    }
+}
+
 impl Default for Noise {
     /// Typical of an MTS LVDT (0.01 % of a 250 mm stroke), a 50 kN load cell (0.04 %),
     /// a 1.6 MPa transducer (0.02 %), and MEMS accelerometers (about 0.02 m/s² r.m.s.
@@ -509,14 +523,7 @@ mod tests {
             initial_height_m: 0.32,
             program: RigProgram::Triangle { amplitude_m: 0.05, speed_m_s: 0.05, cycles: 1 },
         };
-        let quiet = Noise {
-            displacement_m: 0.0,
-            load_n: 0.0,
-            pressure_pa: 0.0,
-            temperature_k: 0.0,
-            acceleration_m_s2: 0.0,
-            jitter_s: 0.0,
-        };
+        let quiet = Noise::none();
         let run = test.simulate(1, quiet).unwrap();
         let db = Database::load(&rig_dbc()).unwrap();
         let mut out = Vec::new();

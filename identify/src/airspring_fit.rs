@@ -1096,13 +1096,7 @@ mod tests {
     /// fit reproduces the other rows within 10 %.
     #[test]
     fn table_one_fit() {
-        let table = [
-            (0.415, [620.0, 1020.0, 1620.0]),
-            (0.340, [980.0, 1610.0, 2720.0]),
-            (0.290, [1020.0, 1760.0, 2800.0]),
-            (0.240, [1470.0, 1350.0, 3700.0]),
-            (0.175, [2300.0, 3400.0, 5200.0]),
-        ];
+        let table = crate::testdata::table_one();
         let pressures = [0.3e6, 0.5e6, 0.8e6];
         let rows: Vec<LoadPoint> = table
             .iter()

@@ -161,6 +161,18 @@ fn emit<T: serde::Serialize>(json: bool, value: &T, text: impl FnOnce(&T) -> Str
     Ok(ExitCode::SUCCESS)
 }
 
+fn signal_line(s: &mut String, sig: &an::Signal, width: usize) {
+    let _ = writeln!(
+        s,
+        "{:<width$}{} [{}], {:.3} Hz, {:.1} s",
+        "signal:",
+        sig.name,
+        sig.unit,
+        sig.rate_hz,
+        sig.duration_s()
+    );
+}
+
 fn plots(s: &mut String, p: &[PathBuf]) {
     for p in p {
         let _ = writeln!(s, "plot: {}", p.display());
@@ -178,14 +190,7 @@ pub fn psd(a: PsdArgs) -> Result<ExitCode> {
     })?;
     emit(a.w.json, &r, |r| {
         let mut s = String::new();
-        let _ = writeln!(
-            s,
-            "signal:     {} [{}], {:.3} Hz, {:.1} s",
-            r.signal.name,
-            r.signal.unit,
-            r.signal.rate_hz,
-            r.signal.duration_s()
-        );
+        signal_line(&mut s, &r.signal, 12);
         let _ = writeln!(
             s,
             "welch:      {} segments of {} samples, resolution {:.4} Hz",
@@ -219,14 +224,7 @@ pub fn natfreq(a: NatfreqArgs) -> Result<ExitCode> {
     })?;
     emit(a.w.json, &r, |r| {
         let mut s = String::new();
-        let _ = writeln!(
-            s,
-            "signal:       {} [{}], {:.3} Hz, {:.1} s",
-            r.signal.name,
-            r.signal.unit,
-            r.signal.rate_hz,
-            r.signal.duration_s()
-        );
+        signal_line(&mut s, &r.signal, 14);
         match (&r.decay, &r.decay_error) {
             (Some(d), _) => {
                 let _ = writeln!(

@@ -95,18 +95,7 @@ pub struct RideArgs {
 }
 
 fn noise(t: &TargetArgs) -> Noise {
-    if t.no_noise {
-        Noise {
-            displacement_m: 0.0,
-            load_n: 0.0,
-            pressure_pa: 0.0,
-            temperature_k: 0.0,
-            acceleration_m_s2: 0.0,
-            jitter_s: 0.0,
-        }
-    } else {
-        Noise::default()
-    }
+    if t.no_noise { Noise::none() } else { Noise::default() }
 }
 
 fn shutdown() -> Result<daq::Shutdown> {

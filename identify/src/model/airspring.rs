@@ -216,13 +216,7 @@ mod tests {
     #[test]
     fn reproduces_the_load_capacity_table() {
         let s = AirSpring::sri1r230a();
-        let table = [
-            (0.415, [620.0, 1020.0, 1620.0]),
-            (0.340, [980.0, 1610.0, 2720.0]),
-            (0.290, [1020.0, 1760.0, 2800.0]),
-            (0.240, [1470.0, 1350.0, 3700.0]),
-            (0.175, [2300.0, 3400.0, 5200.0]),
-        ];
+        let table = crate::testdata::table_one();
         for (h, loads) in table {
             for (p, want) in [0.3e6, 0.5e6, 0.8e6].into_iter().zip(loads) {
                 let got = p * s.area_m2(h) / G_M_S2;

@@ -72,7 +72,7 @@ impl QuarterCar {
         let (m, c, k) = self.matrices();
         let kt = self.tyre_stiffness_n_m;
         let input = move |q: f64| DVector::from_vec(vec![0.0, kt * q]);
-        let r = simulate_linear(&m, &c, &k, &input, road_m, rate_hz, substeps);
+        let r = integrate_linear(&m, &c, &k, &input, road_m, rate_hz, substeps, DVector::zeros(2));
         let mut out = QuarterCarResponse::default();
         for (i, (x, a)) in r.iter().enumerate() {
             out.body_disp_m.push(x[0]);
@@ -353,20 +353,8 @@ impl HalfCar {
     }
 }
 
-/// `M ẍ + C ẋ + K x = input(q)` from rest, sampled: per sample, displacements and
-/// accelerations.
-fn simulate_linear(
-    m: &DMatrix<f64>,
-    c: &DMatrix<f64>,
-    k: &DMatrix<f64>,
-    input: &dyn Fn(f64) -> DVector<f64>,
-    road: &[f64],
-    rate_hz: f64,
-    substeps: usize,
-) -> Vec<(DVector<f64>, DVector<f64>)> {
-    integrate_linear(m, c, k, input, road, rate_hz, substeps, DVector::zeros(m.nrows()))
-}
-
+/// `M ẍ + C ẋ + K x = input(q)` from `x0` at rest, sampled: per sample, displacements
+/// and accelerations.
 #[allow(clippy::too_many_arguments)]
 fn integrate_linear(
     m: &DMatrix<f64>,
