@@ -247,3 +247,63 @@ fn bad_input_is_explained() {
     let e = err(&["leq", p]);
     assert!(e.contains("--x, --y, --z"), "{e}");
 }
+
+/// `bellows compare` on the simulator's data: the same bump test with and without
+/// sensor noise rates excellent; the noise-free run scaled by 1.3 (a model 30 % off in
+/// magnitude) shows Sprague & Geers magnitude 0.3, a peak error of +30 %, a Leq 2.28 dB
+/// higher and a lower ISO/TS 18571 rating; a 30 s window is refused for ISO 18571 only.
+#[test]
+fn compare_simulated_with_measured() {
+    let dir = tempfile::tempdir().unwrap();
+    let (m, s) = (dir.path().join("m.mcap"), dir.path().join("s.mcap"));
+    let sim = |to: &Path, extra: &[&str]| {
+        run_ok(
+            bellows()
+                .args(["sim", "ride", "--road", "pulse", "--speed-kmh", "40", "--seconds", "4", "--to"])
+                .arg(to)
+                .args(extra),
+        );
+    };
+    sim(&m, &[]);
+    sim(&s, &["--no-noise"]);
+    let sig = ["--signal", "seat_front_z_m_s2", "--start", "1.5", "--end", "3.0"];
+    let same = json(bellows().arg("compare").arg(&m).arg(&s).args(sig));
+    assert_eq!(same["iso18571"]["grade"], "excellent", "{}", same["iso18571"]);
+    assert!(same["errors"]["nrmse"].as_f64().unwrap() < 0.05);
+    // The noise-free run as a table, scaled by 1.3.
+    let out = run_ok(
+        bellows()
+            .arg("export")
+            .arg(&s)
+            .args(["--format", "csv", "--signals", "seat_front_z_m_s2", "-o"])
+            .arg(dir.path().join("t")),
+    );
+    assert!(out.status.success());
+    let text = std::fs::read_to_string(dir.path().join("t/AccelSeatFront.csv")).unwrap();
+    let mut scaled = String::from("time_s,seat_front_z_m_s2 [m/s^2]\n");
+    for line in text.lines().skip(1) {
+        let (t, v) = line.split_once(',').unwrap();
+        let _ = writeln!(scaled, "{t},{}", 1.3 * v.parse::<f64>().unwrap());
+    }
+    let table = dir.path().join("scaled.csv");
+    std::fs::write(&table, scaled).unwrap();
+    let off = json(bellows().arg("compare").arg(&m).arg(&table).args(sig));
+    let e = &off["errors"];
+    assert!((e["sg_magnitude"].as_f64().unwrap() - 0.3).abs() < 0.01, "{e}");
+    assert!((e["peak_error"].as_f64().unwrap() - 0.3).abs() < 0.01, "{e}");
+    let (r_same, r_off) = (same["iso18571"]["overall"].as_f64().unwrap(), off["iso18571"]["overall"].as_f64().unwrap());
+    // Most of the window is the quiet after the bump, inside the corridors either way;
+    // the magnitude score (after time warping) is where the 30 % shows.
+    assert!(r_off < r_same && off["iso18571"]["grade"] != "excellent", "{r_off} vs {r_same}");
+    let mag = |r: &serde_json::Value| r["iso18571"]["magnitude"].as_f64().unwrap();
+    assert!(mag(&off) < mag(&same) - 0.1, "{} vs {}", mag(&off), mag(&same));
+    assert!((off["leq_db"][2].as_f64().unwrap() - 20.0 * 1.3f64.log10()).abs() < 0.05, "{}", off["leq_db"]);
+    // A long window: no ISO rating, a reason, and the other metrics.
+    let long = dir.path().join("long.mcap");
+    run_ok(bellows().args(["sim", "ride", "--seconds", "30", "--to"]).arg(&long));
+    let r = json(bellows().arg("compare").arg(&long).arg(&long).args(["--signal", "seat_front_z_m_s2"]));
+    assert!(r["iso18571"].is_null());
+    assert!(r["iso18571_note"].as_str().unwrap().contains("transients"), "{}", r["iso18571_note"]);
+    assert_eq!(r["errors"]["fit_percent"].as_f64(), Some(100.0));
+    assert!(r["natural_freq_hz"][2].as_f64().unwrap().abs() < 1e-9);
+}

@@ -23,10 +23,13 @@ fn kind(path: &Path) -> Option<&'static str> {
 
 /// Read a whole table (CSV or Parquet).
 pub fn read_frame(path: &Path) -> Result<DataFrame> {
-    let polars = |source: PolarsError| ExportError::Polars { path: path.to_path_buf(), source };
+    let polars = |source: PolarsError| ExportError::PolarsRead { path: path.to_path_buf(), source };
     match kind(path) {
+        // Types from the whole file: a column whose first rows happen to be integers
+        // ("0") must not be read as i64 and then fail on "0.5".
         Some("csv") => CsvReadOptions::default()
             .with_has_header(true)
+            .with_infer_schema_length(None)
             .try_into_reader_with_file_path(Some(path.to_path_buf()))
             .map_err(polars)?
             .finish()
@@ -56,7 +59,7 @@ fn split_header(h: &str) -> (&str, &str) {
 
 /// A column as `f64`s, nulls as NaN (so gaps are seen, never silently dropped).
 fn column_f64(df: &DataFrame, header: &str, path: &Path) -> Result<Vec<f64>> {
-    let polars = |source: PolarsError| ExportError::Polars { path: path.to_path_buf(), source };
+    let polars = |source: PolarsError| ExportError::PolarsRead { path: path.to_path_buf(), source };
     let c = df.column(header).map_err(polars)?.cast(&DataType::Float64).map_err(polars)?;
     Ok(c.f64().map_err(polars)?.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
 }
@@ -146,6 +149,14 @@ mod tests {
             let e = read_series(path, "pressure").unwrap_err().to_string();
             assert!(e.contains("no column `pressure`") && e.contains("load [N]"), "{e}");
         }
+        // Integers in the first rows, a fraction far below: still one f64 column.
+        let mixed = dir.path().join("mixed.csv");
+        let mut text = String::from("time_s,v\n");
+        for i in 0..5000 {
+            text.push_str(&format!("{i},{}\n", if i < 4000 { "0".to_string() } else { format!("{}.5", i) }));
+        }
+        std::fs::write(&mixed, text).unwrap();
+        assert_eq!(read_series(&mixed, "v").unwrap().values[4001], 4001.5);
         std::fs::write(dir.path().join("x.txt"), "a").unwrap();
         assert!(read_series(&dir.path().join("x.txt"), "a").unwrap_err().to_string().contains("not a table"));
     }

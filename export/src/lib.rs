@@ -24,6 +24,8 @@ pub enum ExportError {
     Io { path: PathBuf, action: &'static str, source: std::io::Error },
     #[error("{path}: cannot write the table: {source}")]
     Polars { path: PathBuf, source: PolarsError },
+    #[error("{path}: cannot read the table: {source}")]
+    PolarsRead { path: PathBuf, source: PolarsError },
     #[error("{0}")]
     Selection(String),
 }

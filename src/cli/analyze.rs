@@ -456,3 +456,98 @@ fn capacity(s: &mut String, heights: &[f64], pressures: &[f64], kg: &[Vec<f64>])
         let _ = writeln!(s, "  {:>6.0} mm{}", h * 1e3, row.join(""));
     }
 }
+
+#[derive(Args, Debug)]
+pub struct CompareArgs {
+    /// The measured recording or table (the reference).
+    pub measured: PathBuf,
+    /// The simulated recording or table (CSV/Parquet from Adams or Simulink: time_s + columns).
+    pub simulated: PathBuf,
+    #[arg(long)]
+    pub signal: String,
+    /// The simulated signal's name, when it differs.
+    #[arg(long)]
+    pub sim_signal: Option<String>,
+    /// Shift the simulation by the lag of maximum cross-correlation first (off by
+    /// default: ISO/TS 18571's phase score measures that lag).
+    #[arg(long)]
+    pub align: bool,
+    #[command(flatten)]
+    pub w: WindowArgs,
+}
+
+pub fn compare(a: CompareArgs) -> Result<ExitCode> {
+    let r = validate::compare::compare(&validate::compare::CompareConfig {
+        measured: a.measured,
+        simulated: a.simulated,
+        signal: a.signal,
+        sim_signal: a.sim_signal,
+        window: a.w.window(),
+        align: a.align,
+        plot_dir: a.w.plot.clone(),
+    })?;
+    emit(a.w.json, &r, |r| {
+        let mut s = String::new();
+        let _ = writeln!(s, "measured:   {} [{}] from {}", r.measured.name, r.measured.unit, r.measured.file.display());
+        let _ =
+            writeln!(s, "simulated:  {} [{}] from {}", r.simulated.name, r.simulated.unit, r.simulated.file.display());
+        let _ = writeln!(
+            s,
+            "window:     {:.3} to {:.3} s, {} samples at {:.1} Hz",
+            r.start_s, r.end_s, r.samples, r.rate_hz
+        );
+        if let Some(sh) = r.shift_s {
+            let _ = writeln!(s, "aligned:    simulation shifted by {:.4} s", sh);
+        }
+        match &r.iso18571 {
+            Some(i) => {
+                let _ = writeln!(
+                    s,
+                    "ISO/TS 18571: R {:.3} ({}) = 0.4 corridor {:.3} + 0.2 phase {:.3} + 0.2 magnitude {:.3} + 0.2 slope {:.3}; shift {} samples at 10 kHz",
+                    i.overall, i.grade, i.corridor, i.phase, i.magnitude, i.slope, i.shift_samples
+                );
+            }
+            None => {
+                let _ = writeln!(s, "ISO/TS 18571: {}", r.iso18571_note);
+            }
+        }
+        let e = &r.errors;
+        let _ = writeln!(
+            s,
+            "NRMSE {:.4} (fit {:.1} %), correlation {:.4}, max |difference| {:.4}",
+            e.nrmse, e.fit_percent, e.correlation, r.max_abs_difference
+        );
+        let _ = writeln!(
+            s,
+            "peak: measured {:.4}, simulated {:.4} ({:+.1} %), time error {:+.4} s",
+            e.peak_reference,
+            e.peak_comparison,
+            100.0 * e.peak_error,
+            e.peak_time_error_s
+        );
+        let _ =
+            writeln!(s, "Sprague & Geers: M {:+.4}, P {:.4}, C {:.4}", e.sg_magnitude, e.sg_phase, e.sg_comprehensive);
+        let _ = writeln!(
+            s,
+            "Russell: M {:+.4}, P {:.4}, C {:.4}",
+            e.russell_magnitude, e.russell_phase, e.russell_comprehensive
+        );
+        if let Some([a, b, d]) = r.leq_db {
+            let _ = writeln!(s, "Leq (Wk): measured {a:.2} dB, simulated {b:.2} dB, difference {d:+.2} dB");
+        }
+        if let Some([a, b, d]) = r.natural_freq_hz {
+            let _ = writeln!(s, "body-mode peak: measured {a:.3} Hz, simulated {b:.3} Hz ({d:+.1} %)");
+        }
+        if !r.bands.is_empty() {
+            let _ = writeln!(s, "one-third-octave bands, simulated minus measured, dB:");
+            for b in &r.bands {
+                let _ = writeln!(s, "  {:>7.2} Hz {:>+7.2}", b.centre_hz, b.difference_db);
+            }
+        }
+        for w in &r.warnings {
+            let _ = writeln!(s, "warning: {w}");
+        }
+        plots(&mut s, &r.plots);
+        s
+    })
+}

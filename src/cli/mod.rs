@@ -137,6 +137,9 @@ pub enum Command {
     Natfreq(crate::cli::analyze::NatfreqArgs),
     /// ISO 2631-1 / GB/T 4970 weighted vibration: aw, Leq, VDV, MTVV per axis and combined.
     Leq(crate::cli::analyze::LeqArgs),
+    /// Compare a simulated signal with a measured one: ISO/TS 18571, NRMSE, Sprague &
+    /// Geers, Russell, peaks, Leq and one-third-octave band differences.
+    Compare(crate::cli::analyze::CompareArgs),
     /// Fit characteristics to test data.
     #[command(subcommand)]
     Fit(crate::cli::analyze::FitCommand),
@@ -289,6 +292,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Natfreq(a) => crate::cli::analyze::natfreq(a),
         Command::Leq(a) => crate::cli::analyze::leq(a),
         Command::Fit(c) => crate::cli::analyze::fit(c),
+        Command::Compare(a) => crate::cli::analyze::compare(a),
         Command::Gen { out, buses, ids, rate_hz, seconds, seed, serve, wait_clients } => {
             let positive = |x: f64| x > 0.0 && x.is_finite();
             if !positive(rate_hz) || !positive(seconds) || buses == 0 || ids == 0 || buses * ids > 255 {

@@ -5,7 +5,9 @@
 //! reports draw; the metrics and the report writer come with the validation issue.
 
 pub mod analyze;
+pub mod compare;
 pub mod demo;
+pub mod metrics;
 pub mod plot;
 
 /// Errors of validation and reporting.
