@@ -76,7 +76,7 @@ pub fn load(file: &Path, name: &str, w: &Window) -> Result<Signal> {
     if let Some(i) = t.iter().position(|v| !v.is_finite()) {
         return Err(data(format!("time stamp {} is not a number", keep[i] + 1)));
     }
-    let mut dts: Vec<f64> = t.windows(2).map(|p| p[1] - p[0]).collect();
+    let dts: Vec<f64> = t.windows(2).map(|p| p[1] - p[0]).collect();
     if let Some(i) = dts.iter().position(|d| *d <= 0.0) {
         return Err(data(format!("time goes backwards or repeats at {:.6} s (sample {})", t[i + 1], keep[i + 1] + 1)));
     }
@@ -96,7 +96,6 @@ pub fn load(file: &Path, name: &str, w: &Window) -> Result<Signal> {
             t[i], values[i]
         )));
     }
-    dts.clear();
     let rate_hz = w.rate_hz.unwrap_or((t.len() - 1) as f64 / (t[t.len() - 1] - t[0]));
     Ok(Signal {
         file: file.to_path_buf(),
@@ -547,7 +546,7 @@ fn recorded_initial_height(file: &Path) -> Result<f64> {
 }
 
 /// One rig test read from a file as the config names its signals.
-pub fn rig_test(file: &Path, c: &AirspringConfig) -> Result<fit::RigTest> {
+fn rig_test(file: &Path, c: &AirspringConfig) -> Result<fit::RigTest> {
     let (height_name, h0) = match &c.height {
         HeightSource::Height(s) => (s.as_str(), None),
         HeightSource::Displacement { signal, initial_height_m } => {
@@ -594,7 +593,7 @@ pub fn airspring(c: &AirspringConfig) -> Result<AirspringReport> {
 }
 
 /// The air-spring analysis of tests already read.
-pub fn airspring_tests(
+fn airspring_tests(
     tests: Vec<fit::RigTest>,
     model: SpringModel,
     degree: usize,

@@ -82,7 +82,7 @@ pub fn run(c: &DemoConfig, shutdown: &daq::Shutdown, progress: &mut dyn FnMut(&s
     for (i, t) in tests.iter().enumerate() {
         progress(&format!("rig test {}/{}: {}", i + 1, tests.len(), t.name()));
         let run = t.simulate(c.seed + i as u64, Noise::default()).map_err(|e| io(&rig_dir, e))?;
-        rig_files.push((record(run, rig_dir.join(format!("{}.mcap", t.name())))?, t.initial_height_m));
+        rig_files.push(record(run, rig_dir.join(format!("{}.mcap", t.name())))?);
     }
     let bus = HalfCar::city_bus();
     let mut ride = Vec::new();
@@ -116,12 +116,19 @@ pub fn run(c: &DemoConfig, shutdown: &daq::Shutdown, progress: &mut dyn FnMut(&s
     let drop_file = record(run, ride_dir.join(format!("{}.mcap", drop.name())))?;
 
     progress("identify: joint air-spring fit of the nine rig tests");
-    // Each test has its own initial height; the displacement is relative to it.
-    let mut rig_tests_cfg = Vec::new();
-    for (f, h0) in &rig_files {
-        rig_tests_cfg.push((f.clone(), *h0));
-    }
-    let airspring = fit_campaign(&rig_tests_cfg, &plots)?;
+    // Each recording's metadata gives its initial height, as for `bellows fit airspring`.
+    let airspring = analyze::airspring(&analyze::AirspringConfig {
+        files: rig_files,
+        model: SpringModel::Physical,
+        height: HeightSource::Displacement { signal: "actuator_displacement_m".into(), initial_height_m: None },
+        load: "load_n".into(),
+        pressure: "spring_pressure_pa".into(),
+        window: Window::default(),
+        degree: 3,
+        plot_dir: Some(plots.clone()),
+        table_heights_m: vec![0.415, 0.340, 0.290, 0.240, 0.175],
+        table_pressures_pa: vec![0.3e6, 0.5e6, 0.8e6],
+    })?;
     progress("identify: natural frequency from the drop test");
     let natfreq = analyze::natfreq(&analyze::NatfreqConfig {
         file: drop_file.clone(),
@@ -177,41 +184,6 @@ pub fn run(c: &DemoConfig, shutdown: &daq::Shutdown, progress: &mut dyn FnMut(&s
     let json = c.out.join("results.json");
     std::fs::write(&json, serde_json::to_string_pretty(&report).expect("plain data")).map_err(|e| io(&json, e))?;
     Ok(report)
-}
-
-/// The joint fit over tests with different initial heights: heights are taken per
-/// file from its own initial height (the recording's metadata says it too).
-fn fit_campaign(files: &[(PathBuf, f64)], plots: &Path) -> Result<analyze::AirspringReport> {
-    // The analysis config takes one height source; build the height per file by
-    // running it per initial-height group and merging would lose the joint fit, so the
-    // tests are read here and fitted together.
-    let mut tests = Vec::new();
-    for (f, h0) in files {
-        let cfg = analyze::AirspringConfig {
-            files: vec![f.clone()],
-            model: SpringModel::Poly,
-            height: HeightSource::Displacement {
-                signal: "actuator_displacement_m".into(),
-                initial_height_m: Some(*h0),
-            },
-            load: "load_n".into(),
-            pressure: "spring_pressure_pa".into(),
-            window: Window::default(),
-            degree: 3,
-            plot_dir: None,
-            table_heights_m: vec![],
-            table_pressures_pa: vec![],
-        };
-        tests.push(analyze::rig_test(f, &cfg)?);
-    }
-    analyze::airspring_tests(
-        tests,
-        SpringModel::Physical,
-        3,
-        Some(plots),
-        &[0.415, 0.340, 0.290, 0.240, 0.175],
-        &[0.3e6, 0.5e6, 0.8e6],
-    )
 }
 
 /// A seed table of Cai & Gu as rows of (speed, seat, experiment, simulation).
