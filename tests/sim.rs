@@ -175,7 +175,10 @@ fn demo_runs_the_whole_job() {
         .unwrap()["value"]
         .as_f64()
         .unwrap();
-    assert!((n - 1.113).abs() < 0.01, "{n}");
+    let n_sim = datasets::sim::polytropic_for(
+        datasets::sim::campaign(identify::model::airspring::AirSpring::sri1r230a())[0].program,
+    );
+    assert!((n - n_sim).abs() < 0.01, "{n} vs {n_sim}");
     let f = r["natfreq"]["decay"]["natural_freq_hz"].as_f64().unwrap();
     let modes = r["body_modes_hz"].as_array().unwrap();
     assert!(modes.iter().any(|m| (f / m.as_f64().unwrap() - 1.0).abs() < 0.1), "{f} vs {modes:?}");

@@ -94,9 +94,13 @@ pub fn compare(c: &CompareConfig) -> Result<CompareReport> {
     let (start, end) = (m.start_s.max(s.start_s), m_end.min(s_end));
     if end - start < 10.0 / m.rate_hz {
         return Err(data(format!(
-            "the signals hardly overlap in time (measured {:.3}-{:.3} s, simulated {:.3}-{:.3} s); \
-             both must share a time origin",
-            m.start_s, m_end, s.start_s, s_end
+            "the signals overlap for {:.4} s only, under 10 samples (measured {:.3}-{:.3} s, simulated \
+             {:.3}-{:.3} s): both need a common time origin and a window longer than that",
+            (end - start).max(0.0),
+            m.start_s,
+            m_end,
+            s.start_s,
+            s_end
         )));
     }
     let mut warnings = Vec::new();
