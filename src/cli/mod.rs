@@ -140,6 +140,17 @@ pub enum Command {
     /// Compare a simulated signal with a measured one: ISO/TS 18571, NRMSE, Sprague &
     /// Geers, Russell, peaks, Leq and one-third-octave band differences.
     Compare(crate::cli::analyze::CompareArgs),
+    /// Validate simulations against measurements from a config (pairs, metrics,
+    /// tolerances): HTML, JSON and Markdown report. Exits 3 when a check fails.
+    Validate {
+        #[arg(long, short)]
+        config: PathBuf,
+        /// Report folder.
+        #[arg(short, long, default_value = "validation")]
+        output: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
     /// Fit characteristics to test data.
     #[command(subcommand)]
     Fit(crate::cli::analyze::FitCommand),
@@ -293,6 +304,23 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Leq(a) => crate::cli::analyze::leq(a),
         Command::Fit(c) => crate::cli::analyze::fit(c),
         Command::Compare(a) => crate::cli::analyze::compare(a),
+        Command::Validate { config, output, json } => {
+            let r = validate::report::run(&config, &output)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                for p in &r.pairs {
+                    let failed: Vec<&str> = p.checks.iter().filter(|c| !c.pass).map(|c| c.metric).collect();
+                    if failed.is_empty() {
+                        println!("PASS  {}", p.name);
+                    } else {
+                        println!("FAIL  {}: {}", p.name, failed.join(", "));
+                    }
+                }
+                println!("{}: {}", if r.pass { "PASS" } else { "FAIL" }, r.html.display());
+            }
+            Ok(if r.pass { ExitCode::SUCCESS } else { ExitCode::from(3) })
+        }
         Command::Gen { out, buses, ids, rate_hz, seconds, seed, serve, wait_clients } => {
             let positive = |x: f64| x > 0.0 && x.is_finite();
             if !positive(rate_hz) || !positive(seconds) || buses == 0 || ids == 0 || buses * ids > 255 {

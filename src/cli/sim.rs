@@ -90,6 +90,10 @@ pub struct RideArgs {
     pub length_mm: f64,
     #[arg(long, default_value_t = 180.0)]
     pub seconds: f64,
+    /// Scale the air springs' rate (force change from static): a deliberately wrong
+    /// model for validation.
+    #[arg(long, default_value_t = 1.0)]
+    pub spring_rate_scale: f64,
     #[command(flatten)]
     pub t: TargetArgs,
 }
@@ -178,7 +182,11 @@ pub fn run(c: SimCommand) -> Result<ExitCode> {
                         .with_context(|| format!("road class `{}` is not A to H", a.class))?,
                 },
             };
-            let test = RideTest { vehicle: HalfCar::city_bus(), speed_kmh: a.speed_kmh, road, duration_s: a.seconds };
+            if !(a.spring_rate_scale > 0.0 && a.spring_rate_scale.is_finite()) {
+                bail!("--spring-rate-scale must be a positive number");
+            }
+            let vehicle = HalfCar { spring_rate_scale: a.spring_rate_scale, ..HalfCar::city_bus() };
+            let test = RideTest { vehicle, speed_kmh: a.speed_kmh, road, duration_s: a.seconds };
             let run = test.simulate(a.t.seed, noise(&a.t))?;
             let done = deliver(&run, &target(&a.t)?, !a.t.fast, &stop)?;
             report(a.t.json, &[done])

@@ -9,6 +9,7 @@ pub mod compare;
 pub mod demo;
 pub mod metrics;
 pub mod plot;
+pub mod report;
 
 /// Errors of validation and reporting.
 #[derive(Debug, thiserror::Error)]

@@ -161,6 +161,9 @@ pub struct HalfCar {
     /// Seats by their distance forward of the centre of gravity, m: driver (left
     /// front), left seat above the rear axle, left rear seat.
     pub seats_m: [f64; 3],
+    /// Multiplies the air springs' force change from static (1 for the spring as it
+    /// is): a model with a wrong spring rate, for validation tests.
+    pub spring_rate_scale: f64,
 }
 
 /// Names of the three seats, in the order of `HalfCar::seats_m`.
@@ -206,6 +209,7 @@ impl HalfCar {
             rear_springs: 2,
             design_height_m: 0.275,
             seats_m: [3.9, -2.4, -4.6],
+            spring_rate_scale: 1.0,
         }
     }
 
@@ -235,8 +239,12 @@ impl HalfCar {
     pub fn matrices(&self) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
         let charges = self.charges();
         let ks = [
-            self.front_springs as f64 * self.spring.stiffness_n_m(charges[0], self.design_height_m),
-            self.rear_springs as f64 * self.spring.stiffness_n_m(charges[1], self.design_height_m),
+            self.spring_rate_scale
+                * self.front_springs as f64
+                * self.spring.stiffness_n_m(charges[0], self.design_height_m),
+            self.spring_rate_scale
+                * self.rear_springs as f64
+                * self.spring.stiffness_n_m(charges[1], self.design_height_m),
         ];
         let cs = [self.front_damping_n_s_m, self.rear_damping_n_s_m];
         let m = DMatrix::from_diagonal(&DVector::from_vec(vec![
@@ -288,6 +296,7 @@ impl HalfCar {
             statics[1] * counts[1] + self.rear_unsprung_kg * G_M_S2,
         ];
         let spring = self.spring;
+        let scale = self.spring_rate_scale;
         let h0 = self.design_height_m;
         // State y = [x (4), ẋ (4)]; road heights interpolated inside the sample step.
         let accel = |y: &DVector<f64>, q: [f64; 2]| -> ([f64; 4], [f64; 2]) {
@@ -298,7 +307,8 @@ impl HalfCar {
                 let defl: f64 = (0..4).map(|j| g[j] * y[j]).sum();
                 let rate: f64 = (0..4).map(|j| g[j] * y[4 + j]).sum();
                 pressure[s] = spring.pressure_pa(charges[s], h0 - defl);
-                let f = counts[s] * (spring.elastic_force_n(charges[s], h0 - defl) - statics[s]) + damping[s] * rate;
+                let f = scale * counts[s] * (spring.elastic_force_n(charges[s], h0 - defl) - statics[s])
+                    + damping[s] * rate;
                 for j in 0..4 {
                     force[j] -= f * g[j];
                 }
