@@ -194,7 +194,7 @@ pub fn run(config_path: &Path, out: &Path) -> Result<ValidationReport> {
         pairs.push(PairResult { name: p.name.clone(), comparison, checks, pass });
     }
     let pass = pairs.iter().all(|p| p.pass);
-    let mut report = ValidationReport {
+    let report = ValidationReport {
         title: cfg.title.clone().unwrap_or_else(|| "Validation".into()),
         config: config_path.to_path_buf(),
         software: format!("bellows {}", env!("CARGO_PKG_VERSION")),
@@ -207,7 +207,6 @@ pub fn run(config_path: &Path, out: &Path) -> Result<ValidationReport> {
     };
     std::fs::write(&report.html, html(&report)?).map_err(|e| io(&report.html, "cannot write", e))?;
     std::fs::write(&report.markdown, markdown(&report)).map_err(|e| io(&report.markdown, "cannot write", e))?;
-    report.json = out.join("report.json");
     let json = serde_json::to_string_pretty(&report).expect("plain data");
     std::fs::write(&report.json, json).map_err(|e| io(&report.json, "cannot write", e))?;
     Ok(report)
