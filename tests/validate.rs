@@ -32,8 +32,15 @@ fn right_model_passes_wrong_spring_rate_fails() {
              leq_difference_db_max = 1.0\n"
         )
     };
-    std::fs::write(&config, format!("title = \"Bus on a bump\"\n{}{}", pair("right model", "model.mcap"), pair("stiff springs", "stiff.mcap")))
-        .unwrap();
+    std::fs::write(
+        &config,
+        format!(
+            "title = \"Bus on a bump\"\n{}{}",
+            pair("right model", "model.mcap"),
+            pair("stiff springs", "stiff.mcap")
+        ),
+    )
+    .unwrap();
     let out = dir.path().join("report");
     let run = bellows().args(["validate", "--config"]).arg(&config).arg("-o").arg(&out).arg("--json").output().unwrap();
     assert_eq!(run.status.code(), Some(3), "a failed check exits 3: {}", String::from_utf8_lossy(&run.stderr));
@@ -42,8 +49,13 @@ fn right_model_passes_wrong_spring_rate_fails() {
     let (good, bad) = (&r["pairs"][0], &r["pairs"][1]);
     assert_eq!(good["pass"], true, "{}", good["checks"]);
     assert_eq!(bad["pass"], false);
-    let failed: Vec<&str> =
-        bad["checks"].as_array().unwrap().iter().filter(|c| c["pass"] == false).map(|c| c["metric"].as_str().unwrap()).collect();
+    let failed: Vec<&str> = bad["checks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["pass"] == false)
+        .map(|c| c["metric"].as_str().unwrap())
+        .collect();
     // On a bump the spring rate shows in the waveform (NRMSE 0.12 against 0.01 for the
     // right model) and the peak (+9 %); ISO 18571 still rates both excellent here.
     assert!(failed.contains(&"nrmse") && failed.contains(&"peak_error"), "{failed:?}: {}", bad["checks"]);
@@ -60,15 +72,62 @@ fn right_model_passes_wrong_spring_rate_fails() {
     // Text output names the failing metrics.
     let text = bellows().args(["validate", "--config"]).arg(&config).arg("-o").arg(&out).output().unwrap();
     let text = String::from_utf8(text.stdout).unwrap();
-    assert!(text.contains("PASS  right model") && text.contains("FAIL  stiff springs: ") && text.contains("nrmse"), "{text}");
+    assert!(
+        text.contains("PASS  right model") && text.contains("FAIL  stiff springs: ") && text.contains("nrmse"),
+        "{text}"
+    );
     assert!(Path::new(r["html"].as_str().unwrap()).exists());
+    open_in_chromium(&out.join("report.html"));
+}
+
+/// The report in a real browser: headless Chromium parses it (the DOM it builds holds
+/// the verdicts and the inline SVG plots) and renders a screenshot, kept under the
+/// target directory for CI's output.
+fn open_in_chromium(html: &Path) {
+    let chromium = Path::new("/usr/bin/chromium");
+    assert!(chromium.exists(), "chromium is missing: run scripts/setup.sh (it installs Debian's chromium)");
+    let profile = tempfile::tempdir().unwrap();
+    let run = |extra: &[&str]| {
+        let out = std::process::Command::new(chromium)
+            .args([
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-quic",
+                "--no-first-run",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                "--window-size=1100,2400",
+            ])
+            .arg(format!("--user-data-dir={}", profile.path().display()))
+            .args(extra)
+            .arg(format!("file://{}", html.display()))
+            .output()
+            .expect("chromium runs");
+        assert!(out.status.success(), "chromium failed: {}", String::from_utf8_lossy(&out.stderr));
+        out
+    };
+    let dom = String::from_utf8(run(&["--dump-dom"]).stdout).unwrap();
+    assert!(dom.contains("class=\"fail\"") && dom.contains("class=\"pass\""), "verdicts in the rendered DOM");
+    assert!(dom.matches("<svg").count() >= 4 && dom.contains("<polyline"), "inline plots parsed as SVG");
+    let shot = Path::new(env!("CARGO_TARGET_TMPDIR")).join("validation-report.png");
+    let _ = std::fs::remove_file(&shot);
+    run(&[&format!("--screenshot={}", shot.display())]);
+    let png = std::fs::read(&shot).expect("chromium wrote the screenshot");
+    assert!(png.starts_with(b"\x89PNG") && png.len() > 20_000, "{} bytes", png.len());
+    eprintln!("report screenshot: {}", shot.display());
 }
 
 #[test]
 fn bad_config_is_explained() {
     let dir = tempfile::tempdir().unwrap();
     let config = dir.path().join("v.toml");
-    std::fs::write(&config, "[[pair]]\nname = \"x\"\nmeasured = \"a.mcap\"\nsimulated = \"b.csv\"\nsignal = \"s\"\ntolerance = 1\n").unwrap();
+    std::fs::write(
+        &config,
+        "[[pair]]\nname = \"x\"\nmeasured = \"a.mcap\"\nsimulated = \"b.csv\"\nsignal = \"s\"\ntolerance = 1\n",
+    )
+    .unwrap();
     let out = bellows().args(["validate", "--config"]).arg(&config).output().unwrap();
     let e = String::from_utf8(out.stderr).unwrap();
     assert!(!out.status.success() && e.contains("v.toml") && e.contains("tolerance"), "{e}");

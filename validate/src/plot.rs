@@ -122,20 +122,38 @@ pub fn draw(path: &Path, chart: &Chart) -> Result<()> {
     macro_rules! body {
         ($ctx:expr) => {{
             let mut ctx = $ctx.map_err(|e| err(e.to_string()))?;
-            ctx.configure_mesh()
-                .x_desc(chart.x_label)
-                .y_desc(chart.y_label)
-                .light_line_style(RGBColor(235, 235, 235))
-                .draw()
-                .map_err(|e| err(e.to_string()))?;
-            for (i, (label, points)) in lines.iter().enumerate() {
-                let color = PALETTE[i % PALETTE.len()];
-                ctx.draw_series(LineSeries::new(points.iter().copied(), color.stroke_width(1)))
-                    .map_err(|e| err(e.to_string()))?
-                    .label(*label)
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+            let log_y = chart.scale != Scale::Linear;
+            let log_x = chart.scale == Scale::LogLog;
+            let short = |v: &f64| {
+                if v.abs() >= 1e4 || (v.abs() < 1e-2 && *v != 0.0) { format!("{v:.0e}") } else { format!("{v}") }
+            };
+            let mut mesh = ctx.configure_mesh();
+            mesh.x_desc(chart.x_label).y_desc(chart.y_label).light_line_style(RGBColor(235, 235, 235));
+            if log_y {
+                mesh.y_label_formatter(&short);
             }
-            if lines.len() > 1 || !lines[0].0.is_empty() {
+            if log_x {
+                mesh.x_label_formatter(&short);
+            }
+            mesh.draw().map_err(|e| err(e.to_string()))?;
+            // A line without a label continues the style of the one before it (the
+            // lower edge of a corridor) and gets no legend entry of its own.
+            let mut color_index = 0;
+            for (i, (label, points)) in lines.iter().enumerate() {
+                if i > 0 && !label.is_empty() {
+                    color_index += 1;
+                }
+                let color = PALETTE[color_index % PALETTE.len()];
+                let series = ctx
+                    .draw_series(LineSeries::new(points.iter().copied(), color.stroke_width(1)))
+                    .map_err(|e| err(e.to_string()))?;
+                if !label.is_empty() {
+                    series
+                        .label(*label)
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+                }
+            }
+            if lines.iter().any(|(l, _)| !l.is_empty()) {
                 ctx.configure_series_labels()
                     .background_style(WHITE.mix(0.85))
                     .border_style(BLACK)
