@@ -143,8 +143,12 @@ pub enum Command {
     /// Validate simulations against measurements from a config (pairs, metrics,
     /// tolerances): HTML, JSON and Markdown report. Exits 3 when a check fails.
     Validate {
-        #[arg(long, short)]
-        config: PathBuf,
+        #[arg(long, short, required_unless_present = "seeds")]
+        config: Option<PathBuf>,
+        /// Recompute the seed papers' numbers with the built-in models instead, and
+        /// report them against the papers (seeds.html, .json, .md).
+        #[arg(long, conflicts_with = "config")]
+        seeds: bool,
         /// Report folder.
         #[arg(short, long, default_value = "validation")]
         output: PathBuf,
@@ -304,7 +308,31 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Leq(a) => crate::cli::analyze::leq(a),
         Command::Fit(c) => crate::cli::analyze::fit(c),
         Command::Compare(a) => crate::cli::analyze::compare(a),
-        Command::Validate { config, output, json } => {
+        Command::Validate { seeds: true, output, json, .. } => {
+            let rows = validate::seeds::regression();
+            let files = validate::seeds::write(&rows, &output)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&rows)?);
+            } else {
+                for r in &rows {
+                    println!(
+                        "{}  {}: {}: paper {} {}, ours {:.3} ({:+.2} {})",
+                        if r.pass { "PASS" } else { "FAIL" },
+                        r.paper,
+                        r.quantity,
+                        r.paper_value,
+                        r.unit,
+                        r.ours,
+                        r.difference,
+                        r.difference_unit
+                    );
+                }
+                println!("report: {}", files[0].display());
+            }
+            Ok(if rows.iter().all(|r| r.pass) { ExitCode::SUCCESS } else { ExitCode::from(3) })
+        }
+        Command::Validate { config, output, json, .. } => {
+            let config = config.context("--config is required without --seeds")?;
             let r = validate::report::run(&config, &output)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&r)?);

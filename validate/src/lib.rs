@@ -10,6 +10,7 @@ pub mod demo;
 pub mod metrics;
 pub mod plot;
 pub mod report;
+pub mod seeds;
 
 /// Errors of validation and reporting.
 #[derive(Debug, thiserror::Error)]

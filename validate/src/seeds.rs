@@ -1,0 +1,308 @@
+//! The seed papers as a regression: their numbers recomputed with the built-in models,
+//! side by side with the paper, the difference, and why they differ.
+//!
+//! Li & McLean: the quarter car's resonance (6 rad/s), its damping (15 %), the road
+//! wavelength that excites it at 100 km/h (about 30 m), the step response's force on
+//! the chassis at 15 % against 20 % damping (larger, but dying out sooner), the tandem
+//! delay at 100 km/h (0.047 s). Cai & Gu: the body natural frequency (1.28 Hz measured,
+//! 1.21 Hz simulated) and the weighted levels of Table 2.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use identify::model::road::{Profile, RoadClass};
+use identify::model::vehicle::{HalfCar, QuarterCar, Tandem};
+use identify::weighting::{Filter, Weighting};
+use nalgebra::{Complex, DMatrix};
+use rand::{RngExt, SeedableRng};
+use serde::Serialize;
+
+use crate::{Result, ValidateError};
+
+/// One number of a seed paper against ours.
+#[derive(Debug, Clone, Serialize)]
+pub struct SeedRow {
+    pub paper: &'static str,
+    pub quantity: String,
+    pub paper_value: f64,
+    pub ours: f64,
+    pub unit: &'static str,
+    /// ours / paper − 1 in %, or ours − paper for levels in dB.
+    pub difference: f64,
+    /// `%` or `dB`.
+    pub difference_unit: &'static str,
+    /// The agreement this regression holds the model to, in `difference_unit`.
+    pub tolerance: f64,
+    pub pass: bool,
+    /// Where the numbers come from and why they may differ.
+    pub note: &'static str,
+}
+
+fn row(
+    paper: &'static str,
+    quantity: impl Into<String>,
+    paper_value: f64,
+    ours: f64,
+    unit: &'static str,
+    tolerance: f64,
+    note: &'static str,
+) -> SeedRow {
+    // Levels compare as differences in dB, everything else relatively.
+    let (difference, difference_unit) =
+        if unit == "dB" { (ours - paper_value, "dB") } else { (100.0 * (ours / paper_value - 1.0), "%") };
+    SeedRow {
+        paper,
+        quantity: quantity.into(),
+        paper_value,
+        ours,
+        unit,
+        difference,
+        difference_unit,
+        tolerance,
+        pass: difference.abs() <= tolerance,
+        note,
+    }
+}
+
+/// Frequency (rad/s) of the peak of |z_body / q| of the quarter car, by a fine scan of
+/// the frequency response solved from the matrices.
+fn body_resonance_rad_s(q: &QuarterCar) -> f64 {
+    let (m, c, k) = q.matrices();
+    let mut best = (0.0, 0.0);
+    for i in 1..20_000 {
+        let w = i as f64 * 0.001;
+        let a: DMatrix<Complex<f64>> =
+            DMatrix::from_fn(2, 2, |r, s| Complex::new(k[(r, s)] - w * w * m[(r, s)], w * c[(r, s)]));
+        let b = nalgebra::DVector::from_vec(vec![Complex::new(0.0, 0.0), Complex::new(q.tyre_stiffness_n_m, 0.0)]);
+        if let Some(x) = a.lu().solve(&b) {
+            let mag = x[0].norm();
+            if mag > best.1 {
+                best = (w, mag);
+            }
+        }
+    }
+    best.0
+}
+
+/// Peak force on the chassis (spring plus damper) after a 10 mm road step, and the time
+/// until it stays within 5 % of that peak.
+fn step_force(q: &QuarterCar) -> (f64, f64) {
+    let fs = 1000.0;
+    let road: Vec<f64> = (0..10_000).map(|i| if i >= 100 { 0.01 } else { 0.0 }).collect();
+    let r = q.simulate(&road, fs, 4);
+    // The chassis force is the sprung mass times its acceleration.
+    let f: Vec<f64> = r.body_acc_m_s2.iter().map(|a| q.sprung_mass_kg * a).collect();
+    let peak = f.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let last = f.iter().rposition(|v| v.abs() > 0.05 * peak).unwrap_or(0);
+    (peak, (last as f64 - 100.0) / fs)
+}
+
+/// Wk-weighted Leq of the three seats of the bus on a class B road at `speed_kmh`.
+fn ride_leq(speed_kmh: f64, seconds: f64, seed: u64) -> [f64; 3] {
+    let bus = HalfCar::city_bus();
+    let fs = 512.0;
+    let v = speed_kmh / 3.6;
+    let wheelbase = bus.front_axle_m + bus.rear_axle_m;
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    let road = Profile::iso8608(RoadClass::B, v * seconds + wheelbase + 20.0, 0.01, (0.011, 20.0), || {
+        rng.random::<f64>() * std::f64::consts::TAU
+    });
+    let n = (seconds * fs) as usize;
+    let r = bus.simulate(&road.under_axle(v, fs, n, 0.0), &road.under_axle(v, fs, n, wheelbase), fs, 2, [0.0; 4]);
+    let mut out = [0.0; 3];
+    for (s, o) in out.iter_mut().enumerate() {
+        let w = Filter::new(Weighting::Wk, fs).expect("512 Hz suits Wk").apply(&r.seat_acc_m_s2[s]);
+        *o = identify::comfort::leq_db(identify::comfort::aw(&w).unwrap_or(0.0));
+    }
+    out
+}
+
+/// Every row of the regression.
+pub fn regression() -> Vec<SeedRow> {
+    const LM: &str = "Li & McLean";
+    const CG: &str = "Cai & Gu 2013";
+    let q = QuarterCar::li_mclean();
+    let mut rows = Vec::new();
+    let w = body_resonance_rad_s(&q);
+    rows.push(row(
+        LM,
+        "body resonance of the quarter car",
+        6.0,
+        w,
+        "rad/s",
+        5.0,
+        "peak of |z_body/q| from the 2-DoF matrices; the paper reads 6 rad/s (0.95 Hz) off its Bode plot",
+    ));
+    let zeta = q.suspension_damping_n_s_m / (2.0 * (q.suspension_stiffness_n_m * q.sprung_mass_kg).sqrt());
+    rows.push(row(
+        LM,
+        "suspension damping ratio",
+        0.15,
+        zeta,
+        "1",
+        1.0,
+        "cp / (2·√(kp·Ms)) with the paper's parameters",
+    ));
+    rows.push(row(
+        LM,
+        "road wavelength exciting the body at 100 km/h",
+        30.0,
+        (100.0 / 3.6) / (w / (2.0 * std::f64::consts::PI)),
+        "m",
+        5.0,
+        "speed / resonance frequency; the paper rounds to \"approximately 30 m\"",
+    ));
+    let (f15, t15) = step_force(&q);
+    let q20 = QuarterCar { suspension_damping_n_s_m: q.suspension_damping_n_s_m * 20.0 / 15.0, ..q };
+    let (f20, t20) = step_force(&q20);
+    rows.push(SeedRow {
+        pass: f20 > f15 && t20 < t15,
+        ..row(
+            LM,
+            format!(
+                "chassis force after a 10 mm step, 20 % over 15 % damping (peak {f15:.0} → {f20:.0} N; settles in {t15:.2} → {t20:.2} s)"
+            ),
+            1.0,
+            f20 / f15,
+            "ratio",
+            f64::INFINITY,
+            "the paper's claim is qualitative (Figures 10-11: larger force, faster decay); checked as such",
+        )
+    });
+    rows.push(row(
+        LM,
+        "tandem delay at 100 km/h",
+        0.047,
+        Tandem::li_mclean().delay_s(100.0 / 3.6),
+        "s",
+        2.0,
+        "1295.4 mm axle spacing / speed",
+    ));
+    let bus = HalfCar::city_bus();
+    let modes = bus.modes();
+    rows.push(row(
+        CG,
+        "body natural frequency (measured 1.28 Hz)",
+        1.28,
+        modes[0].natural_freq_hz,
+        "Hz",
+        5.0,
+        "first eigenvalue of our half-vehicle, whose parameters are ours (the paper's figure with them is missing)",
+    ));
+    rows.push(row(
+        CG,
+        "body natural frequency (their simulation 1.21 Hz)",
+        1.21,
+        modes[0].natural_freq_hz,
+        "Hz",
+        7.0,
+        "their Adams model ran 5 % below their test; ours sits near the test",
+    ));
+    let paper = [(40.0, [f64::NAN, 115.1, 116.6]), (50.0, [115.6, 116.5, 116.9]), (60.0, [f64::NAN, 117.1, 118.6])];
+    for (k, (speed, values)) in paper.iter().enumerate() {
+        let ours = ride_leq(*speed, 60.0, 40 + k as u64);
+        for (s, seat) in ["front seat", "seat above the rear axle", "rear seat"].iter().enumerate() {
+            if values[s].is_nan() {
+                continue;
+            }
+            rows.push(row(
+                CG,
+                format!("Leq, {seat}, {speed:.0} km/h (their simulation)"),
+                values[s],
+                ours[s],
+                "dB",
+                2.5,
+                "vertical Wk only on a class B road, 60 s; the paper's road spectrum and bus are not given",
+            ));
+        }
+    }
+    rows
+}
+
+/// Write the regression as HTML, JSON and Markdown into `out`.
+pub fn write(rows: &[SeedRow], out: &Path) -> Result<[PathBuf; 3]> {
+    std::fs::create_dir_all(out).map_err(|e| ValidateError::Io {
+        path: out.to_path_buf(),
+        action: "cannot create",
+        message: e.to_string(),
+    })?;
+    let verdict = |p: bool| if p { "PASS" } else { "FAIL" };
+    let mut h = String::from(
+        "<!doctype html><html><head><meta charset=\"utf-8\"><title>Seed papers</title><style>body{font-family:sans-serif;\
+         max-width:1100px;margin:2em auto}table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:3px 6px}\
+         </style></head><body><h1>The seed papers, recomputed</h1><table><tr><th>paper</th><th>quantity</th><th>paper</th>\
+         <th>ours</th><th>difference</th><th>tolerance</th><th></th><th>why</th></tr>",
+    );
+    let mut md = String::from(
+        "# The seed papers, recomputed\n\n| paper | quantity | paper | ours | difference | result | why |\n|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let tol = if r.tolerance.is_finite() {
+            format!("±{} {}", r.tolerance, r.difference_unit)
+        } else {
+            "qualitative".into()
+        };
+        let _ = write!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td>{} {}</td><td>{:.3} {}</td><td>{:+.2} {}</td><td>{tol}</td><td>{}</td><td>{}</td></tr>",
+            r.paper,
+            r.quantity,
+            r.paper_value,
+            r.unit,
+            r.ours,
+            r.unit,
+            r.difference,
+            r.difference_unit,
+            verdict(r.pass),
+            r.note
+        );
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} {} | {:.3} {} | {:+.2} {} | {} | {} |",
+            r.paper,
+            r.quantity,
+            r.paper_value,
+            r.unit,
+            r.ours,
+            r.unit,
+            r.difference,
+            r.difference_unit,
+            verdict(r.pass),
+            r.note
+        );
+    }
+    h.push_str("</table></body></html>");
+    let files = [out.join("seeds.html"), out.join("seeds.json"), out.join("seeds.md")];
+    let json = serde_json::to_string_pretty(rows).expect("plain data");
+    for (f, text) in files.iter().zip([h, json, md]) {
+        std::fs::write(f, text).map_err(|e| ValidateError::Io {
+            path: f.clone(),
+            action: "cannot write",
+            message: e.to_string(),
+        })?;
+    }
+    Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every number of the seed papers that the models reproduce stays within its
+    /// stated tolerance; the rows name their source.
+    #[test]
+    fn seed_papers_regress() {
+        let rows = regression();
+        assert!(rows.len() >= 12, "{}", rows.len());
+        for r in &rows {
+            assert!(
+                r.pass,
+                "{} {}: paper {} ours {:.4} ({:+.2} {})",
+                r.paper, r.quantity, r.paper_value, r.ours, r.difference, r.difference_unit
+            );
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let files = write(&rows, dir.path()).unwrap();
+        assert!(std::fs::read_to_string(&files[0]).unwrap().contains("6 rad/s"));
+    }
+}
