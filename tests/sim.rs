@@ -192,6 +192,8 @@ fn demo_runs_the_whole_job() {
         .map(|x| x[1]["total_leq_db"].as_f64().unwrap())
         .collect();
     assert!(leq.windows(2).all(|w| w[1] > w[0]), "{leq:?}");
+    assert!(r["seeds"].as_array().unwrap().iter().all(|s| s["pass"] == true), "{}", r["seeds"]);
+    assert!(out.join("seeds/seeds.html").exists() && index.contains("seeds/seeds.html"));
 }
 
 /// The shipped gateway config records the simulator over socketcand: both buses, every

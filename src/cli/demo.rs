@@ -18,7 +18,7 @@ pub fn run(out: PathBuf, ride_seconds: f64, seed: u64, json: bool) -> Result<Exi
     let mut step = 0;
     let mut progress = |what: &str| {
         step += 1;
-        eprintln!("[{step:>2}/22 {:>5.1} s] {what}", start.elapsed().as_secs_f64());
+        eprintln!("[{step:>2}/23 {:>5.1} s] {what}", start.elapsed().as_secs_f64());
     };
     let cfg = validate::demo::DemoConfig { out, ride_seconds, seed };
     let r = validate::demo::run(&cfg, &shutdown, &mut progress)?;
@@ -39,5 +39,11 @@ pub fn run(out: PathBuf, ride_seconds: f64, seed: u64, json: bool) -> Result<Exi
         let n = p.parameters.iter().find(|e| e.name == "polytropic_n").map_or(f64::NAN, |e| e.value);
         println!("  air spring: polytropic exponent {n:.3}, load r.m.s. residual {:.1} N", p.load_rms_n);
     }
+    let passed = r.seeds.iter().filter(|s| s.pass).count();
+    println!(
+        "  seed papers: {passed} of {} numbers within tolerance ({})",
+        r.seeds.len(),
+        r.out.join("seeds/seeds.html").display()
+    );
     Ok(ExitCode::SUCCESS)
 }

@@ -8,7 +8,8 @@
 //!    table, the natural frequency from the drop test, Leq per seat and speed (Table 2
 //!    layout), the pulse's maximum accelerations (Table 3 layout).
 //! 3. The index page puts the numbers beside the model's own values (eigenvalues, the
-//!    specimen's parameters) so the deviations can be read off.
+//!    specimen's parameters) so the deviations can be read off, and links the seed
+//!    papers' numbers recomputed (`seeds/`).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -46,6 +47,8 @@ pub struct DemoReport {
     pub leq: Vec<(f64, analyze::LeqReport)>,
     /// (speed km/h, seat, maximum |vertical acceleration| m/s²).
     pub pulse_max_m_s2: Vec<(f64, String, f64)>,
+    /// The seed papers' numbers recomputed with the models (`bellows validate --seeds`).
+    pub seeds: Vec<crate::seeds::SeedRow>,
 }
 
 fn io(path: &Path, e: impl std::fmt::Display) -> ValidateError {
@@ -167,8 +170,12 @@ pub fn run(c: &DemoConfig, shutdown: &daq::Shutdown, progress: &mut dyn FnMut(&s
     let modes = bus.modes();
     let body_mode_hz = modes[0].natural_freq_hz;
     let body_modes_hz = [modes[0].natural_freq_hz, modes[1].natural_freq_hz];
+    progress("validate: the seed papers' numbers, recomputed");
+    let seeds = crate::seeds::regression();
+    crate::seeds::write(&seeds, &c.out.join("seeds"))?;
     let index = c.out.join("index.html");
     let report = DemoReport {
+        seeds,
         out: c.out.clone(),
         index: index.clone(),
         recordings,
@@ -243,7 +250,8 @@ fn index_html(r: &DemoReport, truth: &AirSpring) -> String {
             truth.area_m2[2],
             truth.area_m2[3],
             truth.ref_volume_m3,
-            f64::NAN,
+            // The simulator's exponent for the campaign's sweep rate.
+            datasets::sim::polytropic_for(datasets::sim::campaign(*truth)[0].program),
             truth.friction_max_n,
             truth.friction_x2_m,
             truth.viscous_n_s_m,
@@ -339,6 +347,13 @@ fn index_html(r: &DemoReport, truth: &AirSpring) -> String {
         }
         let _ = write!(h, "</tr>");
     }
-    let _ = write!(h, "</tr></table><p>All numbers: <a href=\"results.json\">results.json</a>.</p></body></html>");
+    let passed = r.seeds.iter().filter(|s| s.pass).count();
+    let _ = write!(
+        h,
+        "</tr></table><h2>The seed papers, recomputed</h2><p>{passed} of {} numbers of Li &amp; McLean and Cai &amp; Gu \
+         within their tolerances: <a href=\"seeds/seeds.html\">seeds/seeds.html</a>.</p>",
+        r.seeds.len()
+    );
+    let _ = write!(h, "<p>All numbers: <a href=\"results.json\">results.json</a>.</p></body></html>");
     h
 }
