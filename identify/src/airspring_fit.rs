@@ -99,8 +99,17 @@ pub fn branches(height_m: &[f64]) -> Result<Vec<Branch>> {
 
 /// Hysteresis loop: energy dissipated per cycle, J, as ∮ F dx with x the compression,
 /// averaged over the whole cycles (a loading and an unloading branch) of the test.
+/// Height and load must pair sample for sample.
+fn check_pair(what: &'static str, height_m: &[f64], load_n: &[f64]) -> Result<()> {
+    check_finite(what, load_n)?;
+    if height_m.len() != load_n.len() {
+        return Err(IdentifyError::LengthMismatch { what, left: height_m.len(), right: load_n.len() });
+    }
+    Ok(())
+}
+
 pub fn loop_area_j(height_m: &[f64], load_n: &[f64]) -> Result<Option<f64>> {
-    check_finite("loop area load", load_n)?;
+    check_pair("loop area", height_m, load_n)?;
     let b = branches(height_m)?;
     let work = |br: &Branch| -> f64 {
         (br.start..br.end).map(|i| 0.5 * (load_n[i] + load_n[i + 1]) * (height_m[i] - height_m[i + 1])).sum()
@@ -123,10 +132,19 @@ pub struct Backbone {
 }
 
 pub fn backbone(height_m: &[f64], load_n: &[f64], bin_m: f64) -> Result<Backbone> {
-    check_finite("backbone load", load_n)?;
+    check_pair("backbone", height_m, load_n)?;
+    if !(bin_m.is_finite() && bin_m > 0.0) {
+        return Err(IdentifyError::BadParameter {
+            what: "backbone",
+            name: "bin_m",
+            value: bin_m,
+            why: "it must be positive",
+        });
+    }
     let b = branches(height_m)?;
     let (lo, hi) = height_m.iter().fold((f64::MAX, f64::MIN), |(a, b), &h| (a.min(h), b.max(h)));
-    let bins = (((hi - lo) / bin_m).floor() as usize + 1).min(100_000);
+    // Bounded before the cast: a wild height range must not overflow the bin count.
+    let bins = ((hi - lo) / bin_m).floor().clamp(0.0, 99_999.0) as usize + 1;
     let mut acc = vec![[0.0f64; 4]; bins]; // sum loading, count, sum unloading, count
     for br in &b {
         for i in br.start..=br.end {
@@ -181,6 +199,14 @@ pub fn poly_fit(x: &[f64], y: &[f64], degree: usize) -> Result<PolyFit> {
     }
     let x0 = x.iter().sum::<f64>() / x.len() as f64;
     let a = DMatrix::from_fn(x.len(), degree + 1, |i, k| (x[i] - x0).powi(k as i32));
+    if a.iter().any(|v| !v.is_finite()) || !x0.is_finite() {
+        return Err(IdentifyError::BadParameter {
+            what: "polynomial fit",
+            name: "x range",
+            value: x.iter().fold(0.0f64, |m, v| m.max(v.abs())),
+            why: "powers of x overflow; express x in a unit that keeps it near 1 (e.g. m, not nm)",
+        });
+    }
     let b = DVector::from_column_slice(y);
     let c = a.clone().svd(true, true).solve(&b, 1e-12).map_err(|e| IdentifyError::NotFound {
         what: "polynomial fit",

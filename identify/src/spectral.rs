@@ -139,6 +139,8 @@ pub struct Peak {
 /// Gaussian-shaped peak, and close for the Hann window's main lobe). A maximum on the
 /// edge of the range, or with a zero neighbour, is returned unrefined.
 pub fn peak(freq_hz: &[f64], values: &[f64], low_hz: f64, high_hz: f64) -> Option<Peak> {
+    let n = freq_hz.len().min(values.len());
+    let (freq_hz, values) = (&freq_hz[..n], &values[..n]);
     let (bin, &value) = freq_hz
         .iter()
         .zip(values)
