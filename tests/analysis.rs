@@ -246,6 +246,14 @@ fn bad_input_is_explained() {
     assert!(e.contains("shorter than the 20.000 s it needs") && e.contains("coarser resolution"), "{e}");
     let e = err(&["leq", p]);
     assert!(e.contains("--x, --y, --z"), "{e}");
+    // A recording cut short (a crash before recover): the error says so and what to run.
+    let rec = dir.path().join("ride.mcap");
+    run_ok(bellows().args(["sim", "ride", "--seconds", "2", "--to"]).arg(&rec));
+    let bytes = std::fs::read(&rec).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 3]).unwrap();
+    let e = err(&["psd", cut.to_str().unwrap(), "--signal", "seat_front_z_m_s2"]);
+    assert!(e.contains("cut.mcap") && e.contains("incomplete") && e.contains("bellows recover"), "{e}");
 }
 
 /// `bellows compare` on the simulator's data: the same bump test with and without

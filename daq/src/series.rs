@@ -210,16 +210,25 @@ pub fn read_signal(path: &Path, name: &str) -> Result<Series> {
             })
         }
         [] => {
+            // A truncated file may have lost the very records that define its channels.
+            let incomplete = crate::inspect::info(path).ok().and_then(|i| i.stopped).map_or(String::new(), |st| {
+                format!(
+                    " (the file is incomplete: readable up to byte {} ({}); `bellows recover {} OUT.mcap` rebuilds what is left)",
+                    st.offset,
+                    st.reason,
+                    path.display()
+                )
+            });
             let all: Vec<String> = tables
                 .iter()
                 .flat_map(|t| t.signals.iter().map(move |s| format!("{}/{}.{s}", t.bus, t.message)))
                 .collect();
             Err(bad(if all.is_empty() {
                 format!(
-                    "no signal `{name}`: the file has no decoded channels (decode it with `bellows decode FILE --dbc X.dbc -o OUT.mcap`)"
+                    "no signal `{name}`: the file has no decoded channels (decode it with `bellows decode FILE --dbc X.dbc -o OUT.mcap`){incomplete}"
                 )
             } else {
-                format!("no signal `{name}`; the file has: {}", all.join(", "))
+                format!("no signal `{name}`; the file has: {}{incomplete}", all.join(", "))
             }))
         }
         many => Err(bad(format!(

@@ -48,8 +48,7 @@ impl Signal {
 /// Read `name` from `file` and check it: times increase, the spacing is uniform
 /// within 50 % (CAN receive times jitter; a gap is more), no NaN or infinite value.
 pub fn load(file: &Path, name: &str, w: &Window) -> Result<Signal> {
-    let s = export::input::read_series(file, name)
-        .map_err(|e| ValidateError::Input { path: file.to_path_buf(), message: e.to_string() })?;
+    let s = export::input::read_series(file, name).map_err(|e| ValidateError::Read(e.to_string()))?;
     let data = |message: String| ValidateError::Data { path: file.to_path_buf(), signal: s.name.clone(), message };
     if let (Some(a), Some(b)) = (w.start_s, w.end_s)
         && a >= b
@@ -535,8 +534,7 @@ fn recorded_initial_height(file: &Path) -> Result<f64> {
     if file.extension().and_then(|e| e.to_str()) != Some("mcap") {
         return Err(missing("a table carries no test-run metadata".into()));
     }
-    let info = daq::inspect::info(file)
-        .map_err(|e| ValidateError::Input { path: file.to_path_buf(), message: e.to_string() })?;
+    let info = daq::inspect::info(file).map_err(|e| ValidateError::Read(e.to_string()))?;
     let v = info
         .metadata
         .values()
@@ -790,8 +788,7 @@ pub struct TableReport {
 }
 
 pub fn airspring_table(file: &Path, degree: usize) -> Result<TableReport> {
-    let df = export::input::read_frame(file)
-        .map_err(|e| ValidateError::Input { path: file.to_path_buf(), message: e.to_string() })?;
+    let df = export::input::read_frame(file).map_err(|e| ValidateError::Read(e.to_string()))?;
     let headers: Vec<String> = df.get_column_names().iter().map(|c| c.to_string()).collect();
     let find = |want: &str| -> Result<(String, f64)> {
         let h =
@@ -820,8 +817,7 @@ pub fn airspring_table(file: &Path, degree: usize) -> Result<TableReport> {
         Ok((h.clone(), scale))
     };
     let col = |(h, scale): (String, f64)| -> Result<Vec<f64>> {
-        let s = export::input::read_series_from_frame(&df, &h)
-            .map_err(|e| ValidateError::Input { path: file.to_path_buf(), message: e.to_string() })?;
+        let s = export::input::read_series_from_frame(&df, &h).map_err(|e| ValidateError::Read(e.to_string()))?;
         Ok(s.into_iter().map(|v| v * scale).collect())
     };
     let (h, p, l) = (col(find("height")?)?, col(find("pressure")?)?, col(find("load")?)?);

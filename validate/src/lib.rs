@@ -25,6 +25,9 @@ pub enum ValidateError {
     Io { path: std::path::PathBuf, action: &'static str, message: String },
     #[error("{0}")]
     Usage(String),
+    /// An error from reading a recording or table, which already names the file.
+    #[error("{0}")]
+    Read(String),
 }
 
 pub type Result<T, E = ValidateError> = std::result::Result<T, E>;
