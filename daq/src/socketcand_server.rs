@@ -165,6 +165,38 @@ impl Server {
         }
     }
 
+    /// Send `(bus, frame)` pairs as a live gateway would: frame times are shifted so
+    /// the first is now on the wall clock, and with `realtime` each goes out when its
+    /// offset from the first is due (frames due within the same millisecond share one
+    /// write per client). Stops early on shutdown or when every client has gone;
+    /// returns the number sent.
+    pub fn send_paced<'a>(
+        &mut self,
+        frames: impl IntoIterator<Item = (&'a str, Frame)>,
+        realtime: bool,
+        shutdown: &Shutdown,
+    ) -> u64 {
+        let wall0 = crate::source::now_ns();
+        let t0 = Instant::now();
+        let mut first = None;
+        let mut sent = 0;
+        for (bus, mut frame) in frames {
+            let offset = frame.time_ns.saturating_sub(*first.get_or_insert(frame.time_ns));
+            let due = Duration::from_nanos(offset);
+            if realtime
+                && due > t0.elapsed() + Duration::from_millis(1)
+                && (self.flush() == 0 || shutdown.sleep(due.saturating_sub(t0.elapsed())))
+            {
+                return sent;
+            }
+            frame.time_ns = wall0 + offset;
+            self.queue(bus, &frame);
+            sent += 1;
+        }
+        self.flush();
+        sent
+    }
+
     /// Send everything queued, one write per client. Clients whose connection failed
     /// are dropped; returns how many are left.
     pub fn flush(&mut self) -> usize {

@@ -119,25 +119,11 @@ pub fn deliver(run: &SimRun, target: &Target, realtime: bool, shutdown: &daq::Sh
                     why: format!("only {} of {clients} client(s) connected within 60 s", server.clients()),
                 });
             }
-            let wall0 = daq::source::now_ns();
-            let t0 = std::time::Instant::now();
-            let first = run.frames.first().map_or(0, |(_, f)| f.time_ns);
-            for (bus, f) in &run.frames {
-                let offset = f.time_ns - first;
-                if realtime {
-                    let due = std::time::Duration::from_nanos(offset);
-                    if due > t0.elapsed() + std::time::Duration::from_millis(1)
-                        && (server.flush() == 0 || shutdown.sleep(due.saturating_sub(t0.elapsed())))
-                    {
-                        break;
-                    }
-                }
-                let mut frame = *f;
-                frame.time_ns = wall0 + offset;
-                server.queue(&run.buses[*bus as usize], &frame);
-                out.frames += 1;
-            }
-            server.flush();
+            out.frames = server.send_paced(
+                run.frames.iter().map(|(bus, f)| (run.buses[*bus as usize].as_str(), *f)),
+                realtime,
+                shutdown,
+            );
         }
         Target::SocketCan(iface) => {
             out.frames = daq::source::socketcan::send(iface, run.frames.iter().map(|(_, f)| f), realtime, shutdown)?;

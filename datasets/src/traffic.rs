@@ -93,24 +93,7 @@ impl Plan {
     /// the number of frames sent, or stops early (with the count so far) on shutdown or
     /// when every client has gone.
     pub fn serve_socketcand(&self, server: &mut daq::socketcand_server::Server, shutdown: &daq::Shutdown) -> u64 {
-        let wall0 = daq::source::now_ns();
-        let t0 = std::time::Instant::now();
-        let mut sent = 0;
-        for f in self.frames() {
-            let offset = f.time_ns - self.start_ns;
-            let due = std::time::Duration::from_nanos(offset);
-            if due > t0.elapsed() + std::time::Duration::from_millis(1)
-                && (server.flush() == 0 || shutdown.sleep(due.saturating_sub(t0.elapsed())))
-            {
-                return sent;
-            }
-            let mut frame = f.frame();
-            frame.time_ns = wall0 + offset;
-            server.queue(&self.buses[f.bus as usize], &frame);
-            sent += 1;
-        }
-        server.flush();
-        sent
+        server.send_paced(self.frames().map(|f| (self.buses[f.bus as usize].as_str(), f.frame())), true, shutdown)
     }
 }
 

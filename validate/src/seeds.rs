@@ -242,34 +242,22 @@ pub fn write(rows: &[SeedRow], out: &Path) -> Result<[PathBuf; 3]> {
         } else {
             "qualitative".into()
         };
-        let _ = write!(
-            h,
-            "<tr><td>{}</td><td>{}</td><td>{} {}</td><td>{:.3} {}</td><td>{:+.2} {}</td><td>{tol}</td><td>{}</td><td>{}</td></tr>",
-            r.paper,
-            r.quantity,
-            r.paper_value,
-            r.unit,
-            r.ours,
-            r.unit,
-            r.difference,
-            r.difference_unit,
-            verdict(r.pass),
-            r.note
-        );
-        let _ = writeln!(
-            md,
-            "| {} | {} | {} {} | {:.3} {} | {:+.2} {} | {} | {} |",
-            r.paper,
-            r.quantity,
-            r.paper_value,
-            r.unit,
-            r.ours,
-            r.unit,
-            r.difference,
-            r.difference_unit,
-            verdict(r.pass),
-            r.note
-        );
+        let cells = [
+            r.paper.to_string(),
+            r.quantity.clone(),
+            format!("{} {}", r.paper_value, r.unit),
+            format!("{:.3} {}", r.ours, r.unit),
+            format!("{:+.2} {}", r.difference, r.difference_unit),
+            tol,
+            verdict(r.pass).to_string(),
+            r.note.to_string(),
+        ];
+        let _ = write!(h, "<tr><td>{}</td></tr>", cells.join("</td><td>"));
+        // Markdown leaves the tolerance out, as its header says.
+        // A `|` inside a cell (|z/q|) would end it.
+        let md_cells: Vec<String> =
+            cells.iter().enumerate().filter(|(k, _)| *k != 5).map(|(_, c)| c.replace('|', "\\|")).collect();
+        let _ = writeln!(md, "| {} |", md_cells.join(" | "));
     }
     h.push_str("</table></body></html>");
     let files = [out.join("seeds.html"), out.join("seeds.json"), out.join("seeds.md")];
