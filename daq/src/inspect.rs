@@ -17,6 +17,7 @@ use mcap::records::Record;
 use serde::Serialize;
 
 use crate::error::{DaqError, Result};
+use crate::mcap_writer::{McapOptions, McapWriter};
 
 const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
@@ -433,15 +434,16 @@ fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<Recove
         .open(output)
         .map_err(|e| DaqError::io(output, "cannot create (it must not exist yet)", e))?;
     let mcap_err = |action: &'static str| move |source| DaqError::Mcap { path: output.to_path_buf(), action, source };
-    let mut w = mcap::WriteOptions::new()
-        .library(if decode.is_some() {
+    let options = McapOptions {
+        library: if decode.is_some() {
             concat!("bellows ", env!("CARGO_PKG_VERSION"), " decode")
         } else {
             concat!("bellows ", env!("CARGO_PKG_VERSION"), " recover")
-        })
-        .compression_threads(0)
-        .create(BufWriter::new(out))
-        .map_err(mcap_err("create"))?;
+        }
+        .into(),
+        ..McapOptions::default()
+    };
+    let mut w = McapWriter::new(BufWriter::new(out), &options).map_err(mcap_err("create"))?;
     let mut schemas: BTreeMap<u16, u16> = BTreeMap::new();
     let mut channels: BTreeMap<u16, (u16, String)> = BTreeMap::new();
     let mut per_topic: BTreeMap<String, u64> = BTreeMap::new();
@@ -467,7 +469,12 @@ fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<Recove
                         return Ok(());
                     }
                     if let Some(bus) = bus_of_frames_topic(&ch.topic).filter(|b| d.applies_to(b)) {
-                        decoders.entry(ch.id).or_insert_with(|| crate::signals::SignalChannels::new(d.db.clone(), bus));
+                        decoders.entry(ch.id).or_insert_with(|| {
+                            // Offline, only the totals are reported: no per-anomaly details.
+                            let mut s = crate::signals::SignalChannels::new(d.db.clone(), bus);
+                            s.anomaly_room = 0;
+                            s
+                        });
                     }
                 }
                 if let std::collections::btree_map::Entry::Vacant(e) = channels.entry(ch.id) {
@@ -482,8 +489,8 @@ fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<Recove
                 // A message whose channel never appeared cannot be decoded by anyone:
                 // it counts as lost rather than being written under a made-up channel.
                 if let Some((id, topic)) = channels.get(&header.channel_id) {
-                    let h = mcap::records::MessageHeader { channel_id: *id, ..header };
-                    w.write_to_known_channel(&h, &data).map_err(mcap_err("write"))?;
+                    w.write_message(*id, header.sequence, header.log_time, header.publish_time, &data)
+                        .map_err(mcap_err("write"))?;
                     *per_topic.entry(topic.clone()).or_default() += 1;
                 }
                 if let Some(sig) = decoders.get_mut(&header.channel_id) {
@@ -496,15 +503,9 @@ fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<Recove
                     }
                 }
             }
-            Record::Metadata(m) => w.write_metadata(&m).map_err(mcap_err("write metadata"))?,
+            Record::Metadata(m) => w.write_metadata(&m.name, &m.metadata).map_err(mcap_err("write metadata"))?,
             Record::Attachment { header, data, .. } => w
-                .attach(&mcap::Attachment {
-                    log_time: header.log_time,
-                    create_time: header.create_time,
-                    name: header.name.clone(),
-                    media_type: header.media_type.clone(),
-                    data: Cow::Borrowed(&data),
-                })
+                .attach(header.log_time, header.create_time, &header.name, &header.media_type, &data)
                 .map_err(mcap_err("attach"))?,
             _ => {}
         }
@@ -516,14 +517,7 @@ fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<Recove
         let t = crate::source::now_ns();
         let name =
             d.db.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "decode.dbc".into());
-        w.attach(&mcap::Attachment {
-            log_time: t,
-            create_time: t,
-            name,
-            media_type: "text/x-dbc".into(),
-            data: Cow::Owned(data),
-        })
-        .map_err(mcap_err("attach"))?;
+        w.attach(t, t, &name, "text/x-dbc", &data).map_err(mcap_err("attach"))?;
     }
     let unknown_ids = decoders.values().map(|d| d.unknown).sum();
     let out_of_range = decoders.values().flat_map(|d| d.out_of_range.values()).sum();

@@ -103,6 +103,11 @@ impl CanFrameMsg {
 
     pub fn encode_into(&self, buf: &mut Vec<u8>) {
         buf.clear();
+        self.encode_append(buf);
+    }
+
+    /// Append the encoded message to `buf` (an MCAP chunk being built).
+    pub fn encode_append(&self, buf: &mut Vec<u8>) {
         // Vec<u8> grows as needed, so encoding cannot fail.
         self.encode(buf).expect("Vec<u8> has unbounded capacity");
     }

@@ -12,6 +12,7 @@ pub mod error;
 pub mod frame;
 pub mod inspect;
 pub mod layout;
+pub mod mcap_writer;
 pub mod recorder;
 pub mod series;
 pub mod shutdown;

@@ -10,7 +10,6 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use mcap::records::MessageHeader;
 use prost::Message as _;
 use prost_types::field_descriptor_proto::{Label, Type};
 use prost_types::source_code_info::Location;
@@ -20,6 +19,7 @@ use crate::counter::{Anomaly, Tracker};
 use crate::dbc::{Database, MessageDef};
 use crate::frame::Frame;
 use crate::layout::ENCODING;
+use crate::mcap_writer::McapWriter;
 
 /// Topic of a decoded message.
 pub fn topic(bus: &str, message: &str) -> String {
@@ -110,9 +110,8 @@ pub fn channel_metadata(db: &Database, m: &MessageDef) -> BTreeMap<String, Strin
     meta
 }
 
-/// Encode decoded values: field `i + 1` is a double for every `Some`.
+/// Encode decoded values: field `i + 1` is a double for every `Some`, appended to `buf`.
 pub fn encode(values: &[Option<f64>], buf: &mut Vec<u8>) {
-    buf.clear();
     for (i, v) in values.iter().enumerate() {
         if let Some(v) = v {
             prost::encoding::encode_key(i as u32 + 1, prost::encoding::WireType::SixtyFourBit, buf);
@@ -128,13 +127,15 @@ pub struct SignalChannels {
     /// Per DBC message index: its channel, once created.
     channels: Vec<Option<u16>>,
     values: Vec<Option<f64>>,
-    buf: Vec<u8>,
     /// Frames whose id the DBC does not define.
     pub unknown: u64,
     /// Per DBC message: its sample counter (signal index and tracker), if it has one.
     counters: Vec<Option<(usize, Tracker)>>,
     /// Counter gaps and resets not yet taken by the writer.
     anomalies: Vec<CounterAnomaly>,
+    /// How many more anomalies to keep the details of (the writer caps its counter
+    /// events per file; the totals count every one regardless).
+    pub anomaly_room: usize,
     /// Totals over the file.
     pub counter_totals: CounterTotals,
     /// Per (message, signal) index: decoded values outside the DBC's [min, max].
@@ -179,10 +180,10 @@ impl SignalChannels {
             bus: bus.to_string(),
             channels: vec![None; n],
             values: Vec::new(),
-            buf: Vec::new(),
             unknown: 0,
             counters,
             anomalies: Vec::new(),
+            anomaly_room: 10_000,
             counter_totals: CounterTotals::default(),
             out_of_range: Default::default(),
         }
@@ -215,9 +216,9 @@ impl SignalChannels {
     }
 
     /// Decode a frame into its message's channel. Returns whether the DBC knew it.
-    pub fn write<W: std::io::Write + std::io::Seek>(
+    pub fn write<W: std::io::Write>(
         &mut self,
-        mcap: &mut mcap::Writer<W>,
+        mcap: &mut McapWriter<W>,
         frame: &Frame,
         sequence: u32,
     ) -> mcap::McapResult<bool> {
@@ -263,7 +264,7 @@ impl SignalChannels {
                 Anomaly::Reset { .. } => t.resets += 1,
                 Anomaly::Repeat => t.repeats += 1,
             }
-            if self.anomalies.len() < 10_000 {
+            if self.anomalies.len() < self.anomaly_room {
                 let signal = m.signals[*i].name.clone();
                 self.anomalies.push(CounterAnomaly {
                     time_ns: frame.time_ns,
@@ -273,11 +274,8 @@ impl SignalChannels {
                 });
             }
         }
-        encode(&self.values, &mut self.buf);
-        mcap.write_to_known_channel(
-            &MessageHeader { channel_id: channel, sequence, log_time: frame.time_ns, publish_time: frame.time_ns },
-            &self.buf,
-        )?;
+        let values = &self.values;
+        mcap.write_message_with(channel, sequence, frame.time_ns, frame.time_ns, |b| encode(values, b))?;
         Ok(true)
     }
 }

@@ -5,23 +5,22 @@
 //! flush interval, rotates files by size and duration, and turns the drop counters of
 //! the buses into `/bellows/events` messages.
 
-use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+use std::sync::atomic::Ordering::Relaxed;
 use std::time::{Duration, Instant};
 
 use crossbeam_channel::{Receiver, RecvTimeoutError};
-use mcap::records::MessageHeader;
 
 use crate::config::{Fsync, OutputConfig};
 use crate::counter::Anomaly;
 use crate::error::{DaqError, Result};
 use crate::frame::Frame;
 use crate::layout::{self, CanFrameMsg, EventMsg};
+use crate::mcap_writer::{McapOptions, McapWriter};
 use crate::signals::{CounterTotals, SignalChannels};
 use crate::source::{BusId, now_ns};
 use crate::status::{Status, lock};
@@ -60,23 +59,16 @@ pub struct FileHeader {
     pub attachments: Vec<(String, String, Vec<u8>)>,
 }
 
-/// The file underneath the MCAP writer: buffered, counts its size, and applies the
-/// fsync policy when the MCAP writer flushes.
+/// The file underneath the MCAP writer: buffered, and applies the fsync policy when
+/// the MCAP writer flushes.
 struct FileOut {
     inner: BufWriter<File>,
-    pos: u64,
-    /// Bytes handed to the file so far, shared with [`OpenFile`] (the MCAP writer has
-    /// no accessor for the stream it owns).
-    len: Arc<AtomicU64>,
     sync_on_flush: bool,
 }
 
 impl Write for FileOut {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        let n = self.inner.write(buf)?;
-        self.pos += n as u64;
-        self.len.fetch_max(self.pos, Relaxed);
-        Ok(n)
+        self.inner.write(buf)
     }
     fn flush(&mut self) -> std::io::Result<()> {
         self.inner.flush()?;
@@ -87,16 +79,9 @@ impl Write for FileOut {
     }
 }
 
-impl Seek for FileOut {
-    fn seek(&mut self, to: SeekFrom) -> std::io::Result<u64> {
-        self.pos = self.inner.seek(to)?;
-        Ok(self.pos)
-    }
-}
-
 /// One open recording file.
 struct OpenFile {
-    mcap: mcap::Writer<FileOut>,
+    mcap: McapWriter<FileOut>,
     path: PathBuf,
     opened: Instant,
     frame_schema: u16,
@@ -106,7 +91,6 @@ struct OpenFile {
     /// Decoded channels per bus id, for buses with a DBC.
     signals: Vec<Option<SignalChannels>>,
     sequence: u32,
-    len: Arc<AtomicU64>,
 }
 
 /// The writer's state across files.
@@ -117,7 +101,6 @@ pub struct Writer {
     file: Option<OpenFile>,
     file_index: u32,
     msg: CanFrameMsg,
-    buf: Vec<u8>,
     /// Per bus: dropped and lost counts already reported as events.
     reported: Vec<(u64, u64)>,
     failed: bool,
@@ -153,7 +136,6 @@ impl Writer {
             file: None,
             file_index: 0,
             msg: CanFrameMsg::default(),
-            buf: Vec::with_capacity(128),
             reported: Vec::new(),
             failed: false,
             replay,
@@ -176,25 +158,29 @@ impl Writer {
             .create_new(true)
             .open(&path)
             .map_err(|e| DaqError::io(&path, "cannot create recording file (does it already exist?)", e))?;
-        let len = Arc::new(AtomicU64::new(0));
         let out = FileOut {
             inner: BufWriter::with_capacity(1 << 20, file),
-            pos: 0,
-            len: len.clone(),
             sync_on_flush: self.config.fsync == Fsync::Flush,
         };
-        let compression = match self.config.compression {
-            crate::config::Compression::Zstd => Some(mcap::Compression::Zstd),
-            crate::config::Compression::None => None,
+        let options = McapOptions {
+            profile: layout::PROFILE.into(),
+            library: concat!("bellows ", env!("CARGO_PKG_VERSION")).into(),
+            zstd_level: match self.config.compression {
+                crate::config::Compression::Zstd => Some(self.config.zstd_level as i32),
+                crate::config::Compression::None => None,
+            },
+            chunk_bytes: self.config.chunk_bytes,
         };
-        let options = mcap::WriteOptions::new()
-            .profile(layout::PROFILE)
-            .library(concat!("bellows ", env!("CARGO_PKG_VERSION")))
-            .compression(compression)
-            .compression_level(self.config.zstd_level)
-            .compression_threads(0)
-            .chunk_size(Some(self.config.chunk_bytes));
-        let mut mcap = options.create(out).map_err(mcap_err(&path, "create"))?;
+        let mut mcap = McapWriter::new(out, &options).map_err(mcap_err(&path, "create"))?;
+        // Metadata and attachments first: they go between chunks, and the schemas
+        // then open the first chunk together with the first messages.
+        let mut metadata = self.header.metadata.clone();
+        metadata.insert("file_index".into(), self.file_index.to_string());
+        mcap.write_metadata(layout::TEST_RUN_METADATA, &metadata).map_err(mcap_err(&path, "write metadata"))?;
+        let t = now_ns();
+        for (name, media_type, data) in &self.header.attachments {
+            mcap.attach(t, t, name, media_type, data).map_err(mcap_err(&path, "attach"))?;
+        }
         let frame_schema = mcap
             .add_schema(layout::FRAME_SCHEMA, layout::ENCODING, &layout::frame_schema())
             .map_err(mcap_err(&path, "add schema"))?;
@@ -204,21 +190,6 @@ impl Writer {
         let events_channel = mcap
             .add_channel(event_schema, layout::EVENTS_TOPIC, layout::ENCODING, &BTreeMap::new())
             .map_err(mcap_err(&path, "add channel"))?;
-        let mut metadata = self.header.metadata.clone();
-        metadata.insert("file_index".into(), self.file_index.to_string());
-        mcap.write_metadata(&mcap::records::Metadata { name: layout::TEST_RUN_METADATA.into(), metadata })
-            .map_err(mcap_err(&path, "write metadata"))?;
-        let t = now_ns();
-        for (name, media_type, data) in &self.header.attachments {
-            mcap.attach(&mcap::Attachment {
-                log_time: t,
-                create_time: t,
-                name: name.clone(),
-                media_type: media_type.clone(),
-                data: Cow::Borrowed(data),
-            })
-            .map_err(mcap_err(&path, "attach"))?;
-        }
         tracing::info!(file = %path.display(), "recording to new file");
         {
             let mut w = lock(&self.status.writer);
@@ -235,7 +206,6 @@ impl Writer {
             channels: Vec::new(),
             signals: Vec::new(),
             sequence: 0,
-            len,
         });
         if let Some(e) = first_event {
             self.write_event(&e)?;
@@ -283,18 +253,17 @@ impl Writer {
         }
         let channel = self.channel(bus)?;
         let f = self.file.as_mut().expect("a file is open while writing");
+        if let Some(sig) = f.signals.get_mut(bus as usize).and_then(Option::as_mut) {
+            sig.anomaly_room = MAX_COUNTER_EVENTS.saturating_sub(self.counter_events) as usize;
+        }
         let mut unknown = 0u64;
         for fr in frames {
             self.msg.set(fr);
-            self.msg.encode_into(&mut self.buf);
             f.sequence = f.sequence.wrapping_add(1);
-            let header = MessageHeader {
-                channel_id: channel,
-                sequence: f.sequence,
-                log_time: fr.time_ns,
-                publish_time: fr.time_ns,
-            };
-            f.mcap.write_to_known_channel(&header, &self.buf).map_err(mcap_err(&f.path, "write"))?;
+            let msg = &self.msg;
+            f.mcap
+                .write_message_with(channel, f.sequence, fr.time_ns, fr.time_ns, |b| msg.encode_append(b))
+                .map_err(mcap_err(&f.path, "write"))?;
             if let Some(sig) = f.signals.get_mut(bus as usize).and_then(Option::as_mut) {
                 f.sequence = f.sequence.wrapping_add(1);
                 let known = sig.write(&mut f.mcap, fr, f.sequence).map_err(mcap_err(&f.path, "write decoded"))?;
@@ -361,13 +330,9 @@ impl Writer {
         let data = prost::Message::encode_to_vec(&msg);
         let f = self.file.as_mut().expect("a file is open while writing");
         f.sequence = f.sequence.wrapping_add(1);
-        let header = MessageHeader {
-            channel_id: f.events_channel,
-            sequence: f.sequence,
-            log_time: e.time_ns,
-            publish_time: e.time_ns,
-        };
-        f.mcap.write_to_known_channel(&header, &data).map_err(mcap_err(&f.path, "write event"))?;
+        f.mcap
+            .write_message(f.events_channel, f.sequence, e.time_ns, e.time_ns, &data)
+            .map_err(mcap_err(&f.path, "write event"))?;
         tracing::info!(kind = %e.kind, text = %e.text, count = e.count, "event");
         Ok(())
     }
@@ -484,7 +449,7 @@ impl Writer {
 
     fn needs_rotation(&self) -> Option<&'static str> {
         let f = self.file.as_ref()?;
-        let bytes = f.mcap_len();
+        let bytes = f.mcap.bytes_estimate();
         if self.config.rotate_bytes.is_some_and(|max| bytes >= max) {
             return Some("rotation by size");
         }
@@ -724,6 +689,6 @@ impl Writer {
 impl OpenFile {
     /// Size of the file once the buffer is flushed.
     fn mcap_len(&self) -> u64 {
-        self.len.load(Relaxed)
+        self.mcap.bytes_written()
     }
 }

@@ -1,0 +1,726 @@
+//! Bellows' MCAP writer: records serialized here, each chunk built in memory and
+//! compressed in one call.
+//!
+//! Why not `mcap::Writer`: it streams every field of every record into the zstd
+//! encoder as it goes (opcode, length, header, payload: four or five calls per
+//! message), and at two to three million frames/s those calls were a quarter of the
+//! writer thread (`perf`: `ZSTD_compressStream2`, `zio::Writer::write`, `write_all`).
+//! Here a chunk is a `Vec<u8>` of records, compressed whole when it is full or flushed.
+//! Its header is written once, with the real sizes and CRC, instead of a placeholder
+//! patched by seeking back, so the output needs only `Write` and a crash can never leave
+//! a placeholder header on disk.
+//!
+//! The file follows the MCAP spec (<https://mcap.dev/spec>) the way `mcap::Writer` lays
+//! it out: magic, header, data section (schemas and channels inside the chunk where they
+//! are first used; metadata and attachments between chunks; a message index after each
+//! chunk), data end with the data section's CRC, a summary (schemas, channels,
+//! statistics, chunk, attachment and metadata indexes, summary offsets), footer, magic.
+//! The mcap crate still does all the reading, and the tests read our files with it and
+//! with the official Python reader.
+//!
+//! Errors are `mcap::McapError`, the same type the reader side uses, so the daq error
+//! text does not depend on which half failed. After an I/O error every call fails with
+//! `AttemptedWriteAfterFailure`: what is on disk up to the last flush stays recoverable.
+
+use std::collections::BTreeMap;
+use std::io::{self, Write};
+
+use mcap::records::op;
+use mcap::{McapError, McapResult};
+
+const MAGIC: &[u8] = b"\x89MCAP0\r\n";
+
+/// How a file is written.
+#[derive(Debug, Clone)]
+pub struct McapOptions {
+    pub profile: String,
+    pub library: String,
+    /// zstd level for chunks, or `None` to store them uncompressed.
+    pub zstd_level: Option<i32>,
+    /// A chunk is closed once its uncompressed records reach this many bytes.
+    pub chunk_bytes: u64,
+}
+
+impl Default for McapOptions {
+    fn default() -> Self {
+        McapOptions { profile: String::new(), library: String::new(), zstd_level: Some(1), chunk_bytes: 4 << 20 }
+    }
+}
+
+/// The output stream with the byte count and the data section's running CRC.
+struct Sink<W> {
+    out: W,
+    pos: u64,
+    crc: crc32fast::Hasher,
+}
+
+impl<W: Write> Sink<W> {
+    fn put(&mut self, bytes: &[u8]) -> io::Result<()> {
+        self.out.write_all(bytes)?;
+        self.crc.update(bytes);
+        self.pos += bytes.len() as u64;
+        Ok(())
+    }
+}
+
+/// Little-endian record encoding into a byte buffer.
+trait Put {
+    fn u16(&mut self, v: u16);
+    fn u32(&mut self, v: u32);
+    fn u64(&mut self, v: u64);
+    /// A string or byte array with a u32 length prefix.
+    fn bytes32(&mut self, v: &[u8]);
+    fn map(&mut self, m: &BTreeMap<String, String>);
+    /// Opcode and a length placeholder; returns where the length goes.
+    fn begin(&mut self, opcode: u8) -> usize;
+    /// Fill in the length of the record begun at `at`.
+    fn end(&mut self, at: usize);
+}
+
+impl Put for Vec<u8> {
+    #[inline]
+    fn u16(&mut self, v: u16) {
+        self.extend_from_slice(&v.to_le_bytes());
+    }
+    #[inline]
+    fn u32(&mut self, v: u32) {
+        self.extend_from_slice(&v.to_le_bytes());
+    }
+    #[inline]
+    fn u64(&mut self, v: u64) {
+        self.extend_from_slice(&v.to_le_bytes());
+    }
+    fn bytes32(&mut self, v: &[u8]) {
+        self.u32(v.len() as u32);
+        self.extend_from_slice(v);
+    }
+    fn map(&mut self, m: &BTreeMap<String, String>) {
+        let at = self.len();
+        self.u32(0);
+        for (k, v) in m {
+            self.bytes32(k.as_bytes());
+            self.bytes32(v.as_bytes());
+        }
+        let n = (self.len() - at - 4) as u32;
+        self[at..at + 4].copy_from_slice(&n.to_le_bytes());
+    }
+    #[inline]
+    fn begin(&mut self, opcode: u8) -> usize {
+        self.push(opcode);
+        let at = self.len();
+        self.u64(0);
+        at
+    }
+    #[inline]
+    fn end(&mut self, at: usize) {
+        let n = (self.len() - at - 8) as u64;
+        self[at..at + 8].copy_from_slice(&n.to_le_bytes());
+    }
+}
+
+#[derive(PartialEq)]
+struct ChannelInfo {
+    schema_id: u16,
+    topic: String,
+    encoding: String,
+    metadata: BTreeMap<String, String>,
+}
+
+/// An MCAP file being written. Push model: the caller hands over schemas, channels,
+/// messages, metadata and attachments in file order; `flush` ends the open chunk and
+/// flushes the stream, `finish` writes the summary and footer.
+pub struct McapWriter<W: Write> {
+    sink: Sink<W>,
+    chunk_bytes: usize,
+    compressor: Option<zstd::bulk::Compressor<'static>>,
+    /// Uncompressed records of the open chunk.
+    chunk: Vec<u8>,
+    chunk_bounds: Option<(u64, u64)>,
+    /// Per channel id: (log_time, offset in the chunk) of the open chunk's messages.
+    chunk_index: Vec<Vec<(u64, u64)>>,
+    compressed: Vec<u8>,
+    scratch: Vec<u8>,
+    /// (name, encoding, data); the id is the index plus one.
+    schemas: Vec<(String, String, Vec<u8>)>,
+    /// The id is the index plus one.
+    channels: Vec<ChannelInfo>,
+    /// Per channel id.
+    message_counts: Vec<u64>,
+    bounds: Option<(u64, u64)>,
+    /// Serialized summary index records, and how many of each.
+    chunk_indexes: Vec<u8>,
+    chunk_count: u32,
+    attachment_indexes: Vec<u8>,
+    attachment_count: u32,
+    metadata_indexes: Vec<u8>,
+    metadata_count: u32,
+    /// Compressed over uncompressed size of the last chunk.
+    ratio: f64,
+    failed: bool,
+    finished: bool,
+}
+
+impl<W: Write> McapWriter<W> {
+    /// Write the magic and the header record.
+    pub fn new(out: W, options: &McapOptions) -> McapResult<Self> {
+        let compressor = match options.zstd_level {
+            Some(level) => Some(zstd::bulk::Compressor::new(level)?),
+            None => None,
+        };
+        let mut w = McapWriter {
+            sink: Sink { out, pos: 0, crc: crc32fast::Hasher::new() },
+            chunk_bytes: options.chunk_bytes.clamp(1, 1 << 30) as usize,
+            compressor,
+            chunk: Vec::new(),
+            chunk_bounds: None,
+            chunk_index: vec![Vec::new()],
+            compressed: Vec::new(),
+            scratch: Vec::new(),
+            schemas: Vec::new(),
+            channels: Vec::new(),
+            message_counts: vec![0],
+            bounds: None,
+            chunk_indexes: Vec::new(),
+            chunk_count: 0,
+            attachment_indexes: Vec::new(),
+            attachment_count: 0,
+            metadata_indexes: Vec::new(),
+            metadata_count: 0,
+            ratio: 1.0,
+            failed: false,
+            finished: false,
+        };
+        let mut h = MAGIC.to_vec();
+        let at = h.begin(op::HEADER);
+        h.bytes32(options.profile.as_bytes());
+        h.bytes32(options.library.as_bytes());
+        h.end(at);
+        w.put(&h)?;
+        Ok(w)
+    }
+
+    fn check(&self) -> McapResult<()> {
+        if self.failed || self.finished { Err(McapError::AttemptedWriteAfterFailure) } else { Ok(()) }
+    }
+
+    /// Write to the stream; an error leaves the writer failed.
+    fn put(&mut self, bytes: &[u8]) -> McapResult<()> {
+        self.sink.put(bytes).map_err(|e| {
+            self.failed = true;
+            McapError::Io(e)
+        })
+    }
+
+    /// Bytes handed to the stream so far.
+    pub fn bytes_written(&self) -> u64 {
+        self.sink.pos
+    }
+
+    /// What the file would be if the open chunk were written now: its records count
+    /// at the previous chunk's compression ratio. Rotation by size uses this, so a file
+    /// ends near its limit however large the chunks are.
+    pub fn bytes_estimate(&self) -> u64 {
+        self.sink.pos + (self.chunk.len() as f64 * self.ratio) as u64
+    }
+
+    /// Add a schema, or return the id of one with the same content.
+    pub fn add_schema(&mut self, name: &str, encoding: &str, data: &[u8]) -> McapResult<u16> {
+        self.check()?;
+        if let Some(i) = self.schemas.iter().position(|(n, e, d)| n == name && e == encoding && d == data) {
+            return Ok(i as u16 + 1);
+        }
+        if self.schemas.len() >= u16::MAX as usize {
+            return Err(McapError::TooManySchemas);
+        }
+        self.schemas.push((name.into(), encoding.into(), data.into()));
+        let id = self.schemas.len() as u16;
+        let b = &mut self.chunk;
+        let at = b.begin(op::SCHEMA);
+        b.u16(id);
+        b.bytes32(name.as_bytes());
+        b.bytes32(encoding.as_bytes());
+        b.bytes32(data);
+        b.end(at);
+        Ok(id)
+    }
+
+    /// Add a channel, or return the id of one with the same content. `schema_id` is 0
+    /// (no schema) or an id from [`McapWriter::add_schema`].
+    pub fn add_channel(
+        &mut self,
+        schema_id: u16,
+        topic: &str,
+        encoding: &str,
+        metadata: &BTreeMap<String, String>,
+    ) -> McapResult<u16> {
+        self.check()?;
+        if schema_id as usize > self.schemas.len() {
+            return Err(McapError::UnknownSchema(topic.into(), schema_id));
+        }
+        let info =
+            ChannelInfo { schema_id, topic: topic.into(), encoding: encoding.into(), metadata: metadata.clone() };
+        if let Some(i) = self.channels.iter().position(|c| *c == info) {
+            return Ok(i as u16 + 1);
+        }
+        if self.channels.len() >= u16::MAX as usize {
+            return Err(McapError::TooManyChannels);
+        }
+        let id = self.channels.len() as u16 + 1;
+        Self::channel_record(&mut self.chunk, id, &info);
+        self.channels.push(info);
+        self.chunk_index.push(Vec::new());
+        self.message_counts.push(0);
+        Ok(id)
+    }
+
+    fn channel_record(b: &mut Vec<u8>, id: u16, c: &ChannelInfo) {
+        let at = b.begin(op::CHANNEL);
+        b.u16(id);
+        b.u16(c.schema_id);
+        b.bytes32(c.topic.as_bytes());
+        b.bytes32(c.encoding.as_bytes());
+        b.map(&c.metadata);
+        b.end(at);
+    }
+
+    /// Write a message whose payload `encode` appends to the buffer it is given, so it
+    /// is serialized straight into the chunk.
+    #[inline]
+    pub fn write_message_with(
+        &mut self,
+        channel: u16,
+        sequence: u32,
+        log_time: u64,
+        publish_time: u64,
+        encode: impl FnOnce(&mut Vec<u8>),
+    ) -> McapResult<()> {
+        self.check()?;
+        let c = channel as usize;
+        if c == 0 || c >= self.chunk_index.len() {
+            return Err(McapError::UnknownChannel(sequence, channel));
+        }
+        let offset = self.chunk.len() as u64;
+        let b = &mut self.chunk;
+        let at = b.begin(op::MESSAGE);
+        b.u16(channel);
+        b.u32(sequence);
+        b.u64(log_time);
+        b.u64(publish_time);
+        encode(b);
+        b.end(at);
+        self.chunk_index[c].push((log_time, offset));
+        self.message_counts[c] += 1;
+        self.chunk_bounds = Some(match self.chunk_bounds {
+            Some((s, e)) => (s.min(log_time), e.max(log_time)),
+            None => (log_time, log_time),
+        });
+        if self.chunk.len() >= self.chunk_bytes {
+            self.finish_chunk()?;
+        }
+        Ok(())
+    }
+
+    /// Write a message with its payload.
+    pub fn write_message(
+        &mut self,
+        channel: u16,
+        sequence: u32,
+        log_time: u64,
+        publish_time: u64,
+        data: &[u8],
+    ) -> McapResult<()> {
+        self.write_message_with(channel, sequence, log_time, publish_time, |b| b.extend_from_slice(data))
+    }
+
+    /// Close the open chunk: compress it, write it and its message indexes.
+    fn finish_chunk(&mut self) -> McapResult<()> {
+        if self.chunk.is_empty() {
+            return Ok(());
+        }
+        // A chunk of schema and channel records only has no time range.
+        let bounds = self.chunk_bounds.take();
+        if let Some((s, e)) = bounds {
+            self.bounds = Some(match self.bounds {
+                Some((fs, fe)) => (fs.min(s), fe.max(e)),
+                None => (s, e),
+            });
+        }
+        let (start, end) = bounds.unwrap_or((0, 0));
+        let uncompressed_crc = crc32fast::hash(&self.chunk);
+        let compression = match &mut self.compressor {
+            Some(z) => {
+                self.compressed.clear();
+                self.compressed.reserve(zstd::zstd_safe::compress_bound(self.chunk.len()));
+                if let Err(e) = z.compress_to_buffer(&self.chunk[..], &mut self.compressed) {
+                    self.failed = true;
+                    return Err(McapError::Io(e));
+                }
+                "zstd"
+            }
+            None => "",
+        };
+        let records: &[u8] = if self.compressor.is_some() { &self.compressed } else { &self.chunk };
+        let chunk_start = self.sink.pos;
+        let mut h = std::mem::take(&mut self.scratch);
+        h.clear();
+        let at = h.begin(op::CHUNK);
+        h.u64(start);
+        h.u64(end);
+        h.u64(self.chunk.len() as u64);
+        h.u32(uncompressed_crc);
+        h.bytes32(compression.as_bytes());
+        h.u64(records.len() as u64);
+        // The length covers the records that follow the header.
+        let n = (h.len() - at - 8 + records.len()) as u64;
+        h[at..at + 8].copy_from_slice(&n.to_le_bytes());
+        let written = self.sink.put(&h).and_then(|_| self.sink.put(records));
+        let chunk_length = self.sink.pos - chunk_start;
+        // Message indexes, in channel id order, each at a known offset.
+        h.clear();
+        let index_start = self.sink.pos;
+        let mut offsets: Vec<(u16, u64)> = Vec::new();
+        for (id, entries) in self.chunk_index.iter_mut().enumerate().filter(|(_, e)| !e.is_empty()) {
+            offsets.push((id as u16, index_start + h.len() as u64));
+            let at = h.begin(op::MESSAGE_INDEX);
+            h.u16(id as u16);
+            h.u32((entries.len() * 16) as u32);
+            for (t, o) in entries.drain(..) {
+                h.u64(t);
+                h.u64(o);
+            }
+            h.end(at);
+        }
+        let written = written.and_then(|_| self.sink.put(&h));
+        let index_length = h.len() as u64;
+        let i = &mut self.chunk_indexes;
+        let at = i.begin(op::CHUNK_INDEX);
+        i.u64(start);
+        i.u64(end);
+        i.u64(chunk_start);
+        i.u64(chunk_length);
+        i.u32((offsets.len() * 10) as u32);
+        for (id, o) in offsets {
+            i.u16(id);
+            i.u64(o);
+        }
+        i.u64(index_length);
+        i.bytes32(compression.as_bytes());
+        i.u64(records.len() as u64);
+        i.u64(self.chunk.len() as u64);
+        i.end(at);
+        self.chunk_count += 1;
+        self.ratio = records.len() as f64 / self.chunk.len() as f64;
+        self.chunk.clear();
+        self.scratch = h;
+        written.map_err(|e| {
+            self.failed = true;
+            McapError::Io(e)
+        })
+    }
+
+    /// Write a metadata record (between chunks).
+    pub fn write_metadata(&mut self, name: &str, metadata: &BTreeMap<String, String>) -> McapResult<()> {
+        self.check()?;
+        self.finish_chunk()?;
+        let mut b = Vec::new();
+        let at = b.begin(op::METADATA);
+        b.bytes32(name.as_bytes());
+        b.map(metadata);
+        b.end(at);
+        let offset = self.sink.pos;
+        self.put(&b)?;
+        let i = &mut self.metadata_indexes;
+        let at = i.begin(op::METADATA_INDEX);
+        i.u64(offset);
+        i.u64(b.len() as u64);
+        i.bytes32(name.as_bytes());
+        i.end(at);
+        self.metadata_count += 1;
+        Ok(())
+    }
+
+    /// Write an attachment (between chunks), with its CRC.
+    pub fn attach(
+        &mut self,
+        log_time: u64,
+        create_time: u64,
+        name: &str,
+        media_type: &str,
+        data: &[u8],
+    ) -> McapResult<()> {
+        self.check()?;
+        self.finish_chunk()?;
+        let mut h = Vec::new();
+        h.u64(log_time);
+        h.u64(create_time);
+        h.bytes32(name.as_bytes());
+        h.bytes32(media_type.as_bytes());
+        h.u64(data.len() as u64);
+        let mut crc = crc32fast::Hasher::new();
+        crc.update(&h);
+        crc.update(data);
+        let length = (h.len() + data.len() + 4) as u64;
+        let mut head = vec![op::ATTACHMENT];
+        head.u64(length);
+        let offset = self.sink.pos;
+        self.put(&head)?;
+        self.put(&h)?;
+        self.put(data)?;
+        self.put(&crc.finalize().to_le_bytes())?;
+        let i = &mut self.attachment_indexes;
+        let at = i.begin(op::ATTACHMENT_INDEX);
+        i.u64(offset);
+        i.u64(9 + length);
+        i.u64(log_time);
+        i.u64(create_time);
+        i.u64(data.len() as u64);
+        i.bytes32(name.as_bytes());
+        i.bytes32(media_type.as_bytes());
+        i.end(at);
+        self.attachment_count += 1;
+        Ok(())
+    }
+
+    /// End the open chunk and flush the stream, so everything so far is readable after
+    /// a crash.
+    pub fn flush(&mut self) -> McapResult<()> {
+        self.check()?;
+        self.finish_chunk()?;
+        self.sink.out.flush().map_err(|e| {
+            self.failed = true;
+            McapError::Io(e)
+        })
+    }
+
+    /// Write the data end, the summary and the footer, and flush. Nothing can be written
+    /// afterwards.
+    pub fn finish(&mut self) -> McapResult<()> {
+        self.check()?;
+        self.finish_chunk()?;
+        let mut d = Vec::new();
+        let at = d.begin(op::DATA_END);
+        d.u32(self.sink.crc.clone().finalize());
+        d.end(at);
+        self.put(&d)?;
+
+        let summary_start = self.sink.pos;
+        let mut s = Vec::new();
+        let mut groups: Vec<(u8, u64, u64)> = Vec::new();
+        let mut group = |s: &mut Vec<u8>, opcode: u8, from: usize| {
+            if s.len() > from {
+                groups.push((opcode, summary_start + from as u64, (s.len() - from) as u64));
+            }
+        };
+        let from = s.len();
+        for (i, (name, encoding, data)) in self.schemas.iter().enumerate() {
+            let at = s.begin(op::SCHEMA);
+            s.u16(i as u16 + 1);
+            s.bytes32(name.as_bytes());
+            s.bytes32(encoding.as_bytes());
+            s.bytes32(data);
+            s.end(at);
+        }
+        group(&mut s, op::SCHEMA, from);
+        let from = s.len();
+        for (i, c) in self.channels.iter().enumerate() {
+            Self::channel_record(&mut s, i as u16 + 1, c);
+        }
+        group(&mut s, op::CHANNEL, from);
+        let from = s.len();
+        let (start, end) = self.bounds.unwrap_or((0, 0));
+        let at = s.begin(op::STATISTICS);
+        s.u64(self.message_counts.iter().sum());
+        s.u16(self.schemas.len() as u16);
+        s.u32(self.channels.len() as u32);
+        s.u32(self.attachment_count);
+        s.u32(self.metadata_count);
+        s.u32(self.chunk_count);
+        s.u64(start);
+        s.u64(end);
+        let counts: Vec<(u16, u64)> =
+            self.message_counts.iter().enumerate().filter(|(_, n)| **n > 0).map(|(c, n)| (c as u16, *n)).collect();
+        s.u32((counts.len() * 10) as u32);
+        for (c, n) in counts {
+            s.u16(c);
+            s.u64(n);
+        }
+        s.end(at);
+        group(&mut s, op::STATISTICS, from);
+        for (opcode, records) in [
+            (op::CHUNK_INDEX, &self.chunk_indexes),
+            (op::ATTACHMENT_INDEX, &self.attachment_indexes),
+            (op::METADATA_INDEX, &self.metadata_indexes),
+        ] {
+            let from = s.len();
+            s.extend_from_slice(records);
+            group(&mut s, opcode, from);
+        }
+        let summary_offset_start = summary_start + s.len() as u64;
+        for (opcode, start, length) in groups {
+            let at = s.begin(op::SUMMARY_OFFSET);
+            s.push(opcode);
+            s.u64(start);
+            s.u64(length);
+            s.end(at);
+        }
+        // The footer's CRC covers the summary and the footer up to the CRC itself.
+        s.push(op::FOOTER);
+        s.u64(20);
+        s.u64(summary_start);
+        s.u64(summary_offset_start);
+        let crc = crc32fast::hash(&s);
+        s.u32(crc);
+        s.extend_from_slice(MAGIC);
+        self.put(&s)?;
+        self.sink.out.flush().map_err(|e| {
+            self.failed = true;
+            McapError::Io(e)
+        })?;
+        self.finished = true;
+        Ok(())
+    }
+
+    /// The stream. Unless [`McapWriter::finish`] was called it holds no summary (a
+    /// truncated file, recoverable up to the last flush).
+    pub fn into_inner(self) -> W {
+        self.sink.out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A file with everything the recorder writes, several chunks and two channels.
+    fn sample(zstd_level: Option<i32>, chunk_bytes: u64) -> Vec<u8> {
+        let options = McapOptions { profile: "p".into(), library: "test".into(), zstd_level, chunk_bytes };
+        let mut w = McapWriter::new(Vec::new(), &options).unwrap();
+        w.write_metadata("run", &BTreeMap::from([("rig".to_string(), "MTS".to_string())])).unwrap();
+        w.attach(5, 6, "rig.dbc", "text/x-dbc", b"VERSION \"\"").unwrap();
+        let s = w.add_schema("s", "protobuf", b"schema bytes").unwrap();
+        assert_eq!(w.add_schema("s", "protobuf", b"schema bytes").unwrap(), s, "same content, same id");
+        let a = w.add_channel(s, "/a", "protobuf", &BTreeMap::new()).unwrap();
+        let b = w.add_channel(0, "/b", "json", &BTreeMap::from([("k".into(), "v".into())])).unwrap();
+        assert_eq!((a, b), (1, 2));
+        for i in 0..1000u64 {
+            let ch = if i % 3 == 0 { b } else { a };
+            w.write_message(ch, i as u32, 1_000_000 + i * 10, 1_000_000 + i * 10, &i.to_le_bytes()).unwrap();
+            if i == 500 {
+                w.flush().unwrap();
+            }
+        }
+        w.finish().unwrap();
+        w.into_inner()
+    }
+
+    #[test]
+    fn the_mcap_crate_reads_what_we_write() {
+        for (level, chunk) in [(Some(1), 4 << 20), (Some(3), 1000), (None, 700)] {
+            let file = sample(level, chunk);
+            // The summary, through the footer and summary offsets.
+            let summary = mcap::Summary::read(&file).unwrap().expect("a summary");
+            let stats = summary.stats.as_ref().unwrap();
+            assert_eq!(stats.message_count, 1000);
+            assert_eq!(stats.channel_message_counts, BTreeMap::from([(1, 666), (2, 334)]));
+            assert_eq!((stats.message_start_time, stats.message_end_time), (1_000_000, 1_009_990));
+            assert_eq!((stats.attachment_count, stats.metadata_count, stats.schema_count), (1, 1, 1));
+            assert_eq!(stats.chunk_count as usize, summary.chunk_indexes.len());
+            if chunk < 1000 {
+                assert!(stats.chunk_count > 10, "{level:?}: {} chunks", stats.chunk_count);
+            }
+            assert_eq!(summary.channels[&2].metadata["k"], "v");
+            // Every message through the chunk indexes and message indexes, in order.
+            let mut n = 0u64;
+            for ci in &summary.chunk_indexes {
+                let idx = summary.read_message_indexes(&file, ci).unwrap();
+                let mut in_chunk: Vec<_> = idx.values().flatten().collect();
+                in_chunk.sort_by_key(|e| e.offset);
+                for e in in_chunk {
+                    let m = summary.seek_message(&file, ci, e).unwrap();
+                    assert_eq!(m.log_time, e.log_time);
+                    assert_eq!(m.data.as_ref(), &u64::from(m.sequence).to_le_bytes());
+                    n += 1;
+                }
+            }
+            assert_eq!(n, 1000);
+            // The linear reader (CRCs of chunks and attachments checked), in order.
+            let msgs: Vec<_> = mcap::MessageStream::new(&file).unwrap().map(|m| m.unwrap()).collect();
+            assert_eq!(msgs.len(), 1000);
+            assert!(msgs.iter().enumerate().all(|(i, m)| m.sequence == i as u32));
+            let att = mcap::read::attachment(&file, &summary.attachment_indexes[0]).unwrap();
+            assert_eq!((att.name.as_str(), att.data.as_ref()), ("rig.dbc", &b"VERSION \"\""[..]));
+            let meta = mcap::read::metadata(&file, &summary.metadata_indexes[0]).unwrap();
+            assert_eq!(meta.metadata["rig"], "MTS");
+        }
+    }
+
+    #[test]
+    fn crcs_match_the_bytes() {
+        let file = sample(Some(1), 2000);
+        // Footer CRC: from the summary start to just before the CRC field.
+        let footer = &file[file.len() - 8 - 29..file.len() - 8];
+        assert_eq!(footer[0], op::FOOTER);
+        let summary_start = u64::from_le_bytes(footer[9..17].try_into().unwrap()) as usize;
+        let crc = u32::from_le_bytes(footer[25..29].try_into().unwrap());
+        assert_eq!(crc, crc32fast::hash(&file[summary_start..file.len() - 12]));
+        // Data end CRC: everything before the data end record.
+        let data_end = summary_start - 13;
+        assert_eq!(file[data_end], op::DATA_END);
+        let crc = u32::from_le_bytes(file[data_end + 9..data_end + 13].try_into().unwrap());
+        assert_eq!(crc, crc32fast::hash(&file[..data_end]));
+    }
+
+    #[test]
+    fn an_unfinished_file_is_readable_up_to_the_last_flush() {
+        let mut w = McapWriter::new(Vec::new(), &McapOptions::default()).unwrap();
+        let s = w.add_schema("s", "protobuf", b"x").unwrap();
+        let c = w.add_channel(s, "/a", "protobuf", &BTreeMap::new()).unwrap();
+        for i in 0..10u32 {
+            w.write_message(c, i, u64::from(i) + 1, 0, b"m").unwrap();
+        }
+        let before = w.bytes_written();
+        assert!(w.bytes_estimate() > before + 10 * 31, "the open chunk counts (10 messages of 31 bytes or more)");
+        w.flush().unwrap();
+        assert!(w.bytes_written() > before);
+        assert_eq!(w.bytes_estimate(), w.bytes_written(), "nothing pending after a flush");
+        w.write_message(c, 10, 11, 0, b"not flushed").unwrap();
+        let file = w.into_inner();
+        let msgs: Vec<_> = mcap::MessageStream::new(&file).unwrap().take_while(|m| m.is_ok()).collect();
+        assert_eq!(msgs.len(), 10);
+        assert!(mcap::Summary::read(&file).is_err() || mcap::Summary::read(&file).unwrap().is_none());
+    }
+
+    #[test]
+    fn unknown_ids_and_write_errors_are_errors() {
+        let mut w = McapWriter::new(Vec::new(), &McapOptions::default()).unwrap();
+        assert!(matches!(w.write_message(1, 0, 0, 0, b""), Err(McapError::UnknownChannel(0, 1))));
+        assert!(matches!(w.add_channel(3, "/x", "json", &BTreeMap::new()), Err(McapError::UnknownSchema(..))));
+
+        /// A stream that accepts `room` bytes, then fails like a full disk.
+        struct Full {
+            room: usize,
+        }
+        impl Write for Full {
+            fn write(&mut self, b: &[u8]) -> io::Result<usize> {
+                if self.room == 0 {
+                    return Err(io::Error::from_raw_os_error(libc::ENOSPC));
+                }
+                let n = b.len().min(self.room);
+                self.room -= n;
+                Ok(n)
+            }
+            fn flush(&mut self) -> io::Result<()> {
+                Ok(())
+            }
+        }
+        let mut w = McapWriter::new(Full { room: 100 }, &McapOptions::default()).unwrap();
+        let c = w.add_channel(0, "/a", "json", &BTreeMap::new()).unwrap();
+        w.write_message(c, 0, 1, 1, &[7; 200]).unwrap();
+        match w.flush() {
+            Err(McapError::Io(e)) => assert_eq!(e.raw_os_error(), Some(libc::ENOSPC)),
+            other => panic!("expected the disk-full error, got {other:?}"),
+        }
+        assert!(matches!(w.write_message(c, 1, 2, 2, b""), Err(McapError::AttemptedWriteAfterFailure)));
+        assert!(matches!(w.finish(), Err(McapError::AttemptedWriteAfterFailure)));
+    }
+}
