@@ -9,6 +9,7 @@ import json
 import sys
 
 from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
 from mcap_protobuf.decoder import DecoderFactory
 
 
@@ -34,6 +35,11 @@ def main(path):
             out["metadata"][m.name] = dict(m.metadata)
         for a in reader.iter_attachments():
             out["attachments"].append([a.name, a.media_type, len(a.data)])
+    if out["has_summary"]:
+        # A complete file is also read front to back with every chunk's CRC and the
+        # data section's CRC checked; a mismatch raises and fails the test.
+        with open(path, "rb") as f:
+            out["records_crc_checked"] = sum(1 for _ in StreamReader(f, validate_crcs=True).records)
     json.dump(out, sys.stdout)
 
 
