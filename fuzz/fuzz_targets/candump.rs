@@ -3,9 +3,9 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let text = String::from_utf8_lossy(data);
-    for line in text.lines() {
-        if let Ok(Some(l)) = daq::source::candump::parse_line(line) {
+    // Raw bytes, as the replay source reads them (no UTF-8 guarantee).
+    for line in data.split_inclusive(|&c| c == b'\n') {
+        if let Ok(Some(l)) = daq::source::candump::parse_bytes(line) {
             // What we parsed formats back without panicking.
             let mut out = String::new();
             daq::source::candump::format_line(&l.frame, l.interface, &mut out);

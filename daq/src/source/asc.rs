@@ -14,7 +14,7 @@
 
 use std::path::PathBuf;
 
-use super::{BusMap, End, Flow, Output, Source, hex_val, read_text_log};
+use super::{BusMap, End, Flow, Output, Source, hex_val, read_text_log, utf8_line};
 use crate::error::Result;
 use crate::frame::{Frame, fd_dlc_to_len, flags, len_to_fd_dlc};
 use crate::shutdown::Shutdown;
@@ -242,7 +242,7 @@ impl Source for AscSource {
         let mut state = AscState::default();
         let mut buses: BusMap<u32> = BusMap::new(self.config.bus.as_deref(), out);
         read_text_log(&self.config.path, "ASC", out, shutdown, |line, _, out| {
-            if let AscLine::Frame { channel, frame } = parse_line(line, &mut state)? {
+            if let AscLine::Frame { channel, frame } = parse_line(utf8_line(line)?, &mut state)? {
                 let bus = buses.bus(&channel, out, |c| (*c, format!("can{}", c.saturating_sub(1))));
                 out.frame(bus, &frame);
             }

@@ -45,6 +45,20 @@ pub struct Line<'a> {
 }
 
 fn parse_data(s: &[u8], max: usize, out: &mut [u8; MAX_DATA_LEN]) -> Result<usize, String> {
+    // The common case, plain hex pairs: a table lookup per digit. Anything else
+    // (dots, odd length, a bad digit, too long) takes the checking path below, which
+    // also words the error.
+    if s.len() % 2 == 0 && s.len() / 2 <= max {
+        let mut bad = 0u8;
+        for (o, pair) in out.iter_mut().zip(s.chunks_exact(2)) {
+            let (hi, lo) = (super::HEX[pair[0] as usize], super::HEX[pair[1] as usize]);
+            bad |= hi | lo;
+            *o = (hi << 4) | (lo & 0x0F);
+        }
+        if bad & 0xF0 == 0 {
+            return Ok(s.len() / 2);
+        }
+    }
     let mut n = 0;
     let mut i = 0;
     while i < s.len() {
@@ -64,30 +78,52 @@ fn parse_data(s: &[u8], max: usize, out: &mut [u8; MAX_DATA_LEN]) -> Result<usiz
     Ok(n)
 }
 
+/// The next whitespace-separated field of `s`, advancing `s` past it.
+#[inline]
+fn next_field<'a>(s: &mut &'a [u8]) -> Option<&'a [u8]> {
+    let start = s.iter().position(|c| !c.is_ascii_whitespace())?;
+    let field = &s[start..];
+    let end = field.iter().position(u8::is_ascii_whitespace).unwrap_or(field.len());
+    *s = &field[end..];
+    Some(&field[..end])
+}
+
 /// Parse one log line. `Ok(None)` for blank lines and `#` comments.
 pub fn parse_line(line: &str) -> Result<Option<Line<'_>>, String> {
-    let line = line.trim_end_matches(['\r', '\n']);
-    let b = line.as_bytes();
-    let trimmed = line.trim_start();
-    if trimmed.is_empty() || trimmed.starts_with('#') {
+    parse_bytes(line.as_bytes())
+}
+
+/// [`parse_line`] on the line's bytes, as they come from the file: only the interface
+/// name has to be UTF-8.
+pub fn parse_bytes(line: &[u8]) -> Result<Option<Line<'_>>, String> {
+    let mut b = line;
+    while let [rest @ .., b'\r' | b'\n'] = b {
+        b = rest;
+    }
+    let trimmed = b.trim_ascii_start();
+    if trimmed.is_empty() || trimmed[0] == b'#' {
         return Ok(None);
     }
-    if b.first() != Some(&b'(') {
+    if b[0] != b'(' {
         return Err("expected `(` and a timestamp at the start".into());
     }
-    let close = line.find(')').ok_or("timestamp has no closing `)`")?;
+    let close = b.iter().position(|&c| c == b')').ok_or("timestamp has no closing `)`")?;
     let time_ns = parse_decimal_ns(&b[1..close]).ok_or("timestamp is not SECONDS.FRACTION")?;
-    let mut fields = line[close + 1..].split_ascii_whitespace();
-    let interface = fields.next().ok_or("missing interface name")?;
-    let frame_s = fields.next().ok_or("missing frame after the interface name")?.as_bytes();
-    match fields.next() {
-        None | Some("R") | Some("T") => {}
+    let mut rest = &b[close + 1..];
+    let interface = next_field(&mut rest).ok_or("missing interface name")?;
+    let interface = std::str::from_utf8(interface).map_err(|_| "interface name is not UTF-8 text")?;
+    let frame_s = next_field(&mut rest).ok_or("missing frame after the interface name")?;
+    match next_field(&mut rest) {
+        None | Some(b"R") | Some(b"T") => {}
         Some(other) => {
-            return Err(format!("unexpected `{other}` after the frame (only R or T may follow)"));
+            return Err(format!(
+                "unexpected `{}` after the frame (only R or T may follow)",
+                String::from_utf8_lossy(other)
+            ));
         }
     }
-    if let Some(extra) = fields.next() {
-        return Err(format!("unexpected `{extra}` at the end of the line"));
+    if let Some(extra) = next_field(&mut rest) {
+        return Err(format!("unexpected `{}` at the end of the line", String::from_utf8_lossy(extra)));
     }
 
     let hash = frame_s.iter().position(|&c| c == b'#').ok_or("frame has no `#` between id and data")?;
@@ -206,7 +242,7 @@ impl Source for CandumpSource {
         let mut pace: Option<(u64, Instant)> = None;
         let realtime = self.config.realtime;
         read_text_log(&self.config.path, "candump", out, shutdown, |line, _, out| {
-            let Some(Line { frame, interface }) = parse_line(line)? else { return Ok(Flow::Next) };
+            let Some(Line { frame, interface }) = parse_bytes(line)? else { return Ok(Flow::Next) };
             let bus = buses.bus(interface, out, |i| (i.to_string(), i.to_string()));
             if realtime {
                 let (t0, start) = *pace.get_or_insert((frame.time_ns, Instant::now()));
@@ -249,6 +285,7 @@ mod tests {
             ("(0.5) can0 123##1", 0x123, flags::FD | flags::BRS, 0, &[]),
             ("(0.5) can0 123##3112233", 0x123, flags::FD | flags::BRS | flags::ESI, 3, &[0x11, 0x22, 0x33]),
             ("(0.5) can0 20000080#0000000000000000", 0x80, flags::ERROR, 8, &[0; 8]),
+            ("(0.5)\tcan0   123#deadBEEF\r\n", 0x123, 0, 4, &[0xDE, 0xAD, 0xBE, 0xEF]),
         ];
         for &(line, id, fl, dlc, data) in cases {
             let f = frame(line);
@@ -283,6 +320,8 @@ mod tests {
             ("(1.0) can0 123#0", "odd number"),
             ("(1.0) can0 123#0011223344556677889", "more than 8"),
             ("(1.0) can0 123#0G", "hex digit"),
+            ("(1.0) can0 123#G0", "`G` is not a hex digit"),
+            ("(1.0) can0 123#001122334455667788", "more than 8"),
             ("(1.0) can0 123##", "flags digit"),
             ("(1.0) can0 123##0112233445566778899", "not a CAN FD length"),
             ("(1.0) can0 123#R9", "DLC digit"),
@@ -295,6 +334,8 @@ mod tests {
             let err = parse_line(line).expect_err(line);
             assert!(err.contains(needle), "{line}: error `{err}` should mention `{needle}`");
         }
+        assert!(parse_bytes(b"(1.0) \xFFcan 123#00").unwrap_err().contains("UTF-8"));
+        assert_eq!(parse_bytes(b"(1.0) can0 123#00 R\n").unwrap().unwrap().frame.payload(), [0]);
         // An error frame is 29 bits plus the error flag: bit 30 set is neither.
         assert!(parse_line("(1.0) can0 7FFFFFFF#00").is_err());
     }

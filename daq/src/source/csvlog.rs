@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 use base64::Engine as _;
 
-use super::{End, Flow, Output, Source, parse_decimal_ns, read_text_log};
+use super::{End, Flow, Output, Source, parse_decimal_ns, read_text_log, utf8_line};
 use crate::error::Result;
 use crate::frame::{Frame, MAX_DATA_LEN, flags, len_to_fd_dlc};
 use crate::shutdown::Shutdown;
@@ -114,6 +114,7 @@ impl Source for CsvLogSource {
     fn run(&mut self, out: &mut dyn Output, shutdown: &Shutdown) -> Result<End> {
         let bus = out.open_bus(self.config.bus.as_deref().unwrap_or("can0"));
         read_text_log(&self.config.path, "CSV", out, shutdown, |line, n, out| {
+            let line = utf8_line(line)?;
             if n == 1 {
                 return if line.trim_end() == HEADER {
                     Ok(Flow::Next)

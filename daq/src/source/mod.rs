@@ -102,24 +102,35 @@ pub(crate) enum Flow {
     Stop,
 }
 
-/// Read a text log line by line, handing each line to `each`. An error from `each`
-/// stops the source with the file, line number, format and the line's text; everything
-/// pushed before it stays recorded.
+/// Longest line a text log may have. The longest real one, a CAN FD frame in ASC with
+/// every field, is under 400 bytes; this bounds memory on a file that is not a log.
+pub(crate) const MAX_LINE_BYTES: usize = 64 * 1024;
+
+/// Read a text log line by line, handing each line (bytes, newline included) to
+/// `each`. An error from `each` stops the source with the file, line number, format
+/// and the line's text; everything pushed before it stays recorded.
 pub(crate) fn read_text_log(
     path: &std::path::Path,
     format: &'static str,
     out: &mut dyn Output,
     shutdown: &Shutdown,
-    mut each: impl FnMut(&str, u64, &mut dyn Output) -> std::result::Result<Flow, String>,
+    mut each: impl FnMut(&[u8], u64, &mut dyn Output) -> std::result::Result<Flow, String>,
 ) -> Result<End> {
-    use std::io::BufRead;
+    use std::io::{BufRead, Read};
     let file = std::fs::File::open(path).map_err(|e| crate::error::DaqError::io(path, "cannot open log", e))?;
     let mut reader = std::io::BufReader::with_capacity(1 << 20, file);
-    let mut line = String::new();
+    let mut line = Vec::new();
     let mut n = 0u64;
     loop {
         line.clear();
-        if reader.read_line(&mut line).map_err(|e| crate::error::DaqError::io(path, "cannot read log", e))? == 0 {
+        // Bytes, not a String: no UTF-8 check of whole lines (the parsers check the
+        // fields they keep), and a bounded read so a file without newlines cannot
+        // grow the buffer without limit.
+        let got = (&mut reader)
+            .take(MAX_LINE_BYTES as u64 + 1)
+            .read_until(b'\n', &mut line)
+            .map_err(|e| crate::error::DaqError::io(path, "cannot read log", e))?;
+        if got == 0 {
             out.flush();
             return Ok(End::Exhausted);
         }
@@ -128,7 +139,12 @@ pub(crate) fn read_text_log(
             out.flush();
             return Ok(End::Shutdown);
         }
-        match each(&line, n, out) {
+        let result = if line.len() > MAX_LINE_BYTES {
+            Err(format!("line longer than {MAX_LINE_BYTES} bytes (is this a {format} log?)"))
+        } else {
+            each(&line, n, out)
+        };
+        match result {
             Ok(Flow::Next) => {}
             Ok(Flow::Stop) => {
                 out.flush();
@@ -141,22 +157,39 @@ pub(crate) fn read_text_log(
                     line: n,
                     format,
                     message,
-                    text: line.trim_end().chars().take(120).collect(),
+                    text: String::from_utf8_lossy(&line[..line.len().min(480)]).trim_end().chars().take(120).collect(),
                 });
             }
         }
     }
 }
 
-/// Parse a hex digit table-free; `None` for anything else.
+/// A text line as UTF-8, for the parsers that work on `str`.
+pub(crate) fn utf8_line(line: &[u8]) -> std::result::Result<&str, String> {
+    std::str::from_utf8(line).map_err(|e| format!("not UTF-8 text (byte {} of the line)", e.valid_up_to() + 1))
+}
+
+/// Hex digit values, 0xFF for anything that is not one.
+pub(crate) static HEX: [u8; 256] = {
+    let mut t = [0xFF; 256];
+    let mut c = 0;
+    while c < 256 {
+        t[c] = match c as u8 {
+            d @ b'0'..=b'9' => d - b'0',
+            d @ b'a'..=b'f' => d - b'a' + 10,
+            d @ b'A'..=b'F' => d - b'A' + 10,
+            _ => 0xFF,
+        };
+        c += 1;
+    }
+    t
+};
+
+/// The value of a hex digit; `None` for anything else.
 #[inline]
 pub(crate) fn hex_val(c: u8) -> Option<u8> {
-    match c {
-        b'0'..=b'9' => Some(c - b'0'),
-        b'a'..=b'f' => Some(c - b'a' + 10),
-        b'A'..=b'F' => Some(c - b'A' + 10),
-        _ => None,
-    }
+    let v = HEX[c as usize];
+    (v != 0xFF).then_some(v)
 }
 
 /// Parse a hex number of at most 8 digits.
@@ -173,32 +206,37 @@ pub(crate) fn parse_hex_u32(s: &[u8]) -> Option<u32> {
 
 /// Parse `SECONDS[.FRACTION]` (fraction up to 9 digits) into nanoseconds, exactly.
 pub(crate) fn parse_decimal_ns(s: &[u8]) -> Option<u64> {
-    let (int, frac) = match s.iter().position(|&c| c == b'.') {
-        Some(p) => (&s[..p], &s[p + 1..]),
-        None => (s, &[][..]),
-    };
-    if int.is_empty() || int.len() > 11 || frac.len() > 9 {
-        return None;
-    }
+    // One pass over the digits (this runs once per frame of a replayed log).
+    const SCALE: [u64; 10] = [1_000_000_000, 100_000_000, 10_000_000, 1_000_000, 100_000, 10_000, 1_000, 100, 10, 1];
+    let mut i = 0;
     let mut secs = 0u64;
-    for &c in int {
-        if !c.is_ascii_digit() {
+    while let Some(&c) = s.get(i).filter(|c| c.is_ascii_digit()) {
+        if i == 11 {
             return None;
         }
         secs = secs * 10 + (c - b'0') as u64;
+        i += 1;
+    }
+    if i == 0 {
+        return None;
     }
     let mut ns = 0u64;
-    for i in 0..9 {
-        let d = match frac.get(i) {
-            Some(&c) if c.is_ascii_digit() => (c - b'0') as u64,
-            Some(_) => return None,
-            None => 0,
-        };
-        ns = ns * 10 + d;
+    let mut digits = 0;
+    if i < s.len() {
+        if s[i] != b'.' {
+            return None;
+        }
+        for &c in &s[i + 1..] {
+            if !c.is_ascii_digit() || digits == 9 {
+                return None;
+            }
+            ns = ns * 10 + (c - b'0') as u64;
+            digits += 1;
+        }
     }
     // 11 digits of seconds can exceed u64 nanoseconds (past the year 2554): refuse
     // rather than wrap into a wrong time.
-    secs.checked_mul(1_000_000_000)?.checked_add(ns)
+    secs.checked_mul(1_000_000_000)?.checked_add(ns * SCALE[digits])
 }
 
 /// Wall-clock now, nanoseconds since the Unix epoch.
@@ -255,6 +293,34 @@ mod tests {
         // Found by the candump fuzz target: 11 digits that overflow u64 nanoseconds.
         assert_eq!(parse_decimal_ns(b"99999999999.5"), None);
         assert_eq!(parse_decimal_ns(b"18446744073.709551615"), Some(u64::MAX));
+        assert_eq!(parse_decimal_ns(b"12."), Some(12_000_000_000), "an empty fraction is zero");
+        assert_eq!(parse_decimal_ns(b"1.2.3"), None);
+        assert_eq!(parse_decimal_ns(b"7.25"), Some(7_250_000_000));
+    }
+
+    /// A text log is read as bytes with bounded lines: a line beyond the limit is an
+    /// error naming its line, what came before stays delivered, and bytes that are not
+    /// UTF-8 reach the parser (which decides) instead of failing the read.
+    #[test]
+    fn text_logs_have_bounded_lines() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.log");
+        let mut text = b"first\n\xFF\xFEsecond\n".to_vec();
+        text.extend(std::iter::repeat_n(b'a', MAX_LINE_BYTES + 10));
+        text.extend(b"\nnot reached\n");
+        std::fs::write(&path, &text).unwrap();
+        let mut seen = Vec::new();
+        let mut out = Collect::default();
+        let err = read_text_log(&path, "test", &mut out, &Shutdown::new(), |line, n, _| {
+            seen.push((n, line.to_vec()));
+            Ok(Flow::Next)
+        })
+        .unwrap_err()
+        .to_string();
+        assert_eq!(seen, [(1, b"first\n".to_vec()), (2, b"\xFF\xFEsecond\n".to_vec())]);
+        assert!(err.contains("x.log:3") && err.contains("line longer than 65536 bytes"), "{err}");
+        assert_eq!(utf8_line(b"ok\n"), Ok("ok\n"));
+        assert!(utf8_line(b"o\xFFk").unwrap_err().contains("byte 2"));
     }
 
     #[test]
