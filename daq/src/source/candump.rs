@@ -48,7 +48,7 @@ fn parse_data(s: &[u8], max: usize, out: &mut [u8; MAX_DATA_LEN]) -> Result<usiz
     // The common case, plain hex pairs: a table lookup per digit. Anything else
     // (dots, odd length, a bad digit, too long) takes the checking path below, which
     // also words the error.
-    if s.len() % 2 == 0 && s.len() / 2 <= max {
+    if s.len().is_multiple_of(2) && s.len() / 2 <= max {
         let mut bad = 0u8;
         for (o, pair) in out.iter_mut().zip(s.chunks_exact(2)) {
             let (hi, lo) = (super::HEX[pair[0] as usize], super::HEX[pair[1] as usize]);
