@@ -75,6 +75,9 @@ pub struct Database {
     pub path: PathBuf,
     pub messages: Vec<MessageDef>,
     by_id: HashMap<(u32, bool), usize>,
+    /// Standard (11-bit) ids straight to their message index plus one (0: none), the
+    /// lookup every frame of a rig bus makes.
+    standard: Vec<u16>,
 }
 
 fn numeric(v: &can_dbc::NumericValue) -> f64 {
@@ -176,6 +179,10 @@ impl Database {
             if db.by_id.insert((id, extended), idx).is_some() {
                 return Err(bad(format!("message id {id:#X} is defined twice")));
             }
+            if !extended && id < 0x800 && idx < u16::MAX as usize {
+                db.standard.resize(0x800, 0);
+                db.standard[id as usize] = idx as u16 + 1;
+            }
             db.messages.push(MessageDef {
                 name: m.name.clone(),
                 id,
@@ -198,6 +205,11 @@ impl Database {
     pub fn message_index(&self, frame: &Frame) -> Option<usize> {
         if frame.is_error() || frame.is_rtr() {
             return None;
+        }
+        if !frame.is_extended()
+            && let Some(&i) = self.standard.get(frame.id as usize)
+        {
+            return i.checked_sub(1).map(usize::from);
         }
         self.by_id.get(&(frame.id, frame.is_extended())).copied()
     }
@@ -480,6 +492,10 @@ SIG_VALTYPE_ 300 f32 : 1;
         assert_eq!(db.message_for(&f).unwrap().name, "Motion");
         let f = Frame::data_frame(0, 256, true, &[0; 8]).unwrap();
         assert!(db.message_for(&f).is_none(), "29-bit 0x100 is another message");
+        for id in [0u32, 0x101 + 0x200, 0x7FF] {
+            let f = Frame::data_frame(0, id, false, &[0; 8]).unwrap();
+            assert!(db.message_for(&f).is_none(), "{id:#X} is not in the DBC");
+        }
         let f = Frame::data_frame(0, 0x18FF_0000 + 0x1A00, true, &[0; 8]).unwrap();
         assert!(db.message_for(&f).is_none());
     }

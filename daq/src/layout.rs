@@ -103,13 +103,52 @@ impl CanFrameMsg {
 
     pub fn encode_into(&self, buf: &mut Vec<u8>) {
         buf.clear();
-        self.encode_append(buf);
-    }
-
-    /// Append the encoded message to `buf` (an MCAP chunk being built).
-    pub fn encode_append(&self, buf: &mut Vec<u8>) {
         // Vec<u8> grows as needed, so encoding cannot fail.
         self.encode(buf).expect("Vec<u8> has unbounded capacity");
+    }
+}
+
+/// Append the `bellows.CanFrame` encoding of `f` to `buf`: the bytes prost makes for
+/// [`CanFrameMsg`] set from `f` (fields in tag order, defaults left out), without
+/// filling a message first. The recorder writes every frame through this.
+#[inline]
+pub fn encode_frame(f: &Frame, buf: &mut Vec<u8>) {
+    #[inline]
+    fn varint(buf: &mut Vec<u8>, mut v: u64) {
+        while v >= 0x80 {
+            buf.push(v as u8 | 0x80);
+            v >>= 7;
+        }
+        buf.push(v as u8);
+    }
+    if f.id != 0 {
+        buf.push(0x08);
+        varint(buf, u64::from(f.id));
+    }
+    for (set, key) in [
+        (f.is_extended(), 0x10),
+        (f.is_rtr(), 0x18),
+        (f.is_error(), 0x20),
+        (f.is_fd(), 0x28),
+        (f.is_brs(), 0x30),
+        (f.is_esi(), 0x38),
+    ] {
+        if set {
+            buf.extend_from_slice(&[key, 1]);
+        }
+    }
+    if f.dlc != 0 {
+        buf.extend_from_slice(&[0x40, f.dlc]);
+    }
+    let data = f.payload();
+    if !data.is_empty() {
+        // At most 64 bytes: the length is one varint byte.
+        buf.extend_from_slice(&[0x4A, data.len() as u8]);
+        buf.extend_from_slice(data);
+    }
+    if f.hw_time_ns != 0 {
+        buf.push(0x50);
+        varint(buf, f.hw_time_ns);
     }
 }
 
@@ -234,6 +273,47 @@ mod tests {
             seen.push(name);
         }
         assert_eq!(seen, ["id", "extended", "rtr", "error", "fd", "brs", "esi", "dlc", "data", "hw_time_ns"]);
+    }
+
+    /// The hand-written encoder makes prost's bytes for every kind of frame.
+    #[test]
+    fn encode_frame_matches_prost() {
+        let mut rng = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            rng
+        };
+        let mut m = CanFrameMsg::default();
+        let (mut ours, mut theirs) = (Vec::new(), Vec::new());
+        for i in 0..20_000 {
+            let r = next();
+            let len = [0, 1, 8, 12, 64][(r % 5) as usize];
+            let data: Vec<u8> = (0..len).map(|_| next() as u8).collect();
+            let extended = r & 0x200 != 0;
+            let id = (r >> 20) as u32 & if extended { 0x1FFF_FFFF } else { 0x7FF };
+            let mut f = if len > 8 || r & 0x100 != 0 {
+                Frame::fd_frame(r, id, extended, r & 0x400 != 0, r & 0x800 != 0, &data)
+            } else {
+                Frame::data_frame(r, id, extended, &data)
+            }
+            .unwrap();
+            if i % 7 == 0 {
+                f.flags |= crate::frame::flags::ERROR;
+            }
+            if i % 3 == 0 {
+                f.hw_time_ns = next() >> (i % 60);
+            }
+            if i % 11 == 0 {
+                f.id = 0;
+            }
+            m.set(&f);
+            m.encode_into(&mut theirs);
+            ours.clear();
+            encode_frame(&f, &mut ours);
+            assert_eq!(ours, theirs, "frame {i}: {f:?}");
+        }
     }
 
     #[test]

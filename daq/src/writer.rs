@@ -19,7 +19,7 @@ use crate::config::{Fsync, OutputConfig};
 use crate::counter::Anomaly;
 use crate::error::{DaqError, Result};
 use crate::frame::Frame;
-use crate::layout::{self, CanFrameMsg, EventMsg};
+use crate::layout::{self, EventMsg};
 use crate::mcap_writer::{McapOptions, McapWriter};
 use crate::signals::{CounterTotals, SignalChannels};
 use crate::source::{BusId, now_ns};
@@ -100,7 +100,6 @@ pub struct Writer {
     status: Arc<Status>,
     file: Option<OpenFile>,
     file_index: u32,
-    msg: CanFrameMsg,
     /// Per bus: dropped and lost counts already reported as events.
     reported: Vec<(u64, u64)>,
     failed: bool,
@@ -135,7 +134,6 @@ impl Writer {
             status,
             file: None,
             file_index: 0,
-            msg: CanFrameMsg::default(),
             reported: Vec::new(),
             failed: false,
             replay,
@@ -258,11 +256,9 @@ impl Writer {
         }
         let mut unknown = 0u64;
         for fr in frames {
-            self.msg.set(fr);
             f.sequence = f.sequence.wrapping_add(1);
-            let msg = &self.msg;
             f.mcap
-                .write_message_with(channel, f.sequence, fr.time_ns, fr.time_ns, |b| msg.encode_append(b))
+                .write_message_with(channel, f.sequence, fr.time_ns, fr.time_ns, |b| layout::encode_frame(fr, b))
                 .map_err(mcap_err(&f.path, "write"))?;
             if let Some(sig) = f.signals.get_mut(bus as usize).and_then(Option::as_mut) {
                 f.sequence = f.sequence.wrapping_add(1);
