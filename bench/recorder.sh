@@ -24,13 +24,17 @@ trap 'rm -rf "$work"' EXIT
 secs=$(awk "BEGIN {print $millions * 10}")
 $bin -q gen --out "$work/big.log" --buses 1 --ids 8 --rate-hz 12500 --seconds "$secs"
 frames=$(wc -l < "$work/big.log")
+sync # the log's own writeback must not overlap the timed runs
 echo "== replay: $frames frames, $(du -m "$work/big.log" | cut -f1) MB of candump log"
+# Wall and CPU time (user + system) of each run: on a disk still writing back earlier
+# runs' files the wall time grows while the CPU time does not.
 for i in 1 2 3; do
   rm -rf "$work/rec"
-  t0=$(date +%s.%N)
-  taskset -c 0 $bin -q record --no-control --out "$work/rec" --source "candump:$work/big.log" --json > "$work/sum.json"
-  t1=$(date +%s.%N)
-  awk -v n="$frames" -v a="$t0" -v b="$t1" 'BEGIN {printf "bellows run %d: %.2f s, %.2f M frames/s (one core, zstd level 1)\n", '"$i"', b-a, n/(b-a)/1e6}'
+  /usr/bin/time -f "%e %U %S" -o "$work/time" \
+    taskset -c 0 $bin -q record --no-control --out "$work/rec" --source "candump:$work/big.log" --json > "$work/sum.json"
+  read -r wall user sys < "$work/time"
+  awk -v n="$frames" -v w="$wall" -v u="$user" -v s="$sys" -v i="$i" \
+    'BEGIN {printf "bellows run %d: %.2f s wall, %.2f M frames/s (one core, zstd level 1); %.2f s CPU\n", i, w, n/w/1e6, u+s}'
 done
 ls -l "$work"/rec/*.mcap | awk '{printf "mcap size: %.1f MB (%.1f bytes/frame)\n", $5/1e6, $5/'"$frames"'}'
 t0=$(date +%s.%N)

@@ -16,15 +16,18 @@ trap 'rm -rf "$work"' EXIT
 secs=$(awk "BEGIN {print $millions * 1e6 / 300000}")
 $bin -q gen --out "$work/rig.log" --buses 1 --ids 3 --rate-hz 100000 --seconds "$secs"
 frames=$(wc -l < "$work/rig.log")
+sync # the log's own writeback must not overlap the timed runs
 echo "== import + decode: $frames frames, $(du -m "$work/rig.log" | cut -f1) MB candump log, $dbc"
-t0=$(date +%s.%N)
-taskset -c 0 $bin -q import "$work/rig.log" --dbc "$dbc" -o "$work/rig.mcap"
-t1=$(date +%s.%N)
-ours=$(awk -v a="$t0" -v b="$t1" 'BEGIN {print b-a}')
-awk -v n="$frames" -v s="$ours" 'BEGIN {printf "bellows import --dbc: %.2f s, %.2f M frames/s (one core)\n", s, n/s/1e6}'
+# Wall time, and CPU time (user + system): on a disk that is still writing back the
+# previous runs' files the two part, and the CPU figure is the one that compares.
+/usr/bin/time -f "%e %U %S" -o "$work/time" taskset -c 0 $bin -q import "$work/rig.log" --dbc "$dbc" -o "$work/rig.mcap"
+read -r wall user sys < "$work/time"
+ours=$wall
+awk -v n="$frames" -v w="$wall" -v c="$(awk -v u="$user" -v s="$sys" 'BEGIN {print u+s}')" \
+  'BEGIN {printf "bellows import --dbc: %.2f s wall, %.2f M frames/s (one core); %.2f s CPU, %.2f M frames/s of CPU\n", w, n/w/1e6, c, n/c/1e6}'
 ls -l "$work/rig.mcap" | awk '{printf "mcap: %.1f MB\n", $5/1e6}'
 read -r n dec secs_py < <(taskset -c 0 "$py" bench/pycan_cantools.py "$work/rig.log" "$dbc")
-awk -v n="$n" -v s="$secs_py" -v o="$ours" 'BEGIN {printf "python-can + cantools: %.1f s, %.3f M frames/s; bellows is %.0fx faster\n", s, n/s/1e6, s/o}'
+awk -v n="$n" -v s="$secs_py" -v o="$ours" 'BEGIN {printf "python-can + cantools: %.1f s, %.3f M frames/s; bellows is %.1fx faster (wall)\n", s, n/s/1e6, s/o}'
 
 echo "== export of that recording to Parquet vs the official Python mcap reader iterating it"
 t0=$(date +%s.%N)
