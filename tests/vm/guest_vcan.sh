@@ -8,6 +8,14 @@
 # so and record again. Prints "BELLOWS-VM: PASS ..." on success.
 ip link add dev vcan0 type vcan && ip link set up vcan0
 ip link add dev vcan1 type vcan && ip link set vcan1 mtu 72 && ip link set up vcan1
+# Room for bursts in every socket, ours and candump's. Under TCG on a busy host the one
+# emulated CPU stalls for tens of milliseconds (a CI run took this script 80 s instead
+# of 19), and the default 208 KiB holds only about 150 FD frames: both candump and the
+# recorder then lost frames to the kernel (counted, on our side) and the frame-for-frame
+# comparison had nothing to compare. This proves function, not speed; the tiny bus
+# below still sets a 1-byte buffer and must overflow.
+echo 4194304 > /proc/sys/net/core/rmem_max
+echo 4194304 > /proc/sys/net/core/rmem_default
 export BELLOWS_LOG=warn
 cat > /tmp/rig.toml <<CFG
 [output]
