@@ -19,7 +19,7 @@ use serde::Serialize;
 use crate::error::{DaqError, Result};
 use crate::mcap_writer::{McapOptions, McapWriter};
 
-const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+use mcap::MAGIC;
 
 /// Where and why a scan stopped before the end of a file.
 #[derive(Debug, Clone, Serialize, PartialEq)]

@@ -56,7 +56,8 @@ pub struct CanFrameMsg {
 }
 
 impl CanFrameMsg {
-    /// Fill `self` from a frame, reusing the data buffer.
+    /// Fill `self` from a frame, reusing the data buffer. The recorder encodes frames
+    /// with [`encode_frame`]; this prost path is the reference it is tested against.
     pub fn set(&mut self, f: &Frame) {
         self.id = f.id;
         self.extended = f.is_extended();

@@ -26,9 +26,7 @@ use std::collections::BTreeMap;
 use std::io::{self, Write};
 
 use mcap::records::op;
-use mcap::{McapError, McapResult};
-
-const MAGIC: &[u8] = b"\x89MCAP0\r\n";
+use mcap::{MAGIC, McapError, McapResult};
 
 /// How a file is written.
 #[derive(Debug, Clone)]
@@ -205,10 +203,13 @@ impl<W: Write> McapWriter<W> {
 
     /// Write to the stream; an error leaves the writer failed.
     fn put(&mut self, bytes: &[u8]) -> McapResult<()> {
-        self.sink.put(bytes).map_err(|e| {
-            self.failed = true;
-            McapError::Io(e)
-        })
+        self.sink.put(bytes).map_err(|e| self.broken(e))
+    }
+
+    /// An I/O error: the writer is failed from now on.
+    fn broken(&mut self, e: io::Error) -> McapError {
+        self.failed = true;
+        McapError::Io(e)
     }
 
     /// Bytes handed to the stream so far.
@@ -352,8 +353,7 @@ impl<W: Write> McapWriter<W> {
                 self.compressed.clear();
                 self.compressed.reserve(zstd::zstd_safe::compress_bound(self.chunk.len()));
                 if let Err(e) = z.compress_to_buffer(&self.chunk[..], &mut self.compressed) {
-                    self.failed = true;
-                    return Err(McapError::Io(e));
+                    return Err(self.broken(e));
                 }
                 "zstd"
             }
@@ -412,10 +412,7 @@ impl<W: Write> McapWriter<W> {
         self.ratio = records.len() as f64 / self.chunk.len() as f64;
         self.chunk.clear();
         self.scratch = h;
-        written.map_err(|e| {
-            self.failed = true;
-            McapError::Io(e)
-        })
+        written.map_err(|e| self.broken(e))
     }
 
     /// Write a metadata record (between chunks).
@@ -486,10 +483,7 @@ impl<W: Write> McapWriter<W> {
     pub fn flush(&mut self) -> McapResult<()> {
         self.check()?;
         self.finish_chunk()?;
-        self.sink.out.flush().map_err(|e| {
-            self.failed = true;
-            McapError::Io(e)
-        })
+        self.sink.out.flush().map_err(|e| self.broken(e))
     }
 
     /// Write the data end, the summary and the footer, and flush. Nothing can be written
@@ -572,10 +566,7 @@ impl<W: Write> McapWriter<W> {
         s.u32(crc);
         s.extend_from_slice(MAGIC);
         self.put(&s)?;
-        self.sink.out.flush().map_err(|e| {
-            self.failed = true;
-            McapError::Io(e)
-        })?;
+        self.sink.out.flush().map_err(|e| self.broken(e))?;
         self.finished = true;
         Ok(())
     }
