@@ -151,7 +151,8 @@ pub fn parse_line(line: &str, state: &mut AscState) -> std::result::Result<AscLi
         return Ok(AscLine::Skip);
     };
     let start = state.start_ns.ok_or("event before any `Begin Triggerblock` date: the log cannot be placed in time")?;
-    let time_ns = start + rel_ns;
+    let time_ns =
+        start.checked_add(rel_ns).ok_or_else(|| format!("time {t} s after the log's start is past the year 2554"))?;
     let t: Vec<&str> = tok.collect();
     let hex = state.hex;
     match t.as_slice() {
@@ -320,6 +321,9 @@ mod tests {
         let mut st = AscState { hex: true, start_ns: Some(0) };
         assert!(parse_line(" 0.1 1  123 Rx d 4 00 11", &mut st).unwrap_err().contains("DLC 4 but 2"));
         assert!(parse_line(" 0.1 1  800 Rx d 1 00", &mut st).unwrap_err().contains("out of range"));
+        // Found by the ASC fuzz target: an offset that overflows u64 nanoseconds.
+        let mut late = AscState { hex: false, start_ns: Some(1_797_206_400_000_000_000) };
+        assert!(parse_line(" 16666666666 1  123 Rx d 1 00", &mut late).unwrap_err().contains("year 2554"));
         assert!(parse_line(" 0.1 CANFD 1 Rx 123 1 0 9 11 00", &mut st).unwrap_err().contains("disagree"));
     }
 }
