@@ -64,6 +64,7 @@ pub struct PsdArgs {
 
 #[derive(Args, Debug)]
 pub struct NatfreqArgs {
+    /// MCAP recording (decoded channels) or CSV/Parquet table with a time_s column.
     pub file: PathBuf,
     /// The body response (acceleration or displacement).
     #[arg(long)]
@@ -89,6 +90,7 @@ pub struct NatfreqArgs {
 
 #[derive(Args, Debug)]
 pub struct LeqArgs {
+    /// MCAP recording (decoded channels) or CSV/Parquet table with a time_s column.
     pub file: PathBuf,
     /// Fore-aft acceleration signal (m/s²).
     #[arg(long)]
@@ -135,8 +137,10 @@ pub struct AirspringArgs {
     /// metadata).
     #[arg(long)]
     pub initial_height_mm: Option<f64>,
+    /// Load-cell signal, N.
     #[arg(long, default_value = "load_n")]
     pub load: String,
+    /// Air-spring gauge pressure signal, Pa.
     #[arg(long, default_value = "spring_pressure_pa")]
     pub pressure: String,
     /// Degree of the per-test polynomials (and of the table's area fit).
@@ -463,6 +467,7 @@ pub struct CompareArgs {
     pub measured: PathBuf,
     /// The simulated recording or table (CSV/Parquet from Adams or Simulink: time_s + columns).
     pub simulated: PathBuf,
+    /// Signal to compare: name, Message.signal or bus/Message.signal; for tables the column.
     #[arg(long)]
     pub signal: String,
     /// The simulated signal's name, when it differs.

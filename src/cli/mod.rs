@@ -26,6 +26,7 @@ pub enum Command {
     Ctl(CtlArgs),
     /// Describe an MCAP recording: channels, counts, time range, metadata, completeness.
     Info {
+        /// The MCAP file.
         file: PathBuf,
         /// Machine-readable output.
         #[arg(long)]
@@ -33,8 +34,11 @@ pub enum Command {
     },
     /// Rebuild a truncated recording (what a crash leaves) into a complete, indexed file.
     Recover {
+        /// The truncated recording (left as it is).
         input: PathBuf,
+        /// The complete file to write (must not exist).
         output: PathBuf,
+        /// Print what was recovered as JSON.
         #[arg(long)]
         json: bool,
     },
@@ -42,35 +46,45 @@ pub enum Command {
     /// DBC it also writes decoded /signals channels. A malformed line stops the import
     /// there: what came before is kept, and the error names the line.
     Import {
+        /// The CAN log.
         file: PathBuf,
+        /// The MCAP file to write.
         #[arg(short, long)]
         output: PathBuf,
+        /// Decode with this DBC too (it is attached to the file).
         #[arg(long)]
         dbc: Option<PathBuf>,
         /// Format, when the extension does not say: log, asc, blf or csv.
         #[arg(long)]
         format: Option<String>,
+        /// Print the import's run summary (per bus, and any error that stopped it) as JSON.
         #[arg(long)]
         json: bool,
     },
     /// Decode the raw frames of a recording with a DBC into a new file with
     /// /signals/<bus>/<Message> channels (everything else is copied).
     Decode {
+        /// The raw recording.
         input: PathBuf,
+        /// The DBC to decode with (it is attached to the new file).
         #[arg(long)]
         dbc: PathBuf,
         /// Only this bus (default: every bus).
         #[arg(long)]
         bus: Option<String>,
+        /// The MCAP file to write.
         #[arg(short, long)]
         output: PathBuf,
+        /// Print the decode summary as JSON.
         #[arg(long)]
         json: bool,
     },
     /// Export decoded signals to tables: one CSV or Parquet file per message, with a
     /// time_s column (seconds since the recording's start) and one column per signal.
     Export {
+        /// A recording with decoded /signals channels (see import and decode).
         input: PathBuf,
+        /// Table format.
         #[arg(long, value_parser = ["csv", "parquet"], default_value = "csv")]
         format: String,
         /// Output directory.
@@ -89,11 +103,13 @@ pub enum Command {
         /// instead of using the jittering receive times.
         #[arg(long)]
         counter_rate_hz: Option<f64>,
+        /// Print what was written (one entry per table) as JSON.
         #[arg(long)]
         json: bool,
     },
     /// Print the raw frames of a recording as candump log lines.
     Dump {
+        /// The MCAP file.
         file: PathBuf,
         /// Only this bus.
         #[arg(long)]
@@ -117,6 +133,7 @@ pub enum Command {
         /// Duration in seconds.
         #[arg(long, default_value_t = 10.0)]
         seconds: f64,
+        /// Seed of the payloads: the same seed gives the same log.
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Instead of a log, serve the traffic in real time as a socketcand server on
@@ -143,6 +160,7 @@ pub enum Command {
     /// Validate simulations against measurements from a config (pairs, metrics,
     /// tolerances): HTML, JSON and Markdown report. Exits 3 when a check fails.
     Validate {
+        /// Validation config (TOML): pairs, metrics, tolerances; see docs/ANALYSIS.md.
         #[arg(long, short, required_unless_present = "seeds")]
         config: Option<PathBuf>,
         /// Recompute the seed papers' numbers with the built-in models instead, and
@@ -155,6 +173,7 @@ pub enum Command {
         /// Write every plot as PNG too, beside its SVG (bundled font, no system fonts).
         #[arg(long)]
         png: bool,
+        /// Print the report's results as JSON.
         #[arg(long)]
         json: bool,
     },
@@ -169,6 +188,7 @@ pub enum Command {
         /// Seconds of each random-road run (GB/T 4970 asks for about 180).
         #[arg(long, default_value_t = 60.0)]
         ride_seconds: f64,
+        /// Seed of the simulated rig and vehicle: the same seed gives the same results.
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Print the results as JSON.
@@ -233,11 +253,15 @@ pub struct CtlArgs {
 pub enum CtlCommand {
     /// Per bus: frames, frames/s, errors, drops, last frame; the current file and its size.
     Status {
+        /// Machine-readable output.
         #[arg(long)]
         json: bool,
     },
     /// Put an operator mark into the recording.
-    Mark { text: String },
+    Mark {
+        /// The mark's text, e.g. "valve change".
+        text: String,
+    },
     /// Close the current file and continue in a new one.
     Split,
     /// Stop recording and close the file.
@@ -533,3 +557,32 @@ pub mod analyze;
 pub mod demo;
 pub mod report;
 pub mod sim;
+
+#[cfg(test)]
+mod tests {
+    use clap::CommandFactory;
+
+    /// Every argument of every command, nested ones included, says in `--help` what it
+    /// is: a user should never meet a bare `--json` or `<FILE>`.
+    #[test]
+    fn every_argument_has_help() {
+        fn walk(cmd: &clap::Command, path: &str, missing: &mut Vec<String>) {
+            for arg in cmd.get_arguments() {
+                let documented = arg.get_help().is_some_and(|h| !h.to_string().trim().is_empty());
+                if !documented && !matches!(arg.get_id().as_str(), "help" | "version") {
+                    missing.push(format!("{path} {}", arg.get_id()));
+                }
+            }
+            for sub in cmd.get_subcommands() {
+                walk(sub, &format!("{path} {}", sub.get_name()), missing);
+            }
+        }
+        let cli = super::Cli::command();
+        let mut missing = Vec::new();
+        walk(&cli, "bellows", &mut missing);
+        assert!(missing.is_empty(), "arguments without help: {missing:#?}");
+        // The walk reaches nested commands (`fit airspring`, `sim ride`, `ctl mark`).
+        let names: Vec<_> = cli.get_subcommands().flat_map(|c| c.get_subcommands()).map(|c| c.get_name()).collect();
+        assert!(["airspring", "ride", "mark"].iter().all(|n| names.contains(n)), "{names:?}");
+    }
+}

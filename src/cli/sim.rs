@@ -33,11 +33,13 @@ pub struct TargetArgs {
     /// socketcand clients to wait for before sending.
     #[arg(long, default_value_t = 1)]
     pub clients: usize,
+    /// Seed of the noise, jitter and road: the same seed gives the same traffic.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// No sensor noise or receive-time jitter (exact model values, quantised by the DBC).
     #[arg(long)]
     pub no_noise: bool,
+    /// Print what was written or sent as JSON.
     #[arg(long)]
     pub json: bool,
 }
@@ -62,6 +64,7 @@ pub struct RigArgs {
     /// Sine frequency, Hz.
     #[arg(long, default_value_t = 1.0)]
     pub freq_hz: f64,
+    /// Number of triangle or sine cycles.
     #[arg(long, default_value_t = 3)]
     pub cycles: u32,
     /// Write a campaign into --to DIR, one MCAP per test: `sweep` (the nine quasi-static
@@ -74,6 +77,7 @@ pub struct RigArgs {
 
 #[derive(Args, Debug)]
 pub struct RideArgs {
+    /// Vehicle speed, km/h.
     #[arg(long, default_value_t = 50.0)]
     pub speed_kmh: f64,
     /// random, pulse or drop.
@@ -88,6 +92,7 @@ pub struct RideArgs {
     /// Bump length, mm.
     #[arg(long, default_value_t = 400.0)]
     pub length_mm: f64,
+    /// Duration of the run, s (GB/T 4970 asks for about 180 on a random road).
     #[arg(long, default_value_t = 180.0)]
     pub seconds: f64,
     /// Scale the air springs' rate (force change from static): a deliberately wrong
