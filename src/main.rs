@@ -9,8 +9,15 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     let args = cli::Cli::parse();
+    // The demo prints its own progress; the recorder's per-file start/stop lines
+    // (17 recordings) would bury it, so there the recorder only speaks up for warnings.
+    let default = match (&args.command, args.quiet) {
+        (_, true) => "warn",
+        (cli::Command::Demo { .. }, false) => "info,daq=warn",
+        _ => "info",
+    };
     let filter = tracing_subscriber::EnvFilter::try_from_env("BELLOWS_LOG")
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(if args.quiet { "warn" } else { "info" }));
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))

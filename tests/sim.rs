@@ -197,7 +197,21 @@ fn sim_socketcand_serves_python_can() {
 fn demo_runs_the_whole_job() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo");
-    let r = json(bellows().args(["demo", "--ride-seconds", "20", "--out"]).arg(&out));
+    let done = run_ok(bellows().args(["demo", "--ride-seconds", "20", "--json", "--out"]).arg(&out));
+    let r: serde_json::Value = serde_json::from_slice(&done.stdout).expect("JSON on stdout");
+    // Progress on stderr counts every step once, up to the total it announces, and the
+    // recorder's per-file log lines stay out of it.
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    let steps: Vec<(usize, usize)> = stderr
+        .lines()
+        .filter_map(|l| l.strip_prefix('[')?.split_whitespace().next()?.split_once('/'))
+        .filter_map(|(k, n)| Some((k.parse().ok()?, n.parse().ok()?)))
+        .collect();
+    assert!(
+        steps.len() > 10 && steps.iter().enumerate().all(|(i, &(k, n))| k == i + 1 && n == steps.len()),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("recording to new file"), "{stderr}");
     let index = std::fs::read_to_string(out.join("index.html")).unwrap();
     assert!(index.contains("Load capacity") && index.contains("<img src=\"plots/"), "{}", &index[..500]);
     for rec in r["recordings"].as_array().unwrap() {

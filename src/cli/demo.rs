@@ -15,10 +15,8 @@ pub fn run(out: PathBuf, ride_seconds: f64, seed: u64, json: bool) -> Result<Exi
         signal_hook::flag::register(sig, shutdown.flag()).context("cannot install signal handler")?;
     }
     let start = std::time::Instant::now();
-    let mut step = 0;
-    let mut progress = |what: &str| {
-        step += 1;
-        eprintln!("[{step:>2}/23 {:>5.1} s] {what}", start.elapsed().as_secs_f64());
+    let mut progress = |step: usize, steps: usize, what: &str| {
+        eprintln!("[{step:>2}/{steps} {:>5.1} s] {what}", start.elapsed().as_secs_f64());
     };
     let cfg = validate::demo::DemoConfig { out, ride_seconds, seed };
     let r = validate::demo::run(&cfg, &shutdown, &mut progress)?;

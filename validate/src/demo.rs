@@ -55,8 +55,12 @@ fn io(path: &Path, e: impl std::fmt::Display) -> ValidateError {
     ValidateError::Io { path: path.to_path_buf(), action: "demo", message: e.to_string() }
 }
 
-/// Run the demo; `progress` is told each step.
-pub fn run(c: &DemoConfig, shutdown: &daq::Shutdown, progress: &mut dyn FnMut(&str)) -> Result<DemoReport> {
+/// Run the demo; `progress` is told each step as (step, steps, what), counted from 1.
+pub fn run(
+    c: &DemoConfig,
+    shutdown: &daq::Shutdown,
+    progress: &mut dyn FnMut(usize, usize, &str),
+) -> Result<DemoReport> {
     let (rig_dir, ride_dir, plots) = (c.out.join("rig"), c.out.join("ride"), c.out.join("plots"));
     for d in [&rig_dir, &ride_dir, &plots] {
         std::fs::create_dir_all(d).map_err(|e| io(d, e))?;
@@ -81,6 +85,15 @@ pub fn run(c: &DemoConfig, shutdown: &daq::Shutdown, progress: &mut dyn FnMut(&s
 
     let spring = AirSpring::sri1r230a();
     let tests = campaign(spring);
+    const RANDOM_KMH: [f64; 3] = [40.0, 50.0, 60.0];
+    const PULSE_KMH: [f64; 4] = [30.0, 40.0, 50.0, 60.0];
+    // Rig tests, ride tests (random, pulse, drop), three identifications, the seeds.
+    let steps = tests.len() + RANDOM_KMH.len() + PULSE_KMH.len() + 1 + 3 + 1;
+    let mut step = 0;
+    let mut progress = |what: &str| {
+        step += 1;
+        progress(step, steps, what);
+    };
     let mut rig_files = Vec::new();
     for (i, t) in tests.iter().enumerate() {
         progress(&format!("rig test {}/{}: {}", i + 1, tests.len(), t.name()));
@@ -90,7 +103,7 @@ pub fn run(c: &DemoConfig, shutdown: &daq::Shutdown, progress: &mut dyn FnMut(&s
     let bus = HalfCar::city_bus();
     let mut ride = Vec::new();
     // Bus ride tests run on class B asphalt (QC/T 474, after GB 7031 / ISO 8608).
-    for (k, speed) in [40.0, 50.0, 60.0].into_iter().enumerate() {
+    for (k, speed) in RANDOM_KMH.into_iter().enumerate() {
         progress(&format!("ride test: random road, class B, {speed} km/h, {} s", c.ride_seconds));
         let t = RideTest {
             vehicle: bus,
@@ -102,7 +115,7 @@ pub fn run(c: &DemoConfig, shutdown: &daq::Shutdown, progress: &mut dyn FnMut(&s
         ride.push((speed, record(run, ride_dir.join(format!("{}.mcap", t.name())))?));
     }
     let mut pulse_files = Vec::new();
-    for (k, speed) in [30.0, 40.0, 50.0, 60.0].into_iter().enumerate() {
+    for (k, speed) in PULSE_KMH.into_iter().enumerate() {
         progress(&format!("ride test: pulse (60 mm triangular bump) at {speed} km/h"));
         let pulse = RideTest {
             vehicle: bus,
