@@ -57,13 +57,19 @@ fn register_font() {
     });
 }
 
-const PALETTE: [RGBColor; 6] = [
+/// Category-10 colours (as matplotlib's default cycle, blue, red and green first), so
+/// the nine tests of a rig campaign get nine different colours; past ten they repeat.
+const PALETTE: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
     RGBColor(255, 127, 14),
     RGBColor(148, 103, 189),
     RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
 ];
 
 /// At most this many points per line are drawn (evenly decimated, keeping each
@@ -269,6 +275,27 @@ mod tests {
             },
         );
         assert!(e.unwrap_err().to_string().contains("no finite points"));
+    }
+
+    /// The nine labelled lines of a rig campaign are drawn in nine different colours.
+    #[test]
+    fn nine_tests_get_nine_colours() {
+        let dir = tempfile::tempdir().unwrap();
+        let x: Vec<f64> = (0..50).map(f64::from).collect();
+        let ys: Vec<Vec<f64>> = (0..9).map(|k| x.iter().map(|v| v * f64::from(k)).collect()).collect();
+        let labels: Vec<String> = (0..9).map(|k| format!("test {k}")).collect();
+        let path = dir.path().join("nine.svg");
+        let lines = ys.iter().zip(&labels).map(|(y, l)| Line { label: l, x: &x, y }).collect();
+        draw(&path, &Chart { title: "t", x_label: "x", y_label: "y", lines, scale: Scale::Linear, points: vec![] })
+            .unwrap();
+        let svg = std::fs::read_to_string(&path).unwrap();
+        let strokes: std::collections::BTreeSet<&str> = svg
+            .split("<polyline")
+            .skip(1)
+            .filter_map(|el| el.split("stroke=\"").nth(1)?.split('"').next())
+            .filter(|c| *c != "#000000") // axes and the legend's frame
+            .collect();
+        assert_eq!(strokes.len(), 9, "{strokes:?}");
     }
 
     /// PNG: a real 900 × 500 image whose text is drawn with the bundled font (a chart
