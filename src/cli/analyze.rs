@@ -233,13 +233,13 @@ pub fn natfreq(a: NatfreqArgs) -> Result<ExitCode> {
             (Some(d), _) => {
                 let _ = writeln!(
                     s,
-                    "time history: fn {:.4} Hz (damped {:.4} ± {:.4} Hz), ζ {:.4} (δ {:.4}), {} cycles from {:.2} to {:.2} s",
+                    "time history: fn {:.4} Hz (damped {:.4} ± {:.4} Hz), ζ {:.4} (δ {:.4}), {} from {:.2} to {:.2} s",
                     d.natural_freq_hz,
                     d.damped_freq_hz,
                     d.damped_freq_std_hz,
                     d.damping_ratio,
                     d.log_decrement,
-                    d.cycles,
+                    an::cycles(d.cycles),
                     d.start_s,
                     d.end_s
                 );

@@ -300,8 +300,11 @@ pub fn natfreq(c: &NatfreqConfig) -> Result<NatfreqReport> {
         let (lo, hi) = (range[0], range[range.len() - 1] + 1);
         let path = plot_path(dir, &format!("decay_{}.svg", stem(&sig.name)))?;
         let title = format!(
-            "Free decay of {}: fn {:.3} Hz, ζ {:.3} ({} cycles)",
-            sig.name, d.natural_freq_hz, d.damping_ratio, d.cycles
+            "Free decay of {}: fn {:.3} Hz, ζ {:.3} ({})",
+            sig.name,
+            d.natural_freq_hz,
+            d.damping_ratio,
+            cycles(d.cycles)
         );
         let y_label = format!("{} [{}]", sig.name, sig.unit);
         plot::draw(
@@ -855,4 +858,17 @@ pub fn airspring_table(file: &Path, degree: usize) -> Result<TableReport> {
         pressures_pa: pressures,
         capacity_kg: capacity,
     })
+}
+
+/// "1 cycle", "3 cycles": the count of a free decay's whole cycles, for text.
+pub fn cycles(n: usize) -> String {
+    if n == 1 { "1 cycle".into() } else { format!("{n} cycles") }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn cycles_reads_as_english() {
+        assert_eq!([0, 1, 2].map(super::cycles), ["0 cycles", "1 cycle", "2 cycles"]);
+    }
 }

@@ -311,10 +311,15 @@ fn index_html(r: &DemoReport, truth: &AirSpring) -> String {
         let dev = 100.0 * (d.natural_freq_hz / r.body_mode_hz - 1.0);
         let _ = write!(
             h,
-            "<p>Seat above the rear axle: fn = {:.3} Hz (damped {:.3} Hz, ζ = {:.3}, {} cycles). The model's body \
+            "<p>Seat above the rear axle: fn = {:.3} Hz (damped {:.3} Hz, ζ = {:.3}, {}). The model's body \
              modes (linearised eigenvalues): {:.3} Hz and {:.3} Hz; deviation from the first {dev:+.1} % (a seat \
              sees bounce and pitch together). Cai &amp; Gu: 1.28 Hz measured, 1.21 Hz simulated.</p>",
-            d.natural_freq_hz, d.damped_freq_hz, d.damping_ratio, d.cycles, r.body_modes_hz[0], r.body_modes_hz[1]
+            d.natural_freq_hz,
+            d.damped_freq_hz,
+            d.damping_ratio,
+            crate::analyze::cycles(d.cycles),
+            r.body_modes_hz[0],
+            r.body_modes_hz[1]
         );
         for w in &d.warnings {
             let _ = write!(h, "<p class=\"warn\">{}</p>", esc(w));

@@ -585,15 +585,15 @@ fn html(r: &ValidationReport) -> Result<String> {
         if let Some(d) = &c.decay {
             let _ = write!(
                 h,
-                "<p>Free decay (low-pass {:.1} Hz): measured fn {:.3} Hz, ζ {:.3} ({} cycles); simulated fn {:.3} Hz, ζ \
-                 {:.3} ({} cycles); deviation {:+.1} %, Δζ {:+.3}.</p>",
+                "<p>Free decay (low-pass {:.1} Hz): measured fn {:.3} Hz, ζ {:.3} ({}); simulated fn {:.3} Hz, ζ {:.3} \
+                 ({}); deviation {:+.1} %, Δζ {:+.3}.</p>",
                 d.lowpass_hz,
                 d.measured.natural_freq_hz,
                 d.measured.damping_ratio,
-                d.measured.cycles,
+                crate::analyze::cycles(d.measured.cycles),
                 d.simulated.natural_freq_hz,
                 d.simulated.damping_ratio,
-                d.simulated.cycles,
+                crate::analyze::cycles(d.simulated.cycles),
                 d.natural_freq_deviation_pct,
                 d.damping_ratio_difference
             );
