@@ -171,3 +171,31 @@ fn unwritable_output_is_a_clear_error() {
     let o = bellows().args(["record", "--no-control"]).output().unwrap();
     assert!(String::from_utf8_lossy(&o.stderr).contains("no [[bus]] to record from: add one, or pass --source"));
 }
+
+/// A second recorder started on the control socket of a running one is refused with
+/// the reason, before it has created a file, and the first keeps running.
+#[test]
+fn second_recorder_on_the_same_socket_is_refused_before_it_writes() {
+    let dir = tempfile::tempdir().unwrap();
+    let socket = dir.path().join("rec.sock");
+    let record = |out: &str| {
+        let mut c = bellows();
+        // A SocketCAN interface that does not exist here: the recorder waits for it.
+        c.args(["record", "--json", "--source", "socketcan:bellows-none0", "--socket"])
+            .arg(&socket)
+            .arg("--out")
+            .arg(dir.path().join(out));
+        c
+    };
+    let first = Running(record("first").stdout(std::process::Stdio::piped()).spawn().unwrap());
+    wait_for("the first recorder's socket", std::time::Duration::from_secs(10), || socket.exists());
+    let o = record("second").output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("rec.sock") && err.contains("another recorder is already running"), "{err}");
+    let second = dir.path().join("second");
+    assert!(!second.exists() || mcap_files(&second).is_empty(), "the refused recorder wrote a file");
+    let summary = stop_recorder(first, &socket);
+    assert_eq!(summary["files"].as_array().unwrap().len(), 1, "{summary}");
+    assert!(!socket.exists(), "the socket is removed when the recorder stops");
+}

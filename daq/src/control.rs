@@ -92,7 +92,12 @@ impl ControlServer {
         Ok(ControlServer { path: path.to_path_buf(), stop, thread: Some(thread) })
     }
 
-    pub fn stop(mut self) {
+    /// Stop serving and remove the socket (dropping the server does the same).
+    pub fn stop(self) {}
+}
+
+impl Drop for ControlServer {
+    fn drop(&mut self) {
         self.stop.request();
         if let Some(t) = self.thread.take() {
             let _ = t.join();

@@ -274,6 +274,14 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
     let (tx, rx) = crossbeam_channel::bounded::<WriterMsg>(config.output.queue_batches.max(2));
     let stop = Shutdown::new();
 
+    // The control socket first: a second recorder on the same socket stops here,
+    // before it has created a file.
+    let control = if config.control.disabled {
+        None
+    } else {
+        let path = config.control.socket.clone().unwrap_or_else(control::default_socket_path);
+        Some(ControlServer::start(&path, status.clone(), tx.clone(), stop.clone())?)
+    };
     let replay = config.buses.iter().all(BusConfig::is_file);
     let mut writer = Writer::new(config.output.clone(), header, status.clone(), replay);
     writer.start(Event {
@@ -288,13 +296,6 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
         .name("writer".into())
         .spawn(move || writer.run(rx))
         .map_err(|e| DaqError::io(&config.output.dir, "cannot start writer thread", e))?;
-
-    let control = if config.control.disabled {
-        None
-    } else {
-        let path = config.control.socket.clone().unwrap_or_else(control::default_socket_path);
-        Some(ControlServer::start(&path, status.clone(), tx.clone(), stop.clone())?)
-    };
 
     let mut threads: Vec<(bool, JoinHandle<Option<String>>)> = Vec::new();
     for (bus, dbc) in config.buses.iter().zip(dbcs) {
