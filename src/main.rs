@@ -9,11 +9,12 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     let args = cli::Cli::parse();
-    // The demo prints its own progress; the recorder's per-file start/stop lines
-    // (17 recordings) would bury it, so there the recorder only speaks up for warnings.
+    // The demo and import print their own progress and result; the recorder they run
+    // underneath would add its per-file start/stop lines (17 recordings in the demo,
+    // a staging path in an import), so there it only speaks up for warnings.
     let default = match (&args.command, args.quiet) {
         (_, true) => "warn",
-        (cli::Command::Demo { .. }, false) => "info,daq=warn",
+        (cli::Command::Demo { .. } | cli::Command::Import { .. }, false) => "info,daq=warn",
         _ => "info",
     };
     let filter = tracing_subscriber::EnvFilter::try_from_env("BELLOWS_LOG")

@@ -213,3 +213,17 @@ fn compare_candump(log: &Path, mcap: &Path) -> usize {
     assert_eq!(our_errors, their_errors, "error frames");
     n + our_errors.len()
 }
+
+/// A log that cannot be opened is an error naming it, and leaves no empty recording
+/// (nor the import's staging folder) behind.
+#[test]
+fn missing_log_is_an_error_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = dir.path().join("out.mcap");
+    let o = bellows().current_dir(dir.path()).args(["import", "no-such.log", "-o", "out.mcap"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no-such.log: cannot open the log") && err.contains("No such file"), "{err}");
+    assert!(!mcap.exists());
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing is left in the folder");
+}
