@@ -54,6 +54,11 @@ pub enum DaqError {
     #[error("{path}: not a readable MCAP file: {message}")]
     BadMcap { path: PathBuf, message: String },
 
+    /// A readable recording that lacks the signal asked for, or has it on several
+    /// messages; the message lists what the file has.
+    #[error("{path}: {message}")]
+    Signal { path: PathBuf, message: String },
+
     #[error("control socket {path}: {message}")]
     Control { path: PathBuf, message: String },
 }
