@@ -174,6 +174,7 @@ fn series_api_reads_what_the_official_reader_reads() {
     assert_eq!(daq::series::read_signal(&file, "RigPneumatic.sample_counter").unwrap().values.len(), 1000);
     let e = daq::series::read_signal(&file, "pressure").unwrap_err().to_string();
     assert!(e.contains("no signal `pressure`") && e.contains("rig/RigPneumatic.spring_pressure_pa"), "{e}");
+    assert!(!e.contains("not a readable MCAP"), "the file is readable; the signal is missing: {e}");
 }
 
 /// Loads beyond the load cell's ±50 kN DBC range are kept but counted: an

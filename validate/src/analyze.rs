@@ -69,7 +69,9 @@ pub fn checked(file: &Path, s: daq::series::Series, w: &Window) -> Result<Signal
             keep.len(),
             match (w.start_s, w.end_s) {
                 (None, None) => String::new(),
-                (a, b) => format!(" {:?} to {:?} s", a, b),
+                (Some(a), None) => format!(" from {a} s to the end"),
+                (None, Some(b)) => format!(" up to {b} s"),
+                (Some(a), Some(b)) => format!(" {a} to {b} s"),
             },
             s.time_s.first().copied().unwrap_or(0.0),
             s.time_s.last().copied().unwrap_or(0.0)
@@ -867,6 +869,27 @@ pub fn cycles(n: usize) -> String {
 
 #[cfg(test)]
 mod tests {
+    /// A window with no samples says which window, in seconds, and what the signal spans.
+    #[test]
+    fn empty_window_names_the_window() {
+        let s = || daq::series::Series {
+            name: "rig/RigMotion.load_n".into(),
+            unit: "N".into(),
+            start_ns: 0,
+            time_s: (0..100).map(|k| f64::from(k) * 0.1).collect(),
+            values: vec![0.0; 100],
+        };
+        let file = std::path::Path::new("rig.mcap");
+        let err = |w: super::Window| super::checked(file, s(), &w).unwrap_err().to_string();
+        let e = err(super::Window { start_s: Some(100.0), ..Default::default() });
+        assert!(
+            e.contains("0 sample(s) in the window from 100 s to the end; the signal spans 0.000 to 9.900 s"),
+            "{e}"
+        );
+        let e = err(super::Window { end_s: Some(-1.0), ..Default::default() });
+        assert!(e.contains("in the window up to -1 s;") && e.contains("rig.mcap"), "{e}");
+    }
+
     #[test]
     fn cycles_reads_as_english() {
         assert_eq!([0, 1, 2].map(super::cycles), ["0 cycles", "1 cycle", "2 cycles"]);
