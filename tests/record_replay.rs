@@ -199,3 +199,27 @@ fn second_recorder_on_the_same_socket_is_refused_before_it_writes() {
     assert_eq!(summary["files"].as_array().unwrap().len(), 1, "{summary}");
     assert!(!socket.exists(), "the socket is removed when the recorder stops");
 }
+
+/// `recover` never overwrites: the error names the file and says why once (the OS
+/// error is part of the library's message and its source; it is printed once).
+#[test]
+fn recover_onto_an_existing_file_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("in.log");
+    write_log(&Plan::uniform(1, 1, 100.0, 1.0, 1), &log);
+    let rec = record_log(&log, &dir.path().join("rec"), None);
+    let before = std::fs::read(&rec).unwrap();
+    let other = dir.path().join("other.mcap");
+    std::fs::write(&other, b"keep me").unwrap();
+    let o = bellows().arg("recover").arg(&rec).arg(&other).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains(&format!("{}: cannot create (it must not exist yet)", other.display())), "{err}");
+    assert_eq!(err.matches("File exists").count(), 1, "{err}");
+    assert_eq!(std::fs::read(&other).unwrap(), b"keep me");
+    let o = bellows().arg("recover").arg(&rec).arg(&rec).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("it is the input file; give a new file for the output"), "{err}");
+    assert_eq!(std::fs::read(&rec).unwrap(), before, "the recording is untouched");
+}

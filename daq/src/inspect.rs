@@ -422,10 +422,11 @@ fn bus_of_frames_topic(topic: &str) -> Option<&str> {
 fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<RecoverReport> {
     use prost::Message as _;
     if input.canonicalize().ok() == output.canonicalize().ok() && output.exists() {
-        return Err(DaqError::BadMcap {
-            path: output.to_path_buf(),
-            message: "output must be a different file from the input".into(),
-        });
+        let same = std::io::Error::new(
+            std::io::ErrorKind::AlreadyExists,
+            "it is the input file; give a new file for the output",
+        );
+        return Err(DaqError::io(output, "cannot create (it must not exist yet)", same));
     }
     let buf = map(input)?;
     let out = File::options()
