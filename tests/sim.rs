@@ -359,3 +359,28 @@ fn sine_campaign_dynamic_stiffness() {
     let loss = |f: f64| get(f, 10.0)["loss_angle_deg"].as_f64().unwrap();
     assert!(loss(10.0) > loss(2.0) && loss(2.0) > loss(0.5), "{} {} {}", loss(0.5), loss(2.0), loss(10.0));
 }
+
+/// A simulation never lands on an existing file (a recording, say) unless told to:
+/// the file stays byte for byte; with --overwrite it is replaced.
+#[test]
+fn sim_never_replaces_a_file_unless_told_to() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["ride.mcap", "ride.log"] {
+        let file = dir.path().join(name);
+        std::fs::write(&file, b"a real recording").unwrap();
+        let sim = || {
+            let mut c = bellows();
+            c.args(["sim", "ride", "--road", "drop", "--seconds", "1", "--to"]).arg(&file);
+            c
+        };
+        let o = sim().output().unwrap();
+        assert_eq!(o.status.code(), Some(1));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(name) && err.contains("already exists") && err.contains("--overwrite"), "{err}");
+        assert_eq!(std::fs::read(&file).unwrap(), b"a real recording");
+        run_ok(sim().arg("--overwrite"));
+        assert!(std::fs::metadata(&file).unwrap().len() > 1000, "{name} was replaced by the simulation");
+    }
+    // Only the two targets are left: no staging files.
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
+}

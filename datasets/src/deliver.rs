@@ -58,23 +58,40 @@ fn io(path: &Path, e: std::io::Error) -> SimError {
     SimError::Layout(format!("{}: {e}", path.display()))
 }
 
+/// File targets are never replaced: a simulation must not land on a recording by a
+/// slip of the path.
+fn exists(path: &Path) -> SimError {
+    SimError::Layout(format!(
+        "{}: already exists; a simulation never replaces a file (remove it, or pass --overwrite)",
+        path.display()
+    ))
+}
+
 /// Send `run` to `target`. `realtime` paces network and SocketCAN targets by the
-/// frames' time stamps (files are always written as fast as possible).
+/// frames' time stamps (files are always written as fast as possible). A file target
+/// that exists already is an error, and stays as it was.
 pub fn deliver(run: &SimRun, target: &Target, realtime: bool, shutdown: &daq::Shutdown) -> Result<Delivered, SimError> {
     let mut out = Delivered { test: run.name.clone(), target: format!("{target:?}"), frames: 0, file: None };
     match target {
         Target::Candump(path) => {
-            let f = std::fs::File::create(path).map_err(|e| io(path, e))?;
+            let f =
+                std::fs::File::options().write(true).create_new(true).open(path).map_err(|e| {
+                    if e.kind() == std::io::ErrorKind::AlreadyExists { exists(path) } else { io(path, e) }
+                })?;
             let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
             out.frames = run.write_candump(&mut w).map_err(|e| io(path, e))?;
             std::io::Write::flush(&mut w).map_err(|e| io(path, e))?;
             out.file = Some(path.clone());
         }
         Target::Mcap(path) => {
+            if path.exists() {
+                return Err(exists(path));
+            }
             let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
             std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
             let stem = path.file_stem().map_or("sim".into(), |s| s.to_string_lossy().into_owned());
             let log = dir.join(format!(".{stem}.sim.log"));
+            let _ = std::fs::remove_file(&log); // left by an interrupted run
             deliver(run, &Target::Candump(log.clone()), false, shutdown)?;
             // The recorder decodes with, and attaches, a DBC file: write the embedded one.
             let dbc_dir = dir.join(format!(".{stem}.dbc"));
@@ -101,7 +118,12 @@ pub fn deliver(run: &SimRun, target: &Target, realtime: bool, shutdown: &daq::Sh
             let _ = std::fs::remove_dir_all(&dbc_dir);
             let summary = summary?;
             let file = summary.files.first().ok_or_else(|| SimError::Layout("the recorder wrote no file".into()))?;
-            std::fs::rename(file, path).map_err(|e| io(path, e))?;
+            // A hard link does not replace a file that appeared meanwhile, as a rename would.
+            match std::fs::hard_link(file, path) {
+                Ok(()) => std::fs::remove_file(file).map_err(|e| io(file, e))?,
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => return Err(exists(path)),
+                Err(_) => std::fs::rename(file, path).map_err(|e| io(path, e))?,
+            }
             let _ = std::fs::remove_dir(dir.join(format!(".{stem}.sim")));
             out.frames = summary.buses.iter().map(|b| b.written).sum();
             out.file = Some(path.clone());

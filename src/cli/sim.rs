@@ -30,6 +30,10 @@ pub struct TargetArgs {
     /// Network and SocketCAN targets are paced in real time; send as fast as possible.
     #[arg(long)]
     pub fast: bool,
+    /// Replace a file target that exists (without it that is an error, so a simulation
+    /// never lands on a recording by a slip of the path).
+    #[arg(long)]
+    pub overwrite: bool,
     /// socketcand clients to wait for before sending.
     #[arg(long, default_value_t = 1)]
     pub clients: usize,
@@ -120,7 +124,18 @@ fn target(t: &TargetArgs) -> Result<Target> {
     if let Target::Socketcand { clients, .. } = &mut target {
         *clients = t.clients;
     }
+    if let Target::Candump(path) | Target::Mcap(path) = &target {
+        replace(t, path)?;
+    }
     Ok(target)
+}
+
+/// With --overwrite, remove an existing file target first.
+fn replace(t: &TargetArgs, path: &std::path::Path) -> Result<()> {
+    if t.overwrite && path.is_file() {
+        std::fs::remove_file(path).with_context(|| format!("{}: cannot remove it to overwrite", path.display()))?;
+    }
+    Ok(())
 }
 
 fn report(json: bool, done: &[datasets::deliver::Delivered]) -> Result<ExitCode> {
@@ -152,6 +167,7 @@ pub fn run(c: SimCommand) -> Result<ExitCode> {
                 for (i, test) in tests.iter().enumerate() {
                     let run = test.simulate(a.t.seed + i as u64, noise(&a.t))?;
                     let path = dir.join(format!("{}.mcap", run.name));
+                    replace(&a.t, &path)?;
                     eprintln!("[{}/{}] {}", i + 1, tests.len(), run.name);
                     done.push(deliver(&run, &Target::Mcap(path), false, &stop)?);
                 }

@@ -69,6 +69,10 @@ pub fn run(
     let mut frames = 0;
     let mut record = |run: datasets::sim::SimRun, path: PathBuf| -> Result<PathBuf> {
         let sent = run.frames.len() as u64;
+        // The demo owns its folder: a second run replaces the first run's recordings.
+        if path.is_file() {
+            std::fs::remove_file(&path).map_err(|e| io(&path, e))?;
+        }
         let d = deliver(&run, &Target::Mcap(path.clone()), false, shutdown).map_err(|e| io(&path, e))?;
         let info = daq::inspect::info(&path).map_err(|e| io(&path, e))?;
         let written: u64 = info.channels.iter().filter(|ch| ch.topic.starts_with("/can/")).map(|ch| ch.messages).sum();
