@@ -106,6 +106,13 @@ fn every_frame_kind_round_trips_through_the_official_reader() {
         .map(|l| l.trim_end_matches(" R").trim_end_matches(" T").replace("##3", "##7").replace("##1", "##5") + "\n")
         .collect();
     assert_eq!(String::from_utf8(dumped).unwrap(), expect);
+    let only = run_ok(bellows().args(["dump", "--bus", "can0"]).arg(single_mcap(&out))).stdout;
+    assert_eq!(String::from_utf8(only).unwrap(), expect);
+    // A bus the file does not have is an error that lists the buses it has.
+    let o = bellows().args(["dump", "--bus", "can1"]).arg(single_mcap(&out)).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no bus `can1`; the file has the buses can0"), "{err}");
 }
 
 /// A malformed line stops that source with an error naming file and line; every frame

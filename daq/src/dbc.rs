@@ -173,6 +173,20 @@ impl Database {
                 if last >= 512 {
                     return Err(bad(format!("signal {}.{} ends at bit {last}, beyond 64 bytes", m.name, s.name)));
                 }
+                // As cantools (strict) refuses it: a signal past the message's declared
+                // size is a DBC error, which would otherwise show as an empty column.
+                if u64::from(last / 8) >= m.size {
+                    return Err(bad(format!(
+                        "{}signal {}.{} reaches byte {} but {} declares {} bytes: fix the signal's start bit or \
+                         length, or the message's size",
+                        signal_line(text, &m.name, &s.name).map_or(String::new(), |l| format!("line {l}: ")),
+                        m.name,
+                        s.name,
+                        last / 8,
+                        m.name,
+                        m.size
+                    )));
+                }
                 signals.push(def);
             }
             let idx = db.messages.len();
@@ -217,6 +231,20 @@ impl Database {
     pub fn message(&self, name: &str) -> Option<&MessageDef> {
         self.messages.iter().find(|m| m.name == name)
     }
+}
+
+/// The line (from 1) of signal `signal`'s `SG_` in message `message`'s `BO_` block.
+fn signal_line(text: &str, message: &str, signal: &str) -> Option<usize> {
+    let mut in_message = false;
+    for (i, line) in text.lines().enumerate() {
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("BO_") => in_message = words.nth(1).map(|n| n.trim_end_matches(':')) == Some(message),
+            Some("SG_") if in_message && words.next() == Some(signal) => return Some(i + 1),
+            _ => {}
+        }
+    }
+    None
 }
 
 impl SignalDef {
@@ -516,5 +544,24 @@ SIG_VALTYPE_ 300 f32 : 1;
             .unwrap_err()
             .to_string();
         assert!(e.contains("defined twice"), "{e}");
+    }
+
+    /// A signal past its message's declared size is refused (as cantools does), with
+    /// the line of its SG_; one that ends in the last byte is fine.
+    #[test]
+    fn signal_outside_its_message_names_the_line() {
+        let text = "VERSION \"\"\n\nBO_ 256 Foo: 8 X\n SG_ a : 0|16@1+ (0.1,0) [0|10] \"m\" X\n SG_ b : 56|8@1+ (1,0) [0|1] \"\" X\n";
+        let db = Database::parse(Path::new("x.dbc"), text).unwrap();
+        assert_eq!(db.messages[0].signals.len(), 2);
+        let e = Database::parse(Path::new("x.dbc"), &text.replace("56|8@1+", "57|8@1+")).unwrap_err().to_string();
+        assert!(
+            e.contains("x.dbc: malformed DBC: line 5: signal Foo.b reaches byte 8 but Foo declares 8 bytes"),
+            "{e}"
+        );
+        // Motorola: start bit 7 is byte 0's MSB; 16 bits end in byte 1, 72 would pass byte 7.
+        let moto = text.replace("0|16@1+", "7|16@0+");
+        assert!(Database::parse(Path::new("x.dbc"), &moto).is_ok());
+        let e = Database::parse(Path::new("x.dbc"), &moto.replace("7|16@0+", "63|16@0+")).unwrap_err().to_string();
+        assert!(e.contains("line 4: signal Foo.a reaches byte 8"), "{e}");
     }
 }

@@ -54,10 +54,10 @@ pub enum DaqError {
     #[error("{path}: not a readable MCAP file: {message}")]
     BadMcap { path: PathBuf, message: String },
 
-    /// A readable recording that lacks the signal asked for, or has it on several
-    /// messages; the message lists what the file has.
+    /// A readable recording that lacks what was asked for (a signal, a bus), or has
+    /// a signal on several messages; the message lists what the file has.
     #[error("{path}: {message}")]
-    Signal { path: PathBuf, message: String },
+    NotInFile { path: PathBuf, message: String },
 
     #[error("control socket {path}: {message}")]
     Control { path: PathBuf, message: String },

@@ -332,14 +332,16 @@ pub fn dump_candump(path: &Path, only_bus: Option<&str>, out: &mut dyn std::io::
     use prost::Message as _;
     let buf = map(path)?;
     let mut topics: BTreeMap<u16, String> = BTreeMap::new();
+    let mut buses = std::collections::BTreeSet::new();
     let mut line = String::new();
     let s = scan(&buf, &mut |r| {
         match r {
             Record::Channel(c) if c.message_encoding == crate::layout::ENCODING => {
-                if let Some(bus) = c.topic.strip_prefix("/can/").and_then(|t| t.strip_suffix("/frames"))
-                    && only_bus.is_none_or(|b| b == bus)
-                {
-                    topics.insert(c.id, bus.to_string());
+                if let Some(bus) = c.topic.strip_prefix("/can/").and_then(|t| t.strip_suffix("/frames")) {
+                    buses.insert(bus.to_string());
+                    if only_bus.is_none_or(|b| b == bus) {
+                        topics.insert(c.id, bus.to_string());
+                    }
                 }
             }
             Record::Message { header, data } => {
@@ -362,8 +364,21 @@ pub fn dump_candump(path: &Path, only_bus: Option<&str>, out: &mut dyn std::io::
         Ok(())
     })
     .map_err(|e| e.into_daq(path))?;
-    if let Some(stop) = s.stopped {
+    if let Some(stop) = &s.stopped {
         tracing::warn!("{}: stopped at byte {}: {}", path.display(), stop.offset, stop.reason);
+    }
+    if let Some(bus) = only_bus
+        && topics.is_empty()
+    {
+        let has = if buses.is_empty() {
+            "no raw CAN channels".to_string()
+        } else {
+            format!("the buses {}", buses.into_iter().collect::<Vec<_>>().join(", "))
+        };
+        return Err(DaqError::NotInFile {
+            path: path.to_path_buf(),
+            message: format!("no bus `{bus}`; the file has {has}"),
+        });
     }
     Ok(())
 }

@@ -191,7 +191,7 @@ pub fn read_signal(path: &Path, name: &str) -> Result<Series> {
         .filter(|t| bus.is_none_or(|b| b == t.bus) && message.is_none_or(|m| m == t.message))
         .filter_map(|t| t.signals.iter().position(|s| s == signal).map(|i| (t, i)))
         .collect();
-    let bad = |message: String| DaqError::Signal { path: path.to_path_buf(), message };
+    let bad = |message: String| DaqError::NotInFile { path: path.to_path_buf(), message };
     match hits.as_slice() {
         [(t, i)] => {
             let (mut time_s, mut values) = (Vec::new(), Vec::new());
