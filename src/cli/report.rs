@@ -131,14 +131,48 @@ pub fn status_text(v: &serde_json::Value) -> String {
             s,
             "{:<12} {:>12} {:>10.1} {:>8} {:>8} {:>8}  {:<20} {}",
             b["name"].as_str().unwrap_or(""),
-            b["frames"],
+            // As numbers: a serde_json::Value ignores the width it is printed in.
+            b["frames"].as_u64().unwrap_or(0),
             b["frames_per_s"].as_f64().unwrap_or(0.0),
-            b["error_frames"],
-            b["dropped"],
-            b["lost_upstream"],
+            b["error_frames"].as_u64().unwrap_or(0),
+            b["dropped"].as_u64().unwrap_or(0),
+            b["lost_upstream"].as_u64().unwrap_or(0),
             time((last > 0).then_some(last)),
             b["state"].as_str().unwrap_or("")
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    /// `ctl status` as text: every bus row lines up under the header's columns.
+    #[test]
+    fn status_columns_line_up() {
+        let v = serde_json::json!({
+            "uptime_s": 3.0,
+            "writer": {"current_file": "live/a.mcap", "current_file_bytes": 653, "files": ["live/a.mcap"]},
+            "buses": [
+                {"name": "can0", "frames": 5952, "frames_per_s": 2041.7, "error_frames": 0, "dropped": 12,
+                 "lost_upstream": 3, "last_frame_ns": 1_797_292_045_207_478_000u64, "state": "recording"},
+                {"name": "vehicle", "frames": 123_456_789, "frames_per_s": 8000.0, "error_frames": 7, "dropped": 0,
+                 "lost_upstream": 0, "last_frame_ns": 0, "state": "reconnecting"},
+            ],
+        });
+        let text = super::status_text(&v);
+        let lines: Vec<&str> = text.lines().skip(1).collect();
+        assert_eq!(lines.len(), 3, "{text}");
+        // Right-aligned columns end where their header does.
+        for col in ["frames", "frames/s", "errors", "dropped", "kernel"] {
+            let end = lines[0].find(col).unwrap() + col.len();
+            for row in &lines[1..] {
+                let c = row.as_bytes()[end - 1];
+                assert!(c.is_ascii_digit(), "column {col} of {row:?} does not end at {end}:\n{text}");
+                assert!(row.as_bytes().get(end).is_none_or(|c| *c == b' '), "{col}: {row:?}\n{text}");
+            }
+        }
+        let state = lines[0].find("state").unwrap();
+        assert_eq!(&lines[1][state..], "recording");
+        assert_eq!(&lines[2][state..], "reconnecting");
+    }
 }
