@@ -337,6 +337,15 @@ pub fn file_name(prefix: &str, time_ns: u64, index: u32) -> String {
     format!("{prefix}-{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z-{index:03}.mcap", sod / 3600, sod / 60 % 60, sod % 60)
 }
 
+/// `YYYY-MM-DD HH:MM:SS.mmm` (UTC) of a time in ns since the Unix epoch, for people.
+pub fn utc_text(time_ns: u64) -> String {
+    let secs = (time_ns / 1_000_000_000) as i64;
+    let (days, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let (y, m, d) = civil_from_days(days);
+    let ms = time_ns % 1_000_000_000 / 1_000_000;
+    format!("{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02}.{ms:03}", sod / 3600, sod / 60 % 60, sod % 60)
+}
+
 /// Days since 1970-01-01 of a Gregorian date (H. Hinnant's algorithm).
 pub(crate) fn days_from_civil(y: i64, m: u32, d: u32) -> i64 {
     let y = if m <= 2 { y - 1 } else { y };
@@ -372,6 +381,8 @@ mod tests {
             assert_eq!(days_from_civil(y, m, d), z);
         }
         assert_eq!(days_from_civil(2026, 12, 14), 20_801);
+        assert_eq!(utc_text(1_797_292_044_185_478_000), "2026-12-14 23:47:24.185");
+        assert_eq!(utc_text(951_782_400_999_999_999), "2000-02-29 00:00:00.999");
     }
 
     #[test]

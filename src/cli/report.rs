@@ -32,6 +32,9 @@ pub fn info_text(i: &FileInfo) -> String {
     }
     let _ = writeln!(s, "messages:   {}", i.messages);
     let _ = writeln!(s, "time:       {} .. {} ({:.3} s)", time(i.start_ns), time(i.end_ns), i.duration_s);
+    if let (Some(a), Some(b)) = (i.start_ns, i.end_ns) {
+        let _ = writeln!(s, "            {} .. {} UTC", daq::config::utc_text(a), daq::config::utc_text(b));
+    }
     let _ = writeln!(s, "channels:");
     for c in &i.channels {
         let _ =
