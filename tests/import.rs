@@ -223,7 +223,7 @@ fn missing_log_is_an_error_and_writes_nothing() {
     let o = bellows().current_dir(dir.path()).args(["import", "no-such.log", "-o", "out.mcap"]).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("no-such.log: cannot open the log") && err.contains("No such file"), "{err}");
+    assert!(err.contains("no-such.log: cannot open log") && err.contains("No such file"), "{err}");
     assert!(!mcap.exists());
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing is left in the folder");
 }

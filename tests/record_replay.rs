@@ -177,6 +177,17 @@ fn unwritable_output_is_a_clear_error() {
     assert!(err.contains("cannot create output directory") && err.contains("file/rec"), "{err}");
     let o = bellows().args(["record", "--no-control"]).output().unwrap();
     assert!(String::from_utf8_lossy(&o.stderr).contains("no [[bus]] to record from: add one, or pass --source"));
+    // A log to replay that is not there stops the run before a file is made.
+    let out = dir.path().join("rec");
+    let o = bellows()
+        .args(["record", "--no-control", "--source", "socketcan:can0", "--source", "candump:gone.log", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("gone.log: cannot open log: No such file or directory"), "{err}");
+    assert!(!out.exists() || mcap_files(&out).is_empty(), "no recording is made");
 }
 
 /// A second recorder started on the control socket of a running one is refused with

@@ -182,7 +182,18 @@ impl BusConfig {
 
     /// A log file (as opposed to a live bus).
     pub fn is_file(&self) -> bool {
-        matches!(self, BusConfig::Candump(_) | BusConfig::Asc(_) | BusConfig::Csv(_) | BusConfig::Blf(_))
+        self.log_path().is_some()
+    }
+
+    /// The log a file source replays.
+    pub fn log_path(&self) -> Option<&Path> {
+        match self {
+            BusConfig::Candump(c) => Some(&c.path),
+            BusConfig::Asc(c) => Some(&c.path),
+            BusConfig::Csv(c) => Some(&c.path),
+            BusConfig::Blf(c) => Some(&c.path),
+            BusConfig::Socketcan(_) | BusConfig::Socketcand(_) => None,
+        }
     }
 }
 

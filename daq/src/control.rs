@@ -135,7 +135,9 @@ fn handle(conn: UnixStream, status: &Status, tx: &Sender<WriterMsg>, recorder_st
     conn.set_read_timeout(Some(Duration::from_secs(2)))?;
     conn.set_write_timeout(Some(Duration::from_secs(2)))?;
     let mut line = String::new();
-    BufReader::new((&conn).take(MAX_REQUEST)).read_line(&mut line)?;
+    if BufReader::new((&conn).take(MAX_REQUEST)).read_line(&mut line)? == 0 {
+        return Ok(()); // connected and closed without a request: a liveness probe
+    }
     let reply = match serde_json::from_str::<Request>(line.trim()) {
         Err(e) => serde_json::json!({"ok": false, "error": format!("bad request: {e}")}),
         Ok(req) => answer(req, status, tx, recorder_stop),

@@ -265,6 +265,11 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
     let status = Arc::new(Status::default());
     status.started_ns.store(now_ns(), Relaxed);
     let header = file_header(&config)?;
+    // A log that cannot be opened is a mistake in the config or the command line, not a
+    // source to wait for: it stops the run before a file is made.
+    for path in config.buses.iter().filter_map(BusConfig::log_path) {
+        std::fs::File::open(path).map_err(|e| DaqError::io(path, "cannot open log", e))?;
+    }
     // DBCs are parsed before anything starts, so a malformed one stops the run at once.
     let dbcs = config
         .buses

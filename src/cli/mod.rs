@@ -498,8 +498,6 @@ fn import(
             other.unwrap_or("no extension")
         ),
     };
-    // A log that cannot be read stops here, before an empty recording is made of it.
-    std::fs::File::open(file).with_context(|| format!("{}: cannot open the log", file.display()))?;
     if output.exists() {
         bail!("{} already exists; importing never overwrites", output.display());
     }
