@@ -403,8 +403,9 @@ pub fn fit(c: FitCommand) -> Result<ExitCode> {
                 "\njoint physical fit over {} points: load r.m.s. {:.1} N, pressure r.m.s. {:.0} Pa",
                 p.points, p.load_rms_n, p.pressure_rms_pa
             );
+            let width = p.parameters.iter().map(|e| e.name.chars().count()).max().unwrap_or(0);
             for e in &p.parameters {
-                let _ = writeln!(s, "  {:<36} {:>14.6e} ± {:<10.2e} {}", e.name, e.value, e.std_error, e.unit);
+                let _ = writeln!(s, "  {:<width$} {:>14.6e} ± {:<10.2e} {}", e.name, e.value, e.std_error, e.unit);
             }
             for t in p.tests.iter().filter(|t| t.flagged) {
                 let _ = writeln!(
