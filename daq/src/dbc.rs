@@ -78,6 +78,9 @@ pub struct Database {
     /// Standard (11-bit) ids straight to their message index plus one (0: none), the
     /// lookup every frame of a rig bus makes.
     standard: Vec<u16>,
+    /// What is wrong but decodable, each naming the line: signals past their message's
+    /// declared size. [`Database::load`] logs them.
+    pub warnings: Vec<String>,
 }
 
 fn numeric(v: &can_dbc::NumericValue) -> f64 {
@@ -95,7 +98,11 @@ impl Database {
         // DBC files are often Windows-1252; every byte we need (identifiers, numbers) is
         // ASCII, so anything else is replaced rather than refused.
         let text = String::from_utf8_lossy(&bytes);
-        Self::parse(path, &text)
+        let db = Self::parse(path, &text)?;
+        for w in &db.warnings {
+            tracing::warn!("{}: {w}", path.display());
+        }
+        Ok(db)
     }
 
     /// Parse DBC text; `path` is only used in messages.
@@ -173,19 +180,20 @@ impl Database {
                 if last >= 512 {
                     return Err(bad(format!("signal {}.{} ends at bit {last}, beyond 64 bytes", m.name, s.name)));
                 }
-                // As cantools (strict) refuses it: a signal past the message's declared
-                // size is a DBC error, which would otherwise show as an empty column.
+                // cantools (strict) refuses such a DBC. Refusing would stop a recording
+                // for one bad signal among hundreds, so it is said, and the signal
+                // decodes from frames long enough to carry it (None from the rest).
                 if u64::from(last / 8) >= m.size {
-                    return Err(bad(format!(
-                        "{}signal {}.{} reaches byte {} but {} declares {} bytes: fix the signal's start bit or \
-                         length, or the message's size",
+                    db.warnings.push(format!(
+                        "{}signal {}.{} reaches byte {} but {} declares {} bytes; it is empty in frames of that \
+                         size: fix the signal's start bit or length, or the message's size",
                         signal_line(text, &m.name, &s.name).map_or(String::new(), |l| format!("line {l}: ")),
                         m.name,
                         s.name,
                         last / 8,
                         m.name,
                         m.size
-                    )));
+                    ));
                 }
                 signals.push(def);
             }
@@ -546,22 +554,31 @@ SIG_VALTYPE_ 300 f32 : 1;
         assert!(e.contains("defined twice"), "{e}");
     }
 
-    /// A signal past its message's declared size is refused (as cantools does), with
-    /// the line of its SG_; one that ends in the last byte is fine.
+    /// A signal past its message's declared size is a warning naming the line of its
+    /// SG_ (cantools refuses the file); it still decodes from a frame long enough. One
+    /// that ends in the last byte is fine.
     #[test]
     fn signal_outside_its_message_names_the_line() {
         let text = "VERSION \"\"\n\nBO_ 256 Foo: 8 X\n SG_ a : 0|16@1+ (0.1,0) [0|10] \"m\" X\n SG_ b : 56|8@1+ (1,0) [0|1] \"\" X\n";
-        let db = Database::parse(Path::new("x.dbc"), text).unwrap();
-        assert_eq!(db.messages[0].signals.len(), 2);
-        let e = Database::parse(Path::new("x.dbc"), &text.replace("56|8@1+", "57|8@1+")).unwrap_err().to_string();
+        let parse = |t: &str| Database::parse(Path::new("x.dbc"), t).unwrap();
+        let db = parse(text);
+        assert_eq!((db.messages[0].signals.len(), db.warnings.len()), (2, 0));
+        let db = parse(&text.replace("56|8@1+", "60|8@1+"));
+        assert_eq!(db.warnings.len(), 1);
         assert!(
-            e.contains("x.dbc: malformed DBC: line 5: signal Foo.b reaches byte 8 but Foo declares 8 bytes"),
-            "{e}"
+            db.warnings[0].starts_with("line 5: signal Foo.b reaches byte 8 but Foo declares 8 bytes"),
+            "{:?}",
+            db.warnings
         );
-        // Motorola: start bit 7 is byte 0's MSB; 16 bits end in byte 1, 72 would pass byte 7.
+        let mut out = Vec::new();
+        db.messages[0].decode(&[0x0A, 0, 0, 0, 0, 0, 0, 0x30, 0x0F], &mut out);
+        assert_eq!(out, vec![Some(1.0), Some(243.0)], "bits 60..67 of a 9-byte frame");
+        db.messages[0].decode(&[0x0A, 0, 0, 0, 0, 0, 0, 0x30], &mut out);
+        assert_eq!(out, vec![Some(1.0), None], "an 8-byte frame does not carry it");
+        // Motorola: start bit 7 is byte 0's MSB; 16 bits end in byte 1, from 63 in byte 8.
         let moto = text.replace("0|16@1+", "7|16@0+");
-        assert!(Database::parse(Path::new("x.dbc"), &moto).is_ok());
-        let e = Database::parse(Path::new("x.dbc"), &moto.replace("7|16@0+", "63|16@0+")).unwrap_err().to_string();
-        assert!(e.contains("line 4: signal Foo.a reaches byte 8"), "{e}");
+        assert!(parse(&moto).warnings.is_empty());
+        let w = parse(&moto.replace("7|16@0+", "63|16@0+")).warnings;
+        assert!(w.len() == 1 && w[0].starts_with("line 4: signal Foo.a reaches byte 8"), "{w:?}");
     }
 }
