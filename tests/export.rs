@@ -139,6 +139,18 @@ fn signal_selection_and_time_window() {
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("nope") && err.contains("rig/RigMotion"), "{err}");
+    // One typo among good names is an error too (it would quietly drop a column), and
+    // nothing is written.
+    let o = bellows()
+        .arg("export")
+        .arg(&mcap)
+        .args(["--signals", "load_n,lod_n,RigMotion.load_n", "-o"])
+        .arg(dir.path().join("y"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("no signal `lod_n`; it has: rig/RigMotion."), "{err}");
+    assert!(!dir.path().join("y").exists());
 }
 
 /// The Rust API identify and validate can use: a DataFrame per message.

@@ -142,15 +142,26 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
             input.display()
         )));
     }
-    let chosen: Vec<&Table> = tables.iter().filter(|t| t.signals.iter().any(|s| sel.wants(t, s))).collect();
-    if chosen.is_empty() {
+    // Every name asked for must match: a typo would otherwise quietly drop a column.
+    let unmatched: Vec<&String> = sel
+        .signals
+        .iter()
+        .filter(|want| {
+            let one = Selection { signals: vec![(*want).clone()], ..Selection::default() };
+            !tables.iter().any(|t| t.signals.iter().any(|s| one.wants(t, s)))
+        })
+        .collect();
+    if !unmatched.is_empty() {
+        let all: Vec<String> =
+            tables.iter().flat_map(|t| t.signals.iter().map(move |s| format!("{}/{}.{s}", t.bus, t.message))).collect();
         return Err(ExportError::Selection(format!(
-            "none of {:?} is in {}; it has: {}",
-            sel.signals,
+            "{}: no signal {}; it has: {}",
             input.display(),
-            names(&tables)
+            unmatched.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", "),
+            all.join(", ")
         )));
     }
+    let chosen: Vec<&Table> = tables.iter().filter(|t| t.signals.iter().any(|s| sel.wants(t, s))).collect();
     std::fs::create_dir_all(dir).map_err(|source| ExportError::Io {
         path: dir.to_path_buf(),
         action: "cannot create",
