@@ -838,6 +838,15 @@ pub fn airspring_table(file: &Path, degree: usize) -> Result<TableReport> {
         Ok(s.into_iter().map(|v| v * scale).collect())
     };
     let (h, p, l) = (col(find("height")?)?, col(find("pressure")?)?, col(find("load")?)?);
+    for (what, v) in [("height", &h), ("pressure", &p), ("load", &l)] {
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(ValidateError::Data {
+                path: file.to_path_buf(),
+                signal: what.into(),
+                message: format!("row {} has no {what} value (the cell is empty or not a number)", i + 1),
+            });
+        }
+    }
     let rows: Vec<fit::LoadPoint> =
         (0..h.len()).map(|i| fit::LoadPoint { height_m: h[i], pressure_pa: p[i], load_n: l[i] }).collect();
     let f = fit::fit_table(&rows, degree).map_err(|e| ValidateError::Data {
@@ -888,6 +897,16 @@ mod tests {
         );
         let e = err(super::Window { end_s: Some(-1.0), ..Default::default() });
         assert!(e.contains("in the window up to -1 s;") && e.contains("rig.mcap"), "{e}");
+    }
+
+    /// A load table with an empty cell names the row and the column.
+    #[test]
+    fn load_table_gap_names_row_and_column() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("t1.csv");
+        std::fs::write(&f, "height [mm],pressure [MPa],load [kg]\n340,0.5,1587\n290,0.5,\n240,0.5,2281\n").unwrap();
+        let e = super::airspring_table(&f, 2).unwrap_err().to_string();
+        assert!(e.contains("t1.csv") && e.contains("row 2 has no load value"), "{e}");
     }
 
     #[test]
