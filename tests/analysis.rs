@@ -114,6 +114,14 @@ fn psd_peak_and_rms() {
     assert!((r["peak"]["freq_hz"].as_f64().unwrap() - 7.3).abs() < 0.1, "{}", r["peak"]);
     close(r["rms"].as_f64().unwrap(), 3.0 / 2f64.sqrt(), 0.01, "rms");
     assert!(dir.path().join("psd_v.svg").exists());
+    // 200 s at 0.1 Hz is 39 half-overlapping segments: well averaged, nothing to say.
+    assert_eq!(r["segments"], 39);
+    assert_eq!(r["warnings"], serde_json::json!([]));
+    // At 0.005 Hz the 200 s make one segment, and the report says what that means.
+    let r = json(bellows().arg("psd").arg(&table).args(["--signal", "v", "--resolution-hz", "0.005"]));
+    assert_eq!(r["segments"], 1);
+    let w = r["warnings"][0].as_str().unwrap();
+    assert!(w.contains("1 segment at 0.005 Hz resolution") && w.contains("±100 %"), "{w}");
 }
 
 /// Table 1 of Cai & Gu as a CSV in its own units (mm, MPa, kg): the fit flags the one

@@ -197,12 +197,18 @@ pub fn psd(a: PsdArgs) -> Result<ExitCode> {
         signal_line(&mut s, &r.signal, 12);
         let _ = writeln!(
             s,
-            "welch:      {} segments of {} samples, resolution {:.4} Hz",
-            r.segments, r.segment_len, r.resolution_hz
+            "welch:      {} of {} samples, resolution {:.4} Hz",
+            an::segments(r.segments),
+            r.segment_len,
+            r.resolution_hz
         );
         let _ = writeln!(s, "r.m.s.:     {:.6} {}", r.rms, r.signal.unit);
         if let Some(p) = r.peak {
-            let _ = writeln!(s, "peak:       {:.4} Hz ({:.4e} {}²/Hz)", p.freq_hz, p.value, r.signal.unit);
+            let unit = if r.signal.unit.is_empty() { "1" } else { &r.signal.unit };
+            let _ = writeln!(s, "peak:       {:.4} Hz ({:.4e} ({unit})²/Hz)", p.freq_hz, p.value);
+        }
+        for w in &r.warnings {
+            let _ = writeln!(s, "warning: {w}");
         }
         plots(&mut s, &r.plots);
         s
@@ -297,24 +303,28 @@ pub fn leq(a: LeqArgs) -> Result<ExitCode> {
     })?;
     emit(a.w.json, &r, |r| {
         let mut s = String::new();
+        let w = r.axes.iter().map(|x| x.signal.name.chars().count()).max().unwrap_or(0).max(6);
         let _ = writeln!(
             s,
-            "{:<4} {:<32} {:<3} {:>4} {:>10} {:>8} {:>10} {:>10} {:>6}",
+            "{:<4} {:<w$} {:<3} {:>4} {:>10} {:>8} {:>10} {:>10} {:>6}",
             "axis", "signal", "W", "k", "aw m/s²", "Leq dB", "VDV", "MTVV", "crest"
         );
         for x in &r.axes {
             let _ = writeln!(
                 s,
-                "{:<4} {:<32} {:<3} {:>4.1} {:>10.4} {:>8.2} {:>10.4} {:>10.4} {:>6.2}",
+                "{:<4} {:<w$} {:<3} {:>4.1} {:>10.4} {:>8.2} {:>10.4} {:>10.4} {:>6.2}",
                 x.axis, x.signal.name, x.weighting, x.k, x.aw_m_s2, x.leq_db, x.vdv_m_s175, x.mtvv_m_s2, x.crest_factor
             );
         }
         let _ = writeln!(
             s,
-            "total: av {:.4} m/s², Leq {:.2} dB ({:?}); comfort: {}",
+            "total: av {:.4} m/s², Leq {:.2} dB ({}); comfort: {}",
             r.total_aw_m_s2,
             r.total_leq_db,
-            r.posture,
+            match r.posture {
+                Posture::Seated => "seated",
+                Posture::Standing => "standing",
+            },
             r.comfort.join(" / ")
         );
         for w in &r.warnings {

@@ -158,7 +158,11 @@ pub struct PsdReport {
     /// (unit)²/Hz.
     pub density: Vec<f64>,
     pub plots: Vec<PathBuf>,
+    pub warnings: Vec<String>,
 }
+
+/// Below this many Welch segments the density is hardly averaged, and that is said.
+const FEW_SEGMENTS: usize = 4;
 
 pub fn psd(c: &PsdConfig) -> Result<PsdReport> {
     let sig = load(&c.file, &c.signal, &c.window)?;
@@ -169,7 +173,7 @@ pub fn psd(c: &PsdConfig) -> Result<PsdReport> {
     if let Some(dir) = &c.plot_dir {
         let path = plot_path(dir, &format!("psd_{}.svg", stem(&sig.name)))?;
         let y_label = format!("PSD [({})²/Hz]", if sig.unit.is_empty() { "1" } else { &sig.unit });
-        let title = format!("PSD of {} (Welch, {:.3} Hz, {} segments)", sig.name, s.resolution_hz, s.segments);
+        let title = format!("PSD of {} (Welch, {:.3} Hz, {})", sig.name, s.resolution_hz, segments(s.segments));
         plot::draw(
             &path,
             &Chart {
@@ -183,7 +187,19 @@ pub fn psd(c: &PsdConfig) -> Result<PsdReport> {
         )?;
         plots.push(path);
     }
+    let mut warnings = Vec::new();
+    if s.segments < FEW_SEGMENTS {
+        warnings.push(format!(
+            "{}: {} at {:.3} Hz resolution: each value of the density scatters by roughly ±{:.0} %; a coarser \
+             --resolution-hz or a longer record averages more",
+            sig.name,
+            segments(s.segments),
+            s.resolution_hz,
+            100.0 / (s.segments as f64).sqrt()
+        ));
+    }
     Ok(PsdReport {
+        warnings,
         rms: s.total_power().sqrt(),
         resolution_hz: s.resolution_hz,
         segments: s.segments,
@@ -876,6 +892,11 @@ pub fn cycles(n: usize) -> String {
     if n == 1 { "1 cycle".into() } else { format!("{n} cycles") }
 }
 
+/// "1 segment", "8 segments": Welch segments, for text.
+pub fn segments(n: usize) -> String {
+    if n == 1 { "1 segment".into() } else { format!("{n} segments") }
+}
+
 #[cfg(test)]
 mod tests {
     /// A window with no samples says which window, in seconds, and what the signal spans.
@@ -912,5 +933,6 @@ mod tests {
     #[test]
     fn cycles_reads_as_english() {
         assert_eq!([0, 1, 2].map(super::cycles), ["0 cycles", "1 cycle", "2 cycles"]);
+        assert_eq!([1, 2].map(super::segments), ["1 segment", "2 segments"]);
     }
 }
