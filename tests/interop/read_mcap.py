@@ -9,6 +9,7 @@ import json
 import sys
 
 from mcap.reader import make_reader
+from mcap.records import Chunk, MessageIndex
 from mcap.stream_reader import StreamReader
 from mcap_protobuf.decoder import DecoderFactory
 
@@ -40,7 +41,30 @@ def main(path):
         # data section's CRC checked; a mismatch raises and fails the test.
         with open(path, "rb") as f:
             out["records_crc_checked"] = sum(1 for _ in StreamReader(f, validate_crcs=True).records)
+        out["message_index_entries"] = check_message_indexes(path, summary)
     json.dump(out, sys.stdout)
+
+
+def check_message_indexes(path, summary):
+    """What Foxglove's indexed reader (@mcap/core ChunkCursor) relies on: every chunk
+    with messages has message indexes, each entry's log time lies in its chunk's range
+    and its offset inside the chunk, and every message is indexed once."""
+    for ci in summary.chunk_indexes:
+        if ci.message_start_time or ci.message_end_time:
+            assert ci.message_index_length > 0 and ci.message_index_offsets, f"chunk at {ci.chunk_start_offset} has no message index"
+    entries, chunk = 0, None
+    with open(path, "rb") as f:
+        for r in StreamReader(f, emit_chunks=True).records:
+            if isinstance(r, Chunk):
+                chunk = r
+            elif isinstance(r, MessageIndex):
+                for log_time, offset in r.records:
+                    assert chunk.message_start_time <= log_time <= chunk.message_end_time, (log_time, chunk.message_start_time)
+                    assert offset < chunk.uncompressed_size, (offset, chunk.uncompressed_size)
+                    entries += 1
+    total = sum(summary.statistics.channel_message_counts.values())
+    assert entries == total, f"{entries} message index entries for {total} messages"
+    return entries
 
 
 if __name__ == "__main__":
