@@ -342,19 +342,23 @@ pub fn parse_source_spec(spec: &str, realtime: bool) -> Result<BusConfig> {
 
 /// `<prefix>-<YYYYMMDDTHHMMSSZ>-<index>.mcap` for a file opened at `time_ns`.
 pub fn file_name(prefix: &str, time_ns: u64, index: u32) -> String {
+    let (y, m, d, hh, mm, ss) = utc(time_ns);
+    format!("{prefix}-{y:04}{m:02}{d:02}T{hh:02}{mm:02}{ss:02}Z-{index:03}.mcap")
+}
+
+/// UTC calendar date and time of day (whole seconds) of ns since the Unix epoch.
+fn utc(time_ns: u64) -> (i64, u32, u32, i64, i64, i64) {
     let secs = (time_ns / 1_000_000_000) as i64;
     let (days, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
     let (y, m, d) = civil_from_days(days);
-    format!("{prefix}-{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z-{index:03}.mcap", sod / 3600, sod / 60 % 60, sod % 60)
+    (y, m, d, sod / 3600, sod / 60 % 60, sod % 60)
 }
 
 /// `YYYY-MM-DD HH:MM:SS.mmm` (UTC) of a time in ns since the Unix epoch, for people.
 pub fn utc_text(time_ns: u64) -> String {
-    let secs = (time_ns / 1_000_000_000) as i64;
-    let (days, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    let (y, m, d) = civil_from_days(days);
+    let (y, m, d, hh, mm, ss) = utc(time_ns);
     let ms = time_ns % 1_000_000_000 / 1_000_000;
-    format!("{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02}.{ms:03}", sod / 3600, sod / 60 % 60, sod % 60)
+    format!("{y:04}-{m:02}-{d:02} {hh:02}:{mm:02}:{ss:02}.{ms:03}")
 }
 
 /// Days since 1970-01-01 of a Gregorian date (H. Hinnant's algorithm).

@@ -61,13 +61,13 @@ pub struct Selection {
 
 impl Selection {
     fn wants(&self, t: &Table, signal: &str) -> bool {
-        self.signals.is_empty()
-            || self.signals.iter().any(|s| {
-                s == signal
-                    || *s == format!("{}.{signal}", t.message)
-                    || *s == format!("{}/{}.{signal}", t.bus, t.message)
-            })
+        self.signals.is_empty() || self.signals.iter().any(|want| is_named(want, t, signal))
     }
+}
+
+/// Whether `want` (name, Message.signal or bus/Message.signal) names `signal` of `t`.
+fn is_named(want: &str, t: &Table, signal: &str) -> bool {
+    want == signal || want == format!("{}.{signal}", t.message) || want == format!("{}/{}.{signal}", t.bus, t.message)
 }
 
 /// A decoded message as a DataFrame: `time_s` then `signal [unit]` columns.
@@ -146,10 +146,7 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
     let unmatched: Vec<&String> = sel
         .signals
         .iter()
-        .filter(|want| {
-            let one = Selection { signals: vec![(*want).clone()], ..Selection::default() };
-            !tables.iter().any(|t| t.signals.iter().any(|s| one.wants(t, s)))
-        })
+        .filter(|want| !tables.iter().any(|t| t.signals.iter().any(|s| is_named(want, t, s))))
         .collect();
     if !unmatched.is_empty() {
         let all: Vec<String> =

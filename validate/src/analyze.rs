@@ -887,14 +887,19 @@ pub fn airspring_table(file: &Path, degree: usize) -> Result<TableReport> {
     })
 }
 
-/// "1 cycle", "3 cycles": the count of a free decay's whole cycles, for text.
-pub fn cycles(n: usize) -> String {
-    if n == 1 { "1 cycle".into() } else { format!("{n} cycles") }
+/// "1 cycle", "3 cycles": a count and its noun, for text.
+fn count(n: usize, noun: &str) -> String {
+    if n == 1 { format!("1 {noun}") } else { format!("{n} {noun}s") }
 }
 
-/// "1 segment", "8 segments": Welch segments, for text.
+/// A free decay's whole cycles, for text: "1 cycle", "3 cycles".
+pub fn cycles(n: usize) -> String {
+    count(n, "cycle")
+}
+
+/// Welch segments, for text: "1 segment", "8 segments".
 pub fn segments(n: usize) -> String {
-    if n == 1 { "1 segment".into() } else { format!("{n} segments") }
+    count(n, "segment")
 }
 
 #[cfg(test)]
