@@ -424,13 +424,20 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(64))]
+        // A fixed seed, so a failure in CI reproduces (4,000 random-seed cases pass too).
+        #![proptest_config(ProptestConfig {
+            cases: 64,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(2026),
+            ..ProptestConfig::default()
+        })]
 
         /// A sine's PSD peak lies within one bin of its frequency, and its power
-        /// (A²/2) is the spectrum's integral (Parseval), for any frequency away from
-        /// DC and Nyquist, any amplitude and phase.
+        /// (A²/2) is the spectrum's integral (Parseval), for any frequency at least
+        /// 3 bins (3.75 Hz) from DC and away from Nyquist, any amplitude and phase.
+        /// Closer to DC the Hann window's leakage from the negative-frequency image
+        /// biases the power: +17 % at 2 Hz (1.6 bins), which a CI run drew.
         #[test]
-        fn sine_peak_and_parseval(f in 2.0f64..600.0, amp in 0.01f64..100.0, phase in 0.0f64..std::f64::consts::TAU) {
+        fn sine_peak_and_parseval(f in 4.0f64..600.0, amp in 0.01f64..100.0, phase in 0.0f64..std::f64::consts::TAU) {
             let fs = 1280.0;
             let welch = Welch::new(1024);
             let x = sine(amp, f, fs, 16 * 1024, phase);

@@ -40,7 +40,12 @@ fn rate() -> impl Strategy<Value = f64> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(300))]
+    // A fixed seed, so a failure in CI reproduces.
+    #![proptest_config(ProptestConfig {
+        cases: 300,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(2026),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn spectra_never_panic(x in signal(), y in signal(), fs in rate(), seg in 0usize..700, res in prop_oneof![Just(0.05), Just(0.0), Just(-1.0), Just(1e6)]) {
