@@ -71,6 +71,11 @@ pub struct Series {
     pub values: Vec<f64>,
 }
 
+/// Every signal of `tables` as `bus/Message.signal`, the name that is never ambiguous.
+pub fn qualified_names(tables: &[Table]) -> Vec<String> {
+    tables.iter().flat_map(|t| t.signals.iter().map(move |s| format!("{}/{}.{s}", t.bus, t.message))).collect()
+}
+
 /// Every decoded channel of a recording, plus the recording's start (ns).
 pub fn read_tables(path: &Path) -> Result<(Vec<Table>, u64)> {
     let buf = map(path)?;
@@ -219,10 +224,7 @@ pub fn read_signal(path: &Path, name: &str) -> Result<Series> {
                     path.display()
                 )
             });
-            let all: Vec<String> = tables
-                .iter()
-                .flat_map(|t| t.signals.iter().map(move |s| format!("{}/{}.{s}", t.bus, t.message)))
-                .collect();
+            let all = qualified_names(&tables);
             Err(bad(if all.is_empty() {
                 format!(
                     "no signal `{name}`: the file has no decoded channels (decode it with `bellows decode FILE --dbc X.dbc -o OUT.mcap`){incomplete}"

@@ -149,8 +149,7 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
         .filter(|want| !tables.iter().any(|t| t.signals.iter().any(|s| is_named(want, t, s))))
         .collect();
     if !unmatched.is_empty() {
-        let all: Vec<String> =
-            tables.iter().flat_map(|t| t.signals.iter().map(move |s| format!("{}/{}.{s}", t.bus, t.message))).collect();
+        let all = daq::series::qualified_names(&tables);
         return Err(ExportError::Selection(format!(
             "{}: no signal {}; it has: {}",
             input.display(),
