@@ -2,6 +2,7 @@
 //! tables whose answers are known independently: ISO 8041-1 Annex B weighting factors,
 //! Cai & Gu's Table 1, damped sines of known frequency and damping, and rig tests made
 //! by the air-spring model with known parameters and seeded noise.
+#![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 mod common;
 
@@ -147,7 +148,8 @@ fn fit_table_one() {
     let r = json(bellows().args(["fit", "airspring", "--table"]).arg(&table));
     assert_eq!(r["fit"]["flagged_rows"], serde_json::json!([10]));
     // The copy shipped in datasets/tables is the same table.
-    let shipped = datasets::samples::table("cai_gu_table1_load_capacity.csv");
+    let shipped =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/tables/cai_gu_table1_load_capacity.csv");
     let r2 = json(bellows().args(["fit", "airspring", "--table"]).arg(&shipped));
     assert_eq!(r2["capacity_kg"], r["capacity_kg"]);
     let cap = &r["capacity_kg"];

@@ -1,5 +1,6 @@
 //! `kill -9` while recording: the file keeps everything up to the last flush, `bellows
 //! info` says it is incomplete, and `bellows recover` makes it complete.
+#![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 mod common;
 

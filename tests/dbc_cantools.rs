@@ -2,6 +2,7 @@
 //! every message of the test DBC (Intel and Motorola, signed, odd sizes, scale and
 //! offset, multiplexing, extended ids, 64-byte FD, float and double) and of the two
 //! DBC files shipped in datasets/dbc, decoded by both; every value must agree.
+#![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 mod common;
 

@@ -7,6 +7,7 @@
 //!
 //! The full disk is a real one: a 4 MiB tmpfs mounted for the test (the tests run as
 //! root, as CI does), with 3 MiB of ballast that the test deletes to make room.
+#![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 mod common;
 

@@ -1,6 +1,7 @@
 //! `bellows export` to CSV and Parquet, read back by independent readers (Python's
 //! csv module, pyarrow) and compared with the decoded values the official MCAP reader
 //! sees.
+#![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 mod common;
 
@@ -149,7 +150,13 @@ fn signal_selection_and_time_window() {
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("no signal `lod_n`; it has: rig/RigMotion."), "{err}");
+    // The file's signals are listed sorted, whichever bus opened first in the recording.
+    assert!(
+        !o.status.success()
+            && err.contains("no signal `lod_n`; it has: mux/ExtMux.always, ")
+            && err.contains("rig/RigMotion.load_n"),
+        "{err}"
+    );
     assert!(!dir.path().join("y").exists());
 }
 

@@ -1,6 +1,7 @@
 //! `bellows import` of Vector ASC and python-can CSV, frame for frame against python-can
 //! reading the same files. python-can also writes them (`can.logconvert` of a candump
 //! log), so the files are what a real peer produces.
+#![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 mod common;
 
@@ -125,7 +126,7 @@ fn truncated_asc_imports_what_it_can_and_says_where_it_stopped() {
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains(&format!("cut.asc:{}", cut + 1)) && err.contains("malformed ASC line"), "{err}");
-    let info = daq::inspect::info(&mcap).unwrap();
+    let info = daq::recording::info_of(&mcap).unwrap();
     let frames: u64 = info.channels.iter().filter(|c| c.topic.starts_with("/can/")).map(|c| c.messages).sum();
     assert_eq!(frames, 1000);
     assert!(info.complete);

@@ -5,6 +5,7 @@
 //! (200 ms, 800 frames here, plus the 50 ms batching) is lost; with "none" the page
 //! cache held nearly everything, and it is gone. The disk image is a real file on the
 //! host, so what the guest had flushed is what survives.
+#![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 use std::path::Path;
 use std::process::Command;

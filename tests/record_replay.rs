@@ -1,4 +1,5 @@
 //! Recording a candump log and reading it back with the official Python MCAP reader.
+#![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 mod common;
 
@@ -138,7 +139,7 @@ fn malformed_line_is_reported_with_its_line_and_nothing_before_it_is_lost() {
     assert_eq!(o.status.code(), Some(2), "a source error gives exit status 2");
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("bad.log:101") && err.contains("not a hex digit"), "{err}");
-    let info = daq::inspect::info(&single_mcap(&out)).unwrap();
+    let info = daq::recording::info_of(&single_mcap(&out)).unwrap();
     assert!(info.complete);
     let frames: u64 = info.channels.iter().filter(|c| c.topic == "/can/can0/frames").map(|c| c.messages).sum();
     assert_eq!(frames, 100);

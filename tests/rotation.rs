@@ -2,6 +2,7 @@
 //! of 300 kB, loses and duplicates nothing across the file boundaries. Every frame
 //! carries its stream's sequence number, and the files, read in order by the official
 //! Python reader, give every stream's numbers exactly once, in order.
+#![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 mod common;
 

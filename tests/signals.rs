@@ -1,5 +1,6 @@
 //! Decoded channels, live and offline, checked against cantools decoding the raw frames
 //! of the same file (tests/interop/check_signals.py) through the official MCAP reader.
+#![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 mod common;
 
@@ -160,7 +161,7 @@ fn series_api_reads_what_the_official_reader_reads() {
     let rows = py["signals"]["/signals/rig/RigMotion"].as_array().unwrap();
     let start = py["frames"]["/can/rig/frames"][0][0].as_u64().unwrap();
 
-    let s = daq::series::read_signal(&file, "load_n").unwrap();
+    let s = daq::Recording::open(&file).and_then(|r| r.read_signal("load_n")).unwrap();
     assert_eq!((s.name.as_str(), s.unit.as_str(), s.start_ns), ("rig/RigMotion.load_n", "N", start));
     assert_eq!(s.values.len(), rows.len());
     for (k, r) in rows.iter().enumerate() {
@@ -169,10 +170,13 @@ fn series_api_reads_what_the_official_reader_reads() {
     }
     assert_eq!(s.time_s[1] - s.time_s[0], 0.002, "500 Hz");
 
-    let e = daq::series::read_signal(&file, "sample_counter").unwrap_err().to_string();
+    let e = daq::Recording::open(&file).and_then(|r| r.read_signal("sample_counter")).unwrap_err().to_string();
     assert!(e.contains("ambiguous") && e.contains("rig/RigPneumatic.sample_counter"), "{e}");
-    assert_eq!(daq::series::read_signal(&file, "RigPneumatic.sample_counter").unwrap().values.len(), 1000);
-    let e = daq::series::read_signal(&file, "pressure").unwrap_err().to_string();
+    assert_eq!(
+        daq::Recording::open(&file).and_then(|r| r.read_signal("RigPneumatic.sample_counter")).unwrap().values.len(),
+        1000
+    );
+    let e = daq::Recording::open(&file).and_then(|r| r.read_signal("pressure")).unwrap_err().to_string();
     assert!(e.contains("no signal `pressure`") && e.contains("rig/RigPneumatic.spring_pressure_pa"), "{e}");
     assert!(!e.contains("not a readable MCAP"), "the file is readable; the signal is missing: {e}");
 }
@@ -205,7 +209,7 @@ fn values_outside_the_dbc_range_are_kept_and_counted() {
     let ev = py["events"].as_array().unwrap().iter().find(|e| e[1] == "out_of_range").expect("out_of_range event");
     assert_eq!(ev[4], 3);
     assert!(ev[3].as_str().unwrap().contains("RigMotion.load_n 3 (range -50000 to 50000 N)"), "{ev}");
-    let s = daq::series::read_signal(&file, "load_n").unwrap();
+    let s = daq::Recording::open(&file).and_then(|r| r.read_signal("load_n")).unwrap();
     assert_eq!(s.values, loads_n.iter().map(|&l| l as f64).collect::<Vec<_>>(), "kept as decoded");
 
     let raw_dir = dir.path().join("raw");

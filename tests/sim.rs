@@ -2,6 +2,7 @@
 //! by independent peers (cantools decodes the simulated frames as the recorder did,
 //! python-can receives them from the socketcand server) and by identification getting
 //! the simulated physics back.
+#![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 mod common;
 
@@ -30,7 +31,7 @@ fn sim_rig_mcap_decodes_like_cantools() {
     let frames = r[0]["frames"].as_u64().unwrap();
     // 4 s at 1024 Hz, two messages per sample, plus the 128 Hz setpoint.
     assert_eq!(frames, 2 * 4097 + 513);
-    let db = datasets::sim::rig_dbc();
+    let db = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/dbc/mts_rig.dbc");
     let out = Command::new(python()).arg(interop("check_signals.py")).arg(&file).arg(&db).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();

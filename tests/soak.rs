@@ -3,6 +3,7 @@
 //! minute: no frame dropped, every frame in the files, memory flat, and the CPU per
 //! bus reported. `BELLOWS_SOAK_SECONDS` shortens it for a quick local run (CI runs
 //! the full 600 s).
+#![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 mod common;
 

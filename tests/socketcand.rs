@@ -4,6 +4,7 @@
 //! the test itself: Debian ships no socketcand package, and a CAN-to-Ethernet gateway
 //! cannot exist on this machine. It speaks what the real server's `state_raw.c` sends:
 //! `< hi >`, `< ok >`, `< frame ID SECS.USECS DATA >` with the data run together.
+#![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 mod common;
 

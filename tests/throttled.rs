@@ -4,6 +4,7 @@
 //! waits: batches that find the writer's queue full are counted as dropped, per bus and
 //! as events; memory stays bounded by the queue; and every frame received is either in
 //! the files or counted as dropped, exactly.
+#![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 mod common;
 

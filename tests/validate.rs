@@ -4,6 +4,7 @@
 //! reader needs (verdicts, inline plots, input checksums). Built-in model runs over the
 //! test's own input and an Adams-style result read through a column mapping are
 //! checked the same way, with the Cai & Gu table sections they fill.
+#![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 mod common;
 

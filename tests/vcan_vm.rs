@@ -4,6 +4,7 @@
 //! exists; see tests/vm/run.sh and tests/vm/guest_vcan.sh. Needs scripts/setup.sh
 //! (qemu, busybox, the kernel).
 //! The same VM run checks the simulator's SocketCAN target against candump.
+#![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 use std::process::Command;
 

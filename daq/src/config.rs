@@ -30,9 +30,12 @@ pub enum Fsync {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
+/// Chunk compression.
 pub enum Compression {
     #[default]
+    /// zstd at `zstd_level` (the default).
     Zstd,
+    /// Uncompressed chunks.
     None,
 }
 
@@ -50,7 +53,9 @@ pub struct OutputConfig {
     pub rotate_seconds: Option<f64>,
     /// Close the open chunk this often, bounding what a crash can lose.
     pub flush_interval_ms: u64,
+    /// When the file is fsync'ed.
     pub fsync: Fsync,
+    /// Chunk compression.
     pub compression: Compression,
     /// zstd level; 0 is zstd's default (3), 1 is fastest.
     pub zstd_level: u32,
@@ -84,9 +89,11 @@ impl Default for OutputConfig {
 }
 
 impl OutputConfig {
+    /// `flush_interval_ms` as a duration (at least 10 ms).
     pub fn flush_interval(&self) -> Duration {
         Duration::from_millis(self.flush_interval_ms.max(10))
     }
+    /// `rotate_seconds` as a duration (at least 1 s).
     pub fn rotate_duration(&self) -> Option<Duration> {
         self.rotate_seconds.map(|s| Duration::from_secs_f64(s.max(1.0)))
     }
@@ -99,9 +106,13 @@ impl OutputConfig {
 /// The test run, written as the `bellows.test_run` metadata record.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct MetadataConfig {
+    /// The rig or vehicle.
     pub rig: Option<String>,
+    /// The specimen under test.
     pub specimen: Option<String>,
+    /// Who runs the test.
     pub operator: Option<String>,
+    /// The test's name.
     pub test: Option<String>,
     /// Any other key = value pair.
     #[serde(flatten)]
@@ -109,11 +120,16 @@ pub struct MetadataConfig {
 }
 
 impl MetadataConfig {
+    /// The `bellows.test_run` entries these give, every value as text.
     pub fn to_map(&self) -> BTreeMap<String, String> {
         let mut m = BTreeMap::new();
-        for (k, v) in
-            [("rig", &self.rig), ("specimen", &self.specimen), ("operator", &self.operator), ("test", &self.test)]
-        {
+        use crate::layout::test_run::key;
+        for (k, v) in [
+            (key::rig.name, &self.rig),
+            (key::specimen.name, &self.specimen),
+            (key::operator.name, &self.operator),
+            (key::test.name, &self.test),
+        ] {
             if let Some(v) = v {
                 m.insert(k.to_string(), v.clone());
             }
@@ -145,8 +161,11 @@ pub struct ControlConfig {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "lowercase")]
 pub enum BusConfig {
+    /// A SocketCAN interface.
     Socketcan(SocketCanConfig),
+    /// A bus of a socketcand gateway.
     Socketcand(SocketcandConfig),
+    /// A candump log, replayed.
     Candump(CandumpConfig),
     /// Vector ASC log.
     Asc(AscConfig),
@@ -169,6 +188,7 @@ impl BusConfig {
         }
     }
 
+    /// The bus's DBC, to set or clear.
     pub fn dbc_mut(&mut self) -> &mut Option<PathBuf> {
         match self {
             BusConfig::Socketcan(c) => &mut c.dbc,
@@ -202,12 +222,16 @@ impl BusConfig {
 #[serde(deny_unknown_fields)]
 pub struct RecorderConfig {
     #[serde(default)]
+    /// Where and how files are written.
     pub output: OutputConfig,
     #[serde(default)]
+    /// The test-run metadata written into every file.
     pub metadata: MetadataConfig,
     #[serde(default)]
+    /// The control socket.
     pub control: ControlConfig,
     #[serde(default, rename = "bus")]
+    /// The buses to record, each a `[[bus]]` table.
     pub buses: Vec<BusConfig>,
     /// Where the config came from and its text, attached to every file.
     #[serde(skip)]
@@ -232,6 +256,7 @@ impl RecorderConfig {
         Ok(c)
     }
 
+    /// Read and check a config file; errors name the line.
     pub fn load(path: &Path) -> Result<RecorderConfig> {
         let text = std::fs::read_to_string(path).map_err(|e| DaqError::io(path, "cannot read config", e))?;
         Self::from_toml(path, &text)

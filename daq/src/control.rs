@@ -30,10 +30,18 @@ const MAX_MARK: usize = 1000;
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(tag = "cmd", rename_all = "lowercase")]
+/// A request on the control socket, one JSON line (`{"cmd":"status"}`).
 pub enum Request {
+    /// Per-bus counters, the current file, errors.
     Status,
-    Mark { text: String },
+    /// Put an operator mark into the recording.
+    Mark {
+        /// The mark's text (at most 1000 characters are kept).
+        text: String,
+    },
+    /// Close the current file and continue in a new one.
     Split,
+    /// Stop recording and close the file.
     Stop,
 }
 
@@ -58,6 +66,7 @@ pub struct ControlServer {
 }
 
 impl ControlServer {
+    /// Listen on `path` (0600): a recorder already on it is an error, a stale socket is replaced.
     pub fn start(
         path: &Path,
         status: Arc<Status>,
@@ -162,14 +171,7 @@ fn answer(req: Request, status: &Status, tx: &Sender<WriterMsg>, recorder_stop: 
         }
         Request::Mark { text } => {
             let text: String = text.chars().take(MAX_MARK).collect();
-            send(WriterMsg::Event(Event {
-                data_time: false,
-                time_ns: now_ns(),
-                kind: "mark".into(),
-                bus: None,
-                text,
-                count: 0,
-            }))
+            send(WriterMsg::Event(Event::now(crate::layout::EventKind::Mark, None, text, 0)))
         }
         Request::Split => send(WriterMsg::Split),
         Request::Stop => {

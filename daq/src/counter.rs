@@ -13,10 +13,18 @@
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Anomaly {
     /// `missing` samples were lost before this one.
-    Gap { missing: u64 },
+    Gap {
+        /// Samples lost.
+        missing: u64,
+    },
     /// The counter restarted from `to` (it went backwards, or jumped more than half
     /// its range).
-    Reset { from: u64, to: u64 },
+    Reset {
+        /// The value before.
+        from: u64,
+        /// The value it restarted at.
+        to: u64,
+    },
     /// The same value twice: a duplicated frame.
     Repeat,
 }
@@ -62,6 +70,7 @@ pub struct CounterReport {
     pub resets: Vec<usize>,
     /// Sample indices that repeat the previous value.
     pub repeats: Vec<usize>,
+    /// Samples missing over all gaps.
     pub missing_total: u64,
 }
 

@@ -19,7 +19,9 @@ use crate::frame::Frame;
 /// How a signal's raw bits become a number.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RawKind {
+    /// Unsigned integer.
     Unsigned,
+    /// Two's-complement signed integer.
     Signed,
     /// IEEE 754 single (32-bit signal).
     Float32,
@@ -30,6 +32,7 @@ pub enum RawKind {
 /// Whether a signal is always present or depends on the multiplexer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mux {
+    /// Always present.
     Plain,
     /// The multiplexer switch itself.
     Switch,
@@ -38,41 +41,61 @@ pub enum Mux {
 }
 
 #[derive(Debug, Clone)]
+/// One signal of a DBC message.
 pub struct SignalDef {
+    /// Its name.
     pub name: String,
+    /// Start bit as the DBC gives it.
     pub start_bit: u32,
+    /// Width in bits.
     pub size: u32,
+    /// Intel (little-endian) order; Motorola otherwise.
     pub little_endian: bool,
+    /// How the raw bits become a number.
     pub kind: RawKind,
+    /// Physical = raw × factor + offset.
     pub factor: f64,
+    /// Physical = raw × factor + offset.
     pub offset: f64,
+    /// Lower limit of the physical range (min = max = 0: none).
     pub min: f64,
+    /// Upper limit of the physical range.
     pub max: f64,
+    /// Its unit.
     pub unit: String,
+    /// Whether it is multiplexed.
     pub mux: Mux,
     /// Value table: raw value to label.
     pub choices: Vec<(i64, String)>,
+    /// The DBC comment.
     pub comment: Option<String>,
 }
 
 #[derive(Debug, Clone)]
+/// One message of a DBC file.
 pub struct MessageDef {
+    /// Its name.
     pub name: String,
     /// Identifier without the extended flag.
     pub id: u32,
+    /// 29-bit identifier.
     pub extended: bool,
     /// Payload size declared in the DBC, bytes.
     pub size: u32,
+    /// Its signals, in DBC order.
     pub signals: Vec<SignalDef>,
     /// Index of the multiplexer switch in `signals`.
     pub switch: Option<usize>,
+    /// The DBC comment.
     pub comment: Option<String>,
 }
 
 /// The messages of one DBC file.
 #[derive(Debug, Clone, Default)]
 pub struct Database {
+    /// The file it was read from.
     pub path: PathBuf,
+    /// Its messages, in file order.
     pub messages: Vec<MessageDef>,
     by_id: HashMap<(u32, bool), usize>,
     /// Standard (11-bit) ids straight to their message index plus one (0: none), the
@@ -236,6 +259,7 @@ impl Database {
         self.by_id.get(&(frame.id, frame.is_extended())).copied()
     }
 
+    /// A message by name.
     pub fn message(&self, name: &str) -> Option<&MessageDef> {
         self.messages.iter().find(|m| m.name == name)
     }

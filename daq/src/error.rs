@@ -6,61 +6,137 @@ use std::path::PathBuf;
 /// Errors from sources, the MCAP writer and reader, configuration and control.
 #[derive(Debug, thiserror::Error)]
 pub enum DaqError {
+    /// A file or socket could not be read, written or made.
     #[error("{path}: {action}: {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// What was tried.
         action: &'static str,
+        /// The OS error.
         #[source]
         source: std::io::Error,
     },
 
+    /// The recorder config is wrong (the message names the line and what to change).
     #[error("{path}: config error: {message}")]
-    Config { path: PathBuf, message: String },
+    Config {
+        /// The config file (or "command line").
+        path: PathBuf,
+        /// What is wrong and what to do.
+        message: String,
+    },
 
+    /// A `--source` shorthand or import input that cannot be used.
     #[error(
         "invalid source spec `{spec}`: {message} (expected socketcan:IFACE, socketcand:HOST[:PORT]/BUS, candump:FILE, asc:FILE, blf:FILE or csv:FILE)"
     )]
-    SourceSpec { spec: String, message: String },
+    SourceSpec {
+        /// The spec as given.
+        spec: String,
+        /// What is wrong.
+        message: String,
+    },
 
+    /// A DBC file that cannot be parsed.
     #[error("{path}: malformed DBC: {message}")]
-    Dbc { path: PathBuf, message: String },
+    Dbc {
+        /// The DBC file.
+        path: PathBuf,
+        /// What is wrong and where (line and column).
+        message: String,
+    },
 
+    /// A line of a text log that cannot be parsed.
     #[error("{path}:{line}: malformed {format} line: {message}: `{text}`")]
-    LogLine { path: PathBuf, line: u64, format: &'static str, message: String, text: String },
+    LogLine {
+        /// The log.
+        path: PathBuf,
+        /// The line, from 1.
+        line: u64,
+        /// The log format.
+        format: &'static str,
+        /// What is wrong.
+        message: String,
+        /// The line as read.
+        text: String,
+    },
 
+    /// A binary log that cannot be parsed.
     #[error("{path}: {format} log, byte {offset}: {message}")]
-    BadLog { path: PathBuf, format: &'static str, offset: u64, message: String },
+    BadLog {
+        /// The log.
+        path: PathBuf,
+        /// The log format.
+        format: &'static str,
+        /// Where, in bytes from the start.
+        offset: u64,
+        /// What is wrong.
+        message: String,
+    },
 
+    /// A socketcand server that cannot be reached or talks nonsense.
     #[error("socketcand {addr}: {message}")]
-    Socketcand { addr: String, message: String },
+    Socketcand {
+        /// The server's address.
+        addr: String,
+        /// What went wrong.
+        message: String,
+    },
 
+    /// A SocketCAN interface that cannot be opened or read.
     #[error("socketcan {interface}: {action}: {source}{hint}")]
     SocketCan {
+        /// The interface.
         interface: String,
+        /// What was tried.
         action: &'static str,
+        /// The OS error.
         #[source]
         source: std::io::Error,
+        /// What to do about it, when known.
         hint: &'static str,
     },
 
+    /// Writing or reading MCAP failed.
     #[error("{path}: MCAP {action} failed: {}", mcap_cause(source))]
     Mcap {
+        /// The file.
         path: PathBuf,
+        /// What was tried.
         action: &'static str,
+        /// The mcap crate's error.
         #[source]
         source: mcap::McapError,
     },
 
+    /// A file that is not MCAP, or damaged past reading.
     #[error("{path}: not a readable MCAP file: {message}")]
-    BadMcap { path: PathBuf, message: String },
+    BadMcap {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong and where.
+        message: String,
+    },
 
     /// A readable recording that lacks what was asked for (a signal, a bus), or has
     /// a signal on several messages; the message lists what the file has.
     #[error("{path}: {message}")]
-    NotInFile { path: PathBuf, message: String },
+    NotInFile {
+        /// The file.
+        path: PathBuf,
+        /// What is missing, and what the file has.
+        message: String,
+    },
 
+    /// The control socket cannot be used (no recorder, or another one has it).
     #[error("control socket {path}: {message}")]
-    Control { path: PathBuf, message: String },
+    Control {
+        /// The socket.
+        path: PathBuf,
+        /// What went wrong and what to do.
+        message: String,
+    },
 }
 
 /// An MCAP error with the OS error beneath it (the mcap crate's own message for I/O
@@ -86,4 +162,5 @@ impl DaqError {
     }
 }
 
+/// A result with a [`DaqError`].
 pub type Result<T, E = DaqError> = std::result::Result<T, E>;

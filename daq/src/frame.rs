@@ -95,21 +95,27 @@ impl Frame {
         &self.data[..self.len as usize]
     }
 
+    /// 29-bit identifier.
     pub fn is_extended(&self) -> bool {
         self.flags & flags::EXTENDED != 0
     }
+    /// Remote transmission request.
     pub fn is_rtr(&self) -> bool {
         self.flags & flags::RTR != 0
     }
+    /// Error frame.
     pub fn is_error(&self) -> bool {
         self.flags & flags::ERROR != 0
     }
+    /// CAN FD frame.
     pub fn is_fd(&self) -> bool {
         self.flags & flags::FD != 0
     }
+    /// CAN FD bit-rate switch.
     pub fn is_brs(&self) -> bool {
         self.flags & flags::BRS != 0
     }
+    /// CAN FD error-state indicator.
     pub fn is_esi(&self) -> bool {
         self.flags & flags::ESI != 0
     }

@@ -31,7 +31,9 @@ use mcap::{MAGIC, McapError, McapResult};
 /// How a file is written.
 #[derive(Debug, Clone)]
 pub struct McapOptions {
+    /// The header's profile.
     pub profile: String,
+    /// The header's library (the writer's name and version).
     pub library: String,
     /// zstd level for chunks, or `None` to store them uncompressed.
     pub zstd_level: Option<i32>,

@@ -25,13 +25,15 @@ use crate::control::{self, ControlServer};
 use crate::dbc::Database;
 use crate::error::{DaqError, Result};
 use crate::frame::Frame;
+use crate::layout::{self, EventKind, TestRun};
+use crate::recording::write::FileHeader;
 use crate::shutdown::Shutdown;
 use crate::source::candump::CandumpSource;
 use crate::source::socketcan::SocketCanSource;
 use crate::source::socketcand::SocketcandSource;
 use crate::source::{BusId, End, Output, Source, now_ns};
 use crate::status::{BusSnapshot, Status, lock};
-use crate::writer::{Event, FileHeader, Writer, WriterMsg};
+use crate::writer::{Event, Writer, WriterMsg};
 
 /// Frames per batch sent to the writer.
 pub const BATCH: usize = 256;
@@ -41,11 +43,15 @@ const BATCH_MAX_AGE: Duration = Duration::from_millis(50);
 /// What a finished run reports.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunSummary {
+    /// Files written, in order.
     pub files: Vec<PathBuf>,
+    /// Per bus: frames received, written, dropped, lost.
     pub buses: Vec<BusSnapshot>,
+    /// Length of the run, s.
     pub duration_s: f64,
     /// Sources that ended with an error, with the error.
     pub source_errors: Vec<String>,
+    /// Why writing stopped, if it did.
     pub writer_error: Option<String>,
     /// Write errors the writer came back from on a new file (`resume_after_error_s`).
     pub resumed_errors: Vec<String>,
@@ -117,14 +123,8 @@ impl Output for QueueOutput {
             if let Some(s) = self.status.bus(bus) {
                 *lock(&s.state) = "recording".into();
             }
-            self.send_event(Event {
-                data_time: false,
-                time_ns: now_ns(),
-                kind: "source_restored".into(),
-                bus: Some(bus),
-                text: format!("{} delivering again after a gap of {gap_s:.3} s ({why})", self.source),
-                count: (gap_s * 1000.0) as u64,
-            });
+            let text = format!("{} delivering again after a gap of {gap_s:.3} s ({why})", self.source);
+            self.send_event(Event::now(EventKind::SourceRestored, Some(bus), text, (gap_s * 1000.0) as u64));
         }
         self.delivered = true;
         let b = &mut self.batches[bus as usize];
@@ -144,15 +144,8 @@ impl Output for QueueOutput {
         }
     }
 
-    fn event(&mut self, kind: &str, bus: Option<BusId>, text: &str, count: u64) {
-        self.send_event(Event {
-            data_time: false,
-            time_ns: now_ns(),
-            kind: kind.into(),
-            bus,
-            text: text.into(),
-            count,
-        });
+    fn event(&mut self, kind: EventKind, bus: Option<BusId>, text: &str, count: u64) {
+        self.send_event(Event::now(kind, bus, text, count));
     }
 
     fn flush(&mut self) {
@@ -185,7 +178,7 @@ fn supervise(mut source: Box<dyn Source>, mut out: QueueOutput, stop: Shutdown) 
         match source.run(&mut out, &stop) {
             Ok(End::Exhausted) => {
                 out.flush();
-                out.event("source_end", None, &format!("{name}: end of input"), 0);
+                out.event(EventKind::SourceEnd, None, &format!("{name}: end of input"), 0);
                 return None;
             }
             Ok(End::Shutdown) => {
@@ -203,7 +196,7 @@ fn supervise(mut source: Box<dyn Source>, mut out: QueueOutput, stop: Shutdown) 
                 if !source.is_live() {
                     tracing::error!("{text}");
                     out.event(
-                        "source_lost",
+                        EventKind::SourceLost,
                         None,
                         &format!("{text} (this source is not retried; the other buses keep recording)"),
                         0,
@@ -216,7 +209,7 @@ fn supervise(mut source: Box<dyn Source>, mut out: QueueOutput, stop: Shutdown) 
                 if out.lost.is_none() {
                     tracing::warn!("{text}; retrying");
                     out.event(
-                        "source_lost",
+                        EventKind::SourceLost,
                         None,
                         &format!("{text}; retrying every {:.1}-10 s", backoff.as_secs_f64()),
                         0,
@@ -233,9 +226,9 @@ fn supervise(mut source: Box<dyn Source>, mut out: QueueOutput, stop: Shutdown) 
 }
 
 fn file_header(config: &RecorderConfig) -> Result<FileHeader> {
-    let mut metadata = config.metadata.to_map();
-    metadata.insert("bellows_version".into(), env!("CARGO_PKG_VERSION").into());
-    metadata.insert("start_time_ns".into(), now_ns().to_string());
+    let mut test_run = TestRun::from_map(&config.metadata.to_map());
+    test_run.bellows_version = Some(env!("CARGO_PKG_VERSION").into());
+    test_run.start_time_ns = Some(now_ns());
     let mut attachments = Vec::new();
     let (name, text) = match &config.origin {
         Some((path, text)) => (
@@ -244,18 +237,18 @@ fn file_header(config: &RecorderConfig) -> Result<FileHeader> {
         ),
         None => ("config.toml".to_string(), toml::to_string(config).unwrap_or_default()),
     };
-    metadata.insert("config".into(), name.clone());
-    attachments.push((name, "application/toml".to_string(), text.into_bytes()));
+    test_run.config = Some(name.clone());
+    attachments.push((name, layout::CONFIG_MEDIA_TYPE.to_string(), text.into_bytes()));
     for (i, bus) in config.buses.iter().enumerate() {
         if let Some(dbc) = bus.dbc() {
             let data =
                 std::fs::read(dbc).map_err(|e| DaqError::io(dbc, "cannot read the DBC named in the config", e))?;
             let name =
                 dbc.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| format!("bus{i}.dbc"));
-            attachments.push((name, "text/x-dbc".into(), data));
+            attachments.push((name, layout::DBC_MEDIA_TYPE.into(), data));
         }
     }
-    Ok(FileHeader { metadata, attachments })
+    Ok(FileHeader { test_run, attachments })
 }
 
 /// Record until every file source is exhausted (when there are only file sources),
@@ -289,14 +282,8 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
     };
     let replay = config.buses.iter().all(BusConfig::is_file);
     let mut writer = Writer::new(config.output.clone(), header, status.clone(), replay);
-    writer.start(Event {
-        data_time: false,
-        time_ns: now_ns(),
-        kind: "start".into(),
-        bus: None,
-        text: format!("recording started with {} configured sources", config.buses.len()),
-        count: config.buses.len() as u64,
-    })?;
+    let text = format!("recording started with {} configured sources", config.buses.len());
+    writer.start(Event::now(EventKind::Start, None, text, config.buses.len() as u64))?;
     let writer_thread = std::thread::Builder::new()
         .name("writer".into())
         .spawn(move || writer.run(rx))

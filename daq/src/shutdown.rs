@@ -9,6 +9,7 @@ use std::time::Duration;
 pub struct Shutdown(Arc<AtomicBool>);
 
 impl Shutdown {
+    /// A flag not yet set.
     pub fn new() -> Self {
         Self::default()
     }
@@ -16,9 +17,11 @@ impl Shutdown {
     pub fn flag(&self) -> Arc<AtomicBool> {
         self.0.clone()
     }
+    /// Ask everything watching the flag to stop.
     pub fn request(&self) {
         self.0.store(true, Ordering::SeqCst);
     }
+    /// Whether a stop was asked for.
     pub fn requested(&self) -> bool {
         self.0.load(Ordering::SeqCst)
     }

@@ -1,124 +1,17 @@
-//! Decoded channels: with a DBC, one MCAP channel per CAN message,
-//! `/signals/<bus>/<Message>`, one field per signal.
-//!
-//! The schema is generated at run time from the DBC as a protobuf `FileDescriptorSet`
-//! (proto2, every field `optional double`, so a multiplexed signal that a frame does not
-//! carry is absent rather than 0). The unit of each signal is in the channel metadata
-//! (`unit.<signal>`) and, with the DBC comment, in the schema as the field's comment.
-//! Both the recorder's writer and `bellows decode` use [`SignalChannels`].
+//! The decoder behind the decoded channels: with a DBC, one MCAP channel per CAN
+//! message, `/signals/<bus>/<Message>`, created on the message's first frame, with the
+//! DBC-range and sample-counter checks. The layout of those channels (schema, metadata,
+//! encoding) is `layout::signals`. The recorder's writer and `bellows decode` both
+//! write through [`SignalChannels`].
 
-use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use prost::Message as _;
-use prost_types::field_descriptor_proto::{Label, Type};
-use prost_types::source_code_info::Location;
-use prost_types::{DescriptorProto, FieldDescriptorProto, FileDescriptorProto, FileDescriptorSet, SourceCodeInfo};
-
 use crate::counter::{Anomaly, Tracker};
-use crate::dbc::{Database, MessageDef};
+use crate::dbc::Database;
 use crate::frame::Frame;
-use crate::layout::ENCODING;
+use crate::layout::signals::{channel_metadata, encode, is_counter, schema};
+use crate::layout::{ENCODING, Topic};
 use crate::mcap_writer::McapWriter;
-
-/// Topic of a decoded message.
-pub fn topic(bus: &str, message: &str) -> String {
-    format!("/signals/{bus}/{message}")
-}
-
-/// A protobuf identifier from a DBC or bus name.
-fn ident(s: &str) -> String {
-    let mut out: String = s.chars().map(|c| if c.is_ascii_alphanumeric() || c == '_' { c } else { '_' }).collect();
-    if out.is_empty() || out.as_bytes()[0].is_ascii_digit() {
-        out.insert(0, '_');
-    }
-    out
-}
-
-/// Schema name and `FileDescriptorSet` bytes for one message of one bus.
-pub fn schema(bus: &str, m: &MessageDef) -> (String, Vec<u8>) {
-    let package = format!("bellows.signals.{}", ident(bus));
-    let mut locations = Vec::new();
-    let fields = m
-        .signals
-        .iter()
-        .enumerate()
-        .map(|(i, s)| {
-            let mut comment = if s.unit.is_empty() { String::new() } else { format!(" unit: {}", s.unit) };
-            if let Some(c) = &s.comment {
-                comment.push_str(&format!(" {c}"));
-            }
-            if !s.choices.is_empty() {
-                let table: Vec<String> = s.choices.iter().map(|(v, l)| format!("{v}={l}")).collect();
-                comment.push_str(&format!(" values: {}", table.join(", ")));
-            }
-            if !comment.is_empty() {
-                // Path to message 0, field i of the file (FileDescriptorProto field 4,
-                // DescriptorProto field 2).
-                locations.push(Location {
-                    path: vec![4, 0, 2, i as i32],
-                    span: vec![0, 0, 0],
-                    leading_comments: Some(comment),
-                    ..Default::default()
-                });
-            }
-            FieldDescriptorProto {
-                name: Some(ident(&s.name)),
-                number: Some(i as i32 + 1),
-                label: Some(Label::Optional as i32),
-                r#type: Some(Type::Double as i32),
-                json_name: Some(ident(&s.name)),
-                ..Default::default()
-            }
-        })
-        .collect();
-    let name = ident(&m.name);
-    let set = FileDescriptorSet {
-        file: vec![FileDescriptorProto {
-            name: Some(format!("{}/{}.proto", package.replace('.', "/"), name)),
-            package: Some(package.clone()),
-            message_type: vec![DescriptorProto { name: Some(name.clone()), field: fields, ..Default::default() }],
-            syntax: Some("proto2".into()),
-            source_code_info: Some(SourceCodeInfo { location: locations }),
-            ..Default::default()
-        }],
-    };
-    (format!("{package}.{name}"), set.encode_to_vec())
-}
-
-/// Channel metadata of a decoded message: the DBC file, ids and units.
-pub fn channel_metadata(db: &Database, m: &MessageDef) -> BTreeMap<String, String> {
-    let mut meta = BTreeMap::new();
-    meta.insert("dbc".into(), db.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
-    meta.insert("can_id".into(), format!("{:#X}", m.id));
-    meta.insert("extended".into(), m.extended.to_string());
-    for s in &m.signals {
-        if !s.unit.is_empty() {
-            meta.insert(format!("unit.{}", s.name), s.unit.clone());
-        }
-        if s.min < s.max {
-            meta.insert(format!("min.{}", s.name), s.min.to_string());
-            meta.insert(format!("max.{}", s.name), s.max.to_string());
-        }
-    }
-    // The sample counter and its width, so a reader can unwrap it and rebuild the
-    // time base (daq::counter::reconstruct).
-    if let Some(c) = m.signals.iter().find(|s| is_counter(&s.name) && s.mux == crate::dbc::Mux::Plain) {
-        meta.insert("counter".into(), c.name.clone());
-        meta.insert("counter_bits".into(), c.size.to_string());
-    }
-    meta
-}
-
-/// Encode decoded values: field `i + 1` is a double for every `Some`, appended to `buf`.
-pub fn encode(values: &[Option<f64>], buf: &mut Vec<u8>) {
-    for (i, v) in values.iter().enumerate() {
-        if let Some(v) = v {
-            prost::encoding::encode_key(i as u32 + 1, prost::encoding::WireType::SixtyFourBit, buf);
-            buf.extend_from_slice(&v.to_le_bytes());
-        }
-    }
-}
 
 /// The decoded channels of one bus in one file: created on a message's first frame.
 pub struct SignalChannels {
@@ -145,26 +38,41 @@ pub struct SignalChannels {
 /// One counter gap or reset, for an event.
 #[derive(Debug, Clone)]
 pub struct CounterAnomaly {
+    /// When, ns since the epoch (the frame's time).
     pub time_ns: u64,
+    /// The DBC message.
     pub message: String,
+    /// The counter signal.
     pub signal: String,
+    /// What happened.
     pub anomaly: Anomaly,
 }
 
+/// Sample-counter anomalies over a file.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct CounterTotals {
+    /// Gaps (the counter skipped).
     pub gaps: u64,
+    /// Samples missing in those gaps.
     pub missing: u64,
+    /// Restarts.
     pub resets: u64,
+    /// Repeated values.
     pub repeats: u64,
 }
 
-/// Whether a signal is a sample counter (`sample_counter`, `frame_counter`, ...).
-pub fn is_counter(name: &str) -> bool {
-    name.to_ascii_lowercase().ends_with("counter")
+impl CounterTotals {
+    /// Add another's counts.
+    pub fn add(&mut self, o: &CounterTotals) {
+        self.gaps += o.gaps;
+        self.missing += o.missing;
+        self.resets += o.resets;
+        self.repeats += o.repeats;
+    }
 }
 
 impl SignalChannels {
+    /// Decoded channels of `bus` with `db`; none is created until its message's first frame.
     pub fn new(db: Arc<Database>, bus: &str) -> Self {
         let n = db.messages.len();
         let counters = db
@@ -234,8 +142,8 @@ impl SignalChannels {
             None => {
                 let (name, data) = schema(&self.bus, m);
                 let schema_id = mcap.add_schema(&name, ENCODING, &data)?;
-                let c =
-                    mcap.add_channel(schema_id, &topic(&self.bus, &m.name), ENCODING, &channel_metadata(&self.db, m))?;
+                let topic = Topic::signals(&self.bus, &m.name).to_string();
+                let c = mcap.add_channel(schema_id, &topic, ENCODING, &channel_metadata(&self.db, m))?;
                 self.channels[idx] = Some(c);
                 c
             }

@@ -139,10 +139,12 @@ impl Server {
         Ok(Server { addr: local, clients, stop, pending: buses.into_iter().map(|b| (b, String::new())).collect() })
     }
 
+    /// The address it listens on (the port, when bound to 0).
     pub fn local_addr(&self) -> SocketAddr {
         self.addr
     }
 
+    /// Clients connected.
     pub fn clients(&self) -> usize {
         lock(&self.clients).len()
     }

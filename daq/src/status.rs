@@ -14,7 +14,9 @@ use crate::source::BusId;
 /// Counters of one bus.
 #[derive(Debug, Default)]
 pub struct BusStats {
+    /// The bus's name.
     pub name: String,
+    /// The source it comes from (`socketcan:can0`).
     pub source: String,
     /// Frames received from the source.
     pub frames: AtomicU64,
@@ -45,9 +47,13 @@ pub struct BusStats {
 /// What the writer reports.
 #[derive(Debug, Default, Clone, Serialize)]
 pub struct WriterStatus {
+    /// The file being written.
     pub current_file: Option<PathBuf>,
+    /// Its size so far, bytes.
     pub current_file_bytes: u64,
+    /// Every file of the run, in order.
     pub files: Vec<PathBuf>,
+    /// The writer's error, while it cannot write.
     pub error: Option<String>,
     /// Write errors the writer came back from (with `resume_after_error_s`), oldest
     /// first.
@@ -58,24 +64,36 @@ pub struct WriterStatus {
 #[derive(Debug, Default)]
 pub struct Status {
     buses: Mutex<Vec<Arc<BusStats>>>,
+    /// The writer's state.
     pub writer: Mutex<WriterStatus>,
+    /// When the recorder started, ns since the epoch.
     pub started_ns: AtomicU64,
 }
 
 /// A snapshot of one bus for status output.
 #[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct BusSnapshot {
+    /// The bus's name.
     pub name: String,
+    /// The source it comes from.
     pub source: String,
+    /// `recording`, or why the source is not delivering.
     pub state: String,
+    /// Frames received.
     pub frames: u64,
+    /// Frames per second over the last second.
     pub frames_per_s: f64,
+    /// Error frames among them.
     pub error_frames: u64,
+    /// Frames dropped because the writer was behind.
     pub dropped: u64,
+    /// Frames lost before they reached us (kernel queue).
     pub lost_upstream: u64,
+    /// Frames written.
     pub written: u64,
     /// Written after the last flush of a file that then failed: at risk.
     pub unflushed_at_error: u64,
+    /// Receive time of the last frame, ns since the epoch.
     pub last_frame_ns: u64,
     /// Frames with ids the bus's DBC does not define.
     pub unknown_ids: u64,
@@ -98,14 +116,17 @@ impl Status {
         (buses.len() - 1) as BusId
     }
 
+    /// The counters of bus `id`.
     pub fn bus(&self, id: BusId) -> Option<Arc<BusStats>> {
         lock(&self.buses).get(id as usize).cloned()
     }
 
+    /// Every bus's counters.
     pub fn buses(&self) -> Vec<Arc<BusStats>> {
         lock(&self.buses).clone()
     }
 
+    /// Every bus's counters, copied for `ctl status`.
     pub fn snapshot(&self) -> Vec<BusSnapshot> {
         self.buses()
             .iter()

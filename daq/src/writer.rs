@@ -5,7 +5,6 @@
 //! flush interval, rotates files by size and duration, and turns the drop counters of
 //! the buses into `/bellows/events` messages.
 
-use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -19,19 +18,24 @@ use crate::config::{Fsync, OutputConfig};
 use crate::counter::Anomaly;
 use crate::error::{DaqError, Result};
 use crate::frame::Frame;
-use crate::layout::{self, EventMsg};
-use crate::mcap_writer::{McapOptions, McapWriter};
-use crate::signals::{CounterTotals, SignalChannels};
+use crate::layout::{self, EventKind};
+use crate::mcap_writer::McapOptions;
+use crate::recording::write::{FileHeader, RecordingWriter};
+use crate::signals::CounterTotals;
 use crate::source::{BusId, now_ns};
 use crate::status::{Status, lock};
 
 /// What the writer thread receives.
 #[derive(Debug)]
 pub enum WriterMsg {
+    /// Frames of one bus.
     Frames {
+        /// The bus they came from.
         bus: BusId,
+        /// The frames, in receive order.
         frames: Vec<Frame>,
     },
+    /// An event to write.
     Event(Event),
     /// Close the current file and continue in a new one.
     Split,
@@ -44,19 +48,23 @@ pub enum WriterMsg {
 pub struct Event {
     /// `time_ns` is already on the data's clock (a frame's time), so a replay keeps it.
     pub data_time: bool,
+    /// When, ns since the epoch.
     pub time_ns: u64,
-    pub kind: String,
+    /// What happened.
+    pub kind: EventKind,
+    /// The bus concerned, if one.
     pub bus: Option<BusId>,
+    /// For people.
     pub text: String,
+    /// Frames dropped or lost, the gap in ms, ... (see [`EventKind`]).
     pub count: u64,
 }
 
-/// What goes at the head of every file: the test-run metadata and the attachments.
-#[derive(Debug, Clone, Default)]
-pub struct FileHeader {
-    pub metadata: BTreeMap<String, String>,
-    /// (name, media type, bytes)
-    pub attachments: Vec<(String, String, Vec<u8>)>,
+impl Event {
+    /// An event stamped now on the wall clock.
+    pub fn now(kind: EventKind, bus: Option<BusId>, text: impl Into<String>, count: u64) -> Event {
+        Event { data_time: false, time_ns: now_ns(), kind, bus, text: text.into(), count }
+    }
 }
 
 /// The file underneath the MCAP writer: buffered, and applies the fsync policy when
@@ -81,16 +89,9 @@ impl Write for FileOut {
 
 /// One open recording file.
 struct OpenFile {
-    mcap: McapWriter<FileOut>,
+    rec: RecordingWriter<FileOut>,
     path: PathBuf,
     opened: Instant,
-    frame_schema: u16,
-    events_channel: u16,
-    /// MCAP channel per bus id, created on the bus's first frame.
-    channels: Vec<Option<u16>>,
-    /// Decoded channels per bus id, for buses with a DBC.
-    signals: Vec<Option<SignalChannels>>,
-    sequence: u32,
 }
 
 /// The writer's state across files.
@@ -169,25 +170,11 @@ impl Writer {
             },
             chunk_bytes: self.config.chunk_bytes,
         };
-        let mut mcap = McapWriter::new(out, &options).map_err(mcap_err(&path, "create"))?;
+        let mut header = self.header.clone();
+        header.test_run.file_index = Some(self.file_index);
         // Metadata and attachments first: they go between chunks, and the schemas
         // then open the first chunk together with the first messages.
-        let mut metadata = self.header.metadata.clone();
-        metadata.insert("file_index".into(), self.file_index.to_string());
-        mcap.write_metadata(layout::TEST_RUN_METADATA, &metadata).map_err(mcap_err(&path, "write metadata"))?;
-        let t = now_ns();
-        for (name, media_type, data) in &self.header.attachments {
-            mcap.attach(t, t, name, media_type, data).map_err(mcap_err(&path, "attach"))?;
-        }
-        let frame_schema = mcap
-            .add_schema(layout::FRAME_SCHEMA, layout::ENCODING, &layout::frame_schema())
-            .map_err(mcap_err(&path, "add schema"))?;
-        let event_schema = mcap
-            .add_schema(layout::EVENT_SCHEMA, layout::ENCODING, &layout::event_schema())
-            .map_err(mcap_err(&path, "add schema"))?;
-        let events_channel = mcap
-            .add_channel(event_schema, layout::EVENTS_TOPIC, layout::ENCODING, &BTreeMap::new())
-            .map_err(mcap_err(&path, "add channel"))?;
+        let rec = RecordingWriter::create(out, &options, &header).map_err(mcap_err(&path, "create"))?;
         tracing::info!(file = %path.display(), "recording to new file");
         {
             let mut w = lock(&self.status.writer);
@@ -195,46 +182,24 @@ impl Writer {
             w.current_file_bytes = 0;
             w.files.push(path.clone());
         }
-        self.file = Some(OpenFile {
-            mcap,
-            path,
-            opened: Instant::now(),
-            frame_schema,
-            events_channel,
-            channels: Vec::new(),
-            signals: Vec::new(),
-            sequence: 0,
-        });
+        self.file = Some(OpenFile { rec, path, opened: Instant::now() });
         if let Some(e) = first_event {
             self.write_event(&e)?;
         }
         Ok(())
     }
 
-    fn channel(&mut self, bus: BusId) -> Result<u16> {
+    /// Add `bus` to the open file on its first frames.
+    fn add_bus(&mut self, bus: BusId) -> Result<()> {
         let f = self.file.as_mut().expect("a file is open while writing");
-        let i = bus as usize;
-        if let Some(Some(c)) = f.channels.get(i) {
-            return Ok(*c);
+        if f.rec.has_bus(bus) {
+            return Ok(());
         }
         let stats = self.status.bus(bus);
         let name = stats.as_ref().map(|s| s.name.clone()).unwrap_or_else(|| format!("bus{bus}"));
-        let mut meta = BTreeMap::new();
-        meta.insert("bus".to_string(), name.clone());
-        if let Some(s) = &stats {
-            meta.insert("source".to_string(), s.source.clone());
-        }
-        let c = f
-            .mcap
-            .add_channel(f.frame_schema, &layout::frames_topic(&name), layout::ENCODING, &meta)
-            .map_err(mcap_err(&f.path, "add channel"))?;
-        if f.channels.len() <= i {
-            f.channels.resize(i + 1, None);
-            f.signals.resize_with(i + 1, || None);
-        }
-        f.channels[i] = Some(c);
-        f.signals[i] = stats.as_ref().and_then(|s| s.dbc.clone()).map(|db| SignalChannels::new(db, &name));
-        Ok(c)
+        let source = stats.as_ref().map(|s| s.source.clone());
+        let dbc = stats.as_ref().and_then(|s| s.dbc.clone());
+        f.rec.add_bus(bus, &name, source.as_deref(), dbc).map_err(mcap_err(&f.path, "add channel"))
     }
 
     fn write_frames(&mut self, bus: BusId, frames: &[Frame]) -> Result<()> {
@@ -249,25 +214,12 @@ impl Writer {
                 }
             }
         }
-        let channel = self.channel(bus)?;
+        self.add_bus(bus)?;
         let f = self.file.as_mut().expect("a file is open while writing");
-        if let Some(sig) = f.signals.get_mut(bus as usize).and_then(Option::as_mut) {
+        if let Some(sig) = f.rec.decoder(bus) {
             sig.anomaly_room = MAX_COUNTER_EVENTS.saturating_sub(self.counter_events) as usize;
         }
-        let mut unknown = 0u64;
-        for fr in frames {
-            f.sequence = f.sequence.wrapping_add(1);
-            f.mcap
-                .write_message_with(channel, f.sequence, fr.time_ns, fr.time_ns, |b| layout::encode_frame(fr, b))
-                .map_err(mcap_err(&f.path, "write"))?;
-            if let Some(sig) = f.signals.get_mut(bus as usize).and_then(Option::as_mut) {
-                f.sequence = f.sequence.wrapping_add(1);
-                let known = sig.write(&mut f.mcap, fr, f.sequence).map_err(mcap_err(&f.path, "write decoded"))?;
-                if !known && !fr.is_error() {
-                    unknown += 1;
-                }
-            }
-        }
+        let unknown = f.rec.write_frames(bus, frames).map_err(mcap_err(&f.path, "write"))?;
         if self.unflushed.len() <= bus as usize {
             self.unflushed.resize(bus as usize + 1, 0);
         }
@@ -276,7 +228,7 @@ impl Writer {
             s.written.fetch_add(frames.len() as u64, Relaxed);
             s.unknown_ids.fetch_add(unknown, Relaxed);
         }
-        let anomalies = f.signals.get_mut(bus as usize).and_then(Option::as_mut).map(|s| s.take_anomalies());
+        let anomalies = f.rec.decoder(bus).map(|s| s.take_anomalies());
         for a in anomalies.unwrap_or_default() {
             if self.counter_events >= MAX_COUNTER_EVENTS {
                 break;
@@ -284,27 +236,22 @@ impl Writer {
             self.counter_events += 1;
             let (kind, text, count) = match a.anomaly {
                 Anomaly::Gap { missing } => (
-                    "counter_gap",
+                    EventKind::CounterGap,
                     format!("{}.{}: {missing} samples missing before this one", a.message, a.signal),
                     missing,
                 ),
-                Anomaly::Reset { from, to } => {
-                    ("counter_reset", format!("{}.{}: counter restarted ({from} then {to})", a.message, a.signal), 0)
-                }
+                Anomaly::Reset { from, to } => (
+                    EventKind::CounterReset,
+                    format!("{}.{}: counter restarted ({from} then {to})", a.message, a.signal),
+                    0,
+                ),
                 Anomaly::Repeat => (
-                    "counter_repeat",
+                    EventKind::CounterRepeat,
                     format!("{}.{}: the same value twice (a duplicated frame?)", a.message, a.signal),
                     0,
                 ),
             };
-            self.write_event(&Event {
-                data_time: true,
-                time_ns: a.time_ns,
-                kind: kind.into(),
-                bus: Some(bus),
-                text,
-                count,
-            })?;
+            self.write_event(&Event { data_time: true, time_ns: a.time_ns, kind, bus: Some(bus), text, count })?;
         }
         Ok(())
     }
@@ -322,92 +269,50 @@ impl Writer {
         }
         let e = &e;
         let bus = e.bus.and_then(|b| self.status.bus(b)).map(|s| s.name.clone()).unwrap_or_default();
-        let msg = EventMsg { kind: e.kind.clone(), bus, text: e.text.clone(), count: e.count };
-        let data = prost::Message::encode_to_vec(&msg);
         let f = self.file.as_mut().expect("a file is open while writing");
-        f.sequence = f.sequence.wrapping_add(1);
-        f.mcap
-            .write_message(f.events_channel, f.sequence, e.time_ns, e.time_ns, &data)
-            .map_err(mcap_err(&f.path, "write event"))?;
+        f.rec.write_event(e.time_ns, e.kind, &bus, &e.text, e.count).map_err(mcap_err(&f.path, "write event"))?;
         tracing::info!(kind = %e.kind, text = %e.text, count = e.count, "event");
         Ok(())
     }
 
     /// Close the current file cleanly: finish the summary, flush and fsync.
     fn close(&mut self) -> Result<()> {
-        let totals: Vec<(BusId, CounterTotals)> = match &self.file {
-            Some(f) => f
-                .signals
-                .iter()
-                .enumerate()
-                .filter_map(|(b, s)| Some((b as BusId, s.as_ref()?.counter_totals.clone())))
-                .filter(|(_, t)| *t != CounterTotals::default())
-                .collect(),
-            None => Vec::new(),
-        };
-        for (bus, t) in totals {
-            let text = format!(
-                "sample counters in this file: {} gaps ({} samples missing), {} resets, {} repeats",
-                t.gaps, t.missing, t.resets, t.repeats
-            );
-            self.write_event(&Event {
-                data_time: false,
-                time_ns: now_ns(),
-                kind: "counter_summary".into(),
-                bus: Some(bus),
-                text,
-                count: t.missing,
-            })?;
+        let mut events = Vec::new();
+        if let Some(f) = &self.file {
+            for (bus, s) in f.rec.decoders() {
+                let t = &s.counter_totals;
+                if *t != CounterTotals::default() {
+                    let text = format!(
+                        "sample counters in this file: {} gaps ({} samples missing), {} resets, {} repeats",
+                        t.gaps, t.missing, t.resets, t.repeats
+                    );
+                    events.push(Event::now(EventKind::CounterSummary, Some(bus), text, t.missing));
+                }
+            }
+            for (bus, s) in f.rec.decoders() {
+                if let Some((text, count)) = s.out_of_range_summary() {
+                    let text = format!("decoded values outside their DBC range in this file: {text}");
+                    events.push(Event::now(EventKind::OutOfRange, Some(bus), text, count));
+                }
+            }
+            for (bus, s) in f.rec.decoders().filter(|(_, s)| s.unknown > 0) {
+                let text = format!(
+                    "{} frames in this file have ids that {} does not define; they are in the raw channel only",
+                    s.unknown,
+                    s.dbc_name()
+                );
+                events.push(Event::now(EventKind::UnknownIds, Some(bus), text, s.unknown));
+            }
+        }
+        for e in events {
+            self.write_event(&e)?;
         }
         self.counter_events = 0;
-        let ranges: Vec<(BusId, String, u64)> = match &self.file {
-            Some(f) => f
-                .signals
-                .iter()
-                .enumerate()
-                .filter_map(|(b, s)| s.as_ref()?.out_of_range_summary().map(|(t, n)| (b as BusId, t, n)))
-                .collect(),
-            None => Vec::new(),
-        };
-        for (bus, text, count) in ranges {
-            let text = format!("decoded values outside their DBC range in this file: {text}");
-            self.write_event(&Event {
-                data_time: false,
-                time_ns: now_ns(),
-                kind: "out_of_range".into(),
-                bus: Some(bus),
-                text,
-                count,
-            })?;
-        }
-        let unknown: Vec<(BusId, u64, String)> = match &self.file {
-            Some(f) => f
-                .signals
-                .iter()
-                .enumerate()
-                .filter_map(|(b, s)| {
-                    s.as_ref().filter(|s| s.unknown > 0).map(|s| (b as BusId, s.unknown, s.dbc_name()))
-                })
-                .collect(),
-            None => Vec::new(),
-        };
-        for (bus, n, dbc) in unknown {
-            self.write_event(&Event {
-                data_time: false,
-                time_ns: now_ns(),
-                kind: "unknown_ids".into(),
-                bus: Some(bus),
-                text: format!(
-                    "{n} frames in this file have ids that {dbc} does not define; they are in the raw channel only"
-                ),
-                count: n,
-            })?;
-        }
         let Some(mut f) = self.file.take() else {
             return Ok(());
         };
-        f.mcap.finish().map_err(mcap_err(&f.path, "finish"))?;
-        let out = f.mcap.into_inner();
+        f.rec.finish().map_err(mcap_err(&f.path, "finish"))?;
+        let out = f.rec.into_inner();
         let mut inner = out.inner;
         inner.flush().map_err(|e| DaqError::io(&f.path, "cannot flush", e))?;
         if self.config.fsync != Fsync::None {
@@ -421,7 +326,7 @@ impl Writer {
     /// End the open chunk so everything so far is readable after a crash.
     fn flush(&mut self) -> Result<()> {
         if let Some(f) = self.file.as_mut() {
-            f.mcap.flush().map_err(mcap_err(&f.path, "flush"))?;
+            f.rec.flush().map_err(mcap_err(&f.path, "flush"))?;
         }
         self.unflushed.iter_mut().for_each(|n| *n = 0);
         Ok(())
@@ -430,22 +335,15 @@ impl Writer {
     fn rotate(&mut self, reason: &str) -> Result<()> {
         let old = self.file.as_ref().map(|f| f.path.clone());
         let next_index = self.file_index + 1;
-        self.write_event(&Event {
-            data_time: false,
-            time_ns: now_ns(),
-            kind: "split".into(),
-            bus: None,
-            text: format!("{reason}: continues in file {next_index}"),
-            count: 0,
-        })?;
+        self.write_event(&Event::now(EventKind::Split, None, format!("{reason}: continues in file {next_index}"), 0))?;
         self.close()?;
         let text = format!("{reason}: continued from {}", old.map(|p| p.display().to_string()).unwrap_or_default());
-        self.open(Some(Event { data_time: false, time_ns: now_ns(), kind: "split".into(), bus: None, text, count: 0 }))
+        self.open(Some(Event::now(EventKind::Split, None, text, 0)))
     }
 
     fn needs_rotation(&self) -> Option<&'static str> {
         let f = self.file.as_ref()?;
-        let bytes = f.mcap.bytes_estimate();
+        let bytes = f.rec.bytes_estimate();
         if self.config.rotate_bytes.is_some_and(|max| bytes >= max) {
             return Some("rotation by size");
         }
@@ -471,32 +369,17 @@ impl Writer {
             let (dropped, lost) = (b.dropped.load(Relaxed), b.lost_upstream.load(Relaxed));
             let (rd, rl) = self.reported[i];
             if dropped > rd {
-                events.push(Event {
-                    data_time: false,
-                    time_ns: now_ns(),
-                    kind: "drops".into(),
-                    bus: Some(i as BusId),
-                    text: format!(
-                        "{} frames dropped: {} (total {dropped})",
-                        dropped - rd,
-                        if self.retry.is_some() || !lock(&self.status.writer).resumed_errors.is_empty() {
-                            "the writer fell behind or could not write"
-                        } else {
-                            "the writer fell behind"
-                        }
-                    ),
-                    count: dropped - rd,
-                });
+                let why = if self.retry.is_some() || !lock(&self.status.writer).resumed_errors.is_empty() {
+                    "the writer fell behind or could not write"
+                } else {
+                    "the writer fell behind"
+                };
+                let text = format!("{} frames dropped: {why} (total {dropped})", dropped - rd);
+                events.push(Event::now(EventKind::Drops, Some(i as BusId), text, dropped - rd));
             }
             if lost > rl {
-                events.push(Event {
-                    data_time: false,
-                    time_ns: now_ns(),
-                    kind: "kernel_drops".into(),
-                    bus: Some(i as BusId),
-                    text: format!("{} frames lost in the socket receive queue (total {lost})", lost - rl),
-                    count: lost - rl,
-                });
+                let text = format!("{} frames lost in the socket receive queue (total {lost})", lost - rl);
+                events.push(Event::now(EventKind::KernelDrops, Some(i as BusId), text, lost - rl));
             }
             self.reported[i] = (dropped, lost);
         }
@@ -542,21 +425,15 @@ impl Writer {
         // Leave the file as it is: everything up to the last flush is intact and
         // recoverable. Finishing would append to a file that just failed to write.
         if let Some(f) = self.file.take() {
-            drop(f.mcap.into_inner());
+            drop(f.rec.into_inner());
         }
     }
 
     /// After a write error: open a new file and flush its header at once, so a disk
     /// that is still full fails here, not later with frames in the buffer.
     fn try_resume(&mut self, error: &str) {
-        let event = Event {
-            data_time: false,
-            time_ns: now_ns(),
-            kind: "resumed".into(),
-            bus: None,
-            text: format!("writing again after: {error}; frames that arrived meanwhile are counted as dropped"),
-            count: 0,
-        };
+        let text = format!("writing again after: {error}; frames that arrived meanwhile are counted as dropped");
+        let event = Event::now(EventKind::Resumed, None, text, 0);
         let opened = self.open(Some(event)).and_then(|_| self.flush());
         match opened {
             Ok(()) => {
@@ -572,7 +449,7 @@ impl Writer {
                 // The new file holds no frames; leave no empty file behind.
                 if let Some(f) = self.file.take() {
                     let path = f.path.clone();
-                    drop(f.mcap.into_inner());
+                    drop(f.rec.into_inner());
                     let _ = std::fs::remove_file(&path);
                     lock(&self.status.writer).files.retain(|p| *p != path);
                 }
@@ -636,14 +513,7 @@ impl Writer {
                             }
                         }
                     }
-                    let r = self.write_event(&Event {
-                        data_time: false,
-                        time_ns: now_ns(),
-                        kind: "stop".into(),
-                        bus: None,
-                        text: "recording stopped".into(),
-                        count: 0,
-                    });
+                    let r = self.write_event(&Event::now(EventKind::Stop, None, "recording stopped", 0));
                     let r = r.and_then(|_| {
                         let dt = last_tick.elapsed();
                         self.tick(dt, &mut last_frames)
@@ -685,6 +555,6 @@ impl Writer {
 impl OpenFile {
     /// Size of the file once the buffer is flushed.
     fn mcap_len(&self) -> u64 {
-        self.mcap.bytes_written()
+        self.rec.bytes_written()
     }
 }

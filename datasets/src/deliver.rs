@@ -13,13 +13,18 @@ use crate::sim::{SimError, SimRun};
 /// A destination for simulated traffic.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Target {
+    /// A candump log (never an existing file).
     Candump(PathBuf),
+    /// An MCAP recording, made by the recorder (never an existing file).
     Mcap(PathBuf),
     /// Listen address of a socketcand server, and clients to wait for.
     Socketcand {
+        /// `HOST:PORT` to listen on.
         addr: String,
+        /// Clients to wait for before sending.
         clients: usize,
     },
+    /// A SocketCAN interface.
     SocketCan(String),
 }
 
@@ -47,8 +52,11 @@ impl Target {
 /// What was delivered.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Delivered {
+    /// The test's name.
     pub test: String,
+    /// The target, as given.
     pub target: String,
+    /// Frames written or sent.
     pub frames: u64,
     /// The file written, for file targets.
     pub file: Option<PathBuf>,
@@ -108,8 +116,8 @@ pub fn deliver(run: &SimRun, target: &Target, realtime: bool, shutdown: &daq::Sh
             config.output.dir = dir.join(format!(".{stem}.sim"));
             config.output.prefix = stem.clone();
             config.control.disabled = true;
-            for (k, v) in &run.metadata {
-                config.metadata.extra.insert(k.clone(), toml::Value::String(v.clone()));
+            for (k, v) in run.metadata.to_map() {
+                config.metadata.extra.insert(k, toml::Value::String(v));
             }
             // One log holds every bus; the buses of one run share a DBC.
             config.buses.push(BusConfig::Candump(CandumpConfig { path: log.clone(), bus: None, realtime: false, dbc }));

@@ -1,5 +1,5 @@
-//! The seed tables and the small sample recordings shipped in `datasets/`, and the
-//! code that regenerates the samples.
+//! The small sample recordings shipped in `datasets/samples/`, and the code that
+//! regenerates them.
 //!
 //! Samples are candump logs (text, byte-for-byte deterministic from their seed, small
 //! enough for git); `bellows import FILE --dbc ...` or [`crate::deliver`] turn them
@@ -12,25 +12,19 @@ use identify::model::vehicle::HalfCar;
 
 use crate::sim::{Noise, RideTest, RigProgram, RigTest, Road, SimError, SimRun};
 
-/// `datasets/tables/`: the seed papers' tables as CSV (see its README).
-pub fn tables_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tables")
-}
-
-/// A seed table by file name, e.g. `cai_gu_table1_load_capacity.csv`.
-pub fn table(name: &str) -> PathBuf {
-    tables_dir().join(name)
-}
-
-/// `datasets/samples/`: the sample recordings.
+/// `datasets/samples/` in the source tree (for regenerating them; nothing at run time
+/// reads it).
 pub fn samples_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("samples")
 }
 
 /// One sample: its file name, DBC and how it is made.
 pub struct Sample {
+    /// The file name under `datasets/samples/`.
     pub file: &'static str,
+    /// The DBC to decode it with.
     pub dbc: crate::sim::EmbeddedDbc,
+    /// How it is made.
     pub make: fn() -> Result<SimRun, SimError>,
 }
 
@@ -91,21 +85,5 @@ mod tests {
             let committed = std::fs::read(samples_dir().join(name)).unwrap_or_else(|e| panic!("{name:?}: {e}"));
             assert!(committed == std::fs::read(&p).unwrap(), "{name:?} differs from a fresh generation");
         }
-    }
-
-    /// The quarter-car table and the model carry the same numbers.
-    #[test]
-    fn li_mclean_table_matches_the_model() {
-        let text = std::fs::read_to_string(table("li_mclean_quarter_car.csv")).unwrap();
-        let get = |k: &str| -> f64 {
-            text.lines().find(|l| l.starts_with(&format!("{k},"))).unwrap().split(',').nth(1).unwrap().parse().unwrap()
-        };
-        let q = identify::model::vehicle::QuarterCar::li_mclean();
-        assert_eq!(get("unsprung_mass"), q.unsprung_mass_kg);
-        assert_eq!(get("sprung_mass"), q.sprung_mass_kg);
-        assert_eq!(get("tyre_stiffness"), q.tyre_stiffness_n_m);
-        assert_eq!(get("suspension_stiffness"), q.suspension_stiffness_n_m);
-        assert_eq!(get("suspension_damping"), q.suspension_damping_n_s_m);
-        assert_eq!(get("tandem_axle_spacing"), identify::model::vehicle::Tandem::li_mclean().spacing_m);
     }
 }

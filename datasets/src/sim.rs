@@ -7,14 +7,15 @@
 //! quantisation and clipping, sample counters, and receive-time jitter. Everything is
 //! drawn from one seeded Pcg64, so the same seed gives the same frames.
 
-use std::collections::BTreeMap;
 use std::f64::consts::PI;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use daq::Frame;
 use daq::dbc::Database;
+use daq::layout::{TestKind, TestRun};
 use identify::model::airspring::AirSpring;
-use identify::model::road::{Profile, RoadClass};
+pub use identify::model::ride::Road;
+use identify::model::ride::{AXLE_CHANNELS, SEAT_CHANNELS, SEAT_HEIGHT_M, ride_channels, ride_motion, road_profile};
 use identify::model::vehicle::{HalfCar, HalfCarResponse};
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
@@ -22,34 +23,26 @@ use rand_pcg::Pcg64;
 
 use crate::traffic::DEFAULT_START_NS;
 
-/// Where the shipped DBC files are.
-pub fn dbc_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("dbc")
-}
-
-pub fn rig_dbc() -> PathBuf {
-    dbc_dir().join(RIG_DBC.name)
-}
-
-pub fn vehicle_dbc() -> PathBuf {
-    dbc_dir().join(VEHICLE_DBC.name)
-}
-
 /// A DBC file compiled into the binary, so the simulator works wherever `bellows` is
 /// installed, without the source tree.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct EmbeddedDbc {
+    /// Its file name (attached to recordings under it).
     pub name: &'static str,
+    /// The DBC text.
     pub text: &'static str,
 }
 
 impl EmbeddedDbc {
+    /// The parsed DBC.
     pub fn database(&self) -> Result<Database> {
         Ok(Database::parse(Path::new(self.name), self.text)?)
     }
 }
 
+/// `mts_rig.dbc`: the servo-hydraulic rig's bus.
 pub const RIG_DBC: EmbeddedDbc = EmbeddedDbc { name: "mts_rig.dbc", text: include_str!("../dbc/mts_rig.dbc") };
+/// `vehicle_accel.dbc`: the bus's seat and axle accelerometers.
 pub const VEHICLE_DBC: EmbeddedDbc =
     EmbeddedDbc { name: "vehicle_accel.dbc", text: include_str!("../dbc/vehicle_accel.dbc") };
 
@@ -57,13 +50,17 @@ pub const VEHICLE_DBC: EmbeddedDbc =
 /// the test-run metadata that goes into the recording.
 #[derive(Debug, Clone)]
 pub struct SimRun {
+    /// The test's name (the recording's file stem).
     pub name: String,
+    /// Bus names; a frame's bus index points here.
     pub buses: Vec<String>,
     /// The DBC of each bus.
     pub dbc: Vec<EmbeddedDbc>,
     /// `(bus index, frame)`, by time.
     pub frames: Vec<(u8, Frame)>,
-    pub metadata: BTreeMap<String, String>,
+    /// The test-run metadata that goes into the recording.
+    pub metadata: TestRun,
+    /// Length of the test, s.
     pub duration_s: f64,
 }
 
@@ -83,12 +80,20 @@ impl SimRun {
 /// Errors of the simulator (bad test parameters, a DBC that lacks a message).
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
+    /// A DBC that does not parse, or a file the simulator cannot write.
     #[error("{0}")]
     Dbc(#[from] daq::DaqError),
+    /// A DBC without a message the simulator needs, or a target it cannot write.
     #[error("{0}")]
     Layout(String),
+    /// A test parameter out of range.
     #[error("{what}: {why}")]
-    Parameter { what: &'static str, why: String },
+    Parameter {
+        /// The test or target.
+        what: &'static str,
+        /// What is wrong and the range that works.
+        why: String,
+    },
 }
 
 type Result<T, E = SimError> = std::result::Result<T, E>;
@@ -96,10 +101,15 @@ type Result<T, E = SimError> = std::result::Result<T, E>;
 /// Sensor noise levels (one standard deviation).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Noise {
+    /// Actuator displacement (LVDT), m.
     pub displacement_m: f64,
+    /// Load cell, N.
     pub load_n: f64,
+    /// Pressure transducer, Pa.
     pub pressure_pa: f64,
+    /// Gas temperature, K.
     pub temperature_k: f64,
+    /// Accelerometers, m/s².
     pub acceleration_m_s2: f64,
     /// Receive-time jitter of the CAN interface, s (the sample clock itself is exact).
     pub jitter_s: f64,
@@ -141,18 +151,36 @@ impl Default for Noise {
 pub enum RigProgram {
     /// Quasi-static triangle: compress by `amplitude_m`, extend by as much, back, at
     /// `speed_m_s`, for `cycles`.
-    Triangle { amplitude_m: f64, speed_m_s: f64, cycles: u32 },
+    Triangle {
+        /// Compression amplitude, m.
+        amplitude_m: f64,
+        /// Actuator speed, m/s.
+        speed_m_s: f64,
+        /// Number of triangles.
+        cycles: u32,
+    },
     /// Sinusoid about the initial height.
-    Sine { amplitude_m: f64, freq_hz: f64, cycles: u32 },
+    Sine {
+        /// Amplitude, m.
+        amplitude_m: f64,
+        /// Frequency, Hz.
+        freq_hz: f64,
+        /// Number of periods.
+        cycles: u32,
+    },
 }
 
 /// One rig test: a specimen charged to a pressure at an initial height, driven by a
 /// program.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RigTest {
+    /// The specimen's model.
     pub spring: AirSpring,
+    /// Gauge pressure at the start, Pa.
     pub initial_pressure_pa: f64,
+    /// Height at zero displacement, m.
     pub initial_height_m: f64,
+    /// What the actuator does.
     pub program: RigProgram,
 }
 
@@ -209,6 +237,7 @@ pub fn sine_campaign(spring: AirSpring) -> Vec<RigTest> {
 }
 
 impl RigTest {
+    /// The file stem of the test, e.g. `rig_sweep_500kPa_320mm`.
     pub fn name(&self) -> String {
         let kind = match self.program {
             RigProgram::Triangle { .. } => "sweep".to_string(),
@@ -336,16 +365,18 @@ impl RigTest {
             }
         }
         frames.sort_by_key(|(_, f)| f.time_ns);
-        let mut metadata = BTreeMap::new();
-        metadata.insert("rig".into(), "MTS servo-hydraulic (simulated by bellows)".into());
-        metadata.insert("specimen".into(), "SRI1R230a diaphragm air spring (bellows model)".into());
-        metadata.insert("test".into(), self.name());
-        metadata.insert("test_kind".into(), "rig".into());
-        metadata.insert("initial_pressure_pa".into(), format!("{}", self.initial_pressure_pa));
-        metadata.insert("initial_height_m".into(), format!("{}", self.initial_height_m));
-        metadata.insert("program".into(), serde_json::to_string(&self.program).expect("plain data"));
-        metadata.insert("polytropic_n".into(), format!("{:.4}", spring.polytropic_n));
-        metadata.insert("seed".into(), seed.to_string());
+        let metadata = TestRun {
+            rig: Some("MTS servo-hydraulic (simulated by bellows)".into()),
+            specimen: Some("SRI1R230a diaphragm air spring (bellows model)".into()),
+            test: Some(self.name()),
+            test_kind: Some(TestKind::Rig),
+            initial_pressure_pa: Some(self.initial_pressure_pa),
+            initial_height_m: Some(self.initial_height_m),
+            program: Some(serde_json::to_string(&self.program).expect("plain data")),
+            polytropic_n: Some((spring.polytropic_n * 1e4).round() / 1e4),
+            seed: Some(seed),
+            ..TestRun::default()
+        };
         Ok(SimRun {
             name: self.name(),
             buses: vec!["rig".into()],
@@ -357,91 +388,24 @@ impl RigTest {
     }
 }
 
-/// The road of a ride test.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case", tag = "kind", deny_unknown_fields)]
-pub enum Road {
-    /// ISO 8608 random road of a class.
-    Random { class: RoadClass },
-    /// A triangular bump (the pulse-input test), after 2 s of flat road.
-    Pulse { height_m: f64, length_m: f64 },
-    /// Rolling off a block of `height_m` (a drop test) after 1 s: a free decay.
-    Drop { height_m: f64 },
-}
-
 /// A ride test of the bus.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RideTest {
+    /// The bus.
     pub vehicle: HalfCar,
+    /// Its speed, km/h.
     pub speed_kmh: f64,
+    /// The road.
     pub road: Road,
+    /// Length of the run, s.
     pub duration_s: f64,
 }
 
 /// Sample rate of the accelerometers, Hz (Cai & Gu sampled at 1280 Hz).
 pub const ACCEL_RATE_HZ: f64 = 1280.0;
 
-/// Height of the seat pans above the body's pitch axis, m: pitch shows up as fore-aft
-/// acceleration on the seats.
-const SEAT_HEIGHT_M: f64 = 1.1;
-
-/// Signal prefixes of the seat and axle accelerometers in `vehicle_accel.dbc`.
-pub const SEAT_CHANNELS: [&str; 3] = ["seat_front", "seat_middle", "seat_rear"];
-pub const AXLE_CHANNELS: [&str; 2] = ["axle_front", "axle_rear"];
-
-/// The road of `road` over `length_m`, starting under the front axle at time 0 for a
-/// vehicle at `speed_kmh` (the pulse is 2 s ahead, the drop's block edge 1 s); a
-/// random road draws its phases from `rng`. A drop test starts on the block, so its
-/// heights are from the block's top: 0, then minus the block's height.
-pub fn road_profile(road: Road, speed_kmh: f64, length_m: f64, rng: &mut Pcg64) -> Profile {
-    let v = speed_kmh / 3.6;
-    match road {
-        Road::Random { class } => {
-            Profile::iso8608(class, length_m, 0.01, (0.011, 20.0), || rng.random::<f64>() * 2.0 * PI)
-        }
-        Road::Pulse { height_m, length_m: l } => Profile::triangular_pulse(length_m, 0.005, 2.0 * v, height_m, l),
-        Road::Drop { height_m } => {
-            let n = (length_m / 0.005).ceil() as usize + 1;
-            // A block the vehicle stands on, with a 20 mm rounded edge so the tyre's
-            // footprint is not a perfect step.
-            let at = v * 1.0;
-            let h = (0..n)
-                .map(|i| {
-                    let x = i as f64 * 0.005;
-                    height_m * (0.5 - 0.5 * ((x - at) / 0.02 * PI / 2.0).clamp(-PI / 2.0, PI / 2.0).sin()) - height_m
-                })
-                .collect();
-            Profile { spacing_m: 0.005, height_m: h }
-        }
-    }
-}
-
-/// The half vehicle driven at `speed_kmh` over `profile` (front axle at its start at
-/// time 0) for `duration_s`, at [`ACCEL_RATE_HZ`].
-pub fn ride_motion(vehicle: &HalfCar, profile: &Profile, speed_kmh: f64, duration_s: f64) -> HalfCarResponse {
-    let v = speed_kmh / 3.6;
-    let n = (duration_s * ACCEL_RATE_HZ).round() as usize;
-    let front = profile.under_axle(v, ACCEL_RATE_HZ, n, 0.0);
-    let rear = profile.under_axle(v, ACCEL_RATE_HZ, n, vehicle.front_axle_m + vehicle.rear_axle_m);
-    vehicle.simulate(&front, &rear, ACCEL_RATE_HZ, 2, [0.0; 4])
-}
-
-/// The accelerometer channels of `vehicle_accel.dbc` from the half vehicle's motion,
-/// noise-free: seat fore-aft from pitch, seat and axle vertical.
-pub fn ride_channels(r: &HalfCarResponse) -> Vec<(String, Vec<f64>)> {
-    let mut out = Vec::new();
-    let x: Vec<f64> = r.pitch_acc_rad_s2.iter().map(|a| -SEAT_HEIGHT_M * a).collect();
-    for (s, seat) in SEAT_CHANNELS.iter().enumerate() {
-        out.push((format!("{seat}_x_m_s2"), x.clone()));
-        out.push((format!("{seat}_z_m_s2"), r.seat_acc_m_s2[s].clone()));
-    }
-    for (a, axle) in AXLE_CHANNELS.iter().enumerate() {
-        out.push((format!("{axle}_z_m_s2"), r.axle_acc_m_s2[a].clone()));
-    }
-    out
-}
-
 impl RideTest {
+    /// The file stem of the test, e.g. `ride_random_B_50kmh`.
     pub fn name(&self) -> String {
         let road = match self.road {
             Road::Random { class } => format!("random_{class:?}"),
@@ -478,8 +442,8 @@ impl RideTest {
     /// road draws its phases from `rng` (first, so a seed fixes the road whatever the
     /// noise).
     fn motion(&self, rng: &mut Pcg64) -> HalfCarResponse {
-        let profile = road_profile(self.road, self.speed_kmh, self.road_length_m(), rng);
-        ride_motion(&self.vehicle, &profile, self.speed_kmh, self.duration_s)
+        let profile = road_profile(self.road, self.speed_kmh, self.road_length_m(), || rng.random::<f64>() * 2.0 * PI);
+        ride_motion(&self.vehicle, &profile, self.speed_kmh, self.duration_s, ACCEL_RATE_HZ)
     }
 
     /// What the accelerometers would read without noise, quantisation or jitter: the
@@ -544,15 +508,17 @@ impl RideTest {
             }
         }
         frames.sort_by_key(|(_, f)| f.time_ns);
-        let mut metadata = BTreeMap::new();
-        metadata.insert("rig".into(), "instrumented city bus (simulated by bellows)".into());
-        metadata.insert("specimen".into(), "12 m city bus, half vehicle model on SRI1R230a air springs".into());
-        metadata.insert("test".into(), self.name());
-        metadata.insert("test_kind".into(), "ride".into());
-        metadata.insert("speed_kmh".into(), format!("{}", self.speed_kmh));
-        metadata.insert("road".into(), serde_json::to_string(&self.road).expect("plain data"));
-        metadata.insert("road_length_m".into(), format!("{}", self.road_length_m()));
-        metadata.insert("seed".into(), seed.to_string());
+        let metadata = TestRun {
+            rig: Some("instrumented city bus (simulated by bellows)".into()),
+            specimen: Some("12 m city bus, half vehicle model on SRI1R230a air springs".into()),
+            test: Some(self.name()),
+            test_kind: Some(TestKind::Ride),
+            speed_kmh: Some(self.speed_kmh),
+            road: Some(serde_json::to_string(&self.road).expect("plain data")),
+            road_length_m: Some(self.road_length_m()),
+            seed: Some(seed),
+            ..TestRun::default()
+        };
         Ok(SimRun {
             name: self.name(),
             buses: vec!["seats".into(), "axles".into()],
@@ -567,6 +533,7 @@ impl RideTest {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use identify::model::road::RoadClass;
 
     /// Decoding the simulated frames with the shipped DBC gives back the model's
     /// values to within noise and quantisation; the counter counts; the same seed
@@ -581,7 +548,7 @@ mod tests {
         };
         let quiet = Noise::none();
         let run = test.simulate(1, quiet).unwrap();
-        let db = Database::load(&rig_dbc()).unwrap();
+        let db = RIG_DBC.database().unwrap();
         let mut out = Vec::new();
         let motion: Vec<&Frame> = run.frames.iter().map(|(_, f)| f).filter(|f| f.id == 0x100).collect();
         let pneu: Vec<&Frame> = run.frames.iter().map(|(_, f)| f).filter(|f| f.id == 0x101).collect();

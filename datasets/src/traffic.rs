@@ -10,21 +10,32 @@ use std::io::Write;
 /// One generated frame (classic CAN, 8 bytes).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct GenFrame {
+    /// Send time, ns since the epoch.
     pub time_ns: u64,
+    /// Bus index into the plan's buses.
     pub bus: u8,
+    /// Stream index into the plan's streams.
     pub stream: u8,
+    /// CAN identifier.
     pub id: u32,
+    /// 29-bit identifier.
     pub extended: bool,
+    /// Sequence number within the stream (also in the payload).
     pub seq: u32,
+    /// Payload: stream, sequence number and seeded bytes.
     pub data: [u8; 8],
 }
 
 /// A stream: one id at one rate.
 #[derive(Debug, Clone)]
 pub struct Stream {
+    /// Bus index into the plan's buses.
     pub bus: u8,
+    /// CAN identifier.
     pub id: u32,
+    /// 29-bit identifier.
     pub extended: bool,
+    /// Frames per second.
     pub rate_hz: f64,
 }
 
@@ -33,9 +44,13 @@ pub struct Stream {
 pub struct Plan {
     /// Bus names; `Stream::bus` indexes this.
     pub buses: Vec<String>,
+    /// The streams, one id at one rate each.
     pub streams: Vec<Stream>,
+    /// Time of the first frame, ns since the epoch.
     pub start_ns: u64,
+    /// Length, s.
     pub duration_s: f64,
+    /// Seed of the payloads.
     pub seed: u64,
 }
 

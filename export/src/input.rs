@@ -1,129 +1,150 @@
-//! Reading a signal back for analysis, from any of the three inputs Bellows accepts:
-//! an MCAP recording with decoded channels, or a CSV or Parquet table with a `time_s`
-//! column and one column per signal (what `bellows export` writes, or a table from
-//! Adams, Simulink or a spreadsheet). Columns named `name [unit]` give their unit.
+//! The input of every analysis: an MCAP recording (read through
+//! [`daq::Recording`]) or a table (CSV or Parquet with a `time_s` column and one column
+//! per signal, `name [unit]`: what `bellows export` writes, or a table from Adams,
+//! Simulink or a spreadsheet). This is the one place that tells the two apart.
 
-use std::fs::File;
 use std::path::Path;
 
+use daq::layout::TestRun;
+use daq::recording::read::Window;
+use daq::recording::scan::Stop;
 use daq::series::Series;
-use polars::prelude::*;
 
+use crate::table::{Table, TextOptions, split_header};
 use crate::{ExportError, Result};
 
-/// The kinds of input file, by extension.
-fn kind(path: &Path) -> Option<&'static str> {
-    match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
-        Some("mcap") => Some("mcap"),
-        Some("csv") => Some("csv"),
-        Some("parquet" | "pq") => Some("parquet"),
-        _ => None,
-    }
+/// A recording or a table.
+#[derive(Debug)]
+pub enum Input {
+    /// An MCAP recording.
+    Recording(Box<daq::Recording>),
+    /// A CSV or Parquet table.
+    Table(Box<Table>),
 }
 
-/// Read a whole table (CSV or Parquet).
-pub fn read_frame(path: &Path) -> Result<DataFrame> {
-    let polars = |source: PolarsError| ExportError::PolarsRead { path: path.to_path_buf(), source };
-    match kind(path) {
-        // Types from the whole file: a column whose first rows happen to be integers
-        // ("0") must not be read as i64 and then fail on "0.5".
-        Some("csv") => CsvReadOptions::default()
-            .with_has_header(true)
-            .with_infer_schema_length(None)
-            .try_into_reader_with_file_path(Some(path.to_path_buf()))
-            .map_err(polars)?
-            .finish()
-            .map_err(polars),
-        Some("parquet") => {
-            let f = File::open(path).map_err(|source| ExportError::Io {
-                path: path.to_path_buf(),
-                action: "cannot open",
-                source,
-            })?;
-            ParquetReader::new(f).finish().map_err(polars)
+/// Signals as read, with where the source's readable part ended early.
+#[derive(Debug, Clone)]
+pub struct Read {
+    /// One per name asked for.
+    pub series: Vec<Series>,
+    /// For a damaged or truncated recording: where its readable part ends.
+    pub stopped: Option<Stop>,
+    /// The source's whole time span, s since its start (for messages about a window).
+    pub span_s: (f64, f64),
+}
+
+impl Input {
+    /// Open `path` by its extension: `.mcap`, `.csv`, `.parquet`/`.pq`.
+    pub fn open(path: &Path) -> Result<Input> {
+        match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+            Some("mcap") => Ok(Input::Recording(Box::new(daq::Recording::open(path)?))),
+            Some("csv" | "parquet" | "pq") => {
+                let t = Table::read(path, &TextOptions::default())?;
+                if !t.headers.iter().any(|h| h == "time_s") {
+                    return Err(ExportError::Selection(format!(
+                        "{}: no `time_s` column (seconds); it has: {}",
+                        path.display(),
+                        t.headers.join(", ")
+                    )));
+                }
+                Ok(Input::Table(Box::new(t)))
+            }
+            _ => Err(ExportError::Selection(format!(
+                "{}: not a recording or a table; give an .mcap recording or a .csv or .parquet table",
+                path.display()
+            ))),
         }
-        _ => Err(ExportError::Selection(format!(
-            "{}: not a table; give a .csv or .parquet file (or an .mcap recording)",
-            path.display()
-        ))),
+    }
+
+    /// The test-run metadata (a table carries none).
+    pub fn test_run(&self) -> Option<&TestRun> {
+        match self {
+            Input::Recording(r) => Some(r.test_run()),
+            Input::Table(_) => None,
+        }
+    }
+
+    /// The recording, if the input is one.
+    pub fn recording(&self) -> Option<&daq::Recording> {
+        match self {
+            Input::Recording(r) => Some(r),
+            Input::Table(_) => None,
+        }
+    }
+
+    /// Names a user may give for the signals, for messages.
+    pub fn signal_names(&self) -> Vec<String> {
+        match self {
+            Input::Recording(r) => r.signal_names(),
+            Input::Table(t) => t.headers.iter().filter(|h| h.as_str() != "time_s").cloned().collect(),
+        }
+    }
+
+    /// The signals `names`, in one pass, within `window`. For a recording a name is
+    /// `signal`, `Message.signal` or `bus/Message.signal`; for a table it is the column
+    /// header with or without its ` [unit]`. A multiplexed signal's absent samples are
+    /// left out of a recording's series, but a table's empty cells are kept as NaN:
+    /// they are gaps, and the analysis says so.
+    pub fn read(&self, names: &[&str], window: &Window) -> Result<Read> {
+        match self {
+            Input::Recording(r) => {
+                let s = r.read_signals(names, window)?;
+                let span = r.time_range().map_or((0.0, 0.0), |(a, b)| (0.0, (b - a) as f64 / 1e9));
+                Ok(Read { series: s.series, stopped: s.stopped, span_s: span })
+            }
+            Input::Table(t) => {
+                let time = t.numbers(t.find("time_s")?)?;
+                let keep: Vec<usize> = (0..time.len())
+                    .filter(|&k| {
+                        window.start_s.is_none_or(|a| time[k] >= a) && window.end_s.is_none_or(|b| time[k] <= b)
+                    })
+                    .collect();
+                let mut series = Vec::new();
+                for name in names {
+                    let i = t.find(name).map_err(|_| {
+                        ExportError::Selection(format!(
+                            "{}: no column `{name}`; it has: {}",
+                            t.path.display(),
+                            self.signal_names().join(", ")
+                        ))
+                    })?;
+                    let values = t.numbers(i)?;
+                    let (n, unit) = split_header(&t.headers[i]);
+                    series.push(Series {
+                        name: n.to_string(),
+                        unit: unit.to_string(),
+                        start_ns: 0,
+                        time_s: keep.iter().map(|&k| time[k]).collect(),
+                        values: keep.iter().map(|&k| values[k]).collect(),
+                    });
+                }
+                let span = (time.first().copied().unwrap_or(0.0), time.last().copied().unwrap_or(0.0));
+                Ok(Read { series, stopped: None, span_s: span })
+            }
+        }
     }
 }
 
-/// Split `name [unit]` into its parts.
-fn split_header(h: &str) -> (&str, &str) {
-    match h.trim_end().strip_suffix(']').and_then(|s| s.rsplit_once(" [")) {
-        Some((n, u)) => (n, u),
-        None => (h, ""),
+/// The test-run metadata of `path`: a recording's (read from its index), or `None`
+/// for a table, which carries none (and is not read for it).
+pub fn test_run(path: &Path) -> Result<Option<TestRun>> {
+    match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        Some("mcap") => Ok(Some(daq::Recording::open(path)?.test_run().clone())),
+        _ => Ok(None),
     }
 }
 
-/// A column as `f64`s, nulls as NaN (so gaps are seen, never silently dropped).
-fn column_f64(df: &DataFrame, header: &str, path: &Path) -> Result<Vec<f64>> {
-    let polars = |source: PolarsError| ExportError::PolarsRead { path: path.to_path_buf(), source };
-    let c = df.column(header).map_err(polars)?.cast(&DataType::Float64).map_err(polars)?;
-    Ok(c.f64().map_err(polars)?.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
-}
-
-/// A column of an already read table as `f64`s (nulls as NaN).
-pub fn read_series_from_frame(df: &DataFrame, header: &str) -> Result<Vec<f64>> {
-    column_f64(df, header, Path::new("table"))
-}
-
-/// The names of a table's signal columns (everything but `time_s`), with units.
-pub fn table_signals(path: &Path) -> Result<Vec<String>> {
-    let df = read_frame(path)?;
-    Ok(df.get_column_names().iter().map(|c| c.to_string()).filter(|c| c != "time_s").collect())
-}
-
-/// One signal by name. For MCAP the name is `signal`, `Message.signal` or
-/// `bus/Message.signal`; for tables it is the column header with or without its
-/// ` [unit]`. Rows whose value is null or NaN are dropped from MCAP (a multiplexed
-/// signal's absent rows) but kept as NaN from tables, where they are gaps.
+/// One signal of `path`, whole (see [`Input::read`]).
 pub fn read_series(path: &Path, name: &str) -> Result<Series> {
-    if kind(path) == Some("mcap") {
-        return Ok(daq::series::read_signal(path, name)?);
-    }
-    let df = read_frame(path)?;
-    let headers: Vec<String> = df.get_column_names().iter().map(|c| c.to_string()).collect();
-    if !headers.iter().any(|h| h == "time_s") {
-        return Err(ExportError::Selection(format!(
-            "{}: no `time_s` column (seconds); it has: {}",
-            path.display(),
-            headers.join(", ")
-        )));
-    }
-    let hit = headers.iter().find(|h| h.as_str() == name || split_header(h).0 == name).ok_or_else(|| {
-        ExportError::Selection(format!(
-            "{}: no column `{name}`; it has: {}",
-            path.display(),
-            headers.iter().filter(|h| h.as_str() != "time_s").cloned().collect::<Vec<_>>().join(", ")
-        ))
-    })?;
-    let (n, unit) = split_header(hit);
-    Ok(Series {
-        name: n.to_string(),
-        unit: unit.to_string(),
-        start_ns: 0,
-        time_s: column_f64(&df, "time_s", path)?,
-        values: column_f64(&df, hit, path)?,
-    })
-}
-
-/// Names a user may give for the signals of `path`, for error messages and `--list`.
-pub fn signal_names(path: &Path) -> Result<Vec<String>> {
-    if kind(path) == Some("mcap") {
-        let (tables, _) = daq::series::read_tables(path)?;
-        return Ok(tables
-            .iter()
-            .flat_map(|t| t.signals.iter().map(move |s| format!("{}/{}.{s}", t.bus, t.message)))
-            .collect());
-    }
-    table_signals(path)
+    let mut r = Input::open(path)?.read(&[name], &Window::default())?;
+    Ok(r.series.remove(0))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use polars::prelude::*;
+    use std::fs::File;
 
     #[test]
     fn reads_csv_and_parquet_columns_with_units() {
@@ -148,6 +169,9 @@ mod tests {
             assert_eq!(p.values, vec![4.0, 5.0, 6.0]);
             let e = read_series(path, "pressure").unwrap_err().to_string();
             assert!(e.contains("no column `pressure`") && e.contains("load [N]"), "{e}");
+            let w = Window { start_s: Some(0.4), end_s: None };
+            let r = Input::open(path).unwrap().read(&["load", "plain"], &w).unwrap();
+            assert_eq!((r.series[1].values.clone(), r.span_s), (vec![5.0, 6.0], (0.0, 1.0)));
         }
         // Integers in the first rows, a fraction far below: still one f64 column.
         let mixed = dir.path().join("mixed.csv");
@@ -158,6 +182,7 @@ mod tests {
         std::fs::write(&mixed, text).unwrap();
         assert_eq!(read_series(&mixed, "v").unwrap().values[4001], 4001.5);
         std::fs::write(dir.path().join("x.txt"), "a").unwrap();
-        assert!(read_series(&dir.path().join("x.txt"), "a").unwrap_err().to_string().contains("not a table"));
+        let e = read_series(&dir.path().join("x.txt"), "a").unwrap_err().to_string();
+        assert!(e.contains("not a recording or a table"), "{e}");
     }
 }

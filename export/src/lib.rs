@@ -1,40 +1,81 @@
-//! Bellows export: the decoded channels of a recording as tables, through polars.
+//! Bellows tables, in and out: the only crate that depends on polars (kept apart so
+//! that polars, by far the slowest dependency to build, is in nobody else's build).
+//!
+//! - [`table`]: the one reader of tables (CSV and other text through the `csv` crate,
+//!   Parquet through polars);
+//! - [`input`]: the input of every analysis, a recording or a table;
+//! - this module: `bellows export`, the decoded channels of a recording as tables.
 //!
 //! One table per decoded message: a `time_s` column (seconds since the recording's
 //! start) and one column per signal, named `signal [unit]`. A multiplexed signal that a
 //! frame did not carry is null (an empty CSV cell), never 0. The absolute start goes
 //! into `recording.json` beside the tables and, for Parquet, into each file's key-value
-//! metadata (`bellows.start_ns`, `bellows.source`). This is the only crate that
-//! depends on polars.
+//! metadata (`bellows.start_ns`, `bellows.source`).
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
 pub mod input;
+pub mod table;
 
-use daq::series::{Table, read_tables};
+use daq::series::Table;
 use polars::prelude::*;
 
 /// Export errors: what, and which file.
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
+    /// Reading the recording failed.
     #[error(transparent)]
     Read(#[from] daq::DaqError),
+    /// A file could not be read or written.
     #[error("{path}: {action}: {source}")]
-    Io { path: PathBuf, action: &'static str, source: std::io::Error },
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What was tried.
+        action: &'static str,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// polars could not write a table.
     #[error("{path}: cannot write the table: {source}")]
-    Polars { path: PathBuf, source: PolarsError },
+    Polars {
+        /// The table.
+        path: PathBuf,
+        /// polars' error.
+        source: PolarsError,
+    },
+    /// polars could not read a table.
     #[error("{path}: cannot read the table: {source}")]
-    PolarsRead { path: PathBuf, source: PolarsError },
+    PolarsRead {
+        /// The table.
+        path: PathBuf,
+        /// polars' error.
+        source: PolarsError,
+    },
+    /// A text table is malformed (the message names the line and column).
+    #[error("{path}: {message}")]
+    Table {
+        /// The table.
+        path: PathBuf,
+        /// What is wrong and where.
+        message: String,
+    },
+    /// A signal, message or window that the input does not have.
     #[error("{0}")]
     Selection(String),
 }
 
+/// A result with an [`ExportError`].
 pub type Result<T, E = ExportError> = std::result::Result<T, E>;
 
+/// Table formats of `bellows export`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Format {
+    /// Comma-separated text with a header line.
     Csv,
+    /// Apache Parquet, with the recording's start in the key-value metadata.
     Parquet,
 }
 
@@ -54,6 +95,7 @@ pub struct Selection {
     pub signals: Vec<String>,
     /// Time window in seconds since the recording's start.
     pub start_s: Option<f64>,
+    /// Up to this time, s since the start.
     pub end_s: Option<f64>,
     /// Rebuild `time_s` from each message's sample counter at this nominal rate.
     pub counter_rate_hz: Option<f64>,
@@ -65,9 +107,17 @@ impl Selection {
     }
 }
 
-/// Whether `want` (name, Message.signal or bus/Message.signal) names `signal` of `t`.
+/// Whether `want` names `signal` of `t` (the grammar of [`daq::recording::read::SignalRef`]).
 fn is_named(want: &str, t: &Table, signal: &str) -> bool {
-    want == signal || want == format!("{}.{signal}", t.message) || want == format!("{}/{}.{signal}", t.bus, t.message)
+    let r = daq::recording::read::SignalRef {
+        channel: 0,
+        field: 0,
+        bus: t.bus.clone(),
+        message: t.message.clone(),
+        signal: signal.to_string(),
+        unit: String::new(),
+    };
+    r.is_named(want)
 }
 
 /// A decoded message as a DataFrame: `time_s` then `signal [unit]` columns.
@@ -92,37 +142,58 @@ pub fn to_dataframe(t: &Table, start_ns: u64, sel: &Selection) -> Result<DataFra
 
 /// One message of a recording as a DataFrame (`Message` or `bus/Message`).
 pub fn dataframe(path: &Path, message: &str) -> Result<DataFrame> {
-    let (tables, start) = read_tables(path)?;
+    let rec = daq::Recording::open(path)?;
+    let (tables, _) = rec.read_tables(&|bus, m| m == message || format!("{bus}/{m}") == message)?;
+    let start = rec.start_ns();
     let t = tables.iter().find(|t| t.message == message || format!("{}/{}", t.bus, t.message) == message).ok_or_else(
         || {
             ExportError::Selection(format!(
                 "{}: no decoded message `{message}`; it has: {}",
                 path.display(),
-                names(&tables)
+                messages(&rec)
             ))
         },
     )?;
     to_dataframe(t, start, &Selection::default())
 }
 
-fn names(tables: &[Table]) -> String {
-    tables.iter().map(|t| format!("{}/{}", t.bus, t.message)).collect::<Vec<_>>().join(", ")
+/// The decoded messages of a recording, `bus/Message`, sorted.
+fn messages(rec: &daq::Recording) -> String {
+    let mut names: Vec<String> = rec
+        .channels()
+        .filter_map(|c| match &c.layout {
+            Some(daq::layout::Topic::Signals { bus, message }) => Some(format!("{bus}/{message}")),
+            _ => None,
+        })
+        .collect();
+    names.sort();
+    names.dedup();
+    names.join(", ")
 }
 
 /// What `bellows export` wrote.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct ExportReport {
+    /// The recording.
     pub source: PathBuf,
+    /// Its start (`time_s = 0`), ns since the epoch.
     pub start_ns: u64,
+    /// One per table written.
     pub tables: Vec<TableReport>,
 }
 
+/// One table written.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct TableReport {
+    /// The file.
     pub file: PathBuf,
+    /// The bus.
     pub bus: String,
+    /// The DBC message.
     pub message: String,
+    /// Rows written.
     pub rows: usize,
+    /// Column headers.
     pub columns: Vec<String>,
 }
 
@@ -134,8 +205,11 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
     {
         return Err(ExportError::Selection(format!("--start {s} is after --end {e}")));
     }
-    let (tables, start_ns) = read_tables(input)?;
-    if tables.is_empty() {
+    let rec = daq::Recording::open(input)?;
+    let start_ns = rec.start_ns();
+    // Names are checked against the index first, so a typo costs no read.
+    let known = rec.signal_refs();
+    if known.is_empty() {
         return Err(ExportError::Selection(format!(
             "{}: no decoded channels to export; decode it first with `bellows decode {} --dbc X.dbc -o OUT.mcap`",
             input.display(),
@@ -143,19 +217,31 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
         )));
     }
     // Every name asked for must match: a typo would otherwise quietly drop a column.
-    let unmatched: Vec<&String> = sel
-        .signals
-        .iter()
-        .filter(|want| !tables.iter().any(|t| t.signals.iter().any(|s| is_named(want, t, s))))
-        .collect();
+    let unmatched: Vec<&String> = sel.signals.iter().filter(|want| !known.iter().any(|r| r.is_named(want))).collect();
     if !unmatched.is_empty() {
-        let all = daq::series::qualified_names(&tables);
+        let all = rec.signal_names();
         return Err(ExportError::Selection(format!(
             "{}: no signal {}; it has: {}",
             input.display(),
             unmatched.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", "),
             all.join(", ")
         )));
+    }
+    // Only the messages that hold a chosen signal are read.
+    let wanted_messages: Vec<(String, String)> = known
+        .iter()
+        .filter(|r| sel.signals.is_empty() || sel.signals.iter().any(|w| r.is_named(w)))
+        .map(|r| (r.bus.clone(), r.message.clone()))
+        .collect();
+    let (tables, stopped) = rec.read_tables(&|bus, m| wanted_messages.iter().any(|(b, mm)| b == bus && mm == m))?;
+    if let Some(st) = &stopped {
+        tracing::warn!(
+            "{}: readable up to byte {} ({}); the tables hold what came before; `bellows recover {} OUT.mcap` rebuilds the rest",
+            input.display(),
+            st.offset,
+            st.reason,
+            input.display()
+        );
     }
     let chosen: Vec<&Table> = tables.iter().filter(|t| t.signals.iter().any(|s| sel.wants(t, s))).collect();
     std::fs::create_dir_all(dir).map_err(|source| ExportError::Io {
@@ -166,7 +252,7 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
     let mut report = ExportReport { source: input.to_path_buf(), start_ns, tables: Vec::new() };
     for t in chosen {
         // Two buses may carry messages of the same name.
-        let clash = tables.iter().filter(|o| o.message == t.message).count() > 1;
+        let clash = known.iter().any(|o| o.message == t.message && o.bus != t.bus);
         let stem = if clash { format!("{}_{}", t.bus, t.message) } else { t.message.clone() };
         let path = dir.join(format!("{stem}.{}", format.ext()));
         // Messages without a counter keep their receive times under --counter-rate-hz.

@@ -24,6 +24,6 @@ impl daq::source::Output for Sink {
         self.frames += 1;
     }
     fn lost_upstream(&mut self, _bus: BusId, _count: u64) {}
-    fn event(&mut self, _kind: &str, _bus: Option<BusId>, _text: &str, _count: u64) {}
+    fn event(&mut self, _kind: daq::layout::EventKind, _bus: Option<BusId>, _text: &str, _count: u64) {}
     fn flush(&mut self) {}
 }

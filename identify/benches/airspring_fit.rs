@@ -1,6 +1,9 @@
 //! The joint physical air-spring fit on nine tests of 100,000 points each (the
 //! identification issue's target: under one second), on data the model made with
 //! seeded noise.
+#![allow(clippy::unwrap_used)] // a benchmark: a panic is its failure, with the location
+// criterion_group! makes a public function without docs.
+#![allow(missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use identify::airspring_fit::{FitOptions, RigTest, fit_physical};

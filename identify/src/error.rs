@@ -1,26 +1,85 @@
 //! Errors of the identification numerics: what is wrong with the input and what to do.
 
+/// What the numerics refuse, and why. `what` names the computation (`aw`, `rig test
+/// load`, ...), so the message says where the bad input went.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum IdentifyError {
+    /// No samples.
     #[error("{what}: the signal is empty")]
-    Empty { what: &'static str },
+    Empty {
+        /// The computation.
+        what: &'static str,
+    },
+    /// A NaN or infinite sample.
     #[error("{what}: sample {index} is {value} (NaN or infinite); remove or fill the gap first")]
-    NonFinite { what: &'static str, index: usize, value: f64 },
+    NonFinite {
+        /// The computation.
+        what: &'static str,
+        /// The first bad sample, from 0.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// A sample rate that is not a positive number, or too low for the method.
     #[error("{what}: sample rate {rate_hz} Hz is not usable ({why})")]
-    BadRate { what: &'static str, rate_hz: f64, why: &'static str },
+    BadRate {
+        /// The computation.
+        what: &'static str,
+        /// The rate given.
+        rate_hz: f64,
+        /// Why it is not usable.
+        why: &'static str,
+    },
+    /// A record shorter than the method needs.
     #[error(
         "{what}: {samples} samples at {rate_hz:.3} Hz is {seconds:.3} s, shorter than the {needed_s:.3} s it needs \
          (use a longer record, or ask for less: a coarser resolution or fewer cycles)"
     )]
-    TooShort { what: &'static str, samples: usize, rate_hz: f64, seconds: f64, needed_s: f64 },
+    TooShort {
+        /// The computation.
+        what: &'static str,
+        /// Samples given.
+        samples: usize,
+        /// Their rate, Hz.
+        rate_hz: f64,
+        /// Their length, s.
+        seconds: f64,
+        /// The length needed, s.
+        needed_s: f64,
+    },
+    /// A parameter out of its range.
     #[error("{what}: {name} = {value} is not usable ({why})")]
-    BadParameter { what: &'static str, name: &'static str, value: f64, why: &'static str },
+    BadParameter {
+        /// The computation.
+        what: &'static str,
+        /// The parameter.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// Why it is not usable.
+        why: &'static str,
+    },
+    /// Two signals that must pair sample for sample do not.
     #[error("{what}: the two signals differ in length ({left} and {right} samples); resample them onto one time base")]
-    LengthMismatch { what: &'static str, left: usize, right: usize },
+    LengthMismatch {
+        /// The computation.
+        what: &'static str,
+        /// Samples of the first.
+        left: usize,
+        /// Samples of the second.
+        right: usize,
+    },
+    /// The method found nothing (no decay, no convergence, no peak).
     #[error("{what}: {why}")]
-    NotFound { what: &'static str, why: String },
+    NotFound {
+        /// The computation.
+        what: &'static str,
+        /// What was missing and what to do.
+        why: String,
+    },
 }
 
+/// A result with an [`IdentifyError`].
 pub type Result<T, E = IdentifyError> = std::result::Result<T, E>;
 
 /// Reject empty input and NaN or infinite samples, naming the first bad one.
@@ -34,6 +93,7 @@ pub(crate) fn check_finite(what: &'static str, x: &[f64]) -> Result<()> {
     }
 }
 
+/// Reject a sample rate that is not a positive number.
 pub(crate) fn check_rate(what: &'static str, rate_hz: f64) -> Result<()> {
     if rate_hz.is_finite() && rate_hz > 0.0 {
         Ok(())

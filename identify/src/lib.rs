@@ -1,9 +1,15 @@
 //! Bellows identification: air-spring characteristics, natural frequency and damping,
 //! ISO 2631-1 weighted vibration, spectra.
 //!
-//! Pure numerics on slices and sample rates: no I/O, no CAN, no MCAP. So far it holds
-//! the frequency weightings ([`weighting`]) and the ISO 2631-1 ride values
-//! ([`comfort`]); the rest of the identification issue is still to come.
+//! Pure numerics on slices and sample rates: no I/O, no CAN, no MCAP, and no
+//! dependency on another Bellows crate (the tidy test checks it).
+//!
+//! - [`model`]: the seed papers' physical models (air spring, quarter car, tandem,
+//!   half vehicle, roads, ride motion), the source of truth for the simulator and fits;
+//! - [`weighting`], [`comfort`]: ISO 2631-1 weightings and ride values;
+//! - [`spectral`]: Welch spectra, FRFs, peaks; [`natfreq`]: natural frequency and damping;
+//! - [`airspring_fit`]: branches, polynomials, the joint physical fit, load tables,
+//!   dynamic stiffness.
 
 pub mod airspring_fit;
 pub mod comfort;
@@ -14,29 +20,3 @@ pub mod spectral;
 pub mod weighting;
 
 pub use error::{IdentifyError, Result};
-
-/// Test data shared by the unit tests.
-#[cfg(test)]
-pub(crate) mod testdata {
-    /// Table 1 of Cai & Gu (height m, loads in kg at 0.3/0.5/0.8 MPa), read from the
-    /// copy in datasets/tables so the numbers are typed once.
-    pub fn table_one() -> Vec<(f64, [f64; 3])> {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../datasets/tables/cai_gu_table1_load_capacity.csv");
-        let text = std::fs::read_to_string(path).expect("datasets/tables is in the repository");
-        let mut rows: Vec<(f64, [f64; 3])> = Vec::new();
-        for line in text.lines().skip(1) {
-            let c: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
-            let (h, p, kg) = (c[0] / 1e3, c[1], c[2]);
-            let k = [0.3, 0.5, 0.8].iter().position(|&x| x == p).unwrap();
-            match rows.iter_mut().find(|r| r.0 == h) {
-                Some(r) => r.1[k] = kg,
-                None => {
-                    let mut l = [0.0; 3];
-                    l[k] = kg;
-                    rows.push((h, l));
-                }
-            }
-        }
-        rows
-    }
-}

@@ -4,7 +4,7 @@
 //!   phase), find the decay after the largest excursion, period between successive
 //!   peaks gives the damped frequency, the logarithmic decrement of peak-to-peak
 //!   amplitudes gives ζ, and `fn = fd / √(1 − ζ²)`.
-//! - [`spectral`]: Welch spectrum of a record (random road), interpolated peak; with
+//! - [`spectral()`]: Welch spectrum of a record (random road), interpolated peak; with
 //!   an input measured too (axle below the body), the FRF and an SDOF fit of its
 //!   transmissibility for frequency and damping, which holds when damping is large and
 //!   the peak is broad.
@@ -41,19 +41,25 @@ impl Default for DecayOptions {
 pub struct Decay {
     /// Where the decay starts and ends, s from the first sample.
     pub start_s: f64,
+    /// End of the decay, s from the first sample.
     pub end_s: f64,
     /// Times of the maxima used, s.
     pub peak_times_s: Vec<f64>,
     /// Peak-to-peak swing of each half cycle used.
     pub swings: Vec<f64>,
+    /// Mean damped frequency of the cycles used, Hz.
     pub damped_freq_hz: f64,
     /// Spread (standard deviation) of the cycle-by-cycle frequency, Hz.
     pub damped_freq_std_hz: f64,
+    /// Mean logarithmic decrement per cycle.
     pub log_decrement: f64,
+    /// ζ from the decrement.
     pub damping_ratio: f64,
     /// Undamped natural frequency fd / √(1 − ζ²).
     pub natural_freq_hz: f64,
+    /// Whole cycles used.
     pub cycles: usize,
+    /// What to be careful about.
     pub warnings: Vec<String>,
 }
 
@@ -265,23 +271,30 @@ fn refine(y: &[f64], i: usize) -> f64 {
 pub struct SpectralMode {
     /// Interpolated peak of the response PSD in the search band.
     pub peak_freq_hz: f64,
+    /// Frequency resolution, Hz.
     pub resolution_hz: f64,
+    /// Welch segments averaged.
     pub segments: usize,
     /// From the SDOF fit of the transmissibility, when the input was given.
     pub sdof: Option<SdofFit>,
+    /// What to be careful about.
     pub warnings: Vec<String>,
 }
 
 /// Base-excited SDOF `T(f) = (1 + j2ζr) / (1 − r² + j2ζr)`, r = f/fn, fitted to |H1|.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct SdofFit {
+    /// Undamped natural frequency, Hz.
     pub natural_freq_hz: f64,
+    /// Damping ratio.
     pub damping_ratio: f64,
     /// Standard errors from the fit's covariance.
     pub natural_freq_se_hz: f64,
+    /// Its standard error.
     pub damping_ratio_se: f64,
     /// R² of |T| over the fitted band.
     pub r_squared: f64,
+    /// Band fitted, Hz.
     pub band_hz: (f64, f64),
 }
 

@@ -81,10 +81,13 @@ impl Welch {
 /// A one-sided real spectrum: density in (unit)²/Hz at each frequency.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Spectrum {
+    /// Frequencies, Hz, from 0.
     pub freq_hz: Vec<f64>,
+    /// Density, (unit)²/Hz.
     pub density: Vec<f64>,
     /// Segments averaged (the estimate's variance falls as 1/segments).
     pub segments: usize,
+    /// Bin spacing, Hz.
     pub resolution_hz: f64,
 }
 
@@ -114,6 +117,7 @@ impl Spectrum {
 /// Frequency response between an input and an output, with coherence.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Frf {
+    /// Frequencies, Hz.
     pub freq_hz: Vec<f64>,
     /// H1 = Pxy / Pxx: unbiased by noise on the output.
     pub h1: Vec<Complex64>,
@@ -121,14 +125,18 @@ pub struct Frf {
     pub h2: Vec<Complex64>,
     /// γ² = |Pxy|² / (Pxx · Pyy), 0 to 1.
     pub coherence: Vec<f64>,
+    /// Segments averaged.
     pub segments: usize,
+    /// Bin spacing, Hz.
     pub resolution_hz: f64,
 }
 
 /// An interpolated spectral peak.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Peak {
+    /// Interpolated frequency, Hz.
     pub freq_hz: f64,
+    /// Interpolated density.
     pub value: f64,
     /// The bin the maximum fell in, before interpolation.
     pub bin: usize,
@@ -222,10 +230,13 @@ pub fn psd(x: &[f64], rate_hz: f64, welch: Welch) -> Result<Spectrum> {
 /// Auto- and cross-spectral densities of two signals, on the bins of [`Spectrum`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct CrossSpectra {
+    /// Input auto-spectrum.
     pub pxx: Vec<f64>,
+    /// Output auto-spectrum.
     pub pyy: Vec<f64>,
     /// `Pxy = mean(conj(X) · Y)`, scaled as the auto-spectra.
     pub pxy: Vec<Complex64>,
+    /// The segmenting used.
     pub welch: Welch,
 }
 

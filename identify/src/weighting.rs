@@ -36,16 +36,22 @@ pub enum Weighting {
 /// Corner frequencies (Hz), quality factors and gain of one weighting.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Params {
+    /// Band-limiting high-pass corner, Hz.
     pub f1: f64,
+    /// Band-limiting low-pass corner, Hz.
     pub f2: f64,
+    /// Acceleration-velocity transition zero, Hz.
     pub f3: Option<f64>,
+    /// Acceleration-velocity transition pole (f4, Q4).
     pub f4: Option<(f64, f64)>,
     /// (f5, Q5, f6, Q6)
     pub step: Option<(f64, f64, f64, f64)>,
+    /// Gain.
     pub k: f64,
 }
 
 impl Weighting {
+    /// Every weighting.
     pub const ALL: [Weighting; 7] =
         [Weighting::Wk, Weighting::Wd, Weighting::Wc, Weighting::We, Weighting::Wj, Weighting::Wf, Weighting::Wb];
 
@@ -100,7 +106,9 @@ impl Weighting {
 /// transposed direct form II.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Biquad {
+    /// Numerator b0, b1, b2.
     pub b: [f64; 3],
+    /// Denominator a1, a2 (a0 = 1).
     pub a: [f64; 2],
     z: [f64; 2],
 }
@@ -129,6 +137,7 @@ impl Biquad {
     }
 
     #[inline]
+    /// Filter one sample.
     pub fn step(&mut self, x: f64) -> f64 {
         let y = self.b[0] * x + self.z[0];
         self.z[0] = self.b[1] * x - self.a[0] * y + self.z[1];

@@ -73,8 +73,8 @@ pub struct NatfreqArgs {
     #[arg(long)]
     pub input: Option<String>,
     /// decay (time history of a free decay), spectral, or both.
-    #[arg(long, value_parser = ["decay", "spectral", "both"], default_value = "both")]
-    pub method: String,
+    #[arg(long, value_enum, default_value_t = NatfreqMethod::Both)]
+    pub method: NatfreqMethod,
     /// Low-pass before peak picking, Hz (Cai & Gu: 20).
     #[arg(long, default_value_t = 20.0)]
     pub lowpass_hz: f64,
@@ -102,8 +102,8 @@ pub struct LeqArgs {
     #[arg(long)]
     pub z: Option<String>,
     /// seated (x, y Wd with k 1.4; z Wk) or standing (all k 1).
-    #[arg(long, value_parser = ["seated", "standing"], default_value = "seated")]
-    pub posture: String,
+    #[arg(long, value_enum, default_value_t = Posture::Seated)]
+    pub posture: Posture,
     #[command(flatten)]
     pub w: WindowArgs,
 }
@@ -122,8 +122,8 @@ pub struct AirspringArgs {
     pub files: Vec<PathBuf>,
     /// physical (joint gas-law and friction fit of quasi-static tests), poly (per-test
     /// polynomials only) or dynamic (sinusoidal tests: |K*| and loss angle per test).
-    #[arg(long, value_parser = ["physical", "poly", "dynamic"], default_value = "physical")]
-    pub model: String,
+    #[arg(long, value_enum, default_value_t = SpringModel::Physical)]
+    pub model: SpringModel,
     /// The file is a load table (height, pressure, load columns), not rig tests.
     #[arg(long)]
     pub table: bool,
@@ -216,11 +216,7 @@ pub fn psd(a: PsdArgs) -> Result<ExitCode> {
 }
 
 pub fn natfreq(a: NatfreqArgs) -> Result<ExitCode> {
-    let method = match a.method.as_str() {
-        "decay" => NatfreqMethod::Decay,
-        "spectral" => NatfreqMethod::Spectral,
-        _ => NatfreqMethod::Both,
-    };
+    let method = a.method;
     let r = an::natfreq(&an::NatfreqConfig {
         file: a.file,
         signal: a.signal,
@@ -293,7 +289,7 @@ pub fn natfreq(a: NatfreqArgs) -> Result<ExitCode> {
 }
 
 pub fn leq(a: LeqArgs) -> Result<ExitCode> {
-    let posture = if a.posture == "standing" { Posture::Standing } else { Posture::Seated };
+    let posture = a.posture;
     let r = an::leq(&an::LeqConfig {
         file: a.file,
         axes: [a.x, a.y, a.z],
@@ -374,11 +370,7 @@ pub fn fit(c: FitCommand) -> Result<ExitCode> {
     };
     let r = an::airspring(&an::AirspringConfig {
         files: a.files,
-        model: match a.model.as_str() {
-            "poly" => SpringModel::Poly,
-            "dynamic" => SpringModel::Dynamic,
-            _ => SpringModel::Physical,
-        },
+        model: a.model,
         height,
         load: a.load,
         pressure: a.pressure,

@@ -28,6 +28,10 @@ pub enum Command {
     Info {
         /// The MCAP file.
         file: PathBuf,
+        /// Read every record and check every CRC (chunks, attachments, data section,
+        /// summary) instead of reading the summary alone.
+        #[arg(long)]
+        verify: bool,
         /// Machine-readable output.
         #[arg(long)]
         json: bool,
@@ -54,9 +58,9 @@ pub enum Command {
         /// Decode with this DBC too (it is attached to the file).
         #[arg(long)]
         dbc: Option<PathBuf>,
-        /// Format, when the extension does not say: log, asc, blf or csv.
-        #[arg(long)]
-        format: Option<String>,
+        /// Format, when the extension does not say.
+        #[arg(long, value_enum)]
+        format: Option<daq::import::LogFormat>,
         /// Print the import's run summary (per bus, and any error that stopped it) as JSON.
         #[arg(long)]
         json: bool,
@@ -85,8 +89,8 @@ pub enum Command {
         /// A recording with decoded /signals channels (see import and decode).
         input: PathBuf,
         /// Table format.
-        #[arg(long, value_parser = ["csv", "parquet"], default_value = "csv")]
-        format: String,
+        #[arg(long, value_enum, default_value_t = export::Format::Csv)]
+        format: export::Format,
         /// Output directory.
         #[arg(short, long)]
         output: PathBuf,
@@ -272,8 +276,8 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Record(a) => record(a),
         Command::Ctl(a) => ctl(a),
-        Command::Info { file, json } => {
-            let info = daq::inspect::info(&file)?;
+        Command::Info { file, verify, json } => {
+            let info = daq::recording::info(&file, verify)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&info)?);
             } else {
@@ -282,7 +286,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Recover { input, output, json } => {
-            let r = daq::inspect::recover(&input, &output)?;
+            let r = daq::recording::rewrite::recover(&input, &output)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&r)?);
             } else {
@@ -290,10 +294,12 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Import { file, output, dbc, format, json } => import(&file, &output, dbc, format.as_deref(), json),
+        Command::Import { file, output, dbc, format, json } => {
+            import(&daq::import::ImportConfig { log: file, output, dbc, format }, json)
+        }
         Command::Decode { input, dbc, bus, output, json } => {
             let db = std::sync::Arc::new(daq::dbc::Database::load(&dbc)?);
-            let r = daq::inspect::decode(&input, &output, daq::inspect::Decode { db, bus })?;
+            let r = daq::recording::rewrite::decode(&input, &output, daq::recording::rewrite::Decode { db, bus })?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&r)?);
             } else {
@@ -308,7 +314,6 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Export { input, format, output, signals, start, end, counter_rate_hz, json } => {
-            let format = if format == "parquet" { export::Format::Parquet } else { export::Format::Csv };
             let r = export::export(
                 &input,
                 format,
@@ -325,7 +330,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Dump { file, bus } => {
-            daq::inspect::dump_candump(&file, bus.as_deref(), &mut std::io::stdout().lock())?;
+            daq::recording::dump_candump(&file, bus.as_deref(), &mut std::io::stdout().lock())?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Demo { out, ride_seconds, seed, json } => crate::cli::demo::run(out, ride_seconds, seed, json),
@@ -479,61 +484,20 @@ fn record(a: RecordArgs) -> Result<ExitCode> {
     Ok(if summary.source_errors.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(2) })
 }
 
-fn import(
-    file: &std::path::Path,
-    output: &std::path::Path,
-    dbc: Option<PathBuf>,
-    format: Option<&str>,
-    json: bool,
-) -> Result<ExitCode> {
-    let ext = file.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    let kind = match format.map(str::to_string).or(ext).as_deref() {
-        Some("log") | Some("candump") => "candump",
-        Some("asc") => "asc",
-        Some("csv") => "csv",
-        Some("blf") => "blf",
-        other => bail!(
-            "{}: cannot tell the log format from {:?}; pass --format log|asc|blf|csv",
-            file.display(),
-            other.unwrap_or("no extension")
-        ),
-    };
-    if output.exists() {
-        bail!("{} already exists; importing never overwrites", output.display());
-    }
-    let mut bus = parse_source_spec(&format!("{kind}:{}", file.display()), false)?;
-    *bus.dbc_mut() = dbc;
-    let staging = output
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(std::path::Path::new("."))
-        .join(format!(".bellows-import-{}", std::process::id()));
-    let mut config = RecorderConfig::default();
-    config.output.dir = staging.clone();
-    config.output.prefix = "import".into();
-    config.control.disabled = true;
-    config.metadata.extra.insert("imported_from".into(), daq::config::meta_value(&file.display().to_string()));
-    config.buses.push(bus);
-    let summary = daq::run(config, daq::Shutdown::new());
-    let moved = summary.as_ref().ok().and_then(|s| s.files.first()).map(|f| std::fs::rename(f, output));
-    let _ = std::fs::remove_dir_all(&staging);
-    let summary = summary?;
-    moved
-        .context("the import wrote no file")?
-        .with_context(|| format!("cannot move the import to {}", output.display()))?;
+fn import(config: &daq::import::ImportConfig, json: bool) -> Result<ExitCode> {
+    let r = daq::import::run(config, daq::Shutdown::new())?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
+        println!("{}", serde_json::to_string_pretty(&r.summary)?);
     } else {
-        let frames: u64 = summary.buses.iter().map(|b| b.written).sum();
-        eprintln!("imported {frames} frames from {} into {}", file.display(), output.display());
-        for e in &summary.source_errors {
+        eprintln!("imported {} frames from {} into {}", r.frames, config.log.display(), r.output.display());
+        for e in &r.summary.source_errors {
             eprintln!("stopped early: {e}");
         }
     }
-    if let Some(e) = &summary.writer_error {
+    if let Some(e) = &r.summary.writer_error {
         bail!("import stopped: {e}");
     }
-    Ok(if summary.source_errors.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(2) })
+    Ok(if r.summary.source_errors.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(2) })
 }
 
 fn ctl(a: CtlArgs) -> Result<ExitCode> {

@@ -2,8 +2,9 @@
 
 use std::fmt::Write;
 
-use daq::inspect::{FileInfo, RecoverReport};
 use daq::recorder::RunSummary;
+use daq::recording::FileInfo;
+use daq::recording::rewrite::RecoverReport;
 
 fn time(ns: Option<u64>) -> String {
     match ns {
@@ -30,6 +31,16 @@ pub fn info_text(i: &FileInfo) -> String {
             );
         }
     }
+    let _ = writeln!(
+        s,
+        "read from:  {} ({} chunks{})",
+        match i.index {
+            daq::recording::IndexSource::Summary => "the summary section",
+            daq::recording::IndexSource::Scan => "a walk over every record",
+        },
+        i.chunks,
+        if i.verified { "; every record read and every CRC checked" } else { "" }
+    );
     let _ = writeln!(s, "messages:   {}", i.messages);
     let _ = writeln!(s, "time:       {} .. {} ({:.3} s)", time(i.start_ns), time(i.end_ns), i.duration_s);
     if let (Some(a), Some(b)) = (i.start_ns, i.end_ns) {

@@ -11,6 +11,30 @@ use identify::model::airspring::AirSpring;
 use identify::model::road::RoadClass;
 use identify::model::vehicle::HalfCar;
 
+/// A rig test program.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ProgramKind {
+    /// Quasi-static triangle at --speed-mm-s.
+    Sweep,
+    /// Sinusoid at --freq-hz.
+    Sine,
+}
+
+/// The road of a ride test.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RoadKind {
+    /// ISO 8608 random road of --class.
+    Random,
+    /// A triangular bump of --height-mm and --length-mm.
+    Pulse,
+    /// Rolling off a block of --height-mm: a free decay.
+    Drop,
+}
+
+fn road_class(s: &str) -> Result<RoadClass, String> {
+    RoadClass::parse(s).ok_or_else(|| format!("road class `{s}` is not A to H"))
+}
+
 #[derive(Subcommand, Debug)]
 pub enum SimCommand {
     /// An MTS rig test of the air spring (quasi-static triangle or sinusoid), or with
@@ -57,8 +81,8 @@ pub struct RigArgs {
     #[arg(long, default_value_t = 320.0)]
     pub height_mm: f64,
     /// sweep (triangle) or sine.
-    #[arg(long, value_parser = ["sweep", "sine"], default_value = "sweep")]
-    pub program: String,
+    #[arg(long, value_enum, default_value_t = ProgramKind::Sweep)]
+    pub program: ProgramKind,
     /// Compression amplitude, mm.
     #[arg(long, default_value_t = 50.0)]
     pub amplitude_mm: f64,
@@ -73,8 +97,8 @@ pub struct RigArgs {
     pub cycles: u32,
     /// Write a campaign into --to DIR, one MCAP per test: `sweep` (the nine quasi-static
     /// tests) or `sine` (0.5 to 10 Hz at 5 and 10 mm).
-    #[arg(long, value_parser = ["sweep", "sine"], num_args = 0..=1, default_missing_value = "sweep")]
-    pub campaign: Option<String>,
+    #[arg(long, value_enum, num_args = 0..=1, default_missing_value = "sweep")]
+    pub campaign: Option<ProgramKind>,
     #[command(flatten)]
     pub t: TargetArgs,
 }
@@ -85,11 +109,11 @@ pub struct RideArgs {
     #[arg(long, default_value_t = 50.0)]
     pub speed_kmh: f64,
     /// random, pulse or drop.
-    #[arg(long, value_parser = ["random", "pulse", "drop"], default_value = "random")]
-    pub road: String,
+    #[arg(long, value_enum, default_value_t = RoadKind::Random)]
+    pub road: RoadKind,
     /// ISO 8608 class for the random road, A to H (bus ride tests use B: QC/T 474).
-    #[arg(long, default_value = "B")]
-    pub class: String,
+    #[arg(long, value_parser = road_class, default_value = "B")]
+    pub class: RoadClass,
     /// Bump or block height, mm.
     #[arg(long, default_value_t = 60.0)]
     pub height_mm: f64,
@@ -156,10 +180,10 @@ pub fn run(c: SimCommand) -> Result<ExitCode> {
     let stop = shutdown()?;
     match c {
         SimCommand::Rig(a) => {
-            if let Some(kind) = &a.campaign {
+            if let Some(kind) = a.campaign {
                 let dir = PathBuf::from(&a.t.to);
                 let mut done = Vec::new();
-                let tests = if kind == "sine" {
+                let tests = if kind == ProgramKind::Sine {
                     datasets::sim::sine_campaign(AirSpring::sri1r230a())
                 } else {
                     campaign(AirSpring::sri1r230a())
@@ -173,9 +197,11 @@ pub fn run(c: SimCommand) -> Result<ExitCode> {
                 }
                 return report(a.t.json, &done);
             }
-            let program = match a.program.as_str() {
-                "sine" => RigProgram::Sine { amplitude_m: a.amplitude_mm / 1e3, freq_hz: a.freq_hz, cycles: a.cycles },
-                _ => RigProgram::Triangle {
+            let program = match a.program {
+                ProgramKind::Sine => {
+                    RigProgram::Sine { amplitude_m: a.amplitude_mm / 1e3, freq_hz: a.freq_hz, cycles: a.cycles }
+                }
+                ProgramKind::Sweep => RigProgram::Triangle {
                     amplitude_m: a.amplitude_mm / 1e3,
                     speed_m_s: a.speed_mm_s / 1e3,
                     cycles: a.cycles,
@@ -195,13 +221,10 @@ pub fn run(c: SimCommand) -> Result<ExitCode> {
             report(a.t.json, &[done])
         }
         SimCommand::Ride(a) => {
-            let road = match a.road.as_str() {
-                "pulse" => Road::Pulse { height_m: a.height_mm / 1e3, length_m: a.length_mm / 1e3 },
-                "drop" => Road::Drop { height_m: a.height_mm / 1e3 },
-                _ => Road::Random {
-                    class: RoadClass::parse(&a.class)
-                        .with_context(|| format!("road class `{}` is not A to H", a.class))?,
-                },
+            let road = match a.road {
+                RoadKind::Pulse => Road::Pulse { height_m: a.height_mm / 1e3, length_m: a.length_mm / 1e3 },
+                RoadKind::Drop => Road::Drop { height_m: a.height_mm / 1e3 },
+                RoadKind::Random => Road::Random { class: a.class },
             };
             if !(a.spring_rate_scale > 0.0 && a.spring_rate_scale.is_finite()) {
                 bail!("--spring-rate-scale must be a positive number");

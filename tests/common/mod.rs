@@ -107,7 +107,7 @@ pub fn frames_in(dir: &Path) -> Vec<(String, daq::Frame)> {
     let mut out = Vec::new();
     for f in mcap_files(dir) {
         let mut text = Vec::new();
-        daq::inspect::dump_candump(&f, None, &mut text).unwrap();
+        daq::recording::dump_candump(&f, None, &mut text).unwrap();
         for line in String::from_utf8(text).unwrap().lines() {
             let l = daq::source::candump::parse_line(line).unwrap().unwrap();
             out.push((l.interface.to_string(), l.frame));

@@ -13,14 +13,17 @@ use identify::weighting::{Filter, Weighting};
 use identify::{airspring_fit as fit, comfort};
 use serde::Serialize;
 
+use export::input::Input;
+
 use crate::plot::{self, Chart, Line, Scale};
 use crate::{Result, ValidateError};
 
 /// Which part of a signal to analyse.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct Window {
     /// Seconds since the recording's (or table's) start.
     pub start_s: Option<f64>,
+    /// To this time, s since the start.
     pub end_s: Option<f64>,
     /// Sample rate to assume instead of the one the time stamps give.
     pub rate_hz: Option<f64>,
@@ -29,31 +32,85 @@ pub struct Window {
 /// A uniformly sampled, checked signal.
 #[derive(Debug, Clone, Serialize)]
 pub struct Signal {
+    /// The file it came from.
     pub file: PathBuf,
+    /// Its name (`bus/Message.signal`, or the column).
     pub name: String,
+    /// Its unit.
     pub unit: String,
+    /// Sample rate, Hz (from the time stamps unless given).
     pub rate_hz: f64,
+    /// Time of the first sample analysed, s.
     pub start_s: f64,
+    /// Samples analysed.
     pub samples: usize,
     #[serde(skip)]
+    /// The samples.
     pub values: Vec<f64>,
+    /// About the source (a damaged recording read up to where it is readable).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }
 
 impl Signal {
+    /// Length of the analysed record, s.
     pub fn duration_s(&self) -> f64 {
         self.samples as f64 / self.rate_hz
+    }
+}
+
+impl Window {
+    fn reading(&self) -> daq::recording::read::Window {
+        daq::recording::read::Window { start_s: self.start_s, end_s: self.end_s }
     }
 }
 
 /// Read `name` from `file` and check it: times increase, the spacing is uniform
 /// within 50 % (CAN receive times jitter; a gap is more), no NaN or infinite value.
 pub fn load(file: &Path, name: &str, w: &Window) -> Result<Signal> {
-    let s = export::input::read_series(file, name).map_err(|e| ValidateError::Read(e.to_string()))?;
-    checked(file, s, w)
+    Ok(load_many(&Input::open(file)?, &[name], w)?.remove(0))
+}
+
+/// Read several signals of one input in one pass and check each as [`load`] does. A
+/// recording that is damaged or cut short is read up to where it is readable, and
+/// that is said (in the log and in the signals' warnings).
+pub fn load_many(input: &Input, names: &[&str], w: &Window) -> Result<Vec<Signal>> {
+    let file = match input {
+        Input::Recording(r) => r.path().to_path_buf(),
+        Input::Table(t) => t.path.clone(),
+    };
+    let read = input.read(names, &w.reading())?;
+    let damage = read.stopped.as_ref().map(|st| {
+        format!(
+            "{}: readable up to byte {} ({}); the analysis uses what comes before; `bellows recover {} OUT.mcap` \
+             rebuilds the rest",
+            file.display(),
+            st.offset,
+            st.reason,
+            file.display()
+        )
+    });
+    if let Some(d) = &damage {
+        tracing::warn!("{d}");
+    }
+    read.series
+        .into_iter()
+        .map(|s| {
+            let mut sig = checked_within(&file, s, w, Some(read.span_s))?;
+            sig.warnings.extend(damage.clone());
+            Ok(sig)
+        })
+        .collect()
 }
 
 /// A series read by other means (an external table), checked as [`load`] checks.
 pub fn checked(file: &Path, s: daq::series::Series, w: &Window) -> Result<Signal> {
+    checked_within(file, s, w, None)
+}
+
+/// [`checked`], where the series was read for the window already and `span_s` is the
+/// source's whole span (for the message about an empty window).
+fn checked_within(file: &Path, s: daq::series::Series, w: &Window, span_s: Option<(f64, f64)>) -> Result<Signal> {
     let data = |message: String| ValidateError::Data { path: file.to_path_buf(), signal: s.name.clone(), message };
     if let (Some(a), Some(b)) = (w.start_s, w.end_s)
         && a >= b
@@ -73,8 +130,8 @@ pub fn checked(file: &Path, s: daq::series::Series, w: &Window) -> Result<Signal
                 (None, Some(b)) => format!(" up to {b} s"),
                 (Some(a), Some(b)) => format!(" {a} to {b} s"),
             },
-            s.time_s.first().copied().unwrap_or(0.0),
-            s.time_s.last().copied().unwrap_or(0.0)
+            span_s.map_or(s.time_s.first().copied().unwrap_or(0.0), |sp| sp.0),
+            span_s.map_or(s.time_s.last().copied().unwrap_or(0.0), |sp| sp.1)
         )));
     }
     let t: Vec<f64> = keep.iter().map(|&k| s.time_s[k]).collect();
@@ -111,19 +168,17 @@ pub fn checked(file: &Path, s: daq::series::Series, w: &Window) -> Result<Signal
         start_s: t[0],
         samples: values.len(),
         values,
+        warnings: Vec::new(),
     })
 }
 
 fn identify_err(sig: &Signal, e: identify::IdentifyError) -> ValidateError {
-    ValidateError::Data { path: sig.file.clone(), signal: sig.name.clone(), message: e.to_string() }
+    ValidateError::Identify { path: sig.file.clone(), signal: sig.name.clone(), source: e }
 }
 
-fn plot_path(dir: &Path, name: &str) -> Result<PathBuf> {
-    std::fs::create_dir_all(dir).map_err(|e| ValidateError::Io {
-        path: dir.to_path_buf(),
-        action: "cannot create",
-        message: e.to_string(),
-    })?;
+/// `dir/name`, with `dir` made first.
+pub(crate) fn plot_path(dir: &Path, name: &str) -> Result<PathBuf> {
+    std::fs::create_dir_all(dir).map_err(|e| ValidateError::io(dir, "cannot create", e))?;
     Ok(dir.join(name))
 }
 
@@ -135,35 +190,51 @@ fn stem(name: &str) -> String {
 // ---------------------------------------------------------------------------- psd
 
 #[derive(Debug, Clone)]
+/// What `bellows psd` analyses.
 pub struct PsdConfig {
+    /// The recording or table.
     pub file: PathBuf,
+    /// The signal.
     pub signal: String,
+    /// Which part.
     pub window: Window,
+    /// Frequency resolution, Hz.
     pub resolution_hz: f64,
     /// Where to look for the peak.
     pub band_hz: (f64, f64),
+    /// Write plots here.
     pub plot_dir: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Serialize)]
+/// What `bellows psd` found.
 pub struct PsdReport {
+    /// The signal analysed.
     pub signal: Signal,
+    /// Frequency resolution, Hz.
     pub resolution_hz: f64,
+    /// Welch segments averaged.
     pub segments: usize,
+    /// Samples per segment.
     pub segment_len: usize,
     /// r.m.s. of the mean-removed signal from the spectrum (Parseval).
     pub rms: f64,
+    /// The peak in the band asked for.
     pub peak: Option<Peak>,
+    /// Frequencies, Hz.
     pub freq_hz: Vec<f64>,
     /// (unit)²/Hz.
     pub density: Vec<f64>,
+    /// Plots written.
     pub plots: Vec<PathBuf>,
+    /// What to be careful about.
     pub warnings: Vec<String>,
 }
 
 /// Below this many Welch segments the density is hardly averaged, and that is said.
 const FEW_SEGMENTS: usize = 4;
 
+/// Welch PSD of one signal, with its peak and r.m.s.
 pub fn psd(c: &PsdConfig) -> Result<PsdReport> {
     let sig = load(&c.file, &c.signal, &c.window)?;
     let welch = Welch::for_resolution(sig.rate_hz, c.resolution_hz).map_err(|e| identify_err(&sig, e))?;
@@ -187,7 +258,7 @@ pub fn psd(c: &PsdConfig) -> Result<PsdReport> {
         )?;
         plots.push(path);
     }
-    let mut warnings = Vec::new();
+    let mut warnings = sig.warnings.clone();
     if s.segments < FEW_SEGMENTS {
         warnings.push(format!(
             "{}: {} at {:.3} Hz resolution: each value of the density scatters by roughly ±{:.0} %; a coarser \
@@ -214,40 +285,66 @@ pub fn psd(c: &PsdConfig) -> Result<PsdReport> {
 
 // ------------------------------------------------------------------------ natfreq
 
+/// Which natural-frequency methods to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum NatfreqMethod {
+    /// The time-history method on a free decay (Cai & Gu).
     Decay,
+    /// The spectral peak, with an SDOF fit when the input is given.
     Spectral,
+    /// Both.
     Both,
 }
 
 #[derive(Debug, Clone)]
+/// What `bellows natfreq` analyses.
 pub struct NatfreqConfig {
+    /// The recording or table.
     pub file: PathBuf,
+    /// The body response.
     pub signal: String,
     /// The excitation (axle under the body) for the FRF and SDOF fit.
     pub input: Option<String>,
+    /// Which part.
     pub window: Window,
+    /// Which methods.
     pub method: NatfreqMethod,
+    /// Low-pass corner before the time-history method, Hz.
     pub lowpass_hz: f64,
+    /// Where to look for the mode, Hz.
     pub band_hz: (f64, f64),
+    /// Spectral resolution, Hz.
     pub resolution_hz: f64,
+    /// Write plots here.
     pub plot_dir: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Serialize)]
+/// What `bellows natfreq` found.
 pub struct NatfreqReport {
+    /// The response analysed.
     pub signal: Signal,
+    /// The time-history method's result.
     pub decay: Option<Decay>,
     /// Why the time-history method gave nothing, when it was asked for.
     pub decay_error: Option<String>,
+    /// The spectral method's result.
     pub spectral: Option<SpectralMode>,
+    /// Why the spectral method gave nothing, when it was asked for.
     pub spectral_error: Option<String>,
+    /// Plots written.
     pub plots: Vec<PathBuf>,
 }
 
+/// Natural frequency and damping by the methods asked for.
 pub fn natfreq(c: &NatfreqConfig) -> Result<NatfreqReport> {
-    let sig = load(&c.file, &c.signal, &c.window)?;
+    // The response and the excitation in one pass.
+    let mut names = vec![c.signal.as_str()];
+    names.extend(c.input.as_deref());
+    let mut read = load_many(&Input::open(&c.file)?, &names, &c.window)?.into_iter();
+    let sig = read.next().expect("the response");
+    let excitation = read.next();
     let mut report = NatfreqReport {
         signal: sig.clone(),
         decay: None,
@@ -274,9 +371,8 @@ pub fn natfreq(c: &NatfreqConfig) -> Result<NatfreqReport> {
         }
     }
     if c.method != NatfreqMethod::Decay {
-        let input = match &c.input {
-            Some(name) => {
-                let u = load(&c.file, name, &c.window)?;
+        let input = match excitation {
+            Some(u) => {
                 if u.samples != sig.samples {
                     return Err(ValidateError::Data {
                         path: c.file.clone(),
@@ -349,6 +445,7 @@ pub fn natfreq(c: &NatfreqConfig) -> Result<NatfreqReport> {
 /// Posture, which sets the axis weightings and multiplying factors (ISO 2631-1 7.2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Posture {
     /// x, y Wd with k = 1.4; z Wk with k = 1 (as GB/T 4970 combines them).
     Seated,
@@ -357,42 +454,65 @@ pub enum Posture {
 }
 
 #[derive(Debug, Clone)]
+/// What `bellows leq` analyses.
 pub struct LeqConfig {
+    /// The recording or table.
     pub file: PathBuf,
     /// Signals for x, y and z; any may be absent.
     pub axes: [Option<String>; 3],
+    /// Seated or standing.
     pub posture: Posture,
+    /// Which part.
     pub window: Window,
+    /// Write plots here.
     pub plot_dir: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Serialize)]
+/// The ride values of one axis.
 pub struct AxisValues {
+    /// `x`, `y` or `z`.
     pub axis: &'static str,
+    /// The signal analysed.
     pub signal: Signal,
+    /// `Wd` or `Wk`.
     pub weighting: &'static str,
+    /// Multiplying factor of the axis.
     pub k: f64,
     /// Weighted r.m.s., m/s².
     pub aw_m_s2: f64,
+    /// GB/T 4970 level, dB re 1e-6 m/s².
     pub leq_db: f64,
+    /// Vibration dose value, m/s^1.75.
     pub vdv_m_s175: f64,
+    /// Maximum transient vibration value, m/s².
     pub mtvv_m_s2: f64,
+    /// Peak over r.m.s. of the weighted signal.
     pub crest_factor: f64,
+    /// R.m.s. of the unweighted signal, m/s².
     pub unweighted_rms_m_s2: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
+/// What `bellows leq` found.
 pub struct LeqReport {
+    /// The posture used.
     pub posture: Posture,
+    /// One entry per axis given.
     pub axes: Vec<AxisValues>,
     /// √Σ (k·aw)², m/s².
     pub total_aw_m_s2: f64,
+    /// Level of the total, dB.
     pub total_leq_db: f64,
+    /// ISO 2631-1 Annex C comfort bands the total falls in.
     pub comfort: Vec<&'static str>,
+    /// What to be careful about.
     pub warnings: Vec<String>,
+    /// Plots written.
     pub plots: Vec<PathBuf>,
 }
 
+/// ISO 2631-1 ride values per axis and combined.
 pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
     if c.axes.iter().all(Option::is_none) {
         return Err(ValidateError::Usage("give at least one of --x, --y, --z".into()));
@@ -405,9 +525,14 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
     let mut axes = Vec::new();
     let mut warnings = Vec::new();
     let mut weighted_series = Vec::new();
-    for i in 0..3 {
-        let Some(name) = &c.axes[i] else { continue };
-        let sig = load(&c.file, name, &c.window)?;
+    let wanted: Vec<(usize, &str)> = c.axes.iter().enumerate().filter_map(|(i, n)| Some((i, n.as_deref()?))).collect();
+    let wanted_names: Vec<&str> = wanted.iter().map(|(_, n)| *n).collect();
+    let mut signals = load_many(&Input::open(&c.file)?, &wanted_names, &c.window)?.into_iter();
+    if let Some(w) = signals.as_slice().first().and_then(|s| s.warnings.first()) {
+        warnings.push(w.clone());
+    }
+    for (i, _) in wanted {
+        let sig = signals.next().expect("one signal per name");
         if !sig.unit.is_empty() && !matches!(sig.unit.as_str(), "m/s^2" | "m/s²" | "m/s2" | "m s-2") {
             warnings.push(format!("{} is in `{}`, not m/s²: the values assume m/s²", sig.name, sig.unit));
         }
@@ -504,7 +629,9 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
 
 // ---------------------------------------------------------------------- airspring
 
+/// Which air-spring fit to make.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum SpringModel {
     /// The joint physical fit of quasi-static tests.
     Physical,
@@ -522,71 +649,91 @@ pub enum HeightSource {
     /// An actuator displacement (compression positive, m) from an initial height; with
     /// none given, each MCAP recording's `initial_height_m` metadata (what the
     /// simulator and a configured recorder write).
-    Displacement { signal: String, initial_height_m: Option<f64> },
+    Displacement {
+        /// The displacement signal.
+        signal: String,
+        /// Height at zero displacement, m.
+        initial_height_m: Option<f64>,
+    },
 }
 
 #[derive(Debug, Clone)]
+/// What `bellows fit airspring` fits.
 pub struct AirspringConfig {
+    /// One rig test per file.
     pub files: Vec<PathBuf>,
+    /// Which fit.
     pub model: SpringModel,
+    /// Where the height comes from.
     pub height: HeightSource,
+    /// The load signal, N.
     pub load: String,
+    /// The gauge pressure signal, Pa.
     pub pressure: String,
+    /// Which part of each test.
     pub window: Window,
+    /// Degree of the per-test polynomials.
     pub degree: usize,
+    /// Write plots here.
     pub plot_dir: Option<PathBuf>,
     /// Heights and pressures of the load-capacity table.
     pub table_heights_m: Vec<f64>,
+    /// Pressures of the load-capacity table, Pa.
     pub table_pressures_pa: Vec<f64>,
 }
 
 #[derive(Debug, Clone, Serialize)]
+/// What `bellows fit airspring` found.
 pub struct AirspringReport {
+    /// The tests, by name.
     pub tests: Vec<String>,
+    /// Per-test polynomials.
     pub empirical: Vec<fit::EmpiricalFit>,
+    /// The joint physical fit (quasi-static tests).
     pub physical: Option<fit::PhysicalFit>,
+    /// Load capacity, stiffness and natural frequency from the physical fit.
     pub characteristics: Option<fit::Characteristics>,
     /// Sinusoidal tests: dynamic stiffness per test (with `SpringModel::Dynamic`).
     pub dynamic: Vec<DynamicResult>,
     /// About the campaign as a whole (the fit's own warnings are in `physical`).
     pub warnings: Vec<String>,
+    /// Plots written.
     pub plots: Vec<PathBuf>,
 }
 
 /// The `initial_height_m` a recording's test-run metadata gives.
-fn recorded_initial_height(file: &Path) -> Result<f64> {
+fn recorded_initial_height(input: &Input, file: &Path) -> Result<f64> {
+    use daq::layout::test_run::key;
+    let k = key::initial_height_m;
     let missing = |why: String| ValidateError::Data {
         path: file.to_path_buf(),
-        signal: "initial_height_m".into(),
+        signal: k.name.into(),
         message: format!("{why}; give the height at zero displacement with --initial-height-mm"),
     };
-    if file.extension().and_then(|e| e.to_str()) != Some("mcap") {
+    let Some(run) = input.test_run() else {
         return Err(missing("a table carries no test-run metadata".into()));
+    };
+    if let Some(v) = run.invalid_text(k) {
+        return Err(missing(format!("its {} `{v}` is not a number", k.name)));
     }
-    let info = daq::inspect::info(file).map_err(|e| ValidateError::Read(e.to_string()))?;
-    let v = info
-        .metadata
-        .values()
-        .find_map(|m| m.get("initial_height_m"))
-        .ok_or_else(|| missing("the recording's metadata has no initial_height_m".into()))?;
-    v.parse::<f64>().map_err(|_| missing(format!("its initial_height_m `{v}` is not a number")))
+    k.get(run).ok_or_else(|| missing(format!("the recording's metadata has no {}", k.name)))
 }
 
 /// One rig test read from a file as the config names its signals.
 fn rig_test(file: &Path, c: &AirspringConfig) -> Result<fit::RigTest> {
+    let input = Input::open(file)?;
     let (height_name, h0) = match &c.height {
         HeightSource::Height(s) => (s.as_str(), None),
         HeightSource::Displacement { signal, initial_height_m } => {
             let h0 = match initial_height_m {
                 Some(h) => *h,
-                None => recorded_initial_height(file)?,
+                None => recorded_initial_height(&input, file)?,
             };
             (signal.as_str(), Some(h0))
         }
     };
-    let h = load(file, height_name, &c.window)?;
-    let f = load(file, &c.load, &c.window)?;
-    let p = load(file, &c.pressure, &c.window)?;
+    let mut read = load_many(&input, &[height_name, &c.load, &c.pressure], &c.window)?.into_iter();
+    let (h, f, p) = (read.next().expect("three"), read.next().expect("three"), read.next().expect("three"));
     let n = h.samples.min(f.samples).min(p.samples);
     if [h.samples, f.samples, p.samples].iter().any(|&k| k > n + 2) {
         return Err(ValidateError::Data {
@@ -611,6 +758,7 @@ fn rig_test(file: &Path, c: &AirspringConfig) -> Result<fit::RigTest> {
     })
 }
 
+/// Read the rig tests and fit them.
 pub fn airspring(c: &AirspringConfig) -> Result<AirspringReport> {
     if c.files.is_empty() {
         return Err(ValidateError::Usage("give at least one rig test file".into()));
@@ -628,22 +776,18 @@ fn airspring_tests(
     table_heights_m: &[f64],
     table_pressures_pa: &[f64],
 ) -> Result<AirspringReport> {
-    let by_test = |t: &fit::RigTest, e: identify::IdentifyError| ValidateError::Data {
+    let by_test = |t: &fit::RigTest, e: identify::IdentifyError| ValidateError::Identify {
         path: PathBuf::from(&t.name),
         signal: "load".into(),
-        message: e.to_string(),
+        source: e,
     };
     let empirical =
         tests.iter().map(|t| fit::empirical_fit(t, degree).map_err(|e| by_test(t, e))).collect::<Result<Vec<_>>>()?;
     let physical = match model {
         SpringModel::Poly | SpringModel::Dynamic => None,
-        SpringModel::Physical => {
-            Some(fit::fit_physical(&tests, fit::FitOptions::default()).map_err(|e| ValidateError::Data {
-                path: PathBuf::from(&tests[0].name),
-                signal: "campaign".into(),
-                message: e.to_string(),
-            })?)
-        }
+        SpringModel::Physical => Some(fit::fit_physical(&tests, fit::FitOptions::default()).map_err(|e| {
+            ValidateError::Identify { path: PathBuf::from(&tests[0].name), signal: "campaign".into(), source: e }
+        })?),
     };
     let characteristics =
         physical.as_ref().map(|p| fit::characteristics(&p.spring, table_heights_m, table_pressures_pa));
@@ -764,13 +908,19 @@ fn airspring_tests(
 /// Dynamic stiffness of one sinusoidal rig test.
 #[derive(Debug, Clone, Serialize)]
 pub struct DynamicResult {
+    /// The test.
     pub test: String,
     /// From the displacement's mean crossings, Hz.
     pub freq_hz: f64,
+    /// Displacement amplitude, m.
     pub amplitude_m: f64,
+    /// |K*|, N/m.
     pub magnitude_n_m: f64,
+    /// Loss angle, degrees.
     pub loss_angle_deg: f64,
+    /// tan of the loss angle.
     pub loss_factor: f64,
+    /// Whole cycles analysed.
     pub cycles: usize,
 }
 
@@ -779,10 +929,10 @@ pub struct DynamicResult {
 pub fn dynamic_stiffness(tests: &[fit::RigTest]) -> Result<Vec<DynamicResult>> {
     let mut out = Vec::new();
     for t in tests {
-        let e = |e: identify::IdentifyError| ValidateError::Data {
+        let e = |e: identify::IdentifyError| ValidateError::Identify {
             path: PathBuf::from(&t.name),
             signal: "displacement".into(),
-            message: e.to_string(),
+            source: e,
         };
         let compression: Vec<f64> = t.height_m.iter().map(|h| t.height_m[0] - h).collect();
         let f = identify::spectral::crossing_frequency(&compression, t.rate_hz).map_err(e)?.ok_or_else(|| {
@@ -811,27 +961,33 @@ pub fn dynamic_stiffness(tests: &[fit::RigTest]) -> Result<Vec<DynamicResult>> {
 /// bar, kN, kg are converted).
 #[derive(Debug, Clone, Serialize)]
 pub struct TableReport {
+    /// The table.
     pub file: PathBuf,
+    /// Its rows, in SI.
     pub rows: Vec<fit::LoadPoint>,
+    /// The area fit.
     pub fit: fit::TableFit,
+    /// Heights of the capacity table (the table's own), m.
     pub heights_m: Vec<f64>,
+    /// Pressures of the capacity table, Pa.
     pub pressures_pa: Vec<f64>,
     /// Load capacity from the fit, kg, `[height][pressure]`.
     pub capacity_kg: Vec<Vec<f64>>,
 }
 
+/// Fit the effective area to a load table and give its capacity table.
 pub fn airspring_table(file: &Path, degree: usize) -> Result<TableReport> {
-    let df = export::input::read_frame(file).map_err(|e| ValidateError::Read(e.to_string()))?;
-    let headers: Vec<String> = df.get_column_names().iter().map(|c| c.to_string()).collect();
-    let find = |want: &str| -> Result<(String, f64)> {
-        let h =
-            headers.iter().find(|h| h.to_ascii_lowercase().starts_with(want)).ok_or_else(|| ValidateError::Data {
+    let table = export::table::Table::read(file, &export::table::TextOptions::default())?;
+    let find = |want: &str| -> Result<(usize, f64)> {
+        let i = table.headers.iter().position(|h| h.to_ascii_lowercase().starts_with(want)).ok_or_else(|| {
+            ValidateError::Data {
                 path: file.to_path_buf(),
                 signal: want.into(),
-                message: format!("no `{want}` column; it has: {}", headers.join(", ")),
-            })?;
-        let unit = h.rsplit_once('[').map(|(_, u)| u.trim_end_matches(']').trim().to_string()).unwrap_or_default();
-        let scale = match (want, unit.as_str()) {
+                message: format!("no `{want}` column; it has: {}", table.headers.join(", ")),
+            }
+        })?;
+        let unit = export::table::split_header(&table.headers[i]).1;
+        let scale = match (want, unit) {
             ("height", "m" | "") | ("pressure", "Pa" | "") | ("load", "N" | "") => 1.0,
             ("height", "mm") => 1e-3,
             ("pressure", "MPa") => 1e6,
@@ -842,33 +998,31 @@ pub fn airspring_table(file: &Path, degree: usize) -> Result<TableReport> {
             _ => {
                 return Err(ValidateError::Data {
                     path: file.to_path_buf(),
-                    signal: h.clone(),
+                    signal: table.headers[i].clone(),
                     message: format!("unit `{unit}` is not one Bellows converts for {want}"),
                 });
             }
         };
-        Ok((h.clone(), scale))
+        Ok((i, scale))
     };
-    let col = |(h, scale): (String, f64)| -> Result<Vec<f64>> {
-        let s = export::input::read_series_from_frame(&df, &h).map_err(|e| ValidateError::Read(e.to_string()))?;
-        Ok(s.into_iter().map(|v| v * scale).collect())
-    };
+    let col =
+        |(i, scale): (usize, f64)| -> Result<Vec<f64>> { Ok(table.numbers(i)?.iter().map(|v| v * scale).collect()) };
     let (h, p, l) = (col(find("height")?)?, col(find("pressure")?)?, col(find("load")?)?);
     for (what, v) in [("height", &h), ("pressure", &p), ("load", &l)] {
         if let Some(i) = v.iter().position(|x| !x.is_finite()) {
             return Err(ValidateError::Data {
                 path: file.to_path_buf(),
                 signal: what.into(),
-                message: format!("row {} has no {what} value (the cell is empty or not a number)", i + 1),
+                message: format!("row {} has no {what} value (the cell is empty)", i + 1),
             });
         }
     }
     let rows: Vec<fit::LoadPoint> =
         (0..h.len()).map(|i| fit::LoadPoint { height_m: h[i], pressure_pa: p[i], load_n: l[i] }).collect();
-    let f = fit::fit_table(&rows, degree).map_err(|e| ValidateError::Data {
+    let f = fit::fit_table(&rows, degree).map_err(|e| ValidateError::Identify {
         path: file.to_path_buf(),
         signal: "table".into(),
-        message: e.to_string(),
+        source: e,
     })?;
     let mut heights: Vec<f64> = h.clone();
     heights.sort_by(|a, b| b.total_cmp(a));

@@ -26,13 +26,19 @@ pub const ISO18571_RATE_HZ: f64 = 10_000.0;
 pub const ISO18571_MAX_SAMPLES: usize = 20_000;
 
 #[derive(Debug, Clone)]
+/// What `bellows compare` compares.
 pub struct CompareConfig {
+    /// The measured recording or table (the reference).
     pub measured: PathBuf,
+    /// The simulated recording or table.
     pub simulated: PathBuf,
+    /// The signal.
     pub signal: String,
     /// The simulated signal's name, when it differs.
     pub sim_signal: Option<String>,
+    /// Which part.
     pub window: Window,
+    /// How.
     pub options: Options,
 }
 
@@ -41,6 +47,7 @@ pub struct CompareConfig {
 pub struct Options {
     /// Shift the simulation by the lag of maximum cross-correlation before comparing.
     pub align: bool,
+    /// Write plots here.
     pub plot_dir: Option<PathBuf>,
     /// Also write each plot as PNG.
     pub png: bool,
@@ -52,8 +59,11 @@ pub struct Options {
 /// Natural frequency and damping of both free decays.
 #[derive(Debug, Clone, Serialize)]
 pub struct DecayComparison {
+    /// Low-pass corner used, Hz.
     pub lowpass_hz: f64,
+    /// The measured decay.
     pub measured: Decay,
+    /// The simulated decay.
     pub simulated: Decay,
     /// simulated / measured − 1, %.
     pub natural_freq_deviation_pct: f64,
@@ -64,26 +74,38 @@ pub struct DecayComparison {
 /// One one-third-octave band of both spectra.
 #[derive(Debug, Clone, Serialize)]
 pub struct BandLevel {
+    /// Band centre, Hz.
     pub centre_hz: f64,
     /// Band power in dB re (1e-6 unit)² (for accelerations in m/s², the Leq reference).
     pub measured_db: f64,
+    /// Simulated band power, dB.
     pub simulated_db: f64,
+    /// Simulated minus measured, dB.
     pub difference_db: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
+/// What `bellows compare` found.
 pub struct CompareReport {
+    /// The measured signal.
     pub measured: Signal,
+    /// The simulated signal.
     pub simulated: Signal,
     /// The compared window, s since the measured recording's start.
     pub start_s: f64,
+    /// End of the overlap, s.
     pub end_s: f64,
+    /// Rate both were resampled to, Hz.
     pub rate_hz: f64,
+    /// Samples compared.
     pub samples: usize,
     /// Applied shift of the simulation, s (only with `align`).
     pub shift_s: Option<f64>,
+    /// The classic error measures.
     pub errors: Errors,
+    /// Largest |measured − simulated|.
     pub max_abs_difference: f64,
+    /// ISO/TS 18571 rating, when computed.
     pub iso18571: Option<Iso18571>,
     /// What was done for ISO 18571, or why it was not computed.
     pub iso18571_note: String,
@@ -94,8 +116,11 @@ pub struct CompareReport {
     pub natural_freq_hz: Option<[f64; 3]>,
     /// With `decay_lowpass_hz`: both decays (or, in `warnings`, why not).
     pub decay: Option<DecayComparison>,
+    /// One-third-octave band levels.
     pub bands: Vec<BandLevel>,
+    /// What to be careful about.
     pub warnings: Vec<String>,
+    /// Plots written.
     pub plots: Vec<PathBuf>,
 }
 
@@ -112,6 +137,7 @@ fn resample(sig: &Signal, start: f64, rate: f64, n: usize, shift: f64) -> Vec<f6
     (0..n).map(|k| value_at(sig, start + k as f64 / rate + shift)).collect()
 }
 
+/// Read both signals and compare them.
 pub fn compare(c: &CompareConfig) -> Result<CompareReport> {
     let m = load(&c.measured, &c.signal, &c.window)?;
     let s = load(&c.simulated, c.sim_signal.as_deref().unwrap_or(&c.signal), &c.window)?;
@@ -119,31 +145,14 @@ pub fn compare(c: &CompareConfig) -> Result<CompareReport> {
 }
 
 fn mkdir(dir: &Path) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| ValidateError::Io {
-        path: dir.to_path_buf(),
-        action: "cannot create",
-        message: e.to_string(),
-    })
+    std::fs::create_dir_all(dir).map_err(|e| ValidateError::io(dir, "cannot create", e))
 }
 
 /// Compare two signals already read and checked: `s` is compared with `m` over the
 /// overlap of their time ranges (s since each recording's start).
 pub fn compare_signals(m: Signal, s: Signal, c: &Options) -> Result<CompareReport> {
     let data = |message: String| ValidateError::Data { path: s.file.clone(), signal: s.name.clone(), message };
-    let (m_end, s_end) =
-        (m.start_s + (m.samples - 1) as f64 / m.rate_hz, s.start_s + (s.samples - 1) as f64 / s.rate_hz);
-    let (start, end) = (m.start_s.max(s.start_s), m_end.min(s_end));
-    if end - start < 10.0 / m.rate_hz {
-        return Err(data(format!(
-            "the signals overlap for {:.4} s only, under 10 samples (measured {:.3}-{:.3} s, simulated \
-             {:.3}-{:.3} s): both need a common time origin and a window longer than that",
-            (end - start).max(0.0),
-            m.start_s,
-            m_end,
-            s.start_s,
-            s_end
-        )));
-    }
+    let (start, end) = overlap(&m, &s).map_err(data)?;
     let mut warnings = Vec::new();
     if !m.unit.is_empty() && !s.unit.is_empty() && m.unit != s.unit {
         warnings.push(format!("units differ: measured in `{}`, simulated in `{}`", m.unit, s.unit));
@@ -151,205 +160,25 @@ pub fn compare_signals(m: Signal, s: Signal, c: &Options) -> Result<CompareRepor
     let rate = m.rate_hz;
     let n = ((end - start) * rate).floor() as usize + 1;
     let mv = resample(&m, start, rate, n, 0.0);
-    let mut shift_s = None;
-    let mut sv = resample(&s, start, rate, n, 0.0);
-    if c.align {
-        // Lag of maximum cross-correlation, up to a fifth of the window.
-        let max = n / 5;
-        let score = |lag: i64| {
-            let (a, b): (&[f64], &[f64]) = if lag >= 0 {
-                (&mv[..n - lag as usize], &sv[lag as usize..])
-            } else {
-                (&mv[(-lag) as usize..], &sv[..n - (-lag) as usize])
-            };
-            a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>() / a.len() as f64
-        };
-        let best = (-(max as i64)..=max as i64).max_by(|a, b| score(*a).total_cmp(&score(*b))).unwrap_or(0);
-        let shift = best as f64 / rate;
-        sv = resample(&s, start, rate, n, shift);
-        shift_s = Some(shift);
-    }
+    let shift_s = c.align.then(|| best_lag_s(&mv, &resample(&s, start, rate, n, 0.0), rate));
+    let sv = resample(&s, start, rate, n, shift_s.unwrap_or(0.0));
     let errors = metrics::errors(&mv, &sv, rate).ok_or_else(|| data("fewer than 2 samples in the overlap".into()))?;
     let max_abs_difference = mv.iter().zip(&sv).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
-    // ISO/TS 18571 at 10 kHz.
-    let n_iso = ((end - start) * ISO18571_RATE_HZ).floor() as usize + 1;
-    let (iso18571, iso18571_note) = if n_iso > ISO18571_MAX_SAMPLES {
-        (
-            None,
-            format!(
-                "not computed: {:.2} s is {n_iso} samples at 10 kHz, and its time warping costs about 0.2 N² \
-                 (ISO/TS 18571 is meant for transients: pick a window of at most {:.1} s around one with \
-                 --start/--end); the spectral and statistical metrics cover long records",
-                end - start,
-                ISO18571_MAX_SAMPLES as f64 / ISO18571_RATE_HZ
-            ),
-        )
-    } else {
-        let shift = shift_s.unwrap_or(0.0);
-        let mi = resample(&m, start, ISO18571_RATE_HZ, n_iso, 0.0);
-        let si = resample(&s, start, ISO18571_RATE_HZ, n_iso, shift);
-        (
-            metrics::iso18571(&mi, &si, &Iso18571Params::default()),
-            format!(
-                "both signals resampled (linear) from {rate:.0} Hz to 10 kHz over {n_iso} samples, as the standard assumes"
-            ),
-        )
-    };
-    // Weighted level (vertical Wk) for accelerations.
-    let is_acc = |u: &str| matches!(u, "m/s^2" | "m/s²" | "m/s2");
-    let leq_db = if is_acc(&m.unit) && Filter::new(Weighting::Wk, rate).is_some() && n as f64 / rate >= 1.0 {
-        let leq = |x: &[f64]| {
-            let mean = x.iter().sum::<f64>() / x.len() as f64;
-            let centred: Vec<f64> = x.iter().map(|v| v - mean).collect();
-            let w = Filter::new(Weighting::Wk, rate).expect("checked").apply(&centred);
-            identify::comfort::leq_db(identify::comfort::aw(&w).unwrap_or(0.0))
-        };
-        let (a, b) = (leq(&mv), leq(&sv));
-        Some([a, b, b - a])
-    } else {
-        None
-    };
-    // Spectra: one-third-octave band levels and the body-mode peak.
-    let secs = n as f64 / rate;
-    let resolution = if secs >= 20.0 { 0.1 } else { (4.0 / secs).max(rate / n as f64) };
-    let mut bands = Vec::new();
-    let mut natural_freq_hz = None;
+    let (iso18571, iso18571_note) = iso18571_rating(&m, &s, start, end, shift_s.unwrap_or(0.0));
+    let leq_db = weighted_levels(&m.unit, &mv, &sv, rate);
     let mut plots = Vec::new();
-    if let Ok(welch) = Welch::for_resolution(rate, resolution)
-        && let (Ok(pm), Ok(ps)) = (spectral::psd(&mv, rate, welch), spectral::psd(&sv, rate, welch))
-    {
-        for k in -3..=19 {
-            let fc = 10f64.powf(k as f64 / 10.0);
-            let (lo, hi) = (fc / 10f64.powf(0.05), fc * 10f64.powf(0.05));
-            if hi > rate / 2.0 || hi - lo < 2.0 * pm.resolution_hz {
-                continue;
-            }
-            let db = |p: f64| 10.0 * (p.max(1e-300) / 1e-12).log10();
-            let (a, b) = (db(pm.band_power(lo, hi)), db(ps.band_power(lo, hi)));
-            bands.push(BandLevel { centre_hz: fc, measured_db: a, simulated_db: b, difference_db: b - a });
-        }
-        if secs >= 10.0
-            && let (Some(a), Some(b)) = (pm.peak(0.5, 3.0), ps.peak(0.5, 3.0))
-        {
-            natural_freq_hz = Some([a.freq_hz, b.freq_hz, 100.0 * (b.freq_hz / a.freq_hz - 1.0)]);
-        }
-        if let Some(dir) = &c.plot_dir {
-            mkdir(dir)?;
-            let path = dir.join("psd_overlay.svg");
-            let y = format!("PSD [({})²/Hz]", if m.unit.is_empty() { "1" } else { &m.unit });
-            plot::draw_with_png(
-                &path,
-                &Chart {
-                    title: "PSD, measured and simulated",
-                    x_label: "frequency [Hz]",
-                    y_label: &y,
-                    lines: vec![
-                        Line { label: "measured", x: &pm.freq_hz[1..], y: &pm.density[1..] },
-                        Line { label: "simulated", x: &ps.freq_hz[1..], y: &ps.density[1..] },
-                    ],
-                    scale: Scale::LogLog,
-                    points: vec![],
-                },
-                c.png,
-            )?;
-            plots.push(path);
-        }
-    }
-    let decay = match c.decay_lowpass_hz {
-        None => None,
-        Some(lowpass_hz) => {
-            let opts = DecayOptions { lowpass_hz: lowpass_hz.min(0.45 * rate), ..DecayOptions::default() };
-            match (natfreq::free_decay(&mv, rate, opts), natfreq::free_decay(&sv, rate, opts)) {
-                (Ok(a), Ok(b)) => Some(DecayComparison {
-                    lowpass_hz: opts.lowpass_hz,
-                    natural_freq_deviation_pct: 100.0 * (b.natural_freq_hz / a.natural_freq_hz - 1.0),
-                    damping_ratio_difference: b.damping_ratio - a.damping_ratio,
-                    measured: a,
-                    simulated: b,
-                }),
-                (a, b) => {
-                    for (which, r) in [("measured", a.err()), ("simulated", b.err())] {
-                        if let Some(e) = r {
-                            warnings.push(format!("no free decay in the {which} signal: {e}"));
-                        }
-                    }
-                    None
-                }
-            }
-        }
-    };
-    if let (Some(dir), Some(d)) = (&c.plot_dir, &decay) {
-        mkdir(dir)?;
-        let t: Vec<f64> = (0..n).map(|k| start + k as f64 / rate).collect();
-        let lp = |x: &[f64]| natfreq::lowpass_zero_phase(x, rate, d.lowpass_hz).map_err(|e| data(e.to_string()));
-        let (fm, fs) = (lp(&mv)?, lp(&sv)?);
-        // The detected maxima, on the low-passed signals they were picked from.
-        let peaks = |dec: &Decay, y: &[f64]| -> (Vec<f64>, Vec<f64>) {
-            dec.peak_times_s
-                .iter()
-                .map(|&tp| {
-                    let k = ((tp * rate).round() as usize).min(n - 1);
-                    (start + tp, y[k])
-                })
-                .unzip()
-        };
-        let ((pmx, pmy), (psx, psy)) = (peaks(&d.measured, &fm), peaks(&d.simulated, &fs));
-        let title = format!(
-            "Free decay: measured fn {:.3} Hz ζ {:.3}, simulated fn {:.3} Hz ζ {:.3}",
-            d.measured.natural_freq_hz,
-            d.measured.damping_ratio,
-            d.simulated.natural_freq_hz,
-            d.simulated.damping_ratio
-        );
-        let y = format!("{} [{}], low-passed at {:.1} Hz", m.name, m.unit, d.lowpass_hz);
-        let path = dir.join("decay_overlay.svg");
-        plot::draw_with_png(
-            &path,
-            &Chart {
-                title: &title,
-                x_label: "time [s]",
-                y_label: &y,
-                lines: vec![Line { label: "measured", x: &t, y: &fm }, Line { label: "simulated", x: &t, y: &fs }],
-                scale: Scale::Linear,
-                points: vec![
-                    Line { label: "measured peaks", x: &pmx, y: &pmy },
-                    Line { label: "simulated peaks", x: &psx, y: &psy },
-                ],
-            },
-            c.png,
-        )?;
-        plots.push(path);
-    }
+    let (bands, natural_freq_hz) = spectra(&m, &mv, &sv, rate, c, &mut plots)?;
+    let decay = c.decay_lowpass_hz.and_then(|lowpass_hz| decays(&mv, &sv, rate, lowpass_hz, &mut warnings));
     if let Some(dir) = &c.plot_dir {
         mkdir(dir)?;
         let t: Vec<f64> = (0..n).map(|k| start + k as f64 / rate).collect();
-        let tmax = mv.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        let band = |f: f64| -> (Vec<f64>, Vec<f64>) {
-            (mv.iter().map(|v| v + f * tmax).collect(), mv.iter().map(|v| v - f * tmax).collect())
-        };
-        let ((i_hi, i_lo), (o_hi, o_lo)) = (band(0.05), band(0.5));
-        let path = dir.join("time_overlay.svg");
-        let y = format!("{} [{}]", m.name, m.unit);
-        plot::draw_with_png(
-            &path,
-            &Chart {
-                title: "Time history with the ISO/TS 18571 corridors (inner 5 %, outer 50 % of the peak)",
-                x_label: "time [s]",
-                y_label: &y,
-                lines: vec![
-                    Line { label: "measured", x: &t, y: &mv },
-                    Line { label: "simulated", x: &t, y: &sv },
-                    Line { label: "inner corridor", x: &t, y: &i_hi },
-                    Line { label: "", x: &t, y: &i_lo },
-                    Line { label: "outer corridor", x: &t, y: &o_hi },
-                    Line { label: "", x: &t, y: &o_lo },
-                ],
-                scale: Scale::Linear,
-                points: vec![],
-            },
-            c.png,
-        )?;
-        plots.push(path);
+        if let Some(d) = &decay {
+            plots.push(decay_plot(dir, &m, d, &t, &mv, &sv, c.png).map_err(|e| match e {
+                ValidateError::Identify { source, .. } => data(source.to_string()),
+                other => other,
+            })?);
+        }
+        plots.push(time_plot(dir, &m, &t, &mv, &sv, c.png)?);
     }
     Ok(CompareReport {
         measured: m,
@@ -370,4 +199,247 @@ pub fn compare_signals(m: Signal, s: Signal, c: &Options) -> Result<CompareRepor
         warnings,
         plots,
     })
+}
+
+/// The time span both signals cover, s; an error when it is under 10 samples.
+fn overlap(m: &Signal, s: &Signal) -> Result<(f64, f64), String> {
+    let (m_end, s_end) =
+        (m.start_s + (m.samples - 1) as f64 / m.rate_hz, s.start_s + (s.samples - 1) as f64 / s.rate_hz);
+    let (start, end) = (m.start_s.max(s.start_s), m_end.min(s_end));
+    if end - start < 10.0 / m.rate_hz {
+        return Err(format!(
+            "the signals overlap for {:.4} s only, under 10 samples (measured {:.3}-{:.3} s, simulated \
+             {:.3}-{:.3} s): both need a common time origin and a window longer than that",
+            (end - start).max(0.0),
+            m.start_s,
+            m_end,
+            s.start_s,
+            s_end
+        ));
+    }
+    Ok((start, end))
+}
+
+/// The lag (s) of maximum cross-correlation of `sv` against `mv`, up to a fifth of the
+/// window either way.
+fn best_lag_s(mv: &[f64], sv: &[f64], rate: f64) -> f64 {
+    let n = mv.len();
+    let max = n / 5;
+    let score = |lag: i64| {
+        let (a, b): (&[f64], &[f64]) = if lag >= 0 {
+            (&mv[..n - lag as usize], &sv[lag as usize..])
+        } else {
+            (&mv[(-lag) as usize..], &sv[..n - (-lag) as usize])
+        };
+        a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>() / a.len() as f64
+    };
+    let best = (-(max as i64)..=max as i64).max_by(|a, b| score(*a).total_cmp(&score(*b))).unwrap_or(0);
+    best as f64 / rate
+}
+
+/// ISO/TS 18571 at its 10 kHz, or why it was not computed.
+fn iso18571_rating(m: &Signal, s: &Signal, start: f64, end: f64, shift: f64) -> (Option<metrics::Iso18571>, String) {
+    let n_iso = ((end - start) * ISO18571_RATE_HZ).floor() as usize + 1;
+    if n_iso > ISO18571_MAX_SAMPLES {
+        return (
+            None,
+            format!(
+                "not computed: {:.2} s is {n_iso} samples at 10 kHz, and its time warping costs about 0.2 N² \
+                 (ISO/TS 18571 is meant for transients: pick a window of at most {:.1} s around one with \
+                 --start/--end); the spectral and statistical metrics cover long records",
+                end - start,
+                ISO18571_MAX_SAMPLES as f64 / ISO18571_RATE_HZ
+            ),
+        );
+    }
+    let mi = resample(m, start, ISO18571_RATE_HZ, n_iso, 0.0);
+    let si = resample(s, start, ISO18571_RATE_HZ, n_iso, shift);
+    (
+        metrics::iso18571(&mi, &si, &Iso18571Params::default()),
+        format!(
+            "both signals resampled (linear) from {:.0} Hz to 10 kHz over {n_iso} samples, as the standard assumes",
+            m.rate_hz
+        ),
+    )
+}
+
+/// Wk-weighted levels (measured, simulated, difference; dB) of accelerations.
+fn weighted_levels(unit: &str, mv: &[f64], sv: &[f64], rate: f64) -> Option<[f64; 3]> {
+    let is_acc = matches!(unit, "m/s^2" | "m/s²" | "m/s2");
+    if !(is_acc && Filter::new(Weighting::Wk, rate).is_some() && mv.len() as f64 / rate >= 1.0) {
+        return None;
+    }
+    let leq = |x: &[f64]| {
+        let mean = x.iter().sum::<f64>() / x.len() as f64;
+        let centred: Vec<f64> = x.iter().map(|v| v - mean).collect();
+        let w = Filter::new(Weighting::Wk, rate).expect("checked").apply(&centred);
+        identify::comfort::leq_db(identify::comfort::aw(&w).unwrap_or(0.0))
+    };
+    let (a, b) = (leq(mv), leq(sv));
+    Some([a, b, b - a])
+}
+
+/// One-third-octave band levels and the body-mode peaks from Welch spectra, with the
+/// PSD overlay plot when plots are asked for.
+fn spectra(
+    m: &Signal,
+    mv: &[f64],
+    sv: &[f64],
+    rate: f64,
+    c: &Options,
+    plots: &mut Vec<PathBuf>,
+) -> Result<(Vec<BandLevel>, Option<[f64; 3]>)> {
+    let n = mv.len();
+    let secs = n as f64 / rate;
+    let resolution = if secs >= 20.0 { 0.1 } else { (4.0 / secs).max(rate / n as f64) };
+    let mut bands = Vec::new();
+    let mut natural_freq_hz = None;
+    let Ok(welch) = Welch::for_resolution(rate, resolution) else { return Ok((bands, None)) };
+    let (Ok(pm), Ok(ps)) = (spectral::psd(mv, rate, welch), spectral::psd(sv, rate, welch)) else {
+        return Ok((bands, None));
+    };
+    for k in -3..=19 {
+        let fc = 10f64.powf(k as f64 / 10.0);
+        let (lo, hi) = (fc / 10f64.powf(0.05), fc * 10f64.powf(0.05));
+        if hi > rate / 2.0 || hi - lo < 2.0 * pm.resolution_hz {
+            continue;
+        }
+        let db = |p: f64| 10.0 * (p.max(1e-300) / 1e-12).log10();
+        let (a, b) = (db(pm.band_power(lo, hi)), db(ps.band_power(lo, hi)));
+        bands.push(BandLevel { centre_hz: fc, measured_db: a, simulated_db: b, difference_db: b - a });
+    }
+    if secs >= 10.0
+        && let (Some(a), Some(b)) = (pm.peak(0.5, 3.0), ps.peak(0.5, 3.0))
+    {
+        natural_freq_hz = Some([a.freq_hz, b.freq_hz, 100.0 * (b.freq_hz / a.freq_hz - 1.0)]);
+    }
+    if let Some(dir) = &c.plot_dir {
+        mkdir(dir)?;
+        let path = dir.join("psd_overlay.svg");
+        let y = format!("PSD [({})²/Hz]", if m.unit.is_empty() { "1" } else { &m.unit });
+        plot::draw_with_png(
+            &path,
+            &Chart {
+                title: "PSD, measured and simulated",
+                x_label: "frequency [Hz]",
+                y_label: &y,
+                lines: vec![
+                    Line { label: "measured", x: &pm.freq_hz[1..], y: &pm.density[1..] },
+                    Line { label: "simulated", x: &ps.freq_hz[1..], y: &ps.density[1..] },
+                ],
+                scale: Scale::LogLog,
+                points: vec![],
+            },
+            c.png,
+        )?;
+        plots.push(path);
+    }
+    Ok((bands, natural_freq_hz))
+}
+
+/// Natural frequency and damping of both free decays; a side without one is a warning.
+fn decays(mv: &[f64], sv: &[f64], rate: f64, lowpass_hz: f64, warnings: &mut Vec<String>) -> Option<DecayComparison> {
+    let opts = DecayOptions { lowpass_hz: lowpass_hz.min(0.45 * rate), ..DecayOptions::default() };
+    match (natfreq::free_decay(mv, rate, opts), natfreq::free_decay(sv, rate, opts)) {
+        (Ok(a), Ok(b)) => Some(DecayComparison {
+            lowpass_hz: opts.lowpass_hz,
+            natural_freq_deviation_pct: 100.0 * (b.natural_freq_hz / a.natural_freq_hz - 1.0),
+            damping_ratio_difference: b.damping_ratio - a.damping_ratio,
+            measured: a,
+            simulated: b,
+        }),
+        (a, b) => {
+            for (which, r) in [("measured", a.err()), ("simulated", b.err())] {
+                if let Some(e) = r {
+                    warnings.push(format!("no free decay in the {which} signal: {e}"));
+                }
+            }
+            None
+        }
+    }
+}
+
+/// Both decays low-passed, with the maxima the method picked.
+fn decay_plot(
+    dir: &Path,
+    m: &Signal,
+    d: &DecayComparison,
+    t: &[f64],
+    mv: &[f64],
+    sv: &[f64],
+    png: bool,
+) -> Result<PathBuf> {
+    let (n, rate, start) = (t.len(), m.rate_hz, t[0]);
+    let lp = |x: &[f64]| {
+        natfreq::lowpass_zero_phase(x, rate, d.lowpass_hz).map_err(|e| ValidateError::Identify {
+            path: m.file.clone(),
+            signal: m.name.clone(),
+            source: e,
+        })
+    };
+    let (fm, fs) = (lp(mv)?, lp(sv)?);
+    // The detected maxima, on the low-passed signals they were picked from.
+    let peaks = |dec: &Decay, y: &[f64]| -> (Vec<f64>, Vec<f64>) {
+        dec.peak_times_s
+            .iter()
+            .map(|&tp| {
+                let k = ((tp * rate).round() as usize).min(n - 1);
+                (start + tp, y[k])
+            })
+            .unzip()
+    };
+    let ((pmx, pmy), (psx, psy)) = (peaks(&d.measured, &fm), peaks(&d.simulated, &fs));
+    let title = format!(
+        "Free decay: measured fn {:.3} Hz ζ {:.3}, simulated fn {:.3} Hz ζ {:.3}",
+        d.measured.natural_freq_hz, d.measured.damping_ratio, d.simulated.natural_freq_hz, d.simulated.damping_ratio
+    );
+    let y = format!("{} [{}], low-passed at {:.1} Hz", m.name, m.unit, d.lowpass_hz);
+    let path = dir.join("decay_overlay.svg");
+    plot::draw_with_png(
+        &path,
+        &Chart {
+            title: &title,
+            x_label: "time [s]",
+            y_label: &y,
+            lines: vec![Line { label: "measured", x: t, y: &fm }, Line { label: "simulated", x: t, y: &fs }],
+            scale: Scale::Linear,
+            points: vec![
+                Line { label: "measured peaks", x: &pmx, y: &pmy },
+                Line { label: "simulated peaks", x: &psx, y: &psy },
+            ],
+        },
+        png,
+    )?;
+    Ok(path)
+}
+
+/// Both time histories with the ISO/TS 18571 corridors around the measured one.
+fn time_plot(dir: &Path, m: &Signal, t: &[f64], mv: &[f64], sv: &[f64], png: bool) -> Result<PathBuf> {
+    let tmax = mv.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let band = |f: f64| -> (Vec<f64>, Vec<f64>) {
+        (mv.iter().map(|v| v + f * tmax).collect(), mv.iter().map(|v| v - f * tmax).collect())
+    };
+    let ((i_hi, i_lo), (o_hi, o_lo)) = (band(0.05), band(0.5));
+    let path = dir.join("time_overlay.svg");
+    let y = format!("{} [{}]", m.name, m.unit);
+    plot::draw_with_png(
+        &path,
+        &Chart {
+            title: "Time history with the ISO/TS 18571 corridors (inner 5 %, outer 50 % of the peak)",
+            x_label: "time [s]",
+            y_label: &y,
+            lines: vec![
+                Line { label: "measured", x: t, y: mv },
+                Line { label: "simulated", x: t, y: sv },
+                Line { label: "inner corridor", x: t, y: &i_hi },
+                Line { label: "", x: t, y: &i_lo },
+                Line { label: "outer corridor", x: t, y: &o_hi },
+                Line { label: "", x: t, y: &o_lo },
+            ],
+            scale: Scale::Linear,
+            points: vec![],
+        },
+        png,
+    )?;
+    Ok(path)
 }

@@ -11,7 +11,6 @@
 //!    specimen's parameters) so the deviations can be read off, and links the seed
 //!    papers' numbers recomputed (`seeds/`).
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use datasets::deliver::{Target, deliver};
@@ -19,31 +18,43 @@ use datasets::sim::{Noise, RideTest, Road, campaign};
 use identify::model::airspring::AirSpring;
 use identify::model::road::RoadClass;
 use identify::model::vehicle::HalfCar;
+use maud::{Markup, html};
 use serde::Serialize;
 
 use crate::analyze::{self, HeightSource, NatfreqMethod, Posture, SpringModel, Window};
 use crate::{Result, ValidateError};
 
 #[derive(Debug, Clone)]
+/// What `bellows demo` does.
 pub struct DemoConfig {
+    /// The folder it writes (recordings, plots, index page).
     pub out: PathBuf,
     /// Seconds of each random-road run (GB/T 4970 asks for about 180).
     pub ride_seconds: f64,
+    /// Seed of the simulator: the same seed gives the same results.
     pub seed: u64,
 }
 
 #[derive(Debug, Clone, Serialize)]
+/// What `bellows demo` made.
 pub struct DemoReport {
+    /// Its folder.
     pub out: PathBuf,
+    /// The index page.
     pub index: PathBuf,
+    /// Every recording made.
     pub recordings: Vec<PathBuf>,
+    /// CAN frames recorded, all checked.
     pub frames: u64,
+    /// The joint air-spring fit of the rig tests.
     pub airspring: analyze::AirspringReport,
+    /// The drop test's natural frequency.
     pub natfreq: analyze::NatfreqReport,
     /// The model's first eigenvalue (the body mode the drop test should find), Hz.
     pub body_mode_hz: f64,
     /// Both body modes (bounce and pitch, coupled), Hz.
     pub body_modes_hz: [f64; 2],
+    /// Leq per speed, one report per seat.
     pub leq: Vec<(f64, analyze::LeqReport)>,
     /// (speed km/h, seat, maximum |vertical acceleration| m/s²).
     pub pulse_max_m_s2: Vec<(f64, String, f64)>,
@@ -51,8 +62,12 @@ pub struct DemoReport {
     pub seeds: Vec<crate::seeds::SeedRow>,
 }
 
-fn io(path: &Path, e: impl std::fmt::Display) -> ValidateError {
-    ValidateError::Io { path: path.to_path_buf(), action: "demo", message: e.to_string() }
+fn io(path: &Path, e: std::io::Error) -> ValidateError {
+    ValidateError::io(path, "demo", e)
+}
+
+fn demo_err(path: &Path, message: String) -> ValidateError {
+    ValidateError::Input { path: path.to_path_buf(), message }
 }
 
 /// Run the demo; `progress` is told each step as (step, steps, what), counted from 1.
@@ -73,13 +88,13 @@ pub fn run(
         if path.is_file() {
             std::fs::remove_file(&path).map_err(|e| io(&path, e))?;
         }
-        let d = deliver(&run, &Target::Mcap(path.clone()), false, shutdown).map_err(|e| io(&path, e))?;
-        let info = daq::inspect::info(&path).map_err(|e| io(&path, e))?;
-        let written: u64 = info.channels.iter().filter(|ch| ch.topic.starts_with("/can/")).map(|ch| ch.messages).sum();
-        if !info.complete || written != sent || d.frames != sent {
-            return Err(io(
+        let d = deliver(&run, &Target::Mcap(path.clone()), false, shutdown)?;
+        let rec = daq::Recording::open(&path)?;
+        let written = rec.frame_count();
+        if !rec.complete() || written != sent || d.frames != sent {
+            return Err(demo_err(
                 &path,
-                format!("sent {sent} frames, the file holds {written} (complete: {})", info.complete),
+                format!("sent {sent} frames, the file holds {written} (complete: {})", rec.complete()),
             ));
         }
         frames += sent;
@@ -101,7 +116,7 @@ pub fn run(
     let mut rig_files = Vec::new();
     for (i, t) in tests.iter().enumerate() {
         progress(&format!("rig test {}/{}: {}", i + 1, tests.len(), t.name()));
-        let run = t.simulate(c.seed + i as u64, Noise::default()).map_err(|e| io(&rig_dir, e))?;
+        let run = t.simulate(c.seed + i as u64, Noise::default())?;
         rig_files.push(record(run, rig_dir.join(format!("{}.mcap", t.name())))?);
     }
     let bus = HalfCar::city_bus();
@@ -115,7 +130,7 @@ pub fn run(
             road: Road::Random { class: RoadClass::B },
             duration_s: c.ride_seconds,
         };
-        let run = t.simulate(c.seed + 100 + k as u64, Noise::default()).map_err(|e| io(&ride_dir, e))?;
+        let run = t.simulate(c.seed + 100 + k as u64, Noise::default())?;
         ride.push((speed, record(run, ride_dir.join(format!("{}.mcap", t.name())))?));
     }
     let mut pulse_files = Vec::new();
@@ -127,12 +142,12 @@ pub fn run(
             road: Road::Pulse { height_m: 0.06, length_m: 0.4 },
             duration_s: 8.0,
         };
-        let run = pulse.simulate(c.seed + 200 + k as u64, Noise::default()).map_err(|e| io(&ride_dir, e))?;
+        let run = pulse.simulate(c.seed + 200 + k as u64, Noise::default())?;
         pulse_files.push((speed, record(run, ride_dir.join(format!("{}.mcap", pulse.name())))?));
     }
     progress("ride test: drop from a 60 mm block at 5 km/h");
     let drop = RideTest { vehicle: bus, speed_kmh: 5.0, road: Road::Drop { height_m: 0.06 }, duration_s: 12.0 };
-    let run = drop.simulate(c.seed + 300, Noise::default()).map_err(|e| io(&ride_dir, e))?;
+    let run = drop.simulate(c.seed + 300, Noise::default())?;
     let drop_file = record(run, ride_dir.join(format!("{}.mcap", drop.name())))?;
 
     progress("identify: joint air-spring fit of the nine rig tests");
@@ -210,174 +225,116 @@ pub fn run(
     Ok(report)
 }
 
-/// A seed table of Cai & Gu as rows of (speed, seat, experiment, simulation).
-fn paper_table(name: &str) -> Vec<(f64, String, f64, f64)> {
-    let text = std::fs::read_to_string(datasets::samples::table(name)).unwrap_or_default();
-    text.lines()
-        .skip(1)
-        .filter_map(|l| {
-            let c: Vec<&str> = l.split(',').collect();
-            Some((c.first()?.parse().ok()?, c.get(1)?.to_string(), c.get(2)?.parse().ok()?, c.get(3)?.parse().ok()?))
-        })
-        .collect()
-}
-
-fn paper_cell(t: &[(f64, String, f64, f64)], speed: f64, seat: &str) -> String {
-    match t.iter().find(|r| r.0 == speed && r.1 == seat) {
-        Some(r) => format!("<br><small>paper {:.1} / {:.1}</small>", r.2, r.3),
-        None => String::new(),
+/// "paper experiment / simulation" under a cell, where the paper has the cell.
+fn paper_cell(t: &[crate::paper::SeatCell], speed: f64, seat: &str) -> Markup {
+    match crate::paper::cell(t, speed, seat) {
+        Some(c) => {
+            html! { br; small { "paper " (format!("{:.1}", c.experiment)) " / " (format!("{:.1}", c.simulation)) } }
+        }
+        None => html! {},
     }
 }
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+fn rel(r: &DemoReport, p: &Path) -> String {
+    p.strip_prefix(&r.out).unwrap_or(p).display().to_string()
 }
 
 fn index_html(r: &DemoReport, truth: &AirSpring) -> String {
-    let mut h = String::new();
-    let _ = write!(
-        h,
-        "<!doctype html><html><head><meta charset=\"utf-8\"><title>Bellows demo</title><style>\
-         body{{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}}\
-         table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #bbb;padding:3px 8px;text-align:right}}\
-         th{{background:#eee}}img{{max-width:100%;border:1px solid #ddd}}.warn{{color:#a40}}</style></head><body>\
-         <h1>Bellows demo</h1><p>Simulated MTS rig and city bus, recorded through the Bellows recorder into {} MCAP \
-         files ({} CAN frames, every one checked), then identified from the recordings alone.</p>",
-        r.recordings.len(),
-        r.frames
-    );
-    let _ = write!(h, "<h2>Recordings</h2><ul>");
-    for f in &r.recordings {
-        let rel = f.strip_prefix(&r.out).unwrap_or(f);
-        let _ = write!(h, "<li><a href=\"{0}\">{0}</a></li>", esc(&rel.display().to_string()));
-    }
-    let _ = write!(h, "</ul>");
-    // Air spring.
-    let _ = write!(h, "<h2>Air spring: joint fit of the nine rig tests</h2>");
-    if let Some(p) = &r.airspring.physical {
-        let _ = write!(
-            h,
-            "<p>{} points; load r.m.s. residual {:.1} N, pressure {:.0} Pa.</p>",
-            p.points, p.load_rms_n, p.pressure_rms_pa
-        );
-        let _ = write!(h, "<table><tr><th>parameter</th><th>fitted</th><th>± s.e.</th><th>specimen model</th></tr>");
-        let truth_vals = [
-            truth.area_m2[0],
-            truth.area_m2[1],
-            truth.area_m2[2],
-            truth.area_m2[3],
-            truth.ref_volume_m3,
-            // The simulator's exponent for the campaign's sweep rate.
-            datasets::sim::polytropic_for(datasets::sim::campaign(*truth)[0].program),
-            truth.friction_max_n,
-            truth.friction_x2_m,
-            truth.viscous_n_s_m,
-        ];
-        for (i, e) in p.parameters.iter().enumerate() {
-            let t = truth_vals.get(i).copied().unwrap_or(f64::NAN);
-            let t = if t.is_nan() { "-".to_string() } else { format!("{t:.5e}") };
-            let _ = write!(
-                h,
-                "<tr><td>{} [{}]</td><td>{:.5e}</td><td>{:.2e}</td><td>{t}</td></tr>",
-                esc(&e.name),
-                esc(e.unit),
-                e.value,
-                e.std_error
-            );
-        }
-        let _ = write!(h, "</table>");
-        for w in p.warnings.iter().chain(&r.airspring.warnings) {
-            let _ = write!(h, "<p class=\"warn\">{}</p>", esc(w));
-        }
-    }
-    if let Some(ch) = &r.airspring.characteristics {
-        let _ = write!(h, "<h3>Load capacity, kg (Cai &amp; Gu Table 1 layout)</h3><table><tr><th>height</th>");
-        for p in &ch.pressures_pa {
-            let _ = write!(h, "<th>{:.1} MPa</th>", p / 1e6);
-        }
-        let _ = write!(h, "</tr>");
-        for (i, hh) in ch.heights_m.iter().enumerate() {
-            let _ = write!(h, "<tr><td>{:.0} mm</td>", hh * 1e3);
-            for v in &ch.load_kg[i] {
-                let _ = write!(h, "<td>{v:.0}</td>");
-            }
-            let _ = write!(h, "</tr>");
-        }
-        let _ = write!(h, "</table>");
-    }
-    for p in &r.airspring.plots {
-        let rel = p.strip_prefix(&r.out).unwrap_or(p);
-        let _ = write!(h, "<p><img src=\"{}\"></p>", esc(&rel.display().to_string()));
-    }
-    // Natural frequency.
-    let _ = write!(h, "<h2>Natural frequency (time-history method, drop test)</h2>");
-    if let Some(d) = &r.natfreq.decay {
-        let dev = 100.0 * (d.natural_freq_hz / r.body_mode_hz - 1.0);
-        let _ = write!(
-            h,
-            "<p>Seat above the rear axle: fn = {:.3} Hz (damped {:.3} Hz, ζ = {:.3}, {}). The model's body \
-             modes (linearised eigenvalues): {:.3} Hz and {:.3} Hz; deviation from the first {dev:+.1} % (a seat \
-             sees bounce and pitch together). Cai &amp; Gu: 1.28 Hz measured, 1.21 Hz simulated.</p>",
-            d.natural_freq_hz,
-            d.damped_freq_hz,
-            d.damping_ratio,
-            crate::analyze::cycles(d.cycles),
-            r.body_modes_hz[0],
-            r.body_modes_hz[1]
-        );
-        for w in &d.warnings {
-            let _ = write!(h, "<p class=\"warn\">{}</p>", esc(w));
-        }
-    }
-    for p in &r.natfreq.plots {
-        let rel = p.strip_prefix(&r.out).unwrap_or(p);
-        let _ = write!(h, "<p><img src=\"{}\"></p>", esc(&rel.display().to_string()));
-    }
-    // Leq beside Cai & Gu's Table 2.
-    let paper2 = paper_table("cai_gu_table2_leq.csv");
-    let _ = write!(
-        h,
-        "<h2>Weighted vibration level Leq, dB (GB/T 4970, Table 2 layout)</h2><p>Random road, class B. Each cell: \
-         this simulation (aw), then Cai &amp; Gu's experiment / simulation where the paper has them.</p>\
-         <table><tr><th>speed</th><th>front seat</th><th>seat above rear axle</th><th>rear seat</th></tr>"
-    );
-    for row in r.leq.chunks(3) {
-        let _ = write!(h, "<tr><td>{:.0} km/h</td>", row[0].0);
-        for ((speed, l), seat) in row.iter().zip(["front", "rear_axle", "rear"]) {
-            let _ = write!(
-                h,
-                "<td>{:.1} ({:.3} m/s²){}</td>",
-                l.total_leq_db,
-                l.total_aw_m_s2,
-                paper_cell(&paper2, *speed, seat)
-            );
-        }
-        let _ = write!(h, "</tr>");
-    }
-    let paper3 = paper_table("cai_gu_table3_pulse_max.csv");
-    let _ = write!(
-        h,
-        "</table><h2>Pulse road: maximum vertical seat acceleration, m/s² (Table 3 layout)</h2><p>A 60 mm, \
-         400 mm triangular bump. Each cell: this simulation, then Cai &amp; Gu's experiment / simulation (their \
-         bump's size is not given in the seed text).</p><table><tr><th>speed</th><th>front seat</th>\
-         <th>middle seat</th><th>rear seat</th></tr>"
-    );
-    for row in r.pulse_max_m_s2.chunks(3) {
-        let _ = write!(h, "<tr><td>{:.0} km/h</td>", row[0].0);
-        for ((speed, _, v), seat) in row.iter().zip(["front", "middle", "rear"]) {
-            let _ = write!(h, "<td>{v:.2}{}</td>", paper_cell(&paper3, *speed, seat));
-        }
-        let _ = write!(h, "</tr>");
-    }
+    let truth_vals = [
+        truth.area_m2[0],
+        truth.area_m2[1],
+        truth.area_m2[2],
+        truth.area_m2[3],
+        truth.ref_volume_m3,
+        // The simulator's exponent for the campaign's sweep rate.
+        datasets::sim::polytropic_for(datasets::sim::campaign(*truth)[0].program),
+        truth.friction_max_n,
+        truth.friction_x2_m,
+        truth.viscous_n_s_m,
+    ];
     let held = r.seeds.iter().filter(|s| s.held).count();
     let passed = r.seeds.iter().filter(|s| s.held && s.pass).count();
-    let _ = write!(
-        h,
-        "</tr></table><h2>The seed papers, recomputed</h2><p>{passed} of {held} numbers of Li &amp; McLean and Cai &amp; \
-         Gu held by the regression are within their tolerances; {} known gaps (Table 3's pulse-road maxima) are shown \
-         with why: <a href=\"seeds/seeds.html\">seeds/seeds.html</a>.</p>",
-        r.seeds.len() - held
-    );
-    let _ = write!(h, "<p>All numbers: <a href=\"results.json\">results.json</a>.</p></body></html>");
-    h
+    let body = html! {
+        h1 { "Bellows demo" }
+        p { "Simulated MTS rig and city bus, recorded through the Bellows recorder into " (r.recordings.len())
+            " MCAP files (" (r.frames) " CAN frames, every one checked), then identified from the recordings alone." }
+        h2 { "Recordings" }
+        ul { @for f in &r.recordings { li { a href=(rel(r, f)) { (rel(r, f)) } } } }
+        h2 { "Air spring: joint fit of the nine rig tests" }
+        @if let Some(p) = &r.airspring.physical {
+            p { (p.points) " points; load r.m.s. residual " (format!("{:.1}", p.load_rms_n)) " N, pressure "
+                (format!("{:.0}", p.pressure_rms_pa)) " Pa." }
+            table {
+                tr { th { "parameter" } th { "fitted" } th { "± s.e." } th { "specimen model" } }
+                @for (i, e) in p.parameters.iter().enumerate() {
+                    tr {
+                        td { (e.name) " [" (e.unit) "]" }
+                        td.num { (format!("{:.5e}", e.value)) }
+                        td.num { (format!("{:.2e}", e.std_error)) }
+                        td.num { @match truth_vals.get(i) { Some(t) => (format!("{t:.5e}")), None => "-" } }
+                    }
+                }
+            }
+            @for w in p.warnings.iter().chain(&r.airspring.warnings) { p.warn { (w) } }
+        }
+        @if let Some(ch) = &r.airspring.characteristics {
+            h3 { "Load capacity, kg (Cai & Gu Table 1 layout)" }
+            table {
+                tr { th { "height" } @for p in &ch.pressures_pa { th { (format!("{:.1} MPa", p / 1e6)) } } }
+                @for (i, h) in ch.heights_m.iter().enumerate() {
+                    tr { td { (format!("{:.0} mm", h * 1e3)) } @for v in &ch.load_kg[i] { td.num { (format!("{v:.0}")) } } }
+                }
+            }
+        }
+        @for p in &r.airspring.plots { p { img src=(rel(r, p)); } }
+        h2 { "Natural frequency (time-history method, drop test)" }
+        @if let Some(d) = &r.natfreq.decay {
+            p { (format!(
+                "Seat above the rear axle: fn = {:.3} Hz (damped {:.3} Hz, ζ = {:.3}, {}). The model's body modes \
+                 (linearised eigenvalues): {:.3} Hz and {:.3} Hz; deviation from the first {:+.1} % (a seat sees bounce \
+                 and pitch together). Cai & Gu: 1.28 Hz measured, 1.21 Hz simulated.",
+                d.natural_freq_hz,
+                d.damped_freq_hz,
+                d.damping_ratio,
+                crate::analyze::cycles(d.cycles),
+                r.body_modes_hz[0],
+                r.body_modes_hz[1],
+                100.0 * (d.natural_freq_hz / r.body_mode_hz - 1.0)
+            )) }
+            @for w in &d.warnings { p.warn { (w) } }
+        }
+        @for p in &r.natfreq.plots { p { img src=(rel(r, p)); } }
+        h2 { "Weighted vibration level Leq, dB (GB/T 4970, Table 2 layout)" }
+        p { "Random road, class B. Each cell: this simulation (aw), then Cai & Gu's experiment / simulation where the paper has them." }
+        table {
+            tr { th { "speed" } th { "front seat" } th { "seat above rear axle" } th { "rear seat" } }
+            @for row in r.leq.chunks(3) {
+                tr {
+                    td { (format!("{:.0} km/h", row[0].0)) }
+                    @for ((speed, l), seat) in row.iter().zip(["front", "rear_axle", "rear"]) {
+                        td.num { (format!("{:.1} ({:.3} m/s²)", l.total_leq_db, l.total_aw_m_s2)) (paper_cell(crate::paper::table2(), *speed, seat)) }
+                    }
+                }
+            }
+        }
+        h2 { "Pulse road: maximum vertical seat acceleration, m/s² (Table 3 layout)" }
+        p { "A 60 mm, 400 mm triangular bump. Each cell: this simulation, then Cai & Gu's experiment / simulation (their bump's size is not given in the seed text)." }
+        table {
+            tr { th { "speed" } th { "front seat" } th { "middle seat" } th { "rear seat" } }
+            @for row in r.pulse_max_m_s2.chunks(3) {
+                tr {
+                    td { (format!("{:.0} km/h", row[0].0)) }
+                    @for ((speed, _, v), seat) in row.iter().zip(["front", "middle", "rear"]) {
+                        td.num { (format!("{v:.2}")) (paper_cell(crate::paper::table3(), *speed, seat)) }
+                    }
+                }
+            }
+        }
+        h2 { "The seed papers, recomputed" }
+        p { (passed) " of " (held) " numbers of Li & McLean and Cai & Gu held by the regression are within their tolerances; "
+            (r.seeds.len() - held) " known gaps (Table 3's pulse-road maxima) are shown with why: "
+            a href="seeds/seeds.html" { "seeds/seeds.html" } "." }
+        p { "All numbers: " a href="results.json" { "results.json" } "." }
+    };
+    crate::html::page("Bellows demo", body)
 }

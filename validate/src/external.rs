@@ -33,13 +33,16 @@ pub struct Columns {
     /// The signal column's name, or its 1-based number.
     pub value: String,
     #[serde(default = "one")]
+    /// Value × scale + offset is SI.
     pub scale: f64,
     #[serde(default)]
+    /// Value × scale + offset is SI.
     pub offset: f64,
     /// Time × time_scale + time_offset_s is seconds on the measurement's time base.
     #[serde(default = "one")]
     pub time_scale: f64,
     #[serde(default)]
+    /// Seconds added to the scaled time.
     pub time_offset_s: f64,
     /// The SI unit after scaling (for the report and the unit check).
     #[serde(default)]
@@ -68,56 +71,43 @@ fn bad(path: &Path, message: String) -> ValidateError {
     ValidateError::Input { path: path.to_path_buf(), message }
 }
 
-enum Delimiter {
-    Char(char),
-    Whitespace,
-}
-
-impl Delimiter {
-    fn split<'a>(&self, line: &'a str) -> Vec<&'a str> {
-        let cells: Vec<&str> = match self {
-            Delimiter::Char(c) => line.split(*c).collect(),
-            Delimiter::Whitespace => line.split_whitespace().collect(),
-        };
-        cells.into_iter().map(|c| c.trim().trim_matches('"')).collect()
-    }
-}
-
-/// The column `key` names among `headers` (by name, by `name [unit]`, or by number).
-fn column(key: &str, headers: &[String], path: &Path, line: usize) -> Result<usize> {
-    if let Some(i) = headers.iter().position(|h| h == key || h.split(" [").next() == Some(key)) {
-        return Ok(i);
-    }
-    if let Ok(n) = key.parse::<usize>()
-        && n >= 1
-        && (headers.is_empty() || n <= headers.len())
-    {
-        return Ok(n - 1);
-    }
-    Err(bad(
-        path,
-        if headers.is_empty() {
-            format!("column `{key}`: without a header line (header_line = 0) give columns by number")
-        } else {
-            format!("no column `{key}` in the header on line {line}; it has: {}", headers.join(", "))
-        },
-    ))
-}
-
 /// Read the mapped signal from an external result, scaled to SI.
 pub fn read(path: &Path, c: &Columns) -> Result<daq::series::Series> {
-    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
-    let (time, values) = if ext == "parquet" || ext == "pq" {
-        let df = export::input::read_frame(path).map_err(|e| ValidateError::Read(e.to_string()))?;
-        let headers: Vec<String> = df.get_column_names().iter().map(|c| c.to_string()).collect();
-        let get = |key: &str| -> Result<Vec<f64>> {
-            let i = column(key, &headers, path, 0)?;
-            export::input::read_series_from_frame(&df, &headers[i]).map_err(|e| bad(path, e.to_string()))
-        };
-        (get(&c.time)?, get(&c.value)?)
-    } else {
-        read_text(path, c)?
+    use export::table::{Delimiter, Table, TextOptions};
+    let delimiter = match c.delimiter.as_deref() {
+        None => Delimiter::Auto,
+        Some("tab") => Delimiter::Char(b'\t'),
+        Some("whitespace") => Delimiter::Whitespace,
+        Some(d) if d.len() == 1 => Delimiter::Char(d.as_bytes()[0]),
+        Some(d) => return Err(bad(path, format!("delimiter `{d}`: give one character, \"tab\" or \"whitespace\""))),
     };
+    let options = TextOptions { delimiter, header_line: c.header_line, skip_after_header: c.skip_after_header };
+    let t = Table::read(path, &options)?;
+    let column = |key: &str| -> Result<&[f64]> {
+        let i = t.find(key).map_err(|e| {
+            bad(
+                path,
+                if c.header_line == 0 {
+                    format!("column `{key}`: without a header line (header_line = 0) give columns by number")
+                } else {
+                    format!("{e} (the header is on line {}; set header_line if it is elsewhere)", c.header_line)
+                        .replace(&format!("{}: ", path.display()), "")
+                },
+            )
+        })?;
+        t.numbers(i).map_err(|e| {
+            bad(
+                path,
+                format!("{e} (a title or units line? set header_line or skip_after_header)")
+                    .replace(&format!("{}: ", path.display()), ""),
+            )
+        })
+    };
+    let (time, values) = (column(&c.time)?, column(&c.value)?);
+    if time.len() < 2 {
+        let first = c.header_line + c.skip_after_header;
+        return Err(bad(path, format!("{} data line(s) after line {first}; need at least 2", time.len())));
+    }
     Ok(daq::series::Series {
         name: c.value.clone(),
         unit: c.unit.clone(),
@@ -125,65 +115,6 @@ pub fn read(path: &Path, c: &Columns) -> Result<daq::series::Series> {
         time_s: time.iter().map(|t| t * c.time_scale + c.time_offset_s).collect(),
         values: values.iter().map(|v| v * c.scale + c.offset).collect(),
     })
-}
-
-fn read_text(path: &Path, c: &Columns) -> Result<(Vec<f64>, Vec<f64>)> {
-    let text = std::fs::read_to_string(path).map_err(|e| ValidateError::Io {
-        path: path.to_path_buf(),
-        action: "cannot read",
-        message: e.to_string(),
-    })?;
-    let delimiter = match c.delimiter.as_deref() {
-        Some("tab") => Delimiter::Char('\t'),
-        Some("whitespace") => Delimiter::Whitespace,
-        Some(d) if d.chars().count() == 1 => Delimiter::Char(d.chars().next().expect("one char")),
-        Some(d) => return Err(bad(path, format!("delimiter `{d}`: give one character, \"tab\" or \"whitespace\""))),
-        None if path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("csv")) => {
-            Delimiter::Char(',')
-        }
-        None => Delimiter::Whitespace,
-    };
-    let lines: Vec<&str> = text.lines().collect();
-    let headers: Vec<String> = match c.header_line {
-        0 => Vec::new(),
-        n => {
-            let line = lines
-                .get(n - 1)
-                .ok_or_else(|| bad(path, format!("header_line {n}, but the file has {} line(s)", lines.len())))?;
-            delimiter.split(line).into_iter().map(str::to_string).collect()
-        }
-    };
-    let (ct, cv) = (column(&c.time, &headers, path, c.header_line)?, column(&c.value, &headers, path, c.header_line)?);
-    let first = c.header_line + c.skip_after_header;
-    let (mut time, mut values) = (Vec::new(), Vec::new());
-    for (i, line) in lines.iter().enumerate().skip(first) {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let cells = delimiter.split(line);
-        let num = |k: usize| -> Result<f64> {
-            let cell = cells
-                .get(k)
-                .ok_or_else(|| bad(path, format!("line {}: {} cell(s), no column {}", i + 1, cells.len(), k + 1)))?;
-            cell.parse::<f64>().map_err(|_| {
-                bad(
-                    path,
-                    format!(
-                        "line {}, column {}: `{cell}` is not a number (a title or units line? set header_line or \
-                         skip_after_header)",
-                        i + 1,
-                        k + 1
-                    ),
-                )
-            })
-        };
-        time.push(num(ct)?);
-        values.push(num(cv)?);
-    }
-    if time.len() < 2 {
-        return Err(bad(path, format!("{} data line(s) after line {first}; need at least 2", time.len())));
-    }
-    Ok((time, values))
 }
 
 #[cfg(test)]

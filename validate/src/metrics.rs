@@ -13,17 +13,21 @@ use serde::Serialize;
 pub struct Iso18571Params {
     /// Inner and outer corridor half-widths as fractions of max |reference|.
     pub inner: f64,
+    /// Outer corridor half-width, fraction of max |reference|.
     pub outer: f64,
     /// Corridor exponent.
     pub k_z: f64,
     /// Largest phase shift, fraction of the window.
     pub max_shift: f64,
+    /// Phase score exponent.
     pub k_p: f64,
     /// Magnitude error at which the magnitude score reaches 0.
     pub magnitude_limit: f64,
+    /// Magnitude score exponent.
     pub k_m: f64,
     /// Slope error at which the slope score reaches 0.
     pub slope_limit: f64,
+    /// Slope score exponent.
     pub k_s: f64,
     /// Dynamic time warping band, fraction of the window.
     pub dtw_band: f64,
@@ -52,12 +56,17 @@ impl Default for Iso18571Params {
 /// The ISO/TS 18571 rating of a comparison against a reference.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Iso18571 {
+    /// Corridor score, 0 to 1.
     pub corridor: f64,
+    /// Phase score, 0 to 1.
     pub phase: f64,
+    /// Magnitude score, 0 to 1.
     pub magnitude: f64,
+    /// Slope score, 0 to 1.
     pub slope: f64,
     /// R = 0.4 Z + 0.2 E_P + 0.2 E_M + 0.2 E_S.
     pub overall: f64,
+    /// ISO/TS 18571 grade: excellent, good, fair or poor.
     pub grade: &'static str,
     /// The phase shift found, samples (positive: the comparison lags).
     pub shift_samples: i64,
@@ -237,23 +246,31 @@ pub struct Errors {
     pub nrmse: f64,
     /// 100 (1 − NRMSE), as MATLAB's `compare`.
     pub fit_percent: f64,
+    /// Pearson correlation.
     pub correlation: f64,
     /// Peak |value| of each and the relative difference.
     pub peak_reference: f64,
+    /// Peak |value| of the comparison.
     pub peak_comparison: f64,
+    /// Relative peak difference.
     pub peak_error: f64,
     /// Time of each peak from the start, s, and the difference (comparison − reference).
     pub peak_time_error_s: f64,
     /// Sprague & Geers magnitude, phase and comprehensive errors.
     pub sg_magnitude: f64,
+    /// Sprague & Geers phase error.
     pub sg_phase: f64,
+    /// Sprague & Geers comprehensive error.
     pub sg_comprehensive: f64,
     /// Russell's magnitude, phase and comprehensive error factors.
     pub russell_magnitude: f64,
+    /// Russell phase error factor.
     pub russell_phase: f64,
+    /// Russell comprehensive error factor.
     pub russell_comprehensive: f64,
 }
 
+/// NRMSE, correlation, peaks, Sprague & Geers and Russell of `c` against the reference `m`; `None` with fewer than 2 samples.
 pub fn errors(m: &[f64], c: &[f64], rate_hz: f64) -> Option<Errors> {
     let n = m.len().min(c.len());
     if n < 2 {

@@ -18,13 +18,16 @@
 //!
 //! The model's time 0 is the recording's start, shifted by `time_offset_s`.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use datasets::sim::{self, Road};
+use daq::layout::TestRun;
+use daq::layout::test_run::{Key, key};
+use datasets::sim::ACCEL_RATE_HZ;
 use identify::model::airspring::AirSpring;
+use identify::model::ride::{self, Road};
 use identify::model::road::Profile;
 use identify::model::vehicle::{HalfCar, QuarterCar, Tandem};
+use rand::RngExt;
 use rand::SeedableRng;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -63,10 +66,13 @@ pub struct SpringRun {
     #[serde(default = "default_input")]
     pub input: String,
     #[serde(default)]
+    /// Height at zero displacement, m (else the recording's metadata).
     pub initial_height_m: Option<f64>,
     #[serde(default)]
+    /// Initial gauge pressure, Pa (else the recording's metadata).
     pub initial_pressure_pa: Option<f64>,
     #[serde(default)]
+    /// Model time 0 is the recording's start plus this, s.
     pub time_offset_s: f64,
 }
 
@@ -79,8 +85,10 @@ fn default_input() -> String {
 #[serde(deny_unknown_fields)]
 pub struct Drive {
     #[serde(default)]
+    /// Overrides of the vehicle's parameters, field by field.
     pub parameters: toml::Table,
     #[serde(default)]
+    /// Speed, km/h (else the recording's metadata).
     pub speed_kmh: Option<f64>,
     /// `{ kind = "pulse", height_m, length_m }`, `{ kind = "drop", height_m }` or
     /// `{ kind = "random", class = "B" }` (with `seed`).
@@ -91,14 +99,17 @@ pub struct Drive {
     #[serde(default)]
     pub road_profile: Option<PathBuf>,
     #[serde(default)]
+    /// Seed of a random road (else the recording's metadata).
     pub seed: Option<u64>,
     #[serde(default)]
+    /// Model time 0 is the recording's start plus this, s.
     pub time_offset_s: f64,
 }
 
 /// What the report says about a model run.
 #[derive(Debug, Clone, Serialize)]
 pub struct ModelRun {
+    /// `half_car`, `quarter_car`, `tandem` or `air_spring`.
     pub kind: &'static str,
     /// Vehicle models: the speed driven, km/h.
     pub speed_kmh: Option<f64>,
@@ -109,6 +120,7 @@ pub struct ModelRun {
     pub parameters_from: String,
     /// Every parameter used.
     pub parameters: serde_json::Value,
+    /// The outputs it gives.
     pub outputs: Vec<String>,
     /// The measured input signal (air spring), for the hysteresis plot.
     #[serde(skip)]
@@ -142,45 +154,48 @@ fn with_overrides<T: Serialize + DeserializeOwned>(default: &T, over: &toml::Tab
     base.try_into().map_err(|e| format!("{what}: {e}"))
 }
 
-/// The measured recording's test-run metadata, read once when first asked for (a
-/// model run may want several settings from it, and each read scans the file).
-struct Recording<'a> {
+/// The measured input's test-run metadata, read once when first asked for (a model
+/// run may want several settings from it). A table carries none.
+struct Measured<'a> {
     path: &'a Path,
-    metadata: std::cell::OnceCell<BTreeMap<String, String>>,
+    run: std::cell::OnceCell<Option<TestRun>>,
 }
 
-impl Recording<'_> {
-    fn new(path: &Path) -> Recording<'_> {
-        Recording { path, metadata: std::cell::OnceCell::new() }
+impl Measured<'_> {
+    fn new(path: &Path) -> Measured<'_> {
+        Measured { path, run: std::cell::OnceCell::new() }
     }
 
-    /// A metadata value (`None` for tables, which carry none, and when absent).
-    fn get(&self, key: &str) -> Result<Option<String>> {
-        if self.path.extension().and_then(|e| e.to_str()) != Some("mcap") {
-            return Ok(None);
+    fn test_run(&self) -> Result<Option<&TestRun>> {
+        if self.run.get().is_none() {
+            let run = export::input::test_run(self.path)?;
+            let _ = self.run.set(run);
         }
-        if self.metadata.get().is_none() {
-            let info = daq::inspect::info(self.path).map_err(|e| ValidateError::Read(e.to_string()))?;
-            // The first record that has a key gives it, as before.
-            let mut flat = BTreeMap::new();
-            for (k, v) in info.metadata.into_values().flatten() {
-                flat.entry(k).or_insert(v);
-            }
-            let _ = self.metadata.set(flat);
+        Ok(self.run.get().and_then(Option::as_ref))
+    }
+
+    /// A value from the metadata: `None` when absent, an error when it does not parse.
+    fn get<T: Clone>(&self, k: Key<T>) -> Result<Option<T>> {
+        let Some(run) = self.test_run()? else { return Ok(None) };
+        if let Some(raw) = run.invalid_text(k) {
+            return Err(input_err(
+                self.path,
+                format!("its `{}` metadata `{raw}` is not what [pair.model] needs", k.name),
+            ));
         }
-        Ok(self.metadata.get().and_then(|m| m.get(key).cloned()))
+        Ok(k.get(run))
     }
 
     /// A setting from the config, else from the metadata, with its source.
-    fn setting<T: std::str::FromStr>(&self, given: Option<T>, key: &str, config: &Path) -> Result<(T, String)> {
+    fn setting<T: Clone>(&self, given: Option<T>, k: Key<T>, config: &Path) -> Result<(T, String)> {
         if let Some(v) = given {
             return Ok((v, "config".into()));
         }
-        let raw = self.get(key)?.ok_or_else(|| {
-            input_err(config, format!("give `{key}` in [pair.model]: {} has no `{key}` metadata", self.path.display()))
-        })?;
-        let v = raw.parse().map_err(|_| {
-            input_err(self.path, format!("its `{key}` metadata `{raw}` is not what [pair.model] needs"))
+        let v = self.get(k)?.ok_or_else(|| {
+            input_err(
+                config,
+                format!("give `{}` in [pair.model]: {} has no `{}` metadata", k.name, self.path.display(), k.name),
+            )
         })?;
         Ok((v, format!("{}'s metadata", self.path.display())))
     }
@@ -188,34 +203,24 @@ impl Recording<'_> {
 
 /// A road profile CSV: `distance_m,height_m`, a header line, a regular grid.
 fn read_profile(path: &Path) -> Result<Profile> {
-    let text = std::fs::read_to_string(path).map_err(|e| ValidateError::Io {
-        path: path.to_path_buf(),
-        action: "cannot read",
-        message: e.to_string(),
-    })?;
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
-    let header = lines.next().map(|(_, l)| l).unwrap_or("");
-    let cols: Vec<&str> = header.split(',').map(|c| c.trim().trim_matches('"')).collect();
-    let col = |name: &str| {
-        cols.iter().position(|c| *c == name).ok_or_else(|| {
+    let t = export::table::Table::read(path, &export::table::TextOptions::default())?;
+    let col = |name: &str| -> Result<Vec<f64>> {
+        let i = t.find(name).map_err(|_| {
             input_err(
                 path,
-                format!("road profile: no `{name}` column in the header `{header}` (needs distance_m,height_m)"),
+                format!(
+                    "road profile: no `{name}` column in the header `{}` (needs distance_m,height_m)",
+                    t.headers.join(",")
+                ),
             )
-        })
+        })?;
+        let v = t.numbers(i)?;
+        if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+            return Err(input_err(path, format!("road profile line {}: no number in `{name}`", t.lines[k])));
+        }
+        Ok(v.to_vec())
     };
-    let (cx, ch) = (col("distance_m")?, col("height_m")?);
-    let (mut x, mut h) = (Vec::new(), Vec::new());
-    for (i, line) in lines {
-        let cells: Vec<&str> = line.split(',').collect();
-        let num = |c: usize| -> Result<f64> {
-            cells.get(c).and_then(|s| s.trim().parse::<f64>().ok()).filter(|v| v.is_finite()).ok_or_else(|| {
-                input_err(path, format!("road profile line {}: `{line}` has no number in column {}", i + 1, c + 1))
-            })
-        };
-        x.push(num(cx)?);
-        h.push(num(ch)?);
-    }
+    let (x, h) = (col("distance_m")?, col("height_m")?);
     if x.len() < 2 {
         return Err(input_err(path, "road profile: fewer than 2 points".into()));
     }
@@ -230,7 +235,7 @@ fn read_profile(path: &Path) -> Result<Profile> {
             format!(
                 "road profile: the grid is not regular at line {} ({} m after {} m; spacing {spacing_m} m): \
                  resample it to a regular grid",
-                i + 3,
+                t.lines[i + 1],
                 x[i + 1],
                 x[i]
             ),
@@ -251,6 +256,7 @@ fn signals(outputs: Vec<(String, Vec<f64>)>, unit: &str, rate_hz: f64, offset_s:
             start_s: offset_s,
             samples: values.len(),
             values,
+            warnings: Vec::new(),
         })
         .collect()
 }
@@ -264,179 +270,205 @@ pub fn run(
     window: &Window,
     end_s: f64,
 ) -> Result<(Vec<Signal>, ModelRun)> {
-    let base = config.parent().unwrap_or(Path::new("."));
-    let label = PathBuf::from(format!("model ({})", config.display()));
-    let rec = Recording::new(measured);
+    let rec = Measured::new(measured);
     match model {
         ModelConfig::HalfCar(drive) | ModelConfig::QuarterCar(drive) | ModelConfig::Tandem(drive) => {
-            let vehicle = &drive.parameters;
-            let (speed_kmh, speed_from) = rec.setting(drive.speed_kmh, "speed_kmh", config)?;
-            if !(speed_kmh > 0.0 && speed_kmh <= 150.0) {
-                return Err(input_err(config, format!("speed_kmh {speed_kmh} must be in (0, 150]")));
-            }
-            let duration_s = (end_s - drive.time_offset_s).max(0.0) + 0.5;
-            let v = speed_kmh / 3.6;
-            let (profile, road_text) = match &drive.road_profile {
-                Some(p) => {
-                    let p = base.join(p);
-                    (read_profile(&p)?, format!("measured profile {}", p.display()))
-                }
-                None => {
-                    let road: Road = match drive.road {
-                        Some(r) => r,
-                        None => {
-                            let raw = rec.get("road")?.ok_or_else(|| {
-                                input_err(
-                                    config,
-                                    format!(
-                                        "give `road` or `road_profile` in [pair.model]: {} has no `road` metadata",
-                                        measured.display()
-                                    ),
-                                )
-                            })?;
-                            serde_json::from_str(&raw).map_err(|e| {
-                                input_err(measured, format!("its `road` metadata `{raw}` is not a road: {e}"))
-                            })?
-                        }
-                    };
-                    // A random road is the recorded one only with its seed and length.
-                    let (seed, seed_from, length_m) = match road {
-                        Road::Random { .. } => {
-                            let (seed, from) = rec.setting(drive.seed, "seed", config)?;
-                            let length = match rec.get("road_length_m")?.and_then(|l| l.parse().ok()) {
-                                Some(l) => l,
-                                None => v * duration_s + 30.0,
-                            };
-                            (seed, from, length)
-                        }
-                        _ => (0, String::new(), v * duration_s + 30.0),
-                    };
-                    let text = serde_json::to_string(&road).expect("plain data");
-                    let from = if drive.road.is_some() {
-                        "config".to_string()
-                    } else {
-                        format!("{}'s metadata", measured.display())
-                    };
-                    let seed_text =
-                        if seed_from.is_empty() { String::new() } else { format!(", seed {seed} ({seed_from})") };
-                    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-                    (sim::road_profile(road, speed_kmh, length_m, &mut rng), format!("road {text} ({from}){seed_text}"))
-                }
-            };
-            let input =
-                format!("{road_text} at {speed_kmh} km/h ({speed_from}), model time 0 at {} s", drive.time_offset_s);
-            let override_err = |m: String| input_err(config, m);
-            let rate = sim::ACCEL_RATE_HZ;
-            let n = (duration_s * rate).round() as usize;
-            // Each vehicle: its outputs, its parameters as used, and what they are.
-            let (kind, outputs, parameters, default): (&'static str, Vec<(String, Vec<f64>)>, _, &str) = match model {
-                ModelConfig::HalfCar(_) => {
-                    let bus = with_overrides(&HalfCar::city_bus(), vehicle, "parameters").map_err(override_err)?;
-                    let outputs = sim::ride_channels(&sim::ride_motion(&bus, &profile, speed_kmh, duration_s));
-                    ("half_car", outputs, serde_json::to_value(bus), "the built-in city bus (HalfCar::city_bus)")
-                }
-                ModelConfig::QuarterCar(_) => {
-                    let q = with_overrides(&QuarterCar::li_mclean(), vehicle, "parameters").map_err(override_err)?;
-                    let r = q.simulate(&profile.under_axle(v, rate, n, 0.0), rate, 4);
-                    (
-                        "quarter_car",
-                        vec![("body_z_m_s2".into(), r.body_acc_m_s2), ("axle_z_m_s2".into(), r.axle_acc_m_s2)],
-                        serde_json::to_value(q),
-                        "Li & McLean's quarter car (QuarterCar::li_mclean)",
-                    )
-                }
-                _ => {
-                    let t = with_overrides(&Tandem::li_mclean(), vehicle, "parameters").map_err(override_err)?;
-                    let [lead, trail] = t.simulate(
-                        &profile.under_axle(v, rate, n, 0.0),
-                        &profile.under_axle(v, rate, n, t.spacing_m),
-                        rate,
-                        4,
-                    );
-                    (
-                        "tandem",
-                        vec![
-                            ("lead_body_z_m_s2".into(), lead.body_acc_m_s2),
-                            ("lead_axle_z_m_s2".into(), lead.axle_acc_m_s2),
-                            ("trail_body_z_m_s2".into(), trail.body_acc_m_s2),
-                            ("trail_axle_z_m_s2".into(), trail.axle_acc_m_s2),
-                        ],
-                        serde_json::to_value(t),
-                        "Li & McLean's tandem (Tandem::li_mclean)",
-                    )
-                }
-            };
-            let run = ModelRun {
-                kind,
-                speed_kmh: Some(speed_kmh),
-                input,
-                parameters_from: if vehicle.is_empty() {
-                    default.to_string()
-                } else {
-                    format!("{default} with {} override(s) from the config", vehicle.len())
-                },
-                parameters: parameters.expect("plain data"),
-                outputs: outputs.iter().map(|(n, _)| n.clone()).collect(),
-                driving: None,
-            };
-            Ok((signals(outputs, "m/s^2", rate, drive.time_offset_s, &label), run))
+            vehicle_run(model, drive, &rec, config, measured, end_s)
         }
-        ModelConfig::AirSpring(SpringRun {
-            fit,
-            spring,
-            input,
-            initial_height_m,
-            initial_pressure_pa,
-            time_offset_s,
-        }) => {
-            let (base_spring, from) = match fit {
-                Some(f) => {
-                    let f = base.join(f);
-                    let text = std::fs::read_to_string(&f).map_err(|e| ValidateError::Io {
-                        path: f.clone(),
-                        action: "cannot read",
-                        message: e.to_string(),
-                    })?;
-                    let json: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
-                        input_err(&f, format!("not JSON ({e}); give the output of `bellows fit airspring --json`"))
-                    })?;
-                    let s: AirSpring = serde_json::from_value(json["physical"]["spring"].clone()).map_err(|_| {
+        ModelConfig::AirSpring(run) => spring_run(run, &rec, config, measured, window),
+    }
+}
+
+/// A label for the model's signals, naming the config.
+fn model_label(config: &Path) -> PathBuf {
+    PathBuf::from(format!("model ({})", config.display()))
+}
+
+/// A vehicle model (half car, quarter car, tandem) over the test's road.
+fn vehicle_run(
+    model: &ModelConfig,
+    drive: &Drive,
+    rec: &Measured<'_>,
+    config: &Path,
+    measured: &Path,
+    end_s: f64,
+) -> Result<(Vec<Signal>, ModelRun)> {
+    let base = config.parent().unwrap_or(Path::new("."));
+    let label = model_label(config);
+    let vehicle = &drive.parameters;
+    let (speed_kmh, speed_from) = rec.setting(drive.speed_kmh, key::speed_kmh, config)?;
+    if !(speed_kmh > 0.0 && speed_kmh <= 150.0) {
+        return Err(input_err(config, format!("speed_kmh {speed_kmh} must be in (0, 150]")));
+    }
+    let duration_s = (end_s - drive.time_offset_s).max(0.0) + 0.5;
+    let v = speed_kmh / 3.6;
+    let (profile, road_text) = road_of(drive, rec, base, config, measured, speed_kmh, duration_s)?;
+    let input = format!("{road_text} at {speed_kmh} km/h ({speed_from}), model time 0 at {} s", drive.time_offset_s);
+    let override_err = |m: String| input_err(config, m);
+    let rate = ACCEL_RATE_HZ;
+    let n = (duration_s * rate).round() as usize;
+    // Each vehicle: its outputs, its parameters as used, and what they are.
+    let (kind, outputs, parameters, default): (&'static str, Vec<(String, Vec<f64>)>, _, &str) = match model {
+        ModelConfig::HalfCar(_) => {
+            let bus = with_overrides(&HalfCar::city_bus(), vehicle, "parameters").map_err(override_err)?;
+            let outputs = ride::ride_channels(&ride::ride_motion(&bus, &profile, speed_kmh, duration_s, rate));
+            ("half_car", outputs, serde_json::to_value(bus), "the built-in city bus (HalfCar::city_bus)")
+        }
+        ModelConfig::QuarterCar(_) => {
+            let q = with_overrides(&QuarterCar::li_mclean(), vehicle, "parameters").map_err(override_err)?;
+            let r = q.simulate(&profile.under_axle(v, rate, n, 0.0), rate, 4);
+            (
+                "quarter_car",
+                vec![("body_z_m_s2".into(), r.body_acc_m_s2), ("axle_z_m_s2".into(), r.axle_acc_m_s2)],
+                serde_json::to_value(q),
+                "Li & McLean's quarter car (QuarterCar::li_mclean)",
+            )
+        }
+        _ => {
+            let t = with_overrides(&Tandem::li_mclean(), vehicle, "parameters").map_err(override_err)?;
+            let [lead, trail] =
+                t.simulate(&profile.under_axle(v, rate, n, 0.0), &profile.under_axle(v, rate, n, t.spacing_m), rate, 4);
+            (
+                "tandem",
+                vec![
+                    ("lead_body_z_m_s2".into(), lead.body_acc_m_s2),
+                    ("lead_axle_z_m_s2".into(), lead.axle_acc_m_s2),
+                    ("trail_body_z_m_s2".into(), trail.body_acc_m_s2),
+                    ("trail_axle_z_m_s2".into(), trail.axle_acc_m_s2),
+                ],
+                serde_json::to_value(t),
+                "Li & McLean's tandem (Tandem::li_mclean)",
+            )
+        }
+    };
+    let run = ModelRun {
+        kind,
+        speed_kmh: Some(speed_kmh),
+        input,
+        parameters_from: if vehicle.is_empty() {
+            default.to_string()
+        } else {
+            format!("{default} with {} override(s) from the config", vehicle.len())
+        },
+        parameters: parameters.expect("plain data"),
+        outputs: outputs.iter().map(|(n, _)| n.clone()).collect(),
+        driving: None,
+    };
+    Ok((signals(outputs, "m/s^2", rate, drive.time_offset_s, &label), run))
+}
+
+/// The road a vehicle model drives: a measured profile, or a road of the simulator's
+/// kinds from the config or the recording's metadata (a random one with its seed and
+/// length), with where it came from in words.
+fn road_of(
+    drive: &Drive,
+    rec: &Measured<'_>,
+    base: &Path,
+    config: &Path,
+    measured: &Path,
+    speed_kmh: f64,
+    duration_s: f64,
+) -> Result<(Profile, String)> {
+    let v = speed_kmh / 3.6;
+    Ok(match &drive.road_profile {
+        Some(p) => {
+            let p = base.join(p);
+            (read_profile(&p)?, format!("measured profile {}", p.display()))
+        }
+        None => {
+            let road: Road = match drive.road {
+                Some(r) => r,
+                None => {
+                    let raw = rec.get(key::road)?.ok_or_else(|| {
                         input_err(
-                            &f,
-                            "holds no physical fit (`physical.spring`); run `bellows fit airspring --model physical --json`"
-                                .into(),
+                            config,
+                            format!(
+                                "give `road` or `road_profile` in [pair.model]: {} has no `{}` metadata",
+                                measured.display(),
+                                key::road.name
+                            ),
                         )
                     })?;
-                    (s, format!("the physical fit in {}", f.display()))
+                    serde_json::from_str(&raw)
+                        .map_err(|e| input_err(measured, format!("its `road` metadata `{raw}` is not a road: {e}")))?
                 }
-                None => (AirSpring::sri1r230a(), "the built-in SRI1R230a model (AirSpring::sri1r230a)".to_string()),
             };
-            let spring = with_overrides(&base_spring, spring, "spring").map_err(|m| input_err(config, m))?;
-            let from = if spring == base_spring { from } else { format!("{from}, with overrides from the config") };
-            let (h0, h0_from) = rec.setting(*initial_height_m, "initial_height_m", config)?;
-            let (p0, p0_from) = rec.setting(*initial_pressure_pa, "initial_pressure_pa", config)?;
-            let d = load(measured, input, window)?;
-            let heights: Vec<f64> = d.values.iter().map(|x| h0 - x).collect();
-            let (load_n, pressure_pa) = spring.simulate(spring.charge(p0, h0), &heights, d.rate_hz);
-            let start = d.start_s + time_offset_s;
-            let mut out = signals(vec![("load_n".into(), load_n)], "N", d.rate_hz, start, &label);
-            out.extend(signals(vec![("spring_pressure_pa".into(), pressure_pa)], "Pa", d.rate_hz, start, &label));
-            let run = ModelRun {
-                kind: "air_spring",
-                speed_kmh: None,
-                input: format!(
-                    "measured {} from {}, from {h0} m ({h0_from}) charged to {p0} Pa ({p0_from})",
-                    d.name,
-                    measured.display()
-                ),
-                parameters_from: from,
-                parameters: serde_json::to_value(spring).expect("plain data"),
-                outputs: vec!["load_n".into(), "spring_pressure_pa".into()],
-                driving: Some(d),
+            // A random road is the recorded one only with its seed and length.
+            let (seed, seed_from, length_m) = match road {
+                Road::Random { .. } => {
+                    let (seed, from) = rec.setting(drive.seed, key::seed, config)?;
+                    let length = match rec.get(key::road_length_m)? {
+                        Some(l) => l,
+                        None => v * duration_s + 30.0,
+                    };
+                    (seed, from, length)
+                }
+                _ => (0, String::new(), v * duration_s + 30.0),
             };
-            Ok((out, run))
+            let text = serde_json::to_string(&road).expect("plain data");
+            let from =
+                if drive.road.is_some() { "config".to_string() } else { format!("{}'s metadata", measured.display()) };
+            let seed_text = if seed_from.is_empty() { String::new() } else { format!(", seed {seed} ({seed_from})") };
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+            let phase = || rng.random::<f64>() * 2.0 * std::f64::consts::PI;
+            (ride::road_profile(road, speed_kmh, length_m, phase), format!("road {text} ({from}){seed_text}"))
         }
-    }
+    })
+}
+
+/// The air spring driven by the rig's measured displacement.
+fn spring_run(
+    run: &SpringRun,
+    rec: &Measured<'_>,
+    config: &Path,
+    measured: &Path,
+    window: &Window,
+) -> Result<(Vec<Signal>, ModelRun)> {
+    let SpringRun { fit, spring, input, initial_height_m, initial_pressure_pa, time_offset_s } = run;
+    let base = config.parent().unwrap_or(Path::new("."));
+    let label = model_label(config);
+    let (base_spring, from) = match fit {
+        Some(f) => {
+            let f = base.join(f);
+            let text = std::fs::read_to_string(&f).map_err(|e| ValidateError::io(&f, "cannot read", e))?;
+            let json: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+                input_err(&f, format!("not JSON ({e}); give the output of `bellows fit airspring --json`"))
+            })?;
+            let s: AirSpring = serde_json::from_value(json["physical"]["spring"].clone()).map_err(|_| {
+                input_err(
+                    &f,
+                    "holds no physical fit (`physical.spring`); run `bellows fit airspring --model physical --json`"
+                        .into(),
+                )
+            })?;
+            (s, format!("the physical fit in {}", f.display()))
+        }
+        None => (AirSpring::sri1r230a(), "the built-in SRI1R230a model (AirSpring::sri1r230a)".to_string()),
+    };
+    let spring = with_overrides(&base_spring, spring, "spring").map_err(|m| input_err(config, m))?;
+    let from = if spring == base_spring { from } else { format!("{from}, with overrides from the config") };
+    let (h0, h0_from) = rec.setting(*initial_height_m, key::initial_height_m, config)?;
+    let (p0, p0_from) = rec.setting(*initial_pressure_pa, key::initial_pressure_pa, config)?;
+    let d = load(measured, input, window)?;
+    let heights: Vec<f64> = d.values.iter().map(|x| h0 - x).collect();
+    let (load_n, pressure_pa) = spring.simulate(spring.charge(p0, h0), &heights, d.rate_hz);
+    let start = d.start_s + time_offset_s;
+    let mut out = signals(vec![("load_n".into(), load_n)], "N", d.rate_hz, start, &label);
+    out.extend(signals(vec![("spring_pressure_pa".into(), pressure_pa)], "Pa", d.rate_hz, start, &label));
+    let run = ModelRun {
+        kind: "air_spring",
+        speed_kmh: None,
+        input: format!(
+            "measured {} from {}, from {h0} m ({h0_from}) charged to {p0} Pa ({p0_from})",
+            d.name,
+            measured.display()
+        ),
+        parameters_from: from,
+        parameters: serde_json::to_value(spring).expect("plain data"),
+        outputs: vec!["load_n".into(), "spring_pressure_pa".into()],
+        driving: Some(d),
+    };
+    Ok((out, run))
 }
 
 /// The output named `name` (also as `Message.name` or `bus/Message.name`).
@@ -482,7 +514,7 @@ mod tests {
         assert!((r.at(0.75) - 0.015).abs() < 1e-12);
         std::fs::write(&p, "distance_m,height_m\n0,0\n0.5,x\n").unwrap();
         let e = read_profile(&p).unwrap_err().to_string();
-        assert!(e.contains("line 3") && e.contains("road.csv"), "{e}");
+        assert!(e.contains("line 3") && e.contains("road.csv") && e.contains("`x` is not a number"), "{e}");
         std::fs::write(&p, "distance_m,height_m\n0,0\n0.5,0\n1.5,0\n").unwrap();
         assert!(read_profile(&p).unwrap_err().to_string().contains("not regular"));
     }

@@ -16,8 +16,11 @@ use crate::{Result, ValidateError};
 /// One line of a chart.
 #[derive(Debug, Clone, Copy)]
 pub struct Line<'a> {
+    /// Legend text (empty: none).
     pub label: &'a str,
+    /// x values.
     pub x: &'a [f64],
+    /// y values.
     pub y: &'a [f64],
 }
 
@@ -25,6 +28,7 @@ pub struct Line<'a> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Scale {
     #[default]
+    /// Linear axes.
     Linear,
     /// Logarithmic y (spectra); non-positive values are left out.
     LogY,
@@ -35,10 +39,15 @@ pub enum Scale {
 /// A chart to draw.
 #[derive(Debug, Clone, Default)]
 pub struct Chart<'a> {
+    /// Title.
     pub title: &'a str,
+    /// x axis label.
     pub x_label: &'a str,
+    /// y axis label.
     pub y_label: &'a str,
+    /// The lines.
     pub lines: Vec<Line<'a>>,
+    /// Axis scales.
     pub scale: Scale,
     /// Marked points (detected peaks, say), drawn as dots after the lines, each set
     /// in the next colour.

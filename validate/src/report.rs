@@ -37,38 +37,50 @@ use crate::{Result, ValidateError};
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// A validation config (TOML), as `bellows validate --config` reads it.
 pub struct ValidationConfig {
     #[serde(default)]
+    /// Title of the report.
     pub title: Option<String>,
     /// Also write every plot as PNG (`plots/pairN/*.png`, bundled font).
     #[serde(default)]
     pub png: bool,
     #[serde(rename = "pair")]
+    /// The pairs, `[[pair]]` tables.
     pub pairs: Vec<PairConfig>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// One measured signal against one simulated.
 pub struct PairConfig {
+    /// Name in the report.
     pub name: String,
+    /// The measured recording or table (relative to the config).
     pub measured: PathBuf,
     /// A simulated recording or table; with `[pair.columns]`, an external result
     /// (Adams, Simulink) read through that column mapping.
     #[serde(default)]
     pub simulated: Option<PathBuf>,
     #[serde(default)]
+    /// Read `simulated` through this column mapping (Adams, Simulink).
     pub columns: Option<Columns>,
     /// Or a built-in model run over the test's input.
     #[serde(default)]
     pub model: Option<ModelConfig>,
+    /// The measured signal.
     pub signal: String,
     #[serde(default)]
+    /// The simulated signal's name, when it differs.
     pub sim_signal: Option<String>,
     #[serde(default)]
+    /// Window start, s.
     pub start_s: Option<f64>,
     #[serde(default)]
+    /// Window end, s.
     pub end_s: Option<f64>,
     #[serde(default)]
+    /// Shift the simulation by the lag of maximum cross-correlation first.
     pub align: bool,
     /// The window is a free decay: compare fn and ζ after a low-pass at this corner.
     #[serde(default)]
@@ -82,41 +94,58 @@ pub struct PairConfig {
     #[serde(default)]
     pub table: Option<TableKind>,
     #[serde(default)]
+    /// Seat of the table cell.
     pub seat: Option<String>,
     #[serde(default)]
+    /// Speed of the table cell, km/h.
     pub speed_kmh: Option<f64>,
     #[serde(default)]
+    /// Metrics to check, with their limits.
     pub tolerances: Tolerances,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case")]
+/// A Cai & Gu table section.
 pub enum TableKind {
+    /// Table 2: Leq per seat and speed.
     Leq,
+    /// Table 3: maximum acceleration per seat and speed.
     MaxAcc,
 }
 
 #[derive(Debug, Clone, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
+/// Limits per metric; a metric given is checked.
 pub struct Tolerances {
+    /// Least ISO/TS 18571 rating.
     pub iso18571_min: Option<f64>,
+    /// Largest NRMSE.
     pub nrmse_max: Option<f64>,
+    /// Largest |relative peak error|.
     pub peak_error_max: Option<f64>,
+    /// Largest |Leq difference|, dB.
     pub leq_difference_db_max: Option<f64>,
+    /// Largest |body-mode peak deviation|, %.
     pub natural_freq_deviation_pct_max: Option<f64>,
+    /// Largest Sprague & Geers comprehensive error.
     pub sg_comprehensive_max: Option<f64>,
     /// Free decays (with `decay_lowpass_hz`): |fn deviation|, %, and |Δζ|.
     pub decay_freq_deviation_pct_max: Option<f64>,
+    /// Largest |Δζ| of the free decays.
     pub damping_ratio_difference_max: Option<f64>,
 }
 
 /// One metric against its tolerance.
 #[derive(Debug, Clone, Serialize)]
 pub struct Check {
+    /// The metric.
     pub metric: &'static str,
     /// `None` when the metric could not be computed (a failure).
     pub value: Option<f64>,
+    /// The limit, in words.
     pub tolerance: String,
+    /// Whether the value is within it.
     pub pass: bool,
 }
 
@@ -124,40 +153,70 @@ pub struct Check {
 #[derive(Debug, Clone, Serialize)]
 #[serde(tag = "source", rename_all = "snake_case")]
 pub enum Simulation {
-    File { file: PathBuf },
-    External { file: PathBuf, columns: Columns },
+    /// A simulated recording or table.
+    File {
+        /// The file.
+        file: PathBuf,
+    },
+    /// An Adams or Simulink result through a column mapping.
+    External {
+        /// The file.
+        file: PathBuf,
+        /// How it was read.
+        columns: Columns,
+    },
+    /// A built-in model run.
     Model(ModelRun),
 }
 
 #[derive(Debug, Clone, Serialize)]
+/// One pair's result.
 pub struct PairResult {
+    /// Its name.
     pub name: String,
+    /// Where the simulation came from.
     pub simulation: Simulation,
+    /// Every metric.
     pub comparison: CompareReport,
+    /// The metrics checked.
     pub checks: Vec<Check>,
+    /// Whether every check passed.
     pub pass: bool,
 }
 
 #[derive(Debug, Clone, Serialize)]
+/// An input file, for traceability.
 pub struct InputFile {
+    /// Its path.
     pub path: PathBuf,
+    /// Its size.
     pub bytes: u64,
+    /// SHA-256 of its content.
     pub sha256: String,
 }
 
 #[derive(Debug, Clone, Serialize)]
+/// What `bellows validate` wrote.
 pub struct ValidationReport {
+    /// Title.
     pub title: String,
+    /// The config.
     pub config: PathBuf,
+    /// Bellows' name and version.
     pub software: String,
+    /// Every input, with its checksum.
     pub inputs: Vec<InputFile>,
+    /// Per pair.
     pub pairs: Vec<PairResult>,
     /// The Cai & Gu table sections built from pairs with `table`.
     pub tables: Vec<RideTable>,
+    /// Whether every pair passed.
     pub pass: bool,
     /// The files written.
     pub html: PathBuf,
+    /// The JSON report.
     pub json: PathBuf,
+    /// The Markdown report.
     pub markdown: PathBuf,
 }
 
@@ -200,8 +259,8 @@ fn checks(r: &CompareReport, t: &Tolerances) -> Vec<Check> {
     out
 }
 
-fn io(path: &Path, action: &'static str, e: impl std::fmt::Display) -> ValidateError {
-    ValidateError::Io { path: path.to_path_buf(), action, message: e.to_string() }
+fn io(path: &Path, action: &'static str, e: std::io::Error) -> ValidateError {
+    ValidateError::io(path, action, e)
 }
 
 fn checksum(path: &Path) -> Result<InputFile> {
@@ -209,10 +268,6 @@ fn checksum(path: &Path) -> Result<InputFile> {
     let digest = Sha256::digest(&bytes);
     let sha256 = digest.iter().map(|b| format!("{b:02x}")).collect();
     Ok(InputFile { path: path.to_path_buf(), bytes: bytes.len() as u64, sha256 })
-}
-
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
 
 /// Run the validation described by `config_path` and write the report into `out`;
@@ -354,7 +409,9 @@ fn hysteresis(c: &CompareReport, x: &Signal, dir: &Path, png: bool) -> Result<Pa
 /// One cell of a Cai & Gu table: experiment against simulation.
 #[derive(Debug, Clone, Serialize)]
 pub struct TableCell {
+    /// Experiment's value.
     pub measured: f64,
+    /// Simulation's value.
     pub simulated: f64,
     /// dB for levels, % for accelerations.
     pub difference: f64,
@@ -363,11 +420,17 @@ pub struct TableCell {
 /// A Cai & Gu table section: rows are seats, columns speeds.
 #[derive(Debug, Clone, Serialize)]
 pub struct RideTable {
+    /// Which table.
     pub kind: TableKind,
+    /// Its title.
     pub title: String,
+    /// Unit of the values.
     pub unit: &'static str,
+    /// Unit of the differences.
     pub difference_unit: &'static str,
+    /// Speeds, the columns, km/h.
     pub speeds_kmh: Vec<f64>,
+    /// Seats, the rows.
     pub seats: Vec<String>,
     /// `cells[seat][speed]`.
     pub cells: Vec<Vec<Option<TableCell>>>,
@@ -491,146 +554,99 @@ fn fmt_value(v: Option<f64>) -> String {
 }
 
 fn html(r: &ValidationReport) -> Result<String> {
-    let mut h = String::new();
-    let _ = write!(
-        h,
-        "<!doctype html><html><head><meta charset=\"utf-8\"><title>{t}</title><style>\
-         body{{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}}\
-         table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #bbb;padding:3px 8px}}\
-         th{{background:#eee}}.pass{{color:#060;font-weight:bold}}.fail{{color:#b00;font-weight:bold}}\
-         svg{{max-width:100%;height:auto}}</style></head><body><h1>{t}</h1>\
-         <p>Overall: <span class=\"{c}\">{v}</span> ({n} pair(s)). {sw}; config {cfg}.</p>",
-        t = esc(&r.title),
-        c = verdict(r.pass).to_lowercase(),
-        v = verdict(r.pass),
-        n = r.pairs.len(),
-        sw = esc(&r.software),
-        cfg = esc(&r.config.display().to_string()),
-    );
+    use crate::html::{inline_svg, verdict as mark};
+    // Plots are inlined: read them before templating, so a read error is an error.
+    let mut svgs: Vec<Vec<String>> = Vec::new();
     for p in &r.pairs {
-        let c = &p.comparison;
-        let _ = write!(
-            h,
-            "<h2>{} <span class=\"{}\">{}</span></h2><p>Measured {} from {}; simulated {} from {}; {:.3} to {:.3} s, {} \
-             samples at {:.1} Hz{}.</p><table><tr><th>metric</th><th>value</th><th>tolerance</th><th>result</th></tr>",
-            esc(&p.name),
-            verdict(p.pass).to_lowercase(),
-            verdict(p.pass),
-            esc(&c.measured.name),
-            esc(&c.measured.file.display().to_string()),
-            esc(&c.simulated.name),
-            esc(&c.simulated.file.display().to_string()),
-            c.start_s,
-            c.end_s,
-            c.samples,
-            c.rate_hz,
-            c.shift_s.map_or(String::new(), |s| format!(", simulation shifted by {s:.4} s"))
-        );
-        let _ = write!(h, "<p>Simulation: {}.</p>", esc(&simulation_text(&p.simulation)));
-        if let Simulation::Model(run) = &p.simulation {
-            let _ = write!(
-                h,
-                "<details><summary>model parameters</summary><pre>{}</pre></details>",
-                esc(&serde_json::to_string_pretty(&run.parameters).expect("plain data"))
-            );
+        let mut v = Vec::new();
+        for plot in &p.comparison.plots {
+            v.push(std::fs::read_to_string(plot).map_err(|e| io(plot, "cannot read", e))?);
         }
-        for w in &c.warnings {
-            let _ = write!(h, "<p class=\"fail\">Warning: {}</p>", esc(w));
-        }
-        for k in &p.checks {
-            let _ = write!(
-                h,
-                "<tr><td>{}</td><td>{}</td><td>{}</td><td class=\"{}\">{}</td></tr>",
-                k.metric,
-                fmt_value(k.value),
-                esc(&k.tolerance),
-                verdict(k.pass).to_lowercase(),
-                verdict(k.pass)
-            );
-        }
-        let _ = write!(h, "</table>");
-        match &c.iso18571 {
-            Some(i) => {
-                let _ = write!(
-                    h,
-                    "<p>ISO/TS 18571: R = {:.3} ({}): corridor {:.3}, phase {:.3}, magnitude {:.3}, slope {:.3}. {}.</p>",
-                    i.overall,
-                    i.grade,
-                    i.corridor,
-                    i.phase,
-                    i.magnitude,
-                    i.slope,
-                    esc(&c.iso18571_note)
-                );
+        svgs.push(v);
+    }
+    let body = maud::html! {
+        h1 { (r.title) }
+        p { "Overall: " (mark(r.pass)) " (" (r.pairs.len()) " pair(s)). " (r.software) "; config " (r.config.display().to_string()) "." }
+        @for (p, plots) in r.pairs.iter().zip(&svgs) {
+            @let c = &p.comparison;
+            h2 { (p.name) " " (mark(p.pass)) }
+            p { (format!(
+                "Measured {} from {}; simulated {} from {}; {:.3} to {:.3} s, {} samples at {:.1} Hz{}.",
+                c.measured.name,
+                c.measured.file.display(),
+                c.simulated.name,
+                c.simulated.file.display(),
+                c.start_s,
+                c.end_s,
+                c.samples,
+                c.rate_hz,
+                c.shift_s.map_or(String::new(), |s| format!(", simulation shifted by {s:.4} s"))
+            )) }
+            p { "Simulation: " (simulation_text(&p.simulation)) "." }
+            @if let Simulation::Model(run) = &p.simulation {
+                details { summary { "model parameters" } pre { (serde_json::to_string_pretty(&run.parameters).expect("plain data")) } }
             }
-            None => {
-                let _ = write!(h, "<p>ISO/TS 18571: {}.</p>", esc(&c.iso18571_note));
+            @for w in &c.warnings { p.fail { "Warning: " (w) } }
+            table {
+                tr { th { "metric" } th { "value" } th { "tolerance" } th { "result" } }
+                @for k in &p.checks {
+                    tr { td { (k.metric) } td.num { (fmt_value(k.value)) } td { (k.tolerance) } td { (mark(k.pass)) } }
+                }
+            }
+            @match &c.iso18571 {
+                Some(i) => p { (format!(
+                    "ISO/TS 18571: R = {:.3} ({}): corridor {:.3}, phase {:.3}, magnitude {:.3}, slope {:.3}. {}.",
+                    i.overall, i.grade, i.corridor, i.phase, i.magnitude, i.slope, c.iso18571_note
+                )) },
+                None => p { "ISO/TS 18571: " (c.iso18571_note) "." },
+            }
+            @let e = &c.errors;
+            p { (format!(
+                "NRMSE {:.4} (fit {:.1} %), correlation {:.4}, peak error {:+.1} %, peak time error {:+.4} s, Sprague & \
+                 Geers M {:+.4} P {:.4} C {:.4}, Russell C {:.4}.",
+                e.nrmse,
+                e.fit_percent,
+                e.correlation,
+                100.0 * e.peak_error,
+                e.peak_time_error_s,
+                e.sg_magnitude,
+                e.sg_phase,
+                e.sg_comprehensive,
+                e.russell_comprehensive
+            )) }
+            @if let Some(d) = &c.decay {
+                p { (format!(
+                    "Free decay (low-pass {:.1} Hz): measured fn {:.3} Hz, ζ {:.3} ({}); simulated fn {:.3} Hz, ζ {:.3} \
+                     ({}); deviation {:+.1} %, Δζ {:+.3}.",
+                    d.lowpass_hz,
+                    d.measured.natural_freq_hz,
+                    d.measured.damping_ratio,
+                    crate::analyze::cycles(d.measured.cycles),
+                    d.simulated.natural_freq_hz,
+                    d.simulated.damping_ratio,
+                    crate::analyze::cycles(d.simulated.cycles),
+                    d.natural_freq_deviation_pct,
+                    d.damping_ratio_difference
+                )) }
+            }
+            @for svg in plots { div { (inline_svg(svg)) } }
+        }
+        @for t in &r.tables {
+            @let (head, rows) = table_rows(t);
+            h2 { (t.title) }
+            p { "Each cell: experiment / simulation (" (t.unit) "; difference in " (t.difference_unit) ")." }
+            table {
+                tr { th { "seat" } @for h in &head { th { (h) } } }
+                @for row in &rows { tr { @for cell in row { td { (cell) } } } }
             }
         }
-        let e = &c.errors;
-        let _ = write!(
-            h,
-            "<p>NRMSE {:.4} (fit {:.1} %), correlation {:.4}, peak error {:+.1} %, peak time error {:+.4} s, Sprague &amp; \
-             Geers M {:+.4} P {:.4} C {:.4}, Russell C {:.4}.</p>",
-            e.nrmse,
-            e.fit_percent,
-            e.correlation,
-            100.0 * e.peak_error,
-            e.peak_time_error_s,
-            e.sg_magnitude,
-            e.sg_phase,
-            e.sg_comprehensive,
-            e.russell_comprehensive
-        );
-        if let Some(d) = &c.decay {
-            let _ = write!(
-                h,
-                "<p>Free decay (low-pass {:.1} Hz): measured fn {:.3} Hz, ζ {:.3} ({}); simulated fn {:.3} Hz, ζ {:.3} \
-                 ({}); deviation {:+.1} %, Δζ {:+.3}.</p>",
-                d.lowpass_hz,
-                d.measured.natural_freq_hz,
-                d.measured.damping_ratio,
-                crate::analyze::cycles(d.measured.cycles),
-                d.simulated.natural_freq_hz,
-                d.simulated.damping_ratio,
-                crate::analyze::cycles(d.simulated.cycles),
-                d.natural_freq_deviation_pct,
-                d.damping_ratio_difference
-            );
+        h2 { "Inputs" }
+        table {
+            tr { th { "file" } th { "bytes" } th { "SHA-256" } }
+            @for f in &r.inputs { tr { td { (f.path.display().to_string()) } td.num { (f.bytes) } td { code { (f.sha256) } } } }
         }
-        for plot in &c.plots {
-            let svg = std::fs::read_to_string(plot).map_err(|e| io(plot, "cannot read", e))?;
-            let body = svg.find("<svg").map_or(svg.as_str(), |i| &svg[i..]);
-            let _ = write!(h, "<div>{body}</div>");
-        }
-    }
-    for t in &r.tables {
-        let (head, rows) = table_rows(t);
-        let _ = write!(
-            h,
-            "<h2>{}</h2><p>Each cell: experiment / simulation ({}; difference in {}).</p><table><tr><th>seat</th><th>{}</th></tr>",
-            esc(&t.title),
-            t.unit,
-            t.difference_unit,
-            head.join("</th><th>")
-        );
-        for row in rows {
-            let _ = write!(h, "<tr><td>{}</td></tr>", row.iter().map(|c| esc(c)).collect::<Vec<_>>().join("</td><td>"));
-        }
-        let _ = write!(h, "</table>");
-    }
-    let _ = write!(h, "<h2>Inputs</h2><table><tr><th>file</th><th>bytes</th><th>SHA-256</th></tr>");
-    for f in &r.inputs {
-        let _ = write!(
-            h,
-            "<tr><td>{}</td><td>{}</td><td><code>{}</code></td></tr>",
-            esc(&f.path.display().to_string()),
-            f.bytes,
-            f.sha256
-        );
-    }
-    let _ = write!(h, "</table></body></html>");
-    Ok(h)
+    };
+    Ok(crate::html::page(&r.title, body))
 }
 
 fn markdown(r: &ValidationReport) -> String {

@@ -22,10 +22,15 @@ use crate::{Result, ValidateError};
 /// One number of a seed paper against ours.
 #[derive(Debug, Clone, Serialize)]
 pub struct SeedRow {
+    /// The paper.
     pub paper: &'static str,
+    /// What is compared.
     pub quantity: String,
+    /// The paper's value.
     pub paper_value: f64,
+    /// Ours.
     pub ours: f64,
+    /// Unit of both.
     pub unit: &'static str,
     /// ours / paper − 1 in %, or ours − paper for levels in dB.
     pub difference: f64,
@@ -33,6 +38,7 @@ pub struct SeedRow {
     pub difference_unit: &'static str,
     /// The agreement this regression holds the model to, in `difference_unit`.
     pub tolerance: f64,
+    /// Whether the difference is within the tolerance.
     pub pass: bool,
     /// Whether the regression holds the model to this row. A row that is not held is
     /// a known gap: reported with its difference and why, never counted as passing.
@@ -220,17 +226,19 @@ pub fn regression() -> Vec<SeedRow> {
         7.0,
         "their Adams model ran 5 % below their test; ours sits near the test",
     ));
-    let paper = [(40.0, [f64::NAN, 115.1, 116.6]), (50.0, [115.6, 116.5, 116.9]), (60.0, [f64::NAN, 117.1, 118.6])];
-    for (k, (speed, values)) in paper.iter().enumerate() {
-        let ours = ride_leq(*speed, 60.0, 40 + k as u64);
-        for (s, seat) in ["front seat", "seat above the rear axle", "rear seat"].iter().enumerate() {
-            if values[s].is_nan() {
-                continue;
-            }
+    for (k, speed) in [40.0, 50.0, 60.0].into_iter().enumerate() {
+        let ours = ride_leq(speed, 60.0, 40 + k as u64);
+        for (s, (seat, key)) in
+            [("front seat", "front"), ("seat above the rear axle", "rear_axle"), ("rear seat", "rear")]
+                .iter()
+                .enumerate()
+        {
+            // Cells the paper leaves blank are not in the table.
+            let Some(paper) = crate::paper::cell(crate::paper::table2(), speed, key) else { continue };
             rows.push(row(
                 CG,
                 format!("Leq, {seat}, {speed:.0} km/h (their simulation)"),
-                values[s],
+                paper.simulation,
                 ours[s],
                 "dB",
                 2.5,
@@ -242,18 +250,34 @@ pub fn regression() -> Vec<SeedRow> {
     rows
 }
 
-/// Cai & Gu's Table 3 (experiment): the largest seat acceleration on the pulse road.
-const TABLE3: [(f64, [f64; 3]); 4] =
-    [(30.0, [9.5, 11.0, 19.9]), (40.0, [10.2, 11.7, 26.2]), (50.0, [11.5, 16.3, 25.9]), (60.0, [11.3, 16.2, 27.9])];
+/// Seats of Table 3 in the paper's order, with their names in the table.
+const TABLE3_SEATS: [(&str, &str); 3] = [("front seat", "front"), ("middle seat", "middle"), ("rear seat", "rear")];
+
+/// Cai & Gu's Table 3 (experiment) as (speed, [front, middle, rear]): the largest seat
+/// acceleration on the pulse road.
+fn table3_experiment() -> Vec<(f64, [f64; 3])> {
+    let mut speeds: Vec<f64> = crate::paper::table3().iter().map(|c| c.speed_kmh).collect();
+    speeds.sort_by(f64::total_cmp);
+    speeds.dedup();
+    speeds
+        .into_iter()
+        .map(|v| {
+            let get = |seat| crate::paper::cell(crate::paper::table3(), v, seat).map_or(f64::NAN, |c| c.experiment);
+            (v, TABLE3_SEATS.map(|(_, key)| get(key)))
+        })
+        .collect()
+}
 
 /// The bump height that makes the rear seat's maximum at 40 km/h equal the paper's
 /// 26.2 m/s² (the paper gives the triangle's size only as "the same as that of actual
 /// test"), by bisection: the maximum grows with the height.
 fn calibrated_bump_m() -> f64 {
+    let target =
+        crate::paper::cell(crate::paper::table3(), 40.0, "rear").expect("Table 3 has 40 km/h, rear").experiment;
     let (mut lo, mut hi) = (0.01, 0.4);
     for _ in 0..25 {
         let mid = 0.5 * (lo + hi);
-        if pulse_max(40.0, mid)[2] < TABLE3[1].1[2] { lo = mid } else { hi = mid }
+        if pulse_max(40.0, mid)[2] < target { lo = mid } else { hi = mid }
     }
     0.5 * (lo + hi)
 }
@@ -264,7 +288,8 @@ fn calibrated_bump_m() -> f64 {
 fn table3() -> Vec<SeedRow> {
     const CG: &str = "Cai & Gu 2013";
     let h = calibrated_bump_m();
-    let ours: Vec<[f64; 3]> = TABLE3.iter().map(|(v, _)| pulse_max(*v, h)).collect();
+    let table = table3_experiment();
+    let ours: Vec<[f64; 3]> = table.iter().map(|(v, _)| pulse_max(*v, h)).collect();
     let mut rows = Vec::new();
     let rear_worst = ours.iter().all(|m| m[2] > m[0] && m[2] > m[1]);
     rows.push(SeedRow {
@@ -282,9 +307,9 @@ fn table3() -> Vec<SeedRow> {
             "Table 3's rear seat exceeds the others at every speed; checked as such",
         )
     });
-    for (k, (speed, paper)) in TABLE3.iter().enumerate() {
-        for (s, seat) in ["front seat", "middle seat", "rear seat"].iter().enumerate() {
-            let calibration = k == 1 && s == 2;
+    for (k, (speed, paper)) in table.iter().enumerate() {
+        for (s, (seat, _)) in TABLE3_SEATS.iter().enumerate() {
+            let calibration = *speed == 40.0 && s == 2;
             rows.push(SeedRow {
                 held: calibration,
                 ..row(
@@ -309,24 +334,37 @@ fn table3() -> Vec<SeedRow> {
     rows
 }
 
+/// The regression as a page.
+fn html(rows: &[SeedRow], verdict: impl Fn(&SeedRow) -> &'static str) -> String {
+    let body = maud::html! {
+        h1 { "The seed papers, recomputed" }
+        table {
+            tr { th { "paper" } th { "quantity" } th { "paper" } th { "ours" } th { "difference" } th { "tolerance" } th {} th { "why" } }
+            @for r in rows {
+                tr {
+                    td { (r.paper) }
+                    td { (r.quantity) }
+                    td.num { (format!("{} {}", r.paper_value, r.unit)) }
+                    td.num { (format!("{:.3} {}", r.ours, r.unit)) }
+                    td.num { (format!("{:+.2} {}", r.difference, r.difference_unit)) }
+                    td { @if r.tolerance.is_finite() { (format!("±{} {}", r.tolerance, r.difference_unit)) } @else { "qualitative" } }
+                    td class=(verdict(r).to_lowercase()) { (verdict(r)) }
+                    td { (r.note) }
+                }
+            }
+        }
+    };
+    crate::html::page("Seed papers", body)
+}
+
 /// Write the regression as HTML, JSON and Markdown into `out`.
 pub fn write(rows: &[SeedRow], out: &Path) -> Result<[PathBuf; 3]> {
-    std::fs::create_dir_all(out).map_err(|e| ValidateError::Io {
-        path: out.to_path_buf(),
-        action: "cannot create",
-        message: e.to_string(),
-    })?;
+    std::fs::create_dir_all(out).map_err(|e| ValidateError::io(out, "cannot create", e))?;
     let verdict = |r: &SeedRow| match (r.held, r.pass) {
         (false, _) => "GAP",
         (true, true) => "PASS",
         (true, false) => "FAIL",
     };
-    let mut h = String::from(
-        "<!doctype html><html><head><meta charset=\"utf-8\"><title>Seed papers</title><style>body{font-family:sans-serif;\
-         max-width:1100px;margin:2em auto}table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:3px 6px}\
-         </style></head><body><h1>The seed papers, recomputed</h1><table><tr><th>paper</th><th>quantity</th><th>paper</th>\
-         <th>ours</th><th>difference</th><th>tolerance</th><th></th><th>why</th></tr>",
-    );
     let mut md = String::from(
         "# The seed papers, recomputed\n\n| paper | quantity | paper | ours | difference | result | why |\n|---|---|---|---|---|---|---|\n",
     );
@@ -346,22 +384,17 @@ pub fn write(rows: &[SeedRow], out: &Path) -> Result<[PathBuf; 3]> {
             verdict(r).to_string(),
             r.note.to_string(),
         ];
-        let _ = write!(h, "<tr><td>{}</td></tr>", cells.join("</td><td>"));
         // Markdown leaves the tolerance out, as its header says.
         // A `|` inside a cell (|z/q|) would end it.
         let md_cells: Vec<String> =
             cells.iter().enumerate().filter(|(k, _)| *k != 5).map(|(_, c)| c.replace('|', "\\|")).collect();
         let _ = writeln!(md, "| {} |", md_cells.join(" | "));
     }
-    h.push_str("</table></body></html>");
+    let h = html(rows, verdict);
     let files = [out.join("seeds.html"), out.join("seeds.json"), out.join("seeds.md")];
     let json = serde_json::to_string_pretty(rows).expect("plain data");
     for (f, text) in files.iter().zip([h, json, md]) {
-        std::fs::write(f, text).map_err(|e| ValidateError::Io {
-            path: f.clone(),
-            action: "cannot write",
-            message: e.to_string(),
-        })?;
+        std::fs::write(f, text).map_err(|e| ValidateError::io(f, "cannot write", e))?;
     }
     Ok(files)
 }

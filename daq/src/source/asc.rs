@@ -21,18 +21,22 @@ use crate::shutdown::Shutdown;
 
 #[derive(Debug, Clone, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
+/// A Vector ASC log source.
 pub struct AscConfig {
+    /// The log.
     pub path: PathBuf,
     /// Record every frame under this bus name instead of `can<N-1>`.
     #[serde(default)]
     pub bus: Option<String>,
     #[serde(default)]
+    /// DBC for its buses.
     pub dbc: Option<PathBuf>,
 }
 
 /// State carried from the header into the events.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AscState {
+    /// Whether ids and data are hex (`base hex`), from the header.
     pub hex: bool,
     /// Measurement start, ns since the epoch.
     pub start_ns: Option<u64>,
@@ -49,9 +53,12 @@ impl Default for AscState {
 pub enum AscLine {
     /// A frame on channel `channel` (1-based as in the file).
     Frame {
+        /// The channel.
         channel: u32,
+        /// The frame.
         frame: Frame,
     },
+    /// A line that carries no frame (a comment, a header, an event).
     Skip,
 }
 
@@ -222,11 +229,13 @@ pub fn parse_line(line: &str, state: &mut AscState) -> std::result::Result<AscLi
 }
 
 #[derive(Debug)]
+/// Replays an ASC log.
 pub struct AscSource {
     config: AscConfig,
 }
 
 impl AscSource {
+    /// The source for `config`.
     pub fn new(config: AscConfig) -> Self {
         AscSource { config }
     }

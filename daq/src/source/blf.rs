@@ -25,12 +25,15 @@ use crate::shutdown::Shutdown;
 
 #[derive(Debug, Clone, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
+/// A Vector BLF log source.
 pub struct BlfConfig {
+    /// The log.
     pub path: PathBuf,
     /// Record every frame under this bus name instead of `can<N-1>`.
     #[serde(default)]
     pub bus: Option<String>,
     #[serde(default)]
+    /// DBC for its buses.
     pub dbc: Option<PathBuf>,
 }
 
@@ -208,11 +211,13 @@ impl Inner {
 }
 
 #[derive(Debug)]
+/// Replays a BLF log.
 pub struct BlfSource {
     config: BlfConfig,
 }
 
 impl BlfSource {
+    /// The source for `config`.
     pub fn new(config: BlfConfig) -> Self {
         BlfSource { config }
     }

@@ -40,7 +40,9 @@ pub struct CandumpConfig {
 /// One parsed line: the frame and the interface name written in the log.
 #[derive(Debug, PartialEq, Eq)]
 pub struct Line<'a> {
+    /// The frame, stamped with the log's time.
     pub frame: Frame,
+    /// The interface (bus) name in the log.
     pub interface: &'a str,
 }
 
@@ -223,6 +225,7 @@ pub struct CandumpSource {
 }
 
 impl CandumpSource {
+    /// The source for `config`.
     pub fn new(config: CandumpConfig) -> Self {
         CandumpSource { config }
     }

@@ -15,15 +15,20 @@ use crate::error::Result;
 use crate::frame::{Frame, MAX_DATA_LEN, flags, len_to_fd_dlc};
 use crate::shutdown::Shutdown;
 
+/// The header line python-can writes.
 pub const HEADER: &str = "timestamp,arbitration_id,extended,remote,error,dlc,data";
 
 #[derive(Debug, Clone, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
+/// A python-can CSV log source.
 pub struct CsvLogConfig {
+    /// The log.
     pub path: PathBuf,
     #[serde(default)]
+    /// Bus name (default: the file's stem).
     pub bus: Option<String>,
     #[serde(default)]
+    /// DBC for the bus.
     pub dbc: Option<PathBuf>,
 }
 
@@ -94,11 +99,13 @@ pub fn parse_row(row: &str) -> std::result::Result<Frame, String> {
 }
 
 #[derive(Debug)]
+/// Replays a python-can CSV log.
 pub struct CsvLogSource {
     config: CsvLogConfig,
 }
 
 impl CsvLogSource {
+    /// The source for `config`.
     pub fn new(config: CsvLogConfig) -> Self {
         CsvLogSource { config }
     }

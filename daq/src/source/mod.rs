@@ -44,8 +44,8 @@ pub trait Output {
     /// `count` more frames were lost before they reached us (the kernel's socket
     /// receive-queue overflow counter).
     fn lost_upstream(&mut self, bus: BusId, count: u64);
-    /// A recorder event (`kind` as in `bellows.Event`).
-    fn event(&mut self, kind: &str, bus: Option<BusId>, text: &str, count: u64);
+    /// A recorder event.
+    fn event(&mut self, kind: crate::layout::EventKind, bus: Option<BusId>, text: &str, count: u64);
     /// Hand over anything buffered; sources call this when their input is idle.
     fn flush(&mut self);
 }
@@ -271,8 +271,8 @@ impl Output for Collect {
     fn lost_upstream(&mut self, _bus: BusId, count: u64) {
         self.lost += count;
     }
-    fn event(&mut self, kind: &str, _bus: Option<BusId>, text: &str, _count: u64) {
-        self.events.push((kind.into(), text.into()));
+    fn event(&mut self, kind: crate::layout::EventKind, _bus: Option<BusId>, text: &str, _count: u64) {
+        self.events.push((kind.as_str().into(), text.into()));
     }
     fn flush(&mut self) {}
 }

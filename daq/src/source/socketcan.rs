@@ -50,6 +50,7 @@ fn yes() -> bool {
 }
 
 impl SocketCanConfig {
+    /// Defaults for `interface`: no filters, error frames on.
     pub fn new(interface: &str) -> Self {
         SocketCanConfig {
             name: None,
@@ -287,6 +288,7 @@ fn can_err(config: &SocketCanConfig, action: &'static str, source: io::Error) ->
 }
 
 impl SocketCanSource {
+    /// The source for `config`.
     pub fn new(config: SocketCanConfig) -> Self {
         SocketCanSource { config, preopened: None }
     }
@@ -393,7 +395,7 @@ impl Source for SocketCanSource {
                     out.frame(bus, &f);
                 }
                 None => out.event(
-                    "error",
+                    crate::layout::EventKind::Error,
                     Some(bus),
                     &format!("{}: ignored a {}-byte read that is not a CAN frame", self.config.interface, r.len),
                     1,

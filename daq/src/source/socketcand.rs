@@ -20,6 +20,7 @@ use std::time::{Duration, Instant};
 use super::{BusId, End, Output, Source, hex_val, now_ns, parse_decimal_ns, parse_hex_u32};
 use crate::error::{DaqError, Result};
 use crate::frame::{Frame, MAX_DATA_LEN, flags, len_to_fd_dlc};
+use crate::layout::EventKind;
 use crate::shutdown::Shutdown;
 
 /// socketcand's registered port.
@@ -42,20 +43,25 @@ pub struct SocketcandConfig {
     /// Bus on the server, e.g. `can0`.
     pub channel: String,
     #[serde(default)]
+    /// DBC for the bus.
     pub dbc: Option<PathBuf>,
     #[serde(default)]
+    /// The bus's bit rate, bit/s, for the record only (the gateway sets it).
     pub bitrate: Option<u32>,
 }
 
 /// One message from the server.
 #[derive(Debug, PartialEq, Eq)]
 pub enum Message {
+    /// The server's greeting.
     Hi,
+    /// A command acknowledged.
     Ok,
     /// `< error TEXT >` that is not an error frame (a refused command).
     Error(String),
     /// A frame; `time_ns` is the gateway's timestamp.
     Frame(Frame),
+    /// The server echoing a command.
     Echo,
     /// Anything else (statistics, future commands): ignored but not an error.
     Other(String),
@@ -69,6 +75,7 @@ pub struct Framer {
 }
 
 impl Framer {
+    /// Add received bytes.
     pub fn push(&mut self, bytes: &[u8]) {
         if self.start > 0 && self.start == self.buf.len() {
             self.buf.clear();
@@ -221,6 +228,7 @@ pub struct SocketcandSource {
 }
 
 impl SocketcandSource {
+    /// The source for `config`.
     pub fn new(config: SocketcandConfig) -> Self {
         SocketcandSource { config, warned_clock: false }
     }
@@ -330,14 +338,14 @@ impl Source for SocketcandSource {
                         if f.time_ns.abs_diff(now) > MAX_CLOCK_SKEW_NS {
                             if !self.warned_clock {
                                 self.warned_clock = true;
-                                out.event("clock", Some(bus), "gateway timestamps are not wall-clock time: frames are stamped on arrival, the gateway's time is kept in hw_time_ns", 0);
+                                out.event(EventKind::Clock, Some(bus), "gateway timestamps are not wall-clock time: frames are stamped on arrival, the gateway's time is kept in hw_time_ns", 0);
                             }
                             f.hw_time_ns = f.time_ns;
                             f.time_ns = now;
                         }
                         out.frame(bus, &f);
                     }
-                    Message::Error(t) => out.event("error", Some(bus), &format!("server: {t}"), 0),
+                    Message::Error(t) => out.event(EventKind::Error, Some(bus), &format!("server: {t}"), 0),
                     _ => {}
                 }
             }

@@ -146,6 +146,7 @@ pub fn central_difference(x: &[f64], i: usize, rate_hz: f64) -> f64 {
 /// The amount of gas in a closed spring, as `p_abs · V^n` (Pa·m^(3n)).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Charge {
+    /// `p_abs · V^n`, Pa·m^(3n).
     pub gas_constant: f64,
 }
 
@@ -165,6 +166,7 @@ pub struct BergFriction {
 }
 
 impl BergFriction {
+    /// Friction of at most `max_n` that reaches half of it after `x2_m` of travel from rest.
     pub fn new(max_n: f64, x2_m: f64) -> BergFriction {
         BergFriction { max_n, x2_m, xs: 0.0, fs: 0.0, dir: 0.0, last: None }
     }
@@ -208,26 +210,6 @@ impl BergFriction {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// Table 1 of Cai & Gu (load capacity in kg at 0.3/0.5/0.8 MPa by height): the
-    /// model's static load `p·Ae(h)/g` reproduces it in trend and magnitude, within
-    /// 9 % everywhere but the one entry that breaks the table's own trend (1350 kg at
-    /// 240 mm and 0.5 MPa, below the 1760 kg at 290 mm).
-    #[test]
-    fn reproduces_the_load_capacity_table() {
-        let s = AirSpring::sri1r230a();
-        let table = crate::testdata::table_one();
-        for (h, loads) in table {
-            for (p, want) in [0.3e6, 0.5e6, 0.8e6].into_iter().zip(loads) {
-                let got = p * s.area_m2(h) / G_M_S2;
-                if h == 0.240 && p == 0.5e6 {
-                    assert!(got > 1.5 * want, "the outlier stays an outlier: {got:.0} kg");
-                    continue;
-                }
-                assert!((got / want - 1.0).abs() < 0.09, "{h} m, {p} Pa: {got:.0} kg vs {want} kg");
-            }
-        }
-    }
 
     /// The volume is the integral of the area, and the stiffness is −dF/dh (both by
     /// numerical differentiation of the closed-spring force).

@@ -6,10 +6,13 @@
 //! - [`vehicle`]: the 2-DoF quarter car and the tandem axle of Li & McLean, the 4-DoF
 //!   half vehicle of Cai & Gu; linear modal analysis and fixed-step integration.
 //! - [`road`]: ISO 8608 random profiles, the triangular pulse, a step.
+//! - [`ride`]: a ride test's road, the half vehicle's motion over it and its
+//!   accelerometer channels.
 //!
 //! Pure numerics like the rest of the crate: parameters in, time series out.
 
 pub mod airspring;
+pub mod ride;
 pub mod road;
 pub mod vehicle;
 

@@ -14,13 +14,21 @@ use rustfft::FftPlanner;
 /// ISO 8608 road class, A (smoothest) to H.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum RoadClass {
+    /// Very good (motorway).
     A,
+    /// Good (asphalt).
     B,
+    /// Average.
     C,
+    /// Poor.
     D,
+    /// Very poor.
     E,
+    /// Class F.
     F,
+    /// Class G.
     G,
+    /// Class H.
     H,
 }
 
@@ -30,6 +38,7 @@ impl RoadClass {
         16e-6 * 4f64.powi(self as i32)
     }
 
+    /// A class by its letter, either case.
     pub fn parse(s: &str) -> Option<RoadClass> {
         use RoadClass::*;
         Some(match s.trim().to_ascii_uppercase().as_str() {
@@ -52,7 +61,9 @@ pub const N0_CYCLES_M: f64 = 0.1;
 /// A road height profile on a regular grid, heights in m.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Profile {
+    /// Grid spacing, m.
     pub spacing_m: f64,
+    /// Heights on the grid, m.
     pub height_m: Vec<f64>,
 }
 
@@ -124,6 +135,7 @@ impl Profile {
         (0..samples).map(|i| self.at(speed_m_s * i as f64 / rate_hz - behind_m)).collect()
     }
 
+    /// Length of the profile, m.
     pub fn length_m(&self) -> f64 {
         (self.height_m.len().saturating_sub(1)) as f64 * self.spacing_m
     }

@@ -18,20 +18,30 @@ use super::{G_M_S2, Mode, modes, rk4_step};
 /// Li & McLean's quarter car.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct QuarterCar {
+    /// Ms, kg.
     pub sprung_mass_kg: f64,
+    /// Mu, kg.
     pub unsprung_mass_kg: f64,
+    /// kt, N/m.
     pub tyre_stiffness_n_m: f64,
+    /// kp, N/m.
     pub suspension_stiffness_n_m: f64,
+    /// cp, N·s/m.
     pub suspension_damping_n_s_m: f64,
 }
 
 /// Time histories of a quarter car.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct QuarterCarResponse {
+    /// Body displacement, m.
     pub body_disp_m: Vec<f64>,
+    /// Axle displacement, m.
     pub axle_disp_m: Vec<f64>,
+    /// Body acceleration, m/s².
     pub body_acc_m_s2: Vec<f64>,
+    /// Axle acceleration, m/s².
     pub axle_acc_m_s2: Vec<f64>,
+    /// Suspension deflection (axle minus body), m.
     pub deflection_m: Vec<f64>,
     /// Dynamic tyre force, N (add the static load for the total).
     pub tyre_force_n: Vec<f64>,
@@ -110,11 +120,14 @@ impl QuarterCar {
 /// same road `spacing_m / speed` later (1295.4 mm, 0.047 s at 100 km/h).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Tandem {
+    /// Each axle's quarter car.
     pub axle: QuarterCar,
+    /// Axle spacing, m.
     pub spacing_m: f64,
 }
 
 impl Tandem {
+    /// Li & McLean's parameters: 1295.4 mm spacing.
     pub fn li_mclean() -> Tandem {
         Tandem { axle: QuarterCar::li_mclean(), spacing_m: 1.2954 }
     }
@@ -141,20 +154,31 @@ impl Tandem {
 /// side, on the SRI1R230a air spring model.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HalfCar {
+    /// Sprung mass of the half body, kg.
     pub body_mass_kg: f64,
+    /// Pitch inertia of the half body, kg·m².
     pub pitch_inertia_kg_m2: f64,
     /// Distance from the centre of gravity forward to the front axle, m (a).
     pub front_axle_m: f64,
     /// Distance from the centre of gravity back to the rear axle, m (b).
     pub rear_axle_m: f64,
+    /// Front unsprung mass, kg.
     pub front_unsprung_kg: f64,
+    /// Rear unsprung mass, kg.
     pub rear_unsprung_kg: f64,
+    /// Front tyre stiffness, N/m.
     pub front_tyre_n_m: f64,
+    /// Rear tyre stiffness, N/m.
     pub rear_tyre_n_m: f64,
+    /// Front damper, N·s/m.
     pub front_damping_n_s_m: f64,
+    /// Rear damper, N·s/m.
     pub rear_damping_n_s_m: f64,
+    /// The air spring on each corner.
     pub spring: AirSpring,
+    /// Air springs on the front axle (this side).
     pub front_springs: usize,
+    /// Air springs on the rear axle (this side).
     pub rear_springs: usize,
     /// Ride height the levelling valves hold, m.
     pub design_height_m: f64,
@@ -172,8 +196,11 @@ pub const SEATS: [&str; 3] = ["front", "above_rear_axle", "rear"];
 /// Time histories of the half vehicle.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct HalfCarResponse {
+    /// Body vertical acceleration at the centre of gravity, m/s².
     pub body_acc_m_s2: Vec<f64>,
+    /// Body pitch acceleration, rad/s².
     pub pitch_acc_rad_s2: Vec<f64>,
+    /// Vertical acceleration at the three seats, m/s².
     pub seat_acc_m_s2: [Vec<f64>; 3],
     /// Front and rear axle vertical acceleration.
     pub axle_acc_m_s2: [Vec<f64>; 2],

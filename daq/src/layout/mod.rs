@@ -1,10 +1,21 @@
-//! The MCAP layout of a Bellows recording: topics, schemas, message encoding and the
-//! test-run metadata. This module is the only place that knows it; `docs/FORMAT.md`
-//! describes the same thing for people.
+//! The MCAP layout of a Bellows recording: topics ([`Topic`]), event kinds
+//! ([`EventKind`]), the test-run metadata ([`TestRun`]), schemas and message encoding.
+//! This module is the only place that knows it; `docs/FORMAT.md` describes the same
+//! thing for people, and the tidy test (`tests/tidy.rs`) fails when a topic prefix,
+//! event kind or metadata key is spelt out anywhere else.
 //!
 //! Messages are protobuf, with the schema stored as a `FileDescriptorSet`, so the
 //! official readers (`mcap` + `mcap-protobuf-support` in Python, Foxglove) decode them
 //! without anything from Bellows.
+
+pub mod event;
+pub mod signals;
+pub mod test_run;
+pub mod topic;
+
+pub use event::EventKind;
+pub use test_run::{TestKind, TestRun};
+pub use topic::Topic;
 
 use prost::Message as _;
 use prost_types::field_descriptor_proto::{Label, Type};
@@ -16,42 +27,49 @@ use crate::frame::Frame;
 pub const FRAME_SCHEMA: &str = "bellows.CanFrame";
 /// Schema name of recorder and operator events.
 pub const EVENT_SCHEMA: &str = "bellows.Event";
-/// Topic of recorder and operator events.
-pub const EVENTS_TOPIC: &str = "/bellows/events";
 /// Name of the metadata record that describes the test run.
 pub const TEST_RUN_METADATA: &str = "bellows.test_run";
+/// Media type of an attached DBC file.
+pub const DBC_MEDIA_TYPE: &str = "text/x-dbc";
+/// Media type of the attached recorder config.
+pub const CONFIG_MEDIA_TYPE: &str = "application/toml";
 /// MCAP profile string written in the header.
 pub const PROFILE: &str = "";
 /// Message and schema encoding.
 pub const ENCODING: &str = "protobuf";
 
-/// Topic of the raw frames of one bus.
-pub fn frames_topic(bus: &str) -> String {
-    format!("/can/{bus}/frames")
-}
-
 /// The wire form of one raw frame (`bellows.CanFrame`).
 #[derive(Clone, PartialEq, prost::Message)]
 pub struct CanFrameMsg {
     #[prost(uint32, tag = "1")]
+    /// Identifier without flag bits; for error frames, the SocketCAN error class bits.
     pub id: u32,
     #[prost(bool, tag = "2")]
+    /// 29-bit identifier.
     pub extended: bool,
     #[prost(bool, tag = "3")]
+    /// Remote request.
     pub rtr: bool,
     #[prost(bool, tag = "4")]
+    /// Error frame (`data` holds the SocketCAN error details).
     pub error: bool,
     #[prost(bool, tag = "5")]
+    /// CAN FD frame.
     pub fd: bool,
     #[prost(bool, tag = "6")]
+    /// FD bit-rate switch.
     pub brs: bool,
     #[prost(bool, tag = "7")]
+    /// FD error-state indicator.
     pub esi: bool,
     #[prost(uint32, tag = "8")]
+    /// The 4-bit DLC code as on the wire.
     pub dlc: u32,
     #[prost(bytes = "vec", tag = "9")]
+    /// Payload (none for a remote request).
     pub data: Vec<u8>,
     #[prost(uint64, tag = "10")]
+    /// The adapter's raw hardware receive time, else 0.
     pub hw_time_ns: u64,
 }
 
@@ -102,6 +120,7 @@ impl CanFrameMsg {
         Some(f)
     }
 
+    /// Encode into `buf`, replacing what it held.
     pub fn encode_into(&self, buf: &mut Vec<u8>) {
         buf.clear();
         // Vec<u8> grows as needed, so encoding cannot fail.
@@ -156,8 +175,7 @@ pub fn encode_frame(f: &Frame, buf: &mut Vec<u8>) {
 /// The wire form of an event (`bellows.Event`).
 #[derive(Clone, PartialEq, prost::Message)]
 pub struct EventMsg {
-    /// One of `start`, `stop`, `mark`, `split`, `source_lost`, `source_restored`,
-    /// `drops`, `kernel_drops`, `gap`, `error`.
+    /// An [`EventKind`] as its string.
     #[prost(string, tag = "1")]
     pub kind: String,
     /// Bus the event concerns, empty for the whole recorder.

@@ -1,0 +1,237 @@
+//! The invariants of docs/ARCHITECTURE.md, enforced (as rust-analyzer's `tidy.rs`):
+//! each test reads the source tree and fails with the file and line that breaks one.
+//!
+//! - identify depends on no other Bellows crate;
+//! - the `socketcan` crate is used in `daq/src/source/socketcan.rs` only;
+//! - polars is used in the `export` crate only;
+//! - no topic prefix, event kind or metadata key of the recording layout is spelt out as
+//!   a string literal outside `daq/src/layout/` (test code may: it checks the format);
+//! - every source file opens with its `//!` line.
+#![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
+
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Every `.rs` file of the project (not build output, not the fuzz corpus).
+fn rust_files() -> Vec<PathBuf> {
+    fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+        let Ok(entries) = std::fs::read_dir(dir) else { return };
+        for e in entries.flatten() {
+            let p = e.path();
+            let name = e.file_name().to_string_lossy().into_owned();
+            if p.is_dir() {
+                if !matches!(
+                    name.as_str(),
+                    "target" | ".git" | ".cache" | ".venv" | "corpus" | "artifacts" | "node_modules"
+                ) {
+                    walk(&p, out);
+                }
+            } else if name.ends_with(".rs") {
+                out.push(p);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(&root(), &mut out);
+    out.sort();
+    assert!(out.len() > 50, "the walk found {} files: is the root right?", out.len());
+    out
+}
+
+fn rel(p: &Path) -> String {
+    p.strip_prefix(root()).unwrap_or(p).display().to_string()
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// The code before the file's unit-test module, where the rules apply.
+fn non_test_code(text: &str) -> &str {
+    text.find("#[cfg(test)]\nmod tests").map_or(text, |i| &text[..i])
+}
+
+/// (line, text) of every string literal outside comments.
+fn string_literals(code: &str) -> Vec<(usize, String)> {
+    let b = code.as_bytes();
+    let (mut out, mut i, mut line) = (Vec::new(), 0, 1);
+    while i < b.len() {
+        match b[i] {
+            b'\n' => line += 1,
+            b'/' if b.get(i + 1) == Some(&b'/') => {
+                while i < b.len() && b[i] != b'\n' {
+                    i += 1;
+                }
+                continue;
+            }
+            // A char literal ('"', '\'', '\n'); a lifetime has no closing quote.
+            b'\'' if b.get(i + 2) == Some(&b'\'') => i += 2,
+            b'\'' if b.get(i + 1) == Some(&b'\\') => {
+                i += 2;
+                while i < b.len() && b[i] != b'\'' {
+                    i += 1;
+                }
+            }
+            b'"' => {
+                let (start, at) = (i + 1, line);
+                i += 1;
+                while i < b.len() && b[i] != b'"' {
+                    if b[i] == b'\\' {
+                        i += 1;
+                    }
+                    if b.get(i) == Some(&b'\n') {
+                        line += 1;
+                    }
+                    i += 1;
+                }
+                out.push((at, String::from_utf8_lossy(&b[start..i.min(b.len())]).into_owned()));
+            }
+            _ => {}
+        }
+        i += 1;
+    }
+    out
+}
+
+/// The `[dependencies]` keys of a manifest.
+fn dependencies(manifest: &Path) -> Vec<(String, toml::Value)> {
+    let doc: toml::Table = toml::from_str(&read(manifest)).unwrap_or_else(|e| panic!("{}: {e}", manifest.display()));
+    doc.get("dependencies")
+        .and_then(|d| d.as_table())
+        .map(|t| t.iter().map(|(k, v)| (k.clone(), v.clone())).collect())
+        .unwrap_or_default()
+}
+
+#[test]
+fn identify_depends_on_no_other_bellows_crate() {
+    let ours = ["daq", "validate", "datasets", "export", "bellows"];
+    for (name, spec) in dependencies(&root().join("identify/Cargo.toml")) {
+        let by_path = spec.get("path").is_some();
+        assert!(
+            !ours.contains(&name.as_str()) && !name.starts_with("bellows") && !by_path,
+            "identify/Cargo.toml depends on `{name}`: identify is pure numerics (docs/ARCHITECTURE.md)"
+        );
+    }
+}
+
+#[test]
+fn socketcan_stays_behind_its_source_module() {
+    let allowed = "daq/src/source/socketcan.rs";
+    let mut bad = Vec::new();
+    for f in rust_files() {
+        if rel(&f) == allowed || rel(&f) == "tests/tidy.rs" {
+            continue;
+        }
+        for (n, line) in read(&f).lines().enumerate() {
+            let code = line.split("//").next().unwrap_or("");
+            // The crate's path begins `socketcan::`; our module's is `...::socketcan::`.
+            let mut from = 0;
+            while let Some(i) = code[from..].find("socketcan::") {
+                let at = from + i;
+                let before = code[..at].chars().next_back();
+                if !matches!(before, Some(':') | Some('_')) && !before.is_some_and(char::is_alphanumeric) {
+                    bad.push(format!("{}:{}: {}", rel(&f), n + 1, line.trim()));
+                }
+                from = at + 1;
+            }
+        }
+    }
+    for manifest in
+        ["Cargo.toml", "identify/Cargo.toml", "validate/Cargo.toml", "datasets/Cargo.toml", "export/Cargo.toml"]
+    {
+        if dependencies(&root().join(manifest)).iter().any(|(k, _)| k == "socketcan") {
+            bad.push(format!("{manifest} depends on socketcan"));
+        }
+    }
+    assert!(bad.is_empty(), "the socketcan crate outside {allowed}:\n{}", bad.join("\n"));
+}
+
+#[test]
+fn polars_stays_in_the_export_crate() {
+    let mut bad = Vec::new();
+    for f in rust_files() {
+        let r = rel(&f);
+        if r.starts_with("export/") || r == "tests/tidy.rs" {
+            continue;
+        }
+        for (n, line) in read(&f).lines().enumerate() {
+            let code = line.split("//").next().unwrap_or("");
+            if code.contains("polars::") || code.contains("use polars") {
+                bad.push(format!("{r}:{}: {}", n + 1, line.trim()));
+            }
+        }
+    }
+    for manifest in
+        ["Cargo.toml", "daq/Cargo.toml", "identify/Cargo.toml", "validate/Cargo.toml", "datasets/Cargo.toml"]
+    {
+        if dependencies(&root().join(manifest)).iter().any(|(k, _)| k == "polars") {
+            bad.push(format!("{manifest} depends on polars"));
+        }
+    }
+    assert!(
+        bad.is_empty(),
+        "polars outside export/ (it is the slowest build; keep it to one crate):\n{}",
+        bad.join("\n")
+    );
+}
+
+/// Literals that are a layout word by coincidence, each with why.
+const NOT_LAYOUT: &[(&str, &str, &str)] = &[
+    ("daq/src/source/socketcand.rs", "error", "the socketcand protocol's `< error ... >` message"),
+    ("daq/src/source/csvlog.rs", "error", "a column of python-can's CSV log"),
+    ("daq/src/control.rs", "error", "the control API's JSON reply field"),
+    ("src/cli/report.rs", "error", "the control API's JSON reply field"),
+    ("datasets/src/sim.rs", "rig", "the rig bus's name (mts_rig.dbc)"),
+    ("validate/src/demo.rs", "rig", "the demo's folder of rig recordings"),
+    ("identify/src/airspring_fit.rs", "polytropic_n", "a fitted parameter's name"),
+    ("src/cli/demo.rs", "polytropic_n", "the fitted parameter, as the fit names it"),
+    ("src/cli/analyze.rs", "test", "a column header of the fit's text output"),
+    ("src/cli/mod.rs", "config", "clap's id of the --config argument"),
+    ("validate/src/model.rs", "config", "where a model setting came from, for the report"),
+];
+
+#[test]
+fn layout_words_are_spelt_only_in_daq_layout() {
+    let kinds: Vec<&str> = daq::layout::EventKind::ALL.iter().map(|k| k.as_str()).collect();
+    let keys = daq::layout::TestRun::KEYS;
+    let mut bad = Vec::new();
+    for f in rust_files() {
+        let r = rel(&f);
+        // The layout's home, and code that checks the format from outside (tests).
+        if r.starts_with("daq/src/layout/") || r.starts_with("tests/") || r.starts_with("fuzz/") {
+            continue;
+        }
+        for (line, lit) in string_literals(non_test_code(&read(&f))) {
+            let prefix = ["/can/", "/signals/", "/bellows/", "bellows.signals."].iter().find(|p| lit.contains(*p));
+            let word = kinds.iter().chain(keys).find(|w| lit == **w);
+            let allowed = NOT_LAYOUT.iter().any(|(file, w, _)| *file == r && lit == *w);
+            if prefix.is_some() || (word.is_some() && !allowed) {
+                bad.push(format!("{r}:{line}: \"{lit}\""));
+            }
+        }
+    }
+    assert!(
+        bad.is_empty(),
+        "topic prefixes, event kinds and metadata keys belong to daq::layout (use Topic, EventKind, TestRun and \
+         test_run::key):\n{}",
+        bad.join("\n")
+    );
+}
+
+#[test]
+fn every_source_file_opens_with_its_doc_line() {
+    let bad: Vec<String> =
+        rust_files().into_iter().filter(|f| !read(f).trim_start().starts_with("//!")).map(|f| rel(&f)).collect();
+    assert!(bad.is_empty(), "files without a `//!` line saying what they are:\n{}", bad.join("\n"));
+}
+
+/// The scanner the literal rule relies on sees literals and only literals.
+#[test]
+fn the_literal_scanner_skips_comments_and_chars() {
+    let code = "let a = \"/can/x\"; // \"not this\"\nlet b = '\"'; let c = \"esc \\\" q\"; fn f<'a>() {}\n";
+    let lits = string_literals(code);
+    assert_eq!(lits, [(1, "/can/x".to_string()), (2, "esc \\\" q".to_string())]);
+}
