@@ -186,7 +186,7 @@ const NOT_LAYOUT: &[(&str, &str, &str)] = &[
     ("src/cli/report.rs", "error", "the control API's JSON reply field"),
     ("datasets/src/sim.rs", "rig", "the rig bus's name (mts_rig.dbc)"),
     ("validate/src/demo.rs", "rig", "the demo's folder of rig recordings"),
-    ("identify/src/airspring_fit.rs", "polytropic_n", "a fitted parameter's name"),
+    ("identify/src/airspring_fit/physical.rs", "polytropic_n", "a fitted parameter's name"),
     ("src/cli/demo.rs", "polytropic_n", "the fitted parameter, as the fit names it"),
     ("src/cli/analyze.rs", "test", "a column header of the fit's text output"),
     ("src/cli/mod.rs", "config", "clap's id of the --config argument"),
