@@ -586,8 +586,8 @@ pub fn info(path: &Path, verify: bool) -> Result<FileInfo> {
         while hashed < offset {
             let end = (hashed + (64 << 20)).min(offset);
             crc.update(&map.bytes()[hashed as usize..end as usize]);
+            map.release_range(hashed, end);
             hashed = end;
-            map.release_before(hashed);
         }
         let got = crc.finalize();
         if got != want && info.stopped.is_none() {

@@ -296,13 +296,20 @@ impl Map {
         &self.map
     }
 
-    /// Tell the kernel that everything before `offset` will not be read again.
-    pub fn release_before(&mut self, offset: u64) {
-        if offset >= self.released + RELEASE_EVERY {
+    /// Tell the kernel that `start..end` will not be read again (a pass after the walk,
+    /// such as `info --verify`'s CRC of the data section, releases as it goes).
+    pub fn release_range(&self, start: u64, end: u64) {
+        let end = end.min(self.map.len() as u64);
+        if end > start {
             // SAFETY: a private read-only file mapping: dropped pages are read again
             // from the file if touched, so every reference stays valid.
-            let _ = unsafe { self.map.unchecked_advise_range(memmap2::UncheckedAdvice::DontNeed, 0, offset as usize) };
-            self.released = offset;
+            let _ = unsafe {
+                self.map.unchecked_advise_range(
+                    memmap2::UncheckedAdvice::DontNeed,
+                    start as usize,
+                    (end - start) as usize,
+                )
+            };
         }
     }
 
