@@ -227,6 +227,87 @@ pub fn psd(x: &[f64], rate_hz: f64, welch: Welch) -> Result<Spectrum> {
     Ok(Spectrum { freq_hz: est.freqs(), density, segments, resolution_hz: rate_hz / welch.segment_len as f64 })
 }
 
+/// Welch auto-spectral density computed as the samples arrive, in memory of one
+/// segment: the same segments, in the same order, as [`psd`] on the whole record, so
+/// the result is the same to the last bit.
+pub struct PsdStream {
+    welch: Welch,
+    est: Estimator,
+    acc: Vec<f64>,
+    pending: Vec<f64>,
+    samples: usize,
+    segments: usize,
+}
+
+impl std::fmt::Debug for PsdStream {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PsdStream").field("welch", &self.welch).field("samples", &self.samples).finish()
+    }
+}
+
+impl PsdStream {
+    /// A stream at `rate_hz` cut as `welch` says.
+    pub fn new(rate_hz: f64, welch: Welch) -> Result<PsdStream> {
+        // Check the segmenting as `psd` does, as if a whole segment had arrived.
+        welch.check("PSD", welch.segment_len, rate_hz)?;
+        let est = Estimator::new(welch, rate_hz);
+        Ok(PsdStream {
+            acc: vec![0.0; est.bins()],
+            pending: Vec::with_capacity(2 * welch.segment_len),
+            welch,
+            est,
+            samples: 0,
+            segments: 0,
+        })
+    }
+
+    /// Take the next samples. A NaN or infinite one is refused with its index in the
+    /// whole record.
+    pub fn push(&mut self, x: &[f64]) -> Result<()> {
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            return Err(IdentifyError::NonFinite { what: "PSD input", index: self.samples + i, value: x[i] });
+        }
+        self.samples += x.len();
+        let (len, step) = (self.welch.segment_len, self.welch.segment_len - self.welch.overlap);
+        let mut rest = x;
+        while !rest.is_empty() {
+            let take = (len - self.pending.len()).min(rest.len());
+            self.pending.extend_from_slice(&rest[..take]);
+            rest = &rest[take..];
+            if self.pending.len() == len {
+                let s = self.est.transform(&self.pending);
+                for (a, v) in self.acc.iter_mut().zip(s) {
+                    *a += v.norm_sqr();
+                }
+                self.segments += 1;
+                self.pending.drain(..step);
+            }
+        }
+        Ok(())
+    }
+
+    /// Samples taken so far.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// The density of everything pushed (a partial last segment is not used, as in
+    /// [`psd`]).
+    pub fn finish(self) -> Result<Spectrum> {
+        if self.samples == 0 {
+            return Err(IdentifyError::Empty { what: "PSD input" });
+        }
+        self.welch.check("PSD", self.samples, self.est.rate_hz)?;
+        let density = self.est.scale(self.acc.iter().copied(), self.segments).collect();
+        Ok(Spectrum {
+            freq_hz: self.est.freqs(),
+            density,
+            segments: self.segments,
+            resolution_hz: self.est.rate_hz / self.welch.segment_len as f64,
+        })
+    }
+}
+
 /// Auto- and cross-spectral densities of two signals, on the bins of [`Spectrum`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct CrossSpectra {
@@ -370,6 +451,31 @@ mod tests {
         // The Hann main lobe leaks a quarter of the amplitude into each neighbour.
         assert!((s.density[3] / want - 0.25).abs() < 1e-12);
         assert!(s.density[10] < 1e-20 * want);
+    }
+
+    /// Streamed in chunks of random length, the density is [`psd`]'s on the whole
+    /// record, bit for bit, with and without a partial last segment.
+    #[test]
+    fn streaming_psd_equals_the_in_memory_one() {
+        use rand::RngExt;
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(4970);
+        let noise = Normal::new(0.0, 0.5).unwrap();
+        for (n, welch) in [(100_000, Welch::new(1024)), (54_321, Welch { segment_len: 1000, overlap: 300 })] {
+            let x: Vec<f64> = (0..n).map(|i| 2.0 + (0.01 * i as f64).sin() + noise.sample(&mut rng)).collect();
+            let mut s = PsdStream::new(256.0, welch).unwrap();
+            let mut at = 0;
+            while at < n {
+                let k = rng.random_range(1..3000).min(n - at);
+                s.push(&x[at..at + k]).unwrap();
+                at += k;
+            }
+            assert_eq!(s.finish().unwrap(), psd(&x, 256.0, welch).unwrap());
+        }
+        let mut s = PsdStream::new(256.0, Welch::new(512)).unwrap();
+        s.push(&[0.0; 100]).unwrap();
+        assert!(s.push(&[1.0, f64::INFINITY]).unwrap_err().to_string().contains("sample 101 is inf"));
+        assert!(s.finish().unwrap_err().to_string().contains("100 samples"));
+        assert!(PsdStream::new(256.0, Welch { segment_len: 8, overlap: 8 }).is_err());
     }
 
     /// White noise of variance σ²: flat density σ²/(fs/2) and total power σ², from a
