@@ -246,10 +246,12 @@ fn bad_input_is_explained() {
         String::from_utf8(out.stderr).unwrap()
     };
     let p = path.to_str().unwrap();
+    // The checks run as the samples are read, so the first fault in time is the one
+    // reported: the NaN at 5 s, then (from 6 s) the gap at 10 s.
     let e = err(&["psd", p, "--signal", "a"]);
+    assert!(e.contains("bad.csv") && e.contains("value at 5.0000 s is NaN") && e.contains("--start/--end"), "{e}");
+    let e = err(&["psd", p, "--signal", "a", "--start", "6"]);
     assert!(e.contains("bad.csv") && e.contains("gap of 1.01") && e.contains("--start/--end"), "{e}");
-    let e = err(&["psd", p, "--signal", "a", "--end", "9"]);
-    assert!(e.contains("value at 5.0000 s is NaN"), "{e}");
     let e = err(&["psd", p, "--signal", "b"]);
     assert!(e.contains("no column `b`") && e.contains("a [m/s^2]"), "{e}");
     let e = err(&["psd", p, "--signal", "a", "--start", "6", "--end", "9.9"]);

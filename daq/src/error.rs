@@ -129,6 +129,11 @@ pub enum DaqError {
         message: String,
     },
 
+    /// A reader's sink stopped the read. The caller keeps its own reason and reports
+    /// that instead; this is never a user's message on its own.
+    #[error("the read was stopped by its caller")]
+    Stopped,
+
     /// The control socket cannot be used (no recorder, or another one has it).
     #[error("control socket {path}: {message}")]
     Control {

@@ -125,6 +125,72 @@ impl Input {
     }
 }
 
+/// What [`Input::stream`] read: each signal's name and unit, in the order asked for,
+/// and where the source's readable part ended early.
+#[derive(Debug, Clone)]
+pub struct Streamed {
+    /// `(name, unit)` per signal asked for (a recording's names are qualified,
+    /// `bus/Message.signal`).
+    pub signals: Vec<(String, String)>,
+    /// For a damaged or truncated recording: where its readable part ends.
+    pub stopped: Option<Stop>,
+    /// The source's whole time span, s since its start (for messages about a window).
+    pub span_s: (f64, f64),
+}
+
+/// Samples handed over by a table stream at a time (a recording hands over what one
+/// chunk holds).
+const TABLE_BLOCK: usize = 1 << 16;
+
+impl Input {
+    /// The signals `names` within `window`, in one pass, handed to `sink` as
+    /// `(signal index, time_s, values)` in time order per signal, without holding the
+    /// record in memory (for a recording: one chunk per reading thread). `sink`'s
+    /// error stops the read and is returned.
+    pub fn stream<E: From<ExportError>>(
+        &self,
+        names: &[&str],
+        window: &Window,
+        sink: &mut dyn FnMut(usize, &[f64], &[f64]) -> std::result::Result<(), E>,
+    ) -> std::result::Result<Streamed, E> {
+        match self {
+            Input::Recording(r) => {
+                let refs: Vec<_> =
+                    names.iter().map(|n| r.resolve(n)).collect::<daq::Result<_>>().map_err(ExportError::from)?;
+                let mut failed = None;
+                let stopped = r.stream_signals(&refs, window, &mut |i, t, v| {
+                    sink(i, t, v).map_err(|e| {
+                        failed = Some(e);
+                        daq::DaqError::Stopped
+                    })
+                });
+                if let Some(e) = failed {
+                    return Err(e);
+                }
+                let span = r.time_range().map_or((0.0, 0.0), |(a, b)| (0.0, (b - a) as f64 / 1e9));
+                Ok(Streamed {
+                    signals: refs.iter().map(|s| (s.qualified(), s.unit.clone())).collect(),
+                    stopped: stopped.map_err(ExportError::from)?,
+                    span_s: span,
+                })
+            }
+            Input::Table(_) => {
+                let read = self.read(names, window)?;
+                for (i, s) in read.series.iter().enumerate() {
+                    for (t, v) in s.time_s.chunks(TABLE_BLOCK).zip(s.values.chunks(TABLE_BLOCK)) {
+                        sink(i, t, v)?;
+                    }
+                }
+                Ok(Streamed {
+                    signals: read.series.into_iter().map(|s| (s.name, s.unit)).collect(),
+                    stopped: None,
+                    span_s: read.span_s,
+                })
+            }
+        }
+    }
+}
+
 /// The test-run metadata of `path`: a recording's (read from its index), or `None`
 /// for a table, which carries none (and is not read for it).
 pub fn test_run(path: &Path) -> Result<Option<TestRun>> {

@@ -9,13 +9,14 @@ use std::path::{Path, PathBuf};
 
 use identify::natfreq::{self, Decay, DecayOptions, SpectralMode};
 use identify::spectral::{self, Peak, Welch};
-use identify::weighting::{Filter, Weighting};
+use identify::weighting::Weighting;
 use identify::{airspring_fit as fit, comfort};
 use serde::Serialize;
 
 use export::input::Input;
 
 use crate::plot::{self, Chart, Line, Scale};
+use crate::uniform::Uniform;
 use crate::{Result, ValidateError};
 
 /// Which part of a signal to analyse.
@@ -80,19 +81,7 @@ pub fn load_many(input: &Input, names: &[&str], w: &Window) -> Result<Vec<Signal
         Input::Table(t) => t.path.clone(),
     };
     let read = input.read(names, &w.reading())?;
-    let damage = read.stopped.as_ref().map(|st| {
-        format!(
-            "{}: readable up to byte {} ({}); the analysis uses what comes before; `bellows recover {} OUT.mcap` \
-             rebuilds the rest",
-            file.display(),
-            st.offset,
-            st.reason,
-            file.display()
-        )
-    });
-    if let Some(d) = &damage {
-        tracing::warn!("{d}");
-    }
+    let damage = damage_warning(&file, read.stopped.as_ref());
     read.series
         .into_iter()
         .map(|s| {
@@ -108,68 +97,100 @@ pub fn checked(file: &Path, s: daq::series::Series, w: &Window) -> Result<Signal
     checked_within(file, s, w, None)
 }
 
-/// [`checked`], where the series was read for the window already and `span_s` is the
-/// source's whole span (for the message about an empty window).
-fn checked_within(file: &Path, s: daq::series::Series, w: &Window, span_s: Option<(f64, f64)>) -> Result<Signal> {
-    let data = |message: String| ValidateError::Data { path: file.to_path_buf(), signal: s.name.clone(), message };
+/// `--start` must come before `--end`.
+fn check_window(file: &Path, signal: &str, w: &Window) -> Result<()> {
     if let (Some(a), Some(b)) = (w.start_s, w.end_s)
         && a >= b
     {
-        return Err(data(format!("--start {a} is not before --end {b}")));
+        return Err(ValidateError::Data {
+            path: file.to_path_buf(),
+            signal: signal.to_string(),
+            message: format!("--start {a} is not before --end {b}"),
+        });
     }
-    let keep: Vec<usize> = (0..s.time_s.len())
-        .filter(|&k| w.start_s.is_none_or(|a| s.time_s[k] >= a) && w.end_s.is_none_or(|b| s.time_s[k] <= b))
-        .collect();
-    if keep.len() < 2 {
-        return Err(data(format!(
-            "{} sample(s) in the window{}; the signal spans {:.3} to {:.3} s",
-            keep.len(),
-            match (w.start_s, w.end_s) {
-                (None, None) => String::new(),
-                (Some(a), None) => format!(" from {a} s to the end"),
-                (None, Some(b)) => format!(" up to {b} s"),
-                (Some(a), Some(b)) => format!(" {a} to {b} s"),
-            },
-            span_s.map_or(s.time_s.first().copied().unwrap_or(0.0), |sp| sp.0),
-            span_s.map_or(s.time_s.last().copied().unwrap_or(0.0), |sp| sp.1)
-        )));
-    }
-    let t: Vec<f64> = keep.iter().map(|&k| s.time_s[k]).collect();
-    let values: Vec<f64> = keep.iter().map(|&k| s.values[k]).collect();
-    if let Some(i) = t.iter().position(|v| !v.is_finite()) {
-        return Err(data(format!("time stamp {} is not a number", keep[i] + 1)));
-    }
-    let dts: Vec<f64> = t.windows(2).map(|p| p[1] - p[0]).collect();
-    if let Some(i) = dts.iter().position(|d| *d <= 0.0) {
-        return Err(data(format!("time goes backwards or repeats at {:.6} s (sample {})", t[i + 1], keep[i + 1] + 1)));
-    }
-    let mut sorted = dts.clone();
-    sorted.sort_by(f64::total_cmp);
-    let median = sorted[sorted.len() / 2];
-    if let Some(i) = dts.iter().position(|d| *d > 1.5 * median) {
-        return Err(data(format!(
-            "gap of {:.4} s at {:.4} s (the signal is sampled every {:.6} s); analyse a window without it (--start/--end) \
-             or fill it first",
-            dts[i], t[i], median
-        )));
-    }
-    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
-        return Err(data(format!(
-            "value at {:.4} s is {} (a gap or a sensor fault); analyse a window without it (--start/--end)",
-            t[i], values[i]
-        )));
-    }
-    let rate_hz = w.rate_hz.unwrap_or((t.len() - 1) as f64 / (t[t.len() - 1] - t[0]));
+    Ok(())
+}
+
+/// [`checked`], where `span_s` is the source's whole span (for the message about an
+/// empty window).
+fn checked_within(file: &Path, s: daq::series::Series, w: &Window, span_s: Option<(f64, f64)>) -> Result<Signal> {
+    check_window(file, &s.name, w)?;
+    let keep = |k: &usize| w.start_s.is_none_or(|a| s.time_s[*k] >= a) && w.end_s.is_none_or(|b| s.time_s[*k] <= b);
+    let kept: Vec<usize> = (0..s.time_s.len()).filter(keep).collect();
+    let t: Vec<f64> = kept.iter().map(|&k| s.time_s[k]).collect();
+    let v: Vec<f64> = kept.iter().map(|&k| s.values[k]).collect();
+    let span = span_s.unwrap_or((s.time_s.first().copied().unwrap_or(0.0), s.time_s.last().copied().unwrap_or(0.0)));
+    let mut values = Vec::with_capacity(v.len());
+    let mut take = |_: f64, x: &[f64]| {
+        values.extend_from_slice(x);
+        Ok(())
+    };
+    let mut check = Uniform::new(file, &s.name, w.rate_hz);
+    check.push(&t, &v, &mut take)?;
+    let c = check.finish(w, span, &mut take)?;
     Ok(Signal {
         file: file.to_path_buf(),
         name: s.name,
         unit: s.unit,
-        rate_hz,
-        start_s: t[0],
-        samples: values.len(),
+        rate_hz: c.rate_hz,
+        start_s: c.start_s,
+        samples: c.samples,
         values,
         warnings: Vec::new(),
     })
+}
+
+/// Where a damaged or cut-short recording stops, as a warning (also logged).
+fn damage_warning(file: &Path, stopped: Option<&daq::recording::scan::Stop>) -> Option<String> {
+    let d = stopped.map(|st| {
+        format!(
+            "{}: readable up to byte {} ({}); the analysis uses what comes before; `bellows recover {} OUT.mcap` \
+             rebuilds the rest",
+            file.display(),
+            st.offset,
+            st.reason,
+            file.display()
+        )
+    })?;
+    tracing::warn!("{d}");
+    Some(d)
+}
+
+/// Stream the signals `names` of `file` through the checks of [`load`] into one
+/// consumer each, without holding them in memory. `consume(i, rate_hz, values)`
+/// gets signal `i`'s checked values in order, at the rate its numerics start with.
+/// Returns each signal's description (its `values` left empty) and the damage
+/// warning, if any.
+fn stream_checked(
+    file: &Path,
+    names: &[&str],
+    w: &Window,
+    consume: &mut dyn FnMut(usize, &str, f64, &[f64]) -> Result<()>,
+) -> Result<Vec<Signal>> {
+    let input = Input::open(file)?;
+    for n in names {
+        check_window(file, n, w)?;
+    }
+    let mut checks: Vec<Uniform> = names.iter().map(|n| Uniform::new(file, n, w.rate_hz)).collect();
+    let streamed = input.stream(names, &w.reading(), &mut |i, t, v| {
+        checks[i].push(t, v, &mut |rate, x| consume(i, names[i], rate, x))
+    })?;
+    let damage = damage_warning(file, streamed.stopped.as_ref());
+    let mut out = Vec::new();
+    for (i, (check, (name, unit))) in checks.into_iter().zip(streamed.signals).enumerate() {
+        let c = check.finish(w, streamed.span_s, &mut |rate, x| consume(i, names[i], rate, x))?;
+        out.push(Signal {
+            file: file.to_path_buf(),
+            name,
+            unit,
+            rate_hz: c.rate_hz,
+            start_s: c.start_s,
+            samples: c.samples,
+            values: Vec::new(),
+            warnings: damage.iter().cloned().collect(),
+        });
+    }
+    Ok(out)
 }
 
 fn identify_err(sig: &Signal, e: identify::IdentifyError) -> ValidateError {
@@ -236,9 +257,23 @@ const FEW_SEGMENTS: usize = 4;
 
 /// Welch PSD of one signal, with its peak and r.m.s.
 pub fn psd(c: &PsdConfig) -> Result<PsdReport> {
-    let sig = load(&c.file, &c.signal, &c.window)?;
-    let welch = Welch::for_resolution(sig.rate_hz, c.resolution_hz).map_err(|e| identify_err(&sig, e))?;
-    let s = spectral::psd(&sig.values, sig.rate_hz, welch).map_err(|e| identify_err(&sig, e))?;
+    // Welch averaging streams: memory of one segment, however long the record.
+    let mut stream: Option<(Welch, spectral::PsdStream)> = None;
+    let mut sigs = stream_checked(&c.file, &[&c.signal], &c.window, &mut |_, name, rate, x| {
+        let e = |e| ValidateError::Identify { path: c.file.clone(), signal: name.to_string(), source: e };
+        let s = match &mut stream {
+            Some(s) => s,
+            slot => {
+                let welch = Welch::for_resolution(rate, c.resolution_hz).map_err(e)?;
+                slot.insert((welch, spectral::PsdStream::new(rate, welch).map_err(e)?))
+            }
+        };
+        s.1.push(x).map_err(e)
+    })?;
+    let sig = sigs.remove(0);
+    let (welch, s) =
+        stream.ok_or(identify::IdentifyError::Empty { what: "PSD input" }).map_err(|e| identify_err(&sig, e))?;
+    let s = s.finish().map_err(|e| identify_err(&sig, e))?;
     let peak = s.peak(c.band_hz.0, c.band_hz.1);
     let mut plots = Vec::new();
     if let Some(dir) = &c.plot_dir {
@@ -524,34 +559,36 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
     };
     let mut axes = Vec::new();
     let mut warnings = Vec::new();
-    let mut weighted_series = Vec::new();
+    let mut traces = Vec::new();
     let wanted: Vec<(usize, &str)> = c.axes.iter().enumerate().filter_map(|(i, n)| Some((i, n.as_deref()?))).collect();
     let wanted_names: Vec<&str> = wanted.iter().map(|(_, n)| *n).collect();
-    let mut signals = load_many(&Input::open(&c.file)?, &wanted_names, &c.window)?.into_iter();
-    if let Some(w) = signals.as_slice().first().and_then(|s| s.warnings.first()) {
+    // Each axis streams through its weighting as it is read: hours of ride in the
+    // memory of one chunk per reading thread.
+    let mut rides: Vec<Option<comfort::RideStream>> = vec![None; wanted.len()];
+    let signals = stream_checked(&c.file, &wanted_names, &c.window, &mut |k, name, rate, x| {
+        let weighting = weights[wanted[k].0];
+        let ride = match &mut rides[k] {
+            Some(r) => r,
+            slot => slot.insert(comfort::RideStream::new(weighting, rate).ok_or_else(|| ValidateError::Data {
+                path: c.file.clone(),
+                signal: name.to_string(),
+                message: format!(
+                    "sample rate {rate:.1} Hz is too low for the {weighting:?} weighting (it needs more than 200 Hz)"
+                ),
+            })?),
+        };
+        ride.push(x).map_err(|e| ValidateError::Identify { path: c.file.clone(), signal: name.to_string(), source: e })
+    })?;
+    if let Some(w) = signals.first().and_then(|s| s.warnings.first()) {
         warnings.push(w.clone());
     }
-    for (i, _) in wanted {
-        let sig = signals.next().expect("one signal per name");
+    for (((i, _), sig), ride) in wanted.into_iter().zip(signals).zip(rides) {
         if !sig.unit.is_empty() && !matches!(sig.unit.as_str(), "m/s^2" | "m/s²" | "m/s2" | "m s-2") {
             warnings.push(format!("{} is in `{}`, not m/s²: the values assume m/s²", sig.name, sig.unit));
         }
-        let mut filt = Filter::new(weights[i], sig.rate_hz).ok_or_else(|| ValidateError::Data {
-            path: c.file.clone(),
-            signal: sig.name.clone(),
-            message: format!(
-                "sample rate {:.1} Hz is too low for the {:?} weighting (it needs more than 200 Hz)",
-                sig.rate_hz, weights[i]
-            ),
-        })?;
-        let mean = sig.values.iter().sum::<f64>() / sig.samples as f64;
-        let centred: Vec<f64> = sig.values.iter().map(|v| v - mean).collect();
-        let aw_series = filt.apply(&centred);
         let e = |e| identify_err(&sig, e);
-        let aw = comfort::aw(&aw_series).map_err(e)?;
-        let crest = comfort::crest_factor(&aw_series).map_err(e)?;
-        let vdv = comfort::vdv(&aw_series, sig.rate_hz).map_err(e)?;
-        let mtvv = comfort::mtvv(&aw_series, sig.rate_hz).map_err(e)?;
+        let r = ride.ok_or(identify::IdentifyError::Empty { what: "ride values" }).map_err(e)?.finish().map_err(e)?;
+        let (aw, crest, vdv, mtvv) = (r.aw_m_s2, r.crest_factor, r.vdv_m_s175, r.mtvv_m_s2);
         if crest > 9.0 {
             warnings.push(format!(
                 "{}: crest factor {crest:.1} > 9: the r.m.s. method underrates shocks; use VDV",
@@ -572,6 +609,7 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
         if t < 60.0 {
             warnings.push(format!("{}: only {t:.0} s of data; GB/T 4970 asks for about three minutes", sig.name));
         }
+        traces.push(r.running_rms_max_per_s);
         axes.push(AxisValues {
             axis: names[i],
             weighting: match weights[i] {
@@ -584,28 +622,25 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
             vdv_m_s175: vdv,
             mtvv_m_s2: mtvv,
             crest_factor: crest,
-            unweighted_rms_m_s2: comfort::aw(&centred).map_err(e)?,
+            unweighted_rms_m_s2: r.unweighted_rms_m_s2,
             signal: sig,
         });
-        weighted_series.push(aw_series);
     }
     let total = axes.iter().map(|a| (a.k * a.aw_m_s2).powi(2)).sum::<f64>().sqrt();
     let mut plots = Vec::new();
     if let Some(dir) = &c.plot_dir {
         let mut rms_lines = Vec::new();
-        for (a, w) in axes.iter().zip(&weighted_series) {
-            if let Ok(r) = comfort::running_rms(w, a.signal.rate_hz, 1.0) {
-                let t: Vec<f64> =
-                    (0..r.len()).map(|i| a.signal.start_s + (i as f64 + a.signal.rate_hz) / a.signal.rate_hz).collect();
-                rms_lines.push((format!("{} ({}, {})", a.axis, a.signal.name, a.weighting), t, r));
-            }
+        for (a, r) in axes.iter().zip(&traces) {
+            // The largest running r.m.s. of each second, at that second's end.
+            let t: Vec<f64> = (0..r.len()).map(|i| a.signal.start_s + (i + 1) as f64).collect();
+            rms_lines.push((format!("{} ({}, {})", a.axis, a.signal.name, a.weighting), t, r.clone()));
         }
         if !rms_lines.is_empty() {
             let path = plot_path(dir, "running_rms.svg")?;
             plot::draw(
                 &path,
                 &Chart {
-                    title: "Weighted acceleration, 1 s running r.m.s. (ISO 2631-1)",
+                    title: "Weighted acceleration, 1 s running r.m.s., largest per second (ISO 2631-1)",
                     x_label: "time [s]",
                     y_label: "aw(t) [m/s²]",
                     lines: rms_lines.iter().map(|(l, t, r)| Line { label: l, x: t, y: r }).collect(),

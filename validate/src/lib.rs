@@ -21,6 +21,7 @@ pub mod model;
 pub mod plot;
 pub mod report;
 pub mod seeds;
+mod uniform;
 
 pub mod html;
 pub mod paper;
