@@ -150,13 +150,13 @@ pub fn deliver(run: &SimRun, target: &Target, realtime: bool, shutdown: &daq::Sh
                 });
             }
             out.frames = server.send_paced(
-                run.frames.iter().map(|(bus, f)| (run.buses[*bus as usize].as_str(), *f)),
+                run.frames().map(|(bus, f)| (run.buses[bus as usize].as_str(), f)),
                 realtime,
                 shutdown,
             );
         }
         Target::SocketCan(iface) => {
-            out.frames = daq::source::socketcan::send(iface, run.frames.iter().map(|(_, f)| f), realtime, shutdown)?;
+            out.frames = daq::source::socketcan::send(iface, run.frames().map(|(_, f)| f), realtime, shutdown)?;
         }
     }
     Ok(out)

@@ -56,24 +56,53 @@ pub struct SimRun {
     pub buses: Vec<String>,
     /// The DBC of each bus.
     pub dbc: Vec<EmbeddedDbc>,
-    /// `(bus index, frame)`, by time.
-    pub frames: Vec<(u8, Frame)>,
+    /// `(bus index, frame)`, by time: see [`SimRun::frames`].
+    pub frames: Frames,
     /// The test-run metadata that goes into the recording.
     pub metadata: TestRun,
     /// Length of the test, s.
     pub duration_s: f64,
 }
 
+/// The frames of a simulated run.
+#[derive(Debug, Clone)]
+pub enum Frames {
+    /// Built in memory (rig tests: minutes of one bus).
+    Listed(Vec<(u8, Frame)>),
+    /// Generated as they are read (ride tests run for hours: 23 M frames an hour,
+    /// 2 GB as `Frame`s, would not fit for an eight-hour ride).
+    Ride(std::sync::Arc<RideFrames>),
+}
+
 impl SimRun {
+    /// `(bus index, frame)`, by time. The same seed gives the same frames on every
+    /// call.
+    pub fn frames(&self) -> Box<dyn Iterator<Item = (u8, Frame)> + Send + '_> {
+        match &self.frames {
+            Frames::Listed(v) => Box::new(v.iter().copied()),
+            Frames::Ride(r) => Box::new(r.iter()),
+        }
+    }
+
+    /// How many frames [`SimRun::frames`] gives.
+    pub fn frame_count(&self) -> u64 {
+        match &self.frames {
+            Frames::Listed(v) => v.len() as u64,
+            Frames::Ride(r) => r.count(),
+        }
+    }
+
     /// Write as a candump log (`(time) bus id#data`), the format every CAN tool reads.
     pub fn write_candump(&self, out: &mut dyn std::io::Write) -> std::io::Result<u64> {
         let mut line = String::new();
-        for (bus, f) in &self.frames {
+        let mut n = 0;
+        for (bus, f) in self.frames() {
             line.clear();
-            daq::source::candump::format_line(f, &self.buses[*bus as usize], &mut line);
+            daq::source::candump::format_line(&f, &self.buses[bus as usize], &mut line);
             out.write_all(line.as_bytes())?;
+            n += 1;
         }
-        Ok(self.frames.len() as u64)
+        Ok(n)
     }
 }
 
@@ -381,7 +410,7 @@ impl RigTest {
             name: self.name(),
             buses: vec!["rig".into()],
             dbc: vec![RIG_DBC],
-            frames,
+            frames: Frames::Listed(frames),
             metadata,
             duration_s: self.duration_s(),
         })
@@ -404,6 +433,11 @@ pub struct RideTest {
 /// Sample rate of the accelerometers, Hz (Cai & Gu sampled at 1280 Hz).
 pub const ACCEL_RATE_HZ: f64 = 1280.0;
 
+/// The longest ride test, s: a working day's eight hours. Its road and motion are
+/// held in memory (about 2 GB of samples and, while the road is made, a 1 GB FFT);
+/// its frames are generated as they are written.
+pub const MAX_RIDE_S: f64 = 8.0 * 3600.0;
+
 impl RideTest {
     /// The file stem of the test, e.g. `ride_random_B_50kmh`.
     pub fn name(&self) -> String {
@@ -419,11 +453,12 @@ impl RideTest {
     /// `vehicle_accel.dbc`. The half vehicle gives vertical motion and pitch; lateral
     /// (y) channels carry sensor noise only, since the model has no roll.
     fn check(&self) -> Result<()> {
-        if !(self.speed_kmh > 0.0 && self.speed_kmh <= 150.0 && self.duration_s > 0.0 && self.duration_s <= 3600.0) {
+        if !(self.speed_kmh > 0.0 && self.speed_kmh <= 150.0 && self.duration_s > 0.0 && self.duration_s <= MAX_RIDE_S)
+        {
             return Err(SimError::Parameter {
                 what: "ride test",
                 why: format!(
-                    "speed {} km/h and duration {} s must be in (0, 150] and (0, 3600]",
+                    "speed {} km/h and duration {} s must be in (0, 150] and (0, {MAX_RIDE_S}] (eight hours)",
                     self.speed_kmh, self.duration_s
                 ),
             });
@@ -461,53 +496,27 @@ impl RideTest {
     pub fn simulate(&self, seed: u64, noise: Noise) -> Result<SimRun> {
         self.check()?;
         let db = VEHICLE_DBC.database()?;
-        let msg =
-            |name: &str| db.message(name).ok_or_else(|| SimError::Layout(format!("vehicle_accel.dbc has no {name}")));
+        let msg = |name: &str| {
+            db.message(name).cloned().ok_or_else(|| SimError::Layout(format!("vehicle_accel.dbc has no {name}")))
+        };
         let seat_msgs = [msg("AccelSeatFront")?, msg("AccelSeatMiddle")?, msg("AccelSeatRear")?];
         let axle_msgs = [msg("AccelAxleFront")?, msg("AccelAxleRear")?];
+        let names = |prefix: &str| ["x", "y", "z"].map(|axis| format!("{prefix}_{axis}_m_s2"));
+        let seat_names = SEAT_CHANNELS.map(names);
+        let axle_names = AXLE_CHANNELS.map(names);
+        // Every message must take the signals the generator gives it: checked here, so
+        // that generating frames later cannot fail.
+        for (m, n) in seat_msgs.iter().zip(&seat_names).chain(axle_msgs.iter().zip(&axle_names)) {
+            m.encode(&[(&n[0], 0.0), (&n[1], 0.0), (&n[2], 0.0), ("sample_counter", 0.0)]).map_err(SimError::Layout)?;
+        }
         let mut rng = Pcg64::seed_from_u64(seed);
         let r = self.motion(&mut rng);
-        let n = r.seat_acc_m_s2[0].len();
-        let gauss = Normal::new(0.0, noise.acceleration_m_s2.max(1e-300)).expect("finite sigma");
-        let jitter = Normal::new(0.0, noise.jitter_s.max(1e-300)).expect("finite sigma");
-        let mut frames = Vec::with_capacity(5 * n);
-        let encode = |m: &daq::dbc::MessageDef, v: &[(&str, f64)]| m.encode(v).map_err(SimError::Layout);
-        for i in 0..n {
-            let t = DEFAULT_START_NS + (i as f64 / ACCEL_RATE_HZ * 1e9) as u64;
-            let counter = (i % 65536) as f64;
-            for (s, m) in seat_msgs.iter().enumerate() {
-                let x = -SEAT_HEIGHT_M * r.pitch_acc_rad_s2[i];
-                let sig = |axis: &str| format!("{}_{axis}_m_s2", SEAT_CHANNELS[s]);
-                let (sx, sy, sz) = (sig("x"), sig("y"), sig("z"));
-                let d = encode(
-                    m,
-                    &[
-                        (&sx, x + gauss.sample(&mut rng)),
-                        (&sy, gauss.sample(&mut rng)),
-                        (&sz, r.seat_acc_m_s2[s][i] + gauss.sample(&mut rng)),
-                        ("sample_counter", counter),
-                    ],
-                )?;
-                let ts = t + (jitter.sample(&mut rng).abs() * 1e9) as u64 + s as u64 * 15_000;
-                frames.push((0u8, Frame::data_frame(ts, m.id, m.extended, &d).expect("8-byte frame")));
-            }
-            for (a, m) in axle_msgs.iter().enumerate() {
-                let prefix = AXLE_CHANNELS[a];
-                let (sx, sy, sz) = (format!("{prefix}_x_m_s2"), format!("{prefix}_y_m_s2"), format!("{prefix}_z_m_s2"));
-                let d = encode(
-                    m,
-                    &[
-                        (&sx, gauss.sample(&mut rng)),
-                        (&sy, gauss.sample(&mut rng)),
-                        (&sz, r.axle_acc_m_s2[a][i] + gauss.sample(&mut rng)),
-                        ("sample_counter", counter),
-                    ],
-                )?;
-                let ts = t + (jitter.sample(&mut rng).abs() * 1e9) as u64 + a as u64 * 15_000;
-                frames.push((1u8, Frame::data_frame(ts, m.id, m.extended, &d).expect("8-byte frame")));
-            }
-        }
-        frames.sort_by_key(|(_, f)| f.time_ns);
+        let motion = RideSamples {
+            pitch_acc_rad_s2: r.pitch_acc_rad_s2,
+            seat_acc_m_s2: r.seat_acc_m_s2,
+            axle_acc_m_s2: r.axle_acc_m_s2,
+        };
+        let frames = RideFrames { motion, rng, noise, seat_msgs, axle_msgs, seat_names, axle_names };
         let metadata = TestRun {
             rig: Some("instrumented city bus (simulated by bellows)".into()),
             specimen: Some("12 m city bus, half vehicle model on SRI1R230a air springs".into()),
@@ -523,10 +532,138 @@ impl RideTest {
             name: self.name(),
             buses: vec!["seats".into(), "axles".into()],
             dbc: vec![VEHICLE_DBC, VEHICLE_DBC],
-            frames,
+            frames: Frames::Ride(std::sync::Arc::new(frames)),
             metadata,
             duration_s: self.duration_s,
         })
+    }
+}
+
+/// What the ride's accelerometers see, noise-free, per sample.
+#[derive(Debug)]
+struct RideSamples {
+    pitch_acc_rad_s2: Vec<f64>,
+    seat_acc_m_s2: [Vec<f64>; 3],
+    axle_acc_m_s2: [Vec<f64>; 2],
+}
+
+/// A ride test's frames, generated on demand from its motion and the noise generator
+/// as it stood after the road was drawn.
+#[derive(Debug)]
+pub struct RideFrames {
+    motion: RideSamples,
+    rng: Pcg64,
+    noise: Noise,
+    seat_msgs: [daq::dbc::MessageDef; 3],
+    axle_msgs: [daq::dbc::MessageDef; 2],
+    seat_names: [[String; 3]; 3],
+    axle_names: [[String; 3]; 2],
+}
+
+/// Samples generated at a time: their frames are sorted by receive time together,
+/// and those that a later sample's frames cannot precede are handed out.
+const RIDE_BLOCK: usize = 1280;
+
+impl RideFrames {
+    fn count(&self) -> u64 {
+        5 * self.motion.pitch_acc_rad_s2.len() as u64
+    }
+
+    fn iter(&self) -> RideIter<'_> {
+        RideIter {
+            src: self,
+            rng: self.rng.clone(),
+            gauss: Normal::new(0.0, self.noise.acceleration_m_s2.max(1e-300)).expect("finite sigma"),
+            jitter: Normal::new(0.0, self.noise.jitter_s.max(1e-300)).expect("finite sigma"),
+            next: 0,
+            block: RIDE_BLOCK,
+            pending: Vec::new(),
+            ready: std::collections::VecDeque::new(),
+        }
+    }
+}
+
+/// The sampling instant of accelerometer sample `i`, ns: a frame's receive time is
+/// this plus a non-negative delay.
+fn sample_time_ns(i: usize) -> u64 {
+    DEFAULT_START_NS + (i as f64 / ACCEL_RATE_HZ * 1e9) as u64
+}
+
+struct RideIter<'a> {
+    src: &'a RideFrames,
+    rng: Pcg64,
+    gauss: Normal<f64>,
+    jitter: Normal<f64>,
+    next: usize,
+    block: usize,
+    pending: Vec<(u8, Frame)>,
+    ready: std::collections::VecDeque<(u8, Frame)>,
+}
+
+impl RideIter<'_> {
+    /// Generate the next block of samples' frames. Draws from the generator in the
+    /// order of the sample, message and axis, so a seed fixes every frame; the stable
+    /// sort and the cut at the next sample's instant give the order of one sort of
+    /// the whole run.
+    fn fill(&mut self) {
+        let m = &self.src.motion;
+        let n = m.pitch_acc_rad_s2.len();
+        let end = self.next.saturating_add(self.block).min(n);
+        for i in self.next..end {
+            let t = sample_time_ns(i);
+            let counter = (i % 65536) as f64;
+            for (s, msg) in self.src.seat_msgs.iter().enumerate() {
+                let names = &self.src.seat_names[s];
+                let x = -SEAT_HEIGHT_M * m.pitch_acc_rad_s2[i];
+                let values = [
+                    (names[0].as_str(), x + self.gauss.sample(&mut self.rng)),
+                    (names[1].as_str(), self.gauss.sample(&mut self.rng)),
+                    (names[2].as_str(), m.seat_acc_m_s2[s][i] + self.gauss.sample(&mut self.rng)),
+                    ("sample_counter", counter),
+                ];
+                let ts = t + (self.jitter.sample(&mut self.rng).abs() * 1e9) as u64 + s as u64 * 15_000;
+                self.push(0, ts, msg, &values);
+            }
+            for (a, msg) in self.src.axle_msgs.iter().enumerate() {
+                let names = &self.src.axle_names[a];
+                let values = [
+                    (names[0].as_str(), self.gauss.sample(&mut self.rng)),
+                    (names[1].as_str(), self.gauss.sample(&mut self.rng)),
+                    (names[2].as_str(), m.axle_acc_m_s2[a][i] + self.gauss.sample(&mut self.rng)),
+                    ("sample_counter", counter),
+                ];
+                let ts = t + (self.jitter.sample(&mut self.rng).abs() * 1e9) as u64 + a as u64 * 15_000;
+                self.push(1, ts, msg, &values);
+            }
+        }
+        self.next = end;
+        self.pending.sort_by_key(|(_, f)| f.time_ns);
+        let limit = if end >= n { u64::MAX } else { sample_time_ns(end) };
+        let cut = self.pending.partition_point(|(_, f)| f.time_ns < limit);
+        self.ready.extend(self.pending.drain(..cut));
+    }
+
+    fn push(&mut self, bus: u8, ts: u64, msg: &daq::dbc::MessageDef, values: &[(&str, f64)]) {
+        // The signals were checked against the messages when the run was made.
+        if let Ok(d) = msg.encode(values) {
+            self.pending.push((bus, Frame::data_frame(ts, msg.id, msg.extended, &d).expect("8-byte frame")));
+        }
+    }
+}
+
+impl Iterator for RideIter<'_> {
+    type Item = (u8, Frame);
+
+    fn next(&mut self) -> Option<(u8, Frame)> {
+        loop {
+            if let Some(f) = self.ready.pop_front() {
+                return Some(f);
+            }
+            if self.next >= self.src.motion.pitch_acc_rad_s2.len() && self.pending.is_empty() {
+                return None;
+            }
+            self.fill();
+        }
     }
 }
 
@@ -550,8 +687,8 @@ mod tests {
         let run = test.simulate(1, quiet).unwrap();
         let db = RIG_DBC.database().unwrap();
         let mut out = Vec::new();
-        let motion: Vec<&Frame> = run.frames.iter().map(|(_, f)| f).filter(|f| f.id == 0x100).collect();
-        let pneu: Vec<&Frame> = run.frames.iter().map(|(_, f)| f).filter(|f| f.id == 0x101).collect();
+        let motion: Vec<Frame> = run.frames().map(|(_, f)| f).filter(|f| f.id == 0x100).collect();
+        let pneu: Vec<Frame> = run.frames().map(|(_, f)| f).filter(|f| f.id == 0x101).collect();
         assert_eq!(motion.len(), (4.0 * RIG_RATE_HZ) as usize + 1);
         db.message("RigPneumatic").unwrap().decode(pneu[0].payload(), &mut out);
         assert_eq!(out[0], Some(500_000.0));
@@ -565,9 +702,9 @@ mod tests {
         db.message("RigMotion").unwrap().decode(motion[1025].payload(), &mut out);
         assert_eq!(out[2], Some(1025.0));
         let again = test.simulate(1, quiet).unwrap();
-        assert_eq!(run.frames, again.frames);
+        assert!(run.frames().eq(again.frames()));
         let other = test.simulate(2, Noise::default()).unwrap();
-        assert_ne!(run.frames, other.frames);
+        assert!(!run.frames().eq(other.frames()));
     }
 
     /// Slow strokes are nearly isothermal, fast ones nearly adiabatic.
@@ -587,9 +724,36 @@ mod tests {
             duration_s: 2.0,
         };
         let run = t.simulate(3, Noise::default()).unwrap();
-        assert_eq!(run.frames.len(), 5 * 2560);
-        assert!(run.frames.windows(2).all(|w| w[0].1.time_ns <= w[1].1.time_ns));
-        assert_eq!(run.frames.iter().filter(|(b, _)| *b == 1).count(), 2 * 2560);
-        assert!(t.simulate(3, Noise::default()).unwrap().frames == run.frames);
+        let frames: Vec<(u8, Frame)> = run.frames().collect();
+        assert_eq!(frames.len(), 5 * 2560);
+        assert_eq!(run.frame_count(), 5 * 2560);
+        assert!(frames.windows(2).all(|w| w[0].1.time_ns <= w[1].1.time_ns));
+        assert_eq!(frames.iter().filter(|(b, _)| *b == 1).count(), 2 * 2560);
+        assert!(t.simulate(3, Noise::default()).unwrap().frames().eq(frames.iter().copied()));
+    }
+
+    /// Generated block by block, the frames are those of one sort of the whole run:
+    /// every frame of every sample, in receive-time order, ties in the order made,
+    /// with jitter large enough that frames of neighbouring samples interleave.
+    #[test]
+    fn ride_frames_in_blocks_equal_one_sort_of_the_run() {
+        let t = RideTest {
+            vehicle: HalfCar::city_bus(),
+            speed_kmh: 30.0,
+            road: Road::Random { class: RoadClass::B },
+            duration_s: 3.3,
+        };
+        let noise = Noise { jitter_s: 2e-3, ..Noise::default() };
+        let run = t.simulate(11, noise).unwrap();
+        let Frames::Ride(r) = &run.frames else { panic!("a ride is generated") };
+        // One block of the whole run: every frame made, then one stable sort.
+        let mut whole = r.iter();
+        whole.block = usize::MAX;
+        let all: Vec<(u8, Frame)> = whole.collect();
+        let streamed: Vec<(u8, Frame)> = run.frames().collect();
+        assert_eq!(streamed.len(), all.len());
+        assert!(streamed == all, "block order differs from one sort");
+        let crossings = streamed.windows(2).filter(|w| w[0].1.id > w[1].1.id && w[0].0 == w[1].0).count();
+        assert!(crossings > 100, "the jitter interleaves samples ({crossings})");
     }
 }

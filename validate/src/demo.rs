@@ -83,7 +83,7 @@ pub fn run(
     let mut recordings = Vec::new();
     let mut frames = 0;
     let mut record = |run: datasets::sim::SimRun, path: PathBuf| -> Result<PathBuf> {
-        let sent = run.frames.len() as u64;
+        let sent = run.frame_count();
         // The demo owns its folder: a second run replaces the first run's recordings.
         if path.is_file() {
             std::fs::remove_file(&path).map_err(|e| io(&path, e))?;

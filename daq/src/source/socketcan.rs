@@ -168,12 +168,7 @@ pub fn encode_raw(f: &Frame) -> Vec<u8> {
 /// Send frames onto a SocketCAN interface (the simulator's `--to socketcan:IFACE`), in
 /// order; with `realtime`, paced by their time stamps from the first. A full transmit
 /// queue (ENOBUFS) is waited out, not dropped. Returns the number sent.
-pub fn send<'a>(
-    interface: &str,
-    frames: impl Iterator<Item = &'a Frame>,
-    realtime: bool,
-    shutdown: &Shutdown,
-) -> Result<u64> {
+pub fn send(interface: &str, frames: impl Iterator<Item = Frame>, realtime: bool, shutdown: &Shutdown) -> Result<u64> {
     let config = SocketCanConfig::new(interface);
     let sock = CanFdSocket::open(interface).map_err(|e| can_err(&config, "cannot open", e))?;
     let fd = sock.as_raw_fd();
@@ -192,7 +187,7 @@ pub fn send<'a>(
                 break;
             }
         }
-        let buf = encode_raw(f);
+        let buf = encode_raw(&f);
         loop {
             // SAFETY: fd is the open socket; buf is a live buffer of the stated length.
             let n = unsafe { libc::write(fd, buf.as_ptr().cast(), buf.len()) };
