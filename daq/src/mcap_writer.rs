@@ -15,6 +15,15 @@
 //! are first used; metadata and attachments between chunks; a message index after each
 //! chunk), data end with the data section's CRC, a summary (schemas, channels,
 //! statistics, chunk, attachment and metadata indexes, summary offsets), footer, magic.
+//!
+//! Chunks are grouped by channel ([`McapOptions::group`]): a channel in a group of its
+//! own has chunks that hold only its messages, so a reader that wants one decoded
+//! message skips every other chunk, and like records next to each other compress
+//! better. Each group has an open chunk; a chunk closes when it is full, when all the
+//! open chunks together pass [`OPEN_BUDGET`] chunk sizes (the largest closes), and on
+//! `flush`. A schema record goes into each group's chunk before the first channel
+//! that uses it there (the spec allows identical duplicates), so a reader that reads
+//! the data section front to back meets every schema and channel before its messages.
 //! The mcap crate still does all the reading, and the tests read our files with it and
 //! with the official Python reader.
 //!
@@ -39,12 +48,38 @@ pub struct McapOptions {
     pub zstd_level: Option<i32>,
     /// A chunk is closed once its uncompressed records reach this many bytes.
     pub chunk_bytes: u64,
+    /// Which chunk group a topic's messages go to: `false` is the shared group,
+    /// `true` a group of the channel's own. The default gives each decoded message
+    /// (`/signals/...`) its own chunks and keeps raw frames of every bus and events
+    /// together, in time order.
+    pub group: fn(&str) -> bool,
 }
+
+/// The open chunks of all groups together stay under this many chunk sizes.
+pub const OPEN_BUDGET: usize = 4;
 
 impl Default for McapOptions {
     fn default() -> Self {
-        McapOptions { profile: String::new(), library: String::new(), zstd_level: Some(1), chunk_bytes: 4 << 20 }
+        McapOptions {
+            profile: String::new(),
+            library: String::new(),
+            zstd_level: Some(1),
+            chunk_bytes: 4 << 20,
+            group: crate::layout::own_chunks,
+        }
     }
+}
+
+/// One group's open chunk.
+#[derive(Default)]
+struct OpenChunk {
+    /// Uncompressed records.
+    records: Vec<u8>,
+    bounds: Option<(u64, u64)>,
+    /// (channel id, its messages' (log_time, offset in the chunk)), by channel id.
+    index: BTreeMap<u16, Vec<(u64, u64)>>,
+    /// Schemas whose record this group has written.
+    schemas: std::collections::BTreeSet<u16>,
 }
 
 /// The output stream with the byte count and the data section's running CRC.
@@ -133,11 +168,13 @@ pub struct McapWriter<W: Write> {
     sink: Sink<W>,
     chunk_bytes: usize,
     compressor: Option<zstd::bulk::Compressor<'static>>,
-    /// Uncompressed records of the open chunk.
-    chunk: Vec<u8>,
-    chunk_bounds: Option<(u64, u64)>,
-    /// Per channel id: (log_time, offset in the chunk) of the open chunk's messages.
-    chunk_index: Vec<Vec<(u64, u64)>>,
+    group: fn(&str) -> bool,
+    /// Open chunks; group 0 is the shared one.
+    open: Vec<OpenChunk>,
+    /// Uncompressed bytes in all open chunks.
+    open_bytes: usize,
+    /// Per channel id (index 0 unused): its group.
+    channel_group: Vec<usize>,
     compressed: Vec<u8>,
     scratch: Vec<u8>,
     /// (name, encoding, data); the id is the index plus one.
@@ -171,9 +208,10 @@ impl<W: Write> McapWriter<W> {
             sink: Sink { out, pos: 0, crc: crc32fast::Hasher::new() },
             chunk_bytes: options.chunk_bytes.clamp(1, 1 << 30) as usize,
             compressor,
-            chunk: Vec::new(),
-            chunk_bounds: None,
-            chunk_index: vec![Vec::new()],
+            group: options.group,
+            open: vec![OpenChunk::default()],
+            open_bytes: 0,
+            channel_group: vec![0],
             compressed: Vec::new(),
             scratch: Vec::new(),
             schemas: Vec::new(),
@@ -223,7 +261,7 @@ impl<W: Write> McapWriter<W> {
     /// at the previous chunk's compression ratio. Rotation by size uses this, so a file
     /// ends near its limit however large the chunks are.
     pub fn bytes_estimate(&self) -> u64 {
-        self.sink.pos + (self.chunk.len() as f64 * self.ratio) as u64
+        self.sink.pos + (self.open_bytes as f64 * self.ratio) as u64
     }
 
     /// Add a schema, or return the id of one with the same content.
@@ -236,15 +274,16 @@ impl<W: Write> McapWriter<W> {
             return Err(McapError::TooManySchemas);
         }
         self.schemas.push((name.into(), encoding.into(), data.into()));
-        let id = self.schemas.len() as u16;
-        let b = &mut self.chunk;
+        Ok(self.schemas.len() as u16)
+    }
+
+    fn schema_record(b: &mut Vec<u8>, id: u16, (name, encoding, data): &(String, String, Vec<u8>)) {
         let at = b.begin(op::SCHEMA);
         b.u16(id);
         b.bytes32(name.as_bytes());
         b.bytes32(encoding.as_bytes());
         b.bytes32(data);
         b.end(at);
-        Ok(id)
     }
 
     /// Add a channel, or return the id of one with the same content. `schema_id` is 0
@@ -269,9 +308,21 @@ impl<W: Write> McapWriter<W> {
             return Err(McapError::TooManyChannels);
         }
         let id = self.channels.len() as u16 + 1;
-        Self::channel_record(&mut self.chunk, id, &info);
+        let g = if (self.group)(topic) {
+            self.open.push(OpenChunk::default());
+            self.open.len() - 1
+        } else {
+            0
+        };
+        let before = self.open[g].records.len();
+        let chunk = &mut self.open[g];
+        if schema_id != 0 && chunk.schemas.insert(schema_id) {
+            Self::schema_record(&mut chunk.records, schema_id, &self.schemas[schema_id as usize - 1]);
+        }
+        Self::channel_record(&mut chunk.records, id, &info);
+        self.open_bytes += chunk.records.len() - before;
         self.channels.push(info);
-        self.chunk_index.push(Vec::new());
+        self.channel_group.push(g);
         self.message_counts.push(0);
         Ok(id)
     }
@@ -299,11 +350,13 @@ impl<W: Write> McapWriter<W> {
     ) -> McapResult<()> {
         self.check()?;
         let c = channel as usize;
-        if c == 0 || c >= self.chunk_index.len() {
+        if c == 0 || c >= self.channel_group.len() {
             return Err(McapError::UnknownChannel(sequence, channel));
         }
-        let offset = self.chunk.len() as u64;
-        let b = &mut self.chunk;
+        let g = self.channel_group[c];
+        let chunk = &mut self.open[g];
+        let offset = chunk.records.len() as u64;
+        let b = &mut chunk.records;
         let at = b.begin(op::MESSAGE);
         b.u16(channel);
         b.u32(sequence);
@@ -311,14 +364,18 @@ impl<W: Write> McapWriter<W> {
         b.u64(publish_time);
         encode(b);
         b.end(at);
-        self.chunk_index[c].push((log_time, offset));
+        self.open_bytes += b.len() - offset as usize;
+        chunk.index.entry(channel).or_default().push((log_time, offset));
         self.message_counts[c] += 1;
-        self.chunk_bounds = Some(match self.chunk_bounds {
+        chunk.bounds = Some(match chunk.bounds {
             Some((s, e)) => (s.min(log_time), e.max(log_time)),
             None => (log_time, log_time),
         });
-        if self.chunk.len() >= self.chunk_bytes {
-            self.finish_chunk()?;
+        if chunk.records.len() >= self.chunk_bytes {
+            self.finish_chunk(g)?;
+        } else if self.open_bytes >= OPEN_BUDGET * self.chunk_bytes {
+            let largest = (0..self.open.len()).max_by_key(|&i| self.open[i].records.len()).unwrap_or(0);
+            self.finish_chunk(largest)?;
         }
         Ok(())
     }
@@ -335,13 +392,28 @@ impl<W: Write> McapWriter<W> {
         self.write_message_with(channel, sequence, log_time, publish_time, |b| b.extend_from_slice(data))
     }
 
-    /// Close the open chunk: compress it, write it and its message indexes.
-    fn finish_chunk(&mut self) -> McapResult<()> {
-        if self.chunk.is_empty() {
+    /// Close every open chunk, earliest first, so a reader that reads the file front
+    /// to back meets the groups' messages roughly in time order.
+    fn finish_chunks(&mut self) -> McapResult<()> {
+        let mut order: Vec<usize> = (0..self.open.len()).filter(|&g| !self.open[g].records.is_empty()).collect();
+        order.sort_by_key(|&g| self.open[g].bounds.map_or(0, |b| b.0));
+        for g in order {
+            self.finish_chunk(g)?;
+        }
+        Ok(())
+    }
+
+    /// Close group `g`'s open chunk: compress it, write it and its message indexes.
+    fn finish_chunk(&mut self, g: usize) -> McapResult<()> {
+        let mut chunk = std::mem::take(&mut self.open[g]);
+        // The group's schemas stay written.
+        self.open[g].schemas = std::mem::take(&mut chunk.schemas);
+        if chunk.records.is_empty() {
             return Ok(());
         }
+        self.open_bytes -= chunk.records.len();
         // A chunk of schema and channel records only has no time range.
-        let bounds = self.chunk_bounds.take();
+        let bounds = chunk.bounds.take();
         if let Some((s, e)) = bounds {
             self.bounds = Some(match self.bounds {
                 Some((fs, fe)) => (fs.min(s), fe.max(e)),
@@ -349,26 +421,26 @@ impl<W: Write> McapWriter<W> {
             });
         }
         let (start, end) = bounds.unwrap_or((0, 0));
-        let uncompressed_crc = crc32fast::hash(&self.chunk);
+        let uncompressed_crc = crc32fast::hash(&chunk.records);
         let compression = match &mut self.compressor {
             Some(z) => {
                 self.compressed.clear();
-                self.compressed.reserve(zstd::zstd_safe::compress_bound(self.chunk.len()));
-                if let Err(e) = z.compress_to_buffer(&self.chunk[..], &mut self.compressed) {
+                self.compressed.reserve(zstd::zstd_safe::compress_bound(chunk.records.len()));
+                if let Err(e) = z.compress_to_buffer(&chunk.records[..], &mut self.compressed) {
                     return Err(self.broken(e));
                 }
                 "zstd"
             }
             None => "",
         };
-        let records: &[u8] = if self.compressor.is_some() { &self.compressed } else { &self.chunk };
+        let records: &[u8] = if self.compressor.is_some() { &self.compressed } else { &chunk.records };
         let chunk_start = self.sink.pos;
         let mut h = std::mem::take(&mut self.scratch);
         h.clear();
         let at = h.begin(op::CHUNK);
         h.u64(start);
         h.u64(end);
-        h.u64(self.chunk.len() as u64);
+        h.u64(chunk.records.len() as u64);
         h.u32(uncompressed_crc);
         h.bytes32(compression.as_bytes());
         h.u64(records.len() as u64);
@@ -381,12 +453,12 @@ impl<W: Write> McapWriter<W> {
         h.clear();
         let index_start = self.sink.pos;
         let mut offsets: Vec<(u16, u64)> = Vec::new();
-        for (id, entries) in self.chunk_index.iter_mut().enumerate().filter(|(_, e)| !e.is_empty()) {
-            offsets.push((id as u16, index_start + h.len() as u64));
+        for (id, entries) in std::mem::take(&mut chunk.index) {
+            offsets.push((id, index_start + h.len() as u64));
             let at = h.begin(op::MESSAGE_INDEX);
-            h.u16(id as u16);
+            h.u16(id);
             h.u32((entries.len() * 16) as u32);
-            for (t, o) in entries.drain(..) {
+            for (t, o) in entries {
                 h.u64(t);
                 h.u64(o);
             }
@@ -408,11 +480,13 @@ impl<W: Write> McapWriter<W> {
         i.u64(index_length);
         i.bytes32(compression.as_bytes());
         i.u64(records.len() as u64);
-        i.u64(self.chunk.len() as u64);
+        i.u64(chunk.records.len() as u64);
         i.end(at);
         self.chunk_count += 1;
-        self.ratio = records.len() as f64 / self.chunk.len() as f64;
-        self.chunk.clear();
+        self.ratio = records.len() as f64 / chunk.records.len() as f64;
+        // Keep the group's buffer for its next chunk.
+        chunk.records.clear();
+        self.open[g].records = chunk.records;
         self.scratch = h;
         written.map_err(|e| self.broken(e))
     }
@@ -420,7 +494,7 @@ impl<W: Write> McapWriter<W> {
     /// Write a metadata record (between chunks).
     pub fn write_metadata(&mut self, name: &str, metadata: &BTreeMap<String, String>) -> McapResult<()> {
         self.check()?;
-        self.finish_chunk()?;
+        self.finish_chunks()?;
         let mut b = Vec::new();
         let at = b.begin(op::METADATA);
         b.bytes32(name.as_bytes());
@@ -448,7 +522,7 @@ impl<W: Write> McapWriter<W> {
         data: &[u8],
     ) -> McapResult<()> {
         self.check()?;
-        self.finish_chunk()?;
+        self.finish_chunks()?;
         let mut h = Vec::new();
         h.u64(log_time);
         h.u64(create_time);
@@ -484,7 +558,7 @@ impl<W: Write> McapWriter<W> {
     /// a crash.
     pub fn flush(&mut self) -> McapResult<()> {
         self.check()?;
-        self.finish_chunk()?;
+        self.finish_chunks()?;
         self.sink.out.flush().map_err(|e| self.broken(e))
     }
 
@@ -492,7 +566,7 @@ impl<W: Write> McapWriter<W> {
     /// afterwards.
     pub fn finish(&mut self) -> McapResult<()> {
         self.check()?;
-        self.finish_chunk()?;
+        self.finish_chunks()?;
         let mut d = Vec::new();
         let at = d.begin(op::DATA_END);
         d.u32(self.sink.crc.clone().finalize());
@@ -586,7 +660,11 @@ mod tests {
 
     /// A file with everything the recorder writes, several chunks and two channels.
     fn sample(zstd_level: Option<i32>, chunk_bytes: u64) -> Vec<u8> {
-        let options = McapOptions { profile: "p".into(), library: "test".into(), zstd_level, chunk_bytes };
+        sample_grouped(zstd_level, chunk_bytes, |_| false)
+    }
+
+    fn sample_grouped(zstd_level: Option<i32>, chunk_bytes: u64, group: fn(&str) -> bool) -> Vec<u8> {
+        let options = McapOptions { profile: "p".into(), library: "test".into(), zstd_level, chunk_bytes, group };
         let mut w = McapWriter::new(Vec::new(), &options).unwrap();
         w.write_metadata("run", &BTreeMap::from([("rig".to_string(), "MTS".to_string())])).unwrap();
         w.attach(5, 6, "rig.dbc", "text/x-dbc", b"VERSION \"\"").unwrap();
@@ -645,6 +723,43 @@ mod tests {
             let meta = mcap::read::metadata(&file, &summary.metadata_indexes[0]).unwrap();
             assert_eq!(meta.metadata["rig"], "MTS");
         }
+    }
+
+    /// Channels in groups of their own get chunks of their own; a schema shared by two
+    /// groups is written in each before its channel, so the linear reader (which needs
+    /// every schema and channel before its messages) reads every message, and the
+    /// indexed reader finds each in its chunk. The open chunks stay within the budget.
+    #[test]
+    fn grouped_channels_have_chunks_of_their_own() {
+        let options = McapOptions { chunk_bytes: 2000, group: |t| t != "/shared", ..McapOptions::default() };
+        let mut w = McapWriter::new(Vec::new(), &options).unwrap();
+        let s = w.add_schema("s", "protobuf", b"schema bytes").unwrap();
+        let ids = [
+            w.add_channel(s, "/a", "protobuf", &BTreeMap::new()).unwrap(),
+            w.add_channel(s, "/b", "protobuf", &BTreeMap::new()).unwrap(),
+            w.add_channel(s, "/shared", "protobuf", &BTreeMap::new()).unwrap(),
+        ];
+        for i in 0..3000u64 {
+            let ch = ids[(i % 3) as usize];
+            w.write_message(ch, i as u32, 1_000 + i, 1_000 + i, &i.to_le_bytes()).unwrap();
+            assert!(w.open_bytes <= OPEN_BUDGET * 2000 + 100, "{} bytes open", w.open_bytes);
+        }
+        w.finish().unwrap();
+        let file = w.into_inner();
+        let summary = mcap::Summary::read(&file).unwrap().expect("a summary");
+        assert!(summary.chunk_indexes.len() > 30);
+        for ci in &summary.chunk_indexes {
+            let idx = summary.read_message_indexes(&file, ci).unwrap();
+            assert_eq!(idx.len(), 1, "one channel per chunk");
+            for e in idx.values().flatten() {
+                let m = summary.seek_message(&file, ci, e).unwrap();
+                assert_eq!(m.data.as_ref(), &u64::from(m.sequence).to_le_bytes());
+            }
+        }
+        // The linear reader fails on a channel whose schema it has not met.
+        let mut seq: Vec<u32> = mcap::MessageStream::new(&file).unwrap().map(|m| m.unwrap().sequence).collect();
+        seq.sort();
+        assert_eq!(seq, (0..3000).collect::<Vec<u32>>());
     }
 
     #[test]

@@ -169,6 +169,7 @@ impl Writer {
                 crate::config::Compression::None => None,
             },
             chunk_bytes: self.config.chunk_bytes,
+            group: layout::own_chunks,
         };
         let mut header = self.header.clone();
         header.test_run.file_index = Some(self.file_index);

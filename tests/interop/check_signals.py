@@ -2,9 +2,11 @@
 
 Usage: check_signals.py MCAP DBC
 Reads the file with the official MCAP reader (protobuf schemas from the file), decodes
-every raw frame whose id the DBC defines with cantools, and compares, in file order and
-per bus, with the /signals/<bus>/<Message> messages: same message, same log_time, same
-signals present, values equal to 1e-9. Prints a JSON summary.
+every raw frame whose id the DBC defines with cantools, and compares, per bus in order
+of log time and message name (each decoded message has chunks of its own, so file order
+interleaves them by chunk, not by frame), with the /signals/<bus>/<Message> messages:
+same message, same log_time, same signals present, values equal to 1e-9. Prints a JSON
+summary.
 """
 import json
 import math
@@ -37,7 +39,9 @@ with open(sys.argv[1], "rb") as f:
 
 summary = {"buses": {}, "units": units, "schemas": schemas, "unknown": unknown}
 for bus in sorted(set(raw) | set(dec)):
-    r, d = raw.get(bus, []), dec.get(bus, [])
+    # Stable sorts: frames of one message at one time keep their file order.
+    r = sorted(raw.get(bus, []), key=lambda x: (x[0], x[1]))
+    d = sorted(dec.get(bus, []), key=lambda x: (x[0], x[1]))
     bad = []
     for a, b in zip(r, d):
         same = a[0] == b[0] and a[1] == b[1] and set(a[2]) == set(b[2]) and all(

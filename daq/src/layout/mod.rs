@@ -15,7 +15,7 @@ pub mod topic;
 
 pub use event::EventKind;
 pub use test_run::{TestKind, TestRun};
-pub use topic::Topic;
+pub use topic::{Topic, own_chunks};
 
 use prost::Message as _;
 use prost_types::field_descriptor_proto::{Label, Type};

@@ -29,6 +29,14 @@ pub enum Topic {
     Events,
 }
 
+/// Whether `topic`'s messages get chunks of their own (see
+/// [`crate::mcap_writer::McapOptions::group`]): each decoded message does, so reading
+/// one skips the chunks of every other; raw frames of all buses and events share
+/// chunks, so a raw dump stays in time order across buses.
+pub fn own_chunks(topic: &str) -> bool {
+    matches!(Topic::parse(topic), Some(Topic::Signals { .. }))
+}
+
 impl Topic {
     /// The raw-frame topic of `bus`.
     pub fn frames(bus: &str) -> Topic {

@@ -689,9 +689,13 @@ mod tests {
         assert!(n > 500 && n < 1500, "{n} of 2000 samples before the cut");
         assert!(s.series[0].values.iter().enumerate().all(|(k, v)| *v == k as f64 * 0.5), "a prefix, in order");
         assert!(s.stopped.is_some_and(|st| st.offset as usize <= whole.len() / 2));
-        // Flip a byte inside the tenth chunk's compressed data: its CRC no longer holds.
+        // Flip a byte inside the compressed data of the tenth chunk that holds the
+        // signal: its CRC no longer holds. (Damage to other channels' chunks is not
+        // met by this read at all: each decoded message has chunks of its own.)
         let good = Recording::open(&path).unwrap();
-        let c = good.chunks[10].clone();
+        let load = good.resolve("load_n").unwrap().channel;
+        let c = good.chunks.iter().filter(|c| c.channels.contains(&load)).nth(10).unwrap().clone();
+        assert!(good.chunks.iter().all(|c| !c.channels.contains(&load) || c.channels.len() == 1));
         let mut bad = whole.clone();
         bad[(c.offset + c.length - 10) as usize] ^= 0xFF;
         let damaged = dir.path().join("damaged.mcap");
