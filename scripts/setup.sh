@@ -9,7 +9,8 @@
 #  - a Debian kernel package with the CAN modules, unpacked under .cache/vm/;
 #  - a Python venv in .venv with the official MCAP reader, python-can, cantools and
 #    pyarrow, numpy and scipy (tests/interop/requirements.txt; scipy for bench/), the
-#    independent peers the interop tests compare against, and fusepy (the slow disk).
+#    independent peers the interop tests compare against, and fusepy (the slow disk);
+#  - npm packages in tests/interop/js: Foxglove's own MCAP reader and protobuf decoder.
 # Safe to re-run: each step is skipped when already done.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -44,5 +45,12 @@ if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c 'import mcap, mcap_protobu
   echo "setup: python venv with mcap, mcap-protobuf-support, python-can, cantools"
   python3 -m venv .venv
   .venv/bin/pip install -q --disable-pip-version-check -r tests/interop/requirements.txt
+fi
+# Foxglove's reader stack for the interop test of tests/foxglove_reader.rs: @mcap/core,
+# its wasm zstd and protobufjs, pinned by tests/interop/js/package-lock.json.
+if [ ! -d tests/interop/js/node_modules/@mcap/core ]; then
+  command -v npm >/dev/null 2>&1 || { echo "setup: npm is missing (apt-get install nodejs npm)" >&2; exit 1; }
+  echo "setup: npm ci in tests/interop/js (@mcap/core, protobufjs)"
+  (cd tests/interop/js && npm ci --no-audit --no-fund --silent)
 fi
 echo "setup: done"
