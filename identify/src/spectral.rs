@@ -308,6 +308,39 @@ impl PsdStream {
     }
 }
 
+/// The cross-correlation sums of two equally long signals, by FFT:
+/// `out[n − 1 + s] = Σᵢ a[i]·b[i + s]` for every shift `s` in `−(n − 1)..n` (the sum over
+/// the overlap; `s > 0`: `b` lags). The rounding is that of an FFT of the next power of
+/// two above 2n, about 1e-15 of `‖a‖·‖b‖` per sum.
+pub fn cross_correlation(a: &[f64], b: &[f64]) -> Result<Vec<f64>> {
+    check_finite("cross-correlation", a)?;
+    check_finite("cross-correlation", b)?;
+    if a.len() != b.len() {
+        return Err(IdentifyError::LengthMismatch { what: "cross-correlation", left: a.len(), right: b.len() });
+    }
+    let n = a.len();
+    let len = (2 * n).next_power_of_two();
+    let mut planner = FftPlanner::<f64>::new();
+    let fwd = planner.plan_fft_forward(len);
+    let spectrum = |x: &[f64]| {
+        let mut v: Vec<Complex64> = x.iter().map(|r| Complex64::new(*r, 0.0)).collect();
+        v.resize(len, Complex64::new(0.0, 0.0));
+        fwd.process(&mut v);
+        v
+    };
+    let (fa, fb) = (spectrum(a), spectrum(b));
+    let mut x: Vec<Complex64> = fa.iter().zip(&fb).map(|(p, q)| p.conj() * q).collect();
+    planner.plan_fft_inverse(len).process(&mut x);
+    // x[s] holds the sum for shift s, x[len − s] for shift −s.
+    let at = |k: usize| x[k].re / len as f64;
+    Ok((0..2 * n - 1)
+        .map(|i| {
+            let s = i as i64 - (n as i64 - 1);
+            if s >= 0 { at(s as usize) } else { at(len - s.unsigned_abs() as usize) }
+        })
+        .collect())
+}
+
 /// Auto- and cross-spectral densities of two signals, on the bins of [`Spectrum`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct CrossSpectra {
@@ -451,6 +484,29 @@ mod tests {
         // The Hann main lobe leaks a quarter of the amplitude into each neighbour.
         assert!((s.density[3] / want - 0.25).abs() < 1e-12);
         assert!(s.density[10] < 1e-20 * want);
+    }
+
+    /// The FFT cross-correlation equals the direct sums over the overlap at every
+    /// shift, to the FFT's rounding.
+    #[test]
+    fn cross_correlation_equals_the_direct_sums() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+        let noise = Normal::new(0.0, 1.0).unwrap();
+        for n in [1usize, 2, 7, 64, 1000] {
+            let a: Vec<f64> = (0..n).map(|_| noise.sample(&mut rng)).collect();
+            let b: Vec<f64> = (0..n).map(|_| noise.sample(&mut rng)).collect();
+            let x = cross_correlation(&a, &b).unwrap();
+            assert_eq!(x.len(), 2 * n - 1);
+            for s in -(n as i64 - 1)..n as i64 {
+                let direct: f64 = (0..n as i64)
+                    .filter(|i| (0..n as i64).contains(&(i + s)))
+                    .map(|i| a[i as usize] * b[(i + s) as usize])
+                    .sum();
+                let got = x[(n as i64 - 1 + s) as usize];
+                assert!((got - direct).abs() < 1e-12 * n as f64, "n {n} shift {s}: {got} vs {direct}");
+            }
+        }
+        assert!(cross_correlation(&[1.0], &[1.0, 2.0]).is_err());
     }
 
     /// Streamed in chunks of random length, the density is [`psd`]'s on the whole

@@ -3,8 +3,8 @@
 //! The pair is compared over the overlap of their time ranges, on the measured
 //! signal's time base (the simulated one linearly interpolated onto it). ISO/TS 18571
 //! is computed on both resampled to 10 kHz, as the standard assumes; its time warping
-//! makes it suited to transients, so windows longer than 2 s at 10 kHz are refused for
-//! it (the spectral and statistical metrics are given for any length). An optional
+//! grows with the square of the window, so windows longer than 10 s at 10 kHz are
+//! refused for it (the spectral and statistical metrics are given for any length). An optional
 //! time shift by cross-correlation is off by default, since ISO 18571's phase score
 //! exists to measure it.
 
@@ -22,8 +22,10 @@ use crate::{Result, ValidateError};
 
 /// The rate ISO/TS 18571 assumes, Hz.
 pub const ISO18571_RATE_HZ: f64 = 10_000.0;
-/// The most samples (at 10 kHz) the ISO rating is computed for.
-pub const ISO18571_MAX_SAMPLES: usize = 20_000;
+/// The most samples (at 10 kHz) the ISO rating is computed for: 10 s. The time
+/// warping's band is 0.2 N² cells (2e9 at 10 s); its memory stays near √N rows
+/// (`metrics::dtw`), its time grows with N².
+pub const ISO18571_MAX_SAMPLES: usize = 100_001;
 
 #[derive(Debug, Clone)]
 /// What `bellows compare` compares.

@@ -127,17 +127,7 @@ pub fn iso18571(t: &[f64], c: &[f64], p: &Iso18571Params) -> Option<Iso18571> {
     );
     // Phase: the shift with the largest correlation, smallest on ties.
     let max_shift = (p.max_shift * n as f64).floor() as i64;
-    let mut best = (pearson(t, c), 0i64);
-    for s in 1..max_shift {
-        let s_us = s as usize;
-        for shift in [s, -s] {
-            let rho = if shift > 0 { pearson(&t[..n - s_us], &c[s_us..]) } else { pearson(&t[s_us..], &c[..n - s_us]) };
-            if rho > best.0 + 1e-12 {
-                best = (rho, shift);
-            }
-        }
-    }
-    let shift = best.1;
+    let shift = best_shift(t, c, max_shift);
     let phase = if shift.abs() >= max_shift {
         0.0
     } else {
@@ -157,6 +147,70 @@ pub fn iso18571(t: &[f64], c: &[f64], p: &Iso18571Params) -> Option<Iso18571> {
     let slope = ((p.slope_limit - eps_s) / p.slope_limit).clamp(0.0, 1.0).powf(p.k_s);
     let overall = 0.4 * corridor + 0.2 * phase + 0.2 * magnitude + 0.2 * slope;
     Some(Iso18571 { corridor, phase, magnitude, slope, overall, grade: grade(overall), shift_samples: shift })
+}
+
+/// Pearson's correlation of `t` and `c` shifted by `shift` samples (positive: `c`
+/// lags), over their overlap.
+fn shifted_pearson(t: &[f64], c: &[f64], shift: i64) -> f64 {
+    let (n, s) = (t.len(), shift.unsigned_abs() as usize);
+    if shift >= 0 { pearson(&t[..n - s], &c[s..]) } else { pearson(&t[s..], &c[..n - s]) }
+}
+
+/// The shift in `-max_shift < shift < max_shift` with the largest correlation: the
+/// first in the order 0, 1, −1, 2, −2, … to beat every earlier one by more than
+/// 1e-12. Evaluating every shift directly costs 0.4·N² (4e9 products for a 10 s
+/// window), so the correlations of all shifts come from one FFT cross-correlation and
+/// prefix sums, and only those within 1e-6 of the largest (or with a vanishing
+/// variance) are evaluated directly and compared by that rule. The others are further
+/// below than the FFT's rounding (about 1e-12 here), so they could never win; the
+/// result is the direct search's.
+fn best_shift(t: &[f64], c: &[f64], max_shift: i64) -> i64 {
+    let n = t.len();
+    let (mt, mc) = (mean(t), mean(c));
+    let ta: Vec<f64> = t.iter().map(|v| v - mt).collect();
+    let ca: Vec<f64> = c.iter().map(|v| v - mc).collect();
+    // Without the sums (a non-finite input) every shift is evaluated directly.
+    let cross = identify::spectral::cross_correlation(&ta, &ca).ok();
+    let prefix = |x: &[f64]| {
+        let (mut p1, mut p2) = (vec![0.0; n + 1], vec![0.0; n + 1]);
+        for (i, v) in x.iter().enumerate() {
+            p1[i + 1] = p1[i] + v;
+            p2[i + 1] = p2[i] + v * v;
+        }
+        (p1, p2)
+    };
+    let ((t1, t2), (c1, c2)) = (prefix(&ta), prefix(&ca));
+    let scale = (t2[n] * c2[n]).sqrt().max(f64::MIN_POSITIVE);
+    let order = std::iter::once(0).chain((1..max_shift.max(1)).flat_map(|s| [s, -s]));
+    // Approximate correlation, or None where a variance (nearly) vanishes.
+    let approx = |shift: i64| -> Option<f64> {
+        let s = shift.unsigned_abs() as usize;
+        let m = (n - s) as f64;
+        let ((ta0, ta1), (cb0, cb1)) = if shift >= 0 { ((0, n - s), (s, n)) } else { ((s, n), (0, n - s)) };
+        let (sa, sb) = (t1[ta1] - t1[ta0], c1[cb1] - c1[cb0]);
+        let va = t2[ta1] - t2[ta0] - sa * sa / m;
+        let vb = c2[cb1] - c2[cb0] - sb * sb / m;
+        let cov = cross.as_ref()?[(n as i64 - 1 + shift) as usize] - sa * sb / m;
+        if va <= 1e-9 * t2[n] || vb <= 1e-9 * c2[n] || va * vb <= 1e-18 * scale * scale {
+            None
+        } else {
+            Some(cov / (va * vb).sqrt())
+        }
+    };
+    let rho: Vec<(i64, Option<f64>)> = order.map(|s| (s, approx(s))).collect();
+    let top = rho.iter().filter_map(|r| r.1).fold(f64::NEG_INFINITY, f64::max);
+    let mut best: Option<(f64, i64)> = None;
+    for (shift, r) in rho {
+        if r.is_some_and(|r| r < top - 1e-6) {
+            continue;
+        }
+        let exact = shifted_pearson(t, c, shift);
+        match best {
+            Some((b, _)) if exact <= b + 1e-12 => {}
+            _ => best = Some((exact, shift)),
+        }
+    }
+    best.map_or(0, |b| b.1)
 }
 
 /// Central differences (one-sided at the ends), per sample.
@@ -183,60 +237,138 @@ fn smooth(x: &[f64], len: usize) -> Vec<f64> {
 }
 
 /// Dynamic time warping with squared cost inside a Sakoe–Chiba band of `band`
-/// samples; the two warped sequences along the optimal path. Memory is one byte per
-/// cell of the band (the step taken) and two rows of costs.
+/// samples; the two warped sequences along the optimal path.
+///
+/// The full table of steps would be a byte per cell of the band, 0.2 N² (2 GB for a
+/// 10 s window at 10 kHz). Instead the forward pass keeps one row of costs and, every
+/// `seg` rows, a checkpoint of the row; the path is then traced back segment by
+/// segment, each segment's steps recomputed from its checkpoint. Memory is about
+/// 2·√(8N)·width bytes (36 MB at 10 s), for a second pass over the table; every cost
+/// and step is the one the full table has, so the path is the same.
 fn dtw(t: &[f64], c: &[f64], band: usize) -> (Vec<f64>, Vec<f64>) {
     let n = t.len();
     let band = band.max(1);
     let width = 2 * band + 1;
-    // Row i holds j = i − band .. i + band at k = j − i + band.
-    let mut steps = vec![0u8; n * width];
-    let (mut prev, mut cur) = (vec![f64::INFINITY; width], vec![f64::INFINITY; width]);
+    // Rows per segment: balances the checkpoints (8 bytes a cell, n/seg rows) against
+    // one segment's steps (a byte a cell).
+    let seg = ((8.0 * n as f64).sqrt().ceil() as usize).clamp(1, n.max(1));
+    let table = Band { t, c, n, band, width };
+    // Rows are stored with a sentinel cell on each side: index k + 1 for k in 0..width.
+    let mut checkpoints: Vec<Vec<f64>> = Vec::new();
+    let mut prev = vec![f64::INFINITY; width + 2];
+    let mut cur = prev.clone();
     for i in 0..n {
-        cur.fill(f64::INFINITY);
-        for k in 0..width {
-            let j = i as i64 + k as i64 - band as i64;
-            if j < 0 || j >= n as i64 {
-                continue;
-            }
-            let j = j as usize;
-            let cost = (c[i] - t[j]).powi(2);
-            if i == 0 && j == 0 {
-                cur[k] = cost;
-                continue;
-            }
-            // From (i−1, j−1): same k in the previous row; (i−1, j): k+1; (i, j−1): k−1.
-            let diag = if i > 0 && j > 0 { prev[k] } else { f64::INFINITY };
-            let up = if i > 0 && k + 1 < width { prev[k + 1] } else { f64::INFINITY };
-            let left = if j > 0 && k > 0 { cur[k - 1] } else { f64::INFINITY };
-            let (m, step) = if diag <= up && diag <= left {
-                (diag, 0)
-            } else if up <= left {
-                (up, 1)
-            } else {
-                (left, 2)
-            };
-            cur[k] = cost + m;
-            steps[i * width + k] = step;
+        if i % seg == 0 && i > 0 {
+            checkpoints.push(prev.clone());
         }
+        table.row(i, &prev, &mut cur, None);
         std::mem::swap(&mut prev, &mut cur);
     }
+    // Trace back from (n − 1, n − 1), recomputing each segment's steps.
     let (mut i, mut j) = (n - 1, n - 1);
     let (mut tw, mut cw) = (vec![t[j]], vec![c[i]]);
+    let mut steps = vec![0u8; seg * width];
     while i > 0 || j > 0 {
-        let k = j + band - i;
-        match steps[i * width + k] {
-            0 => {
-                i -= 1;
-                j -= 1;
-            }
-            1 => i -= 1,
-            _ => j -= 1,
+        let s0 = (i / seg) * seg;
+        let mut before = if s0 == 0 { vec![f64::INFINITY; width + 2] } else { checkpoints[s0 / seg - 1].clone() };
+        let mut row = vec![f64::INFINITY; width + 2];
+        for r in s0..=i {
+            table.row(r, &before, &mut row, Some(&mut steps[(r - s0) * width..(r - s0 + 1) * width]));
+            std::mem::swap(&mut before, &mut row);
         }
-        tw.push(t[j]);
-        cw.push(c[i]);
+        while (i > 0 || j > 0) && i >= s0 {
+            let k = j + band - i;
+            let moved_up = match steps[(i - s0) * width + k] {
+                0 => {
+                    i -= 1;
+                    j -= 1;
+                    true
+                }
+                1 => {
+                    i -= 1;
+                    true
+                }
+                _ => {
+                    j -= 1;
+                    false
+                }
+            };
+            tw.push(t[j]);
+            cw.push(c[i]);
+            if moved_up && i < s0 {
+                break;
+            }
+        }
     }
     (tw, cw)
+}
+
+/// The band of a DTW table: row i holds j = i − band .. i + band at k = j − i + band.
+struct Band<'a> {
+    t: &'a [f64],
+    c: &'a [f64],
+    n: usize,
+    band: usize,
+    width: usize,
+}
+
+impl Band<'_> {
+    /// Row `i`'s accumulated costs into `cur` from row i − 1's in `prev` (both with
+    /// sentinels: cell k at index k + 1, infinity outside the band and the table), and
+    /// the step taken into each cell of `steps` if given: 0 diagonal, 1 from the row
+    /// above, 2 from the left, preferring them in that order on ties.
+    #[inline]
+    fn row(&self, i: usize, prev: &[f64], cur: &mut [f64], steps: Option<&mut [u8]>) {
+        let (band, width, n) = (self.band, self.width, self.n);
+        cur.fill(f64::INFINITY);
+        // Valid k: 0 <= j = i + k − band < n.
+        let k0 = band.saturating_sub(i);
+        let k1 = (n - 1 + band - i).min(width - 1);
+        let ci = self.c[i];
+        let t = self.t;
+        let j0 = i + k0 - band;
+        if i == 0 {
+            // The first cell starts the path; the rest of row 0 come from the left.
+            let mut left = f64::INFINITY;
+            for k in k0..=k1 {
+                let j = j0 + k - k0;
+                let cost = (ci - t[j]) * (ci - t[j]);
+                let v = if j == 0 { cost } else { cost + left };
+                cur[k + 1] = v;
+                left = v;
+            }
+            if let Some(st) = steps {
+                st[k0 + 1..=k1].fill(2);
+                st[k0] = 0;
+            }
+            return;
+        }
+        match steps {
+            None => {
+                let mut left = cur[k0];
+                for k in k0..=k1 {
+                    let d = ci - t[j0 + k - k0];
+                    // diag: prev cell k; up: prev cell k + 1; left: this row's cell k − 1.
+                    let v = d * d + prev[k + 1].min(prev[k + 2]).min(left);
+                    cur[k + 1] = v;
+                    left = v;
+                }
+            }
+            Some(st) => {
+                let mut left = cur[k0];
+                for k in k0..=k1 {
+                    let d = ci - t[j0 + k - k0];
+                    let (diag, up) = (prev[k + 1], prev[k + 2]);
+                    let (m1, s1) = if up <= left { (up, 1) } else { (left, 2) };
+                    let (m, s) = if diag <= m1 { (diag, 0) } else { (m1, s1) };
+                    let v = d * d + m;
+                    cur[k + 1] = v;
+                    st[k] = s;
+                    left = v;
+                }
+            }
+        }
+    }
 }
 
 /// The classic error measures between a reference `m` (measured) and `c` (computed).
@@ -313,6 +445,128 @@ pub fn errors(m: &[f64], c: &[f64], rate_hz: f64) -> Option<Errors> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The full-table DTW this module had before (a step byte per cell of the band):
+    /// the reference the checkpointed one must equal.
+    fn dtw_full_table(t: &[f64], c: &[f64], band: usize) -> (Vec<f64>, Vec<f64>) {
+        let n = t.len();
+        let band = band.max(1);
+        let width = 2 * band + 1;
+        let mut steps = vec![0u8; n * width];
+        let (mut prev, mut cur) = (vec![f64::INFINITY; width], vec![f64::INFINITY; width]);
+        for i in 0..n {
+            cur.fill(f64::INFINITY);
+            for k in 0..width {
+                let j = i as i64 + k as i64 - band as i64;
+                if j < 0 || j >= n as i64 {
+                    continue;
+                }
+                let j = j as usize;
+                let cost = (c[i] - t[j]).powi(2);
+                if i == 0 && j == 0 {
+                    cur[k] = cost;
+                    continue;
+                }
+                let diag = if i > 0 && j > 0 { prev[k] } else { f64::INFINITY };
+                let up = if i > 0 && k + 1 < width { prev[k + 1] } else { f64::INFINITY };
+                let left = if j > 0 && k > 0 { cur[k - 1] } else { f64::INFINITY };
+                let (m, step) = if diag <= up && diag <= left {
+                    (diag, 0)
+                } else if up <= left {
+                    (up, 1)
+                } else {
+                    (left, 2)
+                };
+                cur[k] = cost + m;
+                steps[i * width + k] = step;
+            }
+            std::mem::swap(&mut prev, &mut cur);
+        }
+        let (mut i, mut j) = (n - 1, n - 1);
+        let (mut tw, mut cw) = (vec![t[j]], vec![c[i]]);
+        while i > 0 || j > 0 {
+            let k = j + band - i;
+            match steps[i * width + k] {
+                0 => {
+                    i -= 1;
+                    j -= 1;
+                }
+                1 => i -= 1,
+                _ => j -= 1,
+            }
+            tw.push(t[j]);
+            cw.push(c[i]);
+        }
+        (tw, cw)
+    }
+
+    /// The direct search this module had before: every shift, in order.
+    fn best_shift_direct(t: &[f64], c: &[f64], max_shift: i64) -> i64 {
+        let mut best = (pearson(t, c), 0i64);
+        for s in 1..max_shift {
+            for shift in [s, -s] {
+                let rho = shifted_pearson(t, c, shift);
+                if rho > best.0 + 1e-12 {
+                    best = (rho, shift);
+                }
+            }
+        }
+        best.1
+    }
+
+    /// The FFT-guided shift search finds the direct search's shift on shifted, scaled,
+    /// noisy and offset curves, on periodic curves whose correlation has several near
+    /// ties, and on a curve that is constant for a while (vanishing variances).
+    #[test]
+    fn fft_guided_shift_equals_the_direct_search() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(2012);
+        for n in [10usize, 50, 333, 1500, 4000] {
+            for lag in [0i64, 3, -17, 90] {
+                let base: Vec<f64> =
+                    (0..n + 200).map(|i| (i as f64 * 0.02).sin() + 0.3 * (i as f64 * 0.11).cos()).collect();
+                let t: Vec<f64> = base[100..100 + n].iter().map(|v| v + 9.81).collect();
+                let c: Vec<f64> = (0..n)
+                    .map(|i| 1.3 * base[(100 + i as i64 - lag) as usize] + 0.05 * rng.random::<f64>() - 2.0)
+                    .collect();
+                let max = (0.2 * n as f64).floor() as i64;
+                assert_eq!(best_shift(&t, &c, max), best_shift_direct(&t, &c, max), "n {n} lag {lag}");
+            }
+            let periodic: Vec<f64> = (0..n).map(|i| (i as f64 * 2.0 * std::f64::consts::PI / 20.0).sin()).collect();
+            let max = (0.2 * n as f64).floor() as i64;
+            assert_eq!(
+                best_shift(&periodic, &periodic, max),
+                best_shift_direct(&periodic, &periodic, max),
+                "periodic {n}"
+            );
+            let mut flat = vec![1.0; n];
+            for (i, v) in flat.iter_mut().enumerate().skip(n / 2) {
+                *v = (i as f64).sqrt();
+            }
+            assert_eq!(best_shift(&flat, &periodic, max), best_shift_direct(&flat, &periodic, max), "flat {n}");
+        }
+    }
+
+    /// The checkpointed DTW follows the same path as the full table, on random curves
+    /// of many lengths and bands (lengths around segment boundaries included), and on
+    /// curves with exact ties (steps and plateaus).
+    #[test]
+    fn checkpointed_dtw_equals_the_full_table() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(18571);
+        for n in [2usize, 3, 10, 31, 32, 33, 100, 257, 1000, 2500] {
+            for band_frac in [0.01, 0.1, 0.5, 1.0] {
+                let band = ((band_frac * n as f64).ceil() as usize).max(1);
+                let t: Vec<f64> = (0..n).map(|i| (i as f64 * 0.05).sin() + 0.1 * rng.random::<f64>()).collect();
+                let c: Vec<f64> =
+                    (0..n).map(|i| 1.2 * (i as f64 * 0.05 - 0.3).sin() + 0.1 * rng.random::<f64>()).collect();
+                assert_eq!(dtw(&t, &c, band), dtw_full_table(&t, &c, band), "n {n} band {band}");
+                let steps: Vec<f64> = (0..n).map(|i| ((i / 7) % 3) as f64).collect();
+                let flat = vec![1.0; n];
+                assert_eq!(dtw(&steps, &flat, band), dtw_full_table(&steps, &flat, band), "ties, n {n} band {band}");
+            }
+        }
+    }
 
     fn reference() -> Vec<f64> {
         (0..1500).map(|i| (20.0 * i as f64 * 1e-4).sin()).collect()
