@@ -76,8 +76,9 @@ struct OpenChunk {
     /// Uncompressed records.
     records: Vec<u8>,
     bounds: Option<(u64, u64)>,
-    /// (channel id, its messages' (log_time, offset in the chunk)), by channel id.
-    index: BTreeMap<u16, Vec<(u64, u64)>>,
+    /// The group's channel ids, ascending (their message index entries are in the
+    /// writer's `index`, by channel id).
+    channels: Vec<u16>,
     /// Schemas whose record this group has written.
     schemas: std::collections::BTreeSet<u16>,
 }
@@ -175,6 +176,9 @@ pub struct McapWriter<W: Write> {
     open_bytes: usize,
     /// Per channel id (index 0 unused): its group.
     channel_group: Vec<usize>,
+    /// Per channel id: (log_time, offset in its group's open chunk) of its messages
+    /// there.
+    index: Vec<Vec<(u64, u64)>>,
     compressed: Vec<u8>,
     scratch: Vec<u8>,
     /// (name, encoding, data); the id is the index plus one.
@@ -212,6 +216,7 @@ impl<W: Write> McapWriter<W> {
             open: vec![OpenChunk::default()],
             open_bytes: 0,
             channel_group: vec![0],
+            index: vec![Vec::new()],
             compressed: Vec::new(),
             scratch: Vec::new(),
             schemas: Vec::new(),
@@ -320,9 +325,11 @@ impl<W: Write> McapWriter<W> {
             Self::schema_record(&mut chunk.records, schema_id, &self.schemas[schema_id as usize - 1]);
         }
         Self::channel_record(&mut chunk.records, id, &info);
+        chunk.channels.push(id);
         self.open_bytes += chunk.records.len() - before;
         self.channels.push(info);
         self.channel_group.push(g);
+        self.index.push(Vec::new());
         self.message_counts.push(0);
         Ok(id)
     }
@@ -365,7 +372,7 @@ impl<W: Write> McapWriter<W> {
         encode(b);
         b.end(at);
         self.open_bytes += b.len() - offset as usize;
-        chunk.index.entry(channel).or_default().push((log_time, offset));
+        self.index[c].push((log_time, offset));
         self.message_counts[c] += 1;
         chunk.bounds = Some(match chunk.bounds {
             Some((s, e)) => (s.min(log_time), e.max(log_time)),
@@ -406,8 +413,9 @@ impl<W: Write> McapWriter<W> {
     /// Close group `g`'s open chunk: compress it, write it and its message indexes.
     fn finish_chunk(&mut self, g: usize) -> McapResult<()> {
         let mut chunk = std::mem::take(&mut self.open[g]);
-        // The group's schemas stay written.
+        // The group's schemas stay written, its channels stay its own.
         self.open[g].schemas = std::mem::take(&mut chunk.schemas);
+        self.open[g].channels = chunk.channels.clone();
         if chunk.records.is_empty() {
             return Ok(());
         }
@@ -453,12 +461,16 @@ impl<W: Write> McapWriter<W> {
         h.clear();
         let index_start = self.sink.pos;
         let mut offsets: Vec<(u16, u64)> = Vec::new();
-        for (id, entries) in std::mem::take(&mut chunk.index) {
+        for &id in &chunk.channels {
+            let entries = &mut self.index[id as usize];
+            if entries.is_empty() {
+                continue;
+            }
             offsets.push((id, index_start + h.len() as u64));
             let at = h.begin(op::MESSAGE_INDEX);
             h.u16(id);
             h.u32((entries.len() * 16) as u32);
-            for (t, o) in entries {
+            for (t, o) in entries.drain(..) {
                 h.u64(t);
                 h.u64(o);
             }

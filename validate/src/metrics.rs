@@ -242,68 +242,71 @@ fn smooth(x: &[f64], len: usize) -> Vec<f64> {
 /// The full table of steps would be a byte per cell of the band, 0.2 N² (2 GB for a
 /// 10 s window at 10 kHz). Instead the forward pass keeps one row of costs and, every
 /// `seg` rows, a checkpoint of the row; the path is then traced back segment by
-/// segment, each segment's steps recomputed from its checkpoint. Memory is about
-/// 2·√(8N)·width bytes (36 MB at 10 s), for a second pass over the table; every cost
-/// and step is the one the full table has, so the path is the same.
+/// segment, each segment's steps recomputed from its checkpoint (the next segment's on
+/// the second core meanwhile). Memory is about 3·√(8N)·width bytes (54 MB at 10 s),
+/// for a second pass over the table; every cost and step is the one the full table
+/// has, so the path is the same. Rows go two at a time ([`Band::rows`]): a cell waits
+/// for its left neighbour, so one row is a chain of dependent additions, and two rows
+/// interleaved keep the processor twice as busy.
 fn dtw(t: &[f64], c: &[f64], band: usize) -> (Vec<f64>, Vec<f64>) {
     let n = t.len();
     let band = band.max(1);
     let width = 2 * band + 1;
     // Rows per segment: balances the checkpoints (8 bytes a cell, n/seg rows) against
-    // one segment's steps (a byte a cell).
+    // the segments' steps (a byte a cell).
     let seg = ((8.0 * n as f64).sqrt().ceil() as usize).clamp(1, n.max(1));
     let table = Band { t, c, n, band, width };
-    // Rows are stored with a sentinel cell on each side: index k + 1 for k in 0..width.
-    let mut checkpoints: Vec<Vec<f64>> = Vec::new();
-    let mut prev = vec![f64::INFINITY; width + 2];
-    let mut cur = prev.clone();
-    for i in 0..n {
-        if i % seg == 0 && i > 0 {
-            checkpoints.push(prev.clone());
-        }
-        table.row(i, &prev, &mut cur, None);
-        std::mem::swap(&mut prev, &mut cur);
-    }
-    // Trace back from (n − 1, n − 1), recomputing each segment's steps.
+    // Checkpoint m holds row (m + 1)·seg − 1, the row before segment m + 1.
+    let checkpoints = table.forward(seg);
+    // Trace back from (n − 1, n − 1), each segment's steps recomputed from its checkpoint.
     let (mut i, mut j) = (n - 1, n - 1);
     let (mut tw, mut cw) = (vec![t[j]], vec![c[i]]);
-    let mut steps = vec![0u8; seg * width];
-    while i > 0 || j > 0 {
-        let s0 = (i / seg) * seg;
-        let mut before = if s0 == 0 { vec![f64::INFINITY; width + 2] } else { checkpoints[s0 / seg - 1].clone() };
-        let mut row = vec![f64::INFINITY; width + 2];
-        for r in s0..=i {
-            table.row(r, &before, &mut row, Some(&mut steps[(r - s0) * width..(r - s0 + 1) * width]));
-            std::mem::swap(&mut before, &mut row);
-        }
-        while (i > 0 || j > 0) && i >= s0 {
-            let k = j + band - i;
-            let moved_up = match steps[(i - s0) * width + k] {
-                0 => {
-                    i -= 1;
-                    j -= 1;
-                    true
-                }
-                1 => {
-                    i -= 1;
-                    true
-                }
-                _ => {
-                    j -= 1;
-                    false
-                }
-            };
-            tw.push(t[j]);
-            cw.push(c[i]);
-            if moved_up && i < s0 {
+    let mut steps = [vec![0u8; seg * width], vec![0u8; seg * width]];
+    let mut segment = (n - 1) / seg;
+    loop {
+        // This segment's steps, and the one before it on another thread.
+        let [hi, lo] = &mut steps;
+        std::thread::scope(|scope| {
+            if segment > 0 {
+                let lo = &mut *lo;
+                let (table, checkpoints) = (&table, &checkpoints);
+                scope.spawn(move || table.steps(segment - 1, seg, checkpoints, lo));
+            }
+            table.steps(segment, seg, &checkpoints, hi);
+        });
+        for (s, buf) in [(segment, &steps[0]), (segment.wrapping_sub(1), &steps[1])] {
+            if s == usize::MAX {
                 break;
             }
+            let s0 = s * seg;
+            while (i > 0 || j > 0) && i >= s0 {
+                let k = j + band - i;
+                match buf[(i - s0) * width + k] {
+                    0 => {
+                        i -= 1;
+                        j -= 1;
+                    }
+                    1 => i -= 1,
+                    _ => j -= 1,
+                }
+                tw.push(t[j]);
+                cw.push(c[i]);
+                if i < s0 {
+                    break;
+                }
+            }
         }
+        if i == 0 && j == 0 {
+            break;
+        }
+        segment = i / seg;
     }
     (tw, cw)
 }
 
 /// The band of a DTW table: row i holds j = i − band .. i + band at k = j − i + band.
+/// Rows are stored with a sentinel cell on each side: cell k at index k + 1, infinity
+/// outside the band and the table.
 struct Band<'a> {
     t: &'a [f64],
     c: &'a [f64],
@@ -313,60 +316,154 @@ struct Band<'a> {
 }
 
 impl Band<'_> {
-    /// Row `i`'s accumulated costs into `cur` from row i − 1's in `prev` (both with
-    /// sentinels: cell k at index k + 1, infinity outside the band and the table), and
-    /// the step taken into each cell of `steps` if given: 0 diagonal, 1 from the row
-    /// above, 2 from the left, preferring them in that order on ties.
+    /// The valid cells of row `i`: 0 <= j = i + k − band < n.
+    fn range(&self, i: usize) -> (usize, usize) {
+        (self.band.saturating_sub(i), (self.n - 1 + self.band - i).min(self.width - 1))
+    }
+
+    /// The forward pass: every row's costs, keeping the row before each segment.
+    fn forward(&self, seg: usize) -> Vec<Vec<f64>> {
+        let mut checkpoints = Vec::new();
+        let mut prev = vec![f64::INFINITY; self.width + 2];
+        let (mut a, mut b) = (prev.clone(), prev.clone());
+        let mut keep = |row: usize, costs: &Vec<f64>| {
+            if (row + 1).is_multiple_of(seg) && row + 1 < self.n {
+                checkpoints.push(costs.clone());
+            }
+        };
+        self.rows::<false>(0, &prev, &mut a, None, &mut []);
+        keep(0, &a);
+        std::mem::swap(&mut prev, &mut a);
+        let mut i = 1;
+        while i < self.n {
+            let two = i + 1 < self.n;
+            self.rows::<false>(i, &prev, &mut a, two.then_some(&mut b), &mut []);
+            keep(i, &a);
+            if two {
+                keep(i + 1, &b);
+                std::mem::swap(&mut prev, &mut b);
+            } else {
+                std::mem::swap(&mut prev, &mut a);
+            }
+            i += 2;
+        }
+        checkpoints
+    }
+
+    /// The steps of segment `s` (rows s·seg .. (s + 1)·seg) into `out`, a row of
+    /// `width` bytes each, recomputed from the checkpoint before it.
+    fn steps(&self, s: usize, seg: usize, checkpoints: &[Vec<f64>], out: &mut [u8]) {
+        let (s0, s1) = (s * seg, ((s + 1) * seg).min(self.n));
+        let mut prev = if s == 0 { vec![f64::INFINITY; self.width + 2] } else { checkpoints[s - 1].clone() };
+        let (mut a, mut b) = (vec![f64::INFINITY; self.width + 2], vec![f64::INFINITY; self.width + 2]);
+        let w = self.width;
+        let mut i = s0;
+        while i < s1 {
+            let two = i > 0 && i + 1 < s1;
+            let rows = &mut out[(i - s0) * w..(i - s0 + if two { 2 } else { 1 }) * w];
+            self.rows::<true>(i, &prev, &mut a, two.then_some(&mut b), rows);
+            if two {
+                std::mem::swap(&mut prev, &mut b);
+                i += 2;
+            } else {
+                std::mem::swap(&mut prev, &mut a);
+                i += 1;
+            }
+        }
+    }
+
+    /// Row `i`'s costs into `a` from row i − 1's in `prev` and, if `b` is given, row
+    /// i + 1's into `b`, the two swept together. With `STEPS`, the step taken into each
+    /// cell goes into `steps` (row i, then row i + 1, `width` bytes each): 0 diagonal,
+    /// 1 from the row above, 2 from the left, preferred in that order on ties.
     #[inline]
-    fn row(&self, i: usize, prev: &[f64], cur: &mut [f64], steps: Option<&mut [u8]>) {
-        let (band, width, n) = (self.band, self.width, self.n);
-        cur.fill(f64::INFINITY);
-        // Valid k: 0 <= j = i + k − band < n.
-        let k0 = band.saturating_sub(i);
-        let k1 = (n - 1 + band - i).min(width - 1);
-        let ci = self.c[i];
-        let t = self.t;
-        let j0 = i + k0 - band;
+    fn rows<const STEPS: bool>(&self, i: usize, prev: &[f64], a: &mut [f64], b: Option<&mut [f64]>, steps: &mut [u8]) {
+        let (t, w) = (self.t, self.width);
+        a.fill(f64::INFINITY);
+        let (ka0, ka1) = self.range(i);
+        let ca = self.c[i];
         if i == 0 {
             // The first cell starts the path; the rest of row 0 come from the left.
-            let mut left = f64::INFINITY;
-            for k in k0..=k1 {
-                let j = j0 + k - k0;
-                let cost = (ci - t[j]) * (ci - t[j]);
-                let v = if j == 0 { cost } else { cost + left };
-                cur[k + 1] = v;
-                left = v;
+            let mut left = 0.0;
+            for k in ka0..=ka1 {
+                let d = ca - t[k - ka0];
+                left += d * d;
+                a[k + 1] = left;
             }
-            if let Some(st) = steps {
-                st[k0 + 1..=k1].fill(2);
-                st[k0] = 0;
+            if STEPS {
+                steps[ka0 + 1..=ka1].fill(2);
+                steps[ka0] = 0;
             }
             return;
         }
-        match steps {
-            None => {
-                let mut left = cur[k0];
-                for k in k0..=k1 {
-                    let d = ci - t[j0 + k - k0];
-                    // diag: prev cell k; up: prev cell k + 1; left: this row's cell k − 1.
-                    let v = d * d + prev[k + 1].min(prev[k + 2]).min(left);
-                    cur[k + 1] = v;
-                    left = v;
+        // One cell: d² plus the least of diagonal, up and left, with the step taken,
+        // without branches (the comparisons depend on the data, and mispredicted
+        // branches were most of the time). On ties: diagonal, then up, then left.
+        // `f64::min` also handles NaN, which costs a compare and three masks on the
+        // dependency chain; the costs here are never NaN, so a plain select (`minsd`).
+        #[inline(always)]
+        fn lesser(a: f64, b: f64) -> f64 {
+            if a < b { a } else { b }
+        }
+        #[inline(always)]
+        fn cell<const STEPS: bool>(d: f64, diag: f64, up: f64, left: f64) -> (f64, u8) {
+            // The least value is the same whichever of equals is taken; the step, off
+            // the chain of values, says which: diagonal unless one is less, then up
+            // unless left is less.
+            let m1 = lesser(up, left);
+            let v = d * d + lesser(diag, m1);
+            if !STEPS {
+                return (v, 0);
+            }
+            (v, u8::from(diag > m1) * (1 + u8::from(up > left)))
+        }
+        // j of cell k is ja + k, wrapping: k >= ka0 keeps the sum in range.
+        let ja = i.wrapping_sub(self.band);
+        let mut la = f64::INFINITY;
+        let mut next = ka0;
+        let Some(b) = b else {
+            for k in ka0..=ka1 {
+                let (v, s) = cell::<STEPS>(ca - t[ja.wrapping_add(k)], prev[k + 1], prev[k + 2], la);
+                a[k + 1] = v;
+                la = v;
+                if STEPS {
+                    steps[k] = s;
                 }
             }
-            Some(st) => {
-                let mut left = cur[k0];
-                for k in k0..=k1 {
-                    let d = ci - t[j0 + k - k0];
-                    let (diag, up) = (prev[k + 1], prev[k + 2]);
-                    let (m1, s1) = if up <= left { (up, 1) } else { (left, 2) };
-                    let (m, s) = if diag <= m1 { (diag, 0) } else { (m1, s1) };
-                    let v = d * d + m;
-                    cur[k + 1] = v;
-                    st[k] = s;
-                    left = v;
+            return;
+        };
+        b.fill(f64::INFINITY);
+        let (kb0, kb1) = self.range(i + 1);
+        let cb = self.c[i + 1];
+        let jb = ja.wrapping_add(1);
+        let mut lb = f64::INFINITY;
+        for k in kb0..=kb1 {
+            // Row i up to cell k + 1 first: row i + 1's cell k needs cells k and k + 1.
+            let upto = (k + 1).min(ka1);
+            while next <= upto {
+                let (v, s) = cell::<STEPS>(ca - t[ja.wrapping_add(next)], prev[next + 1], prev[next + 2], la);
+                a[next + 1] = v;
+                la = v;
+                if STEPS {
+                    steps[next] = s;
                 }
+                next += 1;
             }
+            let (v, s) = cell::<STEPS>(cb - t[jb.wrapping_add(k)], a[k + 1], a[k + 2], lb);
+            b[k + 1] = v;
+            lb = v;
+            if STEPS {
+                steps[w + k] = s;
+            }
+        }
+        while next <= ka1 {
+            let (v, s) = cell::<STEPS>(ca - t[ja.wrapping_add(next)], prev[next + 1], prev[next + 2], la);
+            a[next + 1] = v;
+            la = v;
+            if STEPS {
+                steps[next] = s;
+            }
+            next += 1;
         }
     }
 }
