@@ -6,6 +6,7 @@
 //! Both are independent of Bellows; the files cover the chunk layout with each decoded
 //! message in chunks of its own, raw frames of two buses sharing chunks, events, and
 //! the rewriting paths (`decode`).
+#![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 mod common;
 

@@ -138,6 +138,10 @@ pub struct Streamed {
     pub span_s: (f64, f64),
 }
 
+/// What [`Input::stream`] hands samples to: `(signal index, time_s, values)`; an
+/// error stops the read.
+pub type StreamSink<'a, E> = dyn FnMut(usize, &[f64], &[f64]) -> std::result::Result<(), E> + 'a;
+
 /// Samples handed over by a table stream at a time (a recording hands over what one
 /// chunk holds).
 const TABLE_BLOCK: usize = 1 << 16;
@@ -151,7 +155,7 @@ impl Input {
         &self,
         names: &[&str],
         window: &Window,
-        sink: &mut dyn FnMut(usize, &[f64], &[f64]) -> std::result::Result<(), E>,
+        sink: &mut StreamSink<'_, E>,
     ) -> std::result::Result<Streamed, E> {
         match self {
             Input::Recording(r) => {

@@ -156,17 +156,16 @@ fn damage_warning(file: &Path, stopped: Option<&daq::recording::scan::Stop>) -> 
     Some(d)
 }
 
+/// What [`stream_checked`] hands checked values to: `(signal index, name, rate_hz,
+/// values)`.
+type Consumer<'a> = dyn FnMut(usize, &str, f64, &[f64]) -> Result<()> + 'a;
+
 /// Stream the signals `names` of `file` through the checks of [`load`] into one
 /// consumer each, without holding them in memory. `consume(i, rate_hz, values)`
 /// gets signal `i`'s checked values in order, at the rate its numerics start with.
 /// Returns each signal's description (its `values` left empty) and the damage
 /// warning, if any.
-fn stream_checked(
-    file: &Path,
-    names: &[&str],
-    w: &Window,
-    consume: &mut dyn FnMut(usize, &str, f64, &[f64]) -> Result<()>,
-) -> Result<Vec<Signal>> {
+fn stream_checked(file: &Path, names: &[&str], w: &Window, consume: &mut Consumer<'_>) -> Result<Vec<Signal>> {
     let input = Input::open(file)?;
     for n in names {
         check_window(file, n, w)?;
