@@ -26,6 +26,17 @@ ours=$wall
 awk -v n="$frames" -v w="$wall" -v c="$(awk -v u="$user" -v s="$sys" 'BEGIN {print u+s}')" \
   'BEGIN {printf "bellows import --dbc: %.2f s wall, %.2f M frames/s (one core); %.2f s CPU, %.2f M frames/s of CPU\n", w, n/w/1e6, c, n/c/1e6}'
 ls -l "$work/rig.mcap" | awk '{printf "mcap: %.1f MB\n", $5/1e6}'
+# Both cores: parsing and decoding on the source and writer threads, zstd on the
+# MCAP writer's compressor thread (three runs: the disk's writeback makes one noisy).
+for run in 1 2 3; do
+  rm -f "$work/rig2.mcap"
+  sync
+  /usr/bin/time -f "%e %U %S" -o "$work/time" $bin -q import "$work/rig.log" --dbc "$dbc" -o "$work/rig2.mcap"
+  read -r wall user sys < "$work/time"
+  awk -v n="$frames" -v w="$wall" -v u="$user" -v s="$sys" -v r="$run" \
+    'BEGIN {printf "bellows import --dbc, both cores, run %d: %.2f s wall, %.2f M frames/s; %.2f s CPU\n", r, w, n/w/1e6, u+s}'
+done
+rm -f "$work/rig2.mcap"
 read -r n dec secs_py < <(taskset -c 0 "$py" bench/pycan_cantools.py "$work/rig.log" "$dbc")
 awk -v n="$n" -v s="$secs_py" -v o="$ours" 'BEGIN {printf "python-can + cantools: %.1f s, %.3f M frames/s; bellows is %.1fx faster (wall)\n", s, n/s/1e6, s/o}'
 

@@ -53,6 +53,9 @@ pub struct McapOptions {
     /// (`/signals/...`) its own chunks and keeps raw frames of every bus and events
     /// together, in time order.
     pub group: fn(&str) -> bool,
+    /// Compress chunks on a thread of their own, so serializing the next chunk and
+    /// compressing the last one use two cores. The file is the same either way.
+    pub background: bool,
 }
 
 /// The open chunks of all groups together stay under this many chunk sizes.
@@ -66,6 +69,7 @@ impl Default for McapOptions {
             zstd_level: Some(1),
             chunk_bytes: 4 << 20,
             group: crate::layout::own_chunks,
+            background: true,
         }
     }
 }
@@ -162,13 +166,63 @@ struct ChannelInfo {
     metadata: BTreeMap<String, String>,
 }
 
+/// A closed chunk on its way to the file: what its header, message indexes and chunk
+/// index need, and, once compressed, its data and the CRC of its records.
+struct Closed {
+    bounds: (u64, u64),
+    uncompressed_len: usize,
+    /// Its message index records, serialized.
+    indexes: Vec<u8>,
+    /// (channel id, offset of its message index in `indexes`).
+    offsets: Vec<(u16, u64)>,
+    done: Option<(Vec<u8>, u32)>,
+}
+
+/// The background compressor: chunks' records in, (records, compressed) out, in
+/// order. At most two chunks wait for it, so memory stays bounded by the chunk size.
+struct Background {
+    jobs: crossbeam_channel::Sender<Vec<u8>>,
+    done: crossbeam_channel::Receiver<io::Result<(Vec<u8>, Vec<u8>)>>,
+}
+
+impl Background {
+    fn spawn(level: i32) -> io::Result<Background> {
+        let mut z = zstd::bulk::Compressor::new(level)?;
+        let (jobs, rx) = crossbeam_channel::bounded::<Vec<u8>>(2);
+        let (tx, done) = crossbeam_channel::unbounded();
+        std::thread::Builder::new().name("mcap-zstd".into()).spawn(move || {
+            // Ends when the writer drops its end of the channel.
+            for records in rx {
+                let mut out = Vec::with_capacity(zstd::zstd_safe::compress_bound(records.len()));
+                let r = z.compress_to_buffer(&records[..], &mut out).map(|_| (records, out));
+                if tx.send(r).is_err() {
+                    break;
+                }
+            }
+        })?;
+        Ok(Background { jobs, done })
+    }
+}
+
 /// An MCAP file being written. Push model: the caller hands over schemas, channels,
 /// messages, metadata and attachments in file order; `flush` ends the open chunk and
 /// flushes the stream, `finish` writes the summary and footer.
 pub struct McapWriter<W: Write> {
     sink: Sink<W>,
     chunk_bytes: usize,
+    /// The zstd level, `None` for uncompressed chunks.
+    zstd_level: Option<i32>,
+    /// Compresses inline, without a background thread.
     compressor: Option<zstd::bulk::Compressor<'static>>,
+    /// The background compressor, with `McapOptions::background`.
+    background: Option<Background>,
+    /// Closed chunks not yet written, oldest first (the background thread returns
+    /// them in the order they were sent).
+    pending: std::collections::VecDeque<Closed>,
+    /// Uncompressed bytes of the pending chunks.
+    pending_bytes: usize,
+    /// Record buffers back from the compressor, for the next chunks.
+    spare: Vec<Vec<u8>>,
     group: fn(&str) -> bool,
     /// Open chunks; group 0 is the shared one.
     open: Vec<OpenChunk>,
@@ -179,7 +233,6 @@ pub struct McapWriter<W: Write> {
     /// Per channel id: (log_time, offset in its group's open chunk) of its messages
     /// there.
     index: Vec<Vec<(u64, u64)>>,
-    compressed: Vec<u8>,
     scratch: Vec<u8>,
     /// (name, encoding, data); the id is the index plus one.
     schemas: Vec<(String, String, Vec<u8>)>,
@@ -204,20 +257,28 @@ pub struct McapWriter<W: Write> {
 impl<W: Write> McapWriter<W> {
     /// Write the magic and the header record.
     pub fn new(out: W, options: &McapOptions) -> McapResult<Self> {
-        let compressor = match options.zstd_level {
-            Some(level) => Some(zstd::bulk::Compressor::new(level)?),
-            None => None,
+        let background = match (options.background, options.zstd_level) {
+            (true, Some(level)) => Some(Background::spawn(level)?),
+            _ => None,
+        };
+        let compressor = match (options.zstd_level, &background) {
+            (Some(level), None) => Some(zstd::bulk::Compressor::new(level)?),
+            _ => None,
         };
         let mut w = McapWriter {
             sink: Sink { out, pos: 0, crc: crc32fast::Hasher::new() },
             chunk_bytes: options.chunk_bytes.clamp(1, 1 << 30) as usize,
+            zstd_level: options.zstd_level,
             compressor,
+            background,
+            pending: std::collections::VecDeque::new(),
+            pending_bytes: 0,
+            spare: Vec::new(),
             group: options.group,
             open: vec![OpenChunk::default()],
             open_bytes: 0,
             channel_group: vec![0],
             index: vec![Vec::new()],
-            compressed: Vec::new(),
             scratch: Vec::new(),
             schemas: Vec::new(),
             channels: Vec::new(),
@@ -266,7 +327,7 @@ impl<W: Write> McapWriter<W> {
     /// at the previous chunk's compression ratio. Rotation by size uses this, so a file
     /// ends near its limit however large the chunks are.
     pub fn bytes_estimate(&self) -> u64 {
-        self.sink.pos + (self.open_bytes as f64 * self.ratio) as u64
+        self.sink.pos + ((self.open_bytes + self.pending_bytes) as f64 * self.ratio) as u64
     }
 
     /// Add a schema, or return the id of one with the same content.
@@ -407,16 +468,19 @@ impl<W: Write> McapWriter<W> {
         for g in order {
             self.finish_chunk(g)?;
         }
-        Ok(())
+        self.collect(true)
     }
 
-    /// Close group `g`'s open chunk: compress it, write it and its message indexes.
+    /// Close group `g`'s open chunk: compress it (on the background thread if there is
+    /// one), and write it and its message indexes once compressed, in the order
+    /// closed.
     fn finish_chunk(&mut self, g: usize) -> McapResult<()> {
         let mut chunk = std::mem::take(&mut self.open[g]);
         // The group's schemas stay written, its channels stay its own.
         self.open[g].schemas = std::mem::take(&mut chunk.schemas);
         self.open[g].channels = chunk.channels.clone();
         if chunk.records.is_empty() {
+            self.open[g].records = chunk.records;
             return Ok(());
         }
         self.open_bytes -= chunk.records.len();
@@ -428,79 +492,144 @@ impl<W: Write> McapWriter<W> {
                 None => (s, e),
             });
         }
-        let (start, end) = bounds.unwrap_or((0, 0));
-        let uncompressed_crc = crc32fast::hash(&chunk.records);
-        let compression = match &mut self.compressor {
-            Some(z) => {
-                self.compressed.clear();
-                self.compressed.reserve(zstd::zstd_safe::compress_bound(chunk.records.len()));
-                if let Err(e) = z.compress_to_buffer(&chunk.records[..], &mut self.compressed) {
-                    return Err(self.broken(e));
-                }
-                "zstd"
-            }
-            None => "",
-        };
-        let records: &[u8] = if self.compressor.is_some() { &self.compressed } else { &chunk.records };
-        let chunk_start = self.sink.pos;
-        let mut h = std::mem::take(&mut self.scratch);
-        h.clear();
-        let at = h.begin(op::CHUNK);
-        h.u64(start);
-        h.u64(end);
-        h.u64(chunk.records.len() as u64);
-        h.u32(uncompressed_crc);
-        h.bytes32(compression.as_bytes());
-        h.u64(records.len() as u64);
-        // The length covers the records that follow the header.
-        let n = (h.len() - at - 8 + records.len()) as u64;
-        h[at..at + 8].copy_from_slice(&n.to_le_bytes());
-        let written = self.sink.put(&h).and_then(|_| self.sink.put(records));
-        let chunk_length = self.sink.pos - chunk_start;
-        // Message indexes, in channel id order, each at a known offset.
-        h.clear();
-        let index_start = self.sink.pos;
+        // Message indexes, in channel id order, at offsets from their start.
+        let mut indexes = Vec::new();
         let mut offsets: Vec<(u16, u64)> = Vec::new();
         for &id in &chunk.channels {
             let entries = &mut self.index[id as usize];
             if entries.is_empty() {
                 continue;
             }
-            offsets.push((id, index_start + h.len() as u64));
-            let at = h.begin(op::MESSAGE_INDEX);
-            h.u16(id);
-            h.u32((entries.len() * 16) as u32);
+            offsets.push((id, indexes.len() as u64));
+            let at = indexes.begin(op::MESSAGE_INDEX);
+            indexes.u16(id);
+            indexes.u32((entries.len() * 16) as u32);
             for (t, o) in entries.drain(..) {
-                h.u64(t);
-                h.u64(o);
+                indexes.u64(t);
+                indexes.u64(o);
             }
-            h.end(at);
+            indexes.end(at);
         }
-        let written = written.and_then(|_| self.sink.put(&h));
-        let index_length = h.len() as u64;
-        let i = &mut self.chunk_indexes;
-        let at = i.begin(op::CHUNK_INDEX);
-        i.u64(start);
-        i.u64(end);
-        i.u64(chunk_start);
-        i.u64(chunk_length);
-        i.u32((offsets.len() * 10) as u32);
-        for (id, o) in offsets {
-            i.u16(id);
-            i.u64(o);
+        let closed = Closed {
+            bounds: bounds.unwrap_or((0, 0)),
+            uncompressed_len: chunk.records.len(),
+            indexes,
+            offsets,
+            done: None,
+        };
+        let mut records = chunk.records;
+        self.open[g].records = self.spare.pop().unwrap_or_default();
+        match &self.background {
+            Some(bg) => {
+                self.pending_bytes += closed.uncompressed_len;
+                self.pending.push_back(closed);
+                if bg.jobs.send(records).is_err() {
+                    return Err(self.broken(io::Error::other("the chunk compressor thread has stopped")));
+                }
+                self.collect(false)
+            }
+            None => {
+                let crc = crc32fast::hash(&records);
+                let data = match &mut self.compressor {
+                    Some(z) => {
+                        let mut out = Vec::with_capacity(zstd::zstd_safe::compress_bound(records.len()));
+                        if let Err(e) = z.compress_to_buffer(&records[..], &mut out) {
+                            return Err(self.broken(e));
+                        }
+                        out
+                    }
+                    None => std::mem::take(&mut records),
+                };
+                self.pending.push_back(Closed { done: Some((data, crc)), ..closed });
+                if records.capacity() > 0 {
+                    records.clear();
+                    self.spare.push(records);
+                }
+                self.write_done()
+            }
         }
-        i.u64(index_length);
-        i.bytes32(compression.as_bytes());
-        i.u64(records.len() as u64);
-        i.u64(chunk.records.len() as u64);
-        i.end(at);
-        self.chunk_count += 1;
-        self.ratio = records.len() as f64 / chunk.records.len() as f64;
-        // Keep the group's buffer for its next chunk.
-        chunk.records.clear();
-        self.open[g].records = chunk.records;
-        self.scratch = h;
-        written.map_err(|e| self.broken(e))
+    }
+
+    /// Take what the background compressor has finished (all of it, waiting, with
+    /// `wait`), and write every chunk that is ready, in order.
+    fn collect(&mut self, wait: bool) -> McapResult<()> {
+        loop {
+            let waiting = self.pending.iter().filter(|c| c.done.is_none()).count();
+            if waiting == 0 {
+                break;
+            }
+            let Some(bg) = &self.background else { break };
+            let got = if wait || waiting > 2 { bg.done.recv().ok() } else { bg.done.try_recv().ok() };
+            let Some(result) = got else {
+                if wait || waiting > 2 {
+                    return Err(self.broken(io::Error::other("the chunk compressor thread has stopped")));
+                }
+                break;
+            };
+            let (mut records, compressed) = match result {
+                Ok(r) => r,
+                Err(e) => return Err(self.broken(e)),
+            };
+            if let Some(c) = self.pending.iter_mut().find(|c| c.done.is_none()) {
+                c.done = Some((compressed, crc32fast::hash(&records)));
+            }
+            records.clear();
+            self.spare.push(records);
+        }
+        self.write_done()
+    }
+
+    /// Write the closed chunks at the front of the queue that are compressed.
+    fn write_done(&mut self) -> McapResult<()> {
+        let compression = if self.zstd_level.is_some() { "zstd" } else { "" };
+        while self.pending.front().is_some_and(|c| c.done.is_some()) {
+            let Some(Closed { bounds: (start, end), uncompressed_len, indexes, offsets, done: Some((data, crc)) }) =
+                self.pending.pop_front()
+            else {
+                break;
+            };
+            if self.background.is_some() {
+                self.pending_bytes -= uncompressed_len;
+            }
+            let chunk_start = self.sink.pos;
+            let mut h = std::mem::take(&mut self.scratch);
+            h.clear();
+            let at = h.begin(op::CHUNK);
+            h.u64(start);
+            h.u64(end);
+            h.u64(uncompressed_len as u64);
+            h.u32(crc);
+            h.bytes32(compression.as_bytes());
+            h.u64(data.len() as u64);
+            // The length covers the records that follow the header.
+            let n = (h.len() - at - 8 + data.len()) as u64;
+            h[at..at + 8].copy_from_slice(&n.to_le_bytes());
+            let written = self.sink.put(&h).and_then(|_| self.sink.put(&data));
+            let chunk_length = self.sink.pos - chunk_start;
+            let index_start = self.sink.pos;
+            let written = written.and_then(|_| self.sink.put(&indexes));
+            let i = &mut self.chunk_indexes;
+            let at = i.begin(op::CHUNK_INDEX);
+            i.u64(start);
+            i.u64(end);
+            i.u64(chunk_start);
+            i.u64(chunk_length);
+            i.u32((offsets.len() * 10) as u32);
+            for (id, o) in offsets {
+                i.u16(id);
+                i.u64(index_start + o);
+            }
+            i.u64(indexes.len() as u64);
+            i.bytes32(compression.as_bytes());
+            i.u64(data.len() as u64);
+            i.u64(uncompressed_len as u64);
+            i.end(at);
+            self.chunk_count += 1;
+            self.ratio = data.len() as f64 / uncompressed_len as f64;
+            self.scratch = h;
+            written.map_err(|e| self.broken(e))?;
+        }
+        Ok(())
     }
 
     /// Write a metadata record (between chunks).
@@ -672,11 +801,18 @@ mod tests {
 
     /// A file with everything the recorder writes, several chunks and two channels.
     fn sample(zstd_level: Option<i32>, chunk_bytes: u64) -> Vec<u8> {
-        sample_grouped(zstd_level, chunk_bytes, |_| false)
+        sample_with(zstd_level, chunk_bytes, false)
     }
 
-    fn sample_grouped(zstd_level: Option<i32>, chunk_bytes: u64, group: fn(&str) -> bool) -> Vec<u8> {
-        let options = McapOptions { profile: "p".into(), library: "test".into(), zstd_level, chunk_bytes, group };
+    fn sample_with(zstd_level: Option<i32>, chunk_bytes: u64, background: bool) -> Vec<u8> {
+        let options = McapOptions {
+            profile: "p".into(),
+            library: "test".into(),
+            zstd_level,
+            chunk_bytes,
+            group: |_| false,
+            background,
+        };
         let mut w = McapWriter::new(Vec::new(), &options).unwrap();
         w.write_metadata("run", &BTreeMap::from([("rig".to_string(), "MTS".to_string())])).unwrap();
         w.attach(5, 6, "rig.dbc", "text/x-dbc", b"VERSION \"\"").unwrap();
@@ -772,6 +908,15 @@ mod tests {
         let mut seq: Vec<u32> = mcap::MessageStream::new(&file).unwrap().map(|m| m.unwrap().sequence).collect();
         seq.sort();
         assert_eq!(seq, (0..3000).collect::<Vec<u32>>());
+    }
+
+    /// Compressing on the background thread gives the same file, byte for byte, with
+    /// one chunk, many, flushes and metadata between them.
+    #[test]
+    fn the_background_compressor_writes_the_same_bytes() {
+        for (level, chunk) in [(Some(1), 4 << 20), (Some(3), 1000), (Some(1), 300), (None, 700)] {
+            assert!(sample_with(level, chunk, true) == sample_with(level, chunk, false), "{level:?} {chunk}");
+        }
     }
 
     #[test]

@@ -170,6 +170,7 @@ impl Writer {
             },
             chunk_bytes: self.config.chunk_bytes,
             group: layout::own_chunks,
+            background: true,
         };
         let mut header = self.header.clone();
         header.test_run.file_index = Some(self.file_index);
