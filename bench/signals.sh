@@ -27,10 +27,12 @@ awk -v n="$frames" -v w="$wall" -v c="$(awk -v u="$user" -v s="$sys" 'BEGIN {pri
   'BEGIN {printf "bellows import --dbc: %.2f s wall, %.2f M frames/s (one core); %.2f s CPU, %.2f M frames/s of CPU\n", w, n/w/1e6, c, n/c/1e6}'
 ls -l "$work/rig.mcap" | awk '{printf "mcap: %.1f MB\n", $5/1e6}'
 # Both cores: parsing and decoding on the source and writer threads, zstd on the
-# MCAP writer's compressor thread (three runs: the disk's writeback makes one noisy).
-for run in 1 2 3; do
+# MCAP writer's compressor thread (four runs, each after the previous file's writeback
+# has settled: without the pause a run competes with it and spreads 2.6 to 3.2 s).
+for run in 1 2 3 4; do
   rm -f "$work/rig2.mcap"
   sync
+  sleep 2
   /usr/bin/time -f "%e %U %S" -o "$work/time" $bin -q import "$work/rig.log" --dbc "$dbc" -o "$work/rig2.mcap"
   read -r wall user sys < "$work/time"
   awk -v n="$frames" -v w="$wall" -v u="$user" -v s="$sys" -v r="$run" \

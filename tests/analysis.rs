@@ -268,6 +268,37 @@ fn bad_input_is_explained() {
     assert!(e.contains("cut.mcap") && e.contains("incomplete") && e.contains("bellows recover"), "{e}");
 }
 
+/// A ride recording cut short (a crash before `recover`) still gives its ride values
+/// from what is readable, streamed: the warning names the byte offset where reading
+/// stopped and `bellows recover`, and the values are those of the readable part
+/// (equal to `leq` over the same window of the whole file, since the weighting and
+/// the mean use exactly the samples before the cut). Each decoded message has chunks
+/// of its own, written as they fill, so two minutes make several per message and a
+/// cut late in the file leaves some of them.
+#[test]
+fn leq_of_a_cut_recording_uses_what_is_readable_and_says_where_it_stops() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("ride.mcap");
+    run_ok(bellows().args(["sim", "ride", "--seconds", "120", "--to"]).arg(&rec));
+    let bytes = std::fs::read(&rec).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 85 / 100]).unwrap();
+    let axes = ["--x", "seat_rear_x_m_s2", "--z", "seat_rear_z_m_s2"];
+    let r = json(bellows().arg("leq").arg(&cut).args(axes));
+    let w = r["warnings"][0].as_str().unwrap();
+    assert!(w.contains("cut.mcap: readable up to byte") && w.contains("bellows recover"), "{w}");
+    let samples = r["axes"][1]["signal"]["samples"].as_u64().unwrap();
+    assert!(samples > 20 * 1280 && samples < 118 * 1280, "{samples} samples before the cut");
+    // The same samples from the whole file: the window ends at the last sample read.
+    let rate = r["axes"][1]["signal"]["rate_hz"].as_f64().unwrap();
+    let start = r["axes"][1]["signal"]["start_s"].as_f64().unwrap();
+    let end = format!("{}", start + (samples - 1) as f64 / rate + 0.2 / rate);
+    let whole = json(bellows().arg("leq").arg(&rec).args(axes).args(["--end", &end]));
+    assert_eq!(whole["axes"][1]["signal"]["samples"], samples);
+    let (a, b) = (r["axes"][1]["aw_m_s2"].as_f64().unwrap(), whole["axes"][1]["aw_m_s2"].as_f64().unwrap());
+    assert!((a - b).abs() <= 1e-12 * b, "aw {a} from the cut file, {b} from the whole one");
+}
+
 /// `bellows compare` on the simulator's data: the same bump test with and without
 /// sensor noise rates excellent; the noise-free run scaled by 1.3 (a model 30 % off in
 /// magnitude) shows Sprague & Geers magnitude 0.3, a peak error of +30 %, a Leq 2.28 dB

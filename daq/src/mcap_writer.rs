@@ -178,11 +178,11 @@ struct Closed {
     done: Option<(Vec<u8>, u32)>,
 }
 
-/// The background compressor: chunks' records in, (records, compressed) out, in
-/// order. At most two chunks wait for it, so memory stays bounded by the chunk size.
+/// The background compressor: chunks' records in, (records, compressed, CRC of the
+/// records) out, in order. At most two chunks wait for it, so memory stays bounded by the chunk size.
 struct Background {
     jobs: crossbeam_channel::Sender<Vec<u8>>,
-    done: crossbeam_channel::Receiver<io::Result<(Vec<u8>, Vec<u8>)>>,
+    done: crossbeam_channel::Receiver<io::Result<(Vec<u8>, Vec<u8>, u32)>>,
 }
 
 impl Background {
@@ -194,7 +194,8 @@ impl Background {
             // Ends when the writer drops its end of the channel.
             for records in rx {
                 let mut out = Vec::with_capacity(zstd::zstd_safe::compress_bound(records.len()));
-                let r = z.compress_to_buffer(&records[..], &mut out).map(|_| (records, out));
+                let crc = crc32fast::hash(&records);
+                let r = z.compress_to_buffer(&records[..], &mut out).map(|_| (records, out, crc));
                 if tx.send(r).is_err() {
                     break;
                 }
@@ -566,12 +567,12 @@ impl<W: Write> McapWriter<W> {
                 }
                 break;
             };
-            let (mut records, compressed) = match result {
+            let (mut records, compressed, crc) = match result {
                 Ok(r) => r,
                 Err(e) => return Err(self.broken(e)),
             };
             if let Some(c) = self.pending.iter_mut().find(|c| c.done.is_none()) {
-                c.done = Some((compressed, crc32fast::hash(&records)));
+                c.done = Some((compressed, crc));
             }
             records.clear();
             self.spare.push(records);
