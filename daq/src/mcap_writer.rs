@@ -182,8 +182,12 @@ struct Closed {
 /// records) out, in order. At most two chunks wait for it, so memory stays bounded by the chunk size.
 struct Background {
     jobs: crossbeam_channel::Sender<Vec<u8>>,
-    done: crossbeam_channel::Receiver<io::Result<(Vec<u8>, Vec<u8>, u32)>>,
+    done: crossbeam_channel::Receiver<io::Result<Compressed>>,
 }
+
+/// A chunk back from the compressor: its records (for reuse), the compressed data and
+/// the CRC of the records.
+type Compressed = (Vec<u8>, Vec<u8>, u32);
 
 impl Background {
     fn spawn(level: i32) -> io::Result<Background> {

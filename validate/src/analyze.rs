@@ -161,8 +161,9 @@ fn damage_warning(file: &Path, stopped: Option<&daq::recording::scan::Stop>) -> 
 type Consumer<'a> = dyn FnMut(usize, &str, f64, &[f64]) -> Result<()> + 'a;
 
 /// Stream the signals `names` of `file` through the checks of [`load`] into one
-/// consumer each, without holding them in memory. `consume(i, rate_hz, values)`
-/// gets signal `i`'s checked values in order, at the rate its numerics start with.
+/// consumer each, without holding them in memory. `consume(i, name, rate_hz,
+/// values)` gets signal `i`'s checked values in order, at the rate its numerics
+/// start with.
 /// Returns each signal's description (its `values` left empty) and the damage
 /// warning, if any.
 fn stream_checked(file: &Path, names: &[&str], w: &Window, consume: &mut Consumer<'_>) -> Result<Vec<Signal>> {
@@ -629,10 +630,10 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
     let mut plots = Vec::new();
     if let Some(dir) = &c.plot_dir {
         let mut rms_lines = Vec::new();
-        for (a, r) in axes.iter().zip(&traces) {
+        for (a, r) in axes.iter().zip(traces) {
             // The largest running r.m.s. of each second, at that second's end.
             let t: Vec<f64> = (0..r.len()).map(|i| a.signal.start_s + (i + 1) as f64).collect();
-            rms_lines.push((format!("{} ({}, {})", a.axis, a.signal.name, a.weighting), t, r.clone()));
+            rms_lines.push((format!("{} ({}, {})", a.axis, a.signal.name, a.weighting), t, r));
         }
         if !rms_lines.is_empty() {
             let path = plot_path(dir, "running_rms.svg")?;
