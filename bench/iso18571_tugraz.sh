@@ -3,12 +3,13 @@
 # its own venv under .cache/), on the bump responses of bench/iso18571.sh sampled at
 # the standard's 10 kHz, over windows of WINDOWS_S seconds: each score of each side,
 # and the wall time and peak RSS of each. The TU Graz code builds the full N x N cost
-# matrix (scipy cdist) before its banded DTW: 3.2 GB at 2 s, 20 GB at 5 s, so windows
-# beyond about 2.5 s do not fit this machine's 24 GB on its side.
-# Usage: bench/iso18571_tugraz.sh [WINDOWS_S="0.5 1 2"]
+# matrix (scipy cdist) and the full cumulative one before its banded DTW: 11 GB peak
+# at 2 s, 17 GB at 2.5 s, growing with N², so windows beyond 2.5 s do not fit this
+# machine's 24 GB on its side (5 s would need about 70 GB).
+# Usage: bench/iso18571_tugraz.sh [WINDOWS_S="0.5 1 2 2.5"]
 set -euo pipefail
 cd "$(dirname "$0")/.."
-windows=${1:-"0.5 1 2"}
+windows=${1:-"0.5 1 2 2.5"}
 cargo build --release -q
 bin=${CARGO_TARGET_DIR:-target}/release/bellows
 venv=.cache/tugraz-venv

@@ -7,6 +7,7 @@
 //! callers resample to it.
 
 use serde::Serialize;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// ISO/TS 18571 parameters (the standard's values by default).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -243,11 +244,16 @@ fn smooth(x: &[f64], len: usize) -> Vec<f64> {
 /// 10 s window at 10 kHz). Instead the forward pass keeps one row of costs and, every
 /// `seg` rows, a checkpoint of the row; the path is then traced back segment by
 /// segment, each segment's steps recomputed from its checkpoint (the next segment's on
-/// the second core meanwhile). Memory is about 3·√(8N)·width bytes (54 MB at 10 s),
-/// for a second pass over the table; every cost and step is the one the full table
-/// has, so the path is the same. Rows go two at a time ([`Band::rows`]): a cell waits
-/// for its left neighbour, so one row is a chain of dependent additions, and two rows
-/// interleaved keep the processor twice as busy.
+/// the second core meanwhile). Memory is about 3·√(8N)·width bytes (54 MB at 10 s).
+/// Every cost and step the path depends on is the one the full table has, so the path
+/// is the same.
+///
+/// The work: the forward pass sweeps the whole band, split between two cores
+/// ([`Band::forward_split`]); the second pass recomputes only the cells that can be on
+/// the path ([`Band::steps`]), on similar curves a small part of the band. Rows go two
+/// at a time ([`Band::rows`]): a cell waits for its left neighbour, so one row is a
+/// chain of dependent additions, and two rows interleaved keep the processor twice as
+/// busy.
 fn dtw(t: &[f64], c: &[f64], band: usize) -> (Vec<f64>, Vec<f64>) {
     let n = t.len();
     let band = band.max(1);
@@ -257,7 +263,7 @@ fn dtw(t: &[f64], c: &[f64], band: usize) -> (Vec<f64>, Vec<f64>) {
     let seg = ((8.0 * n as f64).sqrt().ceil() as usize).clamp(1, n.max(1));
     let table = Band { t, c, n, band, width };
     // Checkpoint m holds row (m + 1)·seg − 1, the row before segment m + 1.
-    let checkpoints = table.forward(seg);
+    let (checkpoints, total) = table.forward(seg);
     // Trace back from (n − 1, n − 1), each segment's steps recomputed from its checkpoint.
     let (mut i, mut j) = (n - 1, n - 1);
     let (mut tw, mut cw) = (vec![t[j]], vec![c[i]]);
@@ -270,9 +276,9 @@ fn dtw(t: &[f64], c: &[f64], band: usize) -> (Vec<f64>, Vec<f64>) {
             if segment > 0 {
                 let lo = &mut *lo;
                 let (table, checkpoints) = (&table, &checkpoints);
-                scope.spawn(move || table.steps(segment - 1, seg, checkpoints, lo));
+                scope.spawn(move || table.steps(segment - 1, seg, checkpoints, (j, total), lo));
             }
-            table.steps(segment, seg, &checkpoints, hi);
+            table.steps(segment, seg, &checkpoints, (j, total), hi);
         });
         for (s, buf) in [(segment, &steps[0]), (segment.wrapping_sub(1), &steps[1])] {
             if s == usize::MAX {
@@ -304,6 +310,37 @@ fn dtw(t: &[f64], c: &[f64], band: usize) -> (Vec<f64>, Vec<f64>) {
     (tw, cw)
 }
 
+/// One cell of the table: d² plus the least of diagonal, up and left, with the step
+/// taken (0 diagonal, 1 up, 2 left), without branches (the comparisons depend on the
+/// data, and mispredicted branches were most of the time). On ties: diagonal, then up,
+/// then left.
+///
+/// Rounding is monotone, so d² + min(diag, up, left) is exactly
+/// min(d² + min(diag, up), d² + left): the first term is off the chain of dependent
+/// cells along a row, which is then one addition and one select a cell instead of an
+/// addition and two selects.
+#[inline(always)]
+fn cell<const STEPS: bool>(d: f64, diag: f64, up: f64, left: f64) -> (f64, u8) {
+    let d2 = d * d;
+    let v = lesser(d2 + lesser(diag, up), d2 + left);
+    if !STEPS {
+        return (v, 0);
+    }
+    // The least value is the same whichever of equals is taken; the step, off the
+    // chain of values, says which: diagonal unless one is less, then up unless left is
+    // less.
+    let m1 = lesser(up, left);
+    (v, u8::from(diag > m1) * (1 + u8::from(up > left)))
+}
+
+/// The lesser of two costs. `f64::min` also handles NaN, which costs a compare and
+/// three masks on the dependency chain; the costs here are never NaN, so a plain
+/// select (`minsd`).
+#[inline(always)]
+fn lesser(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
 /// The band of a DTW table: row i holds j = i − band .. i + band at k = j − i + band.
 /// Rows are stored with a sentinel cell on each side: cell k at index k + 1, infinity
 /// outside the band and the table.
@@ -321,23 +358,50 @@ impl Band<'_> {
         (self.band.saturating_sub(i), (self.n - 1 + self.band - i).min(self.width - 1))
     }
 
-    /// The forward pass: every row's costs, keeping the row before each segment.
-    fn forward(&self, seg: usize) -> Vec<Vec<f64>> {
+    /// Row i's sample of `c` and the j of its cell 0 (wrapping: every valid cell k
+    /// brings the sum j + k back in range).
+    #[inline(always)]
+    fn row(&self, i: usize) -> (f64, usize) {
+        (self.c[i], i.wrapping_sub(self.band))
+    }
+
+    /// A sweep of row i (and i + 1) from row i − 1's costs in `prev`.
+    #[inline(always)]
+    fn sweep<'a>(&'a self, i: usize, prev: &'a [f64]) -> Sweep<'a> {
+        Sweep { band: self, prev, i }
+    }
+
+    /// The forward pass: every row's costs, keeping the row before each segment, and
+    /// the path's total cost (the last cell's). Split
+    /// between two threads ([`Band::forward_split`]) when there are two cores and the
+    /// band is wide enough to be worth it.
+    fn forward(&self, seg: usize) -> (Vec<Vec<f64>>, f64) {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        if cores >= 2 && self.band >= 256 && self.n >= 256 { self.forward_split(seg) } else { self.forward_one(seg) }
+    }
+
+    /// Whether row `row`'s costs are a checkpoint: the row before a segment.
+    fn is_checkpoint(&self, row: usize, seg: usize) -> bool {
+        (row + 1).is_multiple_of(seg) && row + 1 < self.n
+    }
+
+    /// The forward pass on one thread.
+    fn forward_one(&self, seg: usize) -> (Vec<Vec<f64>>, f64) {
         let mut checkpoints = Vec::new();
         let mut prev = vec![f64::INFINITY; self.width + 2];
         let (mut a, mut b) = (prev.clone(), prev.clone());
         let mut keep = |row: usize, costs: &Vec<f64>| {
-            if (row + 1).is_multiple_of(seg) && row + 1 < self.n {
+            if self.is_checkpoint(row, seg) {
                 checkpoints.push(costs.clone());
             }
         };
-        self.rows::<false>(0, &prev, &mut a, None, &mut []);
+        self.rows::<false>(0, &prev, &mut a, None, &mut [], (0, usize::MAX));
         keep(0, &a);
         std::mem::swap(&mut prev, &mut a);
         let mut i = 1;
         while i < self.n {
             let two = i + 1 < self.n;
-            self.rows::<false>(i, &prev, &mut a, two.then_some(&mut b), &mut []);
+            self.rows::<false>(i, &prev, &mut a, two.then_some(&mut b), &mut [], (0, usize::MAX));
             keep(i, &a);
             if two {
                 keep(i + 1, &b);
@@ -347,21 +411,167 @@ impl Band<'_> {
             }
             i += 2;
         }
-        checkpoints
+        (checkpoints, prev[self.band + 1])
+    }
+
+    /// The forward pass on two threads, each sweeping its half of every row: the left
+    /// half k < band, the right half k >= band. A cell needs the cell to its left and
+    /// the two above it, so the halves meet at one seam: the left half needs the right
+    /// half's first cell of the row above, the right half the left half's last cell of
+    /// its own row. Each passes those through a [`Seam`] as it computes them, and the
+    /// right half runs about one pair of rows behind the left. Every cost is computed
+    /// as [`Band::forward_one`] computes it, so the checkpoints are the same to the bit.
+    fn forward_split(&self, seg: usize) -> (Vec<Vec<f64>>, f64) {
+        let (left, right) = (Seam::new(self.n), Seam::new(self.n));
+        let (l, r) = std::thread::scope(|scope| {
+            let l = scope.spawn(|| self.half::<false>(seg, &left, &right));
+            let r = self.half::<true>(seg, &left, &right);
+            (l.join(), r)
+        });
+        let (l, _) = l.unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        let (r, total) = r;
+        let checkpoints = l
+            .into_iter()
+            .zip(r)
+            .map(|(mut row, part)| {
+                row.extend_from_slice(&part);
+                row
+            })
+            .collect();
+        (checkpoints, total)
+    }
+
+    /// One half of the split forward pass: its part of each checkpoint (stored cells
+    /// 0..=band for the left half, the rest for the right), and its last row's cell at
+    /// k = band (the last cell of the table, for the right half).
+    fn half<const RIGHT: bool>(&self, seg: usize, left: &Seam, right: &Seam) -> (Vec<Vec<f64>>, f64) {
+        let _guard = SeamGuard([left, right]);
+        let m = self.band;
+        let own = if RIGHT { m + 1..self.width + 2 } else { 0..m + 1 };
+        let mut parts = Vec::new();
+        let mut prev = vec![f64::INFINITY; self.width + 2];
+        let (mut a, mut b) = (prev.clone(), prev.clone());
+        // Row 0's cells are k >= band, all in the right half.
+        if RIGHT {
+            self.rows::<false>(0, &prev, &mut a, None, &mut [], (0, usize::MAX));
+            right.put(0, a[m + 1]);
+        } else {
+            left.put(0, f64::INFINITY);
+        }
+        if self.is_checkpoint(0, seg) {
+            parts.push(a[own.clone()].to_vec());
+        }
+        std::mem::swap(&mut prev, &mut a);
+        let mut i = 1;
+        while i < self.n {
+            let two = i + 1 < self.n;
+            let b_row = two.then_some(&mut b[..]);
+            if RIGHT {
+                self.right_rows(i, &prev, &mut a, b_row, left, right);
+            } else {
+                self.left_rows(i, &mut prev, &mut a, b_row, left, right);
+            }
+            for (row, costs) in [(i, &a), (i + 1, &b)].into_iter().take(1 + usize::from(two)) {
+                if self.is_checkpoint(row, seg) {
+                    parts.push(costs[own.clone()].to_vec());
+                }
+            }
+            if two {
+                std::mem::swap(&mut prev, &mut b);
+            } else {
+                std::mem::swap(&mut prev, &mut a);
+            }
+            i += 2;
+        }
+        (parts, prev[m + 1])
+    }
+
+    /// The left half (k < band) of rows i and, with `b`, i + 1, as [`Band::rows`]
+    /// sweeps them; the right half's cells at the seam come from `right`, this half's go
+    /// to `left`.
+    fn left_rows(&self, i: usize, prev: &mut [f64], a: &mut [f64], b: Option<&mut [f64]>, left: &Seam, right: &Seam) {
+        let m = self.band;
+        // Row i − 1's first right-half cell, above row i's last left-half cell.
+        prev[m + 1] = right.get(i - 1);
+        a[..=m].fill(f64::INFINITY);
+        let (ka0, ka1) = self.range(i);
+        let ka1 = ka1.min(m - 1);
+        let sw = self.sweep(i, prev);
+        let cur = Cursor { next: ka0, la: f64::INFINITY, lb: f64::INFINITY };
+        let Some(b) = b else {
+            sw.advance::<false>(a, &mut [], ka1, cur);
+            left.put(i, a[m]);
+            return;
+        };
+        b[..=m].fill(f64::INFINITY);
+        let (kb0, kb1) = self.range(i + 1);
+        let end = kb1.min(m - 1) + 1;
+        // Row i + 1 but its seam cell; then row i complete: its seam cell out, the
+        // right half's first cell of it in, and row i + 1's seam cell from it.
+        let cur = sw.pair::<false>((a, b), &mut [], ka1, kb0..end.min(m - 1), cur);
+        let cur = sw.advance::<false>(a, &mut [], ka1, cur);
+        left.put(i, a[m]);
+        a[m + 1] = right.get(i);
+        sw.pair::<false>((a, b), &mut [], ka1, kb0.max(m - 1)..end, cur);
+        left.put(i + 1, b[m]);
+    }
+
+    /// The right half (k >= band) of rows i and, with `b`, i + 1; the left half's
+    /// cells at the seam come from `left`, this half's go to `right`.
+    fn right_rows(&self, i: usize, prev: &[f64], a: &mut [f64], b: Option<&mut [f64]>, left: &Seam, right: &Seam) {
+        let m = self.band;
+        a[m + 1..].fill(f64::INFINITY);
+        let (ka0, ka1) = self.range(i);
+        let ka0 = ka0.max(m);
+        // The left neighbour of cell m is the left half's; of a later first cell, none.
+        let la = if ka0 == m { left.get(i) } else { f64::INFINITY };
+        let sw = self.sweep(i, prev);
+        let cur = Cursor { next: ka0, la, lb: f64::INFINITY };
+        let Some(b) = b else {
+            sw.advance::<false>(a, &mut [], ka1, cur);
+            right.put(i, a[m + 1]);
+            return;
+        };
+        // Row i's first cell, which the left half waits for.
+        let cur = sw.advance::<false>(a, &mut [], m.min(ka1), cur);
+        right.put(i, a[m + 1]);
+        b[m + 1..].fill(f64::INFINITY);
+        let (kb0, kb1) = self.range(i + 1);
+        let kb0 = kb0.max(m);
+        let cur = Cursor { lb: if kb0 == m { left.get(i + 1) } else { f64::INFINITY }, ..cur };
+        // Row i + 1's first cell, which the left half's next rows wait for; then the rest.
+        let cur = sw.pair::<false>((a, b), &mut [], ka1, kb0..(kb0 + 1).min(kb1 + 1), cur);
+        right.put(i + 1, b[m + 1]);
+        let cur = sw.pair::<false>((a, b), &mut [], ka1, kb0 + 1..kb1 + 1, cur);
+        sw.advance::<false>(a, &mut [], ka1, cur);
     }
 
     /// The steps of segment `s` (rows s·seg .. (s + 1)·seg) into `out`, a row of
-    /// `width` bytes each, recomputed from the checkpoint before it.
-    fn steps(&self, s: usize, seg: usize, checkpoints: &[Vec<f64>], out: &mut [u8]) {
+    /// `width` bytes each, recomputed from the checkpoint before it, for only the cells
+    /// that can be on the path: those with j <= `jmax` (the path, traced back from a
+    /// cell in column `jmax`, never goes right, and those cells depend only on cells
+    /// left of them), and those right of the checkpoint's first cell that costs no more
+    /// than `total`, the path's cost, less one cell a row. On similar curves that is a
+    /// small part of the band.
+    fn steps(&self, s: usize, seg: usize, checkpoints: &[Vec<f64>], (jmax, total): (usize, f64), out: &mut [u8]) {
         let (s0, s1) = (s * seg, ((s + 1) * seg).min(self.n));
         let mut prev = if s == 0 { vec![f64::INFINITY; self.width + 2] } else { checkpoints[s - 1].clone() };
+        // The checkpoint's first cell that can be on the path: costs only grow along a
+        // path, so a cell dearer than the path's total is not on it, nor is any cell
+        // reached only through such cells. From row to row that bound moves left by
+        // at most one cell (a step from the row above), so the cells left of it are
+        // never needed; infinite there, they leave every cost and step that is needed
+        // as it was. (Stored cell k is at index k + 1.)
+        let lo =
+            if s == 0 { 0 } else { prev.iter().position(|&v| v <= total).map_or(self.width, |x| x.saturating_sub(1)) };
         let (mut a, mut b) = (vec![f64::INFINITY; self.width + 2], vec![f64::INFINITY; self.width + 2]);
         let w = self.width;
         let mut i = s0;
         while i < s1 {
             let two = i > 0 && i + 1 < s1;
             let rows = &mut out[(i - s0) * w..(i - s0 + if two { 2 } else { 1 }) * w];
-            self.rows::<true>(i, &prev, &mut a, two.then_some(&mut b), rows);
+            let clip = (lo.saturating_sub(i + 1 - s0), jmax.saturating_add(self.band).saturating_sub(i));
+            self.rows::<true>(i, &prev, &mut a, two.then_some(&mut b), rows, clip);
             if two {
                 std::mem::swap(&mut prev, &mut b);
                 i += 2;
@@ -375,12 +585,23 @@ impl Band<'_> {
     /// Row `i`'s costs into `a` from row i − 1's in `prev` and, if `b` is given, row
     /// i + 1's into `b`, the two swept together. With `STEPS`, the step taken into each
     /// cell goes into `steps` (row i, then row i + 1, `width` bytes each): 0 diagonal,
-    /// 1 from the row above, 2 from the left, preferred in that order on ties.
+    /// 1 from the row above, 2 from the left, preferred in that order on ties. Only the
+    /// cells `kmin..=kmax` of row i (one less each for row i + 1) are computed; the
+    /// others are left infinite.
     #[inline]
-    fn rows<const STEPS: bool>(&self, i: usize, prev: &[f64], a: &mut [f64], b: Option<&mut [f64]>, steps: &mut [u8]) {
-        let (t, w) = (self.t, self.width);
+    fn rows<const STEPS: bool>(
+        &self,
+        i: usize,
+        prev: &[f64],
+        a: &mut [f64],
+        b: Option<&mut [f64]>,
+        steps: &mut [u8],
+        (kmin, kmax): (usize, usize),
+    ) {
+        let t = self.t;
         a.fill(f64::INFINITY);
         let (ka0, ka1) = self.range(i);
+        let (ka0, ka1) = (ka0.max(kmin), ka1.min(kmax));
         let ca = self.c[i];
         if i == 0 {
             // The first cell starts the path; the rest of row 0 come from the left.
@@ -396,67 +617,39 @@ impl Band<'_> {
             }
             return;
         }
-        // One cell: d² plus the least of diagonal, up and left, with the step taken,
-        // without branches (the comparisons depend on the data, and mispredicted
-        // branches were most of the time). On ties: diagonal, then up, then left.
-        // `f64::min` also handles NaN, which costs a compare and three masks on the
-        // dependency chain; the costs here are never NaN, so a plain select (`minsd`).
-        #[inline(always)]
-        fn lesser(a: f64, b: f64) -> f64 {
-            if a < b { a } else { b }
-        }
-        #[inline(always)]
-        fn cell<const STEPS: bool>(d: f64, diag: f64, up: f64, left: f64) -> (f64, u8) {
-            // The least value is the same whichever of equals is taken; the step, off
-            // the chain of values, says which: diagonal unless one is less, then up
-            // unless left is less.
-            let m1 = lesser(up, left);
-            let v = d * d + lesser(diag, m1);
-            if !STEPS {
-                return (v, 0);
-            }
-            (v, u8::from(diag > m1) * (1 + u8::from(up > left)))
-        }
-        // j of cell k is ja + k, wrapping: k >= ka0 keeps the sum in range.
-        let ja = i.wrapping_sub(self.band);
-        let mut la = f64::INFINITY;
-        let mut next = ka0;
+        let sw = self.sweep(i, prev);
+        let cur = Cursor { next: ka0, la: f64::INFINITY, lb: f64::INFINITY };
         let Some(b) = b else {
-            for k in ka0..=ka1 {
-                let (v, s) = cell::<STEPS>(ca - t[ja.wrapping_add(k)], prev[k + 1], prev[k + 2], la);
-                a[k + 1] = v;
-                la = v;
-                if STEPS {
-                    steps[k] = s;
-                }
-            }
+            sw.advance::<STEPS>(a, steps, ka1, cur);
             return;
         };
         b.fill(f64::INFINITY);
         let (kb0, kb1) = self.range(i + 1);
-        let cb = self.c[i + 1];
-        let jb = ja.wrapping_add(1);
-        let mut lb = f64::INFINITY;
-        for k in kb0..=kb1 {
-            // Row i up to cell k + 1 first: row i + 1's cell k needs cells k and k + 1.
-            let upto = (k + 1).min(ka1);
-            while next <= upto {
-                let (v, s) = cell::<STEPS>(ca - t[ja.wrapping_add(next)], prev[next + 1], prev[next + 2], la);
-                a[next + 1] = v;
-                la = v;
-                if STEPS {
-                    steps[next] = s;
-                }
-                next += 1;
-            }
-            let (v, s) = cell::<STEPS>(cb - t[jb.wrapping_add(k)], a[k + 1], a[k + 2], lb);
-            b[k + 1] = v;
-            lb = v;
-            if STEPS {
-                steps[w + k] = s;
-            }
-        }
-        while next <= ka1 {
+        let (kb0, kb1) = (kb0.max(kmin.saturating_sub(1)), kb1.min(kmax.saturating_sub(1)));
+        let cur = sw.pair::<STEPS>((a, b), steps, ka1, kb0..kb1 + 1, cur);
+        sw.advance::<STEPS>(a, steps, ka1, cur);
+    }
+}
+
+/// What rows i and i + 1 of a sweep read: the curves, the costs of row i − 1, and
+/// which row i is.
+#[derive(Clone, Copy)]
+struct Sweep<'a> {
+    band: &'a Band<'a>,
+    prev: &'a [f64],
+    i: usize,
+}
+
+impl Sweep<'_> {
+    /// Row i's cells from `cur.next` to `upto` into `a`, from row i − 1's; with
+    /// `STEPS`, each cell's step into `steps[k]`. The costs go from cell to cell in
+    /// `cur`, by value, so that they stay in registers.
+    #[inline(always)]
+    fn advance<const STEPS: bool>(&self, a: &mut [f64], steps: &mut [u8], upto: usize, cur: Cursor) -> Cursor {
+        let (t, prev) = (self.band.t, self.prev);
+        let (ca, ja) = self.band.row(self.i);
+        let Cursor { mut next, mut la, lb } = cur;
+        while next <= upto {
             let (v, s) = cell::<STEPS>(ca - t[ja.wrapping_add(next)], prev[next + 1], prev[next + 2], la);
             a[next + 1] = v;
             la = v;
@@ -464,6 +657,97 @@ impl Band<'_> {
                 steps[next] = s;
             }
             next += 1;
+        }
+        Cursor { next, la, lb }
+    }
+
+    /// Row i + 1's cells `kb` into `b`, each after the cells of row i (into `a`, up to
+    /// `ka1`) that it needs: cell k needs row i's cells k and k + 1. The two chains of
+    /// dependent cells interleaved keep the processor twice as busy as one. With
+    /// `STEPS`, row i + 1's steps go to `steps[width + k]`.
+    #[inline(always)]
+    fn pair<const STEPS: bool>(
+        &self,
+        (a, b): (&mut [f64], &mut [f64]),
+        steps: &mut [u8],
+        ka1: usize,
+        kb: std::ops::Range<usize>,
+        cur: Cursor,
+    ) -> Cursor {
+        let (t, w) = (self.band.t, self.band.width);
+        let (cb, jb) = self.band.row(self.i + 1);
+        let mut cur = cur;
+        for k in kb {
+            cur = self.advance::<STEPS>(a, steps, (k + 1).min(ka1), cur);
+            let (v, s) = cell::<STEPS>(cb - t[jb.wrapping_add(k)], a[k + 1], a[k + 2], cur.lb);
+            b[k + 1] = v;
+            cur.lb = v;
+            if STEPS {
+                steps[w + k] = s;
+            }
+        }
+        cur
+    }
+}
+
+/// Where a sweep of rows i and i + 1 has got to: row i's next cell, and the cost left
+/// of the next cell of each row.
+#[derive(Clone, Copy)]
+struct Cursor {
+    next: usize,
+    la: f64,
+    lb: f64,
+}
+
+/// The cells at the seam between the halves of [`Band::forward_split`], one slot a
+/// row, each written once by one thread and waited for by the other.
+struct Seam {
+    slots: Vec<AtomicU64>,
+    /// Set when either half panics, so the other stops waiting and panics too.
+    failed: AtomicBool,
+}
+
+impl Seam {
+    /// An empty slot: a NaN, which no cost is.
+    const EMPTY: u64 = u64::MAX;
+
+    fn new(n: usize) -> Self {
+        Seam { slots: (0..n).map(|_| AtomicU64::new(Self::EMPTY)).collect(), failed: AtomicBool::new(false) }
+    }
+
+    fn put(&self, row: usize, cost: f64) {
+        self.slots[row].store(cost.to_bits(), Ordering::Release);
+    }
+
+    /// Row `row`'s cell, once the other half has put it: a short spin (it is usually a
+    /// fraction of a microsecond away), then yielding the core.
+    fn get(&self, row: usize) -> f64 {
+        let mut spins = 0u32;
+        loop {
+            let bits = self.slots[row].load(Ordering::Acquire);
+            if bits != Self::EMPTY {
+                return f64::from_bits(bits);
+            }
+            if spins < 1 << 12 {
+                spins += 1;
+                std::hint::spin_loop();
+            } else {
+                assert!(!self.failed.load(Ordering::Relaxed), "the other half of the DTW forward pass panicked");
+                std::thread::yield_now();
+            }
+        }
+    }
+}
+
+/// Marks both seams failed if its half of the forward pass unwinds.
+struct SeamGuard<'a>([&'a Seam; 2]);
+
+impl Drop for SeamGuard<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            for seam in self.0 {
+                seam.failed.store(true, Ordering::Relaxed);
+            }
         }
     }
 }
@@ -661,6 +945,35 @@ mod tests {
                 let steps: Vec<f64> = (0..n).map(|i| ((i / 7) % 3) as f64).collect();
                 let flat = vec![1.0; n];
                 assert_eq!(dtw(&steps, &flat, band), dtw_full_table(&steps, &flat, band), "ties, n {n} band {band}");
+            }
+        }
+    }
+
+    /// The forward pass split between two threads keeps the same checkpoints, to the
+    /// bit, as the one-thread pass, on random curves and curves with ties, for bands
+    /// from one cell to wider than the table and lengths around the pair and segment
+    /// boundaries.
+    #[test]
+    fn split_forward_pass_equals_one_thread() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(4970);
+        for n in [2usize, 3, 4, 5, 10, 33, 100, 257, 1001, 3000] {
+            let t: Vec<f64> = (0..n).map(|i| (i as f64 * 0.05).sin() + 0.1 * rng.random::<f64>()).collect();
+            let c: Vec<f64> = (0..n).map(|i| 1.2 * (i as f64 * 0.05 - 0.3).sin() + 0.1 * rng.random::<f64>()).collect();
+            let ties: Vec<f64> = (0..n).map(|i| ((i / 7) % 3) as f64).collect();
+            let flat = vec![1.0; n];
+            for band in [1usize, 2, 3, n / 10 + 1, n / 2 + 1, n, 2 * n] {
+                let seg = ((8.0 * n as f64).sqrt().ceil() as usize).clamp(1, n);
+                for (t, c) in [(&t, &c), (&ties, &flat)] {
+                    let table = Band { t, c, n, band, width: 2 * band + 1 };
+                    let ((one, total_one), (two, total_two)) = (table.forward_one(seg), table.forward_split(seg));
+                    assert_eq!(total_one.to_bits(), total_two.to_bits(), "n {n} band {band}");
+                    assert_eq!(one.len(), two.len(), "n {n} band {band}");
+                    for (m, (a, b)) in one.iter().zip(&two).enumerate() {
+                        let bits = |r: &[f64]| r.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                        assert_eq!(bits(a), bits(b), "n {n} band {band} checkpoint {m}");
+                    }
+                }
             }
         }
     }
