@@ -293,7 +293,31 @@ impl SignalDef {
     }
 
     /// The raw bits, or `None` if the payload is too short to hold them.
+    #[inline]
     pub fn raw(&self, data: &[u8]) -> Option<u64> {
+        // Classic CAN: a signal within the first 8 bytes is one load, one shift and one
+        // mask (the byte loops below were a fifth of an import's decoding time).
+        let size = self.size as usize;
+        let mask = if size == 64 { u64::MAX } else { (1u64 << size) - 1 };
+        if let Some(first8) = data.first_chunk::<8>() {
+            if self.little_endian {
+                let start = self.start_bit as usize;
+                if start + size <= 64 {
+                    return Some((u64::from_le_bytes(*first8) >> start) & mask);
+                }
+            } else {
+                let msb = (self.start_bit as usize / 8) * 8 + (7 - self.start_bit as usize % 8);
+                let lsb = msb + size - 1;
+                if lsb < 64 {
+                    return Some((u64::from_be_bytes(*first8) >> (63 - lsb)) & mask);
+                }
+            }
+        }
+        self.raw_bytes(data)
+    }
+
+    /// [`SignalDef::raw`] for any payload: byte by byte.
+    fn raw_bytes(&self, data: &[u8]) -> Option<u64> {
         // The signal spans at most 9 bytes (64 bits at any bit offset): load them into
         // a u128 window in the byte order of the signal, then shift and mask once.
         let size = self.size as usize;
@@ -459,6 +483,41 @@ CM_ SG_ 256 load_n "Load cell, tension positive";
 VAL_ 257 state 0 "idle" 1 "running" 2 "hold" 3 "fault" ;
 SIG_VALTYPE_ 300 f32 : 1;
 "#;
+
+    /// The one-load path for 8-byte payloads gives what the byte-by-byte path gives,
+    /// for every start bit and width in both byte orders (those that fit in 8 bytes),
+    /// on payloads of many bit patterns, and payloads longer than 8 bytes too.
+    #[test]
+    fn one_load_raw_equals_byte_by_byte() {
+        let mut sd = db().message("Motion").unwrap().signals[0].clone();
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut checked = 0;
+        for _ in 0..40 {
+            // A xorshift: payloads with every bit position set and clear.
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let mut data = x.to_le_bytes().to_vec();
+            data.extend_from_slice(&(!x).to_be_bytes());
+            for little_endian in [true, false] {
+                for start_bit in 0..64 {
+                    for size in 1..=64 {
+                        sd.little_endian = little_endian;
+                        sd.start_bit = start_bit;
+                        sd.size = size;
+                        for payload in [&data[..8], &data[..]] {
+                            let general = sd.raw_bytes(payload);
+                            if general.is_some() {
+                                checked += 1;
+                            }
+                            assert_eq!(sd.raw(payload), general, "le {little_endian} start {start_bit} size {size}");
+                        }
+                    }
+                }
+            }
+        }
+        assert!(checked > 100_000, "{checked} placements checked");
+    }
 
     /// Encoding is decoding's inverse to within half a step, for Intel and Motorola,
     /// signed and unsigned, and saturates instead of wrapping; a hand-computed payload
