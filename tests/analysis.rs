@@ -74,6 +74,51 @@ fn leq_of_sines_matches_iso_8041_factors() {
     assert!(plots.join("running_rms.svg").exists());
 }
 
+/// Units of acceleration: the same seat signal written in m/s² (a `_m_s2` suffix) and
+/// in g (a `_g` suffix, the values divided by 9.80665) gives the same ride values,
+/// to rounding; a column that does not say its unit (`test_state`) or says another
+/// quantity's (`stroke_mm`) is refused with the accepted spellings, unless `--unit`
+/// says what it is.
+#[test]
+fn leq_reads_acceleration_units_and_refuses_others() {
+    let dir = tempfile::tempdir().unwrap();
+    let rate = 1280.0;
+    let n = (60.0 * rate) as usize;
+    let f = 10f64.powf(0.6);
+    let z: Vec<f64> = (0..n).map(|i| 1.5 * (2.0 * PI * f * i as f64 / rate).sin()).collect();
+    let table = dir.path().join("seat.csv");
+    write_table(
+        &table,
+        rate,
+        &[
+            ("seat_z_m_s2", z.clone()),
+            ("seat_z_g", z.iter().map(|v| v / 9.80665).collect()),
+            ("test_state", z.clone()),
+            ("stroke_mm", z.clone()),
+        ],
+    );
+    let leq = |signal: &str, extra: &[&str]| json(bellows().arg("leq").arg(&table).args(["--z", signal]).args(extra));
+    let (si, g) = (leq("seat_z_m_s2", &[]), leq("seat_z_g", &[]));
+    for k in ["aw_m_s2", "vdv_m_s175", "mtvv_m_s2", "leq_db"] {
+        close(g["axes"][0][k].as_f64().unwrap(), si["axes"][0][k].as_f64().unwrap(), 1e-12, k);
+    }
+    // The sine's aw through Wk (ISO 8041-1: 0.9648 at 10^0.6 Hz), from the g column too.
+    close(g["axes"][0]["aw_m_s2"].as_f64().unwrap(), 1.5 / 2f64.sqrt() * 0.9648, 3e-3, "aw from g");
+    assert_eq!(si["axes"][0]["signal"]["unit"], "m/s²");
+    assert!(g["warnings"].as_array().unwrap().iter().any(|w| w.as_str().unwrap().contains("converted to m/s²")));
+    let refused = |signal: &str| {
+        let out = bellows().arg("leq").arg(&table).args(["--z", signal]).output().unwrap();
+        assert!(!out.status.success(), "{signal} should be refused");
+        String::from_utf8(out.stderr).unwrap()
+    };
+    let e = refused("test_state");
+    assert!(e.contains("test_state") && e.contains("does not say its unit") && e.contains("--unit m/s2"), "{e}");
+    let e = refused("stroke_mm");
+    assert!(e.contains("in mm (a length), not an acceleration"), "{e}");
+    let forced = leq("test_state", &["--unit", "m/s2"]);
+    close(forced["axes"][0]["aw_m_s2"].as_f64().unwrap(), si["axes"][0]["aw_m_s2"].as_f64().unwrap(), 1e-15, "--unit");
+}
+
 /// A damped oscillation (fn 1.28 Hz, ζ 0.12, the paper's measured bus frequency) in a
 /// table: the time-history method and the spectrum find it; text output names both.
 #[test]
@@ -349,6 +394,21 @@ fn compare_simulated_with_measured() {
     let mag = |r: &serde_json::Value| r["iso18571"]["magnitude"].as_f64().unwrap();
     assert!(mag(&off) < mag(&same) - 0.1, "{} vs {}", mag(&off), mag(&same));
     assert!((off["leq_db"][2].as_f64().unwrap() - 20.0 * 1.3f64.log10()).abs() < 0.05, "{}", off["leq_db"]);
+    // The noise-free run as a table in g: converted to m/s² before the comparison,
+    // it is the recording itself (to rounding), and a warning says so.
+    let mut in_g = String::from("time_s,seat_front_z [g]\n");
+    for line in text.lines().skip(1) {
+        let (t, v) = line.split_once(',').unwrap();
+        let _ = writeln!(in_g, "{t},{:.17e}", v.parse::<f64>().unwrap() / 9.80665);
+    }
+    let g_table = dir.path().join("in_g.csv");
+    std::fs::write(&g_table, in_g).unwrap();
+    let g = json(bellows().arg("compare").arg(&s).arg(&g_table).args(["--sim-signal", "seat_front_z"]).args(sig));
+    assert!(g["errors"]["nrmse"].as_f64().unwrap() < 1e-12, "{}", g["errors"]);
+    assert_eq!(g["iso18571"]["overall"].as_f64(), Some(1.0), "{}", g["iso18571"]);
+    let warned =
+        g["warnings"].as_array().unwrap().iter().any(|w| w.as_str().unwrap().contains("is in g: converted to m/s²"));
+    assert!(warned, "{}", g["warnings"]);
     // A long window: no ISO rating, a reason, and the other metrics.
     let long = dir.path().join("long.mcap");
     run_ok(bellows().args(["sim", "ride", "--seconds", "30", "--to"]).arg(&long));

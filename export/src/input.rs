@@ -10,7 +10,7 @@ use daq::recording::read::Window;
 use daq::recording::scan::Stop;
 use daq::series::Series;
 
-use crate::table::{Table, TextOptions, split_header};
+use crate::table::{Table, TextOptions};
 use crate::{ExportError, Result};
 
 /// A recording or a table.
@@ -109,10 +109,16 @@ impl Input {
                         ))
                     })?;
                     let values = t.numbers(i)?;
-                    let (n, unit) = split_header(&t.headers[i]);
+                    // The unit in brackets as written, or the one a name suffix
+                    // (`seat_z_m_s2`, `load_kn`) stands for.
+                    let h = crate::units::header(&t.headers[i]);
+                    let unit = match (h.source, h.unit) {
+                        (crate::units::Source::Suffix, Some(u)) => u.symbol.to_string(),
+                        _ => h.written,
+                    };
                     series.push(Series {
-                        name: n.to_string(),
-                        unit: unit.to_string(),
+                        name: h.name,
+                        unit,
                         start_ns: 0,
                         time_s: keep.iter().map(|&k| time[k]).collect(),
                         values: keep.iter().map(|&k| values[k]).collect(),

@@ -4,6 +4,8 @@
 //! - [`table`]: the one reader of tables (CSV and other text through the `csv` crate,
 //!   Parquet through polars);
 //! - [`input`]: the input of every analysis, a recording or a table;
+//! - [`units`]: the units of columns and signals (brackets, name suffixes, DBC units)
+//!   and their conversion to SI;
 //! - this module: `bellows export`, the decoded channels of a recording as tables.
 //!
 //! One table per decoded message: a `time_s` column (seconds since the recording's
@@ -17,6 +19,7 @@ use std::path::{Path, PathBuf};
 
 pub mod input;
 pub mod table;
+pub mod units;
 
 use daq::series::Table;
 use polars::prelude::*;

@@ -104,6 +104,10 @@ pub struct LeqArgs {
     /// seated (x, y Wd with k 1.4; z Wk) or standing (all k 1).
     #[arg(long, value_enum, default_value_t = Posture::Seated)]
     pub posture: Posture,
+    /// The signals' unit (m/s2 or g), when the file gives none or a wrong one. Without
+    /// it, a signal whose unit is not an acceleration is refused.
+    #[arg(long)]
+    pub unit: Option<String>,
     #[command(flatten)]
     pub w: WindowArgs,
 }
@@ -296,6 +300,7 @@ pub fn leq(a: LeqArgs) -> Result<ExitCode> {
         posture,
         window: a.w.window(),
         plot_dir: a.w.plot.clone(),
+        unit: a.unit,
     })?;
     emit(a.w.json, &r, |r| {
         let mut s = String::new();
@@ -338,6 +343,18 @@ pub fn fit(c: FitCommand) -> Result<ExitCode> {
         let r = an::airspring_table(file, a.degree)?;
         return emit(a.w.json, &r, |r| {
             let mut s = String::new();
+            let read: Vec<String> = r
+                .units
+                .iter()
+                .map(|u| {
+                    let load = if u.quantity == "load" && u.unit == "kg" { " of load (× g to N)" } else { "" };
+                    format!("{} `{}` in {}{load}", u.quantity, u.column, u.unit)
+                })
+                .collect();
+            let _ = writeln!(s, "read: {}", read.join("; "));
+            for w in &r.warnings {
+                let _ = writeln!(s, "warning: {w}");
+            }
             let _ = writeln!(
                 s,
                 "effective area fit (degree {}): R² {:.4}, r.m.s. {:.5} m²",

@@ -501,6 +501,40 @@ pub struct LeqConfig {
     pub window: Window,
     /// Write plots here.
     pub plot_dir: Option<PathBuf>,
+    /// The signals' unit when the file's is missing or wrong (`m/s2`, `g`).
+    pub unit: Option<String>,
+}
+
+/// The factor from `sig`'s unit to m/s² (`unit` overriding it), or an error: ISO 2631
+/// weights accelerations, and a signal in another unit, or in none, would give
+/// numbers that look right and are not.
+pub fn acceleration_factor(file: &Path, sig: &Signal, unit: Option<&str>) -> Result<f64> {
+    use export::units::{self, Quantity};
+    let refuse = |message: String| ValidateError::Data { path: file.to_path_buf(), signal: sig.name.clone(), message };
+    let accepted = units::spellings(Quantity::Acceleration);
+    if let Some(u) = unit {
+        return match units::parse(u) {
+            Some(x) if x.quantity == Quantity::Acceleration => Ok(x.factor()),
+            _ => Err(refuse(format!("--unit {u} is not an acceleration; give one of {accepted}"))),
+        };
+    }
+    match units::parse(&sig.unit) {
+        Some(x) if x.quantity == Quantity::Acceleration => Ok(x.factor()),
+        Some(x) => Err(refuse(format!(
+            "the signal is in {} ({}), not an acceleration: ISO 2631 weights accelerations in m/s² or g \
+             (if the file's unit is wrong, say the right one with --unit m/s2)",
+            x.symbol,
+            x.quantity.with_article()
+        ))),
+        None if sig.unit.is_empty() => Err(refuse(format!(
+            "the signal does not say its unit, and ISO 2631 weights accelerations: name the column with one of \
+             {accepted}, or say it with --unit m/s2"
+        ))),
+        None => Err(refuse(format!(
+            "unit `{}` is not an acceleration Bellows knows ({accepted}); if it is one, say which with --unit",
+            sig.unit
+        ))),
+    }
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -582,13 +616,22 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
     if let Some(w) = signals.first().and_then(|s| s.warnings.first()) {
         warnings.push(w.clone());
     }
-    for (((i, _), sig), ride) in wanted.into_iter().zip(signals).zip(rides) {
-        if !sig.unit.is_empty() && !matches!(sig.unit.as_str(), "m/s^2" | "m/s²" | "m/s2" | "m s-2") {
-            warnings.push(format!("{} is in `{}`, not m/s²: the values assume m/s²", sig.name, sig.unit));
+    for (((i, _), mut sig), ride) in wanted.into_iter().zip(signals).zip(rides) {
+        // Every value below is linear in the signal (the weighting, the r.m.s., VDV's
+        // fourth root of a fourth power, MTVV), so a signal in g is weighted as read
+        // and its values scaled to m/s² after.
+        let scale = acceleration_factor(&c.file, &sig, c.unit.as_deref())?;
+        if let Some(u) = &c.unit {
+            sig.unit = u.clone();
+        }
+        if scale != 1.0 {
+            warnings.push(format!("{} is in {}: converted to m/s² (× {scale})", sig.name, sig.unit));
         }
         let e = |e| identify_err(&sig, e);
-        let r = ride.ok_or(identify::IdentifyError::Empty { what: "ride values" }).map_err(e)?.finish().map_err(e)?;
-        let (aw, crest, vdv, mtvv) = (r.aw_m_s2, r.crest_factor, r.vdv_m_s175, r.mtvv_m_s2);
+        let mut r =
+            ride.ok_or(identify::IdentifyError::Empty { what: "ride values" }).map_err(e)?.finish().map_err(e)?;
+        r.running_rms_max_per_s.iter_mut().for_each(|v| *v *= scale);
+        let (aw, crest, vdv, mtvv) = (r.aw_m_s2 * scale, r.crest_factor, r.vdv_m_s175 * scale, r.mtvv_m_s2 * scale);
         if crest > 9.0 {
             warnings.push(format!(
                 "{}: crest factor {crest:.1} > 9: the r.m.s. method underrates shocks; use VDV",
@@ -622,7 +665,7 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
             vdv_m_s175: vdv,
             mtvv_m_s2: mtvv,
             crest_factor: crest,
-            unweighted_rms_m_s2: r.unweighted_rms_m_s2,
+            unweighted_rms_m_s2: r.unweighted_rms_m_s2 * scale,
             signal: sig,
         });
     }
@@ -992,12 +1035,17 @@ pub fn dynamic_stiffness(tests: &[fit::RigTest]) -> Result<Vec<DynamicResult>> {
 }
 
 /// Fit the effective area to a load table alone (CSV or Parquet with height, pressure
-/// and load columns in m, Pa and N, or as their ` [unit]` headers say: mm, MPa, kPa,
-/// bar, kN, kg are converted).
+/// and load columns, each with its unit in brackets, `height [mm]`, or as a suffix,
+/// `height_mm`: see [`export::units`]).
 #[derive(Debug, Clone, Serialize)]
 pub struct TableReport {
     /// The table.
     pub file: PathBuf,
+    /// The unit read for each of the height, pressure and load columns.
+    pub units: Vec<ColumnUnit>,
+    /// Rows whose values are implausible for an air spring (a wrong unit, a typing
+    /// error): named by their file line. They are fitted all the same.
+    pub warnings: Vec<String>,
     /// Its rows, in SI.
     pub rows: Vec<fit::LoadPoint>,
     /// The area fit.
@@ -1010,39 +1058,55 @@ pub struct TableReport {
     pub capacity_kg: Vec<Vec<f64>>,
 }
 
+/// The unit a table's column was read in.
+#[derive(Debug, Clone, Serialize)]
+pub struct ColumnUnit {
+    /// What Bellows took it for: `height`, `pressure`, `load`.
+    pub quantity: &'static str,
+    /// The column's header as written.
+    pub column: String,
+    /// The unit read, as printed (`mm`, `MPa`, `kg`).
+    pub unit: &'static str,
+    /// Where it was read: brackets or a name suffix.
+    pub from: export::units::Source,
+    /// Its factor to SI (m, Pa, N; kg of load × g).
+    pub factor_to_si: f64,
+}
+
+/// What a load table's values may be for an air spring: (quantity, SI unit, least,
+/// greatest). Wider than any bus or truck spring, narrow enough to catch a unit taken
+/// for another (415 m for 415 mm; 0.5 Pa for 0.5 MPa).
+const PLAUSIBLE: [(&str, &str, f64, f64); 3] =
+    [("height", "m", 0.01, 2.0), ("gauge pressure", "Pa", 1e3, 5e6), ("load", "N", 0.0, 1e6)];
+
 /// Fit the effective area to a load table and give its capacity table.
 pub fn airspring_table(file: &Path, degree: usize) -> Result<TableReport> {
+    use export::units::{self, Quantity};
     let table = export::table::Table::read(file, &export::table::TextOptions::default())?;
-    let find = |want: &str| -> Result<(usize, f64)> {
-        let i = table.headers.iter().position(|h| h.to_ascii_lowercase().starts_with(want)).ok_or_else(|| {
-            ValidateError::Data {
-                path: file.to_path_buf(),
-                signal: want.into(),
-                message: format!("no `{want}` column; it has: {}", table.headers.join(", ")),
-            }
-        })?;
-        let unit = export::table::split_header(&table.headers[i]).1;
-        let scale = match (want, unit) {
-            ("height", "m" | "") | ("pressure", "Pa" | "") | ("load", "N" | "") => 1.0,
-            ("height", "mm") => 1e-3,
-            ("pressure", "MPa") => 1e6,
-            ("pressure", "kPa") => 1e3,
-            ("pressure", "bar") => 1e5,
-            ("load", "kN") => 1e3,
-            ("load", "kg") => identify::model::G_M_S2,
-            _ => {
-                return Err(ValidateError::Data {
-                    path: file.to_path_buf(),
-                    signal: table.headers[i].clone(),
-                    message: format!("unit `{unit}` is not one Bellows converts for {want}"),
-                });
-            }
-        };
-        Ok((i, scale))
+    let bad = |signal: &str, message: String| ValidateError::Data {
+        path: file.to_path_buf(),
+        signal: signal.into(),
+        message,
     };
-    let col =
-        |(i, scale): (usize, f64)| -> Result<Vec<f64>> { Ok(table.numbers(i)?.iter().map(|v| v * scale).collect()) };
-    let (h, p, l) = (col(find("height")?)?, col(find("pressure")?)?, col(find("load")?)?);
+    let mut units = Vec::new();
+    let mut find = |want: &'static str, quantity: Quantity| -> Result<Vec<f64>> {
+        let headers: Vec<units::Header> = table.headers.iter().map(|h| units::header(h)).collect();
+        let i = headers
+            .iter()
+            .position(|h| h.name.to_ascii_lowercase().starts_with(want))
+            .ok_or_else(|| bad(want, format!("no `{want}` column; it has: {}", table.headers.join(", "))))?;
+        let unit = headers[i].si_factor(quantity).map_err(|m| bad(&table.headers[i], m))?;
+        units.push(ColumnUnit {
+            quantity: want,
+            column: table.headers[i].clone(),
+            unit: unit.symbol,
+            from: headers[i].source,
+            factor_to_si: unit.factor(),
+        });
+        Ok(table.numbers(i)?.iter().map(|&v| unit.to_si(v)).collect())
+    };
+    let (h, p, l) =
+        (find("height", Quantity::Length)?, find("pressure", Quantity::Pressure)?, find("load", Quantity::Force)?);
     for (what, v) in [("height", &h), ("pressure", &p), ("load", &l)] {
         if let Some(i) = v.iter().position(|x| !x.is_finite()) {
             return Err(ValidateError::Data {
@@ -1050,6 +1114,18 @@ pub fn airspring_table(file: &Path, degree: usize) -> Result<TableReport> {
                 signal: what.into(),
                 message: format!("row {} has no {what} value (the cell is empty)", i + 1),
             });
+        }
+    }
+    let mut warnings = Vec::new();
+    for ((what, si, lo, hi), (v, u)) in PLAUSIBLE.into_iter().zip([&h, &p, &l].into_iter().zip(&units)) {
+        for (k, &x) in v.iter().enumerate() {
+            if !(lo..=hi).contains(&x) {
+                warnings.push(format!(
+                    "line {}: {what} {x:.4e} {si} (read as {}) is outside {lo:e} to {hi:e} {si}, implausible for an \
+                     air spring: is `{}` in the unit it says?",
+                    table.lines[k], u.unit, u.column
+                ));
+            }
         }
     }
     let rows: Vec<fit::LoadPoint> =
@@ -1068,6 +1144,8 @@ pub fn airspring_table(file: &Path, degree: usize) -> Result<TableReport> {
     let capacity = fit::load_capacity_kg(|x| f.area.eval(x), &heights, &pressures);
     Ok(TableReport {
         file: file.to_path_buf(),
+        units,
+        warnings,
         rows,
         fit: f,
         heights_m: heights,
@@ -1122,6 +1200,63 @@ mod tests {
         std::fs::write(&f, "height [mm],pressure [MPa],load [kg]\n340,0.5,1587\n290,0.5,\n240,0.5,2281\n").unwrap();
         let e = super::airspring_table(&f, 2).unwrap_err().to_string();
         assert!(e.contains("t1.csv") && e.contains("row 2 has no load value"), "{e}");
+    }
+
+    /// The paper's Table 1 typed with the project's suffixes (`height_mm,pressure_mpa,
+    /// load_kg`, as an engineer types it) reads as the bracketed seed file does: every
+    /// row in SI equal to the seed table's own conversion (`paper::table1`: mm, MPa and
+    /// kg to m, Pa and kg, the load then × g), the same fit, and the units read are
+    /// reported with where they came from.
+    #[test]
+    fn suffix_units_read_as_brackets_do() {
+        use export::units::Source;
+        let dir = tempfile::tempdir().unwrap();
+        let seed = datasets::tables::CAI_GU_TABLE1.text;
+        let (brackets, suffixes) = (dir.path().join("brackets.csv"), dir.path().join("suffixes.csv"));
+        std::fs::write(&brackets, seed).unwrap();
+        let body = seed.split_once('\n').unwrap().1;
+        std::fs::write(&suffixes, format!("height_mm,pressure_mpa,load_kg\n{body}")).unwrap();
+        let (a, b) = (super::airspring_table(&brackets, 2).unwrap(), super::airspring_table(&suffixes, 2).unwrap());
+        let paper = crate::paper::table1();
+        assert_eq!(b.rows.len(), paper.len());
+        for (row, p) in b.rows.iter().zip(paper) {
+            assert_eq!(row.height_m, p.height_m);
+            assert_eq!(row.pressure_pa, p.pressure_pa);
+            assert_eq!(row.load_n, p.load_kg * 9.80665);
+        }
+        assert_eq!(a.fit.area.coefficients, b.fit.area.coefficients);
+        let read: Vec<_> = b.units.iter().map(|u| (u.quantity, u.unit, u.from)).collect();
+        assert_eq!(
+            read,
+            [("height", "mm", Source::Suffix), ("pressure", "MPa", Source::Suffix), ("load", "kg", Source::Suffix)]
+        );
+        assert_eq!(a.units[0].from, Source::Brackets);
+        assert!(a.warnings.is_empty() && b.warnings.is_empty(), "{:?} {:?}", a.warnings, b.warnings);
+    }
+
+    /// A load table without units is refused, naming the column and the spellings; one
+    /// whose heights are in mm but labelled m is fitted with a warning per row that
+    /// names its line.
+    #[test]
+    fn load_table_units_missing_or_implausible() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("bare.csv");
+        std::fs::write(&f, "height,pressure,load\n0.415,500000,10000\n0.34,500000,14000\n0.29,500000,17000\n").unwrap();
+        let e = super::airspring_table(&f, 1).unwrap_err().to_string();
+        assert!(
+            e.contains("bare.csv") && e.contains("`height` does not say its unit") && e.contains("[mm] or _mm"),
+            "{e}"
+        );
+        let f = dir.path().join("metres.csv");
+        std::fs::write(&f, "height_m,pressure_mpa,load_kg\n415,0.5,1020\n340,0.5,1440\n290,0.5,1730\n").unwrap();
+        let r = super::airspring_table(&f, 1).unwrap();
+        assert_eq!(r.warnings.len(), 3, "{:?}", r.warnings);
+        assert!(
+            r.warnings[0].starts_with("line 2: height 4.1500e2 m") && r.warnings[0].contains("`height_m`"),
+            "{:?}",
+            r.warnings
+        );
+        assert!(r.warnings[2].starts_with("line 4:"), "{:?}", r.warnings);
     }
 
     #[test]

@@ -188,6 +188,7 @@ pub fn run(
                 posture: Posture::Seated,
                 window: Window::default(),
                 plot_dir: None,
+                unit: None,
             })?;
             leq.push((*speed, r));
         }
