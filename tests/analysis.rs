@@ -115,6 +115,12 @@ fn leq_reads_acceleration_units_and_refuses_others() {
     assert!(e.contains("test_state") && e.contains("does not say its unit") && e.contains("--unit m/s2"), "{e}");
     let e = refused("stroke_mm");
     assert!(e.contains("in mm (a length), not an acceleration"), "{e}");
+    // psd converts too: the density scales with the square of the factor.
+    let psd = |signal: &str| json(bellows().arg("psd").arg(&table).args(["--signal", signal]));
+    let (psd_si, psd_g) = (psd("seat_z_m_s2"), psd("seat_z_g"));
+    close(psd_g["rms"].as_f64().unwrap(), psd_si["rms"].as_f64().unwrap(), 1e-12, "psd r.m.s. from g");
+    close(psd_si["rms"].as_f64().unwrap(), 1.5 / 2f64.sqrt(), 1e-2, "psd r.m.s. of the sine");
+    assert_eq!(psd_g["signal"]["unit"], "m/s²");
     let forced = leq("test_state", &["--unit", "m/s2"]);
     close(forced["axes"][0]["aw_m_s2"].as_f64().unwrap(), si["axes"][0]["aw_m_s2"].as_f64().unwrap(), 1e-15, "--unit");
 }
@@ -236,11 +242,13 @@ fn fit_airspring_recovers_the_model() {
         };
         let load = noisy(&load, &nl, &mut rng);
         let pressure = noisy(&pressure, &np, &mut rng);
-        write_table(&path, rate, &[("height_m [m]", h), ("load_n [N]", load), ("spring_pressure_pa [Pa]", pressure)]);
+        // The height in mm, as a rig PC logs it: read as mm and converted to m.
+        let h_mm: Vec<f64> = h.iter().map(|x| x * 1e3).collect();
+        write_table(&path, rate, &[("height [mm]", h_mm), ("load_n [N]", load), ("spring_pressure_pa [Pa]", pressure)]);
         files.push(path);
     }
     let plots = dir.path().join("plots");
-    let r = json(bellows().args(["fit", "airspring", "--height", "height_m", "--plot"]).arg(&plots).args(&files));
+    let r = json(bellows().args(["fit", "airspring", "--height", "height", "--plot"]).arg(&plots).args(&files));
     let p = &r["physical"];
     let get = |name: &str| p["parameters"].as_array().unwrap().iter().find(|e| e["name"] == name).unwrap().clone();
     let n = get("polytropic_n");
@@ -259,7 +267,7 @@ fn fit_airspring_recovers_the_model() {
     ] {
         assert!(plots.join(f).exists(), "{f}");
     }
-    let poly = json(bellows().args(["fit", "airspring", "--model", "poly", "--height", "height_m"]).args(&files));
+    let poly = json(bellows().args(["fit", "airspring", "--model", "poly", "--height", "height"]).args(&files));
     assert!(poly["physical"].is_null());
     assert!(poly["empirical"][0]["pressure"]["r_squared"].as_f64().unwrap() > 0.99);
     // The backbone lies between the branches, and the loop's half width is about the

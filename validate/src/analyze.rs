@@ -85,11 +85,25 @@ pub fn load_many(input: &Input, names: &[&str], w: &Window) -> Result<Vec<Signal
     read.series
         .into_iter()
         .map(|s| {
-            let mut sig = checked_within(&file, s, w, Some(read.span_s))?;
+            let (mut sig, note) = to_si(checked_within(&file, s, w, Some(read.span_s))?);
+            sig.warnings.extend(note);
             sig.warnings.extend(damage.clone());
             Ok(sig)
         })
         .collect()
+}
+
+/// `sig` in SI when its unit is one Bellows converts (g to m/s², mm to m, kPa to Pa,
+/// …; see [`export::units`]), and the note that says so; as it is otherwise.
+pub fn to_si(mut sig: Signal) -> (Signal, Option<String>) {
+    let Some(u) = export::units::parse(&sig.unit) else { return (sig, None) };
+    let si = u.quantity.si();
+    let note = (u.factor() != 1.0).then(|| {
+        sig.values.iter_mut().for_each(|v| *v = u.to_si(*v));
+        format!("{} is in {}: converted to {si}", sig.name, u.symbol)
+    });
+    sig.unit = si.to_string();
+    (sig, note)
 }
 
 /// A series read by other means (an external table), checked as [`load`] checks.
@@ -270,10 +284,18 @@ pub fn psd(c: &PsdConfig) -> Result<PsdReport> {
         };
         s.1.push(x).map_err(e)
     })?;
+    // The density is quadratic in the signal: a signal in g, say, is averaged as read
+    // and its density scaled by the square of the factor to SI after.
     let sig = sigs.remove(0);
+    let factor = export::units::parse(&sig.unit).map_or(1.0, |u| u.factor());
+    let (mut sig, unit_note) = to_si(sig);
+    sig.warnings.extend(unit_note);
     let (welch, s) =
         stream.ok_or(identify::IdentifyError::Empty { what: "PSD input" }).map_err(|e| identify_err(&sig, e))?;
-    let s = s.finish().map_err(|e| identify_err(&sig, e))?;
+    let mut s = s.finish().map_err(|e| identify_err(&sig, e))?;
+    if factor != 1.0 {
+        s.density.iter_mut().for_each(|d| *d *= factor * factor);
+    }
     let peak = s.peak(c.band_hz.0, c.band_hz.1);
     let mut plots = Vec::new();
     if let Some(dir) = &c.plot_dir {

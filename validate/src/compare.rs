@@ -146,17 +146,10 @@ pub fn compare(c: &CompareConfig) -> Result<CompareReport> {
     compare_signals(m, s, &c.options)
 }
 
-/// `sig` in SI when its unit is one Bellows converts (g to m/s², mm to m, kN to N, …;
-/// see [`export::units`]), with a warning that says so; as it is otherwise.
-fn in_si(mut sig: Signal, warnings: &mut Vec<String>) -> Signal {
-    if let Some(u) = export::units::parse(&sig.unit) {
-        let si = u.quantity.si();
-        if u.factor() != 1.0 {
-            sig.values.iter_mut().for_each(|v| *v = u.to_si(*v));
-            warnings.push(format!("{} is in {}: converted to {si}", sig.name, u.symbol));
-        }
-        sig.unit = si.to_string();
-    }
+/// `sig` in SI (see [`crate::analyze::to_si`]), with the note in `warnings`.
+fn in_si(sig: Signal, warnings: &mut Vec<String>) -> Signal {
+    let (sig, note) = crate::analyze::to_si(sig);
+    warnings.extend(note);
     sig
 }
 
@@ -167,8 +160,10 @@ fn mkdir(dir: &Path) -> Result<()> {
 /// Compare two signals already read and checked: `s` is compared with `m` over the
 /// overlap of their time ranges (s since each recording's start).
 pub fn compare_signals(m: Signal, s: Signal, c: &Options) -> Result<CompareReport> {
-    let mut warnings = Vec::new();
-    // Both in SI, so that a measurement in g compares with a simulation in m/s².
+    // What reading them found (a damaged file, a unit converted), then both in SI
+    // (for signals read by other means), so that a measurement in g compares with a
+    // simulation in m/s².
+    let mut warnings: Vec<String> = m.warnings.iter().chain(&s.warnings).cloned().collect();
     let (m, s) = (in_si(m, &mut warnings), in_si(s, &mut warnings));
     let data = |message: String| ValidateError::Data { path: s.file.clone(), signal: s.name.clone(), message };
     let (start, end) = overlap(&m, &s).map_err(data)?;

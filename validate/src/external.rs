@@ -7,7 +7,9 @@
 //! `time` column. Both are read here as text tables: the delimiter follows the file's
 //! extension (`.csv` comma, anything else whitespace) unless given, the header line is
 //! configurable, and a cell that is not a number is an error naming its line.
-//! Parquet files are read through polars by column name.
+//! Parquet files are read through polars by column name. Without a mapping's own
+//! `scale` and `unit`, the column headers' units (`[g]`, `_m_s2`, `time [ms]`; see
+//! `export::units`) are converted to SI.
 //!
 //! ```toml
 //! [pair.columns]
@@ -108,12 +110,28 @@ pub fn read(path: &Path, c: &Columns) -> Result<daq::series::Series> {
         let first = c.header_line + c.skip_after_header;
         return Err(bad(path, format!("{} data line(s) after line {first}; need at least 2", time.len())));
     }
+    // Without a mapping's own unit and scale, the column's header says (`ACC_Z [g]`,
+    // `seat_z_g`, `time [ms]`): converted to SI, as every table input is.
+    let header_unit = |key: &str| {
+        t.find(key).ok().and_then(|i| export::units::header(&t.headers[i]).unit).filter(|_| c.header_line > 0)
+    };
+    let (mut unit, mut scale) = (c.unit.clone(), c.scale);
+    if c.unit.is_empty()
+        && c.scale == 1.0
+        && let Some(u) = header_unit(&c.value)
+    {
+        (unit, scale) = (u.quantity.si().to_string(), u.factor());
+    }
+    let time_scale = match header_unit(&c.time) {
+        Some(u) if c.time_scale == 1.0 && u.quantity == export::units::Quantity::Time => u.factor(),
+        _ => c.time_scale,
+    };
     Ok(daq::series::Series {
         name: c.value.clone(),
-        unit: c.unit.clone(),
+        unit,
         start_ns: 0,
-        time_s: time.iter().map(|t| t * c.time_scale + c.time_offset_s).collect(),
-        values: values.iter().map(|v| v * c.scale + c.offset).collect(),
+        time_s: time.iter().map(|t| t * time_scale + c.time_offset_s).collect(),
+        values: values.iter().map(|v| v * scale + c.offset).collect(),
     })
 }
 
@@ -147,6 +165,22 @@ mod tests {
         // Columns by number, no header: the title lines fail with their line number.
         let e = read(&p, &columns("time = \"1\"\nvalue = \"2\"\nheader_line = 0\n")).unwrap_err().to_string();
         assert!(e.contains("line 1, column 1") && e.contains("not a number"), "{e}");
+    }
+
+    /// Without `unit` and `scale` in the mapping, the header's units are read and
+    /// converted: a seat acceleration in g and time in ms.
+    #[test]
+    fn header_units_convert_without_a_mapping_scale() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("sim.csv");
+        std::fs::write(&f, "time [ms],seat_z_g\n0,0.5\n10,1.0\n20,-0.25\n").unwrap();
+        let s = read(&f, &columns("time = \"time\"\nvalue = \"seat_z_g\"\n")).unwrap();
+        assert_eq!(s.unit, "m/s²");
+        assert_eq!(s.values, vec![0.5 * 9.80665, 9.80665, -0.25 * 9.80665]);
+        assert_eq!(s.time_s, vec![0.0, 0.01, 0.02]);
+        // A mapping's own scale and unit win over the header.
+        let s = read(&f, &columns("time = \"time\"\nvalue = \"seat_z_g\"\nscale = 2.0\nunit = \"x\"\n")).unwrap();
+        assert_eq!((s.unit.as_str(), s.values[0]), ("x", 1.0));
     }
 
     /// A Simulink result through `writetable`: CSV, quoted names, a units row, time in ms.
