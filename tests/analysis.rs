@@ -267,6 +267,22 @@ fn fit_airspring_recovers_the_model() {
     ] {
         assert!(plots.join(f).exists(), "{f}");
     }
+    // A rig table whose pressure says no unit, or another quantity's, is refused (a
+    // `_pa` suffix is a unit: `spring_pressure` has none).
+    let text = std::fs::read_to_string(&files[0]).unwrap();
+    let body = text.split_once('\n').unwrap().1;
+    let cases = [
+        ("spring_pressure", "spring_pressure", "does not say its unit"),
+        ("spring_pressure_pa [N]", "spring_pressure_pa", "is in N (a force), not a pressure"),
+    ];
+    for (header, name, says) in cases {
+        let bad = dir.path().join("bad_units.csv");
+        std::fs::write(&bad, format!("time_s,height [mm],load_n [N],{header}\n{body}")).unwrap();
+        let out = bellows().args(["fit", "airspring", "--height", "height", "--pressure", name]).arg(&bad).output();
+        let out = out.unwrap();
+        let e = String::from_utf8(out.stderr).unwrap();
+        assert!(!out.status.success() && e.contains(says) && e.contains("[kPa] or _kpa"), "{header}: {e}");
+    }
     let poly = json(bellows().args(["fit", "airspring", "--model", "poly", "--height", "height"]).args(&files));
     assert!(poly["physical"].is_null());
     assert!(poly["empirical"][0]["pressure"]["r_squared"].as_f64().unwrap() > 0.99);
@@ -417,6 +433,13 @@ fn compare_simulated_with_measured() {
     let warned =
         g["warnings"].as_array().unwrap().iter().any(|w| w.as_str().unwrap().contains("is in g: converted to m/s²"));
     assert!(warned, "{}", g["warnings"]);
+    // A simulation of another quantity (a displacement in mm) is refused.
+    let mm_table = dir.path().join("in_mm.csv");
+    std::fs::write(&mm_table, std::fs::read_to_string(&g_table).unwrap().replacen("[g]", "[mm]", 1)).unwrap();
+    let out = bellows().arg("compare").arg(&s).arg(&mm_table).args(["--sim-signal", "seat_front_z"]).args(sig).output();
+    let out = out.unwrap();
+    let e = String::from_utf8(out.stderr).unwrap();
+    assert!(!out.status.success() && e.contains("an acceleration (m/s²) and this a length (m)"), "{e}");
     // A long window: no ISO rating, a reason, and the other metrics.
     let long = dir.path().join("long.mcap");
     run_ok(bellows().args(["sim", "ride", "--seconds", "30", "--to"]).arg(&long));

@@ -93,6 +93,30 @@ pub fn load_many(input: &Input, names: &[&str], w: &Window) -> Result<Vec<Signal
         .collect()
 }
 
+/// Check that `sig` (already in SI, see [`to_si`]) is a `quantity`, or refuse it
+/// with the spellings accepted: a rig test's height, load and pressure need their
+/// units. A load in kg is a weight, converted to N.
+pub fn require(file: &Path, sig: &mut Signal, quantity: export::units::Quantity) -> Result<()> {
+    let header = export::units::Header {
+        header: sig.name.clone(),
+        name: sig.name.clone(),
+        written: sig.unit.clone(),
+        unit: export::units::parse(&sig.unit),
+        source: export::units::Source::Brackets,
+    };
+    let unit = header.si_factor(quantity).map_err(|message| ValidateError::Data {
+        path: file.to_path_buf(),
+        signal: sig.name.clone(),
+        message: message.replacen("column", "signal", 1),
+    })?;
+    if unit.factor() != 1.0 {
+        sig.values.iter_mut().for_each(|v| *v = unit.to_si(*v));
+        sig.warnings.push(format!("{} is in {}: converted to {}", sig.name, unit.symbol, quantity.si()));
+    }
+    sig.unit = quantity.si().to_string();
+    Ok(())
+}
+
 /// `sig` in SI when its unit is one Bellows converts (g to m/s², mm to m, kPa to Pa,
 /// …; see [`export::units`]), and the note that says so; as it is otherwise.
 pub fn to_si(mut sig: Signal) -> (Signal, Option<String>) {
@@ -833,7 +857,11 @@ fn rig_test(file: &Path, c: &AirspringConfig) -> Result<fit::RigTest> {
         }
     };
     let mut read = load_many(&input, &[height_name, &c.load, &c.pressure], &c.window)?.into_iter();
-    let (h, f, p) = (read.next().expect("three"), read.next().expect("three"), read.next().expect("three"));
+    let (mut h, mut f, mut p) = (read.next().expect("three"), read.next().expect("three"), read.next().expect("three"));
+    use export::units::Quantity;
+    for (sig, quantity) in [(&mut h, Quantity::Length), (&mut f, Quantity::Force), (&mut p, Quantity::Pressure)] {
+        require(file, sig, quantity)?;
+    }
     let n = h.samples.min(f.samples).min(p.samples);
     if [h.samples, f.samples, p.samples].iter().any(|&k| k > n + 2) {
         return Err(ValidateError::Data {

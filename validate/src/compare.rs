@@ -166,6 +166,19 @@ pub fn compare_signals(m: Signal, s: Signal, c: &Options) -> Result<CompareRepor
     let mut warnings: Vec<String> = m.warnings.iter().chain(&s.warnings).cloned().collect();
     let (m, s) = (in_si(m, &mut warnings), in_si(s, &mut warnings));
     let data = |message: String| ValidateError::Data { path: s.file.clone(), signal: s.name.clone(), message };
+    let quantity = |sig: &Signal| export::units::parse(&sig.unit).map(|u| u.quantity);
+    if let (Some(a), Some(b)) = (quantity(&m), quantity(&s))
+        && a != b
+    {
+        return Err(data(format!(
+            "the measurement {} is {} ({}) and this {} ({}): they cannot be compared; is it the signal you meant?",
+            m.name,
+            a.with_article(),
+            m.unit,
+            b.with_article(),
+            s.unit
+        )));
+    }
     let (start, end) = overlap(&m, &s).map_err(data)?;
     if !m.unit.is_empty() && !s.unit.is_empty() && m.unit != s.unit {
         warnings.push(format!("units differ: measured in `{}`, simulated in `{}`", m.unit, s.unit));
