@@ -139,7 +139,8 @@ const KNOWN: &[Known] = &[
 /// The unit written in brackets or a DBC's unit field, if Bellows knows it.
 pub fn parse(text: &str) -> Option<Unit> {
     let text = text.trim();
-    KNOWN.iter().find(|k| k.spellings.iter().any(|s| s.eq_ignore_ascii_case(text) || *s == text)).map(|k| k.unit)
+    // Non-ASCII characters (`²`, `·`) compare exactly.
+    KNOWN.iter().find(|k| k.spellings.iter().any(|s| s.eq_ignore_ascii_case(text))).map(|k| k.unit)
 }
 
 /// Where a column's unit came from.

@@ -97,17 +97,10 @@ pub fn load_many(input: &Input, names: &[&str], w: &Window) -> Result<Vec<Signal
 /// with the spellings accepted: a rig test's height, load and pressure need their
 /// units. A load in kg is a weight, converted to N.
 pub fn require(file: &Path, sig: &mut Signal, quantity: export::units::Quantity) -> Result<()> {
-    let header = export::units::Header {
-        header: sig.name.clone(),
-        name: sig.name.clone(),
-        written: sig.unit.clone(),
-        unit: export::units::parse(&sig.unit),
-        source: export::units::Source::Brackets,
-    };
-    let unit = header.si_factor(quantity).map_err(|message| ValidateError::Data {
+    let unit = unit_for(&sig.name, &sig.unit, quantity).map_err(|message| ValidateError::Data {
         path: file.to_path_buf(),
         signal: sig.name.clone(),
-        message: message.replacen("column", "signal", 1),
+        message,
     })?;
     if unit.factor() != 1.0 {
         sig.values.iter_mut().for_each(|v| *v = unit.to_si(*v));
@@ -555,32 +548,30 @@ pub struct LeqConfig {
 /// weights accelerations, and a signal in another unit, or in none, would give
 /// numbers that look right and are not.
 pub fn acceleration_factor(file: &Path, sig: &Signal, unit: Option<&str>) -> Result<f64> {
-    use export::units::{self, Quantity};
-    let refuse = |message: String| ValidateError::Data { path: file.to_path_buf(), signal: sig.name.clone(), message };
-    let accepted = units::spellings(Quantity::Acceleration);
-    if let Some(u) = unit {
-        return match units::parse(u) {
-            Some(x) if x.quantity == Quantity::Acceleration => Ok(x.factor()),
-            _ => Err(refuse(format!("--unit {u} is not an acceleration; give one of {accepted}"))),
-        };
-    }
-    match units::parse(&sig.unit) {
-        Some(x) if x.quantity == Quantity::Acceleration => Ok(x.factor()),
-        Some(x) => Err(refuse(format!(
-            "the signal is in {} ({}), not an acceleration: ISO 2631 weights accelerations in m/s² or g \
-             (if the file's unit is wrong, say the right one with --unit m/s2)",
-            x.symbol,
-            x.quantity.with_article()
-        ))),
-        None if sig.unit.is_empty() => Err(refuse(format!(
-            "the signal does not say its unit, and ISO 2631 weights accelerations: name the column with one of \
-             {accepted}, or say it with --unit m/s2"
-        ))),
-        None => Err(refuse(format!(
-            "unit `{}` is not an acceleration Bellows knows ({accepted}); if it is one, say which with --unit",
-            sig.unit
-        ))),
-    }
+    let (text, hint) = match unit {
+        Some(u) => (u, " (given with --unit)"),
+        None => (sig.unit.as_str(), "; if the file's unit is missing or wrong, say it with --unit m/s2"),
+    };
+    unit_for(&sig.name, text, export::units::Quantity::Acceleration).map(|u| u.factor()).map_err(|message| {
+        ValidateError::Data { path: file.to_path_buf(), signal: sig.name.clone(), message: message + hint }
+    })
+}
+
+/// The unit `text` of signal `name` as a `quantity`, or the message that says why
+/// not and which spellings are accepted.
+fn unit_for(
+    name: &str,
+    text: &str,
+    quantity: export::units::Quantity,
+) -> std::result::Result<export::units::Unit, String> {
+    let header = export::units::Header {
+        header: name.to_string(),
+        name: name.to_string(),
+        written: text.to_string(),
+        unit: export::units::parse(text),
+        source: export::units::Source::Brackets,
+    };
+    header.si_factor(quantity).map_err(|m| m.replacen("column", "signal", 1))
 }
 
 #[derive(Debug, Clone, Serialize)]
