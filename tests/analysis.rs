@@ -105,6 +105,7 @@ fn leq_reads_acceleration_units_and_refuses_others() {
     // The sine's aw through Wk (ISO 8041-1: 0.9648 at 10^0.6 Hz), from the g column too.
     close(g["axes"][0]["aw_m_s2"].as_f64().unwrap(), 1.5 / 2f64.sqrt() * 0.9648, 3e-3, "aw from g");
     assert_eq!(si["axes"][0]["signal"]["unit"], "m/s²");
+    assert_eq!(g["axes"][0]["signal"]["unit"], "m/s²", "the values are in m/s², converted from g");
     assert!(g["warnings"].as_array().unwrap().iter().any(|w| w.as_str().unwrap().contains("converted to m/s²")));
     let refused = |signal: &str| {
         let out = bellows().arg("leq").arg(&table).args(["--z", signal]).output().unwrap();

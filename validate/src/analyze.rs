@@ -658,12 +658,12 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
         // fourth root of a fourth power, MTVV), so a signal in g is weighted as read
         // and its values scaled to m/s² after.
         let scale = acceleration_factor(&c.file, &sig, c.unit.as_deref())?;
-        if let Some(u) = &c.unit {
-            sig.unit = u.clone();
-        }
         if scale != 1.0 {
-            warnings.push(format!("{} is in {}: converted to m/s² (× {scale})", sig.name, sig.unit));
+            let read = c.unit.as_deref().unwrap_or(&sig.unit);
+            warnings.push(format!("{} is in {read}: converted to m/s² (× {scale})", sig.name));
         }
+        // What the values below are in.
+        sig.unit = "m/s²".into();
         let e = |e| identify_err(&sig, e);
         let mut r =
             ride.ok_or(identify::IdentifyError::Empty { what: "ride values" }).map_err(e)?.finish().map_err(e)?;
