@@ -8,12 +8,14 @@
 //!   half vehicle, roads, ride motion), the source of truth for the simulator and fits;
 //! - [`weighting`], [`comfort`]: ISO 2631-1 weightings and ride values;
 //! - [`spectral`]: Welch spectra, FRFs, peaks; [`natfreq`]: natural frequency and damping;
+//!   [`modal`]: several modes at once from several signals of a free decay (ERA);
 //! - [`airspring_fit`]: branches, polynomials, the joint physical fit, load tables,
 //!   dynamic stiffness.
 
 pub mod airspring_fit;
 pub mod comfort;
 pub mod error;
+pub mod modal;
 pub mod model;
 pub mod natfreq;
 pub mod spectral;
