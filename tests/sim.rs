@@ -132,6 +132,36 @@ fn sim_drop_test_natural_frequency() {
     let modes = identify::model::vehicle::HalfCar::city_bus().modes();
     let near = modes[..2].iter().map(|m| (f / m.natural_freq_hz - 1.0).abs()).fold(f64::MAX, f64::min);
     assert!(near < 0.1, "{f} Hz vs {modes:?}");
+
+    // The modal identification over three seats and both axles separates the two body
+    // modes (issue 18's target: 2 % in frequency, 15 % in damping) through the whole
+    // recording path: CAN frames, DBC quantisation, receive jitter, five messages on
+    // their own time stamps. The reference is the linearised matrices' eigenvalues.
+    let mut args = vec!["natfreq".to_string(), file.display().to_string(), "--lowpass-hz".into(), "4".into()];
+    args.extend(["--plot".into(), dir.path().join("plots").display().to_string()]);
+    for s in ["seat_front_z_m_s2", "seat_middle_z_m_s2", "seat_rear_z_m_s2", "axle_front_z_m_s2", "axle_rear_z_m_s2"] {
+        args.extend(["--signal".to_string(), s.to_string()]);
+    }
+    let r = json(bellows().args(&args));
+    let found = r["modal"]["modes"].as_array().unwrap();
+    assert_eq!(found.len(), 2, "{}", r["modal"]);
+    for (got, want) in found.iter().zip(&modes[..2]) {
+        let f = got["natural_freq_hz"].as_f64().unwrap();
+        let z = got["damping_ratio"].as_f64().unwrap();
+        assert!((f / want.natural_freq_hz - 1.0).abs() < 0.02, "{got} vs {want:?}");
+        assert!((z / want.damping_ratio - 1.0).abs() < 0.15, "{got} vs {want:?}");
+        assert_eq!(got["shape"].as_array().unwrap().len(), 5);
+    }
+    // Bounce moves the front and rear seats together, pitch against each other.
+    let phase = |m: usize, s: usize| found[m]["shape"][s]["phase_deg"].as_f64().unwrap().abs();
+    assert!((phase(0, 0) - phase(0, 2)).abs() < 30.0, "{}", r["modal"]);
+    assert!((phase(1, 0) - phase(1, 2)).abs() > 150.0, "{}", r["modal"]);
+    // The time history of the first signal is still there, and the stabilisation diagram.
+    assert!(r["decay"]["natural_freq_hz"].as_f64().is_some(), "{r}");
+    let plots: Vec<&str> = r["plots"].as_array().unwrap().iter().map(|p| p.as_str().unwrap()).collect();
+    assert!(plots.iter().any(|p| p.contains("stabilisation")), "{plots:?}");
+    let text = String::from_utf8(run_ok(bellows().args(&args).arg("--modes").arg("3")).stdout).unwrap();
+    assert!(text.contains("modal (ERA):") && text.contains("mode 2: fn 1.5"), "{text}");
 }
 
 /// The same seed gives the same bytes; another seed other bytes.
@@ -236,6 +266,14 @@ fn demo_runs_the_whole_job() {
     let f = r["natfreq"]["decay"]["natural_freq_hz"].as_f64().unwrap();
     let modes = r["body_modes_hz"].as_array().unwrap();
     assert!(modes.iter().any(|m| (f / m.as_f64().unwrap() - 1.0).abs() < 0.1), "{f} vs {modes:?}");
+    // Both body modes from the drop test's five signals, each against its eigenvalue.
+    let dev = r["mode_deviations"].as_array().unwrap();
+    assert_eq!(dev.len(), 2, "{}", r["mode_deviations"]);
+    for d in dev {
+        assert!(d["freq_deviation_pct"].as_f64().unwrap().abs() < 2.0, "{d}");
+        assert!(d["damping_deviation_pct"].as_f64().unwrap().abs() < 15.0, "{d}");
+    }
+    assert!(index.contains("Both body modes") && index.contains("pitch"), "the index shows the modes");
     // Leq of the seat above the rear axle at 40, 50, 60 km/h rises with speed.
     let leq: Vec<f64> = r["leq"]
         .as_array()

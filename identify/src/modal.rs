@@ -114,7 +114,9 @@ pub struct ModalMode {
     pub shape: Vec<ShapeEntry>,
     /// Orders at which the mode is stable.
     pub stable_orders: Vec<usize>,
-    /// Share of the decay's (normalised) energy this mode carries, 0 to 1.
+    /// Energy of this mode's part of the fit over the decay's (signals at unit
+    /// r.m.s.): near 1 for a mode that is the whole decay; modes that partly cancel
+    /// each other can each exceed 1.
     pub energy_share: f64,
 }
 
@@ -338,7 +340,7 @@ pub fn era(signals: &[&[f64]], rate_hz: f64, opts: &ModalOptions) -> Result<Moda
             what: WHAT,
             why: format!(
                 "no mode in {lo:.2}-{hi:.2} Hz is stable over {} model orders (2 to {max_order}); check the band, use \
-                 a longer decay, or give the window of the decay (--from/--to)",
+                 a longer decay, or give the window of the decay (its start and end)",
                 opts.min_stable_orders
             ),
         });

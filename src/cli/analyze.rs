@@ -66,9 +66,16 @@ pub struct PsdArgs {
 pub struct NatfreqArgs {
     /// MCAP recording (decoded channels) or CSV/Parquet table with a time_s column.
     pub file: PathBuf,
-    /// The body response (acceleration or displacement).
+    /// The body response (acceleration or displacement). Give it more than once (three
+    /// seats, both axles) for the modal identification of several modes at once; the
+    /// time-history and spectral methods use the first.
+    #[arg(long, required = true)]
+    pub signal: Vec<String>,
+    /// Modes the modal identification (ERA over all the --signal given) reports: the
+    /// stable ones in --band that carry the most of the decay [default: 2 with more
+    /// than one --signal].
     #[arg(long)]
-    pub signal: String,
+    pub modes: Option<usize>,
     /// The excitation below it (axle), for the FRF and an SDOF fit.
     #[arg(long)]
     pub input: Option<String>,
@@ -221,9 +228,12 @@ pub fn psd(a: PsdArgs) -> Result<ExitCode> {
 
 pub fn natfreq(a: NatfreqArgs) -> Result<ExitCode> {
     let method = a.method;
+    let mut signals = a.signal.into_iter();
     let r = an::natfreq(&an::NatfreqConfig {
         file: a.file,
-        signal: a.signal,
+        signal: signals.next().expect("clap requires one --signal"),
+        others: signals.collect(),
+        modes: a.modes,
         input: a.input,
         window: a.w.window(),
         method,
@@ -284,6 +294,44 @@ pub fn natfreq(a: NatfreqArgs) -> Result<ExitCode> {
             }
             (None, Some(e)) => {
                 let _ = writeln!(s, "spectrum:     none ({e})");
+            }
+            _ => {}
+        }
+        match (&r.modal, &r.modal_error) {
+            (Some(m), _) => {
+                let _ = writeln!(
+                    s,
+                    "modal (ERA):  {} from {:.2} to {:.2} s over {} signals, orders up to {}, low-pass {:.1} Hz",
+                    an::count(m.modes.len(), "mode"),
+                    m.start_s,
+                    m.end_s,
+                    r.modal_signals.len(),
+                    m.max_order,
+                    m.lowpass_hz
+                );
+                let width = r.modal_signals.iter().map(|n| n.chars().count()).max().unwrap_or(0);
+                for (k, mode) in m.modes.iter().enumerate() {
+                    let _ = writeln!(
+                        s,
+                        "  mode {}: fn {:.4} ± {:.4} Hz, ζ {:.4} ± {:.4} (stable over {} orders; alone, {:.2} of the decay's energy)",
+                        k + 1,
+                        mode.natural_freq_hz,
+                        mode.natural_freq_se_hz,
+                        mode.damping_ratio,
+                        mode.damping_ratio_se,
+                        mode.stable_orders.len(),
+                        mode.energy_share
+                    );
+                    for (name, e) in r.modal_signals.iter().zip(&mode.shape) {
+                        let _ = writeln!(s, "    {name:<width$}  {:>6.3} at {:>+7.1}°", e.amplitude, e.phase_deg);
+                    }
+                }
+                for w in &m.warnings {
+                    let _ = writeln!(s, "  warning: {w}");
+                }
+            }
+            (None, Some(e)) => {
+                let _ = writeln!(s, "modal (ERA):  none ({e})");
             }
             _ => {}
         }

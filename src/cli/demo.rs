@@ -29,8 +29,19 @@ pub fn run(out: PathBuf, ride_seconds: f64, seed: u64, json: bool) -> Result<Exi
     println!("  {} recordings, {} CAN frames, all checked", r.recordings.len(), r.frames);
     if let Some(d) = &r.natfreq.decay {
         println!(
-            "  natural frequency {:.3} Hz from the drop test (model eigenvalue {:.3} Hz)",
+            "  natural frequency {:.3} Hz from one seat's drop-test time history (model eigenvalue {:.3} Hz)",
             d.natural_freq_hz, r.body_mode_hz
+        );
+    }
+    for (d, name) in r.mode_deviations.iter().zip(["bounce", "pitch"]) {
+        println!(
+            "  {name} mode {:.3} Hz ζ {:.3} from five signals (model {:.3} Hz ζ {:.3}: {:+.1} %, {:+.1} %)",
+            d.found_freq_hz,
+            d.found_damping_ratio,
+            d.model_freq_hz,
+            d.model_damping_ratio,
+            d.freq_deviation_pct,
+            d.damping_deviation_pct
         );
     }
     if let Some(p) = &r.airspring.physical {

@@ -7,6 +7,7 @@
 
 use std::path::{Path, PathBuf};
 
+use identify::modal::{self, Modal, ModalOptions};
 use identify::natfreq::{self, Decay, DecayOptions, SpectralMode};
 use identify::spectral::{self, Peak, Welch};
 use identify::weighting::Weighting;
@@ -376,8 +377,13 @@ pub enum NatfreqMethod {
 pub struct NatfreqConfig {
     /// The recording or table.
     pub file: PathBuf,
-    /// The body response.
+    /// The body response: the time-history and spectral methods use it.
     pub signal: String,
+    /// More responses of the same decay (seats, axles): with them, or with `modes`,
+    /// the modal identification runs over `signal` and these together.
+    pub others: Vec<String>,
+    /// How many modes the modal identification reports (2 when `others` are given).
+    pub modes: Option<usize>,
     /// The excitation (axle under the body) for the FRF and SDOF fit.
     pub input: Option<String>,
     /// Which part.
@@ -407,17 +413,28 @@ pub struct NatfreqReport {
     pub spectral: Option<SpectralMode>,
     /// Why the spectral method gave nothing, when it was asked for.
     pub spectral_error: Option<String>,
+    /// The signals of the modal identification, in the order of its mode shapes.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub modal_signals: Vec<String>,
+    /// The modal identification's result (several modes from several signals).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub modal: Option<Modal>,
+    /// Why the modal identification gave nothing.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub modal_error: Option<String>,
     /// Plots written.
     pub plots: Vec<PathBuf>,
 }
 
 /// Natural frequency and damping by the methods asked for.
 pub fn natfreq(c: &NatfreqConfig) -> Result<NatfreqReport> {
-    // The response and the excitation in one pass.
+    // The responses and the excitation in one pass.
     let mut names = vec![c.signal.as_str()];
+    names.extend(c.others.iter().map(String::as_str));
     names.extend(c.input.as_deref());
     let mut read = load_many(&Input::open(&c.file)?, &names, &c.window)?.into_iter();
     let sig = read.next().expect("the response");
+    let others: Vec<Signal> = read.by_ref().take(c.others.len()).collect();
     let excitation = read.next();
     let mut report = NatfreqReport {
         signal: sig.clone(),
@@ -425,8 +442,31 @@ pub fn natfreq(c: &NatfreqConfig) -> Result<NatfreqReport> {
         decay_error: None,
         spectral: None,
         spectral_error: None,
+        modal_signals: vec![],
+        modal: None,
+        modal_error: None,
         plots: vec![],
     };
+    if !others.is_empty() || c.modes.is_some() {
+        let mut all = vec![&sig];
+        all.extend(&others);
+        report.modal_signals = all.iter().map(|s| s.name.clone()).collect();
+        let opts = ModalOptions {
+            band_hz: c.band_hz,
+            modes: c.modes.unwrap_or(2),
+            // The time-history method's corner is for one mode's peaks; the modal fit
+            // wants the band and some room above it.
+            lowpass_hz: None,
+            // A window the user gave is the decay; otherwise find it.
+            whole_record: c.window.start_s.is_some(),
+            ..ModalOptions::default()
+        };
+        match modal_of(&all, &opts) {
+            Ok(m) => report.modal = Some(m),
+            Err(e) if !others.is_empty() && c.modes.is_none() => report.modal_error = Some(e.to_string()),
+            Err(e) => return Err(e),
+        }
+    }
     if c.method != NatfreqMethod::Spectral {
         let opts = DecayOptions { lowpass_hz: c.lowpass_hz.min(0.45 * sig.rate_hz), ..DecayOptions::default() };
         match natfreq::free_decay(&sig.values, sig.rate_hz, opts) {
@@ -467,14 +507,15 @@ pub fn natfreq(c: &NatfreqConfig) -> Result<NatfreqReport> {
             Err(e) => return Err(identify_err(&sig, e)),
         }
     }
-    if report.decay.is_none() && report.spectral.is_none() {
+    if report.decay.is_none() && report.spectral.is_none() && report.modal.is_none() {
         return Err(ValidateError::Data {
             path: c.file.clone(),
             signal: sig.name.clone(),
             message: format!(
-                "neither method found a mode: time history: {}; spectral: {}",
+                "no method found a mode: time history: {}; spectral: {}{}",
                 report.decay_error.as_deref().unwrap_or("-"),
-                report.spectral_error.as_deref().unwrap_or("-")
+                report.spectral_error.as_deref().unwrap_or("-"),
+                report.modal_error.as_deref().map(|e| format!("; modal: {e}")).unwrap_or_default()
             ),
         });
     }
@@ -511,7 +552,68 @@ pub fn natfreq(c: &NatfreqConfig) -> Result<NatfreqReport> {
         )?;
         report.plots.push(path);
     }
+    if let (Some(dir), Some(m)) = (&c.plot_dir, &report.modal) {
+        report.plots.push(stabilisation_plot(dir, &sig.name, m)?);
+    }
     Ok(report)
+}
+
+/// ERA over signals read together: each is put on the first one's time grid over
+/// the span all of them cover (linear interpolation; signals of different CAN
+/// messages have their own receive times).
+fn modal_of(signals: &[&Signal], opts: &ModalOptions) -> Result<Modal> {
+    let first = signals[0];
+    let start = signals.iter().map(|s| s.start_s).fold(f64::MIN, f64::max);
+    let end = signals.iter().map(|s| s.start_s + (s.samples.max(1) - 1) as f64 / s.rate_hz).fold(f64::MAX, f64::min);
+    let n = ((end - start) * first.rate_hz).floor() as usize + 1;
+    if end <= start || n < 2 {
+        return Err(ValidateError::Data {
+            path: first.file.clone(),
+            signal: signals.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
+            message: "the signals do not overlap in time; give signals of one test".into(),
+        });
+    }
+    let grid: Vec<Vec<f64>> = signals
+        .iter()
+        .map(|s| (0..n).map(|k| crate::compare::value_at(s, start + k as f64 / first.rate_hz)).collect())
+        .collect();
+    let refs: Vec<&[f64]> = grid.iter().map(Vec::as_slice).collect();
+    let mut m = modal::era(&refs, first.rate_hz, opts).map_err(|e| identify_err(first, e))?;
+    // Times from the recording's start, as the other methods give them.
+    m.start_s += start - first.start_s;
+    m.end_s += start - first.start_s;
+    Ok(m)
+}
+
+/// The stabilisation diagram: every in-band pole by model order, the stable ones apart,
+/// and the reported modes.
+fn stabilisation_plot(dir: &Path, name: &str, m: &Modal) -> Result<PathBuf> {
+    let pick = |stable: bool| -> (Vec<f64>, Vec<f64>) {
+        m.stabilisation.iter().filter(|p| p.stable == stable).map(|p| (p.natural_freq_hz, p.order as f64)).unzip()
+    };
+    let (fu, ou) = pick(false);
+    let (fs, os) = pick(true);
+    let (fm, om): (Vec<f64>, Vec<f64>) = m.modes.iter().map(|x| (x.natural_freq_hz, m.max_order as f64 + 2.0)).unzip();
+    let path = plot_path(dir, &format!("stabilisation_{}.svg", stem(name)))?;
+    let modes: Vec<String> =
+        m.modes.iter().map(|x| format!("{:.3} Hz ζ {:.3}", x.natural_freq_hz, x.damping_ratio)).collect();
+    let title = format!("Stabilisation diagram (ERA): {}", modes.join(", "));
+    plot::draw(
+        &path,
+        &Chart {
+            title: &title,
+            x_label: "natural frequency [Hz]",
+            y_label: "model order",
+            lines: vec![],
+            scale: Scale::Linear,
+            points: vec![
+                Line { label: "pole", x: &fu, y: &ou },
+                Line { label: "stable pole", x: &fs, y: &os },
+                Line { label: "reported mode", x: &fm, y: &om },
+            ],
+        },
+    )?;
+    Ok(path)
 }
 
 // ---------------------------------------------------------------------------- leq
@@ -1196,7 +1298,7 @@ pub fn airspring_table(file: &Path, degree: usize) -> Result<TableReport> {
 }
 
 /// "1 cycle", "3 cycles": a count and its noun, for text.
-fn count(n: usize, noun: &str) -> String {
+pub fn count(n: usize, noun: &str) -> String {
     if n == 1 { format!("1 {noun}") } else { format!("{n} {noun}s") }
 }
 

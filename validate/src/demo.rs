@@ -54,6 +54,11 @@ pub struct DemoReport {
     pub body_mode_hz: f64,
     /// Both body modes (bounce and pitch, coupled), Hz.
     pub body_modes_hz: [f64; 2],
+    /// Both body modes of the model, with damping.
+    pub body_modes: Vec<identify::model::Mode>,
+    /// Each body mode the modal identification found in the drop test against the
+    /// model's eigenvalue.
+    pub mode_deviations: Vec<ModeDeviation>,
     /// Leq per speed, one report per seat.
     pub leq: Vec<(f64, analyze::LeqReport)>,
     /// (speed km/h, seat, maximum |vertical acceleration| m/s²).
@@ -168,6 +173,12 @@ pub fn run(
     let natfreq = analyze::natfreq(&analyze::NatfreqConfig {
         file: drop_file.clone(),
         signal: "seat_middle_z_m_s2".into(),
+        // The modal identification over three seats and both axles separates the
+        // body modes that the one seat's time history sees mixed.
+        others: ["seat_front_z_m_s2", "seat_rear_z_m_s2", "axle_front_z_m_s2", "axle_rear_z_m_s2"]
+            .map(String::from)
+            .to_vec(),
+        modes: Some(2),
         input: None,
         window: Window::default(),
         method: NatfreqMethod::Decay,
@@ -203,6 +214,7 @@ pub fn run(
     let modes = bus.modes();
     let body_mode_hz = modes[0].natural_freq_hz;
     let body_modes_hz = [modes[0].natural_freq_hz, modes[1].natural_freq_hz];
+    let mode_deviations = deviations(natfreq.modal.as_ref(), &modes[..2]);
     progress("validate: the seed papers' numbers, recomputed");
     let seeds = crate::seeds::regression();
     crate::seeds::write(&seeds, &c.out.join("seeds"))?;
@@ -217,6 +229,8 @@ pub fn run(
         natfreq,
         body_mode_hz,
         body_modes_hz,
+        body_modes: modes[..2].to_vec(),
+        mode_deviations,
         leq,
         pulse_max_m_s2: pulse_max,
     };
@@ -224,6 +238,52 @@ pub fn run(
     let json = c.out.join("results.json");
     std::fs::write(&json, serde_json::to_string_pretty(&report).expect("plain data")).map_err(|e| io(&json, e))?;
     Ok(report)
+}
+
+/// One identified mode against the model's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ModeDeviation {
+    /// The model's (linearised eigenvalue) natural frequency, Hz.
+    pub model_freq_hz: f64,
+    /// The model's damping ratio.
+    pub model_damping_ratio: f64,
+    /// The drop test's, Hz.
+    pub found_freq_hz: f64,
+    /// Its standard error, Hz.
+    pub found_freq_se_hz: f64,
+    /// The drop test's damping ratio.
+    pub found_damping_ratio: f64,
+    /// Its standard error.
+    pub found_damping_ratio_se: f64,
+    /// Deviation of the frequency, %.
+    pub freq_deviation_pct: f64,
+    /// Deviation of the damping ratio, %.
+    pub damping_deviation_pct: f64,
+}
+
+/// Pair the identified modes with the model's, nearest frequency first.
+fn deviations(found: Option<&identify::modal::Modal>, model: &[identify::model::Mode]) -> Vec<ModeDeviation> {
+    let Some(found) = found else { return vec![] };
+    model
+        .iter()
+        .filter_map(|want| {
+            let got = found.modes.iter().min_by(|a, b| {
+                (a.natural_freq_hz - want.natural_freq_hz)
+                    .abs()
+                    .total_cmp(&(b.natural_freq_hz - want.natural_freq_hz).abs())
+            })?;
+            Some(ModeDeviation {
+                model_freq_hz: want.natural_freq_hz,
+                model_damping_ratio: want.damping_ratio,
+                found_freq_hz: got.natural_freq_hz,
+                found_freq_se_hz: got.natural_freq_se_hz,
+                found_damping_ratio: got.damping_ratio,
+                found_damping_ratio_se: got.damping_ratio_se,
+                freq_deviation_pct: 100.0 * (got.natural_freq_hz / want.natural_freq_hz - 1.0),
+                damping_deviation_pct: 100.0 * (got.damping_ratio / want.damping_ratio - 1.0),
+            })
+        })
+        .collect()
 }
 
 /// "paper experiment / simulation" under a cell, where the paper has the cell.
@@ -288,7 +348,28 @@ fn index_html(r: &DemoReport, truth: &AirSpring) -> String {
             }
         }
         @for p in &r.airspring.plots { p { img src=(rel(r, p)); } }
-        h2 { "Natural frequency (time-history method, drop test)" }
+        h2 { "Natural frequency and damping (drop test)" }
+        h3 { "Both body modes: modal identification (ERA) over three seats and both axles" }
+        @if r.mode_deviations.is_empty() {
+            p.warn { (format!("The modal identification found no mode: {}", r.natfreq.modal_error.as_deref().unwrap_or("-"))) }
+        } @else {
+            table {
+                tr { th { "mode" } th { "model fn" } th { "drop test fn" } th { "deviation" } th { "model ζ" } th { "drop test ζ" } th { "deviation" } }
+                @for (d, name) in r.mode_deviations.iter().zip(["bounce", "pitch"]) {
+                    tr {
+                        td { (name) }
+                        td.num { (format!("{:.3} Hz", d.model_freq_hz)) }
+                        td.num { (format!("{:.3} ± {:.3} Hz", d.found_freq_hz, d.found_freq_se_hz)) }
+                        td.num { (format!("{:+.1} %", d.freq_deviation_pct)) }
+                        td.num { (format!("{:.3}", d.model_damping_ratio)) }
+                        td.num { (format!("{:.3} ± {:.3}", d.found_damping_ratio, d.found_damping_ratio_se)) }
+                        td.num { (format!("{:+.1} %", d.damping_deviation_pct)) }
+                    }
+                }
+            }
+            p { "± is the output-error fit's standard error. The model's values are the eigenvalues of its linearised matrices; the drop test is its nonlinear time integration, with accelerometer noise." }
+        }
+        h3 { "One seat: the time-history method of Cai & Gu" }
         @if let Some(d) = &r.natfreq.decay {
             p { (format!(
                 "Seat above the rear axle: fn = {:.3} Hz (damped {:.3} Hz, ζ = {:.3}, {}). The model's body modes \
