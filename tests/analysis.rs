@@ -74,6 +74,53 @@ fn leq_of_sines_matches_iso_8041_factors() {
     assert!(plots.join("running_rms.svg").exists());
 }
 
+/// Exposure, motion sickness and SEAT on a sine of known weighting: 1.5 m/s² at
+/// 10^0.6 Hz for 120 s is aw 1.5/√2 × 0.9648 (ISO 8041-1 Annex B) and VDV
+/// 1.5 × 0.9648 × (3T/8)^¼. Over an 8 h day A(8) is aw itself, above the action value
+/// of 0.5 m/s², reached after 8 h × (0.5/aw)²; the daily VDV is VDV × (8 h/120 s)^¼.
+/// The floor under the seat moves 1.25 times as much, so SEAT is 80 % both ways.
+#[test]
+fn leq_exposure_msdv_and_seat() {
+    let dir = tempfile::tempdir().unwrap();
+    let rate = 1280.0;
+    let n = (120.0 * rate) as usize;
+    let f = 10f64.powf(0.6);
+    let z: Vec<f64> = (0..n).map(|i| 1.5 * (2.0 * PI * f * i as f64 / rate).sin()).collect();
+    let floor: Vec<f64> = z.iter().map(|v| v * 1.25).collect();
+    // A slow heave for motion sickness: 0.5 m/s² at 0.2 Hz, where Wf passes.
+    let sway: Vec<f64> = (0..n).map(|i| 0.5 * (2.0 * PI * 0.2 * i as f64 / rate).sin()).collect();
+    let table = dir.path().join("seat.csv");
+    write_table(&table, rate, &[("seat_z_m_s2", z), ("floor_z_m_s2", floor), ("heave_z_m_s2", sway)]);
+    let r = json(bellows().arg("leq").arg(&table).args(["--z", "seat_z_m_s2", "--floor", "floor_z_m_s2"]));
+    let aw = 1.5 / 2f64.sqrt() * 0.9648;
+    let vdv = 1.5 * 0.9648 * (3.0 * 120.0 / 8.0f64).powf(0.25);
+    let e = &r["exposure"];
+    // The weighting starts from rest: a little of the first second is lost.
+    close(e["a8_m_s2"].as_f64().unwrap(), aw, 3e-3, "A(8)");
+    close(e["a8_action_after_s"].as_f64().unwrap(), 8.0 * 3600.0 * (0.5 / aw).powi(2), 6e-3, "A(8) action time");
+    close(e["vdv_m_s175"].as_f64().unwrap(), vdv * (8.0 * 3600.0 / 120.0f64).powf(0.25), 3e-3, "daily VDV");
+    let verdict = e["verdict"].as_str().unwrap();
+    assert_eq!(verdict, "above the exposure action value (A(8)) and the exposure action value (VDV)", "{e}");
+    let seat = &r["seat"];
+    close(seat["seat_vdv_pct"].as_f64().unwrap(), 80.0, 1e-9, "SEAT by VDV");
+    close(seat["seat_rms_pct"].as_f64().unwrap(), 80.0, 1e-9, "SEAT by r.m.s.");
+    // MSDV: the Wf-weighted r.m.s. times √T (Wf's factor from its analogue response;
+    // identify's test checks the streaming Wf against the standard's formula). The
+    // filter's start from rest costs a few per cent over 24 cycles.
+    let heave = json(bellows().arg("leq").arg(&table).args(["--z", "heave_z_m_s2"]));
+    let wf = identify::weighting::Weighting::Wf.factor(0.2);
+    close(heave["msdv_z_m_s15"].as_f64().unwrap(), 0.5 / 2f64.sqrt() * wf * 120f64.sqrt(), 0.03, "MSDV");
+    // Two hours a day: A(8) halves, and the text says so.
+    let short = json(bellows().arg("leq").arg(&table).args(["--z", "seat_z_m_s2", "--exposure-hours", "2"]));
+    close(short["exposure"]["a8_m_s2"].as_f64().unwrap(), aw / 2.0, 3e-3, "A(8) over 2 h");
+    let out = run_ok(bellows().arg("leq").arg(&table).args(["--z", "seat_z_m_s2", "--floor", "floor_z_m_s2"]));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("A(8) 1.02") && text.contains("SEAT (ISO 10326-1)") && text.contains("MSDV_z"), "{text}");
+    let out =
+        bellows().arg("leq").arg(&table).args(["--x", "seat_z_m_s2", "--floor", "floor_z_m_s2"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--floor needs --z"), "{out:?}");
+}
+
 /// Units of acceleration: the same seat signal written in m/s² (a `_m_s2` suffix) and
 /// in g (a `_g` suffix, the values divided by 9.80665) gives the same ride values,
 /// to rounding; a column that does not say its unit (`test_state`) or says another

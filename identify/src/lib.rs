@@ -6,7 +6,8 @@
 //!
 //! - [`model`]: the seed papers' physical models (air spring, quarter car, tandem,
 //!   half vehicle, roads, ride motion), the source of truth for the simulator and fits;
-//! - [`weighting`], [`comfort`]: ISO 2631-1 weightings and ride values;
+//! - [`weighting`], [`comfort`]: ISO 2631-1 weightings and ride values; [`exposure`]:
+//!   MSDV, A(8) and daily VDV against the EU directive's values, SEAT %;
 //! - [`spectral`]: Welch spectra, FRFs, peaks; [`natfreq`]: natural frequency and damping;
 //!   [`modal`]: several modes at once from several signals of a free decay (ERA);
 //! - [`airspring_fit`]: branches, polynomials, the joint physical fit, load tables,
@@ -15,6 +16,7 @@
 pub mod airspring_fit;
 pub mod comfort;
 pub mod error;
+pub mod exposure;
 pub mod modal;
 pub mod model;
 pub mod natfreq;

@@ -115,6 +115,13 @@ pub struct LeqArgs {
     /// it, a signal whose unit is not an acceleration is refused.
     #[arg(long)]
     pub unit: Option<String>,
+    /// Daily exposure time, hours, for A(8) and the daily VDV against the EU
+    /// directive's action and limit values (2002/44/EC).
+    #[arg(long, default_value_t = 8.0)]
+    pub exposure_hours: f64,
+    /// The floor's vertical acceleration under the seat of --z: SEAT % (ISO 10326-1).
+    #[arg(long)]
+    pub floor: Option<String>,
     #[command(flatten)]
     pub w: WindowArgs,
 }
@@ -349,6 +356,8 @@ pub fn leq(a: LeqArgs) -> Result<ExitCode> {
         window: a.w.window(),
         plot_dir: a.w.plot.clone(),
         unit: a.unit,
+        exposure_s: Some(a.exposure_hours * 3600.0),
+        floor: a.floor,
     })?;
     emit(a.w.json, &r, |r| {
         let mut s = String::new();
@@ -376,6 +385,42 @@ pub fn leq(a: LeqArgs) -> Result<ExitCode> {
             },
             r.comfort.join(" / ")
         );
+        if let Some(m) = r.msdv_z_m_s15 {
+            let _ = writeln!(s, "motion sickness: MSDV_z {m:.4} m/s^1.5 (Wf, ISO 2631-1 Annex D)");
+        }
+        if let Some(e) = &r.exposure {
+            let h = |t: f64| if t.is_finite() { format!("{:.1} h", t / 3600.0) } else { "never".into() };
+            let _ = writeln!(
+                s,
+                "exposure over {:.1} h (2002/44/EC): A(8) {:.3} m/s² ({}), daily VDV {:.2} m/s^1.75 ({}): {}",
+                e.exposure_s / 3600.0,
+                e.a8_m_s2,
+                e.a8_axis,
+                e.vdv_m_s175,
+                e.vdv_axis,
+                e.verdict
+            );
+            let _ = writeln!(
+                s,
+                "  action value reached after {} (A(8) 0.5 m/s²) or {} (VDV 9.1); limit after {} (A(8) 1.15) or {} (VDV 21)",
+                h(e.a8_action_after_s),
+                h(e.vdv_action_after_s),
+                h(e.a8_limit_after_s),
+                h(e.vdv_limit_after_s)
+            );
+        }
+        if let Some(t) = &r.seat {
+            let pct = |p: Option<f64>| p.map_or("-".to_string(), |p| format!("{p:.1} %"));
+            let _ = writeln!(
+                s,
+                "SEAT (ISO 10326-1) against {}: {} by VDV, {} by r.m.s. (floor aw {:.4} m/s², VDV {:.4})",
+                t.floor.name,
+                pct(t.seat_vdv_pct),
+                pct(t.seat_rms_pct),
+                t.floor_aw_m_s2,
+                t.floor_vdv_m_s175
+            );
+        }
         for w in &r.warnings {
             let _ = writeln!(s, "warning: {w}");
         }

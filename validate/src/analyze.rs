@@ -7,6 +7,7 @@
 
 use std::path::{Path, PathBuf};
 
+use identify::exposure::{self, Exposure};
 use identify::modal::{self, Modal, ModalOptions};
 use identify::natfreq::{self, Decay, DecayOptions, SpectralMode};
 use identify::spectral::{self, Peak, Welch};
@@ -644,6 +645,10 @@ pub struct LeqConfig {
     pub plot_dir: Option<PathBuf>,
     /// The signals' unit when the file's is missing or wrong (`m/s2`, `g`).
     pub unit: Option<String>,
+    /// Daily exposure time for A(8) and the daily VDV, s (8 h when not given).
+    pub exposure_s: Option<f64>,
+    /// The floor's vertical acceleration under the seat whose z is given: SEAT %.
+    pub floor: Option<String>,
 }
 
 /// The factor from `sig`'s unit to m/s² (`unit` overriding it), or an error: ISO 2631
@@ -714,10 +719,31 @@ pub struct LeqReport {
     pub total_leq_db: f64,
     /// ISO 2631-1 Annex C comfort bands the total falls in.
     pub comfort: Vec<&'static str>,
+    /// Motion sickness dose value of the z axis (Wf), m/s^1.5 (ISO 2631-1 Annex D).
+    pub msdv_z_m_s15: Option<f64>,
+    /// A(8) and the daily VDV against the EU directive's action and limit values.
+    pub exposure: Option<Exposure>,
+    /// The seat against the floor under it (with `floor`).
+    pub seat: Option<SeatTransmissibility>,
     /// What to be careful about.
     pub warnings: Vec<String>,
     /// Plots written.
     pub plots: Vec<PathBuf>,
+}
+
+/// SEAT % (ISO 10326-1): the seat's z against the floor's, both Wk weighted.
+#[derive(Debug, Clone, Serialize)]
+pub struct SeatTransmissibility {
+    /// The floor signal.
+    pub floor: Signal,
+    /// Its weighted r.m.s., m/s².
+    pub floor_aw_m_s2: f64,
+    /// Its VDV, m/s^1.75.
+    pub floor_vdv_m_s175: f64,
+    /// 100 · VDV of the seat over VDV of the floor.
+    pub seat_vdv_pct: Option<f64>,
+    /// 100 · aw of the seat over aw of the floor.
+    pub seat_rms_pct: Option<f64>,
 }
 
 /// ISO 2631-1 ride values per axis and combined.
@@ -733,11 +759,23 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
     let mut axes = Vec::new();
     let mut warnings = Vec::new();
     let mut traces = Vec::new();
-    let wanted: Vec<(usize, &str)> = c.axes.iter().enumerate().filter_map(|(i, n)| Some((i, n.as_deref()?))).collect();
+    let mut wanted: Vec<(usize, &str)> =
+        c.axes.iter().enumerate().filter_map(|(i, n)| Some((i, n.as_deref()?))).collect();
+    if c.floor.is_some() && c.axes[2].is_none() {
+        return Err(ValidateError::Usage("--floor needs --z: SEAT compares the seat's z with the floor's".into()));
+    }
+    let axes_given = wanted.len();
+    // The floor streams like a z axis (Wk), after the axes.
+    wanted.extend(c.floor.as_deref().map(|f| (2, f)));
     let wanted_names: Vec<&str> = wanted.iter().map(|(_, n)| *n).collect();
+    let z_slot = wanted.iter().position(|(i, _)| *i == 2);
     // Each axis streams through its weighting as it is read: hours of ride in the
-    // memory of one chunk per reading thread.
+    // memory of one chunk per reading thread. The z axis also streams through Wf for
+    // the motion sickness dose.
     let mut rides: Vec<Option<comfort::RideStream>> = vec![None; wanted.len()];
+    let mut sickness: Option<comfort::RideStream> = None;
+    let ride_err =
+        |name: &str, e| ValidateError::Identify { path: c.file.clone(), signal: name.to_string(), source: e };
     let signals = stream_checked(&c.file, &wanted_names, &c.window, &mut |k, name, rate, x| {
         let weighting = weights[wanted[k].0];
         let ride = match &mut rides[k] {
@@ -750,12 +788,26 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
                 ),
             })?),
         };
-        ride.push(x).map_err(|e| ValidateError::Identify { path: c.file.clone(), signal: name.to_string(), source: e })
+        ride.push(x).map_err(|e| ride_err(name, e))?;
+        if Some(k) == z_slot {
+            let wf = match &mut sickness {
+                Some(r) => r,
+                slot => slot.insert(comfort::RideStream::new(Weighting::Wf, rate).expect("Wf takes any rate Wk takes")),
+            };
+            wf.push(x).map_err(|e| ride_err(name, e))?;
+        }
+        Ok(())
     })?;
     if let Some(w) = signals.first().and_then(|s| s.warnings.first()) {
         warnings.push(w.clone());
     }
-    for (((i, _), mut sig), ride) in wanted.into_iter().zip(signals).zip(rides) {
+    let mut signals = signals.into_iter();
+    let mut rides = rides.into_iter();
+    let axis_signals: Vec<Signal> = signals.by_ref().take(axes_given).collect();
+    let axis_rides: Vec<Option<comfort::RideStream>> = rides.by_ref().take(axes_given).collect();
+    let floor = signals.next().zip(rides.next());
+    let mut z_factor = 1.0;
+    for (((i, _), mut sig), ride) in wanted.into_iter().zip(axis_signals).zip(axis_rides) {
         // Every value below is linear in the signal (the weighting, the r.m.s., VDV's
         // fourth root of a fourth power, MTVV), so a signal in g is weighted as read
         // and its values scaled to m/s² after.
@@ -792,6 +844,9 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
             warnings.push(format!("{}: only {t:.0} s of data; GB/T 4970 asks for about three minutes", sig.name));
         }
         traces.push(r.running_rms_max_per_s);
+        if i == 2 {
+            z_factor = scale;
+        }
         axes.push(AxisValues {
             axis: names[i],
             weighting: match weights[i] {
@@ -809,6 +864,39 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
         });
     }
     let total = axes.iter().map(|a| (a.k * a.aw_m_s2).powi(2)).sum::<f64>().sqrt();
+    let z = axes.iter().find(|a| a.axis == "z");
+    let msdv_z_m_s15 = match (sickness, z) {
+        (Some(wf), Some(z)) => {
+            let r = wf.finish().map_err(|e| identify_err(&z.signal, e))?;
+            Some(exposure::msdv(r.aw_m_s2 * z_factor, z.signal.duration_s()))
+        }
+        _ => None,
+    };
+    let measured_s = axes.iter().map(|a| a.signal.duration_s()).fold(0.0, f64::max);
+    let exposure_s = c.exposure_s.unwrap_or(exposure::REFERENCE_DAY_S);
+    let per_axis: Vec<exposure::AxisExposure> = axes
+        .iter()
+        .map(|a| exposure::AxisExposure { axis: a.axis, k: a.k, aw_m_s2: a.aw_m_s2, vdv_m_s175: a.vdv_m_s175 })
+        .collect();
+    let exposure = exposure::daily(&per_axis, measured_s, exposure_s);
+    let seat = match (floor, z) {
+        (Some((mut sig, ride)), Some(z)) => {
+            let scale = acceleration_factor(&c.file, &sig, c.unit.as_deref())?;
+            sig.unit = "m/s²".into();
+            let e = |e| identify_err(&sig, e);
+            let r =
+                ride.ok_or(identify::IdentifyError::Empty { what: "ride values" }).map_err(e)?.finish().map_err(e)?;
+            let (aw, vdv) = (r.aw_m_s2 * scale, r.vdv_m_s175 * scale);
+            Some(SeatTransmissibility {
+                seat_vdv_pct: exposure::seat_pct(z.vdv_m_s175, vdv),
+                seat_rms_pct: exposure::seat_pct(z.aw_m_s2, aw),
+                floor_aw_m_s2: aw,
+                floor_vdv_m_s175: vdv,
+                floor: sig,
+            })
+        }
+        _ => None,
+    };
     let mut plots = Vec::new();
     if let Some(dir) = &c.plot_dir {
         let mut rms_lines = Vec::new();
@@ -839,6 +927,9 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
         total_aw_m_s2: total,
         total_leq_db: comfort::leq_db(total),
         comfort: comfort::comfort(total),
+        msdv_z_m_s15,
+        exposure,
+        seat,
         warnings,
         plots,
     })

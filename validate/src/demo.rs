@@ -200,6 +200,8 @@ pub fn run(
                 window: Window::default(),
                 plot_dir: None,
                 unit: None,
+                exposure_s: None,
+                floor: None,
             })?;
             leq.push((*speed, r));
         }
