@@ -228,3 +228,72 @@ fn missing_log_is_an_error_and_writes_nothing() {
     assert!(!mcap.exists());
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing is left in the folder");
 }
+
+/// `bellows dump` the other way: a recording (every frame kind on two buses, imported
+/// from the candump log) written as candump, ASC and BLF, each read back by
+/// python-can frame for frame equal to the recording as the official MCAP reader
+/// reads it. ASC keeps microseconds and no error-frame id; BLF keeps nanoseconds;
+/// the channels are can0 = 1 and can1 = 2 (python-can shows 0 and 1). Then each log
+/// imports again with the same frames.
+#[test]
+fn dump_writes_logs_python_can_reads_frame_for_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = dir.path().join("rec.mcap");
+    run_ok(bellows().arg("import").arg(source_log(dir.path())).arg("-o").arg(&mcap));
+    for format in ["candump", "asc", "blf"] {
+        let ext = if format == "candump" { "log" } else { format };
+        let log = dir.path().join(format!("out.{ext}"));
+        let out = run_ok(bellows().arg("dump").arg(&mcap).args(["--format", format, "--json", "-o"]).arg(&log));
+        let report: serde_json::Value = serde_json::from_slice(&out.stderr).unwrap();
+        assert_eq!(report["frames"], 2006, "{format}: {report}");
+        assert!(report["stopped"].is_null(), "{report}");
+        let n = if format == "candump" { compare_candump(&log, &mcap) } else { compare(&log, &mcap, true, true) };
+        assert_eq!(n, 2006, "{format}");
+        if format != "candump" {
+            assert_eq!(
+                report["channels"],
+                serde_json::json!([{"bus": "can0", "channel": 1}, {"bus": "can1", "channel": 2}])
+            );
+        }
+        let again = dir.path().join(format!("again-{format}.mcap"));
+        run_ok(bellows().arg("import").arg(&log).arg("-o").arg(&again));
+        let (a, b) = (read_with_python(&mcap), read_with_python(&again));
+        for bus in ["can0", "can1"] {
+            let topic = format!("/can/{bus}/frames");
+            let (a, b) = (a["frames"][&topic].as_array().unwrap(), b["frames"][&topic].as_array().unwrap());
+            assert_eq!(a.len(), b.len(), "{format} {bus}");
+            for (x, y) in a.iter().zip(b) {
+                let dt = x[0].as_u64().unwrap() as i64 - y[0].as_u64().unwrap() as i64;
+                let tolerance = if format == "blf" { 0 } else { 1000 };
+                assert!(dt.abs() <= tolerance, "{format} {bus}: {x} vs {y}");
+                if !(format == "asc" && x[4] == true) {
+                    assert_eq!(x.as_array().unwrap()[1..], y.as_array().unwrap()[1..], "{format} {bus}: {x} vs {y}");
+                }
+            }
+        }
+    }
+    // BLF is binary: not to the terminal.
+    let o = bellows().arg("dump").arg(&mcap).args(["--format", "blf"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stderr).contains("give the file to write (-o FILE.blf)"), "{o:?}");
+}
+
+/// A truncated recording (a simulated ride through the recorder, cut at 85 %) dumps
+/// what is readable, says where it stopped, and python-can reads every frame written.
+#[test]
+fn dump_of_a_truncated_recording_writes_what_is_readable() {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = dir.path().join("ride.mcap");
+    run_ok(bellows().args(["sim", "ride", "--seconds", "20", "--to"]).arg(&mcap));
+    let bytes = std::fs::read(&mcap).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 85 / 100]).unwrap();
+    let asc = dir.path().join("cut.asc");
+    let out = run_ok(bellows().arg("dump").arg(&cut).args(["--format", "asc", "--json", "-o"]).arg(&asc));
+    let text = String::from_utf8_lossy(&out.stderr);
+    let report: serde_json::Value = serde_json::from_str(&text[text.find('{').unwrap()..]).unwrap();
+    let frames = report["frames"].as_u64().unwrap();
+    let whole = run_ok(bellows().arg("dump").arg(&mcap)).stdout.iter().filter(|b| **b == b'\n').count() as u64;
+    assert!(frames > whole / 2 && frames < whole, "{frames} of {whole}: {report}");
+    assert!(report["stopped"].as_str().unwrap().contains("stopped at byte"), "{report}");
+    assert_eq!(pycan(&asc).len() as u64, frames, "python-can reads every frame written");
+}

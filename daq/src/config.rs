@@ -386,6 +386,17 @@ pub fn utc_text(time_ns: u64) -> String {
     format!("{y:04}-{m:02}-{d:02} {hh:02}:{mm:02}:{ss:02}.{ms:03}")
 }
 
+/// UTC calendar fields of a time in ns since the Unix epoch: year, month, day, hour,
+/// minute, second, millisecond, and the weekday (0 Sunday to 6 Saturday), as log
+/// headers (ASC dates, BLF SYSTEMTIME) write them.
+pub(crate) fn utc_fields(time_ns: u64) -> [i64; 8] {
+    let (y, m, d, hh, mm, ss) = utc(time_ns);
+    let days = (time_ns / 1_000_000_000) as i64 / 86_400;
+    // 1970-01-01 was a Thursday.
+    let weekday = (days + 4).rem_euclid(7);
+    [y, m as i64, d as i64, hh, mm, ss, (time_ns % 1_000_000_000 / 1_000_000) as i64, weekday]
+}
+
 /// Days since 1970-01-01 of a Gregorian date (H. Hinnant's algorithm).
 pub(crate) fn days_from_civil(y: i64, m: u32, d: u32) -> i64 {
     let y = if m <= 2 { y - 1 } else { y };

@@ -111,13 +111,25 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Print the raw frames of a recording as candump log lines.
+    /// Write the raw frames of a recording as a log that CANoe, python-can and
+    /// canplayer replay: candump (to standard output unless -o), Vector ASC or BLF.
     Dump {
         /// The MCAP file.
         file: PathBuf,
         /// Only this bus.
         #[arg(long)]
         bus: Option<String>,
+        /// candump (bus names kept), asc or blf (buses as channel numbers: canN is N+1,
+        /// others the next free number; printed on standard error).
+        #[arg(long, value_enum, default_value_t = daq::recording::DumpFormat::Candump)]
+        format: daq::recording::DumpFormat,
+        /// The log to write (BLF needs one).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Print what was written as JSON on standard error (frames, channels, where a
+        /// damaged recording stopped).
+        #[arg(long)]
+        json: bool,
     },
     /// Write seeded, sequence-counted reference traffic as a candump log (for bus and
     /// recorder checks: every frame carries its stream and sequence number).
@@ -329,8 +341,15 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Dump { file, bus } => {
-            daq::recording::dump_candump(&file, bus.as_deref(), &mut std::io::stdout().lock())?;
+        Command::Dump { file, bus, format, output, json } => {
+            let r = daq::recording::dump(&file, bus.as_deref(), format, output.as_deref())?;
+            if json {
+                eprintln!("{}", serde_json::to_string_pretty(&r)?);
+            } else if !r.channels.is_empty() {
+                let map: Vec<String> =
+                    r.channels.iter().map(|c| format!("{} = channel {}", c.bus, c.channel)).collect();
+                eprintln!("{} frames; {}", r.frames, map.join(", "));
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Demo { out, ride_seconds, seed, json } => crate::cli::demo::run(out, ride_seconds, seed, json),

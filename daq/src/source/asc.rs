@@ -261,6 +261,85 @@ impl Source for AscSource {
     }
 }
 
+const WEEKDAYS: [&str; 7] = ["Sun", "Mon", "Tue", "Wed", "Thu", "Fri", "Sat"];
+const MONTH_NAMES: [&str; 12] = ["Jan", "Feb", "Mar", "Apr", "May", "Jun", "Jul", "Aug", "Sep", "Oct", "Nov", "Dec"];
+
+/// `Wed Dec 16 20:46:49.123 2026` (UTC, 24-hour), as CANoe and python-can write it.
+pub fn format_date(time_ns: u64) -> String {
+    let [y, m, d, hh, mm, ss, ms, wd] = crate::config::utc_fields(time_ns);
+    format!("{} {} {d:02} {hh:02}:{mm:02}:{ss:02}.{ms:03} {y}", WEEKDAYS[wd as usize], MONTH_NAMES[m as usize - 1])
+}
+
+/// Writes frames as a Vector ASC log (hex base, times absolute from the header's
+/// date), which CANoe, python-can and `bellows import` read. The format holds
+/// microseconds: frame times are rounded down to them, from a start time of whole
+/// milliseconds. Error frames are written as `ErrorFrame`, which has no id or data.
+pub struct AscWriter<W: std::io::Write> {
+    out: W,
+    start_ns: u64,
+    line: String,
+}
+
+impl<W: std::io::Write> AscWriter<W> {
+    /// A log whose measurement starts at `start_ns` (cut to whole milliseconds);
+    /// writes the header.
+    pub fn new(mut out: W, start_ns: u64) -> std::io::Result<Self> {
+        let start_ns = start_ns - start_ns % 1_000_000;
+        let date = format_date(start_ns);
+        write!(
+            out,
+            "date {date}\nbase hex  timestamps absolute\ninternal events logged\n// version 9.0.0\n\
+             Begin Triggerblock {date}\n   0.000000 Start of measurement\n"
+        )?;
+        Ok(AscWriter { out, start_ns, line: String::new() })
+    }
+
+    /// Write one frame received on `channel` (1-based). A frame before the start is
+    /// written at the start.
+    pub fn frame(&mut self, channel: u16, f: &Frame) -> std::io::Result<()> {
+        use std::fmt::Write;
+        let rel = f.time_ns.saturating_sub(self.start_ns);
+        let l = &mut self.line;
+        l.clear();
+        let _ = write!(l, "{:>4}.{:06} ", rel / 1_000_000_000, rel % 1_000_000_000 / 1000);
+        let id = if f.is_extended() { format!("{:X}x", f.id) } else { format!("{:X}", f.id) };
+        if f.is_error() {
+            let _ = write!(l, "{channel} ErrorFrame");
+        } else if f.is_fd() {
+            let _ = write!(
+                l,
+                "CANFD {channel:>3} Rx {id:>9} {} {} {:x} {:>2}",
+                f.is_brs() as u8,
+                f.is_esi() as u8,
+                f.dlc,
+                f.len
+            );
+            for b in f.payload() {
+                let _ = write!(l, " {b:02X}");
+            }
+            // Duration, frame length, flags (EDL, BRS, ESI) and the bit timings: not known.
+            let fdf = 0x1000 | if f.is_brs() { 0x2000 } else { 0 } | if f.is_esi() { 0x4000 } else { 0 };
+            let _ = write!(l, " 0 0 {fdf:x} 0 0 0 0 0");
+        } else if f.is_rtr() {
+            let _ = write!(l, "{channel} {id:<15} Rx   r {:x}", f.dlc);
+        } else {
+            let _ = write!(l, "{channel} {id:<15} Rx   d {:x}", f.dlc);
+            for b in f.payload() {
+                let _ = write!(l, " {b:02X}");
+            }
+        }
+        l.push('\n');
+        self.out.write_all(l.as_bytes())
+    }
+
+    /// Close the trigger block and hand back the writer.
+    pub fn finish(mut self) -> std::io::Result<W> {
+        self.out.write_all(b"End TriggerBlock\n")?;
+        self.out.flush()?;
+        Ok(self.out)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -334,5 +413,66 @@ mod tests {
         let mut late = AscState { hex: false, start_ns: Some(1_797_206_400_000_000_000) };
         assert!(parse_line(" 16666666666 1  123 Rx d 1 00", &mut late).unwrap_err().contains("year 2554"));
         assert!(parse_line(" 0.1 CANFD 1 Rx 123 1 0 9 11 00", &mut st).unwrap_err().contains("disagree"));
+    }
+
+    /// What the writer writes, the parser reads back: classic, extended, remote, FD
+    /// with BRS and ESI, error frames, on two channels; times to the microsecond.
+    #[test]
+    fn writer_round_trips_through_the_parser() {
+        let start = 1_781_600_000_123_456_789u64;
+        let mut frames = Vec::new();
+        let mut f = Frame { time_ns: start + 1_500_000, id: 0x123, dlc: 8, len: 8, ..Frame::default() };
+        f.data[..8].copy_from_slice(&[1, 2, 3, 4, 5, 6, 7, 0xFF]);
+        frames.push((1, f));
+        let mut x = Frame {
+            time_ns: start + 2_000_000_999,
+            id: 0x1ABC_DEF0,
+            flags: flags::EXTENDED,
+            dlc: 3,
+            len: 3,
+            ..Frame::default()
+        };
+        x.data[..3].copy_from_slice(&[9, 8, 7]);
+        frames.push((2, x));
+        frames.push((
+            1,
+            Frame { time_ns: start + 3_000_000_000, id: 0x7FF, flags: flags::RTR, dlc: 4, ..Frame::default() },
+        ));
+        let mut fd = Frame {
+            time_ns: start + 4_000_000_000,
+            id: 0x456,
+            flags: flags::FD | flags::BRS | flags::ESI,
+            dlc: 13,
+            len: 32,
+            ..Frame::default()
+        };
+        for i in 0..32 {
+            fd.data[i] = i as u8 * 7;
+        }
+        frames.push((2, fd));
+        frames.push((1, Frame { time_ns: start + 5_000_000_000, flags: flags::ERROR, ..Frame::default() }));
+        let mut w = AscWriter::new(Vec::new(), start).unwrap();
+        for (ch, f) in &frames {
+            w.frame(*ch, f).unwrap();
+        }
+        let text = String::from_utf8(w.finish().unwrap()).unwrap();
+        let mut state = AscState::default();
+        let mut back = Vec::new();
+        for line in text.lines() {
+            if let AscLine::Frame { channel, frame } = parse_line(line, &mut state).unwrap() {
+                back.push((channel, frame));
+            }
+        }
+        assert_eq!(back.len(), frames.len(), "{text}");
+        for ((ch, want), (gch, got)) in frames.iter().zip(&back) {
+            assert_eq!(*ch as u32, *gch as u32, "{text}");
+            assert_eq!(got.time_ns, want.time_ns - want.time_ns % 1000, "{text}");
+            assert_eq!(
+                (got.id, got.flags, got.dlc, got.payload()),
+                (want.id, want.flags, want.dlc, want.payload()),
+                "{text}"
+            );
+        }
+        assert!(text.starts_with("date Tue Jun 16 08:53:20.123 2026\n"), "{text}");
     }
 }

@@ -340,6 +340,151 @@ pub fn read(config: &BlfConfig, mut r: impl Read, out: &mut dyn Output, shutdown
     }
 }
 
+/// Uncompressed bytes per container, as CANoe and python-can write them.
+const CONTAINER_BYTES: usize = 128 * 1024;
+
+/// Writes frames as a Vector BLF log: a `LOGG` header, then zlib-compressed
+/// `LOG_CONTAINER`s of `CAN_MESSAGE` (classic data and remote frames), `CAN_FD_MESSAGE`
+/// (FD, with BRS and ESI) and `CAN_ERROR_EXT` (error frames, with id and data)
+/// objects, times in nanoseconds from the header's start (whole milliseconds, as its
+/// SYSTEMTIME holds them), so frame times are kept exactly. CANoe, python-can and
+/// `bellows import` read it. The header's sizes and counts are written by
+/// [`BlfWriter::finish`].
+pub struct BlfWriter<W: std::io::Write + std::io::Seek> {
+    out: W,
+    start_ns: u64,
+    last_ns: u64,
+    inner: Vec<u8>,
+    objects: u32,
+    uncompressed: u64,
+    written: u64,
+}
+
+impl<W: std::io::Write + std::io::Seek> BlfWriter<W> {
+    /// A log whose measurement starts at `start_ns` (cut to whole milliseconds).
+    pub fn new(mut out: W, start_ns: u64) -> std::io::Result<Self> {
+        out.write_all(&[0u8; 144])?;
+        let start_ns = start_ns - start_ns % 1_000_000;
+        Ok(BlfWriter { out, start_ns, last_ns: start_ns, inner: Vec::new(), objects: 0, uncompressed: 0, written: 144 })
+    }
+
+    /// Write one frame received on `channel` (1-based). A frame before the start is
+    /// written at the start.
+    pub fn frame(&mut self, channel: u16, f: &Frame) -> std::io::Result<()> {
+        let id = f.id | if f.is_extended() { 0x8000_0000 } else { 0 };
+        let mut body = Vec::with_capacity(84);
+        let kind = if f.is_error() {
+            // channel, length, flags, ecc, position, dlc, pad, frame length, id, ext flags, pad, data
+            body.extend_from_slice(&channel.to_le_bytes());
+            body.extend_from_slice(&(f.len as u16).to_le_bytes());
+            body.extend_from_slice(&[0; 4]);
+            body.extend_from_slice(&[0, 0, f.len.min(8), 0]);
+            body.extend_from_slice(&[0; 4]);
+            body.extend_from_slice(&f.id.to_le_bytes());
+            body.extend_from_slice(&[0; 4]);
+            let mut data = [0u8; 8];
+            let n = (f.len as usize).min(8);
+            data[..n].copy_from_slice(&f.data[..n]);
+            body.extend_from_slice(&data);
+            73
+        } else if f.is_fd() {
+            // channel, flags, dlc, id, frame length, bit count, FD flags, valid bytes, pad, data[64]
+            body.extend_from_slice(&channel.to_le_bytes());
+            body.extend_from_slice(&[0, f.dlc]);
+            body.extend_from_slice(&id.to_le_bytes());
+            body.extend_from_slice(&[0; 4]);
+            let fd = 1 | if f.is_brs() { 2 } else { 0 } | if f.is_esi() { 4 } else { 0 };
+            body.extend_from_slice(&[0, fd, f.len, 0, 0, 0, 0, 0]);
+            body.extend_from_slice(&f.data[..64]);
+            100
+        } else {
+            // channel, flags (0x80 remote), dlc, id, data[8]
+            body.extend_from_slice(&channel.to_le_bytes());
+            body.extend_from_slice(&[if f.is_rtr() { 0x80 } else { 0 }, f.dlc]);
+            body.extend_from_slice(&id.to_le_bytes());
+            body.extend_from_slice(&f.data[..8]);
+            1
+        };
+        let time = f.time_ns.max(self.start_ns);
+        self.last_ns = self.last_ns.max(time);
+        let size = 32 + body.len() as u32;
+        let o = &mut self.inner;
+        o.extend_from_slice(b"LOBJ");
+        o.extend_from_slice(&32u16.to_le_bytes());
+        o.extend_from_slice(&1u16.to_le_bytes());
+        o.extend_from_slice(&size.to_le_bytes());
+        o.extend_from_slice(&(kind as u32).to_le_bytes());
+        // Header v1: flags (2: times in ns), client index, object version, time.
+        o.extend_from_slice(&2u32.to_le_bytes());
+        o.extend_from_slice(&[0; 4]);
+        o.extend_from_slice(&(time - self.start_ns).to_le_bytes());
+        o.extend_from_slice(&body);
+        o.resize(o.len() + (size % 4) as usize, 0);
+        self.objects += 1;
+        if self.inner.len() >= CONTAINER_BYTES {
+            self.container()?;
+        }
+        Ok(())
+    }
+
+    /// Compress the objects held into one container.
+    fn container(&mut self) -> std::io::Result<()> {
+        use std::io::Write;
+        if self.inner.is_empty() {
+            return Ok(());
+        }
+        let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::new(6));
+        z.write_all(&self.inner)?;
+        let data = z.finish()?;
+        let size = 32 + data.len() as u32;
+        let mut head = Vec::with_capacity(32);
+        head.extend_from_slice(b"LOBJ");
+        head.extend_from_slice(&16u16.to_le_bytes());
+        head.extend_from_slice(&1u16.to_le_bytes());
+        head.extend_from_slice(&size.to_le_bytes());
+        head.extend_from_slice(&LOG_CONTAINER.to_le_bytes());
+        // Compression 2 (zlib), the uncompressed size.
+        head.extend_from_slice(&2u16.to_le_bytes());
+        head.extend_from_slice(&[0; 6]);
+        head.extend_from_slice(&(self.inner.len() as u32).to_le_bytes());
+        head.extend_from_slice(&[0; 4]);
+        self.out.write_all(&head)?;
+        self.out.write_all(&data)?;
+        let pad = (size % 4) as usize;
+        self.out.write_all(&[0u8; 4][..pad])?;
+        self.uncompressed += self.inner.len() as u64 + 32;
+        self.written += size as u64 + pad as u64;
+        self.inner.clear();
+        Ok(())
+    }
+
+    /// Write the last container and the header; hand back the writer.
+    pub fn finish(mut self) -> std::io::Result<W> {
+        self.container()?;
+        let mut h = Vec::with_capacity(144);
+        h.extend_from_slice(b"LOGG");
+        h.extend_from_slice(&144u32.to_le_bytes());
+        // Application id, version, and the BLF version (as python-can writes: 5, 4.0.0.0 ... 4.1.0.0).
+        h.extend_from_slice(&[5, 0, 0, 0, 4, 1, 0, 0]);
+        h.extend_from_slice(&self.written.to_le_bytes());
+        h.extend_from_slice(&(self.uncompressed + 144).to_le_bytes());
+        h.extend_from_slice(&self.objects.to_le_bytes());
+        h.extend_from_slice(&0u32.to_le_bytes());
+        for t in [self.start_ns, self.last_ns] {
+            let [y, m, d, hh, mm, ss, ms, wd] = crate::config::utc_fields(t);
+            for v in [y, m, wd, d, hh, mm, ss, ms] {
+                h.extend_from_slice(&(v as u16).to_le_bytes());
+            }
+        }
+        h.resize(144, 0);
+        self.out.seek(std::io::SeekFrom::Start(0))?;
+        self.out.write_all(&h)?;
+        self.out.seek(std::io::SeekFrom::End(0))?;
+        self.out.flush()?;
+        Ok(self.out)
+    }
+}
+
 fn read_up_to(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
     let mut n = 0;
     while n < buf.len() {
@@ -397,5 +542,57 @@ mod tests {
         assert_eq!((f.flags, f.dlc, f.len, f.payload()), (flags::FD | flags::BRS, 9, 12, &[0xA5u8; 12][..]));
         assert!(decode_object(1, &m[..10], 0).is_none(), "too short is skipped, not read past");
         assert!(decode_object(999, &m, 0).is_none());
+    }
+
+    /// What the writer writes, the reader reads back exactly (nanosecond times): classic,
+    /// extended, remote, FD with BRS and ESI, error frames with id and data, across
+    /// more than one container.
+    #[test]
+    fn writer_round_trips_through_the_reader() {
+        use crate::frame::flags;
+        let start = 1_781_600_000_123_456_789u64;
+        let mut frames = Vec::new();
+        for k in 0..6000u64 {
+            let mut f =
+                Frame { time_ns: start + k * 123_457, id: (k % 0x7FF) as u32, dlc: 8, len: 8, ..Frame::default() };
+            f.data[..8].copy_from_slice(&k.to_le_bytes());
+            match k % 5 {
+                1 => f.flags = flags::EXTENDED,
+                2 => {
+                    f.flags = flags::RTR;
+                    f.len = 0;
+                    f.data = [0; 64];
+                    f.dlc = 3;
+                }
+                3 => {
+                    f.flags = flags::FD | flags::BRS | if k % 2 == 0 { flags::ESI } else { 0 };
+                    f.dlc = 15;
+                    f.len = 64;
+                    f.data[60] = 0xAB;
+                }
+                4 => {
+                    f.flags = flags::ERROR;
+                    f.id = 0x04;
+                    f.dlc = 8;
+                }
+                _ => {}
+            }
+            frames.push(((k % 3 + 1) as u16, f));
+        }
+        let mut w = BlfWriter::new(std::io::Cursor::new(Vec::new()), start).unwrap();
+        for (ch, f) in &frames {
+            w.frame(*ch, f).unwrap();
+        }
+        let bytes = w.finish().unwrap().into_inner();
+        assert_eq!(u32_at(&bytes, 32), frames.len() as u32, "object count in the header");
+        assert_eq!(u64_at(&bytes, 16), bytes.len() as u64, "file size in the header");
+        let mut out = crate::source::Collect::default();
+        let config = BlfConfig { path: "mem.blf".into(), bus: None, dbc: None };
+        read(&config, &bytes[..], &mut out, &Shutdown::new()).unwrap();
+        assert_eq!(out.frames.len(), frames.len());
+        for ((ch, want), (bus, got)) in frames.iter().zip(&out.frames) {
+            assert_eq!(out.buses[*bus as usize], format!("can{}", ch - 1));
+            assert_eq!(got, want);
+        }
     }
 }
