@@ -111,6 +111,62 @@ fn csv_and_parquet_hold_the_decoded_values_with_units_and_nulls() {
     }
 }
 
+/// MATLAB: one v5 MAT-file, read back by scipy.io.loadmat: a struct per message with
+/// `time_s` and each signal equal to what the official MCAP reader decodes, NaN where
+/// a multiplexed frame does not carry a signal, the units and original names, and the
+/// recording's start to the nanosecond.
+#[test]
+fn mat_holds_every_message_as_scipy_reads_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = recording(dir.path());
+    let py = read_with_python(&mcap);
+    let start = py["frames"]["/can/rig/frames"][0][0]
+        .as_u64()
+        .unwrap()
+        .min(py["frames"]["/can/mux/frames"][0][0].as_u64().unwrap());
+    let file = dir.path().join("run.mat");
+    run_ok(bellows().arg("export").arg(&mcap).args(["--format", "mat", "-o"]).arg(&file));
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/interop/read_mat.py");
+    let out = std::process::Command::new(python()).arg(script).arg(&file).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rig = &m["RigMotion"];
+    let want = py["signals"]["/signals/rig/RigMotion"].as_array().unwrap();
+    assert_eq!(rig["time_s"].as_array().unwrap().len(), 200);
+    for (k, w) in want.iter().enumerate() {
+        let t = (w[0].as_u64().unwrap() - start) as f64 / 1e9;
+        assert!((rig["time_s"][k].as_f64().unwrap() - t).abs() < 1e-9, "time {k}");
+        assert_eq!(rig["load_n"][k], w[1]["load_n"], "load_n {k}");
+        assert_eq!(rig["actuator_displacement_m"][k], w[1]["actuator_displacement_m"]);
+    }
+    assert_eq!((&rig["units"]["load_n"], &rig["units"]["actuator_displacement_m"]), (&"N".into(), &"m".into()));
+    assert_eq!(
+        (&rig["bus"], &rig["message"], &rig["names"]["load_n"]),
+        (&"rig".into(), &"RigMotion".into(), &"load_n".into())
+    );
+    let mux = &m["ExtMux"];
+    assert_eq!((mux["sel"][0].as_f64(), mux["v0"][0].is_null(), mux["v1"][0].is_null()), (Some(0.0), false, true));
+    assert_eq!(
+        (mux["sel"][1].as_f64(), mux["v0"][1].is_null(), mux["v1"][1].as_f64()),
+        (Some(1.0), true, Some(32768.0))
+    );
+    assert_eq!(m["recording"]["start_ns"], start.to_string());
+    assert!(m["recording"]["source"].as_str().unwrap().ends_with(".mcap"));
+    // A folder gets recording.mat; --signals and the window apply as for the tables.
+    let folder = dir.path().join("mat");
+    let r = run_ok(
+        bellows()
+            .arg("export")
+            .arg(&mcap)
+            .args(["--format", "mat", "--signals", "load_n", "--end", "0.05", "--json", "-o"])
+            .arg(&folder),
+    );
+    let r: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(r["tables"].as_array().unwrap().len(), 1, "{r}");
+    assert_eq!(r["tables"][0]["columns"], serde_json::json!(["time_s", "load_n"]));
+    assert!(folder.join("recording.mat").exists());
+}
+
 #[test]
 fn signal_selection_and_time_window() {
     let dir = tempfile::tempdir().unwrap();

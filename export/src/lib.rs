@@ -18,6 +18,7 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 
 pub mod input;
+pub mod mat;
 pub mod table;
 pub mod units;
 
@@ -80,6 +81,11 @@ pub enum Format {
     Csv,
     /// Apache Parquet, with the recording's start in the key-value metadata.
     Parquet,
+    /// One MATLAB MAT-file (v5) for every message: a struct per message with
+    /// `time_s`, one field per signal, `units` and `names`, and a `recording` struct
+    /// with the metadata. `-o` is the file when it ends in `.mat`, else the folder of
+    /// `recording.mat`.
+    Mat,
 }
 
 impl Format {
@@ -87,6 +93,7 @@ impl Format {
         match self {
             Format::Csv => "csv",
             Format::Parquet => "parquet",
+            Format::Mat => "mat",
         }
     }
 }
@@ -247,6 +254,9 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
         );
     }
     let chosen: Vec<&Table> = tables.iter().filter(|t| t.signals.iter().any(|s| sel.wants(t, s))).collect();
+    if format == Format::Mat {
+        return export_mat(&rec, input, dir, &chosen, &known, sel);
+    }
     std::fs::create_dir_all(dir).map_err(|source| ExportError::Io {
         path: dir.to_path_buf(),
         action: "cannot create",
@@ -267,7 +277,8 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
             source,
         })?;
         let res = match format {
-            Format::Csv => CsvWriter::new(&mut file).include_header(true).finish(&mut df),
+            // (MAT went its own way above: one file for every message.)
+            Format::Csv | Format::Mat => CsvWriter::new(&mut file).include_header(true).finish(&mut df),
             Format::Parquet => {
                 let meta = KeyValueMetadata::from_static(vec![
                     ("bellows.start_ns".into(), start_ns.to_string()),
@@ -295,5 +306,86 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
         action: "cannot write",
         source,
     })?;
+    Ok(report)
+}
+
+/// The chosen messages into one MAT-file: `dir` itself when it ends in `.mat`, else
+/// `dir/recording.mat`.
+fn export_mat(
+    rec: &daq::Recording,
+    input: &Path,
+    dir: &Path,
+    chosen: &[&Table],
+    known: &[daq::recording::read::SignalRef],
+    sel: &Selection,
+) -> Result<ExportReport> {
+    use mat::{Value, matlab_name};
+    let path = if dir.extension().is_some_and(|e| e.eq_ignore_ascii_case("mat")) {
+        dir.to_path_buf()
+    } else {
+        std::fs::create_dir_all(dir).map_err(|source| ExportError::Io {
+            path: dir.to_path_buf(),
+            action: "cannot create",
+            source,
+        })?;
+        dir.join("recording.mat")
+    };
+    let start_ns = rec.start_ns();
+    let mut taken = std::collections::HashSet::from(["recording".to_string()]);
+    let mut report = ExportReport { source: input.to_path_buf(), start_ns, tables: Vec::new() };
+    let mut vars = Vec::new();
+    for t in chosen {
+        let clash = known.iter().any(|o| o.message == t.message && o.bus != t.bus);
+        let var = matlab_name(&if clash { format!("{}_{}", t.bus, t.message) } else { t.message.clone() }, &mut taken);
+        let own = Selection { counter_rate_hz: sel.counter_rate_hz.filter(|_| t.counter.is_some()), ..sel.clone() };
+        let (times, _) = t.times_s(start_ns, own.counter_rate_hz).map_err(ExportError::Selection)?;
+        let rows: Vec<usize> = (0..t.time_ns.len())
+            .filter(|&k| own.start_s.is_none_or(|s| times[k] >= s) && own.end_s.is_none_or(|e| times[k] <= e))
+            .collect();
+        let mut fields_taken =
+            std::collections::HashSet::from(["time_s", "units", "names", "bus", "message"].map(String::from));
+        let mut fields = vec![("time_s".to_string(), Value::Doubles(rows.iter().map(|&k| times[k]).collect()))];
+        let (mut units, mut names) = (Vec::new(), Vec::new());
+        let mut columns = vec!["time_s".to_string()];
+        for (i, signal) in t.signals.iter().enumerate() {
+            if !own.wants(t, signal) {
+                continue;
+            }
+            let field = matlab_name(signal, &mut fields_taken);
+            // A sample the message did not carry (a multiplexed signal) is NaN.
+            let values = rows.iter().map(|&k| t.columns[i][k].unwrap_or(f64::NAN)).collect();
+            fields.push((field.clone(), Value::Doubles(values)));
+            units.push((field.clone(), Value::Text(t.units[i].clone())));
+            names.push((field.clone(), Value::Text(signal.clone())));
+            columns.push(field);
+        }
+        fields.push(("units".into(), Value::Struct(units)));
+        fields.push(("names".into(), Value::Struct(names)));
+        fields.push(("bus".into(), Value::Text(t.bus.clone())));
+        fields.push(("message".into(), Value::Text(t.message.clone())));
+        report.tables.push(TableReport {
+            file: path.clone(),
+            bus: t.bus.clone(),
+            message: t.message.clone(),
+            rows: rows.len(),
+            columns,
+        });
+        vars.push((var, Value::Struct(fields)));
+    }
+    // The recording: where it came from, its start to the nanosecond (as text: a
+    // double holds 1.8e18 ns only to 256 ns), and its metadata records.
+    let mut meta = vec![
+        ("source".to_string(), Value::Text(input.display().to_string())),
+        ("start_ns".to_string(), Value::Text(start_ns.to_string())),
+        ("start_utc".to_string(), Value::Text(daq::config::utc_text(start_ns))),
+    ];
+    let mut meta_taken = std::collections::HashSet::from(["source", "start_ns", "start_utc"].map(String::from));
+    for (name, map) in rec.metadata() {
+        let mut keys = std::collections::HashSet::new();
+        let entries = map.iter().map(|(k, v)| (matlab_name(k, &mut keys), Value::Text(v.clone()))).collect();
+        meta.push((matlab_name(name, &mut meta_taken), Value::Struct(entries)));
+    }
+    vars.push(("recording".into(), Value::Struct(meta)));
+    mat::write(&path, &vars, &format!("written by Bellows from {}", input.display()))?;
     Ok(report)
 }

@@ -91,7 +91,8 @@ pub enum Command {
         /// Table format.
         #[arg(long, value_enum, default_value_t = export::Format::Csv)]
         format: export::Format,
-        /// Output directory.
+        /// Output directory (one table per message); for mat, the .mat file (or the
+        /// folder of recording.mat).
         #[arg(short, long)]
         output: PathBuf,
         /// Only these signals (comma-separated; name, Message.signal or bus/Message.signal).

@@ -465,7 +465,7 @@ mod tests {
         }
         assert_eq!(back.len(), frames.len(), "{text}");
         for ((ch, want), (gch, got)) in frames.iter().zip(&back) {
-            assert_eq!(*ch as u32, *gch as u32, "{text}");
+            assert_eq!(*ch as u32, *gch, "{text}");
             assert_eq!(got.time_ns, want.time_ns - want.time_ns % 1000, "{text}");
             assert_eq!(
                 (got.id, got.flags, got.dlc, got.payload()),
