@@ -167,6 +167,73 @@ fn mat_holds_every_message_as_scipy_reads_it() {
     assert!(folder.join("recording.mat").exists());
 }
 
+/// MATLAB results as MATLAB and Simulink leave them, written by scipy.io.savemat: a
+/// compressed "structure with time" (`simout.time`, `simout.signals.values(:,2)`) and
+/// an uncompressed file of plain variables (an int16 array, a matrix, text and a cell
+/// that are left out). validate's external-results mapping reads them by name, equal
+/// to what scipy wrote; a name with a unit suffix (`seat_z_g`) converts to m/s²; a
+/// missing name lists what the file has.
+#[test]
+fn mat_results_read_by_the_external_mapping() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/interop/write_mat.py");
+    let out = std::process::Command::new(python()).arg(script).arg(dir.path()).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let want: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let list = |k: &str| -> Vec<f64> { want[k].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect() };
+    // serde_json reads decimals to within an ulp (not correctly rounded), so equal to 1e-15.
+    let same = |a: &[f64], b: &[f64]| {
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(b) {
+            assert!((x - y).abs() <= 1e-15 * y.abs().max(1.0), "{x} vs {y}");
+        }
+    };
+    let columns = |v: serde_json::Value| -> validate::external::Columns { serde_json::from_value(v).unwrap() };
+    let sim = dir.path().join("simulink.mat");
+    let s = validate::external::read(
+        &sim,
+        &columns(serde_json::json!({"time": "simout.time", "value": "simout.signals.values(:,2)"})),
+    )
+    .unwrap();
+    same(&s.time_s, &list("t"));
+    same(&s.values, &list("v2"));
+    let s = validate::external::read(
+        &sim,
+        &columns(serde_json::json!({"time": "tout", "value": "simout.signals.values(:,1)", "scale": 2.0})),
+    )
+    .unwrap();
+    same(&s.values, &list("v1").iter().map(|v| v * 2.0).collect::<Vec<_>>());
+    let plain = dir.path().join("plain.mat");
+    let s = validate::external::read(&plain, &columns(serde_json::json!({"time": "t", "value": "seat_z_g"}))).unwrap();
+    let g = list("seat_z_g");
+    assert_eq!(s.unit, "m/s²");
+    for (got, w) in s.values.iter().zip(&g) {
+        assert!((got - w * 9.806_65).abs() < 1e-14, "{got} vs {w} g");
+    }
+    let s = validate::external::read(&plain, &columns(serde_json::json!({"time": "t", "value": "counts"}))).unwrap();
+    same(&s.values, &list("counts"));
+    let e = validate::external::read(&plain, &columns(serde_json::json!({"time": "t", "value": "nope"})))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no numeric variable or field `nope`") && e.contains("M(:,2)") && e.contains("counts"), "{e}");
+    let has: Vec<&str> = e.rsplit("it has: ").next().unwrap().split(", ").collect();
+    assert_eq!(has, ["t", "seat_z_g", "counts", "M(:,1)", "M(:,2)"], "text and cells are left out: {e}");
+    let e = validate::external::read(&plain, &columns(serde_json::json!({"time": "t", "value": "M(:,1)"})))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("101 values") && e.contains("3"), "{e}");
+    // What Bellows itself exports reads back too (v5, uncompressed).
+    let mcap = recording(dir.path());
+    let mat = dir.path().join("run.mat");
+    run_ok(bellows().arg("export").arg(&mcap).args(["--format", "mat", "-o"]).arg(&mat));
+    let s = validate::external::read(
+        &mat,
+        &columns(serde_json::json!({"time": "RigMotion.time_s", "value": "RigMotion.load_n"})),
+    )
+    .unwrap();
+    assert_eq!(s.values.len(), 200);
+}
+
 #[test]
 fn signal_selection_and_time_window() {
     let dir = tempfile::tempdir().unwrap();

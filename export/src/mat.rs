@@ -168,6 +168,201 @@ fn write_limited(path: &Path, variables: &[(String, Value)], header_text: &str, 
     w.flush().map_err(io)
 }
 
+// ------------------------------------------------------------------------ reading
+
+const MI_UINT8: u32 = 2;
+const MI_INT16: u32 = 3;
+const MI_SINGLE: u32 = 7;
+const MI_INT64: u32 = 12;
+const MI_UINT64: u32 = 13;
+const MI_COMPRESSED: u32 = 15;
+/// Largest inflated variable read, bytes (a zlib bomb stops here).
+const INFLATE_MAX: u64 = 4 << 30;
+
+/// A numeric column read from a MAT-file: its name and values.
+pub type Column = (String, Vec<f64>);
+
+/// The numeric columns of a MAT-file (v5/v6/v7: MATLAB's `save` default, compressed
+/// or not), as the external-results mapping names them: a vector variable `t` is
+/// `t`; a matrix `y` of k columns is `y(:,1)` ... `y(:,k)`; a struct's fields are
+/// `s.field` (nested: `simout.signals.values(:,2)`, as Simulink's "structure with
+/// time" saves), a struct array's `s(2).field`. Every numeric class is read as
+/// doubles; text, cells, sparse, complex and objects are left out. v7.3 files (HDF5)
+/// are refused with what to do. Every length is checked against the file.
+pub fn read(path: &Path) -> Result<Vec<Column>> {
+    let bytes = std::fs::read(path).map_err(|source| ExportError::Io {
+        path: path.to_path_buf(),
+        action: "cannot read",
+        source,
+    })?;
+    parse(path, &bytes)
+}
+
+/// [`read`] on bytes already in memory (`path` names them in errors).
+pub fn parse(path: &Path, bytes: &[u8]) -> Result<Vec<Column>> {
+    let bad = |offset: usize, message: String| ExportError::Table {
+        path: path.to_path_buf(),
+        message: format!("MAT-file, byte {offset}: {message}"),
+    };
+    if bytes.len() < 128 {
+        return Err(bad(0, "shorter than the 128-byte MAT-file header".into()));
+    }
+    if bytes.starts_with(b"MATLAB 7.3") || bytes[..128].windows(4).any(|w| w == b"HDF\r") {
+        return Err(bad(
+            0,
+            "a v7.3 MAT-file (HDF5), which is not read: save it with `save(..., '-v7')` or export CSV".into(),
+        ));
+    }
+    match &bytes[126..128] {
+        b"IM" => {}
+        b"MI" => return Err(bad(126, "big-endian MAT-file; save it on a little-endian machine or as CSV".into())),
+        _ => return Err(bad(126, "no endian indicator: not a MAT-file (v5 or later)".into())),
+    }
+    let mut out = Vec::new();
+    let mut at = 128;
+    while at + 8 <= bytes.len() {
+        let (kind, data, next) = tag(bytes, at).map_err(|m| bad(at, m))?;
+        match kind {
+            MI_MATRIX => variable(data, "", 0, &mut out).map_err(|m| bad(at, m))?,
+            MI_COMPRESSED => {
+                use std::io::Read;
+                let mut inflated = Vec::new();
+                flate2::read::ZlibDecoder::new(data)
+                    .take(INFLATE_MAX)
+                    .read_to_end(&mut inflated)
+                    .map_err(|e| bad(at, format!("compressed variable does not inflate: {e}")))?;
+                let mut k = 0;
+                while k + 8 <= inflated.len() {
+                    let (kind, data, next) = tag(&inflated, k).map_err(|m| bad(at, format!("inside it: {m}")))?;
+                    if kind == MI_MATRIX {
+                        variable(data, "", 0, &mut out).map_err(|m| bad(at, m))?;
+                    }
+                    k = next;
+                }
+            }
+            _ => {}
+        }
+        at = next;
+    }
+    Ok(out)
+}
+
+/// The element at `at`: its type, its data, and where the next one starts (data padded
+/// to 8 bytes; a small element holds up to 4 bytes in its tag).
+fn tag(b: &[u8], at: usize) -> std::result::Result<(u32, &[u8], usize), String> {
+    let word = |i: usize| u32::from_le_bytes(b[i..i + 4].try_into().expect("4 bytes"));
+    if at + 8 > b.len() {
+        return Err("an element's tag is cut off".into());
+    }
+    let first = word(at);
+    if first >> 16 != 0 {
+        let n = (first >> 16) as usize;
+        if n > 4 {
+            return Err(format!("small element of {n} bytes (at most 4)"));
+        }
+        return Ok((first & 0xFFFF, &b[at + 4..at + 4 + n], at + 8));
+    }
+    let n = word(at + 4) as usize;
+    let end = (at + 8).checked_add(n).filter(|&e| e <= b.len()).ok_or_else(|| {
+        format!("an element of type {first} claims {n} bytes, {} are left", b.len().saturating_sub(at + 8))
+    })?;
+    // Compressed elements are not padded; everything else is, to 8 bytes.
+    let next = if first == MI_COMPRESSED { end } else { end.next_multiple_of(8).min(b.len()) };
+    Ok((first, &b[at + 8..end], next))
+}
+
+/// Numbers of a numeric element as doubles.
+fn numbers(kind: u32, d: &[u8]) -> Option<Vec<f64>> {
+    macro_rules! each {
+        ($t:ty) => {
+            d.chunks_exact(std::mem::size_of::<$t>())
+                .map(|c| <$t>::from_le_bytes(c.try_into().expect("size of the type")) as f64)
+                .collect()
+        };
+    }
+    Some(match kind {
+        MI_INT8 => d.iter().map(|&x| x as i8 as f64).collect(),
+        MI_UINT8 => d.iter().map(|&x| x as f64).collect(),
+        MI_INT16 => each!(i16),
+        MI_UINT16 => each!(u16),
+        MI_INT32 => each!(i32),
+        MI_UINT32 => each!(u32),
+        MI_SINGLE => each!(f32),
+        MI_DOUBLE => each!(f64),
+        MI_INT64 => each!(i64),
+        MI_UINT64 => each!(u64),
+        _ => return None,
+    })
+}
+
+/// One `miMATRIX` (a variable, a field or a struct element) into `out`, named
+/// `prefix` + its own name.
+fn variable(b: &[u8], prefix: &str, depth: usize, out: &mut Vec<Column>) -> std::result::Result<(), String> {
+    if depth > 16 {
+        return Err("structs nested deeper than 16".into());
+    }
+    if b.is_empty() {
+        return Ok(());
+    }
+    let (_, flags, at) = tag(b, 0)?;
+    let (_, dims, at) = tag(b, at)?;
+    let (_, name, at) = tag(b, at)?;
+    if flags.len() < 8 {
+        return Err("array flags shorter than 8 bytes".into());
+    }
+    let class = flags[0] as u32;
+    let complex = flags[1] & 0x08 != 0;
+    let dims: Vec<usize> =
+        dims.chunks_exact(4).map(|c| i32::from_le_bytes(c.try_into().expect("4")).max(0) as usize).collect();
+    let own = String::from_utf8_lossy(name).into_owned();
+    let full = if prefix.is_empty() { own } else { format!("{prefix}{own}") };
+    let count = dims
+        .iter()
+        .try_fold(1usize, |a, &d| a.checked_mul(d))
+        .ok_or_else(|| format!("`{full}`: dimensions {dims:?} overflow"))?;
+    match class {
+        6..=15 if !complex && dims.len() == 2 => {
+            let (kind, real, _) = tag(b, at)?;
+            let Some(v) = numbers(kind, real) else { return Ok(()) };
+            if v.len() != count {
+                return Err(format!("`{full}`: {} values for {}×{}", v.len(), dims[0], dims[1]));
+            }
+            let (rows, cols) = (dims[0], dims[1]);
+            if rows == 1 || cols == 1 {
+                out.push((full, v));
+            } else {
+                for j in 0..cols {
+                    out.push((format!("{full}(:,{})", j + 1), v[j * rows..(j + 1) * rows].to_vec()));
+                }
+            }
+        }
+        MX_STRUCT => {
+            let (_, len, at) = tag(b, at)?;
+            let (_, names, mut at) = tag(b, at)?;
+            let len = len.get(..4).map_or(0, |c| i32::from_le_bytes(c.try_into().expect("4")).max(0) as usize);
+            if len == 0 {
+                return Ok(());
+            }
+            let fields: Vec<String> = names
+                .chunks(len)
+                .map(|c| String::from_utf8_lossy(c.split(|&x| x == 0).next().unwrap_or(&[])).into_owned())
+                .collect();
+            for k in 0..count {
+                let element = if count == 1 { full.clone() } else { format!("{full}({})", k + 1) };
+                for f in &fields {
+                    let (kind, data, next) = tag(b, at)?;
+                    if kind == MI_MATRIX {
+                        variable(data, &format!("{element}.{f}"), depth + 1, out)?;
+                    }
+                    at = next;
+                }
+            }
+        }
+        _ => {}
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -217,6 +412,45 @@ mod tests {
         assert!(!path.exists());
         write_limited(&path, &vars, "test", 1 << 20).unwrap();
         assert!(std::fs::metadata(&path).unwrap().len() > 8000);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Damaged input never panics: every prefix of a file, and the file with bytes
+    /// flipped one at a time, either reads or is an error naming a byte offset.
+    #[test]
+    fn damaged_files_are_errors_not_panics() {
+        let dir = std::env::temp_dir().join(format!("bellows-mat-damage-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("ok.mat");
+        let vars = [
+            ("t".to_string(), Value::Doubles((0..50).map(f64::from).collect())),
+            (
+                "s".to_string(),
+                Value::Struct(vec![
+                    ("a".into(), Value::Doubles(vec![1.0, 2.0])),
+                    ("u".into(), Value::Text("m/s".into())),
+                    ("inner".into(), Value::Struct(vec![("b".into(), Value::Doubles(vec![3.0]))])),
+                ]),
+            ),
+        ];
+        write(&path, &vars, "test").unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let cols = parse(&path, &bytes).unwrap();
+        let names: Vec<&str> = cols.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names, ["t", "s.a", "s.inner.b"]);
+        assert_eq!(cols[1].1, [1.0, 2.0]);
+        for n in 0..bytes.len() {
+            if let Err(e) = parse(&path, &bytes[..n]) {
+                assert!(e.to_string().contains("byte"), "{e}");
+            }
+        }
+        for i in 128..bytes.len() {
+            for flip in [0x01u8, 0x80, 0xFF] {
+                let mut b = bytes.clone();
+                b[i] ^= flip;
+                let _ = parse(&path, &b);
+            }
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -7,7 +7,8 @@
 //! `time` column. Both are read here as text tables: the delimiter follows the file's
 //! extension (`.csv` comma, anything else whitespace) unless given, the header line is
 //! configurable, and a cell that is not a number is an error naming its line.
-//! Parquet files are read through polars by column name. Without a mapping's own
+//! Parquet files are read through polars by column name, MATLAB `.mat` files (v5 to
+//! v7) by variable or struct-field name. Without a mapping's own
 //! `scale` and `unit`, the column headers' units (`[g]`, `_m_s2`, `time [ms]`; see
 //! `export::units`) are converted to SI.
 //!
@@ -73,9 +74,53 @@ fn bad(path: &Path, message: String) -> ValidateError {
     ValidateError::Input { path: path.to_path_buf(), message }
 }
 
+/// A MATLAB result (`.mat`, v5 to v7): the mapped time and value are variables or
+/// struct fields by name (`t`, `simout.time`, `simout.signals.values(:,2)`; see
+/// [`export::mat::read`]), of the same length; a name's unit suffix (`seat_z_g`)
+/// converts as a column header's does when the mapping gives no scale or unit.
+fn read_mat(path: &Path, c: &Columns) -> Result<daq::series::Series> {
+    let columns = export::mat::read(path)?;
+    let find = |key: &str| -> Result<&[f64]> {
+        columns.iter().find(|(n, _)| n == key).map(|(_, v)| v.as_slice()).ok_or_else(|| {
+            let names: Vec<&str> = columns.iter().map(|(n, _)| n.as_str()).collect();
+            bad(path, format!("no numeric variable or field `{key}`; it has: {}", names.join(", ")))
+        })
+    };
+    let (time, values) = (find(&c.time)?, find(&c.value)?);
+    if time.len() != values.len() || time.len() < 2 {
+        return Err(bad(
+            path,
+            format!(
+                "`{}` has {} values and `{}` {}: they must be the same length, 2 or more",
+                c.time,
+                time.len(),
+                c.value,
+                values.len()
+            ),
+        ));
+    }
+    let (mut unit, mut scale) = (c.unit.clone(), c.scale);
+    if c.unit.is_empty()
+        && c.scale == 1.0
+        && let Some(u) = export::units::header(&c.value).unit
+    {
+        (unit, scale) = (u.quantity.si().to_string(), u.factor());
+    }
+    Ok(daq::series::Series {
+        name: c.value.clone(),
+        unit,
+        start_ns: 0,
+        time_s: time.iter().map(|t| t * c.time_scale + c.time_offset_s).collect(),
+        values: values.iter().map(|v| v * scale + c.offset).collect(),
+    })
+}
+
 /// Read the mapped signal from an external result, scaled to SI.
 pub fn read(path: &Path, c: &Columns) -> Result<daq::series::Series> {
     use export::table::{Delimiter, Table, TextOptions};
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("mat")) {
+        return read_mat(path, c);
+    }
     let delimiter = match c.delimiter.as_deref() {
         None => Delimiter::Auto,
         Some("tab") => Delimiter::Char(b'\t'),
