@@ -9,7 +9,8 @@
 #  - a Debian kernel package with the CAN modules, unpacked under .cache/vm/;
 #  - a Python venv in .venv with the official MCAP reader, python-can, cantools and
 #    pyarrow, numpy and scipy (tests/interop/requirements.txt; scipy for bench/), the
-#    independent peers the interop tests compare against, and fusepy (the slow disk);
+#    independent peers the interop tests compare against, asammdf (MDF4), and fusepy
+#    (the slow disk);
 #  - npm packages in tests/interop/js: Foxglove's own MCAP reader and protobuf decoder.
 # Safe to re-run: each step is skipped when already done.
 set -euo pipefail
@@ -41,8 +42,8 @@ if ! ls .cache/vm/kernel/boot/vmlinuz-* >/dev/null 2>&1; then
   (cd .cache/vm && rm -f linux-image-*.deb && apt-get download "$pkg" >/dev/null && dpkg -x linux-image-*.deb kernel && rm -f linux-image-*.deb)
 fi
 
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c 'import mcap, mcap_protobuf, can, cantools, pyarrow, numpy, scipy, fuse' 2>/dev/null; then
-  echo "setup: python venv with mcap, mcap-protobuf-support, python-can, cantools"
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c 'import mcap, mcap_protobuf, can, cantools, pyarrow, numpy, scipy, fuse, asammdf' 2>/dev/null; then
+  echo "setup: python venv with mcap, mcap-protobuf-support, python-can, cantools, asammdf"
   python3 -m venv .venv
   .venv/bin/pip install -q --disable-pip-version-check -r tests/interop/requirements.txt
 fi

@@ -16,6 +16,12 @@ fn read_table(file: &Path) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
+/// The recording's start as the official reader sees it: its first frame on either bus.
+fn first_frame_ns(py: &serde_json::Value) -> u64 {
+    let first = |topic: &str| py["frames"][topic][0][0].as_u64().unwrap();
+    first("/can/rig/frames").min(first("/can/mux/frames"))
+}
+
 /// A recording of the rig (units) and of a multiplexed message (absent signals).
 fn recording(dir: &Path) -> std::path::PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -64,10 +70,7 @@ fn csv_and_parquet_hold_the_decoded_values_with_units_and_nulls() {
     let dir = tempfile::tempdir().unwrap();
     let mcap = recording(dir.path());
     let py = read_with_python(&mcap);
-    let start = py["frames"]["/can/rig/frames"][0][0]
-        .as_u64()
-        .unwrap()
-        .min(py["frames"]["/can/mux/frames"][0][0].as_u64().unwrap());
+    let start = first_frame_ns(&py);
     for format in ["csv", "parquet"] {
         let out = dir.path().join(format);
         run_ok(bellows().arg("export").arg(&mcap).args(["--format", format, "-o"]).arg(&out));
@@ -120,10 +123,7 @@ fn mat_holds_every_message_as_scipy_reads_it() {
     let dir = tempfile::tempdir().unwrap();
     let mcap = recording(dir.path());
     let py = read_with_python(&mcap);
-    let start = py["frames"]["/can/rig/frames"][0][0]
-        .as_u64()
-        .unwrap()
-        .min(py["frames"]["/can/mux/frames"][0][0].as_u64().unwrap());
+    let start = first_frame_ns(&py);
     let file = dir.path().join("run.mat");
     run_ok(bellows().arg("export").arg(&mcap).args(["--format", "mat", "-o"]).arg(&file));
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/interop/read_mat.py");
@@ -341,4 +341,109 @@ fn counter_time_base_removes_receive_jitter() {
     let (w_raw, w_rebuilt) = (worst(&raw), worst(&rebuilt));
     assert!(w_raw > 0.5e-3, "the jitter is real: {w_raw}");
     assert!(w_rebuilt < 0.1e-3, "rebuilt time base off by {w_rebuilt} s (raw {w_raw} s)");
+}
+
+fn asammdf(args: &[&std::ffi::OsStr]) -> serde_json::Value {
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/interop/mdf.py");
+    let out = std::process::Command::new(python()).arg(script).args(args).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// MDF 4 as asammdf reads it: every message a channel group with its signals' values
+/// and units equal to the official MCAP reader's decoding (NaN where a multiplexed
+/// frame did not carry a signal), every raw frame in the bus-logging groups equal to
+/// the recording's, asammdf's own decoding of those frames with the DBC equal to
+/// Bellows', and the metadata and DBCs in the header and attachments.
+#[test]
+fn mf4_opens_in_asammdf_with_values_units_frames_and_its_own_decoding() {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = recording(dir.path());
+    let py = read_with_python(&mcap);
+    let start = first_frame_ns(&py);
+    let file = dir.path().join("run.mf4");
+    let r = run_ok(bellows().arg("export").arg(&mcap).args(["--format", "mf4", "--json", "-o"]).arg(&file));
+    let r: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(r["frames"]["classic"], 400, "{r}");
+    let dbc = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/dbc/mts_rig.dbc");
+    let m = asammdf(&["read".as_ref(), file.as_os_str(), dbc.as_os_str()]);
+    assert_eq!(m["version"], "4.10");
+    // Signal groups: names, sources, units, values.
+    let group = |name: &str| m["groups"].as_array().unwrap().iter().find(|g| g["name"] == name).unwrap().clone();
+    let rig = group("RigMotion");
+    assert_eq!(rig["source"], "rig");
+    let want = py["signals"]["/signals/rig/RigMotion"].as_array().unwrap();
+    assert_eq!(rig["time"].as_array().unwrap().len(), want.len());
+    for (k, w) in want.iter().enumerate() {
+        let t = (w[0].as_u64().unwrap() - start) as f64 / 1e9;
+        assert!((rig["time"][k].as_f64().unwrap() - t).abs() < 1e-9, "time {k}");
+        for s in ["load_n", "actuator_displacement_m"] {
+            assert_eq!(rig["channels"][s]["samples"][k], w[1][s], "{s} {k}");
+        }
+    }
+    assert_eq!(rig["channels"]["load_n"]["unit"], "N");
+    assert_eq!(rig["channels"]["actuator_displacement_m"]["unit"], "m");
+    let mux = group("ExtMux");
+    assert_eq!(
+        (&mux["channels"]["v1"]["samples"][0], &mux["channels"]["v1"]["samples"][1]),
+        (&serde_json::Value::Null, &32768.0.into())
+    );
+    // Raw frames: asammdf's reading of the bus-logging groups against the recording's.
+    // The rig and mux frames share their times: order both sides by time, then bus.
+    let mut frames = m["frames"].as_array().unwrap().clone();
+    frames.sort_by(|a, b| {
+        a[0].as_f64().unwrap().total_cmp(&b[0].as_f64().unwrap()).then(a[2].as_u64().cmp(&b[2].as_u64()))
+    });
+    let mut want: Vec<(u64, u64, serde_json::Value)> = Vec::new();
+    for (topic, channel) in [("/can/rig/frames", 1), ("/can/mux/frames", 2)] {
+        want.extend(
+            py["frames"][topic].as_array().unwrap().iter().map(|f| (f[0].as_u64().unwrap(), channel, f.clone())),
+        );
+    }
+    want.sort_by_key(|w| (w.0, w.1));
+    assert_eq!(frames.len(), want.len());
+    for (g, (t, channel, w)) in frames.iter().zip(&want) {
+        let ctx = format!("asammdf {g}, recording {w}");
+        let dt = g[0].as_f64().unwrap() - (t - start) as f64 / 1e9;
+        assert!(dt.abs() < 1e-9, "time, {ctx}");
+        assert_eq!((g[1].as_str(), g[2].as_u64(), &g[3]), (Some("CAN_DataFrame"), Some(*channel), &w[1]), "{ctx}");
+        assert_eq!((g[4] == 1, &g[5], &g[7]), (w[2] == true, &w[8], &w[9]), "extended, dlc, data, {ctx}");
+    }
+    // asammdf's own decoding with the DBC equals Bellows' values.
+    let decoded = &m["decoded"];
+    let ours = &rig["channels"]["load_n"]["samples"];
+    let theirs = &decoded["load_n"];
+    assert_eq!(theirs["unit"], "N", "{decoded}");
+    assert_eq!(theirs["samples"].as_array().unwrap().len(), 200);
+    for k in 0..200 {
+        let (a, b) = (theirs["samples"][k].as_f64().unwrap(), ours[k].as_f64().unwrap());
+        assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0), "load_n {k}: asammdf {a}, bellows {b}");
+    }
+    // Metadata in the header comment, the DBCs attached.
+    let comment = m["comment"].as_str().unwrap();
+    assert!(
+        comment.contains(&start.to_string()) && comment.contains("bus_channel.1") && comment.contains("rig"),
+        "{comment}"
+    );
+    let names: Vec<&str> = m["attachments"].as_array().unwrap().iter().map(|a| a[0].as_str().unwrap()).collect();
+    assert!(
+        names.iter().any(|n| n.ends_with("mts_rig.dbc")) && names.iter().any(|n| n.ends_with("decode_cases.dbc")),
+        "{names:?}"
+    );
+}
+
+/// Export to MDF 4 and import back: every raw frame returns to the nanosecond, on its
+/// bus by name (the header comment carries the bus channels' names).
+#[test]
+fn mf4_round_trip_gives_the_frames_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = recording(dir.path());
+    let file = dir.path().join("run.mf4");
+    run_ok(bellows().arg("export").arg(&mcap).args(["--format", "mf4", "-o"]).arg(&file));
+    let back = dir.path().join("back.mcap");
+    run_ok(bellows().arg("import").arg(&file).arg("-o").arg(&back));
+    let (a, b) = (read_with_python(&mcap), read_with_python(&back));
+    for topic in ["/can/rig/frames", "/can/mux/frames"] {
+        assert_eq!(a["frames"][topic], b["frames"][topic], "{topic}");
+    }
 }

@@ -297,3 +297,71 @@ fn dump_of_a_truncated_recording_writes_what_is_readable() {
     assert!(report["stopped"].as_str().unwrap().contains("stopped at byte"), "{report}");
     assert_eq!(pycan(&asc).len() as u64, frames, "python-can reads every frame written");
 }
+
+/// ASAM MDF 4 bus logging as asammdf writes it (a sorted data group per frame type,
+/// classic and FD, standard and extended ids, two bus channels), plain and
+/// deflate-compressed in lists of blocks (`HL`/`DL`/`DZ`, transposed), imports frame
+/// for frame as asammdf reads it, merged by time.
+#[test]
+fn mf4_written_by_asammdf_imports_frame_for_frame() {
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/interop/mdf.py");
+    for zip in [false, true] {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("bus.mf4");
+        let mut cmd = std::process::Command::new(python());
+        cmd.arg(script).arg("write").arg(&file);
+        if zip {
+            cmd.arg("zip");
+        }
+        let out = cmd.output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let w: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let start = w["start_ns"].as_u64().unwrap();
+        let want = w["frames"].as_array().unwrap();
+        assert_eq!(want.len(), 6000);
+        let mcap = dir.path().join("bus.mcap");
+        let r = run_ok(bellows().arg("import").arg(&file).arg("--json").arg("-o").arg(&mcap));
+        let r: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+        let written: u64 = r["buses"].as_array().unwrap().iter().map(|b| b["written"].as_u64().unwrap()).sum();
+        assert_eq!(written, 6000, "{r}");
+        let py = read_with_python(&mcap);
+        let mut got: Vec<(u64, serde_json::Value)> = Vec::new();
+        for (topic, bus) in [("/can/can0/frames", 1), ("/can/can1/frames", 2)] {
+            got.extend(py["frames"][topic].as_array().unwrap().iter().map(|f| (bus, f.clone())));
+        }
+        got.sort_by_key(|(_, f)| f[0].as_u64().unwrap());
+        assert_eq!(got.len(), want.len());
+        for ((bus, g), w) in got.iter().zip(want) {
+            let ctx = format!("zip {zip}: ours {g}, asammdf {w}");
+            let t = start + (w[0].as_f64().unwrap() * 1e9).round() as u64;
+            assert_eq!(g[0].as_u64().unwrap(), t, "time, {ctx}");
+            assert_eq!(w[2].as_u64().unwrap(), *bus, "bus channel, {ctx}");
+            assert_eq!((&g[1], g[2] == true), (&w[3], w[4] == 1), "id, extended, {ctx}");
+            assert_eq!(
+                (g[5] == true, g[6] == true, g[7] == true),
+                (w[8] == 1, w[9] == 1, w[10] == 1),
+                "fd, brs, esi, {ctx}"
+            );
+            assert_eq!((&g[8], &g[9]), (&w[5], &w[7]), "dlc, data, {ctx}");
+        }
+    }
+}
+
+/// An MDF file that holds no bus logging is refused with the reason, and nothing is
+/// written.
+#[test]
+fn mf4_without_bus_logging_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("signals.mf4");
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/interop/mdf.py");
+    let out = std::process::Command::new(python()).arg(script).arg("signals").arg(&file).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let mcap = dir.path().join("x.mcap");
+    let o = bellows().arg("import").arg(&file).arg("-o").arg(&mcap).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("signals.mf4: MDF4") && err.contains("no CAN bus-logging group"),
+        "{err}"
+    );
+    assert!(!mcap.exists());
+}

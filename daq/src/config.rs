@@ -12,6 +12,7 @@ use crate::source::asc::AscConfig;
 use crate::source::blf::BlfConfig;
 use crate::source::candump::CandumpConfig;
 use crate::source::csvlog::CsvLogConfig;
+use crate::source::mdf::MdfConfig;
 use crate::source::socketcan::SocketCanConfig;
 use crate::source::socketcand::{DEFAULT_PORT, SocketcandConfig};
 
@@ -173,6 +174,9 @@ pub enum BusConfig {
     Csv(CsvLogConfig),
     /// Vector BLF log.
     Blf(BlfConfig),
+    /// ASAM MDF 4 bus-logging file.
+    #[serde(rename = "mf4")]
+    Mdf(MdfConfig),
 }
 
 impl BusConfig {
@@ -185,6 +189,7 @@ impl BusConfig {
             BusConfig::Asc(c) => c.dbc.as_deref(),
             BusConfig::Csv(c) => c.dbc.as_deref(),
             BusConfig::Blf(c) => c.dbc.as_deref(),
+            BusConfig::Mdf(c) => c.dbc.as_deref(),
         }
     }
 
@@ -197,6 +202,7 @@ impl BusConfig {
             BusConfig::Asc(c) => &mut c.dbc,
             BusConfig::Csv(c) => &mut c.dbc,
             BusConfig::Blf(c) => &mut c.dbc,
+            BusConfig::Mdf(c) => &mut c.dbc,
         }
     }
 
@@ -212,6 +218,7 @@ impl BusConfig {
             BusConfig::Asc(c) => Some(&c.path),
             BusConfig::Csv(c) => Some(&c.path),
             BusConfig::Blf(c) => Some(&c.path),
+            BusConfig::Mdf(c) => Some(&c.path),
             BusConfig::Socketcan(_) | BusConfig::Socketcand(_) => None,
         }
     }
@@ -285,6 +292,7 @@ impl RecorderConfig {
                 BusConfig::Candump(c) => c.bus.as_deref(),
                 BusConfig::Asc(c) => c.bus.as_deref(),
                 BusConfig::Blf(c) => c.bus.as_deref(),
+                BusConfig::Mdf(c) => c.bus.as_deref(),
                 BusConfig::Csv(c) => Some(c.bus.as_deref().unwrap_or("can0")),
             };
             let Some(n) = name else { continue };
@@ -357,8 +365,9 @@ pub fn parse_source_spec(spec: &str, realtime: bool) -> Result<BusConfig> {
             }
             Ok(BusConfig::Candump(CandumpConfig { path: PathBuf::from(rest), bus: None, realtime, dbc: None }))
         }
-        "asc" | "csv" | "blf" if rest.is_empty() => Err(bad("missing file name")),
+        "asc" | "csv" | "blf" | "mf4" if rest.is_empty() => Err(bad("missing file name")),
         "blf" => Ok(BusConfig::Blf(BlfConfig { path: PathBuf::from(rest), bus: None, dbc: None })),
+        "mf4" => Ok(BusConfig::Mdf(MdfConfig { path: PathBuf::from(rest), bus: None, dbc: None })),
         "asc" => Ok(BusConfig::Asc(AscConfig { path: PathBuf::from(rest), bus: None, dbc: None })),
         "csv" => Ok(BusConfig::Csv(CsvLogConfig { path: PathBuf::from(rest), bus: None, dbc: None })),
         _ => Err(bad(&format!("unknown kind `{kind}`"))),

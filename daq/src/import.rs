@@ -1,6 +1,7 @@
-//! `bellows import`: a CAN log (candump, Vector ASC or BLF, python-can CSV) into an
-//! MCAP recording, through the recorder itself, so an imported file is exactly what a
-//! recording of the same traffic would be. With a DBC it gets decoded channels too.
+//! `bellows import`: a CAN log (candump, Vector ASC or BLF, python-can CSV, ASAM MDF 4
+//! bus logging) into an MCAP recording, through the recorder itself, so an imported
+//! file is exactly what a recording of the same traffic would be. With a DBC it gets
+//! decoded channels too.
 //!
 //! The recorder writes into a staging folder beside the output; the finished file is
 //! then moved to the output's name, which must not exist (an import never replaces a
@@ -17,6 +18,7 @@ use crate::source::asc::AscConfig;
 use crate::source::blf::BlfConfig;
 use crate::source::candump::CandumpConfig;
 use crate::source::csvlog::CsvLogConfig;
+use crate::source::mdf::MdfConfig;
 
 /// The log formats an import reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -31,6 +33,9 @@ pub enum LogFormat {
     Blf,
     /// python-can's CSV log.
     Csv,
+    /// ASAM MDF 4 with CAN bus logging (`CAN_DataFrame`).
+    #[cfg_attr(feature = "clap", value(alias = "mdf"))]
+    Mf4,
 }
 
 impl LogFormat {
@@ -41,6 +46,7 @@ impl LogFormat {
             Some("asc") => Some(LogFormat::Asc),
             Some("blf") => Some(LogFormat::Blf),
             Some("csv") => Some(LogFormat::Csv),
+            Some("mf4" | "mdf") => Some(LogFormat::Mf4),
             _ => None,
         }
     }
@@ -78,7 +84,7 @@ pub fn run(config: &ImportConfig, shutdown: Shutdown) -> Result<ImportReport> {
     let format = config.format.or_else(|| LogFormat::from_path(log)).ok_or_else(|| DaqError::SourceSpec {
         spec: log.display().to_string(),
         message: format!(
-            "cannot tell the log format from {:?}; pass --format log|asc|blf|csv",
+            "cannot tell the log format from {:?}; pass --format log|asc|blf|csv|mf4",
             log.extension().and_then(|e| e.to_str()).unwrap_or("no extension")
         ),
     })?;
@@ -87,12 +93,17 @@ pub fn run(config: &ImportConfig, shutdown: Shutdown) -> Result<ImportReport> {
         let e = std::io::Error::new(std::io::ErrorKind::AlreadyExists, "importing never overwrites");
         return Err(DaqError::io(output, "already exists", e));
     }
+    if format == LogFormat::Mf4 {
+        // A file that holds no frames to import is refused before a file is made.
+        crate::source::mdf::probe(log)?;
+    }
     let (path, dbc) = (log.clone(), config.dbc.clone());
     let bus = match format {
         LogFormat::Log => BusConfig::Candump(CandumpConfig { path, bus: None, realtime: false, dbc }),
         LogFormat::Asc => BusConfig::Asc(AscConfig { path, bus: None, dbc }),
         LogFormat::Blf => BusConfig::Blf(BlfConfig { path, bus: None, dbc }),
         LogFormat::Csv => BusConfig::Csv(CsvLogConfig { path, bus: None, dbc }),
+        LogFormat::Mf4 => BusConfig::Mdf(MdfConfig { path, bus: None, dbc }),
     };
     let staging = output
         .parent()

@@ -164,6 +164,7 @@ fn build_source(bus: &BusConfig) -> Box<dyn Source> {
         BusConfig::Asc(c) => Box::new(crate::source::asc::AscSource::new(c.clone())),
         BusConfig::Csv(c) => Box::new(crate::source::csvlog::CsvLogSource::new(c.clone())),
         BusConfig::Blf(c) => Box::new(crate::source::blf::BlfSource::new(c.clone())),
+        BusConfig::Mdf(c) => Box::new(crate::source::mdf::MdfSource::new(c.clone())),
     }
 }
 

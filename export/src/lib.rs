@@ -19,6 +19,7 @@ use std::path::{Path, PathBuf};
 
 pub mod input;
 pub mod mat;
+mod mf4;
 pub mod table;
 pub mod units;
 
@@ -86,6 +87,13 @@ pub enum Format {
     /// with the metadata. `-o` is the file when it ends in `.mat`, else the folder of
     /// `recording.mat`.
     Mat,
+    /// One ASAM MDF 4.1 file: a channel group per message (a `time` master channel and
+    /// the signals as 64-bit floats with their units), plus every raw frame of the
+    /// window in ASAM's CAN bus-logging layout, so that asammdf or CANape decode them
+    /// with a DBC themselves; the recording's metadata in the header comment and its
+    /// DBCs attached. `-o` is the file when it ends in `.mf4`, else the folder of
+    /// `recording.mf4`.
+    Mf4,
 }
 
 impl Format {
@@ -94,6 +102,7 @@ impl Format {
             Format::Csv => "csv",
             Format::Parquet => "parquet",
             Format::Mat => "mat",
+            Format::Mf4 => "mf4",
         }
     }
 }
@@ -112,6 +121,17 @@ pub struct Selection {
 }
 
 impl Selection {
+    /// Whether `time_s` (s since the start) is inside the window.
+    fn in_window(&self, time_s: f64) -> bool {
+        self.start_s.is_none_or(|s| time_s >= s) && self.end_s.is_none_or(|e| time_s <= e)
+    }
+
+    /// The selection for `t`: messages without a counter keep their receive times
+    /// under `counter_rate_hz`.
+    fn for_table(&self, t: &Table) -> Selection {
+        Selection { counter_rate_hz: self.counter_rate_hz.filter(|_| t.counter.is_some()), ..self.clone() }
+    }
+
     fn wants(&self, t: &Table, signal: &str) -> bool {
         self.signals.is_empty() || self.signals.iter().any(|want| is_named(want, t, signal))
     }
@@ -130,12 +150,17 @@ fn is_named(want: &str, t: &Table, signal: &str) -> bool {
     r.is_named(want)
 }
 
+/// The rows of `t` inside the selection's window, and the times of every row (s since
+/// `start_ns`).
+fn window_rows(t: &Table, start_ns: u64, sel: &Selection) -> Result<(Vec<f64>, Vec<usize>)> {
+    let (times, _) = t.times_s(start_ns, sel.counter_rate_hz).map_err(ExportError::Selection)?;
+    let rows: Vec<usize> = (0..t.time_ns.len()).filter(|&k| sel.in_window(times[k])).collect();
+    Ok((times, rows))
+}
+
 /// A decoded message as a DataFrame: `time_s` then `signal [unit]` columns.
 pub fn to_dataframe(t: &Table, start_ns: u64, sel: &Selection) -> Result<DataFrame> {
-    let (times, _) = t.times_s(start_ns, sel.counter_rate_hz).map_err(ExportError::Selection)?;
-    let rows: Vec<usize> = (0..t.time_ns.len())
-        .filter(|&k| sel.start_s.is_none_or(|s| times[k] >= s) && sel.end_s.is_none_or(|e| times[k] <= e))
-        .collect();
+    let (times, rows) = window_rows(t, start_ns, sel)?;
     let time: Vec<f64> = rows.iter().map(|&k| times[k]).collect();
     let mut columns = vec![Column::new("time_s".into(), time)];
     for (i, name) in t.signals.iter().enumerate() {
@@ -190,6 +215,13 @@ pub struct ExportReport {
     pub start_ns: u64,
     /// One per table written.
     pub tables: Vec<TableReport>,
+    /// The raw frames written (MDF), by kind.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frames: Option<daq::source::mdf::write::FrameCounts>,
+    /// Where a damaged or truncated recording stopped being readable: the tables hold
+    /// what came before.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stopped: Option<String>,
 }
 
 /// One table written.
@@ -219,7 +251,9 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
     let start_ns = rec.start_ns();
     // Names are checked against the index first, so a typo costs no read.
     let known = rec.signal_refs();
-    if known.is_empty() {
+    // MDF carries the raw frames too, so a recording without decoded channels still has
+    // something to give.
+    if known.is_empty() && !(format == Format::Mf4 && sel.signals.is_empty()) {
         return Err(ExportError::Selection(format!(
             "{}: no decoded channels to export; decode it first with `bellows decode {} --dbc X.dbc -o OUT.mcap`",
             input.display(),
@@ -244,32 +278,34 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
         .map(|r| (r.bus.clone(), r.message.clone()))
         .collect();
     let (tables, stopped) = rec.read_tables(&|bus, m| wanted_messages.iter().any(|(b, mm)| b == bus && mm == m))?;
-    if let Some(st) = &stopped {
-        tracing::warn!(
+    let stopped = stopped.map(|st| {
+        let text = format!(
             "{}: readable up to byte {} ({}); the tables hold what came before; `bellows recover {} OUT.mcap` rebuilds the rest",
             input.display(),
             st.offset,
             st.reason,
             input.display()
         );
-    }
+        tracing::warn!("{text}");
+        text
+    });
     let chosen: Vec<&Table> = tables.iter().filter(|t| t.signals.iter().any(|s| sel.wants(t, s))).collect();
-    if format == Format::Mat {
-        return export_mat(&rec, input, dir, &chosen, &known, sel);
+    match format {
+        Format::Mat => return export_mat(&rec, input, dir, &chosen, &known, sel, stopped),
+        Format::Mf4 => return mf4::export(&rec, input, dir, &chosen, &known, sel, stopped),
+        Format::Csv | Format::Parquet => {}
     }
     std::fs::create_dir_all(dir).map_err(|source| ExportError::Io {
         path: dir.to_path_buf(),
         action: "cannot create",
         source,
     })?;
-    let mut report = ExportReport { source: input.to_path_buf(), start_ns, tables: Vec::new() };
+    let mut report = ExportReport { source: input.to_path_buf(), start_ns, tables: Vec::new(), frames: None, stopped };
     for t in chosen {
         // Two buses may carry messages of the same name.
-        let clash = known.iter().any(|o| o.message == t.message && o.bus != t.bus);
-        let stem = if clash { format!("{}_{}", t.bus, t.message) } else { t.message.clone() };
+        let stem = table_stem(t, &known);
         let path = dir.join(format!("{stem}.{}", format.ext()));
-        // Messages without a counter keep their receive times under --counter-rate-hz.
-        let own = Selection { counter_rate_hz: sel.counter_rate_hz.filter(|_| t.counter.is_some()), ..sel.clone() };
+        let own = sel.for_table(t);
         let mut df = to_dataframe(t, start_ns, &own)?;
         let mut file = File::create(&path).map_err(|source| ExportError::Io {
             path: path.clone(),
@@ -277,8 +313,8 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
             source,
         })?;
         let res = match format {
-            // (MAT went its own way above: one file for every message.)
-            Format::Csv | Format::Mat => CsvWriter::new(&mut file).include_header(true).finish(&mut df),
+            // (MAT and MDF went their own way above: one file for every message.)
+            Format::Csv | Format::Mat | Format::Mf4 => CsvWriter::new(&mut file).include_header(true).finish(&mut df),
             Format::Parquet => {
                 let meta = KeyValueMetadata::from_static(vec![
                     ("bellows.start_ns".into(), start_ns.to_string()),
@@ -309,6 +345,27 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
     Ok(report)
 }
 
+/// The file of a one-file format: `dir` itself when it has the format's extension,
+/// else `dir/recording.<ext>` (the folder is made).
+fn one_file(dir: &Path, format: Format) -> Result<PathBuf> {
+    if dir.extension().is_some_and(|e| e.eq_ignore_ascii_case(format.ext())) {
+        return Ok(dir.to_path_buf());
+    }
+    std::fs::create_dir_all(dir).map_err(|source| ExportError::Io {
+        path: dir.to_path_buf(),
+        action: "cannot create",
+        source,
+    })?;
+    Ok(dir.join(format!("recording.{}", format.ext())))
+}
+
+/// The name a message's table gets: the message, or `bus_Message` when two buses carry
+/// messages of that name.
+fn table_stem(t: &Table, known: &[daq::recording::read::SignalRef]) -> String {
+    let clash = known.iter().any(|o| o.message == t.message && o.bus != t.bus);
+    if clash { format!("{}_{}", t.bus, t.message) } else { t.message.clone() }
+}
+
 /// The chosen messages into one MAT-file: `dir` itself when it ends in `.mat`, else
 /// `dir/recording.mat`.
 fn export_mat(
@@ -318,30 +375,18 @@ fn export_mat(
     chosen: &[&Table],
     known: &[daq::recording::read::SignalRef],
     sel: &Selection,
+    stopped: Option<String>,
 ) -> Result<ExportReport> {
     use mat::{Value, matlab_name};
-    let path = if dir.extension().is_some_and(|e| e.eq_ignore_ascii_case("mat")) {
-        dir.to_path_buf()
-    } else {
-        std::fs::create_dir_all(dir).map_err(|source| ExportError::Io {
-            path: dir.to_path_buf(),
-            action: "cannot create",
-            source,
-        })?;
-        dir.join("recording.mat")
-    };
+    let path = one_file(dir, Format::Mat)?;
     let start_ns = rec.start_ns();
     let mut taken = std::collections::HashSet::from(["recording".to_string()]);
-    let mut report = ExportReport { source: input.to_path_buf(), start_ns, tables: Vec::new() };
+    let mut report = ExportReport { source: input.to_path_buf(), start_ns, tables: Vec::new(), frames: None, stopped };
     let mut vars = Vec::new();
     for t in chosen {
-        let clash = known.iter().any(|o| o.message == t.message && o.bus != t.bus);
-        let var = matlab_name(&if clash { format!("{}_{}", t.bus, t.message) } else { t.message.clone() }, &mut taken);
-        let own = Selection { counter_rate_hz: sel.counter_rate_hz.filter(|_| t.counter.is_some()), ..sel.clone() };
-        let (times, _) = t.times_s(start_ns, own.counter_rate_hz).map_err(ExportError::Selection)?;
-        let rows: Vec<usize> = (0..t.time_ns.len())
-            .filter(|&k| own.start_s.is_none_or(|s| times[k] >= s) && own.end_s.is_none_or(|e| times[k] <= e))
-            .collect();
+        let var = matlab_name(&table_stem(t, known), &mut taken);
+        let own = sel.for_table(t);
+        let (times, rows) = window_rows(t, start_ns, &own)?;
         let mut fields_taken =
             std::collections::HashSet::from(["time_s", "units", "names", "bus", "message"].map(String::from));
         let mut fields = vec![("time_s".to_string(), Value::Doubles(rows.iter().map(|&k| times[k]).collect()))];

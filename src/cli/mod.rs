@@ -46,8 +46,8 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Import a CAN log into MCAP: candump .log, Vector .asc or .blf, python-can .csv. With a
-    /// DBC it also writes decoded /signals channels. A malformed line stops the import
+    /// Import a CAN log into MCAP: candump .log, Vector .asc or .blf, python-can .csv, ASAM
+    /// MDF 4 .mf4 (its CAN bus logging). With a DBC it also writes decoded /signals channels. A malformed line stops the import
     /// there: what came before is kept, and the error names the line.
     Import {
         /// The CAN log.
@@ -84,15 +84,17 @@ pub enum Command {
         json: bool,
     },
     /// Export decoded signals to tables: one CSV or Parquet file per message, with a
-    /// time_s column (seconds since the recording's start) and one column per signal.
+    /// time_s column (seconds since the recording's start) and one column per signal;
+    /// or one MATLAB file, or one MDF 4 file with the raw frames as bus logging too.
     Export {
-        /// A recording with decoded /signals channels (see import and decode).
+        /// A recording with decoded /signals channels (see import and decode); for mf4
+        /// a raw one will do.
         input: PathBuf,
         /// Table format.
         #[arg(long, value_enum, default_value_t = export::Format::Csv)]
         format: export::Format,
-        /// Output directory (one table per message); for mat, the .mat file (or the
-        /// folder of recording.mat).
+        /// Output directory (one table per message); for mat and mf4, the file (or the
+        /// folder of recording.mat or recording.mf4).
         #[arg(short, long)]
         output: PathBuf,
         /// Only these signals (comma-separated; name, Message.signal or bus/Message.signal).

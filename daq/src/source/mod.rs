@@ -16,6 +16,7 @@ pub mod asc;
 pub mod blf;
 pub mod candump;
 pub mod csvlog;
+pub mod mdf;
 pub mod socketcan;
 pub mod socketcand;
 
