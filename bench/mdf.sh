@@ -30,7 +30,7 @@ timed() {
     'BEGIN {printf "%.2f s wall, %.2f s CPU, %.0f MB peak RSS, %.2f M frames/s\n", w, u+s, r/1024, n/w/1e6}'
 }
 printf "bellows export --format mf4 (signals + raw frames): "
-timed $bin -q export "$work/rig.mcap" --format mf4 -o "$work/rig.mf4"
+timed $bin -q export "$work/rig.mcap" --format mf4 -o "$work/rig.mf4" > /dev/null
 ls -l "$work/rig.mf4" | awk '{printf "mf4: %.1f MB\n", $5/1e6}'
 sync
 printf "asammdf %s: MDF(bus logging) + extract_bus_logging(DBC) + save: " "$("$py" -c 'import asammdf; print(asammdf.__version__)')"
@@ -41,7 +41,7 @@ with MDF(sys.argv[1]) as mdf:
     out = mdf.extract_bus_logging({"CAN": [(sys.argv[2], 0)]})
     out.save(sys.argv[3], overwrite=True)
 PY
-ls -l "$work/asammdf.mf4" | awk '{printf "asammdf's decoded mf4: %.1f MB\n", $5/1e6}'
+ls -l "$work/asammdf.mf4" | awk '{printf "mf4 decoded by asammdf: %.1f MB\n", $5/1e6}'
 sync
 printf "bellows import of the mf4 (raw frames into MCAP): "
 timed $bin -q import "$work/rig.mf4" -o "$work/back.mcap"

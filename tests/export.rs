@@ -447,3 +447,23 @@ fn mf4_round_trip_gives_the_frames_back() {
         assert_eq!(a["frames"][topic], b["frames"][topic], "{topic}");
     }
 }
+
+/// A truncated recording exports to MDF 4 up to where it is readable: the report says
+/// where it stopped, and asammdf reads every frame the report counts.
+#[test]
+fn mf4_of_a_truncated_recording_holds_what_is_readable() {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = dir.path().join("ride.mcap");
+    run_ok(bellows().args(["sim", "ride", "--seconds", "10", "--to"]).arg(&mcap));
+    let bytes = std::fs::read(&mcap).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 85 / 100]).unwrap();
+    let file = dir.path().join("cut.mf4");
+    let r = run_ok(bellows().arg("export").arg(&cut).args(["--format", "mf4", "--json", "-o"]).arg(&file));
+    let r: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert!(r["stopped"].as_str().unwrap().contains("readable up to byte"), "{r}");
+    let m = asammdf(&["read".as_ref(), file.as_os_str()]);
+    let frames = r["frames"]["classic"].as_u64().unwrap();
+    assert!(frames > 0 && m["frames"].as_array().unwrap().len() as u64 == frames, "{r}");
+    assert!(!dir.path().join("cut.mf4.partial").exists());
+}

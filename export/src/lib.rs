@@ -277,23 +277,16 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
         .filter(|r| sel.signals.is_empty() || sel.signals.iter().any(|w| r.is_named(w)))
         .map(|r| (r.bus.clone(), r.message.clone()))
         .collect();
-    let (tables, stopped) = rec.read_tables(&|bus, m| wanted_messages.iter().any(|(b, mm)| b == bus && mm == m))?;
-    let stopped = stopped.map(|st| {
-        let text = format!(
-            "{}: readable up to byte {} ({}); the tables hold what came before; `bellows recover {} OUT.mcap` rebuilds the rest",
-            input.display(),
-            st.offset,
-            st.reason,
-            input.display()
-        );
-        tracing::warn!("{text}");
-        text
-    });
-    let chosen: Vec<&Table> = tables.iter().filter(|t| t.signals.iter().any(|s| sel.wants(t, s))).collect();
-    match format {
-        Format::Mat => return export_mat(&rec, input, dir, &chosen, &known, sel, stopped),
-        Format::Mf4 => return mf4::export(&rec, input, dir, &chosen, &known, sel, stopped),
-        Format::Csv | Format::Parquet => {}
+    let include = |bus: &str, m: &str| wanted_messages.iter().any(|(b, mm)| b == bus && mm == m);
+    if format == Format::Mf4 {
+        // Frames and tables in one pass: MDF carries both.
+        return mf4::export(&rec, input, dir, &include, &known, sel);
+    }
+    let (tables, stopped) = rec.read_tables(&include)?;
+    let stopped = stopped_text(input, stopped);
+    let chosen = chosen_tables(&tables, sel);
+    if format == Format::Mat {
+        return export_mat(&rec, input, dir, &chosen, &known, sel, stopped);
     }
     std::fs::create_dir_all(dir).map_err(|source| ExportError::Io {
         path: dir.to_path_buf(),
@@ -343,6 +336,27 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
         source,
     })?;
     Ok(report)
+}
+
+/// Where a damaged or truncated recording stopped being readable, as the report and a
+/// warning say it.
+fn stopped_text(input: &Path, stopped: Option<daq::recording::scan::Stop>) -> Option<String> {
+    stopped.map(|st| {
+        let text = format!(
+            "{}: readable up to byte {} ({}); the tables hold what came before; `bellows recover {} OUT.mcap` rebuilds the rest",
+            input.display(),
+            st.offset,
+            st.reason,
+            input.display()
+        );
+        tracing::warn!("{text}");
+        text
+    })
+}
+
+/// The tables that hold a chosen signal.
+fn chosen_tables<'a>(tables: &'a [Table], sel: &Selection) -> Vec<&'a Table> {
+    tables.iter().filter(|t| t.signals.iter().any(|s| sel.wants(t, s))).collect()
 }
 
 /// The file of a one-file format: `dir` itself when it has the format's extension,

@@ -1,28 +1,45 @@
 //! `bellows export --format mf4`: the chosen messages and every raw frame of the window
 //! into one ASAM MDF 4.1 file, through `daq`'s writer (which knows the bus-logging
-//! layout). The file is written under a temporary name and renamed when complete, so an
-//! interrupted export never leaves a file that looks whole.
+//! layout). One pass over the recording: the frames stream into the file as they are
+//! read, the tables follow. The file is written under a temporary name and renamed when
+//! complete, so an interrupted export never leaves a file that looks whole.
 
 use std::io::BufWriter;
 use std::path::Path;
 
-use daq::series::Table;
 use daq::source::mdf::write::{MdfWriter, Signal};
 
 use crate::{ExportError, ExportReport, Format, Result, Selection, TableReport};
 
-/// Write `chosen` and the recording's frames to `dir` (the `.mf4` file, or its folder).
+/// Write the messages `include` names (their chosen signals) and the recording's frames
+/// to `dir` (the `.mf4` file, or its folder). A failed export removes what it wrote.
 pub(crate) fn export(
     rec: &daq::Recording,
     input: &Path,
     dir: &Path,
-    chosen: &[&Table],
+    include: &dyn Fn(&str, &str) -> bool,
     known: &[daq::recording::read::SignalRef],
     sel: &Selection,
-    stopped: Option<String>,
 ) -> Result<ExportReport> {
     let path = crate::one_file(dir, Format::Mf4)?;
     let partial = path.with_extension("mf4.partial");
+    let r = write(rec, input, &path, &partial, include, known, sel);
+    if r.is_err() {
+        let _ = std::fs::remove_file(&partial);
+    }
+    r
+}
+
+fn write(
+    rec: &daq::Recording,
+    input: &Path,
+    path: &Path,
+    partial: &Path,
+    include: &dyn Fn(&str, &str) -> bool,
+    known: &[daq::recording::read::SignalRef],
+    sel: &Selection,
+) -> Result<ExportReport> {
+    let (path, partial) = (path.to_path_buf(), partial.to_path_buf());
     let io = |action: &'static str| {
         let p = partial.clone();
         move |source: std::io::Error| ExportError::Io { path: p, action, source }
@@ -38,8 +55,24 @@ pub(crate) fn export(
     }
     let file = std::fs::File::create(&partial).map_err(io("cannot create"))?;
     let mut w = MdfWriter::new(BufWriter::with_capacity(1 << 20, file), start_ns).map_err(io("cannot write"))?;
+    let number: std::collections::BTreeMap<&str, u8> =
+        channels.iter().map(|c| (c.bus.as_str(), c.channel as u8)).collect();
+    let mut frame = |bus: &str, f: &daq::Frame| {
+        let t = f.time_ns.saturating_sub(start_ns) as f64 / 1e9;
+        if !sel.in_window(t) {
+            return Ok(());
+        }
+        w.frame(number[bus], f).map_err(|source| daq::DaqError::Io {
+            path: partial.clone(),
+            action: "cannot write",
+            source,
+        })
+    };
+    let (tables, stopped) = rec.read_tables_and_frames(include, Some(&mut frame))?;
+    let stopped = crate::stopped_text(input, stopped);
     let mut report = ExportReport { source: input.to_path_buf(), start_ns, tables: Vec::new(), frames: None, stopped };
-    for t in chosen {
+    report.frames = Some(w.frame_counts());
+    for t in crate::chosen_tables(&tables, sel) {
         let own = sel.for_table(t);
         let (times, rows) = crate::window_rows(t, start_ns, &own)?;
         let time: Vec<f64> = rows.iter().map(|&k| times[k]).collect();
@@ -65,31 +98,7 @@ pub(crate) fn export(
             columns,
         });
     }
-    let number: std::collections::BTreeMap<&str, u8> =
-        channels.iter().map(|c| (c.bus.as_str(), c.channel as u8)).collect();
     let werr = io("cannot write");
-    let frame_stop = rec.for_each_frame(None, &mut |bus, f| {
-        let t = f.time_ns.saturating_sub(start_ns) as f64 / 1e9;
-        if !sel.in_window(t) {
-            return Ok(());
-        }
-        w.frame(number[bus], f).map_err(|source| daq::DaqError::Io {
-            path: partial.clone(),
-            action: "cannot write",
-            source,
-        })
-    })?;
-    if let (None, Some(st)) = (&report.stopped, frame_stop) {
-        let text = format!(
-            "{}: frames readable up to byte {} ({}); the file holds what came before",
-            input.display(),
-            st.offset,
-            st.reason
-        );
-        tracing::warn!("{text}");
-        report.stopped = Some(text);
-    }
-    report.frames = Some(w.frame_counts());
     let mut properties = vec![
         ("source".to_string(), input.display().to_string()),
         ("start_ns".to_string(), start_ns.to_string()),

@@ -442,6 +442,21 @@ impl Recording {
     /// The decoded messages `include` says yes to (by bus and message), as tables with
     /// every signal, in one pass.
     pub fn read_tables(&self, include: &dyn Fn(&str, &str) -> bool) -> Result<(Vec<Table>, Option<Stop>)> {
+        self.read_tables_and_frames(include, None)
+    }
+
+    /// [`Self::read_tables`], and in the same pass every raw frame of every bus handed to
+    /// `frames` in file order (`frames(bus, frame)`), so the chunks are read and
+    /// decompressed once for both.
+    pub fn read_tables_and_frames(
+        &self,
+        include: &dyn Fn(&str, &str) -> bool,
+        mut frames: Option<&mut FrameSink<'_>>,
+    ) -> Result<(Vec<Table>, Option<Stop>)> {
+        let mut frame_bus: BTreeMap<u16, String> = BTreeMap::new();
+        if frames.is_some() {
+            frame_bus = self.frame_channels(None);
+        }
         let mut tables: Vec<Table> = Vec::new();
         // channel -> (table, field number -> column)
         let mut plan: BTreeMap<u16, (usize, BTreeMap<u32, usize>)> = BTreeMap::new();
@@ -475,14 +490,18 @@ impl Recording {
             let by_number = c.fields.iter().enumerate().map(|(i, (num, _))| (*num, i)).collect();
             plan.insert(c.id, (idx, by_number));
         }
-        let wanted = |c: u16| plan.contains_key(&c);
-        type Part = Vec<(usize, Vec<u64>, Vec<Vec<Option<f64>>>)>;
+        let wanted = |c: u16| plan.contains_key(&c) || frame_bus.contains_key(&c);
+        type Part = (Vec<(usize, Vec<u64>, Vec<Vec<Option<f64>>>)>, Vec<(u16, Frame)>);
         let widths: Vec<usize> = tables.iter().map(|t| t.signals.len()).collect();
-        let make =
-            || -> Part { widths.iter().enumerate().map(|(i, w)| (i, Vec::new(), vec![Vec::new(); *w])).collect() };
+        let make = || -> Part {
+            (widths.iter().enumerate().map(|(i, w)| (i, Vec::new(), vec![Vec::new(); *w])).collect(), Vec::new())
+        };
         let decode = |part: &mut Part, m: &Msg<'_>| {
-            let (idx, by_number) = &plan[&m.channel];
-            let (_, times, cols) = &mut part[*idx];
+            let Some((idx, by_number)) = plan.get(&m.channel) else {
+                part.1.push((m.channel, frame_of(m)?));
+                return Ok(());
+            };
+            let (_, times, cols) = &mut part.0[*idx];
             times.push(m.log_time);
             for col in cols.iter_mut() {
                 col.push(None);
@@ -493,7 +512,7 @@ impl Recording {
                 }
             })
         };
-        let stopped = self.read_messages(&wanted, (0, u64::MAX), &make, &decode, &mut |part| {
+        let stopped = self.read_messages(&wanted, (0, u64::MAX), &make, &decode, &mut |(part, raw)| {
             for (i, times, cols) in part {
                 let t = &mut tables[i];
                 t.time_ns.extend_from_slice(&times);
@@ -501,18 +520,19 @@ impl Recording {
                     dst.extend(src);
                 }
             }
+            if let Some(sink) = frames.as_mut() {
+                for (c, f) in &raw {
+                    sink(&frame_bus[c], f)?;
+                }
+            }
             Ok(())
         })?;
         Ok((tables, stopped))
     }
 
-    /// Every raw frame of `bus` (or of every bus), in file order: `sink(bus, frame)`.
-    pub fn for_each_frame(
-        &self,
-        bus: Option<&str>,
-        sink: &mut dyn FnMut(&str, &Frame) -> Result<()>,
-    ) -> Result<Option<Stop>> {
-        let mut names: BTreeMap<u16, String> = BTreeMap::new();
+    /// The raw-frame channels (of `bus`, or of every bus) and their buses.
+    fn frame_channels(&self, bus: Option<&str>) -> BTreeMap<u16, String> {
+        let mut names = BTreeMap::new();
         for c in self.channels() {
             if let Some(Topic::Frames { bus: b }) = &c.layout
                 && c.message_encoding == layout::ENCODING
@@ -521,12 +541,20 @@ impl Recording {
                 names.insert(c.id, b.clone());
             }
         }
+        names
+    }
+
+    /// Every raw frame of `bus` (or of every bus), in file order: `sink(bus, frame)`.
+    pub fn for_each_frame(
+        &self,
+        bus: Option<&str>,
+        sink: &mut dyn FnMut(&str, &Frame) -> Result<()>,
+    ) -> Result<Option<Stop>> {
+        let names = self.frame_channels(bus);
         let wanted = |c: u16| names.contains_key(&c);
         let make = Vec::<(u16, Frame)>::new;
         let decode = |out: &mut Vec<(u16, Frame)>, m: &Msg<'_>| {
-            let msg = layout::CanFrameMsg::decode(m.data).map_err(|e| format!("frame does not decode: {e}"))?;
-            let frame = msg.to_frame(m.log_time).ok_or("frame is out of range")?;
-            out.push((m.channel, frame));
+            out.push((m.channel, frame_of(m)?));
             Ok(())
         };
         self.read_messages(&wanted, (0, u64::MAX), &make, &decode, &mut |frames| {
@@ -536,6 +564,15 @@ impl Recording {
             Ok(())
         })
     }
+}
+
+/// What takes raw frames as they are read: `sink(bus, frame)`.
+pub type FrameSink<'a> = dyn FnMut(&str, &Frame) -> Result<()> + 'a;
+
+/// A raw-frame message as a frame.
+fn frame_of(m: &Msg<'_>) -> std::result::Result<Frame, String> {
+    let msg = layout::CanFrameMsg::decode(m.data).map_err(|e| format!("frame does not decode: {e}"))?;
+    Ok(msg.to_frame(m.log_time).ok_or("frame is out of range")?)
 }
 
 #[cfg(test)]

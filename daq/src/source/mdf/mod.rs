@@ -1160,6 +1160,100 @@ mod tests {
         }
     }
 
+    fn push(f: &mut Vec<u8>, id: &[u8; 2], links: &[u64], data: &[u8]) -> u64 {
+        let at = f.len() as u64;
+        let len = 24 + 8 * links.len() + data.len();
+        f.extend_from_slice(b"##");
+        f.extend_from_slice(id);
+        f.extend_from_slice(&[0; 4]);
+        f.extend_from_slice(&(len as u64).to_le_bytes());
+        f.extend_from_slice(&(links.len() as u64).to_le_bytes());
+        for l in links {
+            f.extend_from_slice(&l.to_le_bytes());
+        }
+        f.extend_from_slice(data);
+        f.resize(f.len().next_multiple_of(8), 0);
+        at
+    }
+
+    fn tx(f: &mut Vec<u8>, s: &str) -> u64 {
+        let mut d = s.as_bytes().to_vec();
+        d.push(0);
+        push(f, b"TX", &[], &d)
+    }
+
+    /// A channel: links (next, composition, data) and (type, data type, byte, bits).
+    fn cn(f: &mut Vec<u8>, next: u64, comp: u64, name: &str, data: u64, spec: (u8, u8, u32, u32)) -> u64 {
+        let (kind, dtype, byte, bits) = spec;
+        let name = tx(f, name);
+        let mut d = vec![kind, u8::from(kind == 2), dtype, 0];
+        d.extend_from_slice(&byte.to_le_bytes());
+        d.extend_from_slice(&bits.to_le_bytes());
+        d.extend_from_slice(&[0; 60]);
+        push(f, b"CN", &[next, comp, name, 0, 0, data, 0, 0], &d)
+    }
+
+    /// A sorted file whose `DataBytes` are variable-length, in a signal-data (`SD`)
+    /// block, as some loggers write them. Built block by block here: neither asammdf's
+    /// bus logging nor Bellows writes this layout. Records: time (f64, 0), BusChannel
+    /// (8), ID (9), DLC (13), DataLength (14), the offset of the data bytes (15, u64).
+    fn vlsd_file(payloads: &[&[u8]]) -> Vec<u8> {
+        let mut f = vec![0u8; 64];
+        f[..24].copy_from_slice(b"MDF     4.10    test    ");
+        f[28..30].copy_from_slice(&410u16.to_le_bytes());
+        let hd = push(&mut f, b"HD", &[0; 6], &[0; 32]);
+        let (mut sd, mut recs) = (Vec::new(), Vec::new());
+        for (k, p) in payloads.iter().enumerate() {
+            let off = sd.len() as u64;
+            sd.extend_from_slice(&(p.len() as u32).to_le_bytes());
+            sd.extend_from_slice(p);
+            recs.extend_from_slice(&(k as f64 * 0.01).to_le_bytes());
+            recs.push(1);
+            recs.extend_from_slice(&(0x100 + k as u32).to_le_bytes());
+            recs.extend_from_slice(&[p.len().min(15) as u8, p.len() as u8]);
+            recs.extend_from_slice(&off.to_le_bytes());
+        }
+        let sd_at = push(&mut f, b"SD", &[], &sd);
+        let dt_at = push(&mut f, b"DT", &[], &recs);
+        let mut next = cn(&mut f, 0, 0, "CAN_DataFrame.DataBytes", sd_at, (1, 10, 15, 64));
+        for (name, byte, bits) in [("DataLength", 14, 8), ("DLC", 13, 4), ("ID", 9, 29), ("BusChannel", 8, 8)] {
+            next = cn(&mut f, next, 0, &format!("CAN_DataFrame.{name}"), 0, (0, 0, byte, bits));
+        }
+        let top = cn(&mut f, 0, next, "CAN_DataFrame", 0, (0, 10, 8, 15 * 8));
+        let time = cn(&mut f, top, 0, "time", 0, (2, 4, 0, 64));
+        let mut cg = Vec::new();
+        cg.extend_from_slice(&0u64.to_le_bytes());
+        cg.extend_from_slice(&(payloads.len() as u64).to_le_bytes());
+        cg.extend_from_slice(&[2, 0, b'.', 0, 0, 0, 0, 0]);
+        cg.extend_from_slice(&23u32.to_le_bytes());
+        cg.extend_from_slice(&0u32.to_le_bytes());
+        let cg = push(&mut f, b"CG", &[0, time, 0, 0, 0, 0], &cg);
+        let dg = push(&mut f, b"DG", &[0, cg, dt_at, 0], &[0; 8]);
+        let link = hd as usize + 24;
+        f[link..link + 8].copy_from_slice(&dg.to_le_bytes());
+        f
+    }
+
+    #[test]
+    fn variable_length_data_bytes_are_read_from_signal_data() {
+        let payloads: [&[u8]; 4] = [&[], &[1, 2, 3], &[9; 8], &[5; 12]];
+        let (got, e) = read_all(&vlsd_file(&payloads));
+        assert!(e.is_none(), "{e:?}");
+        assert_eq!(got.frames.len(), 4);
+        for (k, ((_, f), p)) in got.frames.iter().zip(payloads).enumerate() {
+            assert_eq!((f.time_ns, f.id, f.payload()), (k as u64 * 10_000_000, 0x100 + k as u32, p), "frame {k}");
+        }
+        // Twelve bytes do not fit a classic frame: FD, with the DLC that says 12.
+        assert_eq!((got.frames[3].1.is_fd(), got.frames[3].1.dlc), (true, 9));
+        // An offset past the signal data is an error after the frames before it.
+        let mut bad = vlsd_file(&payloads);
+        let dt = bad.windows(4).position(|w| w == b"##DT").unwrap() + 24;
+        bad[dt + 3 * 23 + 15..dt + 3 * 23 + 23].copy_from_slice(&1000u64.to_le_bytes());
+        let (got, e) = read_all(&bad);
+        assert_eq!(got.frames.len(), 3);
+        assert!(e.unwrap().to_string().contains("past its end"));
+    }
+
     #[test]
     fn bus_names_come_from_the_header_comment() {
         let c = r#"<e name="bus_channel.1">rig</e><e name="bus_channel.2">a b</e><e name="bus_channel.x">m</e>"#;

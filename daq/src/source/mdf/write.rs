@@ -3,8 +3,8 @@
 //!
 //! # Layout
 //! The identification block and the header `HD` come first. Data is written as it
-//! arrives: a `DT` block per message group (time and signals, row by row, all 64-bit
-//! floats), then one `DT` that the frames stream into. The metadata blocks (`DG`, `CG`,
+//! arrives: one `DT` that the frames stream into, and a `DT` block per message group
+//! (time and signals, row by row, all 64-bit floats), in the order they are given. The metadata blocks (`DG`, `CG`,
 //! `CN`, texts, sources, attachments) follow at [`MdfWriter::finish`], bottom-up so every
 //! link is known when written, and the header's links are set last. Memory holds one
 //! message group's rows, never the frames.
@@ -223,15 +223,9 @@ impl<W: Write + Seek> MdfWriter<W> {
         self.attachments.push((name.to_string(), mime.to_string(), bytes));
     }
 
-    fn not_streaming(&self) -> std::io::Result<()> {
-        if self.frames_at.is_some() && !self.frames_done {
-            return Err(std::io::Error::other("a signal group cannot be written while frames stream"));
-        }
-        Ok(())
-    }
-
     /// One message's decoded signals: `time_s` (seconds since the start) and one
-    /// column of values per signal, as many as times. Written at once.
+    /// column of values per signal, as many as times. Written at once; after frames, it
+    /// ends them (no frame may follow).
     pub fn signal_group(
         &mut self,
         name: &str,
@@ -240,7 +234,7 @@ impl<W: Write + Seek> MdfWriter<W> {
         time_s: &[f64],
         signals: &[Signal<'_>],
     ) -> std::io::Result<()> {
-        self.not_streaming()?;
+        self.end_frames()?;
         if let Some(s) = signals.iter().find(|s| s.values.len() != time_s.len()) {
             return Err(std::io::Error::other(format!(
                 "signal `{}` has {} values for {} times",
