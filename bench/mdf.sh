@@ -22,15 +22,15 @@ frames=$(wc -l < "$work/rig.log")
 rm "$work/rig.log"
 sync
 echo "== $frames frames: $(du -m "$work/rig.mcap" | cut -f1) MB MCAP with decoded channels, $dbc"
-# Wall, CPU (user + system) and peak RSS of each run.
+# Wall, CPU (user + system) and peak RSS of each run (its own output discarded).
 timed() {
-  /usr/bin/time -f "%e %U %S %M" -o "$work/time" taskset -c 0 "$@"
+  /usr/bin/time -f "%e %U %S %M" -o "$work/time" taskset -c 0 "$@" > /dev/null
   read -r wall user sys rss < "$work/time"
   awk -v w="$wall" -v u="$user" -v s="$sys" -v r="$rss" -v n="$frames" \
     'BEGIN {printf "%.2f s wall, %.2f s CPU, %.0f MB peak RSS, %.2f M frames/s\n", w, u+s, r/1024, n/w/1e6}'
 }
 printf "bellows export --format mf4 (signals + raw frames): "
-timed $bin -q export "$work/rig.mcap" --format mf4 -o "$work/rig.mf4" > /dev/null
+timed $bin -q export "$work/rig.mcap" --format mf4 -o "$work/rig.mf4"
 ls -l "$work/rig.mf4" | awk '{printf "mf4: %.1f MB\n", $5/1e6}'
 sync
 printf "asammdf %s: MDF(bus logging) + extract_bus_logging(DBC) + save: " "$("$py" -c 'import asammdf; print(asammdf.__version__)')"
