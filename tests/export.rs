@@ -395,7 +395,12 @@ fn mf4_opens_in_asammdf_with_values_units_frames_and_its_own_decoding() {
         a[0].as_f64().unwrap().total_cmp(&b[0].as_f64().unwrap()).then(a[2].as_u64().cmp(&b[2].as_u64()))
     });
     let mut want: Vec<(u64, u64, serde_json::Value)> = Vec::new();
-    for (topic, channel) in [("/can/rig/frames", 1), ("/can/mux/frames", 2)] {
+    // Bus channels go by the recording's bus order, which the two sources' race sets:
+    // the header comment says which is which.
+    let comment = m["comment"].as_str().unwrap();
+    let rig_channel = if comment.contains("<e name=\"bus_channel.1\">rig</e>") { 1 } else { 2 };
+    assert!(comment.contains(&format!("<e name=\"bus_channel.{}\">mux</e>", 3 - rig_channel)), "{comment}");
+    for (topic, channel) in [("/can/rig/frames", rig_channel), ("/can/mux/frames", 3 - rig_channel)] {
         want.extend(
             py["frames"][topic].as_array().unwrap().iter().map(|f| (f[0].as_u64().unwrap(), channel, f.clone())),
         );
@@ -420,7 +425,6 @@ fn mf4_opens_in_asammdf_with_values_units_frames_and_its_own_decoding() {
         assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0), "load_n {k}: asammdf {a}, bellows {b}");
     }
     // Metadata in the header comment, the DBCs attached.
-    let comment = m["comment"].as_str().unwrap();
     assert!(
         comment.contains(&start.to_string()) && comment.contains("bus_channel.1") && comment.contains("rig"),
         "{comment}"
@@ -445,6 +449,44 @@ fn mf4_round_trip_gives_the_frames_back() {
     let (a, b) = (read_with_python(&mcap), read_with_python(&back));
     for topic in ["/can/rig/frames", "/can/mux/frames"] {
         assert_eq!(a["frames"][topic], b["frames"][topic], "{topic}");
+    }
+    // With the DBC, the import decodes the frames to the recording's own values.
+    let dbc = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/dbc/mts_rig.dbc");
+    let decoded = dir.path().join("decoded.mcap");
+    run_ok(bellows().arg("import").arg(&file).arg("--dbc").arg(&dbc).arg("-o").arg(&decoded));
+    let c = read_with_python(&decoded);
+    let topic = "/signals/rig/RigMotion";
+    assert_eq!(c["signals"][topic].as_array().unwrap().len(), 200);
+    assert_eq!(a["signals"][topic], c["signals"][topic]);
+}
+
+/// A recording without decoded channels exports its raw frames alone, which asammdf
+/// reads and decodes with the DBC.
+#[test]
+fn mf4_of_a_raw_recording_holds_the_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = recording(dir.path());
+    let raw = dir.path().join("raw.mcap");
+    let log = dir.path().join("rig.log");
+    run_ok(bellows().arg("import").arg(&log).arg("-o").arg(&raw));
+    let file = dir.path().join("raw.mf4");
+    let r = run_ok(bellows().arg("export").arg(&raw).args(["--format", "mf4", "--json", "-o"]).arg(&file));
+    let r: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!((r["frames"]["classic"].as_u64(), r["tables"].as_array().map(Vec::len)), (Some(200), Some(0)), "{r}");
+    let dbc = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/dbc/mts_rig.dbc");
+    let m = asammdf(&["read".as_ref(), file.as_os_str(), dbc.as_os_str()]);
+    assert!(m["groups"].as_array().unwrap().is_empty());
+    let want: Vec<serde_json::Value> = read_with_python(&mcap)["signals"]["/signals/rig/RigMotion"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|row| row[1]["load_n"].clone())
+        .collect();
+    let got = m["decoded"]["load_n"]["samples"].as_array().unwrap();
+    assert_eq!(got.len(), want.len());
+    for (k, (g, w)) in got.iter().zip(&want).enumerate() {
+        let (g, w) = (g.as_f64().unwrap(), w.as_f64().unwrap());
+        assert!((g - w).abs() <= 1e-9 * w.abs().max(1.0), "load_n {k}: asammdf {g}, bellows {w}");
     }
 }
 
