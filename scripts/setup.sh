@@ -48,10 +48,13 @@ if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c 'import mcap, mcap_protobu
   .venv/bin/pip install -q --disable-pip-version-check -r tests/interop/requirements.txt
 fi
 # Foxglove's reader stack for the interop test of tests/foxglove_reader.rs: @mcap/core,
-# its wasm zstd and protobufjs, pinned by tests/interop/js/package-lock.json.
-if [ ! -d tests/interop/js/node_modules/@mcap/core ]; then
+# its wasm zstd and protobufjs; and its live client for tests/live.rs:
+# @foxglove/ws-protocol's FoxgloveClient over the ws package. Pinned by
+# tests/interop/js/package-lock.json.
+if [ ! -d tests/interop/js/node_modules/@mcap/core ] || [ ! -d tests/interop/js/node_modules/@foxglove/ws-protocol ] \
+  || [ ! -d tests/interop/js/node_modules/ws ]; then
   command -v npm >/dev/null 2>&1 || { echo "setup: npm is missing (apt-get install nodejs npm)" >&2; exit 1; }
-  echo "setup: npm ci in tests/interop/js (@mcap/core, protobufjs)"
+  echo "setup: npm ci in tests/interop/js (@mcap/core, protobufjs, @foxglove/ws-protocol, ws)"
   (cd tests/interop/js && npm ci --no-audit --no-fund --silent)
 fi
 echo "setup: done"

@@ -10,7 +10,7 @@ use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use common::{bellows, run_ok};
+use common::{bellows, json, run_ok};
 use identify::model::airspring::AirSpring;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -30,11 +30,6 @@ fn write_table(path: &Path, rate: f64, columns: &[(&str, Vec<f64>)]) {
         s.push('\n');
     }
     std::fs::write(path, s).unwrap();
-}
-
-fn json(cmd: &mut std::process::Command) -> serde_json::Value {
-    let out = run_ok(cmd.arg("--json"));
-    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
 }
 
 fn close(got: f64, want: f64, rel: f64, what: &str) {

@@ -10,12 +10,7 @@ use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Command, Stdio};
 
-use common::{Running, bellows, count, ctl, python, run_ok, wait_exit, wait_for};
-
-fn json(cmd: &mut Command) -> serde_json::Value {
-    let out = run_ok(cmd.arg("--json"));
-    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
-}
+use common::{Running, bellows, count, ctl, json, python, run_ok, wait_exit, wait_for};
 
 fn interop(script: &str) -> String {
     format!("{}/tests/interop/{script}", env!("CARGO_MANIFEST_DIR"))

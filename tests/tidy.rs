@@ -191,6 +191,7 @@ const NOT_LAYOUT: &[(&str, &str, &str)] = &[
     ("src/cli/analyze.rs", "test", "a column header of the fit's text output"),
     ("src/cli/mod.rs", "config", "clap's id of the --config argument"),
     ("validate/src/model.rs", "config", "where a model setting came from, for the report"),
+    ("daq/src/config.rs", "limit", "the name of the config's [[limit]] tables"),
 ];
 
 #[test]

@@ -206,6 +206,20 @@ impl BusConfig {
         }
     }
 
+    /// The name the bus is recorded under; `None` for a log without `bus`, whose buses
+    /// are named from the file (and checked when it is read).
+    pub fn bus_name(&self) -> Option<&str> {
+        match self {
+            BusConfig::Socketcan(c) => Some(c.name.as_deref().unwrap_or(&c.interface)),
+            BusConfig::Socketcand(c) => Some(c.name.as_deref().unwrap_or(&c.channel)),
+            BusConfig::Candump(c) => c.bus.as_deref(),
+            BusConfig::Asc(c) => c.bus.as_deref(),
+            BusConfig::Blf(c) => c.bus.as_deref(),
+            BusConfig::Mdf(c) => c.bus.as_deref(),
+            BusConfig::Csv(c) => Some(c.bus.as_deref().unwrap_or("can0")),
+        }
+    }
+
     /// A log file (as opposed to a live bus).
     pub fn is_file(&self) -> bool {
         self.log_path().is_some()
@@ -240,6 +254,14 @@ pub struct RecorderConfig {
     #[serde(default, rename = "bus")]
     /// The buses to record, each a `[[bus]]` table.
     pub buses: Vec<BusConfig>,
+    #[serde(default)]
+    /// The live view (Foxglove WebSocket).
+    pub live: crate::live::LiveConfig,
+    #[serde(default, rename = "limit")]
+    /// Limits on decoded signals, each a `[[limit]]` table.
+    pub limits: Vec<crate::monitor::LimitConfig>,
+    /// Triggered storage: files only around a signal's crossings of a level.
+    pub trigger: Option<crate::monitor::TriggerConfig>,
     /// Where the config came from and its text, attached to every file.
     #[serde(skip)]
     pub origin: Option<(PathBuf, String)>,
@@ -282,20 +304,16 @@ impl RecorderConfig {
         if self.buses.is_empty() {
             return Err(err("no [[bus]] to record from: add one, or pass --source".into()));
         }
+        self.live.address().map_err(|m| err(self.at_line("[live]", m)))?;
+        for l in &self.limits {
+            l.check().map_err(|m| err(self.at_line(&l.signal, m)))?;
+        }
+        if let Some(t) = &self.trigger {
+            t.check().map_err(|m| err(self.at_line("[trigger]", m)))?;
+        }
         let mut seen: Vec<&str> = Vec::new();
         for b in &self.buses {
-            // The name the bus is recorded under (a candump log without `bus` names its
-            // buses from the file, so it is checked when read).
-            let name = match b {
-                BusConfig::Socketcan(c) => Some(c.name.as_deref().unwrap_or(&c.interface)),
-                BusConfig::Socketcand(c) => Some(c.name.as_deref().unwrap_or(&c.channel)),
-                BusConfig::Candump(c) => c.bus.as_deref(),
-                BusConfig::Asc(c) => c.bus.as_deref(),
-                BusConfig::Blf(c) => c.bus.as_deref(),
-                BusConfig::Mdf(c) => c.bus.as_deref(),
-                BusConfig::Csv(c) => Some(c.bus.as_deref().unwrap_or("can0")),
-            };
-            let Some(n) = name else { continue };
+            let Some(n) = b.bus_name() else { continue };
             if !safe_name(n) {
                 return Err(err(format!("bus name `{n}` may only hold letters, digits, `_`, `-` and `.`")));
             }
@@ -307,6 +325,18 @@ impl RecorderConfig {
             seen.push(n);
         }
         Ok(())
+    }
+}
+
+impl RecorderConfig {
+    /// `message`, prefixed with the line of the config file where `needle` first
+    /// appears (when the config came from a file and holds it).
+    pub fn at_line(&self, needle: &str, message: String) -> String {
+        let line = self.origin.as_ref().and_then(|(_, text)| text.lines().position(|l| l.contains(needle)));
+        match line {
+            Some(i) => format!("line {}: {message}", i + 1),
+            None => message,
+        }
     }
 }
 

@@ -3,7 +3,7 @@
 //! paths, so nothing on it can make the recorder read or write elsewhere.
 //!
 //! Requests: `{"cmd":"status"}`, `{"cmd":"mark","text":"..."}`, `{"cmd":"split"}`,
-//! `{"cmd":"stop"}`. Each gets one line back: `{"ok":true,...}` or
+//! `{"cmd":"stop"}`, `{"cmd":"reset-stats"}`. Each gets one line back: `{"ok":true,...}` or
 //! `{"ok":false,"error":"..."}`.
 
 use std::io::{BufRead, BufReader, Read, Write};
@@ -43,6 +43,9 @@ pub enum Request {
     Split,
     /// Stop recording and close the file.
     Stop,
+    /// Start every signal's minimum and maximum again.
+    #[serde(rename = "reset-stats")]
+    ResetStats,
 }
 
 /// Where the socket goes when the config does not say.
@@ -167,6 +170,8 @@ fn answer(req: Request, status: &Status, tx: &Sender<WriterMsg>, recorder_stop: 
                 "uptime_s": now_ns().saturating_sub(started) as f64 / 1e9,
                 "writer": *lock(&status.writer),
                 "buses": status.snapshot(),
+                "live": status.live.get().map(|h| h.snapshot()),
+                "signals": *lock(&status.signals),
             });
         }
         Request::Mark { text } => {
@@ -174,6 +179,10 @@ fn answer(req: Request, status: &Status, tx: &Sender<WriterMsg>, recorder_stop: 
             send(WriterMsg::Event(Event::now(crate::layout::EventKind::Mark, None, text, 0)))
         }
         Request::Split => send(WriterMsg::Split),
+        Request::ResetStats => {
+            status.reset_generation.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            Ok(())
+        }
         Request::Stop => {
             recorder_stop.request();
             Ok(())

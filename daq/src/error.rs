@@ -142,6 +142,15 @@ pub enum DaqError {
         /// What went wrong and what to do.
         message: String,
     },
+
+    /// The live view cannot start (a bad address, a port in use, a missing token).
+    #[error("live view {address}: {message}")]
+    Live {
+        /// The configured address.
+        address: String,
+        /// What went wrong and what to do.
+        message: String,
+    },
 }
 
 /// An MCAP error with the OS error beneath it (the mcap crate's own message for I/O

@@ -56,6 +56,31 @@ pub struct McapOptions {
     /// Compress chunks on a thread of their own, so serializing the next chunk and
     /// compressing the last one use two cores. The file is the same either way.
     pub background: bool,
+    /// Shown every channel and message as it is written (the recorder's live view).
+    pub tap: Option<TapRef>,
+}
+
+/// Something that sees every channel and message of a file as it is written, in file
+/// order: the recorder's live view. Its calls happen on the writer's thread, so they
+/// must be quick and never block.
+pub trait Tap: Send + Sync {
+    /// A new file begins: its channel ids start again at 1.
+    fn file_started(&self);
+    /// Channel `id` of the file: its topic, message encoding and schema (name,
+    /// encoding, data), if it has one.
+    fn channel(&self, id: u16, topic: &str, encoding: &str, schema: Option<(&str, &str, &[u8])>);
+    /// A message on channel `id`.
+    fn message(&self, id: u16, log_time: u64, data: &[u8]);
+}
+
+/// A shared [`Tap`] in [`McapOptions`].
+#[derive(Clone)]
+pub struct TapRef(pub std::sync::Arc<dyn Tap>);
+
+impl std::fmt::Debug for TapRef {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("TapRef")
+    }
 }
 
 /// The open chunks of all groups together stay under this many chunk sizes.
@@ -70,6 +95,7 @@ impl Default for McapOptions {
             chunk_bytes: 4 << 20,
             group: crate::layout::own_chunks,
             background: true,
+            tap: None,
         }
     }
 }
@@ -257,6 +283,7 @@ pub struct McapWriter<W: Write> {
     ratio: f64,
     failed: bool,
     finished: bool,
+    tap: Option<TapRef>,
 }
 
 impl<W: Write> McapWriter<W> {
@@ -298,7 +325,11 @@ impl<W: Write> McapWriter<W> {
             ratio: 1.0,
             failed: false,
             finished: false,
+            tap: options.tap.clone(),
         };
+        if let Some(t) = &w.tap {
+            t.0.file_started();
+        }
         let mut h = MAGIC.to_vec();
         let at = h.begin(op::HEADER);
         h.bytes32(options.profile.as_bytes());
@@ -393,6 +424,13 @@ impl<W: Write> McapWriter<W> {
         Self::channel_record(&mut chunk.records, id, &info);
         chunk.channels.push(id);
         self.open_bytes += chunk.records.len() - before;
+        if let Some(t) = &self.tap {
+            let schema = (schema_id != 0).then(|| {
+                let (n, e, d) = &self.schemas[schema_id as usize - 1];
+                (n.as_str(), e.as_str(), d.as_slice())
+            });
+            t.0.channel(id, topic, encoding, schema);
+        }
         self.channels.push(info);
         self.channel_group.push(g);
         self.index.push(Vec::new());
@@ -435,8 +473,12 @@ impl<W: Write> McapWriter<W> {
         b.u32(sequence);
         b.u64(log_time);
         b.u64(publish_time);
+        let payload = b.len();
         encode(b);
         b.end(at);
+        if let Some(t) = &self.tap {
+            t.0.message(channel, log_time, &b[payload..]);
+        }
         self.open_bytes += b.len() - offset as usize;
         self.index[c].push((log_time, offset));
         self.message_counts[c] += 1;
@@ -817,6 +859,7 @@ mod tests {
             chunk_bytes,
             group: |_| false,
             background,
+            tap: None,
         };
         let mut w = McapWriter::new(Vec::new(), &options).unwrap();
         w.write_metadata("run", &BTreeMap::from([("rig".to_string(), "MTS".to_string())])).unwrap();

@@ -55,6 +55,8 @@ pub struct RunSummary {
     pub writer_error: Option<String>,
     /// Write errors the writer came back from on a new file (`resume_after_error_s`).
     pub resumed_errors: Vec<String>,
+    /// The live view at the end of the run (what its viewers were sent and lost).
+    pub live: Option<crate::live::LiveSnapshot>,
 }
 
 /// The [`Output`] a source thread pushes into.
@@ -252,6 +254,14 @@ fn file_header(config: &RecorderConfig) -> Result<FileHeader> {
     Ok(FileHeader { test_run, attachments })
 }
 
+/// What every live viewer is told about the run (its `serverInfo` metadata): the
+/// test-run metadata of the config, and the Bellows version.
+fn live_metadata(config: &RecorderConfig) -> Vec<(String, String)> {
+    let mut m: Vec<(String, String)> = config.metadata.to_map().into_iter().collect();
+    m.push((crate::layout::test_run::key::bellows_version.name.to_string(), env!("CARGO_PKG_VERSION").to_string()));
+    m
+}
+
 /// Record until every file source is exhausted (when there are only file sources),
 /// `shutdown` is set, or `bellows ctl stop` is received.
 pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
@@ -270,6 +280,20 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
         .iter()
         .map(|b| b.dbc().map(|p| Database::load(p).map(Arc::new)).transpose())
         .collect::<Result<Vec<_>>>()?;
+    // Limits name signals of the DBCs: checked now, so a typo stops the run at once.
+    let named: Vec<(Option<String>, Option<Arc<Database>>)> =
+        config.buses.iter().zip(&dbcs).map(|(b, d)| (b.bus_name().map(str::to_string), d.clone())).collect();
+    crate::monitor::resolve(&config.limits, config.trigger.as_ref(), &named).map_err(|m| {
+        let at = config.limits.iter().map(|l| &l.signal).chain(config.trigger.as_ref().map(|t| &t.signal));
+        let at = at.clone().find(|s| m.contains(&format!("`{s}`"))).cloned();
+        DaqError::Config {
+            path: config.origin.as_ref().map(|(p, _)| p.clone()).unwrap_or_else(|| "command line".into()),
+            message: match at {
+                Some(needle) => config.at_line(&format!("\"{needle}\""), m),
+                None => m,
+            },
+        }
+    })?;
     let (tx, rx) = crossbeam_channel::bounded::<WriterMsg>(config.output.queue_batches.max(2));
     let stop = Shutdown::new();
 
@@ -281,8 +305,14 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
         let path = config.control.socket.clone().unwrap_or_else(control::default_socket_path);
         Some(ControlServer::start(&path, status.clone(), tx.clone(), stop.clone())?)
     };
+    let live = crate::live::LiveServer::start(&config.live, live_metadata(&config))?;
+    if let Some(l) = &live {
+        let _ = status.live.set(l.hub().clone());
+    }
     let replay = config.buses.iter().all(BusConfig::is_file);
-    let mut writer = Writer::new(config.output.clone(), header, status.clone(), replay);
+    let mut writer = Writer::new(config.output.clone(), header, status.clone(), replay)
+        .with_live(live.as_ref().map(|l| l.hub().clone()))
+        .with_limits(config.limits.clone(), config.trigger.clone(), stop.clone());
     let text = format!("recording started with {} configured sources", config.buses.len());
     writer.start(Event::now(EventKind::Start, None, text, config.buses.len() as u64))?;
     let writer_thread = std::thread::Builder::new()
@@ -345,6 +375,7 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
         Ok(Err(e)) => Some(e.to_string()),
         Err(_) => Some("writer thread panicked".into()),
     };
+    let live = live.map(crate::live::LiveServer::stop);
     let (files, resumed_errors) = {
         let w = lock(&status.writer);
         (w.files.clone(), w.resumed_errors.clone())
@@ -356,5 +387,6 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
         source_errors,
         writer_error,
         resumed_errors,
+        live,
     })
 }

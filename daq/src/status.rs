@@ -68,6 +68,13 @@ pub struct Status {
     pub writer: Mutex<WriterStatus>,
     /// When the recorder started, ns since the epoch.
     pub started_ns: AtomicU64,
+    /// The live view, when it runs.
+    pub live: std::sync::OnceLock<Arc<crate::live::Hub>>,
+    /// Every decoded signal's latest, smallest and largest value (the writer's
+    /// monitor copies them here a few times a second).
+    pub signals: Mutex<Vec<crate::monitor::SignalValue>>,
+    /// Bumped by `ctl reset-stats`: the monitor starts the minima and maxima again.
+    pub reset_generation: AtomicU64,
 }
 
 /// A snapshot of one bus for status output.

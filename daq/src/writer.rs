@@ -117,6 +117,40 @@ pub struct Writer {
     unflushed: Vec<u64>,
     /// With `resume_after_error_s`: when to try a new file, and the error to resume from.
     retry: Option<(Instant, String)>,
+    /// The live view, which sees everything written.
+    live: Option<Arc<crate::live::Hub>>,
+    /// Live values and limits.
+    monitor: crate::monitor::Monitor,
+    crossings: Vec<crate::monitor::Crossing>,
+    /// Stopped by a limit with `action = "stop"`.
+    stop: Option<crate::shutdown::Shutdown>,
+    published: Instant,
+    /// With a `[trigger]`: files only around its crossings.
+    gate: Option<Gate>,
+}
+
+/// Events kept while armed, for the next window's file.
+const MAX_GATED_EVENTS: usize = 1000;
+
+/// How far one bus's frames may lag another's (they arrive in batches): a window's
+/// file stays open until this long past its end for a bus that has gone quiet, and the
+/// pre-trigger ring keeps this much more than `pre_s`.
+const LATE_NS: u64 = 1_000_000_000;
+
+/// Triggered storage: what is kept between windows, and the open window.
+struct Gate {
+    pre_ns: u64,
+    post_ns: u64,
+    /// Frames of the last `pre_s`, in arrival order.
+    ring: std::collections::VecDeque<(BusId, Frame)>,
+    /// Events since the last window.
+    events: Vec<Event>,
+    /// The open window, from and to (data time), if one is open.
+    window: Option<(u64, u64)>,
+    /// Per bus: the latest frame time seen.
+    bus_clock: Vec<Option<u64>>,
+    /// `signal rising through level unit`, for the trigger event.
+    describe: String,
 }
 
 /// Counter gap/reset events per file; the `counter_summary` event at close counts all.
@@ -143,7 +177,41 @@ impl Writer {
             counter_events: 0,
             unflushed: Vec::new(),
             retry: None,
+            live: None,
+            monitor: crate::monitor::Monitor::new(Vec::new(), None),
+            crossings: Vec::new(),
+            stop: None,
+            published: Instant::now(),
+            gate: None,
         }
+    }
+
+    /// Watch these limits (a crossing with `action = "stop"` requests `stop`), and
+    /// with a trigger write files only around its crossings.
+    pub fn with_limits(
+        mut self,
+        limits: Vec<crate::monitor::LimitConfig>,
+        trigger: Option<crate::monitor::TriggerConfig>,
+        stop: crate::shutdown::Shutdown,
+    ) -> Writer {
+        self.gate = trigger.as_ref().map(|t| Gate {
+            pre_ns: (t.pre_s * 1e9) as u64,
+            post_ns: (t.post_s * 1e9) as u64,
+            ring: Default::default(),
+            events: Vec::new(),
+            window: None,
+            bus_clock: Vec::new(),
+            describe: format!("{} {:?} through {}", t.signal, t.edge, t.level).to_lowercase(),
+        });
+        self.monitor = crate::monitor::Monitor::new(limits, trigger);
+        self.stop = Some(stop);
+        self
+    }
+
+    /// Show everything written to the live view's viewers too.
+    pub fn with_live(mut self, hub: Option<Arc<crate::live::Hub>>) -> Writer {
+        self.live = hub;
+        self
     }
 
     fn open(&mut self, first_event: Option<Event>) -> Result<()> {
@@ -171,6 +239,7 @@ impl Writer {
             chunk_bytes: self.config.chunk_bytes,
             group: layout::own_chunks,
             background: true,
+            tap: self.live.as_ref().map(|h| h.tap()),
         };
         let mut header = self.header.clone();
         header.test_run.file_index = Some(self.file_index);
@@ -204,7 +273,9 @@ impl Writer {
         f.rec.add_bus(bus, &name, source.as_deref(), dbc).map_err(mcap_err(&f.path, "add channel"))
     }
 
-    fn write_frames(&mut self, bus: BusId, frames: &[Frame]) -> Result<()> {
+    /// Frames from a source: written, or with a `[trigger]` kept or written as the
+    /// trigger's windows say; then watched by the monitor.
+    fn take_frames(&mut self, bus: BusId, frames: &[Frame]) -> Result<()> {
         if let Some(last) = frames.last() {
             let first = self.data_clock_ns.is_none();
             self.data_clock_ns = Some(self.data_clock_ns.map_or(last.time_ns, |t| t.max(last.time_ns)));
@@ -216,6 +287,142 @@ impl Writer {
                 }
             }
         }
+        if self.gate.is_some() {
+            let mut triggers = Vec::new();
+            self.watch(bus, frames, &mut triggers)?;
+            return self.gated(bus, frames, &triggers);
+        }
+        self.write_frames(bus, frames)?;
+        self.watch(bus, frames, &mut Vec::new())
+    }
+
+    /// With a `[trigger]`: frames outside a window go to the pre-trigger ring; a
+    /// crossing at `t` opens a file for the window from `t - pre_s` to `t + post_s`
+    /// (a crossing inside a window extends it). Buses arrive in batches, so one bus's
+    /// frames can come after another's later ones: a frame is written when its own
+    /// time is in the window, and the file closes once every bus has gone past the
+    /// window's end (or the latest frame is [`LATE_NS`] past it, for a bus gone quiet).
+    fn gated(&mut self, bus: BusId, frames: &[Frame], triggers: &[usize]) -> Result<()> {
+        let mut run: Vec<Frame> = Vec::new();
+        let mut next = triggers.iter().copied().peekable();
+        for (i, f) in frames.iter().enumerate() {
+            let gate = self.gate.as_mut().expect("gated frames have a gate");
+            let b = bus as usize;
+            if gate.bus_clock.len() <= b {
+                gate.bus_clock.resize(b + 1, None);
+            }
+            gate.bus_clock[b] = Some(gate.bus_clock[b].map_or(f.time_ns, |c| c.max(f.time_ns)));
+            let latest = gate.bus_clock.iter().flatten().copied().max().unwrap_or(f.time_ns);
+            if let Some((_, end)) = gate.window
+                && (gate.bus_clock.iter().flatten().all(|&c| c > end) || latest > end.saturating_add(LATE_NS))
+            {
+                self.write_run(bus, &mut run)?;
+                self.end_window()?;
+            }
+            if next.peek() == Some(&i) {
+                next.next();
+                let gate = self.gate.as_mut().expect("gated frames have a gate");
+                match &mut gate.window {
+                    Some((_, end)) => *end = (*end).max(f.time_ns.saturating_add(gate.post_ns)),
+                    None => self.begin_window(f.time_ns)?,
+                }
+            }
+            let gate = self.gate.as_mut().expect("gated frames have a gate");
+            match gate.window {
+                Some((start, end)) if (start..=end).contains(&f.time_ns) => run.push(*f),
+                _ => {
+                    gate.ring.push_back((bus, *f));
+                    let keep = gate.pre_ns.saturating_add(LATE_NS);
+                    while gate.ring.front().is_some_and(|(_, g)| g.time_ns.saturating_add(keep) < latest) {
+                        gate.ring.pop_front();
+                    }
+                }
+            }
+        }
+        self.write_run(bus, &mut run)
+    }
+
+    fn write_run(&mut self, bus: BusId, run: &mut Vec<Frame>) -> Result<()> {
+        if run.is_empty() || self.file.is_none() {
+            run.clear();
+            return Ok(());
+        }
+        let r = self.write_frames(bus, run);
+        run.clear();
+        r
+    }
+
+    /// A trigger at `t`: a new file, with the events and frames of the last `pre_s`.
+    fn begin_window(&mut self, t: u64) -> Result<()> {
+        let gate = self.gate.as_mut().expect("a window needs a gate");
+        let (pre, post) = (gate.pre_ns, gate.post_ns);
+        gate.window = Some((t.saturating_sub(pre), t.saturating_add(post)));
+        let ring = std::mem::take(&mut gate.ring);
+        let events = std::mem::take(&mut gate.events);
+        let text = format!(
+            "{}: recording {:.3} s before to {:.3} s after (or after the last crossing within the window)",
+            gate.describe,
+            pre as f64 / 1e9,
+            post as f64 / 1e9
+        );
+        tracing::info!("trigger: {text}");
+        self.open(Some(Event { data_time: true, time_ns: t, kind: EventKind::Trigger, bus: None, text, count: 0 }))?;
+        for e in events {
+            self.write_event(&e)?;
+        }
+        let mut run = Vec::new();
+        let mut run_bus = None;
+        for (b, f) in ring.into_iter().filter(|(_, f)| f.time_ns.saturating_add(pre) >= t && f.time_ns <= t + post) {
+            if run_bus != Some(b) {
+                if let Some(rb) = run_bus {
+                    self.write_run(rb, &mut run)?;
+                }
+                run_bus = Some(b);
+            }
+            run.push(f);
+        }
+        if let Some(rb) = run_bus {
+            self.write_run(rb, &mut run)?;
+        }
+        Ok(())
+    }
+
+    /// The window is over: finish its file and wait for the next crossing.
+    fn end_window(&mut self) -> Result<()> {
+        if let Some(g) = self.gate.as_mut() {
+            g.window = None;
+        }
+        self.close()
+    }
+
+    /// Hand frames just taken to the monitor: live values, limits (crossings become
+    /// events, `stop` stops the run) and, with a `[trigger]`, its crossings.
+    fn watch(&mut self, bus: BusId, frames: &[Frame], triggers: &mut Vec<usize>) -> Result<()> {
+        self.monitor.feed_with_trigger(bus, frames, &self.status, &mut self.crossings, triggers);
+        for c in std::mem::take(&mut self.crossings) {
+            tracing::warn!("limit: {}", c.text);
+            if let Some(h) = &self.live {
+                h.notify(crate::live::protocol::Level::Warning, &format!("limit: {}", c.text));
+            }
+            let e = Event {
+                data_time: true,
+                time_ns: c.time_ns,
+                kind: EventKind::Limit,
+                bus: Some(c.bus),
+                text: c.text,
+                count: 0,
+            };
+            self.write_event(&e)?;
+            if c.action == crate::monitor::LimitAction::Stop
+                && let Some(s) = &self.stop
+            {
+                s.request();
+            }
+        }
+        Ok(())
+    }
+
+    fn write_frames(&mut self, bus: BusId, frames: &[Frame]) -> Result<()> {
         self.add_bus(bus)?;
         let f = self.file.as_mut().expect("a file is open while writing");
         if let Some(sig) = f.rec.decoder(bus) {
@@ -230,6 +437,7 @@ impl Writer {
             s.written.fetch_add(frames.len() as u64, Relaxed);
             s.unknown_ids.fetch_add(unknown, Relaxed);
         }
+        let f = self.file.as_mut().expect("a file is open while writing");
         let anomalies = f.rec.decoder(bus).map(|s| s.take_anomalies());
         for a in anomalies.unwrap_or_default() {
             if self.counter_events >= MAX_COUNTER_EVENTS {
@@ -270,8 +478,19 @@ impl Writer {
             }
         }
         let e = &e;
+        let Some(f) = self.file.as_mut() else {
+            // Armed for a trigger, between windows: the event goes into the next
+            // window's file (the latest ones, if there are very many).
+            tracing::info!(kind = %e.kind, text = %e.text, count = e.count, "event");
+            if let Some(g) = self.gate.as_mut() {
+                if g.events.len() >= MAX_GATED_EVENTS {
+                    g.events.remove(0);
+                }
+                g.events.push(e.clone());
+            }
+            return Ok(());
+        };
         let bus = e.bus.and_then(|b| self.status.bus(b)).map(|s| s.name.clone()).unwrap_or_default();
-        let f = self.file.as_mut().expect("a file is open while writing");
         f.rec.write_event(e.time_ns, e.kind, &bus, &e.text, e.count).map_err(mcap_err(&f.path, "write event"))?;
         tracing::info!(kind = %e.kind, text = %e.text, count = e.count, "event");
         Ok(())
@@ -429,11 +648,23 @@ impl Writer {
         if let Some(f) = self.file.take() {
             drop(f.rec.into_inner());
         }
+        if let Some(g) = self.gate.as_mut() {
+            g.window = None;
+        }
     }
 
     /// After a write error: open a new file and flush its header at once, so a disk
     /// that is still full fails here, not later with frames in the buffer.
     fn try_resume(&mut self, error: &str) {
+        if self.gate.is_some() {
+            // Armed for a trigger: the next crossing opens the next file.
+            tracing::warn!("writing again at the next trigger after: {error}");
+            lock(&self.status.writer).resumed_errors.push(error.to_string());
+            lock(&self.status.writer).error = None;
+            self.failed = false;
+            self.retry = None;
+            return;
+        }
         let text = format!("writing again after: {error}; frames that arrived meanwhile are counted as dropped");
         let event = Event::now(EventKind::Resumed, None, text, 0);
         let opened = self.open(Some(event)).and_then(|_| self.flush());
@@ -465,6 +696,13 @@ impl Writer {
     /// Open the first file, in the caller's thread, so a recorder that cannot create
     /// its output fails before any source starts.
     pub fn start(&mut self, start: Event) -> Result<()> {
+        if let Some(g) = self.gate.as_mut() {
+            // Armed: the first file opens at the first crossing. The output directory
+            // is made now, so a path that cannot be written fails before anything runs.
+            g.events.push(start);
+            let dir = &self.config.dir;
+            return std::fs::create_dir_all(dir).map_err(|e| DaqError::io(dir, "cannot create output directory", e));
+        }
         self.open(Some(start)).inspect_err(|e| lock(&self.status.writer).error = Some(e.to_string()))
     }
 
@@ -500,10 +738,14 @@ impl Writer {
                 continue;
             }
             let result = match msg {
-                Some(WriterMsg::Frames { bus, frames }) => self.write_frames(bus, &frames).inspect_err(|_| {
+                Some(WriterMsg::Frames { bus, frames }) => self.take_frames(bus, &frames).inspect_err(|_| {
                     self.count_unwritten(&WriterMsg::Frames { bus, frames });
                 }),
                 Some(WriterMsg::Event(e)) => self.write_event(&e),
+                Some(WriterMsg::Split) if self.file.is_none() => {
+                    tracing::info!("split requested while armed for a trigger: no file is open");
+                    Ok(())
+                }
                 Some(WriterMsg::Split) => self.rotate("split requested"),
                 Some(WriterMsg::Stop) => {
                     if self.data_clock_ns.is_none() {
@@ -546,7 +788,15 @@ impl Writer {
                 self.fail(&e);
                 first_error.get_or_insert(e);
             }
+            if let Some(h) = &self.live {
+                h.publish();
+            }
+            if self.published.elapsed() >= Duration::from_millis(200) {
+                self.monitor.publish(&self.status);
+                self.published = Instant::now();
+            }
         }
+        self.monitor.publish(&self.status);
         match first_error {
             Some(e) => Err(e),
             None => Ok(()),

@@ -254,6 +254,13 @@ pub struct RecordArgs {
     /// DBC for every bus that has none in the config: adds decoded /signals channels.
     #[arg(long)]
     pub dbc: Option<PathBuf>,
+    /// Serve a live view on IP:PORT (Foxglove WebSocket; open ws://IP:PORT in Foxglove
+    /// or Lichtblick). An address other than loopback needs --live-token.
+    #[arg(long, value_name = "IP:PORT")]
+    pub live: Option<String>,
+    /// The token viewers must give (ws://HOST:PORT/?token=...); overrides [live] token.
+    #[arg(long, value_name = "TOKEN")]
+    pub live_token: Option<String>,
     /// Print the run summary as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -270,7 +277,8 @@ pub struct CtlArgs {
 
 #[derive(Subcommand, Debug)]
 pub enum CtlCommand {
-    /// Per bus: frames, frames/s, errors, drops, last frame; the current file and its size.
+    /// Per bus: frames, frames/s, errors, drops, last frame; the current file and its
+    /// size; every decoded signal's last value, minimum and maximum; the live view's viewers.
     Status {
         /// Machine-readable output.
         #[arg(long)]
@@ -285,6 +293,8 @@ pub enum CtlCommand {
     Split,
     /// Stop recording and close the file.
     Stop,
+    /// Start the signals' minima and maxima (in `status`) again from now.
+    ResetStats,
 }
 
 pub fn run(cli: Cli) -> Result<ExitCode> {
@@ -484,6 +494,12 @@ fn record(a: RecordArgs) -> Result<ExitCode> {
     if a.no_control {
         config.control.disabled = true;
     }
+    if a.live.is_some() {
+        config.live.listen = a.live;
+    }
+    if a.live_token.is_some() {
+        config.live.token = a.live_token;
+    }
     for kv in &a.meta {
         let (k, v) = kv.split_once('=').with_context(|| format!("--meta `{kv}` is not KEY=VALUE"))?;
         config.metadata.extra.insert(k.to_string(), daq::config::meta_value(v));
@@ -529,6 +545,7 @@ fn ctl(a: CtlArgs) -> Result<ExitCode> {
         CtlCommand::Mark { text } => (Request::Mark { text }, false),
         CtlCommand::Split => (Request::Split, false),
         CtlCommand::Stop => (Request::Stop, false),
+        CtlCommand::ResetStats => (Request::ResetStats, false),
     };
     let reply = control::request(&path, &req)?;
     if json {

@@ -155,6 +155,50 @@ pub fn status_text(v: &serde_json::Value) -> String {
             b["state"].as_str().unwrap_or("")
         );
     }
+    let signals = v["signals"].as_array().map(Vec::as_slice).unwrap_or_default();
+    if !signals.is_empty() {
+        let _ = writeln!(s, "{:<44} {:>14} {:>14} {:>14}  unit", "signal", "last", "min", "max");
+        for g in signals {
+            let name = format!(
+                "{}/{}.{}",
+                g["bus"].as_str().unwrap_or(""),
+                g["message"].as_str().unwrap_or(""),
+                g["signal"].as_str().unwrap_or("")
+            );
+            let num = |k: &str| g[k].as_f64().map_or("-".to_string(), |x| format!("{x:.6}"));
+            let _ = writeln!(
+                s,
+                "{name:<44} {:>14} {:>14} {:>14}  {}",
+                num("last"),
+                num("min"),
+                num("max"),
+                g["unit"].as_str().unwrap_or("")
+            );
+        }
+    }
+    let live = &v["live"];
+    if let Some(listen) = live["listen"].as_str() {
+        let clients = live["clients"].as_array().map(Vec::as_slice).unwrap_or_default();
+        let _ = writeln!(
+            s,
+            "live view ws://{listen}: {} channels, {} viewer(s), {} messages dropped for viewers in all",
+            live["channels"].as_u64().unwrap_or(0),
+            clients.len(),
+            live["dropped_total"].as_u64().unwrap_or(0)
+        );
+        for c in clients {
+            let _ = writeln!(
+                s,
+                "  {} ({}): {} subscriptions, {} sent, {} dropped, connected {:.0} s",
+                c["peer"].as_str().unwrap_or(""),
+                c["subprotocol"].as_str().unwrap_or(""),
+                c["subscriptions"].as_u64().unwrap_or(0),
+                c["sent"].as_u64().unwrap_or(0),
+                c["dropped"].as_u64().unwrap_or(0),
+                c["connected_s"].as_f64().unwrap_or(0.0)
+            );
+        }
+    }
     s
 }
 

@@ -24,6 +24,12 @@ impl Drop for Running {
     }
 }
 
+/// Run a command with `--json` and parse what it prints.
+pub fn json(cmd: &mut Command) -> serde_json::Value {
+    let out = run_ok(cmd.arg("--json"));
+    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
+}
+
 pub fn run_ok(cmd: &mut Command) -> Output {
     let out = cmd.output().expect("bellows runs");
     assert!(out.status.success(), "{cmd:?} failed: {}\nstderr:\n{}", out.status, String::from_utf8_lossy(&out.stderr));
@@ -149,12 +155,16 @@ pub fn count(socket: &Path, name: &str, field: &str) -> u64 {
 }
 
 pub fn wait_exit(child: &mut std::process::Child) -> std::process::ExitStatus {
+    wait_exit_within(child, std::time::Duration::from_secs(10))
+}
+
+pub fn wait_exit_within(child: &mut std::process::Child, timeout: std::time::Duration) -> std::process::ExitStatus {
     let t = std::time::Instant::now();
     loop {
         if let Some(s) = child.try_wait().unwrap() {
             return s;
         }
-        assert!(t.elapsed() < std::time::Duration::from_secs(10), "recorder did not stop");
+        assert!(t.elapsed() < timeout, "recorder did not stop");
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
 }

@@ -70,6 +70,23 @@ event_kinds! {
     CounterRepeat = "counter_repeat",
     /// The sample counters' totals over the file (count: samples missing).
     CounterSummary = "counter_summary",
+    /// A `[[limit]]` of the config was crossed (text: signal, value, limit).
+    Limit = "limit",
+    /// The `[trigger]` fired: this file is its window (text: signal, edge, level, window).
+    Trigger = "trigger",
+}
+
+impl EventKind {
+    /// How serious it is, as a `foxglove.Log` level: 2 info, 3 warning, 4 error.
+    pub fn log_level(self) -> i32 {
+        use EventKind::*;
+        match self {
+            Start | Stop | Mark | Split | SourceEnd | SourceRestored | Clock | Resumed | CounterSummary | Trigger => 2,
+            SourceLost | Drops | KernelDrops | UnknownIds | OutOfRange | CounterGap | CounterReset | CounterRepeat
+            | Limit => 3,
+            Error => 4,
+        }
+    }
 }
 
 impl fmt::Display for EventKind {

@@ -27,6 +27,9 @@ use crate::frame::Frame;
 pub const FRAME_SCHEMA: &str = "bellows.CanFrame";
 /// Schema name of recorder and operator events.
 pub const EVENT_SCHEMA: &str = "bellows.Event";
+/// Schema name of the events again as log lines, Foxglove's own `foxglove.Log`, so
+/// the Log panel lists them with no set-up.
+pub const LOG_SCHEMA: &str = "foxglove.Log";
 /// Name of the metadata record that describes the test run.
 pub const TEST_RUN_METADATA: &str = "bellows.test_run";
 /// Media type of an attached DBC file.
@@ -187,6 +190,101 @@ pub struct EventMsg {
     /// A count when the event has one (frames dropped, for example).
     #[prost(uint64, tag = "4")]
     pub count: u64,
+}
+
+/// The wire form of `foxglove.Log` (<https://docs.foxglove.dev/docs/sdk/schemas/log>):
+/// each event once more, as Foxglove's Log panel reads it.
+#[derive(Clone, PartialEq, prost::Message)]
+pub struct LogMsg {
+    /// When.
+    #[prost(message, optional, tag = "1")]
+    pub timestamp: Option<prost_types::Timestamp>,
+    /// 1 debug, 2 info, 3 warning, 4 error, 5 fatal ([`EventKind::log_level`]).
+    #[prost(int32, tag = "2")]
+    pub level: i32,
+    /// `kind: text`.
+    #[prost(string, tag = "3")]
+    pub message: String,
+    /// The bus concerned, or `bellows` for the whole recorder.
+    #[prost(string, tag = "4")]
+    pub name: String,
+    /// Unused (the source file of a program's log line).
+    #[prost(string, tag = "5")]
+    pub file: String,
+    /// Unused (its line).
+    #[prost(fixed32, tag = "6")]
+    pub line: u32,
+}
+
+impl LogMsg {
+    /// The log line of an event.
+    pub fn of_event(time_ns: u64, kind: EventKind, bus: &str, text: &str) -> LogMsg {
+        LogMsg {
+            timestamp: Some(prost_types::Timestamp {
+                seconds: (time_ns / 1_000_000_000) as i64,
+                nanos: (time_ns % 1_000_000_000) as i32,
+            }),
+            level: kind.log_level(),
+            message: format!("{kind}: {text}"),
+            name: if bus.is_empty() { "bellows".into() } else { bus.into() },
+            file: String::new(),
+            line: 0,
+        }
+    }
+}
+
+/// `FileDescriptorSet` bytes of `foxglove.Log` as Foxglove publishes it, with
+/// `google/protobuf/timestamp.proto`, which it imports; kept in step with [`LogMsg`].
+pub fn log_schema() -> Vec<u8> {
+    let timestamp = FileDescriptorProto {
+        name: Some("google/protobuf/timestamp.proto".into()),
+        package: Some("google.protobuf".into()),
+        message_type: vec![DescriptorProto {
+            name: Some("Timestamp".into()),
+            field: vec![field("seconds", 1, Type::Int64), field("nanos", 2, Type::Int32)],
+            ..Default::default()
+        }],
+        syntax: Some("proto3".into()),
+        ..Default::default()
+    };
+    let level = prost_types::EnumDescriptorProto {
+        name: Some("LogLevel".into()),
+        value: ["UNKNOWN", "DEBUG", "INFO", "WARNING", "ERROR", "FATAL"]
+            .iter()
+            .enumerate()
+            .map(|(i, n)| prost_types::EnumValueDescriptorProto {
+                name: Some((*n).into()),
+                number: Some(i as i32),
+                ..Default::default()
+            })
+            .collect(),
+        ..Default::default()
+    };
+    let typed = |name: &str, number: i32, ty: Type, type_name: &str| FieldDescriptorProto {
+        type_name: Some(type_name.into()),
+        ..field(name, number, ty)
+    };
+    let log = FileDescriptorProto {
+        name: Some("foxglove/Log.proto".into()),
+        package: Some("foxglove".into()),
+        dependency: vec!["google/protobuf/timestamp.proto".into()],
+        message_type: vec![DescriptorProto {
+            name: Some("Log".into()),
+            field: vec![
+                typed("timestamp", 1, Type::Message, ".google.protobuf.Timestamp"),
+                typed("level", 2, Type::Enum, ".foxglove.Log.LogLevel"),
+                field("message", 3, Type::String),
+                field("name", 4, Type::String),
+                field("file", 5, Type::String),
+                field("line", 6, Type::Fixed32),
+            ],
+            enum_type: vec![level],
+            ..Default::default()
+        }],
+        syntax: Some("proto3".into()),
+        ..Default::default()
+    };
+    FileDescriptorSet { file: vec![timestamp, log] }.encode_to_vec()
 }
 
 fn field(name: &str, number: i32, ty: Type) -> FieldDescriptorProto {

@@ -9,6 +9,8 @@ const FRAMES_SUFFIX: &str = "/frames";
 const SIGNALS_PREFIX: &str = "/signals/";
 /// Topic of recorder and operator events.
 const EVENTS: &str = "/bellows/events";
+/// The same events as `foxglove.Log` lines.
+const LOG: &str = "/bellows/log";
 
 /// The channel a topic names.
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -27,6 +29,8 @@ pub enum Topic {
     },
     /// `/bellows/events`: recorder and operator events.
     Events,
+    /// `/bellows/log`: the same events as `foxglove.Log`, for Foxglove's Log panel.
+    Log,
 }
 
 /// Whether `topic`'s messages get chunks of their own (see
@@ -54,6 +58,9 @@ impl Topic {
         if topic == EVENTS {
             return Some(Topic::Events);
         }
+        if topic == LOG {
+            return Some(Topic::Log);
+        }
         if let Some(bus) = topic.strip_prefix(FRAMES_PREFIX).and_then(|t| t.strip_suffix(FRAMES_SUFFIX)) {
             return (!bus.is_empty() && !bus.contains('/')).then(|| Topic::frames(bus));
         }
@@ -65,7 +72,7 @@ impl Topic {
     pub fn bus(&self) -> Option<&str> {
         match self {
             Topic::Frames { bus } | Topic::Signals { bus, .. } => Some(bus),
-            Topic::Events => None,
+            Topic::Events | Topic::Log => None,
         }
     }
 }
@@ -76,6 +83,7 @@ impl fmt::Display for Topic {
             Topic::Frames { bus } => write!(f, "{FRAMES_PREFIX}{bus}{FRAMES_SUFFIX}"),
             Topic::Signals { bus, message } => write!(f, "{SIGNALS_PREFIX}{bus}/{message}"),
             Topic::Events => f.write_str(EVENTS),
+            Topic::Log => f.write_str(LOG),
         }
     }
 }
@@ -91,6 +99,7 @@ mod tests {
             ("/can/rig/frames", Topic::frames("rig")),
             ("/signals/seats/AccelSeatFront", Topic::signals("seats", "AccelSeatFront")),
             ("/bellows/events", Topic::Events),
+            ("/bellows/log", Topic::Log),
         ] {
             assert_eq!(Topic::parse(text), Some(topic.clone()), "{text}");
             assert_eq!(topic.to_string(), text);

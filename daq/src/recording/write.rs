@@ -42,6 +42,8 @@ pub struct RecordingWriter<W: Write> {
     mcap: McapWriter<W>,
     frame_schema: Option<u16>,
     events: Option<u16>,
+    /// `/bellows/log`, beside the events channel.
+    log: Option<u16>,
     buses: Vec<Option<BusOut>>,
     sequence: u32,
 }
@@ -60,6 +62,8 @@ impl<W: Write> RecordingWriter<W> {
         let event_schema = w.mcap.add_schema(layout::EVENT_SCHEMA, layout::ENCODING, &layout::event_schema())?;
         w.events =
             Some(w.mcap.add_channel(event_schema, &Topic::Events.to_string(), layout::ENCODING, &BTreeMap::new())?);
+        let log_schema = w.mcap.add_schema(layout::LOG_SCHEMA, layout::ENCODING, &layout::log_schema())?;
+        w.log = Some(w.mcap.add_channel(log_schema, &Topic::Log.to_string(), layout::ENCODING, &BTreeMap::new())?);
         Ok(w)
     }
 
@@ -70,6 +74,7 @@ impl<W: Write> RecordingWriter<W> {
             mcap: McapWriter::new(out, options)?,
             frame_schema: None,
             events: None,
+            log: None,
             buses: Vec::new(),
             sequence: 0,
         })
@@ -169,7 +174,13 @@ impl<W: Write> RecordingWriter<W> {
         let msg = EventMsg { kind: kind.as_str().into(), bus: bus.into(), text: text.into(), count };
         let data = prost::Message::encode_to_vec(&msg);
         self.sequence = self.sequence.wrapping_add(1);
-        self.mcap.write_message(channel, self.sequence, time_ns, time_ns, &data)
+        self.mcap.write_message(channel, self.sequence, time_ns, time_ns, &data)?;
+        if let Some(log) = self.log {
+            let data = prost::Message::encode_to_vec(&layout::LogMsg::of_event(time_ns, kind, bus, text));
+            self.sequence = self.sequence.wrapping_add(1);
+            self.mcap.write_message(log, self.sequence, time_ns, time_ns, &data)?;
+        }
+        Ok(())
     }
 
     /// Copy a schema; returns its id in this file.
