@@ -133,6 +133,12 @@ impl Rig {
                 .sum();
             counted == 3 * total
         });
+        // ... and as text, a row per signal with its unit.
+        let text =
+            String::from_utf8(common::run_ok(bellows().args(["ctl", "--socket"]).arg(&socket).arg("status")).stdout)
+                .unwrap();
+        let row = text.lines().find(|l| l.starts_with("seats/AccelSeatFront.seat_front_z_m_s2"));
+        assert!(row.is_some_and(|r| r.ends_with("m/s^2")), "{text}");
         let summary = common::stop_recorder(self.recorder, &socket);
         (summary, common::single_mcap(&self.dir.path().join("rec")), self.dir, status)
     }
@@ -142,8 +148,13 @@ impl Rig {
 /// viewer's first one to the end: nothing lost, nothing changed, in order. Returns
 /// the messages compared.
 fn same_as_file(viewer: &Value, file: &Value) -> usize {
+    same_in(viewer, file, &["frames", "signals"])
+}
+
+/// [`same_as_file`] for some kinds of topic (`frames`, `signals`).
+fn same_in(viewer: &Value, file: &Value, kinds: &[&str]) -> usize {
     let mut compared = 0;
-    for kind in ["frames", "signals"] {
+    for &kind in kinds {
         let topics = viewer[kind].as_object().unwrap();
         assert_eq!(topics.len(), file[kind].as_object().unwrap().len(), "{kind}: every channel reached the viewer");
         for (topic, got) in topics {
@@ -261,6 +272,9 @@ fn a_stalled_viewer_costs_the_recording_nothing() {
 /// Off loopback the live view needs a token: without one the recorder refuses to
 /// start and says what to do; with one, a viewer without it or with a wrong one is
 /// refused (401), with it connects; a client offering no Foxglove subprotocol gets 400.
+/// The same recorder decimates the raw channels to 20 messages/s per viewer
+/// (`channel_max_rate_hz`): the viewer gets, of the file's frames, exactly the first
+/// at least 50 ms after the last one sent, and every decoded message.
 #[test]
 fn a_token_guards_the_live_view_off_loopback() {
     let dir = tempfile::tempdir().unwrap();
@@ -273,7 +287,7 @@ fn a_token_guards_the_live_view_off_loopback() {
     assert!(!out.status.success() && err.contains("needs a token") && err.contains("--live-token"), "{err}");
     assert!(std::fs::read_dir(dir.path()).unwrap().next().is_none(), "no file was made");
 
-    let rig = start(4, "token = \"s3cret\"");
+    let rig = start(4, "token = \"s3cret\"\nchannel_max_rate_hz = { \"/can/*\" = 20 }");
     let ok = viewer(&format!("{}/?token=s3cret", rig.url()), "foxglove.sdk.v1", "read");
     let refused = |url: &str, protocol: &str| {
         let v = Command::new("node").arg(js("live_client.mjs")).args([url, protocol, "read"]).output().unwrap();
@@ -285,7 +299,21 @@ fn a_token_guards_the_live_view_off_loopback() {
     assert_eq!(refused(&format!("{}/?token=s3cret", rig.url()), "chat.v2"), 400);
     let (_summary, file, _dir) = rig.stop();
     let v = finish(ok);
-    assert!(same_as_file(&v, &read_with_foxglove(&file)) > 0);
+    let recorded = read_with_foxglove(&file);
+    assert!(same_in(&v, &recorded, &["signals"]) > 1000);
+    let time = |m: &Value| m[0].as_str().unwrap().parse::<u64>().unwrap();
+    for (topic, got) in v["frames"].as_object().unwrap() {
+        let all = recorded["frames"][topic].as_array().unwrap();
+        let first = all.iter().position(|m| *m == got[0]).unwrap();
+        let mut want = vec![&all[first]];
+        for m in &all[first + 1..] {
+            if time(m) >= time(want.last().unwrap()) + 50_000_000 {
+                want.push(m);
+            }
+        }
+        let got: Vec<&Value> = got.as_array().unwrap().iter().collect();
+        assert!(got.len() > 20 && got == want, "{topic}: {} sent, {} by the 20 Hz rule", got.len(), want.len());
+    }
 }
 
 /// The first sample of `values` (log time, value) above `level`.

@@ -40,8 +40,12 @@ fn eight_buses_at_full_load_with_rotation() {
             .unwrap(),
     );
     let socket = dir.path().join("ctl.sock");
+    // queue_batches = 2048 (about 8 s of this load) instead of the default 512 (2 s):
+    // on the 2-core CI machines the default dropped a few batches of one bus in 2 of 4
+    // runs (2 432 and 4 288 frames; the cause is not found yet, see the notes), which
+    // this test is not about. Drops stay counted and asserted to be none.
     let mut config = format!(
-        "[output]\ndir = \"{}\"\nrotate_seconds = {rotate_s}\n[control]\nsocket = \"{}\"\n",
+        "[output]\ndir = \"{}\"\nrotate_seconds = {rotate_s}\nqueue_batches = 2048\n[control]\nsocket = \"{}\"\n",
         dir.path().join("rec").display(),
         socket.display()
     );
