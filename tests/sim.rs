@@ -246,14 +246,7 @@ fn demo_runs_the_whole_job() {
     for p in r["airspring"]["plots"].as_array().unwrap() {
         assert!(Path::new(p.as_str().unwrap()).exists(), "{p}");
     }
-    let n = r["airspring"]["physical"]["parameters"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|e| e["name"] == "polytropic_n")
-        .unwrap()["value"]
-        .as_f64()
-        .unwrap();
+    let n = common::fitted(&r["airspring"], "polytropic_n");
     let n_sim = datasets::sim::polytropic_for(
         datasets::sim::campaign(identify::model::airspring::AirSpring::sri1r230a())[0].program,
     );
@@ -274,11 +267,15 @@ fn demo_runs_the_whole_job() {
         .as_array()
         .unwrap()
         .iter()
-        .skip(1)
-        .step_by(3)
-        .map(|x| x[1]["total_leq_db"].as_f64().unwrap())
+        .filter(|x| x["seat"] == "seat_middle")
+        .map(|x| x["leq_db"].as_f64().unwrap())
         .collect();
-    assert!(leq.windows(2).all(|w| w[1] > w[0]), "{leq:?}");
+    assert!(leq.len() == 3 && leq.windows(2).all(|w| w[1] > w[0]), "{leq:?}");
+    // The identification ran as a campaign over the demo's recordings.
+    let campaign: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("campaign/campaign.json")).unwrap()).unwrap();
+    assert_eq!(campaign["recordings"].as_u64(), Some(r["recordings"].as_array().unwrap().len() as u64));
+    assert!(campaign["skipped"].as_array().unwrap().is_empty() && out.join("campaign/metrics.parquet").exists());
     assert!(r["seeds"].as_array().unwrap().iter().all(|s| s["pass"] == true || s["held"] == false), "{}", r["seeds"]);
     assert!(out.join("seeds/seeds.html").exists() && index.contains("seeds/seeds.html"));
 }

@@ -17,6 +17,7 @@
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
+pub mod dataset;
 pub mod input;
 pub mod mat;
 mod mf4;

@@ -173,6 +173,11 @@ pub enum Command {
     Natfreq(crate::cli::analyze::NatfreqArgs),
     /// ISO 2631-1 / GB/T 4970 weighted vibration: aw, Leq, VDV, MTVV per axis and combined.
     Leq(crate::cli::analyze::LeqArgs),
+    /// Analyse a campaign: every recording (files, folders, globs) with the analyses its
+    /// kind gets, on all cores, then the joint air-spring fit and the tables over speeds
+    /// and seats; metrics.parquet, the signals as a Parquet dataset, index.html. Only new
+    /// or changed recordings are analysed again.
+    Campaign(crate::cli::campaign::CampaignArgs),
     /// Compare a simulated signal with a measured one: ISO/TS 18571, NRMSE, Sprague &
     /// Geers, Russell, peaks, Leq and one-third-octave band differences.
     Compare(crate::cli::analyze::CompareArgs),
@@ -370,6 +375,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Psd(a) => crate::cli::analyze::psd(a),
         Command::Natfreq(a) => crate::cli::analyze::natfreq(a),
         Command::Leq(a) => crate::cli::analyze::leq(a),
+        Command::Campaign(a) => crate::cli::campaign::run(a),
         Command::Fit(c) => crate::cli::analyze::fit(c),
         Command::Compare(a) => crate::cli::analyze::compare(a),
         Command::Validate { seeds: true, output, json, .. } => {
@@ -557,6 +563,7 @@ fn ctl(a: CtlArgs) -> Result<ExitCode> {
 }
 
 pub mod analyze;
+pub mod campaign;
 pub mod demo;
 pub mod report;
 pub mod sim;

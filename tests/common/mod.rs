@@ -200,3 +200,10 @@ pub fn stop_recorder(mut recorder: Running, socket: &Path) -> serde_json::Value 
     assert!(recorder.0.wait().unwrap().success(), "the recorder ends well");
     serde_json::from_str(&stdout).unwrap()
 }
+
+/// A parameter of a joint air-spring fit's report (`fit airspring --json`, the demo's
+/// and the campaign's `airspring`), by name.
+pub fn fitted(airspring: &serde_json::Value, name: &str) -> f64 {
+    let p = airspring["physical"]["parameters"].as_array().expect("a physical fit");
+    p.iter().find(|e| e["name"] == name).and_then(|e| e["value"].as_f64()).unwrap_or_else(|| panic!("no {name}: {p:?}"))
+}

@@ -4,9 +4,11 @@
 //! 1. The nine rig tests of Cai & Gu and the ride tests (class B random road at
 //!    40/50/60 km/h, a bump at 30 to 60 km/h, a drop) are simulated and recorded into MCAP through the recorder (the
 //!    same path a real bus takes), each file checked against the frames sent.
-//! 2. Identification on the recordings: the joint air-spring fit and its load-capacity
-//!    table, the natural frequency from the drop test, Leq per seat and speed (Table 2
-//!    layout), the pulse's maximum accelerations (Table 3 layout).
+//! 2. Identification on the recordings, by `bellows campaign` (`crate::campaign`, in
+//!    `campaign/`): each recording by its kind, then the joint air-spring fit and its
+//!    load-capacity table, Leq per seat and speed (Table 2 layout), the pulse's maximum
+//!    accelerations (Table 3 layout); then the drop test's natural frequency and body
+//!    modes again with their plots.
 //! 3. The index page puts the numbers beside the model's own values (eigenvalues, the
 //!    specimen's parameters) so the deviations can be read off, and links the seed
 //!    papers' numbers recomputed (`seeds/`).
@@ -21,7 +23,7 @@ use identify::model::vehicle::HalfCar;
 use maud::{Markup, html};
 use serde::Serialize;
 
-use crate::analyze::{self, HeightSource, NatfreqMethod, Posture, SpringModel, Window};
+use crate::analyze;
 use crate::{Result, ValidateError};
 
 #[derive(Debug, Clone)]
@@ -59,8 +61,10 @@ pub struct DemoReport {
     /// Each body mode the modal identification found in the drop test against the
     /// model's eigenvalue.
     pub mode_deviations: Vec<ModeDeviation>,
-    /// Leq per speed, one report per seat.
-    pub leq: Vec<(f64, analyze::LeqReport)>,
+    /// Leq per speed and seat (from the campaign's metrics).
+    pub leq: Vec<LeqCell>,
+    /// The campaign over the demo's recordings (`campaign/`).
+    pub campaign: PathBuf,
     /// (speed km/h, seat, maximum |vertical acceleration| m/s²).
     pub pulse_max_m_s2: Vec<(f64, String, f64)>,
     /// The seed papers' numbers recomputed with the models (`bellows validate --seeds`).
@@ -111,8 +115,8 @@ pub fn run(
     let tests = campaign(spring);
     const RANDOM_KMH: [f64; 3] = [40.0, 50.0, 60.0];
     const PULSE_KMH: [f64; 4] = [30.0, 40.0, 50.0, 60.0];
-    // Rig tests, ride tests (random, pulse, drop), three identifications, the seeds.
-    let steps = tests.len() + RANDOM_KMH.len() + PULSE_KMH.len() + 1 + 3 + 1;
+    // Rig tests, ride tests (random, pulse, drop), the campaign, the drop's modes, the seeds.
+    let steps = tests.len() + RANDOM_KMH.len() + PULSE_KMH.len() + 1 + 2 + 1;
     let mut step = 0;
     let mut progress = |what: &str| {
         step += 1;
@@ -155,64 +159,59 @@ pub fn run(
     let run = drop.simulate(c.seed + 300, Noise::default())?;
     let drop_file = record(run, ride_dir.join(format!("{}.mcap", drop.name())))?;
 
-    progress("identify: joint air-spring fit of the nine rig tests");
-    // Each recording's metadata gives its initial height, as for `bellows fit airspring`.
-    let airspring = analyze::airspring(&analyze::AirspringConfig {
-        files: rig_files,
-        model: SpringModel::Physical,
-        height: HeightSource::Displacement { signal: "actuator_displacement_m".into(), initial_height_m: None },
-        load: "load_n".into(),
-        pressure: "spring_pressure_pa".into(),
-        window: Window::default(),
-        degree: 3,
-        plot_dir: Some(plots.clone()),
-        table_heights_m: vec![0.415, 0.340, 0.290, 0.240, 0.175],
-        table_pressures_pa: vec![0.3e6, 0.5e6, 0.8e6],
+    progress("identify: campaign over the recordings (each by its kind, then the joint air-spring fit and the tables)");
+    let inputs = recordings.iter().map(|p| p.display().to_string()).collect();
+    let camp = crate::campaign::run(
+        &crate::campaign::CampaignConfig {
+            inputs,
+            out: c.out.join("campaign"),
+            jobs: 0,
+            signals: true,
+            // Cai & Gu's Table 1 grid.
+            table_heights_m: vec![0.415, 0.340, 0.290, 0.240, 0.175],
+            table_pressures_pa: vec![0.3e6, 0.5e6, 0.8e6],
+        },
+        shutdown,
+        &|_| {},
+    )?;
+    if let Some(s) = camp.skipped.first() {
+        return Err(demo_err(&s.path, format!("the campaign skipped a demo recording: {}", s.reason)));
+    }
+    let airspring = camp.airspring.clone().ok_or_else(|| {
+        demo_err(&c.out, format!("the joint air-spring fit failed: {}", camp.airspring_error.as_deref().unwrap_or("-")))
     })?;
-    progress("identify: natural frequency from the drop test");
-    let natfreq = analyze::natfreq(&analyze::NatfreqConfig {
-        file: drop_file.clone(),
-        signal: "seat_middle_z_m_s2".into(),
-        // The modal identification over three seats and both axles separates the
-        // body modes that the one seat's time history sees mixed.
-        others: ["seat_front_z_m_s2", "seat_rear_z_m_s2", "axle_front_z_m_s2", "axle_rear_z_m_s2"]
-            .map(String::from)
-            .to_vec(),
-        modes: Some(2),
-        input: None,
-        window: Window::default(),
-        method: NatfreqMethod::Decay,
-        // Cai & Gu low-pass at 20 Hz; on seat acceleration after a drop that keeps the
-        // axle hop (7 to 8 Hz), which then dominates. 4 Hz leaves the body modes.
-        lowpass_hz: 4.0,
-        band_hz: (0.5, 3.0),
-        resolution_hz: 0.1,
-        plot_dir: Some(plots.clone()),
-    })?;
-    progress("identify: Leq per seat and speed (GB/T 4970)");
+    let value = |path: &Path, analysis: &str, subject: &str, name: &str| -> Result<f64> {
+        let real = std::fs::canonicalize(path).map_err(|e| io(path, e))?;
+        camp.results
+            .iter()
+            .filter(|r| r.path == real)
+            .flat_map(|r| &r.rows)
+            .find(|m| m.analysis == analysis && m.subject == subject)
+            .and_then(|m| m.values.get(name).copied())
+            .ok_or_else(|| demo_err(path, format!("the campaign has no {analysis} {name} of {subject}")))
+    };
     let mut leq = Vec::new();
     for (speed, file) in &ride {
         for seat in ["seat_front", "seat_middle", "seat_rear"] {
-            let r = analyze::leq(&analyze::LeqConfig {
-                file: file.clone(),
-                axes: [Some(format!("{seat}_x_m_s2")), Some(format!("{seat}_y_m_s2")), Some(format!("{seat}_z_m_s2"))],
-                posture: Posture::Seated,
-                window: Window::default(),
-                plot_dir: None,
-                unit: None,
-                exposure_s: None,
-                floor: None,
-            })?;
-            leq.push((*speed, r));
+            leq.push(LeqCell {
+                speed_kmh: *speed,
+                seat: seat.to_string(),
+                aw_total_m_s2: value(file, "iso2631", seat, "aw_total_m_s2")?,
+                leq_db: value(file, "iso2631", seat, "leq_db")?,
+            });
         }
     }
     let mut pulse_max = Vec::new();
     for (speed, file) in &pulse_files {
         for seat in ["seat_front", "seat_middle", "seat_rear"] {
-            let s = analyze::load(file, &format!("{seat}_z_m_s2"), &Window::default())?;
-            pulse_max.push((*speed, seat.to_string(), s.values.iter().fold(0.0f64, |m, v| m.max(v.abs()))));
+            pulse_max.push((*speed, seat.to_string(), value(file, "peak", seat, "peak_z_m_s2")?));
         }
     }
+    progress("identify: natural frequency and body modes of the drop test, with plots");
+    let signals: Vec<String> = daq::Recording::open(&drop_file)?.signal_refs().into_iter().map(|r| r.signal).collect();
+    let cfg = crate::campaign::free_decay_config(&drop_file, &signals, Some(plots.clone()))
+        .ok_or_else(|| demo_err(&drop_file, "no seat acceleration in the drop test".into()))?;
+    let natfreq = analyze::natfreq(&cfg)?;
     let modes = bus.modes();
     let body_mode_hz = modes[0].natural_freq_hz;
     let body_modes_hz = [modes[0].natural_freq_hz, modes[1].natural_freq_hz];
@@ -234,12 +233,26 @@ pub fn run(
         body_modes: modes[..2].to_vec(),
         mode_deviations,
         leq,
+        campaign: camp.index.clone(),
         pulse_max_m_s2: pulse_max,
     };
     std::fs::write(&index, index_html(&report, &spring)).map_err(|e| io(&index, e))?;
     let json = c.out.join("results.json");
     std::fs::write(&json, serde_json::to_string_pretty(&report).expect("plain data")).map_err(|e| io(&json, e))?;
     Ok(report)
+}
+
+/// A random-road ride's ride values at one seat.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LeqCell {
+    /// The speed, km/h.
+    pub speed_kmh: f64,
+    /// The seat (`seat_front`, `seat_middle`, `seat_rear`).
+    pub seat: String,
+    /// √Σ (k·aw)², m/s².
+    pub aw_total_m_s2: f64,
+    /// Its level, dB (GB/T 4970).
+    pub leq_db: f64,
 }
 
 /// One identified mode against the model's.
@@ -322,6 +335,8 @@ fn index_html(r: &DemoReport, truth: &AirSpring) -> String {
         p { "Simulated MTS rig and city bus, recorded through the Bellows recorder into " (r.recordings.len())
             " MCAP files (" (r.frames) " CAN frames, every one checked), then identified from the recordings alone." }
         h2 { "Recordings" }
+        p { "Every recording analysed by its kind, the metrics table and the signals as a Parquet dataset: "
+            a href=(rel(r, &r.campaign)) { (rel(r, &r.campaign)) } " (" code { "bellows campaign" } ")." }
         ul { @for f in &r.recordings { li { a href=(rel(r, f)) { (rel(r, f)) } } } }
         h2 { "Air spring: joint fit of the nine rig tests" }
         @if let Some(p) = &r.airspring.physical {
@@ -394,9 +409,9 @@ fn index_html(r: &DemoReport, truth: &AirSpring) -> String {
             tr { th { "speed" } th { "front seat" } th { "seat above rear axle" } th { "rear seat" } }
             @for row in r.leq.chunks(3) {
                 tr {
-                    td { (format!("{:.0} km/h", row[0].0)) }
-                    @for ((speed, l), seat) in row.iter().zip(["front", "rear_axle", "rear"]) {
-                        td.num { (format!("{:.1} ({:.3} m/s²)", l.total_leq_db, l.total_aw_m_s2)) (paper_cell(crate::paper::table2(), *speed, seat)) }
+                    td { (format!("{:.0} km/h", row[0].speed_kmh)) }
+                    @for (l, seat) in row.iter().zip(["front", "rear_axle", "rear"]) {
+                        td.num { (format!("{:.1} ({:.3} m/s²)", l.leq_db, l.aw_total_m_s2)) (paper_cell(crate::paper::table2(), l.speed_kmh, seat)) }
                     }
                 }
             }

@@ -13,6 +13,7 @@
 //!   HTML path (maud templates, one stylesheet); [`paper`]: the seed tables, parsed once.
 
 pub mod analyze;
+pub mod campaign;
 pub mod compare;
 pub mod demo;
 pub mod external;
