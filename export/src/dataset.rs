@@ -42,7 +42,10 @@ fn write_parquet(path: &Path, df: &mut DataFrame, meta: Vec<(String, String)>) -
     let res = (|| {
         let mut file = File::create(&tmp).map_err(io(&tmp, "cannot create"))?;
         let kv = KeyValueMetadata::from_static(meta);
+        // Not polars' own thread pool: a campaign writes recordings on all cores
+        // already, and a pool per writer only contends with them.
         ParquetWriter::new(&mut file)
+            .set_parallel(false)
             .with_key_value_metadata(Some(kv))
             .finish(df)
             .map_err(|source| ExportError::Polars { path: path.to_path_buf(), source })?;

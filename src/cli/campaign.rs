@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -49,19 +50,16 @@ pub fn run(a: CampaignArgs) -> Result<ExitCode> {
             .expect("a fixed template")
             .progress_chars("=> "),
     );
+    let unchanged = AtomicUsize::new(0);
     let progress = |p: Progress| match p {
-        Progress::Planned { recordings, to_analyse } => {
-            bar.set_length(to_analyse as u64);
-            if recordings > to_analyse {
-                bar.println(format!(
-                    "{} of {recordings} recordings unchanged since the last run",
-                    recordings - to_analyse
-                ));
-            }
-        }
-        Progress::Analysed { path, skipped } => {
+        Progress::Planned { recordings } => bar.set_length(recordings as u64),
+        Progress::Analysed { path, skipped, reused } => {
             if let Some(why) = skipped {
                 bar.println(format!("skipped {}: {why}", path.display()));
+            }
+            if reused {
+                let n = unchanged.fetch_add(1, Relaxed) + 1;
+                bar.set_message(format!("({n} unchanged since the last run)"));
             }
             bar.inc(1);
         }

@@ -131,6 +131,18 @@ pub struct RecordingResult {
     pub seconds: f64,
 }
 
+/// What became of one file of the campaign.
+enum Outcome {
+    /// Analysed in this run.
+    Analysed(Hashed, RecordingResult),
+    /// Its content's result was kept from an earlier run.
+    Reused(Hashed, RecordingResult),
+    /// Another file of the same content was taken instead.
+    Duplicate(Hashed),
+    /// It could not be read to be hashed.
+    Unreadable(String),
+}
+
 /// A recording the campaign skipped.
 #[derive(Debug, Clone, Serialize)]
 pub struct Skipped {
@@ -176,19 +188,20 @@ pub struct CampaignReport {
 /// What the campaign is doing, for a progress bar.
 #[derive(Debug, Clone)]
 pub enum Progress<'a> {
-    /// The recordings were found: how many, and how many need analysing.
+    /// The recordings were found.
     Planned {
-        /// Found.
+        /// How many.
         recordings: usize,
-        /// New or changed.
-        to_analyse: usize,
     },
-    /// One recording is done.
+    /// One recording is done (analysed, or its kept result taken).
     Analysed {
         /// The file.
         path: &'a Path,
         /// Why it was skipped, if it was.
         skipped: Option<&'a str>,
+        /// Whether an earlier run's result was used (or another file of the same
+        /// content's).
+        reused: bool,
     },
     /// A campaign-level step started.
     Step(&'a str),
@@ -325,67 +338,67 @@ pub fn run(
     if files.is_empty() {
         return Err(ValidateError::Usage("no recordings found: give .mcap files, folders or glob patterns".into()));
     }
-    // Content hashes, reusing the ones of files that did not change.
+    // Content hashes are kept with each file's size and modification time, so an
+    // unchanged file is not read again to be hashed.
     let hashes_path = state.join("hashes.json");
     let old: BTreeMap<PathBuf, Hashed> =
         std::fs::read(&hashes_path).ok().and_then(|b| serde_json::from_slice(&b).ok()).unwrap_or_default();
-    let mut hashes = BTreeMap::new();
-    let mut unreadable = Vec::new();
-    for f in &files {
-        let got = stat(f).and_then(|(bytes, modified_ns)| match old.get(f) {
-            Some(h) if h.bytes == bytes && h.modified_ns == modified_ns => Ok(h.clone()),
-            _ => Ok(Hashed { bytes, modified_ns, sha256: sha256_file(f)? }),
-        });
-        match got {
-            Ok(h) => {
-                hashes.insert(f.clone(), h);
-            }
-            Err(e) => unreadable.push(Skipped { path: f.clone(), reason: e.to_string() }),
-        }
-    }
-    write_atomic(&hashes_path, serde_json::to_string_pretty(&hashes).expect("plain data").as_bytes())?;
-
-    // What is kept from earlier runs, and what needs analysing (each content once).
     let kept_result = |sha: &str| -> Option<RecordingResult> {
         let r: RecordingResult = serde_json::from_slice(&std::fs::read(kept.join(format!("{sha}.json"))).ok()?).ok()?;
         (r.version == ANALYSIS_VERSION && (r.signals || !c.signals)).then_some(r)
     };
-    let mut results: BTreeMap<String, RecordingResult> = BTreeMap::new();
-    let mut todo: Vec<(PathBuf, Hashed)> = Vec::new();
-    for (f, h) in &hashes {
-        if results.contains_key(&h.sha256) || todo.iter().any(|(_, t)| t.sha256 == h.sha256) {
-            continue;
-        }
-        match kept_result(&h.sha256) {
-            Some(r) => {
-                results.insert(h.sha256.clone(), r);
-            }
-            None => todo.push((f.clone(), h.clone())),
-        }
-    }
-    let reused = results.len();
-    progress(Progress::Planned { recordings: files.len(), to_analyse: todo.len() });
+    progress(Progress::Planned { recordings: files.len() });
 
-    // The recordings, on `jobs` threads.
+    // Each file on one of `jobs` threads: hashed (unless unchanged), then its kept
+    // result used or the recording analysed. A content is claimed by the first file
+    // that has it, so two files of the same content are analysed once.
     let jobs = if c.jobs == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { c.jobs };
     let signals_root = c.out.join("signals");
     let next = AtomicUsize::new(0);
-    let done = Mutex::new(Vec::new());
+    let claimed = Mutex::new(BTreeSet::new());
+    let outcomes: Mutex<Vec<(PathBuf, Outcome)>> = Mutex::new(Vec::new());
     let failed: Mutex<Option<ValidateError>> = Mutex::new(None);
+    let one = |path: &Path| -> Result<Outcome> {
+        let h = match stat(path).and_then(|(bytes, modified_ns)| match old.get(path) {
+            Some(h) if h.bytes == bytes && h.modified_ns == modified_ns => Ok(h.clone()),
+            _ => Ok(Hashed { bytes, modified_ns, sha256: sha256_file(path)? }),
+        }) {
+            Ok(h) => h,
+            Err(e) => return Ok(Outcome::Unreadable(e.to_string())),
+        };
+        if !lock(&claimed).insert(h.sha256.clone()) {
+            return Ok(Outcome::Duplicate(h));
+        }
+        Ok(match kept_result(&h.sha256) {
+            Some(r) => Outcome::Reused(h, r),
+            None => {
+                let r = analyse_and_keep(path, &h, c.signals.then_some(signals_root.as_path()), &kept)?;
+                Outcome::Analysed(h, r)
+            }
+        })
+    };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     std::thread::scope(|s| {
-        for _ in 0..jobs.min(todo.len()) {
+        for _ in 0..jobs.min(files.len()) {
             s.spawn(|| {
+                // Each job's reads get its share of the cores.
+                daq::recording::read::set_threads_for_this_thread((cores / jobs).max(1));
                 loop {
                     if shutdown.requested() || lock(&failed).is_some() {
                         return;
                     }
                     let k = next.fetch_add(1, Ordering::Relaxed);
-                    let Some((path, h)) = todo.get(k) else { return };
-                    let r = analyse_and_keep(path, h, c.signals.then_some(signals_root.as_path()), &kept);
-                    match r {
-                        Ok(r) => {
-                            progress(Progress::Analysed { path, skipped: r.skipped.as_deref() });
-                            lock(&done).push(r);
+                    let Some(path) = files.get(k) else { return };
+                    match one(path) {
+                        Ok(o) => {
+                            let skipped = match &o {
+                                Outcome::Analysed(_, r) | Outcome::Reused(_, r) => r.skipped.clone(),
+                                Outcome::Unreadable(why) => Some(why.clone()),
+                                Outcome::Duplicate(_) => None,
+                            };
+                            let reused = !matches!(o, Outcome::Analysed(..));
+                            progress(Progress::Analysed { path, skipped: skipped.as_deref(), reused });
+                            lock(&outcomes).push((path.clone(), o));
                         }
                         // Only writing the campaign's own files can fail here.
                         Err(e) => *lock(&failed) = Some(e),
@@ -402,10 +415,27 @@ pub fn run(
             "interrupted: the recordings finished so far are kept; run the same command again to go on".into(),
         ));
     }
-    let analysed = lock(&done).len();
-    for r in done.into_inner().unwrap_or_else(|p| p.into_inner()) {
-        results.insert(r.sha256.clone(), r);
+    let (mut hashes, mut results, mut unreadable) = (BTreeMap::new(), BTreeMap::new(), Vec::new());
+    let (mut analysed, mut reused) = (0, 0);
+    for (path, o) in outcomes.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        match o {
+            Outcome::Analysed(h, r) => {
+                analysed += 1;
+                results.insert(h.sha256.clone(), r);
+                hashes.insert(path, h);
+            }
+            Outcome::Reused(h, r) => {
+                reused += 1;
+                results.insert(h.sha256.clone(), r);
+                hashes.insert(path, h);
+            }
+            Outcome::Duplicate(h) => {
+                hashes.insert(path, h);
+            }
+            Outcome::Unreadable(reason) => unreadable.push(Skipped { path, reason }),
+        }
     }
+    write_atomic(&hashes_path, serde_json::to_string_pretty(&hashes).expect("plain data").as_bytes())?;
     // Each file found, with its content's result (the path it has now).
     let mut per_file: Vec<RecordingResult> = hashes
         .iter()

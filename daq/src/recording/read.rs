@@ -63,9 +63,25 @@ fn parse_message(body: &[u8]) -> std::result::Result<Msg<'_>, String> {
     })
 }
 
-/// Worker threads for reading: `BELLOWS_READ_THREADS`, else one per core (as the
-/// process's CPU affinity allows, so `taskset -c 0` reads on one).
+thread_local! {
+    static THREADS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+/// Worker threads for the reads this thread makes from now on (0: the default). A
+/// caller that runs several reads at once, each on its own thread (a campaign), gives
+/// each its share of the cores instead of one worker per core each.
+pub fn set_threads_for_this_thread(n: usize) {
+    THREADS.with(|t| t.set(n));
+}
+
+/// Worker threads for reading: what [`set_threads_for_this_thread`] set, else
+/// `BELLOWS_READ_THREADS`, else one per core (as the process's CPU affinity allows, so
+/// `taskset -c 0` reads on one).
 pub fn threads() -> usize {
+    let own = THREADS.with(|t| t.get());
+    if own > 0 {
+        return own;
+    }
     if let Some(n) = std::env::var("BELLOWS_READ_THREADS").ok().and_then(|v| v.parse::<usize>().ok()) {
         return n.max(1);
     }
