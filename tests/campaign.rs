@@ -315,3 +315,39 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
     }
     out
 }
+
+/// A recording without test-run metadata (an imported log) gets the analyses its
+/// signals allow: the same ride imported from its candump log is analysed as a ride,
+/// and its values are those of the simulator's own recording of the same traffic.
+#[test]
+fn a_recording_without_metadata_gets_what_its_signals_allow() {
+    let dir = tempfile::tempdir().unwrap();
+    let recorded = ride(dir.path(), "random", 50, 20, 8);
+    let log = dir.path().join("ride.log");
+    sim(&["ride", "--road", "random", "--speed-kmh", "50", "--seconds", "20", "--seed", "8"], &log);
+    let imported = dir.path().join("imported").join("ride.mcap");
+    std::fs::create_dir_all(imported.parent().unwrap()).unwrap();
+    let dbc = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/dbc/vehicle_accel.dbc");
+    run_ok(bellows().arg("import").arg(&log).arg("-o").arg(&imported).arg("--dbc").arg(&dbc));
+    let r =
+        campaign(&[recorded.to_str().unwrap(), imported.to_str().unwrap(), "--no-signals"], &dir.path().join("out"));
+    let kinds: Vec<&Value> = r["results"].as_array().unwrap().iter().map(|x| &x["kind"]).collect();
+    assert_eq!(kinds, ["ride", "ride"], "{}", r["results"]);
+    let imported_meta = &r["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|x| x["path"].as_str().unwrap().contains("imported"))
+        .unwrap()["metadata"];
+    assert!(imported_meta.get("test_kind").is_none() && imported_meta.get("speed_kmh").is_none(), "{imported_meta}");
+    let metrics = &read_campaign(&dir.path().join("out"), None)["metrics"];
+    for seat in ["seat_front", "seat_middle", "seat_rear"] {
+        let (a, b) = (one(metrics, &recorded, "iso2631", seat), one(metrics, &imported, "iso2631", seat));
+        for k in ["aw_total_m_s2", "leq_db", "vdv_z_m_s1_75", "mtvv_z_m_s2"] {
+            assert_eq!(f(&a[k]), f(&b[k]), "{seat} {k}");
+        }
+        assert!(b["speed_kmh"].is_null(), "no metadata, no speed: {b}");
+    }
+    assert_eq!(r["rows"], metrics["rows"].as_array().unwrap().len());
+    assert!(r["signals"].is_null() && !dir.path().join("out/signals").exists(), "--no-signals writes no dataset");
+}
