@@ -35,6 +35,25 @@ fn temporary(path: &Path) -> PathBuf {
     path.with_file_name(name)
 }
 
+/// Whether a file name is one of [`write_bytes`]'s or the Parquet writers' temporaries
+/// (what a killed process leaves).
+pub fn is_temporary(name: &str) -> bool {
+    name.contains(".tmp-")
+}
+
+/// Write `bytes` to `path` through a temporary file renamed into place: a reader, or
+/// a run after a kill, sees the old file or the new one, never half of one.
+pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = temporary(path);
+    let res = std::fs::write(&tmp, bytes)
+        .map_err(io(&tmp, "cannot write"))
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(io(path, "cannot rename into")));
+    if res.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    res
+}
+
 /// Write `df` to `path` as Parquet with key-value metadata, through a temporary file
 /// renamed into place.
 fn write_parquet(path: &Path, df: &mut DataFrame, meta: Vec<(String, String)>) -> Result<()> {

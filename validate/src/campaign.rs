@@ -219,11 +219,7 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 
 /// Write `text` to `path` through a temporary file renamed into place.
 fn write_atomic(path: &Path, text: &[u8]) -> Result<()> {
-    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
-    name.push(format!(".tmp-{}", std::process::id()));
-    let tmp = path.with_file_name(name);
-    std::fs::write(&tmp, text).map_err(io(&tmp, "cannot write"))?;
-    std::fs::rename(&tmp, path).map_err(io(path, "cannot rename into"))
+    Ok(export::dataset::write_bytes(path, text)?)
 }
 
 /// The recordings `inputs` name: files as given, folders searched (recursively) for
@@ -470,7 +466,7 @@ fn remove_temporaries(dir: &Path) -> Result<()> {
             let p = e.path();
             if p.is_dir() {
                 stack.push(p);
-            } else if e.file_name().to_string_lossy().contains(".tmp-") {
+            } else if export::dataset::is_temporary(&e.file_name().to_string_lossy()) {
                 std::fs::remove_file(&p).map_err(io(&p, "cannot remove"))?;
             }
         }

@@ -26,7 +26,6 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 
 use crate::analyze::{Signal, Window, checked, load};
 use crate::compare::{CompareReport, Options, compare_signals, value_at};
@@ -263,11 +262,10 @@ fn io(path: &Path, action: &'static str, e: std::io::Error) -> ValidateError {
     ValidateError::io(path, action, e)
 }
 
+/// The file's size and SHA-256, read in blocks (a recording may be gigabytes).
 fn checksum(path: &Path) -> Result<InputFile> {
-    let bytes = std::fs::read(path).map_err(|e| io(path, "cannot read", e))?;
-    let digest = Sha256::digest(&bytes);
-    let sha256 = digest.iter().map(|b| format!("{b:02x}")).collect();
-    Ok(InputFile { path: path.to_path_buf(), bytes: bytes.len() as u64, sha256 })
+    let bytes = std::fs::metadata(path).map_err(|e| io(path, "cannot read", e))?.len();
+    Ok(InputFile { path: path.to_path_buf(), bytes, sha256: crate::campaign::sha256_file(path)? })
 }
 
 /// Run the validation described by `config_path` and write the report into `out`;
