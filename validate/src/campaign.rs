@@ -717,24 +717,21 @@ fn ride(path: &Path, signals: &[String]) -> Vec<MetricRow> {
         });
         rows.push(match r {
             Ok(r) => {
-                let mut values = vec![("aw_total_m_s2", r.total_aw_m_s2), ("leq_db", r.total_leq_db)];
-                let mut names = Vec::new();
+                let note = (!r.warnings.is_empty()).then(|| r.warnings.join("; "));
+                let mut values = vec![
+                    ("aw_total_m_s2".to_string(), r.total_aw_m_s2),
+                    ("leq_db".to_string(), r.total_leq_db),
+                    ("msdv_z_m_s1_5".to_string(), r.msdv_z_m_s15.unwrap_or(f64::NAN)),
+                ];
                 for a in &r.axes {
-                    names.push((a.axis, a.aw_m_s2, a.vdv_m_s175, a.mtvv_m_s2, a.crest_factor));
+                    let x = a.axis;
+                    values.push((format!("aw_{x}_m_s2"), a.aw_m_s2));
+                    values.push((format!("vdv_{x}_m_s1_75"), a.vdv_m_s175));
+                    values.push((format!("mtvv_{x}_m_s2"), a.mtvv_m_s2));
+                    values.push((format!("crest_factor_{x}"), a.crest_factor));
                 }
-                let mut owned: Vec<(String, f64)> = Vec::new();
-                for (axis, aw, vdv, mtvv, crest) in names {
-                    owned.push((format!("aw_{axis}_m_s2"), aw));
-                    owned.push((format!("vdv_{axis}_m_s1_75"), vdv));
-                    owned.push((format!("mtvv_{axis}_m_s2"), mtvv));
-                    owned.push((format!("crest_factor_{axis}"), crest));
-                }
-                if let Some(m) = r.msdv_z_m_s15 {
-                    values.push(("msdv_z_m_s1_5", m));
-                }
-                let mut row = row("iso2631", &seat, values, (!r.warnings.is_empty()).then(|| r.warnings.join("; ")));
-                row.values.extend(owned.into_iter().filter(|(_, v)| v.is_finite()));
-                row
+                let values = values.into_iter().filter(|(_, v)| v.is_finite()).collect();
+                MetricRow { analysis: "iso2631".into(), subject: seat.clone(), values, note }
             }
             Err(e) => row("iso2631", &seat, vec![], Some(e.to_string())),
         });
