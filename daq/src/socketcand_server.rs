@@ -7,6 +7,11 @@
 //! the real socketcand writes: `< frame ID SECS.USECS DATA >`, data run together,
 //! `< fdframe ID FLAGS SECS.USECS DATA >` for FD. Clients that fall behind are not
 //! waited for beyond the socket's send timeout: they are dropped, as a gateway would.
+//!
+//! A new client gets no frames for [`SETTLE`] after the `< ok >` that answers its
+//! `< rawmode >`. python-can's socketcand interface reads that `< ok >` with a single
+//! `recv` and refuses the connection when frames arrive in the same read ("Expected
+//! '< ok >' got: '< ok >< frame ...'"), which a fast sender on loopback causes.
 
 use std::fmt::Write as _;
 use std::io::{Read, Write};
@@ -19,10 +24,22 @@ use crate::frame::Frame;
 use crate::shutdown::Shutdown;
 use crate::status::lock;
 
+/// How long a new client is given to read the handshake's last `< ok >` on its own
+/// before frames are sent to it (see the module docs).
+pub const SETTLE: Duration = Duration::from_millis(200);
+
 struct Client {
     bus: String,
     stream: TcpStream,
     peer: SocketAddr,
+    /// When frames may be sent to it: [`SETTLE`] after its handshake.
+    ready_at: Instant,
+}
+
+impl Client {
+    fn ready(&self) -> bool {
+        Instant::now() >= self.ready_at
+    }
 }
 
 /// A listening socketcand server serving a fixed set of bus names.
@@ -76,7 +93,7 @@ fn handshake(mut s: TcpStream, buses: &[String]) -> std::io::Result<Client> {
     s.write_all(b"< ok >")?;
     s.set_nodelay(true)?;
     s.set_write_timeout(Some(Duration::from_secs(2)))?;
-    Ok(Client { bus, stream: s, peer })
+    Ok(Client { bus, stream: s, peer, ready_at: Instant::now() + SETTLE })
 }
 
 /// Append one frame in socketcand's format.
@@ -149,10 +166,11 @@ impl Server {
         lock(&self.clients).len()
     }
 
-    /// Wait until `n` clients are in raw mode; false on timeout or shutdown.
+    /// Wait until `n` clients are in raw mode and past [`SETTLE`]; false on timeout or
+    /// shutdown.
     pub fn wait_clients(&self, n: usize, timeout: Duration, shutdown: &Shutdown) -> bool {
         let t = Instant::now();
-        while self.clients() < n {
+        while lock(&self.clients).iter().filter(|c| c.ready()).count() < n {
             if t.elapsed() > timeout || shutdown.sleep(Duration::from_millis(20)) {
                 return false;
             }
@@ -199,15 +217,16 @@ impl Server {
         sent
     }
 
-    /// Send everything queued, one write per client. Clients whose connection failed
-    /// are dropped; returns how many are left.
+    /// Send everything queued, one write per client; a client still within [`SETTLE`]
+    /// of its handshake does not get this batch. Clients whose connection failed are
+    /// dropped; returns how many are left.
     pub fn flush(&mut self) -> usize {
         let mut clients = lock(&self.clients);
         clients.retain_mut(|c| {
             let Some((_, text)) = self.pending.iter().find(|(b, _)| *b == c.bus) else {
                 return true;
             };
-            if text.is_empty() {
+            if text.is_empty() || !c.ready() {
                 return true;
             }
             match c.stream.write_all(text.as_bytes()) {
@@ -238,6 +257,42 @@ impl Drop for Server {
 mod tests {
     use super::*;
     use crate::source::socketcand::{Message, parse_message};
+
+    /// A client that reads the handshake's last `< ok >` late, as python-can does, gets
+    /// it alone in that read even while frames are being sent to the bus, and gets the
+    /// frames once [`SETTLE`] has passed.
+    #[test]
+    fn a_new_client_reads_the_last_ok_alone() {
+        let mut server = Server::bind("127.0.0.1:0", vec!["can0".into()]).unwrap();
+        let addr = server.local_addr();
+        let client = std::thread::spawn(move || {
+            let mut s = TcpStream::connect(addr).unwrap();
+            s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+            let mut buf = [0u8; 4096];
+            let mut read = |s: &mut TcpStream| {
+                let n = s.read(&mut buf).unwrap();
+                String::from_utf8_lossy(&buf[..n]).into_owned()
+            };
+            assert_eq!(read(&mut s), "< hi >");
+            s.write_all(b"< open can0 >").unwrap();
+            assert_eq!(read(&mut s), "< ok >");
+            s.write_all(b"< rawmode >").unwrap();
+            std::thread::sleep(Duration::from_millis(100));
+            let ok = read(&mut s);
+            let later = read(&mut s);
+            (ok, later)
+        });
+        let frame = Frame::data_frame(1_797_206_400_000_000_000, 0x100, false, &[1, 2]).unwrap();
+        let t = Instant::now();
+        while !client.is_finished() && t.elapsed() < Duration::from_secs(10) {
+            server.queue("can0", &frame);
+            server.flush();
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        let (ok, later) = client.join().unwrap();
+        assert_eq!(ok, "< ok >");
+        assert!(later.starts_with("< frame 100 "), "{later}");
+    }
 
     /// What we serve, our client parses back to the same frame.
     #[test]
