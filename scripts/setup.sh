@@ -10,7 +10,8 @@
 #  - a Python venv in .venv with the official MCAP reader, python-can, cantools and
 #    pyarrow, numpy and scipy (tests/interop/requirements.txt; scipy for bench/), the
 #    independent peers the interop tests compare against, asammdf (MDF4), and fusepy
-#    (the slow disk);
+#    (the slow disk); and for the Python package's tests (python/tests/requirements.txt)
+#    pytest, polars, Ray and mypy;
 #  - npm packages in tests/interop/js: Foxglove's own MCAP reader and protobuf decoder.
 # Safe to re-run: each step is skipped when already done.
 set -euo pipefail
@@ -42,10 +43,10 @@ if ! ls .cache/vm/kernel/boot/vmlinuz-* >/dev/null 2>&1; then
   (cd .cache/vm && rm -f linux-image-*.deb && apt-get download "$pkg" >/dev/null && dpkg -x linux-image-*.deb kernel && rm -f linux-image-*.deb)
 fi
 
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c 'import mcap, mcap_protobuf, can, cantools, pyarrow, numpy, scipy, fuse, asammdf' 2>/dev/null; then
-  echo "setup: python venv with mcap, mcap-protobuf-support, python-can, cantools, asammdf"
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c 'import mcap, mcap_protobuf, can, cantools, pyarrow, numpy, scipy, fuse, asammdf, pytest, polars, ray, mypy' 2>/dev/null; then
+  echo "setup: python venv with mcap, mcap-protobuf-support, python-can, cantools, asammdf; pytest, polars, ray, mypy"
   python3 -m venv .venv
-  .venv/bin/pip install -q --disable-pip-version-check -r tests/interop/requirements.txt
+  .venv/bin/pip install -q --disable-pip-version-check -r tests/interop/requirements.txt -r python/tests/requirements.txt
 fi
 # Foxglove's reader stack for the interop test of tests/foxglove_reader.rs: @mcap/core,
 # its wasm zstd and protobufjs; and its live client for tests/live.rs:

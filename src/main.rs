@@ -35,21 +35,9 @@ fn main() -> ExitCode {
     }
 }
 
-/// The error and its causes, as `{:#}` prints them, but without a cause that the text
-/// already holds: the library errors put their OS error into their own message (so a
-/// log line is complete) and also give it as their source.
+/// The error and its causes (see [`daq::error::chain_text`]).
 fn message(e: &anyhow::Error) -> String {
-    let mut text = String::new();
-    for cause in e.chain() {
-        let c = cause.to_string();
-        if !text.contains(&c) {
-            if !text.is_empty() {
-                text.push_str(": ");
-            }
-            text.push_str(&c);
-        }
-    }
-    text
+    daq::error::chain_text(e.as_ref())
 }
 
 /// `bellows dump ... | head` closes our stdout early; that is not an error.

@@ -105,6 +105,19 @@ fn dependencies(manifest: &Path) -> Vec<(String, toml::Value)> {
         .unwrap_or_default()
 }
 
+/// Every manifest of the workspace but `home` that depends on `dep`, as messages.
+fn manifests_depending_on(dep: &str, home: &str) -> Vec<String> {
+    let manifests = ["Cargo.toml", "daq", "identify", "validate", "datasets", "export", "python"].map(|c| match c {
+        "Cargo.toml" => c.to_string(),
+        _ => format!("{c}/Cargo.toml"),
+    });
+    manifests
+        .iter()
+        .filter(|m| m.as_str() != home && dependencies(&root().join(m)).iter().any(|(k, _)| k == dep))
+        .map(|m| format!("{m} depends on {dep}"))
+        .collect()
+}
+
 #[test]
 fn identify_depends_on_no_other_bellows_crate() {
     let ours = ["daq", "validate", "datasets", "export", "bellows"];
@@ -164,18 +177,35 @@ fn polars_stays_in_the_export_crate() {
             }
         }
     }
-    for manifest in
-        ["Cargo.toml", "daq/Cargo.toml", "identify/Cargo.toml", "validate/Cargo.toml", "datasets/Cargo.toml"]
-    {
-        if dependencies(&root().join(manifest)).iter().any(|(k, _)| k == "polars") {
-            bad.push(format!("{manifest} depends on polars"));
-        }
-    }
+    bad.extend(manifests_depending_on("polars", "export/Cargo.toml"));
     assert!(
         bad.is_empty(),
         "polars outside export/ (it is the slowest build; keep it to one crate):\n{}",
         bad.join("\n")
     );
+}
+
+/// The Python binding is thin: only `python/` knows PyO3, and it reads no file itself
+/// (every read goes through the library crates, as the CLI's do).
+#[test]
+fn pyo3_stays_in_the_thin_python_crate() {
+    let mut bad = Vec::new();
+    for f in rust_files() {
+        let r = rel(&f);
+        let text = read(&f);
+        for (n, line) in text.lines().enumerate() {
+            let code = line.split("//").next().unwrap_or("");
+            if r.starts_with("python/") {
+                if code.contains("std::fs") || code.contains("File::open") || code.contains("mcap::") {
+                    bad.push(format!("{r}:{}: {} (the binding reads through the library crates)", n + 1, line.trim()));
+                }
+            } else if r != "tests/tidy.rs" && (code.contains("pyo3::") || code.contains("use pyo3")) {
+                bad.push(format!("{r}:{}: {}", n + 1, line.trim()));
+            }
+        }
+    }
+    bad.extend(manifests_depending_on("pyo3", "python/Cargo.toml"));
+    assert!(bad.is_empty(), "PyO3 outside python/, or python/ doing the crates' work:\n{}", bad.join("\n"));
 }
 
 /// Literals that are a layout word by coincidence, each with why.

@@ -178,3 +178,23 @@ impl DaqError {
 
 /// A result with a [`DaqError`].
 pub type Result<T, E = DaqError> = std::result::Result<T, E>;
+
+/// An error and its causes in one line, as the CLI prints them (and the Python
+/// package raises them): each cause after a `: `, but a cause whose text the line
+/// already holds is left out (the library errors put their OS error into their own
+/// message, so a log line is complete, and also give it as their source).
+pub fn chain_text(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut text = String::new();
+    let mut cause = Some(e);
+    while let Some(c) = cause {
+        let t = c.to_string();
+        if !text.contains(&t) {
+            if !text.is_empty() {
+                text.push_str(": ");
+            }
+            text.push_str(&t);
+        }
+        cause = c.source();
+    }
+    text
+}

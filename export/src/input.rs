@@ -3,7 +3,8 @@
 //! per signal, `name [unit]`: what `bellows export` writes, or a table from Adams,
 //! Simulink or a spreadsheet). This is the one place that tells the two apart.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use daq::layout::TestRun;
 use daq::recording::read::Window;
@@ -18,8 +19,64 @@ use crate::{ExportError, Result};
 pub enum Input {
     /// An MCAP recording.
     Recording(Box<daq::Recording>),
-    /// A CSV or Parquet table.
-    Table(Box<Table>),
+    /// A CSV or Parquet table, or one built in memory.
+    Table(Arc<Table>),
+}
+
+/// Where an analysis reads: a file, or a table already in memory (the Python
+/// package's arrays), whose `path` names it in messages.
+#[derive(Debug, Clone)]
+pub enum Source {
+    /// A recording or table on disk.
+    File(PathBuf),
+    /// A table in memory.
+    Memory(Arc<Table>),
+}
+
+impl Source {
+    /// The file, or the name the table in memory goes by.
+    pub fn path(&self) -> &Path {
+        match self {
+            Source::File(p) => p,
+            Source::Memory(t) => &t.path,
+        }
+    }
+
+    /// Open it: [`Input::open`] for a file; a table in memory as it is (it must have
+    /// a `time_s` column).
+    pub fn open(&self) -> Result<Input> {
+        match self {
+            Source::File(p) => Input::open(p),
+            Source::Memory(t) => {
+                require_time(t)?;
+                Ok(Input::Table(t.clone()))
+            }
+        }
+    }
+}
+
+impl From<PathBuf> for Source {
+    fn from(p: PathBuf) -> Source {
+        Source::File(p)
+    }
+}
+
+impl From<&Path> for Source {
+    fn from(p: &Path) -> Source {
+        Source::File(p.to_path_buf())
+    }
+}
+
+/// A table as an analysis input needs a `time_s` column.
+fn require_time(t: &Table) -> Result<()> {
+    if t.headers.iter().any(|h| h == "time_s") {
+        return Ok(());
+    }
+    Err(ExportError::Selection(format!(
+        "{}: no `time_s` column (seconds); it has: {}",
+        t.path.display(),
+        t.headers.join(", ")
+    )))
 }
 
 /// Signals as read, with where the source's readable part ended early.
@@ -40,14 +97,8 @@ impl Input {
             Some("mcap") => Ok(Input::Recording(Box::new(daq::Recording::open(path)?))),
             Some("csv" | "parquet" | "pq") => {
                 let t = Table::read(path, &TextOptions::default())?;
-                if !t.headers.iter().any(|h| h == "time_s") {
-                    return Err(ExportError::Selection(format!(
-                        "{}: no `time_s` column (seconds); it has: {}",
-                        path.display(),
-                        t.headers.join(", ")
-                    )));
-                }
-                Ok(Input::Table(Box::new(t)))
+                require_time(&t)?;
+                Ok(Input::Table(Arc::new(t)))
             }
             _ => Err(ExportError::Selection(format!(
                 "{}: not a recording or a table; give an .mcap recording or a .csv or .parquet table",
@@ -102,7 +153,7 @@ impl Input {
                 let mut series = Vec::new();
                 for name in names {
                     let i = t.find(name).map_err(|_| {
-                        ExportError::Selection(format!(
+                        ExportError::NotFound(format!(
                             "{}: no column `{name}`; it has: {}",
                             t.path.display(),
                             self.signal_names().join(", ")

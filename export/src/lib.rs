@@ -67,9 +67,13 @@ pub enum ExportError {
         /// What is wrong and where.
         message: String,
     },
-    /// A signal, message or window that the input does not have.
+    /// A window or choice that the input cannot give.
     #[error("{0}")]
     Selection(String),
+    /// A signal, column or message that the input does not have (the message lists
+    /// what it has).
+    #[error("{0}")]
+    NotFound(String),
 }
 
 /// A result with an [`ExportError`].
@@ -183,7 +187,7 @@ pub fn dataframe(path: &Path, message: &str) -> Result<DataFrame> {
     let start = rec.start_ns();
     let t = tables.iter().find(|t| t.message == message || format!("{}/{}", t.bus, t.message) == message).ok_or_else(
         || {
-            ExportError::Selection(format!(
+            ExportError::NotFound(format!(
                 "{}: no decoded message `{message}`; it has: {}",
                 path.display(),
                 messages(&rec)

@@ -203,7 +203,7 @@ fn plots(s: &mut String, p: &[PathBuf]) {
 
 pub fn psd(a: PsdArgs) -> Result<ExitCode> {
     let r = an::psd(&an::PsdConfig {
-        file: a.file,
+        file: a.file.into(),
         signal: a.signal,
         window: a.w.window(),
         resolution_hz: a.resolution_hz,
@@ -237,7 +237,7 @@ pub fn natfreq(a: NatfreqArgs) -> Result<ExitCode> {
     let method = a.method;
     let mut signals = a.signal.into_iter();
     let r = an::natfreq(&an::NatfreqConfig {
-        file: a.file,
+        file: a.file.into(),
         signal: signals.next().expect("clap requires one --signal"),
         others: signals.collect(),
         modes: a.modes,
@@ -350,7 +350,7 @@ pub fn natfreq(a: NatfreqArgs) -> Result<ExitCode> {
 pub fn leq(a: LeqArgs) -> Result<ExitCode> {
     let posture = a.posture;
     let r = an::leq(&an::LeqConfig {
-        file: a.file,
+        file: a.file.into(),
         axes: [a.x, a.y, a.z],
         posture,
         window: a.w.window(),
@@ -604,8 +604,8 @@ pub struct CompareArgs {
 
 pub fn compare(a: CompareArgs) -> Result<ExitCode> {
     let r = validate::compare::compare(&validate::compare::CompareConfig {
-        measured: a.measured,
-        simulated: a.simulated,
+        measured: a.measured.into(),
+        simulated: a.simulated.into(),
         signal: a.signal,
         sim_signal: a.sim_signal,
         window: a.w.window(),

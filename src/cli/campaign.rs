@@ -28,9 +28,32 @@ pub struct CampaignArgs {
     /// Print the campaign's results as JSON.
     #[arg(long)]
     pub json: bool,
+    /// local (threads on this machine) or ray (one Ray task per recording, through the
+    /// Python package: `python -m bellows.ray`; docs/SCALING.md).
+    #[arg(long, value_enum, default_value_t = Engine::Local)]
+    pub engine: Engine,
+    /// With --engine ray: the cluster's address (`auto`, or HOST:PORT) [default: a local
+    /// Ray started for the run].
+    #[arg(long, value_name = "ADDR")]
+    pub ray_address: Option<String>,
+}
+
+/// Where the recordings are analysed.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Engine {
+    /// Threads on this machine.
+    Local,
+    /// Ray tasks, on a cluster or a local Ray.
+    Ray,
 }
 
 pub fn run(a: CampaignArgs) -> Result<ExitCode> {
+    if a.engine == Engine::Ray {
+        return ray(a);
+    }
+    if a.ray_address.is_some() {
+        anyhow::bail!("--ray-address is for --engine ray");
+    }
     let shutdown = daq::Shutdown::new();
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(sig, shutdown.flag()).context("cannot install signal handler")?;
@@ -72,28 +95,69 @@ pub fn run(a: CampaignArgs) -> Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&r)?);
         return Ok(ExitCode::SUCCESS);
     }
-    println!(
-        "{} recordings in {:.1} s: {} analysed, {} unchanged, {} skipped; {} metric rows",
-        r.recordings,
-        start.elapsed().as_secs_f64(),
-        r.analysed,
-        r.reused,
-        r.skipped.len(),
-        r.rows
-    );
-    println!("  {}  (open it in a browser)", r.index.display());
-    println!("  {}", r.metrics.display());
-    if let Some(s) = &r.signals {
-        println!("  {}/  (Parquet, partitioned bus=/message=/recording=)", s.display());
+    summary(&serde_json::to_value(&r)?, start.elapsed().as_secs_f64());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `--engine ray`: the package's Ray driver with the Python of `BELLOWS_PYTHON` (its
+/// progress lines go to stderr as they come), its result printed as the local one is.
+fn ray(a: CampaignArgs) -> Result<ExitCode> {
+    if a.jobs.is_some() {
+        anyhow::bail!("--jobs is for the local engine; Ray runs one task per recording on the cluster's CPUs");
     }
-    for t in &r.tables {
-        println!("  {}", t.display());
+    let python = std::env::var("BELLOWS_PYTHON").unwrap_or_else(|_| "python3".into());
+    let mut cmd = std::process::Command::new(&python);
+    cmd.args(["-m", "bellows.ray"]).args(&a.recordings).arg("--out").arg(&a.out);
+    if let Some(addr) = &a.ray_address {
+        cmd.arg("--address").arg(addr);
     }
-    for s in &r.skipped {
-        println!("  skipped {}: {}", s.path.display(), s.reason);
+    if a.no_signals {
+        cmd.arg("--no-signals");
     }
-    for w in &r.warnings {
-        println!("  warning: {w}");
+    let start = std::time::Instant::now();
+    let out = cmd.stderr(std::process::Stdio::inherit()).output().with_context(|| {
+        format!("cannot run `{python} -m bellows.ray`: install the Python package (pip install ./python) and Ray, or set BELLOWS_PYTHON to the Python that has them")
+    })?;
+    if !out.status.success() {
+        // The driver has said why on stderr (`error: ...`).
+        return Ok(ExitCode::FAILURE);
+    }
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .with_context(|| format!("`{python} -m bellows.ray` did not print a campaign result"))?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        summary(&r, start.elapsed().as_secs_f64());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The campaign's result in a few lines (from its JSON, whichever engine made it).
+fn summary(r: &serde_json::Value, seconds: f64) {
+    let n = |k: &str| r[k].as_u64().unwrap_or(0);
+    let text = |v: &serde_json::Value| v.as_str().unwrap_or_default().to_string();
+    let list = |k: &str| r[k].as_array().cloned().unwrap_or_default();
+    let skipped = list("skipped");
+    println!(
+        "{} recordings in {seconds:.1} s: {} analysed, {} unchanged, {} skipped; {} metric rows",
+        n("recordings"),
+        n("analysed"),
+        n("reused"),
+        skipped.len(),
+        n("rows")
+    );
+    println!("  {}  (open it in a browser)", text(&r["index"]));
+    println!("  {}", text(&r["metrics"]));
+    if r["signals"].is_string() {
+        println!("  {}/  (Parquet, partitioned bus=/message=/recording=)", text(&r["signals"]));
+    }
+    for t in list("tables") {
+        println!("  {}", text(&t));
+    }
+    for s in &skipped {
+        println!("  skipped {}: {}", text(&s["path"]), text(&s["reason"]));
+    }
+    for w in list("warnings") {
+        println!("  warning: {}", text(&w));
+    }
 }

@@ -15,7 +15,7 @@ use identify::weighting::Weighting;
 use identify::{airspring_fit as fit, comfort};
 use serde::Serialize;
 
-use export::input::Input;
+use export::input::{Input, Source};
 
 use crate::plot::{self, Chart, Line, Scale};
 use crate::uniform::Uniform;
@@ -70,8 +70,8 @@ impl Window {
 
 /// Read `name` from `file` and check it: times increase, the spacing is uniform
 /// within 50 % (CAN receive times jitter; a gap is more), no NaN or infinite value.
-pub fn load(file: &Path, name: &str, w: &Window) -> Result<Signal> {
-    Ok(load_many(&Input::open(file)?, &[name], w)?.remove(0))
+pub fn load(source: &Source, name: &str, w: &Window) -> Result<Signal> {
+    Ok(load_many(&source.open()?, &[name], w)?.remove(0))
 }
 
 /// Read several signals of one input in one pass and check each as [`load`] does. A
@@ -173,8 +173,9 @@ fn checked_within(file: &Path, s: daq::series::Series, w: &Window, span_s: Optio
     })
 }
 
-/// Where a damaged or cut-short recording stops, as a warning (also logged).
-fn damage_warning(file: &Path, stopped: Option<&daq::recording::scan::Stop>) -> Option<String> {
+/// Where a damaged or cut-short recording stops, as a warning (also logged); `None`
+/// for a whole one.
+pub fn damage_warning(file: &Path, stopped: Option<&daq::recording::scan::Stop>) -> Option<String> {
     let d = stopped.map(|st| {
         format!(
             "{}: readable up to byte {} ({}); the analysis uses what comes before; `bellows recover {} OUT.mcap` \
@@ -199,8 +200,9 @@ type Consumer<'a> = dyn FnMut(usize, &str, f64, &[f64]) -> Result<()> + 'a;
 /// start with.
 /// Returns each signal's description (its `values` left empty) and the damage
 /// warning, if any.
-fn stream_checked(file: &Path, names: &[&str], w: &Window, consume: &mut Consumer<'_>) -> Result<Vec<Signal>> {
-    let input = Input::open(file)?;
+fn stream_checked(source: &Source, names: &[&str], w: &Window, consume: &mut Consumer<'_>) -> Result<Vec<Signal>> {
+    let input = source.open()?;
+    let file = source.path();
     for n in names {
         check_window(file, n, w)?;
     }
@@ -246,8 +248,8 @@ fn stem(name: &str) -> String {
 #[derive(Debug, Clone)]
 /// What `bellows psd` analyses.
 pub struct PsdConfig {
-    /// The recording or table.
-    pub file: PathBuf,
+    /// The recording or table (or a table in memory).
+    pub file: Source,
     /// The signal.
     pub signal: String,
     /// Which part.
@@ -293,7 +295,7 @@ pub fn psd(c: &PsdConfig) -> Result<PsdReport> {
     // Welch averaging streams: memory of one segment, however long the record.
     let mut stream: Option<(Welch, spectral::PsdStream)> = None;
     let mut sigs = stream_checked(&c.file, &[&c.signal], &c.window, &mut |_, name, rate, x| {
-        let e = |e| ValidateError::Identify { path: c.file.clone(), signal: name.to_string(), source: e };
+        let e = |e| ValidateError::Identify { path: c.file.path().to_path_buf(), signal: name.to_string(), source: e };
         let s = match &mut stream {
             Some(s) => s,
             slot => {
@@ -376,8 +378,8 @@ pub enum NatfreqMethod {
 #[derive(Debug, Clone)]
 /// What `bellows natfreq` analyses.
 pub struct NatfreqConfig {
-    /// The recording or table.
-    pub file: PathBuf,
+    /// The recording or table (or a table in memory).
+    pub file: Source,
     /// The body response: the time-history and spectral methods use it.
     pub signal: String,
     /// More responses of the same decay (seats, axles): with them, or with `modes`,
@@ -433,7 +435,7 @@ pub fn natfreq(c: &NatfreqConfig) -> Result<NatfreqReport> {
     let mut names = vec![c.signal.as_str()];
     names.extend(c.others.iter().map(String::as_str));
     names.extend(c.input.as_deref());
-    let mut read = load_many(&Input::open(&c.file)?, &names, &c.window)?.into_iter();
+    let mut read = load_many(&c.file.open()?, &names, &c.window)?.into_iter();
     let sig = read.next().expect("the response");
     let others: Vec<Signal> = read.by_ref().take(c.others.len()).collect();
     let excitation = read.next();
@@ -490,7 +492,7 @@ pub fn natfreq(c: &NatfreqConfig) -> Result<NatfreqReport> {
             Some(u) => {
                 if u.samples != sig.samples {
                     return Err(ValidateError::Data {
-                        path: c.file.clone(),
+                        path: c.file.path().to_path_buf(),
                         signal: u.name,
                         message: format!(
                             "{} samples against {} of {}; both must come from the same sample clock",
@@ -510,7 +512,7 @@ pub fn natfreq(c: &NatfreqConfig) -> Result<NatfreqReport> {
     }
     if report.decay.is_none() && report.spectral.is_none() && report.modal.is_none() {
         return Err(ValidateError::Data {
-            path: c.file.clone(),
+            path: c.file.path().to_path_buf(),
             signal: sig.name.clone(),
             message: format!(
                 "no method found a mode: time history: {}; spectral: {}{}",
@@ -633,8 +635,8 @@ pub enum Posture {
 #[derive(Debug, Clone)]
 /// What `bellows leq` analyses.
 pub struct LeqConfig {
-    /// The recording or table.
-    pub file: PathBuf,
+    /// The recording or table (or a table in memory).
+    pub file: Source,
     /// Signals for x, y and z; any may be absent.
     pub axes: [Option<String>; 3],
     /// Seated or standing.
@@ -774,14 +776,17 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
     // the motion sickness dose.
     let mut rides: Vec<Option<comfort::RideStream>> = vec![None; wanted.len()];
     let mut sickness: Option<comfort::RideStream> = None;
-    let ride_err =
-        |name: &str, e| ValidateError::Identify { path: c.file.clone(), signal: name.to_string(), source: e };
+    let ride_err = |name: &str, e| ValidateError::Identify {
+        path: c.file.path().to_path_buf(),
+        signal: name.to_string(),
+        source: e,
+    };
     let signals = stream_checked(&c.file, &wanted_names, &c.window, &mut |k, name, rate, x| {
         let weighting = weights[wanted[k].0];
         let ride = match &mut rides[k] {
             Some(r) => r,
             slot => slot.insert(comfort::RideStream::new(weighting, rate).ok_or_else(|| ValidateError::Data {
-                path: c.file.clone(),
+                path: c.file.path().to_path_buf(),
                 signal: name.to_string(),
                 message: format!(
                     "sample rate {rate:.1} Hz is too low for the {weighting:?} weighting (it needs more than 200 Hz)"
@@ -811,7 +816,7 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
         // Every value below is linear in the signal (the weighting, the r.m.s., VDV's
         // fourth root of a fourth power, MTVV), so a signal in g is weighted as read
         // and its values scaled to m/s² after.
-        let scale = acceleration_factor(&c.file, &sig, c.unit.as_deref())?;
+        let scale = acceleration_factor(c.file.path(), &sig, c.unit.as_deref())?;
         if scale != 1.0 {
             let read = c.unit.as_deref().unwrap_or(&sig.unit);
             warnings.push(format!("{} is in {read}: converted to m/s² (× {scale})", sig.name));
@@ -881,7 +886,7 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
     let exposure = exposure::daily(&per_axis, measured_s, exposure_s);
     let seat = match (floor, z) {
         (Some((mut sig, ride)), Some(z)) => {
-            let scale = acceleration_factor(&c.file, &sig, c.unit.as_deref())?;
+            let scale = acceleration_factor(c.file.path(), &sig, c.unit.as_deref())?;
             sig.unit = "m/s²".into();
             let e = |e| identify_err(&sig, e);
             let r =
@@ -1315,8 +1320,13 @@ const PLAUSIBLE: [(&str, &str, f64, f64); 3] =
 
 /// Fit the effective area to a load table and give its capacity table.
 pub fn airspring_table(file: &Path, degree: usize) -> Result<TableReport> {
+    airspring_table_of(&export::table::Table::read(file, &export::table::TextOptions::default())?, degree)
+}
+
+/// [`airspring_table`] of a table already read (or built in memory).
+pub fn airspring_table_of(table: &export::table::Table, degree: usize) -> Result<TableReport> {
     use export::units::{self, Quantity};
-    let table = export::table::Table::read(file, &export::table::TextOptions::default())?;
+    let file = table.path.as_path();
     let bad = |signal: &str, message: String| ValidateError::Data {
         path: file.to_path_buf(),
         signal: signal.into(),

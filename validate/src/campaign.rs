@@ -132,7 +132,8 @@ pub struct RecordingResult {
 }
 
 /// What became of one file of the campaign.
-enum Outcome {
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub enum Outcome {
     /// Analysed in this run.
     Analysed(Hashed, RecordingResult),
     /// Its content's result was kept from an earlier run.
@@ -141,6 +142,17 @@ enum Outcome {
     Duplicate(Hashed),
     /// It could not be read to be hashed.
     Unreadable(String),
+}
+
+impl Outcome {
+    /// Why the recording was skipped, if it was.
+    pub fn skipped(&self) -> Option<&str> {
+        match self {
+            Outcome::Analysed(_, r) | Outcome::Reused(_, r) => r.skipped.as_deref(),
+            Outcome::Unreadable(why) => Some(why),
+            Outcome::Duplicate(_) => None,
+        }
+    }
 }
 
 /// A recording the campaign skipped.
@@ -288,7 +300,7 @@ pub fn sha256_file(path: &Path) -> Result<String> {
 /// A file's content hash as kept between runs: the hash is computed again only when
 /// its size or modification time changed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct Hashed {
+pub struct Hashed {
     bytes: u64,
     modified_ns: u128,
     sha256: String,
@@ -309,17 +321,99 @@ fn partition_key(path: &Path, sha256: &str) -> String {
     format!("{}-{}", clean, &sha256[..12])
 }
 
-/// Run the campaign; `progress` is told what happens (from the worker threads too).
+/// Run the campaign on this machine's cores; `progress` is told what happens (from
+/// the worker threads too). Other engines (Ray, from the Python package) run the same
+/// three steps: [`plan`], [`run_task`] for each of [`Plan::tasks`] wherever the
+/// recordings are readable, then [`Plan::finish`] with the outcomes.
 pub fn run(
     c: &CampaignConfig,
     shutdown: &daq::Shutdown,
     progress: &(dyn Fn(Progress) + Sync),
 ) -> Result<CampaignReport> {
+    let plan = plan(c)?;
+    progress(Progress::Planned { recordings: plan.files.len() });
+    let tasks = plan.tasks();
+    // Each file on one of `jobs` threads. A content is claimed by the first file that
+    // has it, so two files of the same content are analysed once.
+    let jobs = if c.jobs == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { c.jobs };
+    let next = AtomicUsize::new(0);
+    let claimed = Mutex::new(BTreeSet::new());
+    let claim = |sha: &str| lock(&claimed).insert(sha.to_string());
+    let outcomes: Mutex<Vec<(PathBuf, Outcome)>> = Mutex::new(Vec::new());
+    let failed: Mutex<Option<ValidateError>> = Mutex::new(None);
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    std::thread::scope(|s| {
+        for _ in 0..jobs.min(tasks.len()) {
+            s.spawn(|| {
+                // Each job's reads get its share of the cores.
+                daq::recording::read::set_threads_for_this_thread((cores / jobs).max(1));
+                loop {
+                    if shutdown.requested() || lock(&failed).is_some() {
+                        return;
+                    }
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(task) = tasks.get(k) else { return };
+                    match run_task(task, Some(&claim)) {
+                        Ok(o) => {
+                            progress(Progress::Analysed {
+                                path: &task.path,
+                                skipped: o.skipped(),
+                                reused: !matches!(o, Outcome::Analysed(..)),
+                            });
+                            lock(&outcomes).push((task.path.clone(), o));
+                        }
+                        // Only writing the campaign's own files can fail here.
+                        Err(e) => *lock(&failed) = Some(e),
+                    }
+                }
+            });
+        }
+    });
+    if let Some(e) = failed.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        return Err(e);
+    }
+    if shutdown.requested() {
+        return Err(ValidateError::Usage(
+            "interrupted: the recordings finished so far are kept; run the same command again to go on".into(),
+        ));
+    }
+    plan.finish(outcomes.into_inner().unwrap_or_else(|p| p.into_inner()), progress)
+}
+
+/// A campaign's folder, locked for this run (the lock goes with the process, however
+/// it ends), with its recordings found: what every engine starts from.
+#[derive(Debug)]
+pub struct Plan {
+    config: CampaignConfig,
+    /// The recordings, each once, sorted.
+    pub files: Vec<PathBuf>,
+    /// Content hashes of the last run, by file.
+    old: BTreeMap<PathBuf, Hashed>,
+    hashes_path: PathBuf,
+    _lock: std::fs::File,
+}
+
+/// One recording's work, as any engine hands it to a worker (it serializes, for a
+/// worker in another process or on another machine that sees the same folders).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Task {
+    /// The recording.
+    pub path: PathBuf,
+    /// The campaign's folder.
+    pub out: PathBuf,
+    /// Write its signals into the dataset.
+    pub signals: bool,
+    /// Its hash from the last run, used when its size and modification time are the
+    /// same.
+    last: Option<Hashed>,
+}
+
+/// Lock the campaign's folder, clear what a killed run left half-written and find
+/// the recordings.
+pub fn plan(c: &CampaignConfig) -> Result<Plan> {
     let state = c.out.join(".campaign");
     let kept = state.join("recordings");
     std::fs::create_dir_all(&kept).map_err(io(&kept, "cannot create"))?;
-    // One campaign at a time in a folder; the lock goes with the process, however it
-    // ends.
     let lock_path = state.join("lock");
     let lock_file = std::fs::File::create(&lock_path).map_err(io(&lock_path, "cannot create"))?;
     if lock_file.try_lock().is_err() {
@@ -339,122 +433,107 @@ pub fn run(
     let hashes_path = state.join("hashes.json");
     let old: BTreeMap<PathBuf, Hashed> =
         std::fs::read(&hashes_path).ok().and_then(|b| serde_json::from_slice(&b).ok()).unwrap_or_default();
-    let kept_result = |sha: &str| -> Option<RecordingResult> {
-        let r: RecordingResult = serde_json::from_slice(&std::fs::read(kept.join(format!("{sha}.json"))).ok()?).ok()?;
-        (r.version == ANALYSIS_VERSION && (r.signals || !c.signals)).then_some(r)
-    };
-    progress(Progress::Planned { recordings: files.len() });
+    Ok(Plan { config: c.clone(), files, old, hashes_path, _lock: lock_file })
+}
 
-    // Each file on one of `jobs` threads: hashed (unless unchanged), then its kept
-    // result used or the recording analysed. A content is claimed by the first file
-    // that has it, so two files of the same content are analysed once.
-    let jobs = if c.jobs == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { c.jobs };
-    let signals_root = c.out.join("signals");
-    let next = AtomicUsize::new(0);
-    let claimed = Mutex::new(BTreeSet::new());
-    let outcomes: Mutex<Vec<(PathBuf, Outcome)>> = Mutex::new(Vec::new());
-    let failed: Mutex<Option<ValidateError>> = Mutex::new(None);
-    let one = |path: &Path| -> Result<Outcome> {
-        let h = match stat(path).and_then(|(bytes, modified_ns)| match old.get(path) {
-            Some(h) if h.bytes == bytes && h.modified_ns == modified_ns => Ok(h.clone()),
-            _ => Ok(Hashed { bytes, modified_ns, sha256: sha256_file(path)? }),
-        }) {
-            Ok(h) => h,
-            Err(e) => return Ok(Outcome::Unreadable(e.to_string())),
-        };
-        if !lock(&claimed).insert(h.sha256.clone()) {
-            return Ok(Outcome::Duplicate(h));
-        }
-        Ok(match kept_result(&h.sha256) {
-            Some(r) => Outcome::Reused(h, r),
-            None => {
-                let r = analyse_and_keep(path, &h, c.signals.then_some(signals_root.as_path()), &kept)?;
-                Outcome::Analysed(h, r)
-            }
-        })
+/// Hash one recording (unless unchanged since the last run), then take its content's
+/// kept result or analyse it and keep the result. `claim`, when given, is asked
+/// first whether this content is still unclaimed (a content is analysed once).
+/// Only writing the campaign's own files is an error; an unreadable recording is an
+/// outcome.
+pub fn run_task(t: &Task, claim: Option<&(dyn Fn(&str) -> bool + Sync)>) -> Result<Outcome> {
+    let h = match stat(&t.path).and_then(|(bytes, modified_ns)| match &t.last {
+        Some(h) if h.bytes == bytes && h.modified_ns == modified_ns => Ok(h.clone()),
+        _ => Ok(Hashed { bytes, modified_ns, sha256: sha256_file(&t.path)? }),
+    }) {
+        Ok(h) => h,
+        Err(e) => return Ok(Outcome::Unreadable(e.to_string())),
     };
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    std::thread::scope(|s| {
-        for _ in 0..jobs.min(files.len()) {
-            s.spawn(|| {
-                // Each job's reads get its share of the cores.
-                daq::recording::read::set_threads_for_this_thread((cores / jobs).max(1));
-                loop {
-                    if shutdown.requested() || lock(&failed).is_some() {
-                        return;
-                    }
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(path) = files.get(k) else { return };
-                    match one(path) {
-                        Ok(o) => {
-                            let skipped = match &o {
-                                Outcome::Analysed(_, r) | Outcome::Reused(_, r) => r.skipped.clone(),
-                                Outcome::Unreadable(why) => Some(why.clone()),
-                                Outcome::Duplicate(_) => None,
-                            };
-                            let reused = !matches!(o, Outcome::Analysed(..));
-                            progress(Progress::Analysed { path, skipped: skipped.as_deref(), reused });
-                            lock(&outcomes).push((path.clone(), o));
-                        }
-                        // Only writing the campaign's own files can fail here.
-                        Err(e) => *lock(&failed) = Some(e),
-                    }
+    if claim.is_some_and(|claim| !claim(&h.sha256)) {
+        return Ok(Outcome::Duplicate(h));
+    }
+    let kept = t.out.join(".campaign").join("recordings");
+    let kept_result = || -> Option<RecordingResult> {
+        let r: RecordingResult =
+            serde_json::from_slice(&std::fs::read(kept.join(format!("{}.json", h.sha256))).ok()?).ok()?;
+        (r.version == ANALYSIS_VERSION && (r.signals || !t.signals)).then_some(r)
+    };
+    Ok(match kept_result() {
+        Some(r) => Outcome::Reused(h, r),
+        None => {
+            let signals_root = t.out.join("signals");
+            let r = analyse_and_keep(&t.path, &h, t.signals.then_some(signals_root.as_path()), &kept)?;
+            Outcome::Analysed(h, r)
+        }
+    })
+}
+
+impl Plan {
+    /// The work, one task per recording.
+    pub fn tasks(&self) -> Vec<Task> {
+        self.files
+            .iter()
+            .map(|f| Task {
+                path: f.clone(),
+                out: self.config.out.clone(),
+                signals: self.config.signals,
+                last: self.old.get(f).cloned(),
+            })
+            .collect()
+    }
+
+    /// Gather the outcomes (in any order; one per task) into the campaign's files:
+    /// the hash cache, the metrics table, the campaign-level fits and tables, the
+    /// summary page.
+    pub fn finish(
+        self,
+        outcomes: Vec<(PathBuf, Outcome)>,
+        progress: &(dyn Fn(Progress) + Sync),
+    ) -> Result<CampaignReport> {
+        let c = &self.config;
+        let (mut hashes, mut results, mut unreadable) = (BTreeMap::new(), BTreeMap::new(), Vec::new());
+        let (mut analysed, mut reused) = (0, 0);
+        for (path, o) in outcomes {
+            match o {
+                Outcome::Analysed(h, r) => {
+                    analysed += 1;
+                    results.insert(h.sha256.clone(), r);
+                    hashes.insert(path, h);
                 }
-            });
-        }
-    });
-    if let Some(e) = failed.into_inner().unwrap_or_else(|p| p.into_inner()) {
-        return Err(e);
-    }
-    if shutdown.requested() {
-        return Err(ValidateError::Usage(
-            "interrupted: the recordings finished so far are kept; run the same command again to go on".into(),
-        ));
-    }
-    let (mut hashes, mut results, mut unreadable) = (BTreeMap::new(), BTreeMap::new(), Vec::new());
-    let (mut analysed, mut reused) = (0, 0);
-    for (path, o) in outcomes.into_inner().unwrap_or_else(|p| p.into_inner()) {
-        match o {
-            Outcome::Analysed(h, r) => {
-                analysed += 1;
-                results.insert(h.sha256.clone(), r);
-                hashes.insert(path, h);
+                Outcome::Reused(h, r) => {
+                    reused += 1;
+                    results.insert(h.sha256.clone(), r);
+                    hashes.insert(path, h);
+                }
+                Outcome::Duplicate(h) => {
+                    hashes.insert(path, h);
+                }
+                Outcome::Unreadable(reason) => unreadable.push(Skipped { path, reason }),
             }
-            Outcome::Reused(h, r) => {
-                reused += 1;
-                results.insert(h.sha256.clone(), r);
-                hashes.insert(path, h);
-            }
-            Outcome::Duplicate(h) => {
-                hashes.insert(path, h);
-            }
-            Outcome::Unreadable(reason) => unreadable.push(Skipped { path, reason }),
         }
-    }
-    write_atomic(&hashes_path, serde_json::to_string_pretty(&hashes).expect("plain data").as_bytes())?;
-    // Each file found, with its content's result (the path it has now).
-    let mut per_file: Vec<RecordingResult> = hashes
-        .iter()
-        .filter_map(|(f, h)| results.get(&h.sha256).map(|r| RecordingResult { path: f.clone(), ..r.clone() }))
-        .collect();
-    per_file.sort_by(|a, b| a.path.cmp(&b.path));
-    // Two files of the same content are analysed once and listed once.
-    let mut seen = BTreeSet::new();
-    let mut duplicates = Vec::new();
-    per_file.retain(|r| {
-        let first = seen.insert(r.sha256.clone());
-        if !first {
-            duplicates.push(r.path.clone());
+        unreadable.sort_by(|a, b| a.path.cmp(&b.path));
+        write_atomic(&self.hashes_path, serde_json::to_string_pretty(&hashes).expect("plain data").as_bytes())?;
+        // Each file found, with its content's result (the path it has now).
+        let mut per_file: Vec<RecordingResult> = hashes
+            .iter()
+            .filter_map(|(f, h)| results.get(&h.sha256).map(|r| RecordingResult { path: f.clone(), ..r.clone() }))
+            .collect();
+        per_file.sort_by(|a, b| a.path.cmp(&b.path));
+        // Two files of the same content are analysed once and listed once.
+        let mut seen = BTreeSet::new();
+        let mut duplicates = Vec::new();
+        per_file.retain(|r| {
+            let first = seen.insert(r.sha256.clone());
+            if !first {
+                duplicates.push(r.path.clone());
+            }
+            first
+        });
+        if c.signals {
+            prune_partitions(&c.out.join("signals"), &per_file)?;
         }
-        first
-    });
-
-    if c.signals {
-        prune_partitions(&signals_root, &per_file)?;
+        campaign_level(c, self.files.len(), per_file, unreadable, duplicates, analysed, reused, progress)
     }
-    let report = campaign_level(c, files.len(), per_file, unreadable, duplicates, analysed, reused, progress);
-    drop(lock_file);
-    report
 }
 
 /// Remove the files a killed run left half-written (`*.tmp-<pid>`) under `dir`.
@@ -706,7 +785,7 @@ fn ride(path: &Path, signals: &[String]) -> Vec<MetricRow> {
     for seat in seats(signals) {
         let axes = ["x", "y", "z"].map(|a| Some(format!("{seat}_{a}_m_s2")).filter(has));
         let r = analyze::leq(&analyze::LeqConfig {
-            file: path.to_path_buf(),
+            file: path.into(),
             axes,
             posture: Posture::Seated,
             window: Window::default(),
@@ -773,7 +852,7 @@ pub fn free_decay_config(path: &Path, signals: &[String], plot_dir: Option<PathB
         z.iter().find(|s| s.as_str() == "seat_middle_z_m_s2").or_else(|| z.iter().find(|s| s.starts_with("seat_")))?;
     let others: Vec<String> = z.iter().filter(|s| *s != first).cloned().collect();
     Some(analyze::NatfreqConfig {
-        file: path.to_path_buf(),
+        file: path.into(),
         signal: first.clone(),
         modes: (!others.is_empty()).then_some(2),
         others,

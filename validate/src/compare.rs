@@ -19,6 +19,7 @@ use crate::analyze::{Signal, Window, load};
 use crate::metrics::{self, Errors, Iso18571, Iso18571Params};
 use crate::plot::{self, Chart, Line, Scale};
 use crate::{Result, ValidateError};
+use export::input::Source;
 
 /// The rate ISO/TS 18571 assumes, Hz.
 pub const ISO18571_RATE_HZ: f64 = 10_000.0;
@@ -31,9 +32,9 @@ pub const ISO18571_MAX_SAMPLES: usize = 100_001;
 /// What `bellows compare` compares.
 pub struct CompareConfig {
     /// The measured recording or table (the reference).
-    pub measured: PathBuf,
+    pub measured: Source,
     /// The simulated recording or table.
-    pub simulated: PathBuf,
+    pub simulated: Source,
     /// The signal.
     pub signal: String,
     /// The simulated signal's name, when it differs.

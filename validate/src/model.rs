@@ -449,7 +449,7 @@ fn spring_run(
     let from = if spring == base_spring { from } else { format!("{from}, with overrides from the config") };
     let (h0, h0_from) = rec.setting(*initial_height_m, key::initial_height_m, config)?;
     let (p0, p0_from) = rec.setting(*initial_pressure_pa, key::initial_pressure_pa, config)?;
-    let d = load(measured, input, window)?;
+    let d = load(&measured.into(), input, window)?;
     let heights: Vec<f64> = d.values.iter().map(|x| h0 - x).collect();
     let (load_n, pressure_pa) = spring.simulate(spring.charge(p0, h0), &heights, d.rate_hz);
     let start = d.start_s + time_offset_s;

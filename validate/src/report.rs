@@ -296,7 +296,7 @@ pub fn run(config_path: &Path, out: &Path, png: bool) -> Result<ValidationReport
             message: format!("pair {} `{}`: {message}", i + 1, p.name),
         };
         let mut files = vec![m.clone()];
-        let measured = load(&m, &p.signal, &window)?;
+        let measured = load(&m.clone().into(), &p.signal, &window)?;
         let sim_name = p.sim_signal.as_deref().unwrap_or(&p.signal);
         let (simulated, simulation) = match (&p.simulated, &p.model) {
             (Some(_), Some(_)) => return Err(bad("give `simulated` or [pair.model], not both".into())),
@@ -309,7 +309,7 @@ pub fn run(config_path: &Path, out: &Path, png: bool) -> Result<ValidationReport
                         checked(&f, external::read(&f, c)?, &window)?,
                         Simulation::External { file: f, columns: c.clone() },
                     ),
-                    None => (load(&f, sim_name, &window)?, Simulation::File { file: f }),
+                    None => (load(&f.clone().into(), sim_name, &window)?, Simulation::File { file: f }),
                 }
             }
             (None, Some(model)) => {
@@ -331,7 +331,7 @@ pub fn run(config_path: &Path, out: &Path, png: bool) -> Result<ValidationReport
         let options =
             Options { align: p.align, plot_dir: Some(dir.clone()), png: cfg.png, decay_lowpass_hz: p.decay_lowpass_hz };
         let x = match (&p.hysteresis_x, &simulation) {
-            (Some(name), _) => Some(load(&m, name, &window)?),
+            (Some(name), _) => Some(load(&m.clone().into(), name, &window)?),
             (None, Simulation::Model(run)) => run.driving.clone(),
             _ => None,
         };

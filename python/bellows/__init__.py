@@ -1,0 +1,533 @@
+"""Bellows for Python: recordings into pyarrow, the analyses, campaigns.
+
+The numbers come from the same Rust code as the ``bellows`` CLI, and each analysis
+returns the fields its command prints with ``--json``::
+
+    import bellows
+
+    rec = bellows.Recording("ride-50kmh.mcap")
+    table = rec.signals(["seat_rear_z_m_s2", "seat_front_z_m_s2"], start=10.0)
+    df = polars.from_arrow(table)          # or table.to_pandas()
+
+    r = bellows.leq(rec, z="seat_rear_z_m_s2")
+    r["total_aw_m_s2"], r["total_leq_db"]
+
+    # or on arrays, at a sample rate
+    bellows.leq(z=acceleration, rate_hz=1280.0)
+
+    bellows.campaign(["rides/", "rig/*.mcap"], "campaign-out")
+
+Errors are :mod:`bellows.errors` exceptions with the CLI's messages.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import warnings
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any, Optional, Union
+
+import numpy as np
+import pyarrow as pa
+
+from . import _native, errors
+from .errors import (
+    BellowsError,
+    BellowsWarning,
+    DataError,
+    FileError,
+    RecordingError,
+    SignalNotFoundError,
+    UsageError,
+)
+
+__version__: str = _native.version()
+
+PathLike = Union[str, "os.PathLike[str]"]
+ArrayLike = Any  # anything numpy.asarray takes: a list, a numpy array, a pyarrow array
+
+
+class Recording:
+    """An MCAP recording written by Bellows (or any MCAP file with its channels).
+
+    Opening it reads its index only (the summary of a complete file); reading
+    signals decodes just the chunks of the channels asked for, on every core.
+    """
+
+    def __init__(self, path: PathLike) -> None:
+        self._native = _native.Recording(os.fspath(path))
+
+    @property
+    def path(self) -> Path:
+        """The file."""
+        return Path(self._native.path)
+
+    def __repr__(self) -> str:
+        return f"bellows.Recording({str(self.path)!r})"
+
+    def __fspath__(self) -> str:
+        return str(self.path)
+
+    def info(self) -> dict[str, Any]:
+        """What ``bellows info --json`` prints: size, completeness, messages, time span,
+        channels, metadata, attachments."""
+        return json.loads(self._native.info())
+
+    def channels(self) -> list[dict[str, Any]]:
+        """Every channel: ``topic``, ``schema``, ``message_encoding``, ``messages``
+        and, for decoded ones, ``bus``, ``message`` and ``signals`` (each a dict of
+        ``name``, ``qualified`` and ``unit``)."""
+        by_topic: dict[str, list[tuple[str, str, str, str]]] = {}
+        for bus, message, signal, unit, topic in self._native.signal_refs():
+            by_topic.setdefault(topic, []).append((bus, message, signal, unit))
+        out = []
+        for ch in self.info()["channels"]:
+            entry = {k: ch[k] for k in ("topic", "schema", "message_encoding", "messages") if k in ch}
+            refs = by_topic.get(ch["topic"])
+            if refs:
+                entry["bus"], entry["message"] = refs[0][0], refs[0][1]
+                entry["signals"] = [
+                    {"name": s, "qualified": f"{b}/{m}.{s}", "unit": u} for b, m, s, u in refs
+                ]
+            out.append(entry)
+        return out
+
+    def signal_names(self) -> list[str]:
+        """Every decoded signal as ``bus/Message.signal`` (a shorter ``signal`` or
+        ``Message.signal`` is accepted wherever it is not ambiguous)."""
+        return [f"{b}/{m}.{s}" for b, m, s, _, _ in self._native.signal_refs()]
+
+    def metadata(self) -> dict[str, dict[str, str]]:
+        """The metadata records by name (``test_run`` among them: speed, road,
+        pressure, height, rig, specimen, date)."""
+        return json.loads(_native.metadata(self._native))
+
+    def test_run(self) -> dict[str, Any]:
+        """The test-run metadata as Bellows reads it (kind, speed, road, settings)."""
+        return json.loads(self._native.test_run())
+
+    def time_range(self) -> Optional[tuple[float, float]]:
+        """First and last message time, s since the Unix epoch (UTC); ``None`` for a
+        file without messages. ``start``/``end`` of :meth:`signals` and the analyses
+        count from the first."""
+        info = self.info()
+        if info.get("start_ns") is None:
+            return None
+        return info["start_ns"] / 1e9, info["end_ns"] / 1e9
+
+    def signals(
+        self,
+        names: Union[str, Sequence[str], None] = None,
+        start: Optional[float] = None,
+        end: Optional[float] = None,
+    ) -> pa.Table:
+        """The signals ``names`` (every decoded signal when ``None``) from ``start`` to
+        ``end`` (s since the recording's start), read in one pass, as a
+        ``pyarrow.Table``: ``time_s`` and one float64 column per signal, named as
+        asked, its unit in the field metadata (``unit``) with its qualified name
+        (``signal``). ``polars.from_arrow`` and ``Table.to_pandas()`` take it as it
+        is.
+
+        Signals of one message share their rows. Signals of different messages are
+        put on the union of their sample times, null where one has no sample; read
+        them one message at a time to avoid that.
+
+        A recording cut short is read up to where it is readable, with a
+        :class:`BellowsWarning` that says where.
+        """
+        if isinstance(names, str):
+            names = [names]
+        time, columns, warns, start_ns = self._native.read(list(names or []), start, end)
+        for w in warns:
+            warnings.warn(w, BellowsWarning, stacklevel=2)
+        n = len(time) // 8
+        refs = {f"{b}/{m}.{s}": (b, m, s) for b, m, s, _, _ in self._native.signal_refs()}
+        arrays = [pa.Array.from_buffers(pa.float64(), n, [None, pa.py_buffer(time)])]
+        fields = [pa.field("time_s", pa.float64(), nullable=False, metadata={"unit": "s"})]
+        for name, unit, values, valid, nulls in columns:
+            buffers = [pa.py_buffer(valid) if valid is not None else None, pa.py_buffer(values)]
+            arrays.append(pa.Array.from_buffers(pa.float64(), n, buffers, null_count=nulls))
+            qualified = _qualified(name, refs)
+            fields.append(pa.field(name, pa.float64(), metadata={"unit": unit, "signal": qualified}))
+        meta = {"bellows.path": str(self.path), "bellows.start_ns": str(start_ns)}
+        return pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata=meta))
+
+
+def _qualified(name: str, refs: Mapping[str, tuple[str, str, str]]) -> str:
+    """The ``bus/Message.signal`` a name given by the user stands for (as the reader
+    resolved it, which refused an ambiguous one)."""
+    if name in refs:
+        return name
+    for q, (bus, message, signal) in refs.items():
+        if name in (signal, f"{message}.{signal}", f"{bus}/{signal}"):
+            return q
+    return name
+
+
+# ------------------------------------------------------------------ inputs
+
+
+def _is_array(x: Any) -> bool:
+    return x is not None and not isinstance(x, (str, os.PathLike, Recording))
+
+
+def _f64(name: str, x: ArrayLike) -> bytes:
+    a = np.ascontiguousarray(np.asarray(x, dtype=np.float64))
+    if a.ndim != 1:
+        raise UsageError(f"{name}: give a one-dimensional array (it has shape {a.shape})")
+    return a.tobytes()
+
+
+def _table(name: str, columns: Mapping[str, ArrayLike], rate_hz: Optional[float], unit: str) -> Any:
+    """Arrays as a table in memory: ``time_s`` at ``rate_hz`` and one column each."""
+    if rate_hz is None or not rate_hz > 0:
+        raise UsageError("arrays need their sample rate: give rate_hz (Hz, > 0)")
+    data = {k: _f64(k, v) for k, v in columns.items()}
+    n = {len(v) // 8 for v in data.values()}
+    if len(n) != 1:
+        raise UsageError(f"the arrays have different lengths: {sorted(len(v) // 8 for v in data.values())}")
+    time = (np.arange(n.pop(), dtype=np.float64) / rate_hz).tobytes()
+    return _native.Table(name, time, [(k, unit, v) for k, v in data.items()])
+
+
+def _source(source: Any) -> Any:
+    """A Recording, a path, or a table in memory, as the native functions take it."""
+    if isinstance(source, Recording):
+        return str(source.path)
+    if isinstance(source, (str, os.PathLike)):
+        return os.fspath(source)
+    raise UsageError(
+        f"give a bellows.Recording, a path to a recording or table, or arrays; not {type(source).__name__}"
+    )
+
+
+def _inputs(
+    source: Any, signals: Mapping[str, Any], rate_hz: Optional[float], unit: str
+) -> tuple[Any, dict[str, Optional[str]]]:
+    """``(native source, names)`` for signal arguments that are either names in
+    ``source`` or arrays (then ``source`` is ``None`` and the arrays become a table)."""
+    given = {k: v for k, v in signals.items() if v is not None}
+    arrays = {k: v for k, v in given.items() if _is_array(v)}
+    if not arrays:
+        if source is None:
+            raise UsageError("give a recording or table, or the signals as arrays with rate_hz")
+        return _source(source), {k: (os.fspath(v) if v is not None else None) for k, v in signals.items()}
+    if len(arrays) != len(given):
+        raise UsageError("give every signal as a name in a recording, or every signal as an array; not a mix")
+    if source is not None:
+        raise UsageError("the signals are arrays: leave the recording out (or give their names in it)")
+    return _table("<arrays>", arrays, rate_hz, unit), {k: (k if k in arrays else None) for k in signals}
+
+
+def _band(band_hz: Sequence[float]) -> tuple[float, float]:
+    low, high = band_hz
+    return float(low), float(high)
+
+
+def _plot(plot_dir: Optional[PathLike]) -> Optional[str]:
+    return os.fspath(plot_dir) if plot_dir is not None else None
+
+
+# ---------------------------------------------------------------- analyses
+
+
+def psd(
+    source: Any = None,
+    signal: Union[str, ArrayLike, None] = None,
+    *,
+    rate_hz: Optional[float] = None,
+    resolution_hz: float = 0.05,
+    band_hz: tuple[float, float] = (0.3, 80.0),
+    start: Optional[float] = None,
+    end: Optional[float] = None,
+    unit: str = "",
+    plot_dir: Optional[PathLike] = None,
+) -> dict[str, Any]:
+    """Welch power spectral density of one signal, with its peak in ``band_hz`` and
+    its r.m.s.: the fields of ``bellows psd --json`` (``freq_hz``, ``density``,
+    ``peak``, ``rms``, ``segments``, ``signal``, ``warnings``).
+
+    ``source`` is a :class:`Recording` or a path (``signal`` is then a name), or
+    ``None`` with ``signal`` an array sampled at ``rate_hz`` (in ``unit``).
+    """
+    src, names = _inputs(source, {"signal": signal}, rate_hz, unit)
+    if names["signal"] is None:
+        raise UsageError("give the signal")
+    return json.loads(
+        _native.psd(src, names["signal"], resolution_hz, _band(band_hz), start, end, rate_hz, _plot(plot_dir))
+    )
+
+
+def natfreq(
+    source: Any = None,
+    signals: Union[str, ArrayLike, Sequence[str], Mapping[str, ArrayLike], None] = None,
+    *,
+    modes: Optional[int] = None,
+    input: Union[str, ArrayLike, None] = None,
+    method: str = "both",
+    lowpass_hz: float = 20.0,
+    band_hz: tuple[float, float] = (0.5, 3.0),
+    resolution_hz: float = 0.05,
+    rate_hz: Optional[float] = None,
+    start: Optional[float] = None,
+    end: Optional[float] = None,
+    unit: str = "",
+    plot_dir: Optional[PathLike] = None,
+) -> dict[str, Any]:
+    """Natural frequency and damping of a free decay (the time-history method of Cai
+    & Gu, the spectral peak, and with several signals the modal identification of
+    several modes): the fields of ``bellows natfreq --json`` (``decay``,
+    ``spectral``, ``modal``, ``signal``).
+
+    ``signals`` is a name or a list of names in ``source``, or an array or a dict of
+    name to array (sampled at ``rate_hz``) with ``source`` left out. ``input`` is
+    the excitation below the body, for the FRF and an SDOF fit.
+    """
+    if signals is None:
+        raise UsageError("give the signal (or several)")
+    if isinstance(signals, Mapping):
+        named: dict[str, Any] = dict(signals)
+    elif isinstance(signals, (list, tuple)) and signals and all(isinstance(s, str) for s in signals):
+        named = {s: s for s in signals}
+    else:
+        # One name, or one array.
+        named = {"signal": signals}
+    if input is not None:
+        named["input"] = input
+    src, names = _inputs(source, named, rate_hz, unit)
+    response = [names[k] or k for k in named if k != "input"]
+    excitation = names.get("input")
+    return json.loads(
+        _native.natfreq(
+            src,
+            response,
+            modes,
+            excitation,
+            method,
+            lowpass_hz,
+            _band(band_hz),
+            resolution_hz,
+            start,
+            end,
+            rate_hz,
+            _plot(plot_dir),
+        )
+    )
+
+
+def leq(
+    source: Any = None,
+    *,
+    x: Union[str, ArrayLike, None] = None,
+    y: Union[str, ArrayLike, None] = None,
+    z: Union[str, ArrayLike, None] = None,
+    posture: str = "seated",
+    unit: Optional[str] = None,
+    exposure_hours: float = 8.0,
+    floor: Union[str, ArrayLike, None] = None,
+    rate_hz: Optional[float] = None,
+    start: Optional[float] = None,
+    end: Optional[float] = None,
+    plot_dir: Optional[PathLike] = None,
+) -> dict[str, Any]:
+    """ISO 2631-1 / GB/T 4970 ride values: per axis aw, Leq, VDV, MTVV and crest
+    factor, the total, the comfort band, MSDV, the daily exposure against the EU
+    directive, and SEAT % with ``floor``: the fields of ``bellows leq --json``.
+
+    ``x``, ``y``, ``z`` (and ``floor``) are names in ``source``, or arrays at
+    ``rate_hz`` with ``source`` left out; arrays are in m/s² unless ``unit="g"``.
+    A recording's signal whose unit is not an acceleration is refused unless
+    ``unit`` says what it is.
+    """
+    axes = {"x": x, "y": y, "z": z, "floor": floor}
+    arrays = any(_is_array(v) for v in axes.values())
+    src, names = _inputs(source, axes, rate_hz, (unit or "m/s²") if arrays else "")
+    return json.loads(
+        _native.leq(
+            src,
+            names["x"],
+            names["y"],
+            names["z"],
+            posture,
+            None if arrays else unit,
+            exposure_hours,
+            names["floor"],
+            start,
+            end,
+            rate_hz,
+            _plot(plot_dir),
+        )
+    )
+
+
+def fit_airspring(
+    recordings: Optional[Iterable[Union[PathLike, Recording]]] = None,
+    *,
+    table: Optional[PathLike] = None,
+    height_m: Optional[ArrayLike] = None,
+    pressure_pa: Optional[ArrayLike] = None,
+    load_n: Optional[ArrayLike] = None,
+    model: str = "physical",
+    height: Optional[str] = None,
+    displacement: str = "actuator_displacement_m",
+    initial_height_m: Optional[float] = None,
+    load: str = "load_n",
+    pressure: str = "spring_pressure_pa",
+    degree: int = 3,
+    table_heights_m: Sequence[float] = (0.415, 0.340, 0.290, 0.240, 0.175),
+    table_pressures_pa: Sequence[float] = (0.3e6, 0.5e6, 0.8e6),
+    rate_hz: Optional[float] = None,
+    start: Optional[float] = None,
+    end: Optional[float] = None,
+    plot_dir: Optional[PathLike] = None,
+) -> dict[str, Any]:
+    """Air-spring characteristics, as ``bellows fit airspring --json``:
+
+    - from MTS rig tests (``recordings``, one per test): per-test polynomials and,
+      with ``model="physical"``, the joint gas-law and friction fit with its
+      load-capacity table; ``model="dynamic"`` gives the dynamic stiffness of
+      sinusoidal tests;
+    - from a load table (``table``, a CSV or Parquet file with height, pressure and
+      load columns in any unit its header names), or from the arrays ``height_m``,
+      ``pressure_pa`` (gauge) and ``load_n``: the effective-area fit and the
+      capacity table.
+    """
+    arrays = [v for v in (height_m, pressure_pa, load_n) if v is not None]
+    if arrays:
+        if len(arrays) != 3 or recordings is not None or table is not None:
+            raise UsageError("give height_m, pressure_pa and load_n together, without recordings or a table")
+        cols = {"height": height_m, "pressure": pressure_pa, "load": load_n}
+        data = {k: _f64(k, v) for k, v in cols.items()}
+        if len({len(v) for v in data.values()}) != 1:
+            raise UsageError("height_m, pressure_pa and load_n have different lengths")
+        n = len(data["height"]) // 8
+        units = {"height": "m", "pressure": "Pa", "load": "N"}
+        t = _native.Table("<arrays>", np.arange(n, dtype=np.float64).tobytes(), [(k, units[k], v) for k, v in data.items()])
+        return json.loads(_native.fit_airspring_table(t, degree))
+    if table is not None:
+        if recordings is not None:
+            raise UsageError("give rig-test recordings or a load table, not both")
+        return json.loads(_native.fit_airspring_table(os.fspath(table), degree))
+    if recordings is None:
+        raise UsageError("give rig-test recordings, a load table, or height_m, pressure_pa and load_n")
+    files = [_source(r) for r in recordings]
+    return json.loads(
+        _native.fit_airspring(
+            files,
+            model,
+            height,
+            displacement,
+            initial_height_m,
+            load,
+            pressure,
+            degree,
+            [float(h) for h in table_heights_m],
+            [float(p) for p in table_pressures_pa],
+            start,
+            end,
+            rate_hz,
+            _plot(plot_dir),
+        )
+    )
+
+
+def compare(
+    measured: Any,
+    simulated: Any,
+    signal: Optional[str] = None,
+    *,
+    sim_signal: Optional[str] = None,
+    align: bool = False,
+    decay_lowpass_hz: Optional[float] = None,
+    rate_hz: Optional[float] = None,
+    unit: str = "",
+    start: Optional[float] = None,
+    end: Optional[float] = None,
+    plot_dir: Optional[PathLike] = None,
+    png: bool = False,
+) -> dict[str, Any]:
+    """One simulated signal against a measured one: ISO/TS 18571 (corridor, phase,
+    magnitude, slope), the classic error measures, band levels, and with
+    ``decay_lowpass_hz`` the decays' frequency and damping; the fields of ``bellows
+    compare --json``.
+
+    ``measured`` and ``simulated`` are each a :class:`Recording`, a path (a
+    recording, or a CSV/Parquet table from Adams or Simulink with ``time_s``), or
+    an array at ``rate_hz`` (in ``unit``).
+    """
+    name = signal or "signal"
+
+    def side(x: Any) -> Any:
+        return _table("<arrays>", {name: x}, rate_hz, unit) if _is_array(x) else _source(x)
+
+    if signal is None and not (_is_array(measured) and _is_array(simulated)):
+        raise UsageError("give the signal to compare")
+    return json.loads(
+        _native.compare(
+            side(measured),
+            side(simulated),
+            name,
+            sim_signal if not _is_array(simulated) else None,
+            align,
+            decay_lowpass_hz,
+            png,
+            start,
+            end,
+            rate_hz,
+            _plot(plot_dir),
+        )
+    )
+
+
+# ---------------------------------------------------------------- campaigns
+
+
+def campaign(
+    paths: Union[PathLike, Iterable[Union[PathLike, Recording]]],
+    out: PathLike,
+    jobs: Optional[int] = None,
+    *,
+    signals: bool = True,
+    engine: str = "local",
+    address: Optional[str] = None,
+    progress: Optional[Callable[[dict[str, Any]], None]] = None,
+) -> dict[str, Any]:
+    """Every recording of a campaign analysed by its kind, then the campaign-level
+    results, as ``bellows campaign --json``: ``out`` gets ``metrics.parquet``, the
+    signals as a Hive-partitioned Parquet dataset (``signals/``, unless
+    ``signals=False``), the tables, the joint air-spring fit and ``index.html``. Run
+    again and only new or changed recordings are analysed.
+
+    ``paths`` are files, folders or glob patterns. ``engine="local"`` uses ``jobs``
+    threads (default: one per core); ``engine="ray"`` runs one Ray task per
+    recording on the cluster at ``address`` (default: a local one), see
+    :mod:`bellows.ray`. ``progress(event)`` gets ``{"event": "planned" |
+    "analysed" | "step", ...}`` as the run goes.
+    """
+    if isinstance(paths, (str, os.PathLike, Recording)):
+        paths = [paths]
+    inputs = [str(p.path) if isinstance(p, Recording) else os.fspath(p) for p in paths]
+    if engine == "local":
+        if address is not None:
+            raise UsageError("address is for engine='ray'")
+        return json.loads(_native.campaign(inputs, os.fspath(out), jobs, signals, progress))
+    if engine == "ray":
+        from . import ray as _ray
+
+        return _ray.campaign(inputs, os.fspath(out), address=address, signals=signals, progress=progress)
+    raise UsageError(f"engine `{engine}`: give local or ray")
+
+
+__all__ = [
+    "Recording",
+    "psd",
+    "natfreq",
+    "leq",
+    "fit_airspring",
+    "compare",
+    "campaign",
+    "__version__",
+    *errors.__all__,
+]

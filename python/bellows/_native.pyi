@@ -1,0 +1,129 @@
+# Type stubs of the Rust extension (python/src/). The public API is bellows/__init__.py;
+# mypy's stubtest checks these against the built module (python/test.sh).
+from os import PathLike
+from collections.abc import Sequence
+from typing import Any, Callable, Optional, Union, final
+
+__all__ = [
+    "CampaignPlan",
+    "Recording",
+    "Table",
+    "campaign",
+    "compare",
+    "fit_airspring",
+    "fit_airspring_table",
+    "leq",
+    "metadata",
+    "natfreq",
+    "psd",
+    "run_task",
+    "version",
+]
+
+_Path = Union[str, PathLike[str]]
+_Source = Union[str, PathLike[str], "Table"]
+_Column = tuple[str, str, bytes, Optional[bytes], int]
+
+def version() -> str: ...
+
+@final
+class Table:
+    def __new__(cls, name: str, time_s: bytes, columns: list[tuple[str, str, bytes]]) -> Table: ...
+    def headers(self) -> list[str]: ...
+
+@final
+class Recording:
+    def __new__(cls, path: _Path) -> Recording: ...
+    @property
+    def path(self) -> str: ...
+    def info(self) -> str: ...
+    def signal_refs(self) -> list[tuple[str, str, str, str, str]]: ...
+    def test_run(self) -> str: ...
+    def read(
+        self, names: list[str], start_s: Optional[float] = None, end_s: Optional[float] = None
+    ) -> tuple[bytes, list[_Column], list[str], int]: ...
+
+def metadata(recording: Recording) -> str: ...
+def psd(
+    source: _Source,
+    signal: str,
+    resolution_hz: float,
+    band_hz: tuple[float, float],
+    start_s: Optional[float],
+    end_s: Optional[float],
+    rate_hz: Optional[float],
+    plot_dir: Optional[_Path],
+) -> str: ...
+def natfreq(
+    source: _Source,
+    signals: list[str],
+    modes: Optional[int],
+    input: Optional[str],
+    method: str,
+    lowpass_hz: float,
+    band_hz: tuple[float, float],
+    resolution_hz: float,
+    start_s: Optional[float],
+    end_s: Optional[float],
+    rate_hz: Optional[float],
+    plot_dir: Optional[_Path],
+) -> str: ...
+def leq(
+    source: _Source,
+    x: Optional[str],
+    y: Optional[str],
+    z: Optional[str],
+    posture: str,
+    unit: Optional[str],
+    exposure_hours: float,
+    floor: Optional[str],
+    start_s: Optional[float],
+    end_s: Optional[float],
+    rate_hz: Optional[float],
+    plot_dir: Optional[_Path],
+) -> str: ...
+def fit_airspring(
+    files: list[_Path],
+    model: str,
+    height: Optional[str],
+    displacement: str,
+    initial_height_m: Optional[float],
+    load: str,
+    pressure: str,
+    degree: int,
+    table_heights_m: list[float],
+    table_pressures_pa: list[float],
+    start_s: Optional[float],
+    end_s: Optional[float],
+    rate_hz: Optional[float],
+    plot_dir: Optional[_Path],
+) -> str: ...
+def fit_airspring_table(source: _Source, degree: int) -> str: ...
+def compare(
+    measured: _Source,
+    simulated: _Source,
+    signal: str,
+    sim_signal: Optional[str],
+    align: bool,
+    decay_lowpass_hz: Optional[float],
+    png: bool,
+    start_s: Optional[float],
+    end_s: Optional[float],
+    rate_hz: Optional[float],
+    plot_dir: Optional[_Path],
+) -> str: ...
+def campaign(
+    inputs: list[str],
+    out: _Path,
+    jobs: Optional[int],
+    signals: bool,
+    progress: Optional[Callable[[dict[str, Any]], Any]],
+) -> str: ...
+
+@final
+class CampaignPlan:
+    def __new__(cls, inputs: list[str], out: _Path, signals: bool) -> CampaignPlan: ...
+    def tasks(self) -> list[str]: ...
+    def finish(self, outcomes: Sequence[tuple[_Path, str]]) -> str: ...
+
+def run_task(task: str, threads: Optional[int] = None) -> str: ...

@@ -1,0 +1,456 @@
+//! `bellows._native`: the Rust half of the Python package (the Python half is
+//! `python/bellows/`, which gives it its documented API).
+//!
+//! Thin on purpose: every function here converts its arguments, calls the same
+//! library function as the CLI command of the same name, and hands back what the CLI's
+//! `--json` prints (as JSON text, which the Python side parses), so the two cannot
+//! drift apart. Errors become the `bellows.errors` exception the error's kind calls
+//! for, with the CLI's message. The interpreter is released while Rust works.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use pyo3::prelude::*;
+use pyo3::types::PyBytes;
+
+use export::input::Source;
+use export::table::{Cells, Table};
+use validate::analyze::{self as an, Window};
+
+mod campaign;
+mod errors;
+
+use errors::{Raise, usage};
+
+/// A table of arrays in memory, analysed as a CSV or Parquet table would be: a
+/// `time_s` column and one `name [unit]` column per signal.
+#[pyclass(frozen, name = "Table", module = "bellows._native")]
+struct PyTable {
+    inner: Arc<Table>,
+}
+
+/// Native-endian float64s from a buffer the Python side made (`numpy.tobytes`).
+fn floats(what: &str, b: &[u8]) -> PyResult<Vec<f64>> {
+    if !b.len().is_multiple_of(8) {
+        return Err(usage(format!("{what}: {} bytes is not a whole number of float64 values", b.len())));
+    }
+    Ok(b.chunks_exact(8).map(|c| f64::from_ne_bytes(c.try_into().expect("eight bytes"))).collect())
+}
+
+#[pymethods]
+impl PyTable {
+    /// `name` names the table in messages; `time_s` and each column's values are
+    /// float64 buffers of one length.
+    #[new]
+    fn new(name: String, time_s: &[u8], columns: Vec<(String, String, Vec<u8>)>) -> PyResult<Self> {
+        let time = floats("time_s", time_s)?;
+        let mut headers = vec!["time_s".to_string()];
+        let mut cells = vec![Cells::Numbers(time.clone())];
+        for (column, unit, bytes) in &columns {
+            let values = floats(column, bytes)?;
+            if values.len() != time.len() {
+                return Err(usage(format!(
+                    "{name}: `{column}` has {} values and the time {}: give arrays of one length",
+                    values.len(),
+                    time.len()
+                )));
+            }
+            headers.push(if unit.is_empty() { column.clone() } else { format!("{column} [{unit}]") });
+            cells.push(Cells::Numbers(values));
+        }
+        let lines = (1..=time.len()).collect();
+        Ok(PyTable { inner: Arc::new(Table { path: PathBuf::from(name), headers, columns: cells, lines }) })
+    }
+
+    /// The column headers, `time_s` first.
+    fn headers(&self) -> Vec<String> {
+        self.inner.headers.clone()
+    }
+}
+
+/// Where an analysis reads: a path (a recording or a table file) or a [`PyTable`].
+#[derive(FromPyObject)]
+enum SourceArg {
+    Table(Py<PyTable>),
+    Path(PathBuf),
+}
+
+impl SourceArg {
+    fn source(&self) -> Source {
+        match self {
+            SourceArg::Table(t) => Source::Memory(t.get().inner.clone()),
+            SourceArg::Path(p) => Source::File(p.clone()),
+        }
+    }
+}
+
+/// An MCAP recording, opened (its index read) once.
+#[pyclass(frozen, name = "Recording", module = "bellows._native")]
+struct PyRecording {
+    inner: daq::Recording,
+}
+
+/// One signal as [`PyRecording::read`] gives it: name, unit, float64 values, the
+/// validity bitmap (Arrow's layout; `None` when every row has a value) and the
+/// number of rows without one.
+type Column<'py> = (String, String, Bound<'py, PyBytes>, Option<Bound<'py, PyBytes>>, usize);
+
+#[pymethods]
+impl PyRecording {
+    #[new]
+    fn new(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        let inner = py.detach(|| daq::Recording::open(&path)).raise(py)?;
+        Ok(PyRecording { inner })
+    }
+
+    /// The file.
+    #[getter]
+    fn path(&self) -> PathBuf {
+        self.inner.path().to_path_buf()
+    }
+
+    /// What `bellows info --json` prints for it (from its summary, not a scan).
+    fn info(&self) -> PyResult<String> {
+        json(&self.inner.info())
+    }
+
+    /// The decoded signals as `[(bus, message, signal, unit, channel topic)]`.
+    fn signal_refs(&self) -> Vec<(String, String, String, String, String)> {
+        self.inner
+            .signal_refs()
+            .into_iter()
+            .map(|s| {
+                let topic = self.inner.channel(s.channel).map(|c| c.topic.clone()).unwrap_or_default();
+                (s.bus, s.message, s.signal, s.unit, topic)
+            })
+            .collect()
+    }
+
+    /// The test-run metadata, key by key.
+    fn test_run(&self) -> PyResult<String> {
+        json(self.inner.test_run())
+    }
+
+    /// The signals `names` (all of them when empty) within `[start_s, end_s]` (s since
+    /// the recording's start), in one pass: the union of their sample times and one
+    /// column per signal, with where the readable part of a damaged file ends.
+    #[allow(clippy::type_complexity)]
+    #[pyo3(signature = (names, start_s=None, end_s=None))]
+    fn read<'py>(
+        &self,
+        py: Python<'py>,
+        names: Vec<String>,
+        start_s: Option<f64>,
+        end_s: Option<f64>,
+    ) -> PyResult<(Bound<'py, PyBytes>, Vec<Column<'py>>, Vec<String>, u64)> {
+        let names = if names.is_empty() { self.inner.signal_names() } else { names };
+        let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+        let window = daq::recording::read::Window { start_s, end_s };
+        let read = py.detach(|| self.inner.read_signals(&refs, &window)).raise(py)?;
+        let warnings: Vec<String> = an::damage_warning(self.inner.path(), read.stopped.as_ref()).into_iter().collect();
+        let aligned = py.detach(|| align(&read.series));
+        let time = f64_bytes(py, &aligned.time_s)?;
+        let mut columns = Vec::new();
+        for ((name, s), (values, valid)) in names.iter().zip(&read.series).zip(aligned.columns) {
+            let nulls = valid.as_ref().map_or(0, |v| v.iter().filter(|ok| !**ok).count());
+            let bitmap = match &valid {
+                Some(v) => Some(PyBytes::new_with(py, v.len().div_ceil(8), |buf| {
+                    buf.fill(0);
+                    for (k, _) in v.iter().enumerate().filter(|(_, ok)| **ok) {
+                        buf[k / 8] |= 1 << (k % 8);
+                    }
+                    Ok(())
+                })?),
+                None => None,
+            };
+            columns.push((name.clone(), s.unit.clone(), f64_bytes(py, &values)?, bitmap, nulls));
+        }
+        Ok((time, columns, warnings, read.series.first().map_or(self.inner.start_ns(), |s| s.start_ns)))
+    }
+}
+
+/// Signals put on one time axis.
+struct Aligned {
+    time_s: Vec<f64>,
+    /// Per signal, its value at each time and, when some times have none, which do.
+    columns: Vec<(Vec<f64>, Option<Vec<bool>>)>,
+}
+
+/// Put `series` on the union of their sample times. Signals of one message share
+/// their times, so they come back as they are, without a validity mask; signals of
+/// different messages get NaN (and `false`) where they have no sample.
+fn align(series: &[daq::series::Series]) -> Aligned {
+    let Some(first) = series.first() else { return Aligned { time_s: Vec::new(), columns: Vec::new() } };
+    if series.iter().all(|s| s.time_s == first.time_s) {
+        return Aligned {
+            time_s: first.time_s.clone(),
+            columns: series.iter().map(|s| (s.values.clone(), None)).collect(),
+        };
+    }
+    let mut time: Vec<f64> = series.iter().flat_map(|s| s.time_s.iter().copied()).collect();
+    time.sort_by(f64::total_cmp);
+    time.dedup();
+    let columns = series
+        .iter()
+        .map(|s| {
+            let (mut values, mut valid) = (vec![f64::NAN; time.len()], vec![false; time.len()]);
+            let mut k = 0;
+            for (t, v) in s.time_s.iter().zip(&s.values) {
+                while time[k] < *t {
+                    k += 1;
+                }
+                values[k] = *v;
+                valid[k] = true;
+            }
+            (values, Some(valid))
+        })
+        .collect();
+    Aligned { time_s: time, columns }
+}
+
+/// `values` as native-endian float64 bytes, written straight into the Python object.
+fn f64_bytes<'py>(py: Python<'py>, values: &[f64]) -> PyResult<Bound<'py, PyBytes>> {
+    PyBytes::new_with(py, values.len() * 8, |buf| {
+        for (out, v) in buf.chunks_exact_mut(8).zip(values) {
+            out.copy_from_slice(&v.to_ne_bytes());
+        }
+        Ok(())
+    })
+}
+
+fn lock<T>(m: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn json<T: serde::Serialize>(value: &T) -> PyResult<String> {
+    serde_json::to_string(value).map_err(|e| usage(format!("cannot put the result into JSON: {e}")))
+}
+
+/// A choice by the CLI's own spelling of it (`seated`, `both`, `physical`).
+fn choice<T: clap::ValueEnum>(what: &str, text: &str) -> PyResult<T> {
+    T::from_str(text, true).map_err(|_| {
+        let names: Vec<String> = T::value_variants()
+            .iter()
+            .filter_map(|v| v.to_possible_value())
+            .map(|p| p.get_name().to_string())
+            .collect();
+        usage(format!("{what} `{text}`: give one of {}", names.join(", ")))
+    })
+}
+
+fn band(what: &str, b: (f64, f64)) -> PyResult<(f64, f64)> {
+    if b.0 >= 0.0 && b.1 > b.0 {
+        Ok(b)
+    } else {
+        Err(usage(format!("{what} ({}, {}): the band needs 0 <= low < high, Hz", b.0, b.1)))
+    }
+}
+
+/// Welch PSD, as `bellows psd --json`.
+#[pyfunction]
+#[pyo3(signature = (source, signal, resolution_hz, band_hz, start_s, end_s, rate_hz, plot_dir))]
+#[allow(clippy::too_many_arguments)]
+fn psd(
+    py: Python<'_>,
+    source: SourceArg,
+    signal: String,
+    resolution_hz: f64,
+    band_hz: (f64, f64),
+    start_s: Option<f64>,
+    end_s: Option<f64>,
+    rate_hz: Option<f64>,
+    plot_dir: Option<PathBuf>,
+) -> PyResult<String> {
+    let c = an::PsdConfig {
+        file: source.source(),
+        signal,
+        window: Window { start_s, end_s, rate_hz },
+        resolution_hz,
+        band_hz: band("band_hz", band_hz)?,
+        plot_dir,
+    };
+    let r = py.detach(|| an::psd(&c)).raise(py)?;
+    json(&r)
+}
+
+/// Natural frequency, damping and body modes, as `bellows natfreq --json`.
+#[pyfunction]
+#[pyo3(signature = (source, signals, modes, input, method, lowpass_hz, band_hz, resolution_hz, start_s, end_s, rate_hz, plot_dir))]
+#[allow(clippy::too_many_arguments)]
+fn natfreq(
+    py: Python<'_>,
+    source: SourceArg,
+    signals: Vec<String>,
+    modes: Option<usize>,
+    input: Option<String>,
+    method: &str,
+    lowpass_hz: f64,
+    band_hz: (f64, f64),
+    resolution_hz: f64,
+    start_s: Option<f64>,
+    end_s: Option<f64>,
+    rate_hz: Option<f64>,
+    plot_dir: Option<PathBuf>,
+) -> PyResult<String> {
+    let mut signals = signals.into_iter();
+    let signal = signals.next().ok_or_else(|| usage("give at least one signal".into()))?;
+    let c = an::NatfreqConfig {
+        file: source.source(),
+        signal,
+        others: signals.collect(),
+        modes,
+        input,
+        window: Window { start_s, end_s, rate_hz },
+        method: choice("method", method)?,
+        lowpass_hz,
+        band_hz: band("band_hz", band_hz)?,
+        resolution_hz,
+        plot_dir,
+    };
+    let r = py.detach(|| an::natfreq(&c)).raise(py)?;
+    json(&r)
+}
+
+/// ISO 2631-1 / GB/T 4970 ride values, as `bellows leq --json`.
+#[pyfunction]
+#[pyo3(signature = (source, x, y, z, posture, unit, exposure_hours, floor, start_s, end_s, rate_hz, plot_dir))]
+#[allow(clippy::too_many_arguments)]
+fn leq(
+    py: Python<'_>,
+    source: SourceArg,
+    x: Option<String>,
+    y: Option<String>,
+    z: Option<String>,
+    posture: &str,
+    unit: Option<String>,
+    exposure_hours: f64,
+    floor: Option<String>,
+    start_s: Option<f64>,
+    end_s: Option<f64>,
+    rate_hz: Option<f64>,
+    plot_dir: Option<PathBuf>,
+) -> PyResult<String> {
+    let c = an::LeqConfig {
+        file: source.source(),
+        axes: [x, y, z],
+        posture: choice("posture", posture)?,
+        window: Window { start_s, end_s, rate_hz },
+        plot_dir,
+        unit,
+        exposure_s: Some(exposure_hours * 3600.0),
+        floor,
+    };
+    let r = py.detach(|| an::leq(&c)).raise(py)?;
+    json(&r)
+}
+
+/// The air-spring fit over rig tests, as `bellows fit airspring --json`.
+#[pyfunction]
+#[pyo3(signature = (files, model, height, displacement, initial_height_m, load, pressure, degree, table_heights_m, table_pressures_pa, start_s, end_s, rate_hz, plot_dir))]
+#[allow(clippy::too_many_arguments)]
+fn fit_airspring(
+    py: Python<'_>,
+    files: Vec<PathBuf>,
+    model: &str,
+    height: Option<String>,
+    displacement: String,
+    initial_height_m: Option<f64>,
+    load: String,
+    pressure: String,
+    degree: usize,
+    table_heights_m: Vec<f64>,
+    table_pressures_pa: Vec<f64>,
+    start_s: Option<f64>,
+    end_s: Option<f64>,
+    rate_hz: Option<f64>,
+    plot_dir: Option<PathBuf>,
+) -> PyResult<String> {
+    let height = match height {
+        Some(h) => an::HeightSource::Height(h),
+        None => an::HeightSource::Displacement { signal: displacement, initial_height_m },
+    };
+    let c = an::AirspringConfig {
+        files,
+        model: choice("model", model)?,
+        height,
+        load,
+        pressure,
+        window: Window { start_s, end_s, rate_hz },
+        degree,
+        plot_dir,
+        table_heights_m,
+        table_pressures_pa,
+    };
+    let r = py.detach(|| an::airspring(&c)).raise(py)?;
+    json(&r)
+}
+
+/// The effective-area fit of a load table, as `bellows fit airspring --table --json`.
+#[pyfunction]
+fn fit_airspring_table(py: Python<'_>, source: SourceArg, degree: usize) -> PyResult<String> {
+    let r = py
+        .detach(|| match source.source() {
+            Source::File(p) => an::airspring_table(&p, degree),
+            Source::Memory(t) => an::airspring_table_of(&t, degree),
+        })
+        .raise(py)?;
+    json(&r)
+}
+
+/// One simulated signal against a measured one, as `bellows compare --json`.
+#[pyfunction]
+#[pyo3(signature = (measured, simulated, signal, sim_signal, align, decay_lowpass_hz, png, start_s, end_s, rate_hz, plot_dir))]
+#[allow(clippy::too_many_arguments)]
+fn compare(
+    py: Python<'_>,
+    measured: SourceArg,
+    simulated: SourceArg,
+    signal: String,
+    sim_signal: Option<String>,
+    align: bool,
+    decay_lowpass_hz: Option<f64>,
+    png: bool,
+    start_s: Option<f64>,
+    end_s: Option<f64>,
+    rate_hz: Option<f64>,
+    plot_dir: Option<PathBuf>,
+) -> PyResult<String> {
+    let c = validate::compare::CompareConfig {
+        measured: measured.source(),
+        simulated: simulated.source(),
+        signal,
+        sim_signal,
+        window: Window { start_s, end_s, rate_hz },
+        options: validate::compare::Options { align, plot_dir, png, decay_lowpass_hz },
+    };
+    let r = py.detach(|| validate::compare::compare(&c)).raise(py)?;
+    json(&r)
+}
+
+/// The version of the Bellows crates this module was built from.
+#[pyfunction]
+fn version() -> &'static str {
+    env!("CARGO_PKG_VERSION")
+}
+
+/// Metadata records of a recording by name (what `info` shows under `metadata`).
+#[pyfunction]
+fn metadata(py: Python<'_>, recording: &Bound<'_, PyRecording>) -> PyResult<String> {
+    let r = &recording.get().inner;
+    let m: BTreeMap<&str, &BTreeMap<String, String>> = r.metadata().iter().map(|(k, v)| (k.as_str(), v)).collect();
+    let _ = py;
+    json(&m)
+}
+
+/// The Rust half of the `bellows` package.
+#[pymodule]
+mod _native {
+    #[pymodule_export]
+    use super::{
+        PyRecording, PyTable, compare, fit_airspring, fit_airspring_table, leq, metadata, natfreq, psd, version,
+    };
+
+    #[pymodule_export]
+    use super::campaign::{CampaignPlan, campaign, run_task};
+}

@@ -1,0 +1,156 @@
+"""The analyses from Python: on a recording they return exactly what the CLI's
+``--json`` prints for the same file; on arrays they recover known values (ISO 8041-1
+weighting factors, a damped oscillator's parameters, an effective-area law)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import bellows
+from conftest import cli_error, cli_json
+
+# The drop test's responses, as the campaign takes them: the middle seat first, then
+# the other seats and both axles.
+SEATS_Z = ["seat_middle_z_m_s2", "seat_front_z_m_s2", "seat_rear_z_m_s2", "axle_front_z_m_s2", "axle_rear_z_m_s2"]
+
+
+def test_leq_equals_the_cli(recs: dict[str, Path]) -> None:
+    rec = bellows.Recording(recs["ride"])
+    got = bellows.leq(rec, x="seat_rear_x_m_s2", y="seat_rear_y_m_s2", z="seat_rear_z_m_s2", start=2.0)
+    want = cli_json(
+        "leq", recs["ride"], "--x", "seat_rear_x_m_s2", "--y", "seat_rear_y_m_s2", "--z", "seat_rear_z_m_s2", "--start", "2"
+    )
+    assert got == want
+    assert 0.05 < got["total_aw_m_s2"] < 2.0 and len(got["axes"]) == 3
+
+
+def test_psd_equals_the_cli(recs: dict[str, Path]) -> None:
+    got = bellows.psd(str(recs["ride"]), "seat_front_z_m_s2", resolution_hz=0.1, band_hz=(0.5, 20.0))
+    want = cli_json("psd", recs["ride"], "--signal", "seat_front_z_m_s2", "--resolution-hz", "0.1", "--band", "0.5,20")
+    assert got == want
+    assert 0.5 <= got["peak"]["freq_hz"] <= 20.0
+
+
+def test_natfreq_equals_the_cli_with_the_body_modes(recs: dict[str, Path]) -> None:
+    args = dict(method="decay", lowpass_hz=4.0, resolution_hz=0.1, modes=2)
+    got = bellows.natfreq(recs["drop"], SEATS_Z, **args)
+    want = cli_json(
+        "natfreq", recs["drop"], *[a for s in SEATS_Z for a in ("--signal", s)],
+        "--method", "decay", "--lowpass-hz", "4", "--resolution-hz", "0.1", "--modes", "2",
+    )
+    assert got == want
+    freqs = sorted(m["natural_freq_hz"] for m in got["modal"]["modes"])
+    # The half-car model's body modes (bounce 1.277 Hz, pitch 1.522 Hz; issue 18).
+    assert len(freqs) == 2 and abs(freqs[0] - 1.277) / 1.277 < 0.02 and abs(freqs[1] - 1.522) / 1.522 < 0.02
+
+
+def test_fit_airspring_equals_the_cli(recs: dict[str, Path]) -> None:
+    files = sorted(recs["rig"].glob("*.mcap"))
+    assert len(files) == 9
+    got = bellows.fit_airspring(files)
+    want = cli_json("fit", "airspring", *files)
+    assert got == want
+    assert got["physical"] is not None and len(got["empirical"]) == 9
+
+
+def test_compare_equals_the_cli(recs: dict[str, Path]) -> None:
+    # The rear seat against the front one of the same ride: a comparison with a real
+    # difference, whose numbers the CLI gives too.
+    got = bellows.compare(recs["ride"], recs["ride"], "seat_front_z_m_s2", sim_signal="seat_rear_z_m_s2", end=10.0)
+    want = cli_json(
+        "compare", recs["ride"], recs["ride"], "--signal", "seat_front_z_m_s2", "--sim-signal", "seat_rear_z_m_s2", "--end", "10"
+    )
+    assert got == want
+
+
+def test_a_missing_signal_raises_the_cli_message(recs: dict[str, Path]) -> None:
+    with pytest.raises(bellows.SignalNotFoundError) as e:
+        bellows.leq(recs["ride"], z="seat_roof_z_m_s2")
+    assert str(e.value) == cli_error("leq", recs["ride"], "--z", "seat_roof_z_m_s2")
+
+
+def test_a_signal_that_is_no_acceleration_is_refused_as_the_cli_refuses_it(recs: dict[str, Path]) -> None:
+    rig = sorted(recs["rig"].glob("*.mcap"))[0]
+    with pytest.raises(bellows.DataError) as e:
+        bellows.leq(rig, z="load_n")
+    assert isinstance(e.value, ValueError)
+    assert str(e.value) == cli_error("leq", rig, "--z", "load_n")
+
+
+def test_leq_on_arrays_gives_the_iso_8041_weighting_of_a_sine() -> None:
+    # ISO 8041-1:2017 Annex B: Wk = 1.054 at 10^0.8 Hz (6.31 Hz). A sine of amplitude
+    # 1 m/s² there has aw = 1.054 / sqrt(2).
+    rate, f = 1280.0, 10**0.8
+    t = np.arange(int(60 * rate)) / rate
+    r = bellows.leq(z=np.sin(2 * math.pi * f * t), rate_hz=rate)
+    aw = 1.054 / math.sqrt(2)
+    assert abs(r["total_aw_m_s2"] - aw) / aw < 0.005, r["total_aw_m_s2"]
+    assert abs(r["total_leq_db"] - 20 * math.log10(aw / 1e-6)) < 0.05
+    # The same acceleration in g is converted.
+    g = bellows.leq(z=np.sin(2 * math.pi * f * t) / 9.80665, rate_hz=rate, unit="g")
+    assert math.isclose(g["total_aw_m_s2"], r["total_aw_m_s2"], rel_tol=1e-9)
+
+
+def test_psd_on_arrays_finds_the_sine_and_its_rms() -> None:
+    rate, f, a = 200.0, 3.0, 2.0
+    t = np.arange(int(120 * rate)) / rate
+    rng = np.random.default_rng(7)
+    x = a * np.sin(2 * math.pi * f * t) + 0.05 * rng.standard_normal(t.size)
+    r = bellows.psd(signal=x, rate_hz=rate, resolution_hz=0.1, band_hz=(0.5, 50.0))
+    assert abs(r["peak"]["freq_hz"] - f) <= 0.1
+    want = math.sqrt(a**2 / 2 + 0.05**2)
+    assert abs(r["rms"] - want) / want < 0.01
+
+
+def test_natfreq_on_arrays_recovers_a_damped_oscillator() -> None:
+    # A free decay of known natural frequency and damping ratio, with 1 % noise.
+    rate, fn, zeta = 256.0, 1.4, 0.2
+    t = np.arange(int(10 * rate)) / rate
+    wn = 2 * math.pi * fn
+    wd = wn * math.sqrt(1 - zeta**2)
+    x = np.exp(-zeta * wn * t) * np.cos(wd * t)
+    x += 0.01 * np.random.default_rng(3).standard_normal(t.size)
+    r = bellows.natfreq(signals=x, rate_hz=rate, method="decay", lowpass_hz=4.0)
+    assert abs(r["decay"]["natural_freq_hz"] - fn) / fn < 0.02, r["decay"]
+    assert abs(r["decay"]["damping_ratio"] - zeta) / zeta < 0.15, r["decay"]
+
+
+def test_compare_on_arrays_rates_a_copy_1_and_a_scaled_copy_lower() -> None:
+    rate = 1000.0
+    t = np.arange(int(2 * rate)) / rate
+    x = np.sin(2 * math.pi * 2 * t) * np.exp(-t)
+    same = bellows.compare(x, x.copy(), rate_hz=rate)
+    assert same["iso18571"]["overall"] == pytest.approx(1.0, abs=1e-9)
+    scaled = bellows.compare(x, 1.2 * x, rate_hz=rate)
+    assert scaled["iso18571"]["magnitude"] < 1.0 and scaled["iso18571"]["overall"] < 1.0
+
+
+def test_fit_airspring_on_arrays_recovers_the_effective_area() -> None:
+    # Load = p * Ae(h) with Ae = 0.06 - 0.05 h (m²): the fit's capacity at a table
+    # point is that load over g.
+    h = np.repeat([0.24, 0.29, 0.34, 0.415], 3)
+    p = np.tile([0.3e6, 0.5e6, 0.8e6], 4)
+    load = p * (0.06 - 0.05 * h)
+    r = bellows.fit_airspring(height_m=h, pressure_pa=p, load_n=load, degree=1)
+    heights, pressures = r["heights_m"], r["pressures_pa"]
+    for i, hh in enumerate(heights):
+        for j, pp in enumerate(pressures):
+            want = pp * (0.06 - 0.05 * hh) / 9.80665
+            assert abs(r["capacity_kg"][i][j] - want) / want < 1e-6
+
+
+def test_nan_in_arrays_is_a_data_error_naming_the_sample() -> None:
+    x = np.sin(np.arange(5000) / 50.0)
+    x[1234] = np.nan
+    with pytest.raises(bellows.DataError) as e:
+        bellows.psd(signal=x, rate_hz=100.0)
+    assert "<arrays>" in str(e.value) and "signal" in str(e.value)
+
+
+def test_arrays_without_a_rate_are_a_usage_error() -> None:
+    with pytest.raises(bellows.UsageError, match="rate_hz"):
+        bellows.leq(z=np.zeros(100))
