@@ -54,7 +54,7 @@ if [ "$n" -gt 0 ]; then
   speeds=(30 40 50 60 70 80)
   for k in $(seq 1 "$n"); do
     v=${speeds[$((k % ${#speeds[@]}))]}
-    "$bin" sim ride --road random --speed-kmh "$v" --seconds 60 --seed "$k" --to "$work/rides/ride_${k}_${v}kmh.mcap" > /dev/null
+    "$bin" -q sim ride --road random --speed-kmh "$v" --seconds 60 --seed "$k" --to "$work/rides/ride_${k}_${v}kmh.mcap" > /dev/null
   done
   echo "== $n rides of 60 s, $(du -sm "$work/rides" | cut -f1) MB of MCAP"
   run local_engine "$py" -c "
