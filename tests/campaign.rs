@@ -238,17 +238,36 @@ fn a_campaign_resumes_and_redoes_only_what_changed() {
         std::fs::read_dir(&kept)
             .map_or(0, |d| d.flatten().filter(|e| e.path().extension().is_some_and(|x| x == "json")).count())
     };
-    common::wait_for("the first kept result", Duration::from_secs(120), || count() >= 1);
+    let hashes_path = out.join(".campaign/hashes.json");
+    common::wait_for("the first kept result and the hash cache", Duration::from_secs(120), || {
+        count() >= 1 && hashes_path.exists()
+    });
     sigkill(&mut child.0);
     let done_before = count();
     assert!((1..6).contains(&done_before), "killed after {done_before} of 6");
     assert!(!out.join("metrics.parquet").exists());
+    // The hash cache was written as the run went, with the hashes sha256sum computes.
+    let hashes: BTreeMap<String, Value> = serde_json::from_slice(&std::fs::read(&hashes_path).unwrap()).unwrap();
+    let (noted, h) = hashes.iter().next().unwrap();
+    let sum = Command::new("sha256sum").arg(noted).output().unwrap();
+    assert_eq!(h["sha256"].as_str().unwrap(), String::from_utf8_lossy(&sum.stdout).split(' ').next().unwrap());
+    // The resumed run takes those hashes instead of reading the files again: a byte
+    // changed behind the campaign's back, with the size and modification time kept, is
+    // not seen (the cache's documented trade), so the file counts as done.
+    let original = std::fs::read(noted).unwrap();
+    let mtime = std::fs::metadata(noted).unwrap().modified().unwrap();
+    let mut changed_bytes = original.clone();
+    changed_bytes[original.len() / 2] ^= 0xff;
+    std::fs::write(noted, &changed_bytes).unwrap();
+    std::fs::File::options().write(true).open(noted).unwrap().set_modified(mtime).unwrap();
 
     let r = campaign(&[&pattern, "--jobs", "2"], &out);
     assert_eq!(
         (r["analysed"].as_u64().unwrap(), r["reused"].as_u64().unwrap()),
         (6 - done_before as u64, done_before as u64)
     );
+    std::fs::write(noted, &original).unwrap();
+    std::fs::File::options().write(true).open(noted).unwrap().set_modified(mtime).unwrap();
     let resumed = read_campaign(&out, None);
     let clean_out = dir.path().join("clean");
     let clean = campaign(&[&pattern, "--jobs", "1"], &clean_out);

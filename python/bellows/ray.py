@@ -69,6 +69,7 @@ def campaign(
             for ref in done:
                 outcome = ray.get(ref)
                 path = pending[ref]
+                plan.note(path, outcome)
                 outcomes.append((path, outcome))
                 if progress is not None:
                     o = json.loads(outcome)

@@ -142,6 +142,16 @@ impl CampaignPlan {
         plan.tasks().iter().map(json).collect()
     }
 
+    /// Take note of one outcome as it comes (the hash cache is written now and then, so
+    /// an interrupted run's successor does not hash again what this one hashed).
+    fn note(&self, py: Python<'_>, path: PathBuf, outcome: &str) -> PyResult<()> {
+        let o: cp::Outcome = serde_json::from_str(outcome)
+            .map_err(|e| usage(format!("{}: not an outcome of run_task: {e}", path.display())))?;
+        let guard = crate::lock(&self.plan);
+        let plan = guard.as_ref().ok_or_else(|| usage("this campaign plan is already finished".into()))?;
+        py.detach(|| plan.note(&path, &o)).raise(py)
+    }
+
     /// Gather `outcomes` (`(path, outcome JSON)` from `run_task`, any order) into the
     /// campaign's files, as `bellows campaign --json` prints its result.
     fn finish(&self, py: Python<'_>, outcomes: Vec<(PathBuf, String)>) -> PyResult<String> {

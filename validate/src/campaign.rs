@@ -353,7 +353,7 @@ pub fn run(
                     }
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     let Some(task) = tasks.get(k) else { return };
-                    match run_task(task, Some(&claim)) {
+                    match run_task(task, Some(&claim)).and_then(|o| plan.note(&task.path, &o).map(|()| o)) {
                         Ok(o) => {
                             progress(Progress::Analysed {
                                 path: &task.path,
@@ -390,8 +390,13 @@ pub struct Plan {
     /// Content hashes of the last run, by file.
     old: BTreeMap<PathBuf, Hashed>,
     hashes_path: PathBuf,
+    /// This run's hashes so far, and when they were last written (see [`Plan::note`]).
+    noted: Mutex<(BTreeMap<PathBuf, Hashed>, Option<std::time::Instant>)>,
     _lock: std::fs::File,
 }
+
+/// How often [`Plan::note`] writes the hash cache while a campaign runs.
+const NOTE_EVERY: std::time::Duration = std::time::Duration::from_secs(5);
 
 /// One recording's work, as any engine hands it to a worker (it serializes, for a
 /// worker in another process or on another machine that sees the same folders).
@@ -433,7 +438,7 @@ pub fn plan(c: &CampaignConfig) -> Result<Plan> {
     let hashes_path = state.join("hashes.json");
     let old: BTreeMap<PathBuf, Hashed> =
         std::fs::read(&hashes_path).ok().and_then(|b| serde_json::from_slice(&b).ok()).unwrap_or_default();
-    Ok(Plan { config: c.clone(), files, old, hashes_path, _lock: lock_file })
+    Ok(Plan { config: c.clone(), files, old, hashes_path, noted: Mutex::default(), _lock: lock_file })
 }
 
 /// Hash one recording (unless unchanged since the last run), then take its content's
@@ -469,6 +474,28 @@ pub fn run_task(t: &Task, claim: Option<&(dyn Fn(&str) -> bool + Sync)>) -> Resu
 }
 
 impl Plan {
+    /// Take note of one task's outcome as it comes (from any thread): the hash cache is
+    /// written with it now and then (at the first outcome, then at most every 5 s), so a
+    /// run that is killed leaves its successor the hashes it computed, and the next run
+    /// hashes only what this one had not reached (hashing reads the whole file).
+    pub fn note(&self, path: &Path, outcome: &Outcome) -> Result<()> {
+        let h = match outcome {
+            Outcome::Analysed(h, _) | Outcome::Reused(h, _) | Outcome::Duplicate(h) => h,
+            Outcome::Unreadable(_) => return Ok(()),
+        };
+        let mut noted = lock(&self.noted);
+        noted.0.insert(path.to_path_buf(), h.clone());
+        if noted.1.is_some_and(|t| t.elapsed() < NOTE_EVERY) {
+            return Ok(());
+        }
+        noted.1 = Some(std::time::Instant::now());
+        // The last run's hashes of the files not reached yet stay: they are still right
+        // for the files that did not change.
+        let mut all = self.old.clone();
+        all.extend(noted.0.iter().map(|(p, h)| (p.clone(), h.clone())));
+        write_atomic(&self.hashes_path, serde_json::to_string_pretty(&all).expect("plain data").as_bytes())
+    }
+
     /// The work, one task per recording.
     pub fn tasks(&self) -> Vec<Task> {
         self.files
