@@ -7,7 +7,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
-cargo build --release --bin bellows --quiet
+# The CLI as the README's `cargo test` builds it (a no-op right after it): a plain
+# `cargo build --bin bellows` would unify features differently and build polars again.
+cargo test --workspace --release --no-run --quiet
 .venv/bin/pip install --quiet --disable-pip-version-check --force-reinstall --no-deps ./python
 # From outside python/, so that `bellows` is the installed package, not the source tree.
 cd python/tests

@@ -269,7 +269,7 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
     let unmatched: Vec<&String> = sel.signals.iter().filter(|want| !known.iter().any(|r| r.is_named(want))).collect();
     if !unmatched.is_empty() {
         let all = rec.signal_names();
-        return Err(ExportError::Selection(format!(
+        return Err(ExportError::NotFound(format!(
             "{}: no signal {}; it has: {}",
             input.display(),
             unmatched.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", "),
