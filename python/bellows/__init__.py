@@ -102,7 +102,7 @@ class Recording:
     def metadata(self) -> dict[str, dict[str, str]]:
         """The metadata records by name (``test_run`` among them: speed, road,
         pressure, height, rig, specimen, date)."""
-        return json.loads(_native.metadata(self._native))
+        return json.loads(self._native.metadata())
 
     def test_run(self) -> dict[str, Any]:
         """The test-run metadata as Bellows reads it (kind, speed, road, settings)."""

@@ -127,6 +127,13 @@ impl PyRecording {
             .collect()
     }
 
+    /// Metadata records by name (what `info` shows under `metadata`).
+    fn metadata(&self) -> PyResult<String> {
+        let m: BTreeMap<&str, &BTreeMap<String, String>> =
+            self.inner.metadata().iter().map(|(k, v)| (k.as_str(), v)).collect();
+        json(&m)
+    }
+
     /// The test-run metadata, key by key.
     fn test_run(&self) -> PyResult<String> {
         json(self.inner.test_run())
@@ -149,7 +156,7 @@ impl PyRecording {
         let window = daq::recording::read::Window { start_s, end_s };
         let read = py.detach(|| self.inner.read_signals(&refs, &window)).raise(py)?;
         let warnings: Vec<String> = an::damage_warning(self.inner.path(), read.stopped.as_ref()).into_iter().collect();
-        let aligned = py.detach(|| align(&read.series));
+        let aligned = py.detach(|| daq::series::align(&read.series));
         let time = f64_bytes(py, &aligned.time_s)?;
         let mut columns = Vec::new();
         for ((name, s), (values, valid)) in names.iter().zip(&read.series).zip(aligned.columns) {
@@ -168,45 +175,6 @@ impl PyRecording {
         }
         Ok((time, columns, warnings, read.series.first().map_or(self.inner.start_ns(), |s| s.start_ns)))
     }
-}
-
-/// Signals put on one time axis.
-struct Aligned {
-    time_s: Vec<f64>,
-    /// Per signal, its value at each time and, when some times have none, which do.
-    columns: Vec<(Vec<f64>, Option<Vec<bool>>)>,
-}
-
-/// Put `series` on the union of their sample times. Signals of one message share
-/// their times, so they come back as they are, without a validity mask; signals of
-/// different messages get NaN (and `false`) where they have no sample.
-fn align(series: &[daq::series::Series]) -> Aligned {
-    let Some(first) = series.first() else { return Aligned { time_s: Vec::new(), columns: Vec::new() } };
-    if series.iter().all(|s| s.time_s == first.time_s) {
-        return Aligned {
-            time_s: first.time_s.clone(),
-            columns: series.iter().map(|s| (s.values.clone(), None)).collect(),
-        };
-    }
-    let mut time: Vec<f64> = series.iter().flat_map(|s| s.time_s.iter().copied()).collect();
-    time.sort_by(f64::total_cmp);
-    time.dedup();
-    let columns = series
-        .iter()
-        .map(|s| {
-            let (mut values, mut valid) = (vec![f64::NAN; time.len()], vec![false; time.len()]);
-            let mut k = 0;
-            for (t, v) in s.time_s.iter().zip(&s.values) {
-                while time[k] < *t {
-                    k += 1;
-                }
-                values[k] = *v;
-                valid[k] = true;
-            }
-            (values, Some(valid))
-        })
-        .collect();
-    Aligned { time_s: time, columns }
 }
 
 /// `values` as native-endian float64 bytes, written straight into the Python object.
@@ -434,22 +402,11 @@ fn version() -> &'static str {
     env!("CARGO_PKG_VERSION")
 }
 
-/// Metadata records of a recording by name (what `info` shows under `metadata`).
-#[pyfunction]
-fn metadata(py: Python<'_>, recording: &Bound<'_, PyRecording>) -> PyResult<String> {
-    let r = &recording.get().inner;
-    let m: BTreeMap<&str, &BTreeMap<String, String>> = r.metadata().iter().map(|(k, v)| (k.as_str(), v)).collect();
-    let _ = py;
-    json(&m)
-}
-
 /// The Rust half of the `bellows` package.
 #[pymodule]
 mod _native {
     #[pymodule_export]
-    use super::{
-        PyRecording, PyTable, compare, fit_airspring, fit_airspring_table, leq, metadata, natfreq, psd, version,
-    };
+    use super::{PyRecording, PyTable, compare, fit_airspring, fit_airspring_table, leq, natfreq, psd, version};
 
     #[pymodule_export]
     use super::campaign::{CampaignPlan, campaign, run_task};
