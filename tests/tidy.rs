@@ -205,6 +205,20 @@ fn pyo3_stays_in_the_thin_python_crate() {
         }
     }
     bad.extend(manifests_depending_on("pyo3", "python/Cargo.toml"));
+    // Nor does its Python half parse recordings: `_staged.py` copies objects' bytes to
+    // local files and back, and the extension reads them.
+    let pkg = root().join("python/bellows");
+    for e in std::fs::read_dir(&pkg).expect("python/bellows").flatten() {
+        let f = e.path();
+        if f.extension().is_some_and(|x| x == "py") {
+            for (n, line) in read(&f).lines().enumerate() {
+                let code = line.split('#').next().unwrap_or("").trim_start();
+                if code.starts_with("import mcap") || code.starts_with("from mcap") {
+                    bad.push(format!("{}:{}: {} (recordings are read by the extension)", rel(&f), n + 1, line.trim()));
+                }
+            }
+        }
+    }
     assert!(bad.is_empty(), "PyO3 outside python/, or python/ doing the crates' work:\n{}", bad.join("\n"));
 }
 

@@ -116,8 +116,10 @@ pub fn plain_partition_value(value: &str) -> bool {
 /// `time_s` (since the recording's start) and one column per signal, named as in the
 /// DBC; the units are in the file's key-value metadata (`bellows.units`, JSON). One
 /// message is read at a time, so memory follows the largest message, not the file.
-/// Partitions of `recording` left by an interrupted run are replaced.
-pub fn write_partitions(input: &Path, root: &Path, recording: &str) -> Result<Vec<Partition>> {
+/// Partitions of `recording` left by an interrupted run are replaced. `source` names
+/// the recording in each file's metadata (`bellows.source`): its path, or the URI of
+/// the object `input` is a copy of.
+pub fn write_partitions(input: &Path, source: &str, root: &Path, recording: &str) -> Result<Vec<Partition>> {
     if !plain_partition_value(recording) {
         return Err(ExportError::Selection(format!(
             "recording key `{recording}`: use letters, digits, `.`, `_` and `-` only"
@@ -164,7 +166,7 @@ pub fn write_partitions(input: &Path, root: &Path, recording: &str) -> Result<Ve
             DataFrame::new_infer_height(cols).map_err(|source| ExportError::Polars { path: file.clone(), source })?;
         let meta = vec![
             ("bellows.start_ns".into(), start_ns.to_string()),
-            ("bellows.source".into(), input.display().to_string()),
+            ("bellows.source".into(), source.to_string()),
             ("bellows.units".into(), serde_json::Value::Object(units).to_string()),
         ];
         write_parquet(&file, &mut df, meta)?;

@@ -32,7 +32,7 @@ from typing import Any, Optional, Union
 import numpy as np
 import pyarrow as pa
 
-from . import _native, errors
+from . import _native, _staged, errors
 from .errors import (
     BellowsError,
     BellowsWarning,
@@ -493,6 +493,7 @@ def campaign(
     engine: str = "local",
     address: Optional[str] = None,
     progress: Optional[Callable[[dict[str, Any]], None]] = None,
+    staging: Optional[PathLike] = None,
 ) -> dict[str, Any]:
     """Every recording of a campaign analysed by its kind, then the campaign-level
     results, as ``bellows campaign --json``: ``out`` gets ``metrics.parquet``, the
@@ -505,18 +506,33 @@ def campaign(
     recording on the cluster at ``address`` (default: a local one), see
     :mod:`bellows.ray`. ``progress(event)`` gets ``{"event": "planned" |
     "analysed" | "step", ...}`` as the run goes.
+
+    ``paths`` and ``out`` may also be pyarrow filesystem URIs, such as
+    ``s3://bucket/rides/`` (every ``*.mcap`` under the prefix), an object, or a glob
+    pattern; options go in the query string (``?endpoint_override=host:9000``) and
+    credentials in the environment, as :func:`pyarrow.fs.FileSystem.from_uri` takes
+    them. Recordings are then named by their URI; an unchanged object (same size
+    and modification time as in the last run) is not fetched again. An output URI
+    is worked on in the local folder ``staging`` (default: one under the temporary
+    directory) and put to ``out`` file by file.
     """
     if isinstance(paths, (str, os.PathLike, Recording)):
         paths = [paths]
     inputs = [str(p.path) if isinstance(p, Recording) else os.fspath(p) for p in paths]
+    out_s = os.fspath(out)
+    stage = None if staging is None else os.fspath(staging)
     if engine == "local":
         if address is not None:
             raise UsageError("address is for engine='ray'")
-        return json.loads(_native.campaign(inputs, os.fspath(out), jobs, signals, progress))
+        if stage is not None or any(_staged.is_uri(s) for s in [out_s, *inputs]):
+            return _staged.campaign_local(inputs, out_s, jobs, signals, progress, stage)
+        return json.loads(_native.campaign(inputs, out_s, jobs, signals, progress))
     if engine == "ray":
         from . import ray as _ray
 
-        return _ray.campaign(inputs, os.fspath(out), address=address, signals=signals, progress=progress)
+        if jobs is not None:
+            raise UsageError("jobs is for engine='local'; Ray runs one task per recording on the cluster's CPUs")
+        return _ray.campaign(inputs, out_s, address=address, signals=signals, progress=progress, staging=stage)
     raise UsageError(f"engine `{engine}`: give local or ray")
 
 

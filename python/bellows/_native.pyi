@@ -1,7 +1,7 @@
 # Type stubs of the Rust extension (python/src/). The public API is bellows/__init__.py;
 # mypy's stubtest checks these against the built module (python/test.sh).
 from os import PathLike
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, Callable, Optional, Union, final
 
 __all__ = [
@@ -10,11 +10,13 @@ __all__ = [
     "Table",
     "campaign",
     "compare",
+    "find_recordings",
     "fit_airspring",
     "fit_airspring_table",
     "leq",
     "natfreq",
     "psd",
+    "reuse",
     "run_task",
     "version",
 ]
@@ -121,9 +123,15 @@ def campaign(
 
 @final
 class CampaignPlan:
-    def __new__(cls, inputs: list[str], out: _Path, signals: bool) -> CampaignPlan: ...
+    def __new__(
+        cls, inputs: list[str], out: _Path, signals: bool, names: Optional[Sequence[_Path]] = None
+    ) -> CampaignPlan: ...
     def tasks(self) -> list[str]: ...
     def note(self, path: _Path, outcome: str) -> None: ...
-    def finish(self, outcomes: Sequence[tuple[_Path, str]]) -> str: ...
+    def finish(
+        self, outcomes: Sequence[tuple[_Path, str]], copies: Optional[Mapping[str, str]] = None
+    ) -> str: ...
 
 def run_task(task: str, threads: Optional[int] = None) -> str: ...
+def reuse(task: str) -> Optional[str]: ...
+def find_recordings(inputs: list[str], out: _Path) -> list[str]: ...

@@ -10,9 +10,10 @@ The same three steps as the local engine, with the middle one spread out:
    and tables and the summary page.
 
 Every worker needs the ``bellows`` package (``pip install ./python`` on the image, or a
-``runtime_env``) and must see the recordings and ``out`` at the same paths as the
-driver: a shared file system (NFS, a cluster volume), as Ray's own file-based tools
-assume. docs/SCALING.md says how to run it on a real cluster.
+``runtime_env``). Local paths must be the same on every worker (a shared file system:
+NFS, a cluster volume); pyarrow filesystem URIs (``s3://bucket/rides/``) are fetched and
+written by each task, with the credentials the worker's environment gives pyarrow
+(:mod:`bellows._staged`). docs/SCALING.md says how to run it on a real cluster.
 """
 
 from __future__ import annotations
@@ -22,15 +23,8 @@ import os
 from collections.abc import Callable, Sequence
 from typing import Any, Optional
 
-from . import _native
+from . import _staged
 from .errors import UsageError
-
-
-def _run_task(task: str, threads: int) -> str:
-    """One recording, on a Ray worker (imports the package there)."""
-    from bellows import _native as native
-
-    return native.run_task(task, threads)
 
 
 def campaign(
@@ -41,11 +35,14 @@ def campaign(
     signals: bool = True,
     progress: Optional[Callable[[dict[str, Any]], None]] = None,
     cpus_per_task: int = 1,
+    staging: Optional[str] = None,
 ) -> dict[str, Any]:
     """Run the campaign with one Ray task per recording, on the cluster at
     ``address`` (``"auto"`` for the one this machine belongs to), or in a Ray that is
     already initialised, or else on a local Ray started here and stopped after. Each
-    task reserves ``cpus_per_task`` CPUs and reads with as many threads. Returns what
+    task reserves ``cpus_per_task`` CPUs and reads with as many threads. ``inputs``
+    and ``out`` may be pyarrow filesystem URIs (``s3://...``): then the tasks fetch
+    the recordings and put their results there (:mod:`bellows._staged`). Returns what
     ``bellows campaign --json`` prints."""
     try:
         import ray
@@ -56,42 +53,27 @@ def campaign(
         ray.init(address=address, log_to_driver=False, configure_logging=False)
         started = True
     try:
-        plan = _native.CampaignPlan(list(inputs), os.fspath(out), signals)
-        tasks = plan.tasks()
+        staged = _staged.Staged(list(inputs), os.fspath(out), signals, staging)
+        tasks = staged.tasks()
         if progress is not None:
             progress({"event": "planned", "recordings": len(tasks)})
-        remote = ray.remote(num_cpus=cpus_per_task, max_retries=2)(_run_task)
-        pending = {remote.remote(t, cpus_per_task): json.loads(t)["path"] for t in tasks}
+        remote = ray.remote(num_cpus=cpus_per_task, max_retries=2)(_staged.run_task)
+        pending = {remote.remote(t, cpus_per_task, src, o): name for name, t, src, o in tasks}
         outcomes: list[tuple[str, str]] = []
         waiting = list(pending)
         while waiting:
             done, waiting = ray.wait(waiting, num_returns=1)
             for ref in done:
                 outcome = ray.get(ref)
-                path = pending[ref]
-                plan.note(path, outcome)
-                outcomes.append((path, outcome))
+                name = pending[ref]
+                staged.note(name, outcome)
+                outcomes.append((name, outcome))
                 if progress is not None:
-                    o = json.loads(outcome)
-                    kind = next(iter(o)) if isinstance(o, dict) else o
-                    skipped = _skipped(o)
-                    progress({"event": "analysed", "path": path, "skipped": skipped, "reused": kind != "Analysed"})
-        return json.loads(plan.finish(outcomes))
+                    progress(_staged.event(name, outcome))
+        return staged.finish(outcomes)
     finally:
         if started:
             ray.shutdown()
-
-
-def _skipped(outcome: Any) -> Optional[str]:
-    """Why an outcome's recording was skipped (the serialized ``Outcome``)."""
-    if not isinstance(outcome, dict):
-        return None
-    kind, value = next(iter(outcome.items()))
-    if kind == "Unreadable":
-        return str(value)
-    if kind in ("Analysed", "Reused"):
-        return value[1].get("skipped")
-    return None
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
@@ -109,6 +91,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--out", required=True)
     p.add_argument("--address", default=None, help="Ray cluster address (default: start a local one)")
     p.add_argument("--no-signals", action="store_true", help="do not write the signals dataset")
+    p.add_argument("--staging", default=None, help="local working folder of an --out URI (default: under the temporary directory)")
     a = p.parse_args(argv)
     done = [0]
 
@@ -121,7 +104,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             print(f"[{done[0]}/{done[-1]}] {e['path']}{why}", file=sys.stderr)
 
     try:
-        r = campaign(a.recordings, a.out, address=a.address, signals=not a.no_signals, progress=tell)
+        r = campaign(
+            a.recordings, a.out, address=a.address, signals=not a.no_signals, progress=tell, staging=a.staging
+        )
     except BellowsError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1

@@ -2,6 +2,7 @@
 //! steps (plan, one task per recording, finish) that `bellows.ray` spreads over a
 //! Ray cluster.
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Mutex;
 use std::time::Duration;
@@ -126,12 +127,24 @@ pub struct CampaignPlan {
 
 #[pymethods]
 impl CampaignPlan {
-    /// Lock `out` and find the recordings of `inputs`.
+    /// Lock `out` and find the recordings of `inputs`, or take `names` as they are
+    /// (recordings found elsewhere, such as objects named by their URI).
     #[new]
-    #[pyo3(signature = (inputs, out, signals))]
-    fn new(py: Python<'_>, inputs: Vec<String>, out: PathBuf, signals: bool) -> PyResult<Self> {
+    #[pyo3(signature = (inputs, out, signals, names=None))]
+    fn new(
+        py: Python<'_>,
+        inputs: Vec<String>,
+        out: PathBuf,
+        signals: bool,
+        names: Option<Vec<PathBuf>>,
+    ) -> PyResult<Self> {
         let c = config(inputs, out, None, signals);
-        let plan = py.detach(|| cp::plan(&c)).raise(py)?;
+        let plan = py
+            .detach(|| match names {
+                Some(names) => cp::plan_named(&c, names),
+                None => cp::plan(&c),
+            })
+            .raise(py)?;
         Ok(CampaignPlan { plan: Mutex::new(Some(plan)) })
     }
 
@@ -153,8 +166,16 @@ impl CampaignPlan {
     }
 
     /// Gather `outcomes` (`(path, outcome JSON)` from `run_task`, any order) into the
-    /// campaign's files, as `bellows campaign --json` prints its result.
-    fn finish(&self, py: Python<'_>, outcomes: Vec<(PathBuf, String)>) -> PyResult<String> {
+    /// campaign's files, as `bellows campaign --json` prints its result. `copies`
+    /// maps recordings that are not files here to local copies, for the rig tests the
+    /// joint air-spring fit reads again.
+    #[pyo3(signature = (outcomes, copies=None))]
+    fn finish(
+        &self,
+        py: Python<'_>,
+        outcomes: Vec<(PathBuf, String)>,
+        copies: Option<BTreeMap<PathBuf, PathBuf>>,
+    ) -> PyResult<String> {
         let plan =
             crate::lock(&self.plan).take().ok_or_else(|| usage("this campaign plan is already finished".into()))?;
         let outcomes = outcomes
@@ -165,9 +186,27 @@ impl CampaignPlan {
                     .map_err(|e| usage(format!("{}: not an outcome of run_task: {e}", p.display())))
             })
             .collect::<PyResult<Vec<_>>>()?;
-        let report = py.detach(|| plan.finish(outcomes, &|_| {})).raise(py)?;
+        let copies = copies.unwrap_or_default();
+        let report = py.detach(|| plan.finish_with_copies(outcomes, &copies, &|_| {})).raise(py)?;
         json(&report)
     }
+}
+
+/// The recordings `inputs` (local files, folders, globs) name, as `bellows campaign`
+/// finds them, leaving out the campaign's folder `out`.
+#[pyfunction]
+pub fn find_recordings(py: Python<'_>, inputs: Vec<String>, out: PathBuf) -> PyResult<Vec<String>> {
+    let found = py.detach(|| cp::find_recordings(&inputs, &out)).raise(py)?;
+    Ok(found.iter().map(|p| p.to_string_lossy().into_owned()).collect())
+}
+
+/// A task's kept result, when its file is unchanged since the last run (its size and
+/// modification time, seen elsewhere, equal the task's last hash, which the caller
+/// checked): the outcome as JSON, or None when it must be analysed.
+#[pyfunction]
+pub fn reuse(task: &str) -> PyResult<Option<String>> {
+    let t: cp::Task = serde_json::from_str(task).map_err(|e| usage(format!("not a campaign task: {e}")))?;
+    t.last().and_then(|h| t.reuse(h)).map(|o| json(&o)).transpose()
 }
 
 /// One task of a [`CampaignPlan`] (its JSON), run here with reads on `threads`

@@ -409,5 +409,5 @@ mod _native {
     use super::{PyRecording, PyTable, compare, fit_airspring, fit_airspring_table, leq, natfreq, psd, version};
 
     #[pymodule_export]
-    use super::campaign::{CampaignPlan, campaign, run_task};
+    use super::campaign::{CampaignPlan, campaign, find_recordings, reuse, run_task};
 }

@@ -11,6 +11,8 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
+import pyarrow.parquet as pq
+
 import pytest
 
 BIN = os.environ.get("BELLOWS_BIN") or shutil.which("bellows")
@@ -57,3 +59,20 @@ def recs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         "ride": sim("ride", "--road", "random", "--speed-kmh", "50", "--seconds", "30", "--seed", "3", to=d / "ride" / "ride_50kmh.mcap"),
         "drop": sim("ride", "--road", "drop", "--speed-kmh", "5", "--seconds", "12", "--seed", "6", to=d / "ride" / "drop.mcap"),
     }
+
+
+def rows(out: Path) -> list[dict[str, Any]]:
+    """metrics.parquet as rows, in a fixed order."""
+    t = pq.read_table(out / "metrics.parquet").to_pylist()
+    return sorted(t, key=lambda r: (r["path"], r["analysis"], r["subject"]))
+
+
+@pytest.fixture(scope="session")
+def inputs(recs: dict[str, Path], tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Three rig tests, the sine test, the ride and the drop, and a file that is not a
+    recording, in one folder."""
+    d = tmp_path_factory.mktemp("campaign-in")
+    for f in sorted(recs["rig"].glob("*.mcap"))[:3] + [recs["sine"], recs["ride"], recs["drop"]]:
+        shutil.copy(f, d / f.name)
+    (d / "notes.mcap").write_text("not a recording\n")
+    return d

@@ -5,7 +5,6 @@ the local engine row for row."""
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 from pathlib import Path
 from typing import Any
@@ -14,24 +13,7 @@ import pyarrow.parquet as pq
 import pytest
 
 import bellows
-from conftest import BIN, cli_json
-
-
-def rows(out: Path) -> list[dict[str, Any]]:
-    """metrics.parquet as rows, in a fixed order."""
-    t = pq.read_table(out / "metrics.parquet").to_pylist()
-    return sorted(t, key=lambda r: (r["path"], r["analysis"], r["subject"]))
-
-
-@pytest.fixture(scope="module")
-def inputs(recs: dict[str, Path], tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Three rig tests, the sine test, the ride and the drop, and a file that is not a
-    recording, in one folder."""
-    d = tmp_path_factory.mktemp("campaign-in")
-    for f in sorted(recs["rig"].glob("*.mcap"))[:3] + [recs["sine"], recs["ride"], recs["drop"]]:
-        shutil.copy(f, d / f.name)
-    (d / "notes.mcap").write_text("not a recording\n")
-    return d
+from conftest import BIN, cli_json, rows
 
 
 def test_the_local_engine_equals_the_cli(inputs: Path, tmp_path: Path) -> None:

@@ -248,6 +248,12 @@ pub fn find_recordings(inputs: &[String], out: &Path) -> Result<Vec<PathBuf>> {
     };
     for input in inputs {
         let path = Path::new(input);
+        if input.contains("://") && !path.exists() {
+            return Err(ValidateError::Usage(format!(
+                "{input}: object-storage URIs are read by the Python package's campaign: \
+                 `bellows campaign --engine ray ...`, or `bellows.campaign(...)` in Python (docs/SCALING.md)"
+            )));
+        }
         if path.is_dir() {
             let mut stack = vec![path.to_path_buf()];
             while let Some(dir) = stack.pop() {
@@ -411,11 +417,33 @@ pub struct Task {
     /// Its hash from the last run, used when its size and modification time are the
     /// same.
     last: Option<Hashed>,
+    /// Where to read it when `path` is only its name (an object's URI): a local copy
+    /// with the object's size and modification time. Results name `path`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub local: Option<PathBuf>,
 }
 
 /// Lock the campaign's folder, clear what a killed run left half-written and find
 /// the recordings.
 pub fn plan(c: &CampaignConfig) -> Result<Plan> {
+    plan_with(c, || find_recordings(&c.inputs, &c.out))
+}
+
+/// [`plan`] for recordings another engine found, each named as it will be reported
+/// (the Python package names objects in object storage by their URI, `s3://...`, and
+/// its workers read a copy); `c.inputs` is not searched.
+pub fn plan_named(c: &CampaignConfig, names: Vec<PathBuf>) -> Result<Plan> {
+    plan_with(c, || Ok(names.into_iter().collect::<BTreeSet<_>>().into_iter().collect()))
+}
+
+fn plan_with(c: &CampaignConfig, find: impl FnOnce() -> Result<Vec<PathBuf>>) -> Result<Plan> {
+    if c.out.to_string_lossy().contains("://") {
+        return Err(ValidateError::Usage(format!(
+            "--out {}: an object-storage URI is written by the Python package's campaign: \
+             `bellows campaign --engine ray ...`, or `bellows.campaign(...)` in Python (docs/SCALING.md)",
+            c.out.display()
+        )));
+    }
     let state = c.out.join(".campaign");
     let kept = state.join("recordings");
     std::fs::create_dir_all(&kept).map_err(io(&kept, "cannot create"))?;
@@ -429,7 +457,7 @@ pub fn plan(c: &CampaignConfig) -> Result<Plan> {
     }
     // What a killed run was writing when it died.
     remove_temporaries(&c.out)?;
-    let files = find_recordings(&c.inputs, &c.out)?;
+    let files = find()?;
     if files.is_empty() {
         return Err(ValidateError::Usage("no recordings found: give .mcap files, folders or glob patterns".into()));
     }
@@ -447,9 +475,10 @@ pub fn plan(c: &CampaignConfig) -> Result<Plan> {
 /// Only writing the campaign's own files is an error; an unreadable recording is an
 /// outcome.
 pub fn run_task(t: &Task, claim: Option<&(dyn Fn(&str) -> bool + Sync)>) -> Result<Outcome> {
-    let h = match stat(&t.path).and_then(|(bytes, modified_ns)| match &t.last {
+    let file = t.local.as_deref().unwrap_or(&t.path);
+    let h = match stat(file).and_then(|(bytes, modified_ns)| match &t.last {
         Some(h) if h.bytes == bytes && h.modified_ns == modified_ns => Ok(h.clone()),
-        _ => Ok(Hashed { bytes, modified_ns, sha256: sha256_file(&t.path)? }),
+        _ => Ok(Hashed { bytes, modified_ns, sha256: sha256_file(file)? }),
     }) {
         Ok(h) => h,
         Err(e) => return Ok(Outcome::Unreadable(e.to_string())),
@@ -457,20 +486,48 @@ pub fn run_task(t: &Task, claim: Option<&(dyn Fn(&str) -> bool + Sync)>) -> Resu
     if claim.is_some_and(|claim| !claim(&h.sha256)) {
         return Ok(Outcome::Duplicate(h));
     }
+    if let Some(o) = t.reuse(&h) {
+        return Ok(o);
+    }
     let kept = t.out.join(".campaign").join("recordings");
-    let kept_result = || -> Option<RecordingResult> {
-        let r: RecordingResult =
-            serde_json::from_slice(&std::fs::read(kept.join(format!("{}.json", h.sha256))).ok()?).ok()?;
-        (r.version == ANALYSIS_VERSION && (r.signals || !t.signals)).then_some(r)
-    };
-    Ok(match kept_result() {
-        Some(r) => Outcome::Reused(h, r),
-        None => {
-            let signals_root = t.out.join("signals");
-            let r = analyse_and_keep(&t.path, &h, t.signals.then_some(signals_root.as_path()), &kept)?;
-            Outcome::Analysed(h, r)
-        }
-    })
+    let signals_root = t.out.join("signals");
+    let r = analyse_and_keep(&t.path, file, &h, t.signals.then_some(signals_root.as_path()), &kept)?;
+    Ok(Outcome::Analysed(h, r))
+}
+
+impl Task {
+    /// The result an earlier run kept for the content `h` (in `out/.campaign/`), when
+    /// it is still good for this task: made by this analysis version, with the
+    /// signals dataset if this task writes it.
+    pub fn reuse(&self, h: &Hashed) -> Option<Outcome> {
+        let kept = self.out.join(".campaign").join("recordings").join(format!("{}.json", h.sha256));
+        let r: RecordingResult = serde_json::from_slice(&std::fs::read(kept).ok()?).ok()?;
+        (r.version == ANALYSIS_VERSION && (r.signals || !self.signals)).then(|| Outcome::Reused(h.clone(), r))
+    }
+
+    /// The hash the last run kept for this recording, if any: an engine that sees the
+    /// file's size and modification time elsewhere (an object store) compares them
+    /// with it before fetching the file.
+    pub fn last(&self) -> Option<&Hashed> {
+        self.last.as_ref()
+    }
+}
+
+impl Hashed {
+    /// The file's size, bytes.
+    pub fn bytes(&self) -> u64 {
+        self.bytes
+    }
+
+    /// Its modification time, ns since 1970.
+    pub fn modified_ns(&self) -> u128 {
+        self.modified_ns
+    }
+
+    /// Its content's SHA-256, hex.
+    pub fn sha256(&self) -> &str {
+        &self.sha256
+    }
 }
 
 impl Plan {
@@ -505,6 +562,7 @@ impl Plan {
                 out: self.config.out.clone(),
                 signals: self.config.signals,
                 last: self.old.get(f).cloned(),
+                local: None,
             })
             .collect()
     }
@@ -515,6 +573,18 @@ impl Plan {
     pub fn finish(
         self,
         outcomes: Vec<(PathBuf, Outcome)>,
+        progress: &(dyn Fn(Progress) + Sync),
+    ) -> Result<CampaignReport> {
+        self.finish_with_copies(outcomes, &BTreeMap::new(), progress)
+    }
+
+    /// [`Plan::finish`] for recordings that are not files here (objects named by their
+    /// URI): `copies` gives a local copy of each quasi-static rig test, which the joint
+    /// air-spring fit reads again. A rig test without a copy is read at its name.
+    pub fn finish_with_copies(
+        self,
+        outcomes: Vec<(PathBuf, Outcome)>,
+        copies: &BTreeMap<PathBuf, PathBuf>,
         progress: &(dyn Fn(Progress) + Sync),
     ) -> Result<CampaignReport> {
         let c = &self.config;
@@ -559,7 +629,8 @@ impl Plan {
         if c.signals {
             prune_partitions(&c.out.join("signals"), &per_file)?;
         }
-        campaign_level(c, self.files.len(), per_file, unreadable, duplicates, analysed, reused, progress)
+        let counts = Counts { found: self.files.len(), analysed, reused };
+        campaign_level(c, counts, per_file, unreadable, duplicates, copies, progress)
     }
 }
 
@@ -600,18 +671,25 @@ fn prune_partitions(root: &Path, results: &[RecordingResult]) -> Result<()> {
     Ok(())
 }
 
-/// Analyse one recording and keep its result (written last, so a kill before it
-/// leaves the recording to be done again).
-fn analyse_and_keep(path: &Path, h: &Hashed, signals: Option<&Path>, kept: &Path) -> Result<RecordingResult> {
+/// Analyse one recording, named `path` and read from `file` (the same, or a local
+/// copy of an object), and keep its result (written last, so a kill before it leaves
+/// the recording to be done again).
+fn analyse_and_keep(
+    path: &Path,
+    file: &Path,
+    h: &Hashed,
+    signals: Option<&Path>,
+    kept: &Path,
+) -> Result<RecordingResult> {
     let start = std::time::Instant::now();
     let key = partition_key(path, &h.sha256);
-    let mut r = analyse_recording(path);
+    let mut r = analyse_recording(file);
     let mut partitions = 0;
     if let Some(root) = signals
         && r.skipped.is_none()
     {
         export::dataset::remove_partitions(root, &key)?;
-        match export::dataset::write_partitions(path, root, &key) {
+        match export::dataset::write_partitions(file, &path.display().to_string(), root, &key) {
             Ok(p) => partitions = p.len(),
             Err(e) => r.rows.push(MetricRow {
                 analysis: "signals".into(),
@@ -620,6 +698,13 @@ fn analyse_and_keep(path: &Path, h: &Hashed, signals: Option<&Path>, kept: &Path
                 note: Some(format!("not written to the signals dataset: {e}")),
             }),
         }
+    }
+    if file != path {
+        // Messages name the recording, not the copy read.
+        let (copy, name) = (file.display().to_string(), path.display().to_string());
+        let rename = |m: &mut String| *m = m.replace(&copy, &name);
+        r.skipped.iter_mut().for_each(rename);
+        r.rows.iter_mut().filter_map(|x| x.note.as_mut()).for_each(rename);
     }
     let result = RecordingResult {
         version: ANALYSIS_VERSION,
@@ -960,15 +1045,20 @@ fn road_kind(run: &TestRun) -> Option<String> {
     )
 }
 
-#[allow(clippy::too_many_arguments)]
+/// How many recordings a campaign found, analysed and reused.
+struct Counts {
+    found: usize,
+    analysed: usize,
+    reused: usize,
+}
+
 fn campaign_level(
     c: &CampaignConfig,
-    found: usize,
+    Counts { found, analysed, reused }: Counts,
     results: Vec<RecordingResult>,
     mut skipped: Vec<Skipped>,
     duplicates: Vec<PathBuf>,
-    analysed: usize,
-    reused: usize,
+    copies: &BTreeMap<PathBuf, PathBuf>,
     progress: &(dyn Fn(Progress) + Sync),
 ) -> Result<CampaignReport> {
     let mut warnings: Vec<String> = duplicates
@@ -998,7 +1088,8 @@ fn campaign_level(
             v.dedup();
             v
         };
-        let mut cfg = airspring_config(rig.iter().map(|r| r.path.clone()).collect(), SpringModel::Physical);
+        let files = rig.iter().map(|r| copies.get(&r.path).unwrap_or(&r.path).clone()).collect();
+        let mut cfg = airspring_config(files, SpringModel::Physical);
         cfg.table_heights_m =
             if c.table_heights_m.is_empty() { distinct(key::initial_height_m) } else { c.table_heights_m.clone() };
         cfg.table_pressures_pa = if c.table_pressures_pa.is_empty() {
@@ -1321,5 +1412,59 @@ mod tests {
         let k = partition_key(Path::new("/x/ride (B) 50kmh.mcap"), &sha);
         assert_eq!(k, "ride__B__50kmh-0123456789ab");
         assert!(export::dataset::plain_partition_value(&k), "{k}");
+    }
+
+    #[test]
+    fn a_task_named_by_a_uri_reads_its_copy_and_names_the_uri() {
+        let dir = std::env::temp_dir().join(format!("bellows-campaign-named-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let copy = dir.join("notes.mcap");
+        std::fs::write(&copy, b"not a recording\n").unwrap();
+        let c = CampaignConfig {
+            inputs: Vec::new(),
+            out: dir.join("out"),
+            jobs: 1,
+            signals: false,
+            table_heights_m: Vec::new(),
+            table_pressures_pa: Vec::new(),
+        };
+        let name = PathBuf::from("s3://bench/rides/notes.mcap");
+        let plan = plan_named(&c, vec![name.clone(), name.clone()]).unwrap();
+        assert_eq!(plan.files, std::slice::from_ref(&name), "each name once");
+        let mut task = plan.tasks().remove(0);
+        assert_eq!(task.path, name);
+        // Without its copy, the name is not a file here.
+        assert!(matches!(run_task(&task, None).unwrap(), Outcome::Unreadable(_)));
+        task.local = Some(copy.clone());
+        let Outcome::Analysed(h, r) = run_task(&task, None).unwrap() else { panic!("not analysed") };
+        // The hash is the copy's content's (SHA-256 of the 16 bytes, from sha256sum).
+        assert_eq!(h.sha256(), "e3f053ae24085ff8d462e4deaf91bbaf586327c311eb25a659aa56a275ceeb91");
+        assert_eq!(r.path, name);
+        assert!(r.key.starts_with("notes-"), "{}", r.key);
+        let why = r.skipped.expect("not a recording");
+        assert!(why.contains("s3://bench/rides/notes.mcap") && !why.contains(&*copy.to_string_lossy()), "{why}");
+        // Unchanged (the same size and time as the last hash): the kept result.
+        task.last = Some(h.clone());
+        assert!(matches!(task.reuse(&h), Some(Outcome::Reused(..))));
+        drop(plan);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn uris_are_refused_with_the_way_to_run_them() {
+        let err = find_recordings(&["s3://bench/rides/".into()], Path::new("out")).unwrap_err().to_string();
+        assert!(err.contains("s3://bench/rides/") && err.contains("--engine ray"), "{err}");
+        let c = CampaignConfig {
+            inputs: vec![".".into()],
+            out: PathBuf::from("s3://bench/out"),
+            jobs: 1,
+            signals: false,
+            table_heights_m: Vec::new(),
+            table_pressures_pa: Vec::new(),
+        };
+        let err = plan(&c).unwrap_err().to_string();
+        assert!(err.contains("--out s3://bench/out") && err.contains("bellows.campaign"), "{err}");
+        assert!(!Path::new("s3:").exists(), "no local folder named after the URI");
     }
 }
