@@ -4,7 +4,9 @@
 //! Li & McLean: the quarter car's resonance (6 rad/s), its damping (15 %), the road
 //! wavelength that excites it at 100 km/h (about 30 m), the step response's force on
 //! the chassis at 15 % against 20 % damping (larger, but dying out sooner), the tandem
-//! delay at 100 km/h (0.047 s). Cai & Gu: the body natural frequency (1.28 Hz measured,
+//! delay at 100 km/h (0.047 s), the wheel-unbalance speed (11.28 km/h); their pneumatic
+//! side: the valve's feedback gain, the capillary and orifice lines' resonances (4 and
+//! 50 rad/s) and responses, the back-flow height (207.04 mm). Cai & Gu: the body natural frequency (1.28 Hz measured,
 //! 1.21 Hz simulated) and the weighted levels of Table 2.
 
 use std::fmt::Write as _;
@@ -199,6 +201,16 @@ pub fn regression() -> Vec<SeedRow> {
     });
     rows.push(row(
         LM,
+        "wheel-unbalance speed at the body resonance",
+        11.28,
+        w * TYRE_FREE_RADIUS_M * 3.6,
+        "km/h",
+        5.0,
+        "the wheel turns at the resonance: our resonance × the free radius of an 11R22.5 drive tyre, (22.5 in + \
+         2 × 9.5 in) / 2 = 0.527 m (the paper gives no tyre size; its 11.28 km/h at 6 rad/s implies 0.522 m)",
+    ));
+    rows.push(row(
+        LM,
         "tandem delay at 100 km/h",
         0.047,
         Tandem::li_mclean().delay_s(100.0 / 3.6),
@@ -206,6 +218,7 @@ pub fn regression() -> Vec<SeedRow> {
         2.0,
         "1295.4 mm axle spacing / speed",
     ));
+    rows.extend(pneumatics());
     let bus = HalfCar::city_bus();
     let modes = bus.modes();
     rows.push(row(
@@ -247,6 +260,173 @@ pub fn regression() -> Vec<SeedRow> {
         }
     }
     rows.extend(table3());
+    rows
+}
+
+/// Free radius of an 11R22.5 tyre, m: a 22.5 in rim and a section 9.5 in high (the
+/// usual drive tyre of a prime mover at 759 kPa, 110 psi).
+const TYRE_FREE_RADIUS_M: f64 = (22.5 + 2.0 * 9.5) / 2.0 * 0.0254;
+
+/// Li & McLean's pneumatic results (their §2 and §4): the valve's feedback, the two
+/// transmission lines, the back-flow height. Figures 17 to 20 (the lines' step and
+/// frequency responses) are missing from the text; their claims are checked from the
+/// model's responses, as the rows say.
+fn pneumatics() -> Vec<SeedRow> {
+    use identify::model::pneumatic::{
+        Feedback, HeightValve, Line, LineResponse, SpringLoad, backflow_height_m, line_response,
+    };
+    const LM: &str = "Li & McLean";
+    let mut rows = Vec::new();
+    // The feedback's gain: the paper gives no linkage dimensions, and the ratio does
+    // not depend on them (the link over the axle, ra = r1).
+    let trailing = HeightValve {
+        gain_m3_s_per_deg: 1e-4,
+        dead_band_deg: 1.0,
+        arm_to_axle_m: 0.6,
+        arm_to_feedback_m: 0.6,
+        valve_arm_m: 0.15,
+        feedback: Feedback::TrailingAxle,
+    };
+    let mean = HeightValve { feedback: Feedback::MeanHeight, ..trailing };
+    rows.push(row(
+        LM,
+        "mean ride height feedback: its loop gain over the trailing axle's (eq. 2-2 against 2-1)",
+        0.5,
+        mean.angle_deg(0.0, 0.0, 0.01) / trailing.angle_deg(0.0, 0.0, 0.01),
+        "ratio",
+        0.1,
+        "the valve's spindle angle for the trailing axle 10 mm up, with each linkage",
+    ));
+    let lead_only = trailing.flow_m3_s(trailing.angle_deg(0.0, 0.05, 0.0));
+    rows.push(SeedRow {
+        pass: lead_only == 0.0 && mean.flow_m3_s(mean.angle_deg(0.0, 0.05, 0.0)) != 0.0,
+        ..row(
+            LM,
+            "a 50 mm bump under the leading axle: no port flow with trailing-axle feedback, flow with mean height",
+            1.0,
+            f64::from(u8::from(lead_only == 0.0)),
+            "true",
+            f64::INFINITY,
+            "§2.1's claim (the valve acts only when the trailing axle reaches the bump); checked as such",
+        )
+    });
+    let load = SpringLoad::li_mclean();
+    let cap = line_response(&Line::li_mclean_capillary(), &load);
+    let orf = line_response(&Line::li_mclean_orifice(), &load);
+    const LINE_NOTE: &str = "lumped line: inertance ρL/A, Poiseuille resistance, the capacitance of half the line and \
+        of the four air springs it feeds (V* = (1 + kp/k)·V2 each, n = 1.4), 20 °C (the paper gives no temperature; its \
+        coefficients match 31 °C); the paper reads the resonance off Figures 19-20, missing from the text";
+    rows.push(row(
+        LM,
+        "capillary line (4.15 mm × 1.65 m): resonance",
+        4.0,
+        cap.natural_freq_rad_s,
+        "rad/s",
+        5.0,
+        LINE_NOTE,
+    ));
+    rows.push(row(
+        LM,
+        "orifice tube (50.8 mm × 1.65 m): resonance",
+        50.0,
+        orf.natural_freq_rad_s,
+        "rad/s",
+        5.0,
+        LINE_NOTE,
+    ));
+    const COEFF_NOTE: &str = "I·C of the lumped line; the two coefficients' ratio, 145.5 in the paper and 145.6 here, \
+        fixes the form (1/2 + 4·V*/(A·L))/β² whatever the temperature; 20 °C against the paper's 31 °C is the 3.7 %";
+    rows.push(row(LM, "capillary line: s² coefficient of eq. 4-2", 0.0566, cap.a2_s2, "s²", 5.0, COEFF_NOTE));
+    rows.push(row(LM, "orifice tube: s² coefficient of eq. 4-3", 0.000389, orf.a2_s2, "s²", 5.0, COEFF_NOTE));
+    let paper_orf = LineResponse::of_coefficients(0.000389, 0.001375);
+    let rings = orf.damping_ratio < 0.05 && orf.overshoot() > 0.8;
+    rows.push(SeedRow {
+        pass: rings,
+        ..row(
+            LM,
+            format!(
+                "orifice tube: damping \"extremely small\", the step response oscillates (ζ = {:.4}, overshoot {:.0} %; \
+                 eq. 4-3 gives ζ = {:.3})",
+                orf.damping_ratio,
+                orf.overshoot() * 100.0,
+                paper_orf.damping_ratio
+            ),
+            1.0,
+            f64::from(u8::from(rings)),
+            "true",
+            f64::INFINITY,
+            "§4.1's claim (Figure 18, missing): checked as ζ < 0.05 and an overshoot above 80 %; the wall friction of \
+             the oscillating flow (Womersley number 125) is in the damping",
+        )
+    });
+    let faster = orf.rise_time_s() < cap.rise_time_s();
+    rows.push(SeedRow {
+        pass: faster,
+        ..row(
+            LM,
+            format!(
+                "the orifice tube rises faster than the capillary (10-90 % in {:.3} s against {:.2} s)",
+                orf.rise_time_s(),
+                cap.rise_time_s()
+            ),
+            1.0,
+            f64::from(u8::from(faster)),
+            "true",
+            f64::INFINITY,
+            "§4.1's claim (Figures 17-18, missing): checked on the two lines' step responses",
+        )
+    });
+    let paper_cap = LineResponse::of_coefficients(0.0566, 0.0099);
+    rows.push(SeedRow {
+        held: false,
+        ..row(
+            LM,
+            "capillary line: damping ratio (from eq. 4-2's coefficients)",
+            paper_cap.damping_ratio,
+            cap.damping_ratio,
+            "1",
+            25.0,
+            "known gap: eq. 4-2's 0.0099 s gives ζ = 0.021, an oscillating line; Poiseuille friction in a 4.15 mm bore \
+             (Womersley number 2.9, nearly steady flow) gives ζ = 0.5, a damped, slow line, which is what the paper's \
+             text describes (harsh ride from insufficient flow; only the orifice tube is said to oscillate)",
+        )
+    });
+    // Back-flow (eq. 4-5): the paper puts its pressures, gauge, into the gas law.
+    let (ps, pb, hs): (f64, f64, f64) = (639.5e3, 828e3, 0.25);
+    let as_paper = hs * (ps / pb).powf(1.0 / 1.4);
+    rows.push(row(
+        LM,
+        "back-flow height, eq. 4-5 as the paper evaluates it (gauge pressures)",
+        207.04,
+        as_paper * 1e3,
+        "mm",
+        0.5,
+        "h_s·(P_s/P_b)^(1/n) with 639.5 and 828 kPa, 250 mm, n = 1.4 gives 207.88 mm; the paper prints 207.04 and, \
+         a line later, 250 − 207.4",
+    ));
+    rows.push(row(
+        LM,
+        "critical compression before back-flow (gauge pressures, as the paper)",
+        42.96,
+        (hs - as_paper) * 1e3,
+        "mm",
+        2.5,
+        "250 mm − the back-flow height above; the 0.84 mm between the paper's height and eq. 4-5's is 2 % here",
+    ));
+    let hb = backflow_height_m(hs, ps, pb, 1.4);
+    rows.push(SeedRow {
+        held: false,
+        ..row(
+            LM,
+            "back-flow height with absolute pressures (the gas law's)",
+            207.04,
+            hb * 1e3,
+            "mm",
+            0.5,
+            "known gap: 639.5 kPa is gauge (3200 kg on a 250 mm bag) and 828 kPa a 120 psi reservoir, gauge; p·Vⁿ holds \
+             for absolute pressure, so back-flow starts after 37.4 mm of fast compression, not 43 mm",
+        )
+    });
     rows
 }
 
@@ -411,8 +591,15 @@ mod tests {
         let rows = regression();
         assert!(rows.len() >= 25, "{}", rows.len());
         let gaps: Vec<&SeedRow> = rows.iter().filter(|r| !r.held).collect();
-        assert_eq!(gaps.len(), 11);
-        assert!(gaps.iter().all(|r| r.quantity.contains("Table 3") && r.note.starts_with("known gap")));
+        assert_eq!(gaps.len(), 13);
+        assert!(gaps.iter().all(|r| r.note.starts_with("known gap")));
+        assert_eq!(gaps.iter().filter(|r| r.quantity.contains("Table 3")).count(), 11);
+        // The pneumatic gaps: the capillary's damping and the back-flow in absolute
+        // pressure, each far from the paper (their notes say why).
+        for q in ["capillary line: damping ratio", "back-flow height with absolute pressures"] {
+            let r = gaps.iter().find(|r| r.quantity.starts_with(q)).expect(q);
+            assert!(!r.pass, "{q}: {}", r.ours);
+        }
         for r in rows.iter().filter(|r| r.held) {
             assert!(
                 r.pass,

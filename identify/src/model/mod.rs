@@ -8,10 +8,13 @@
 //! - [`road`]: ISO 8608 random profiles, the triangular pulse, a step.
 //! - [`ride`]: a ride test's road, the half vehicle's motion over it and its
 //!   accelerometer channels.
+//! - [`pneumatic`]: Li & McLean's ride-height valve, transmission lines and back-flow
+//!   height.
 //!
 //! Pure numerics like the rest of the crate: parameters in, time series out.
 
 pub mod airspring;
+pub mod pneumatic;
 pub mod ride;
 pub mod road;
 pub mod vehicle;
