@@ -6,13 +6,16 @@
 //! the chassis at 15 % against 20 % damping (larger, but dying out sooner), the tandem
 //! delay at 100 km/h (0.047 s), the wheel-unbalance speed (11.28 km/h); their pneumatic
 //! side: the valve's feedback gain, the capillary and orifice lines' resonances (4 and
-//! 50 rad/s) and responses, the back-flow height (207.04 mm). Cai & Gu: the body natural frequency (1.28 Hz measured,
-//! 1.21 Hz simulated) and the weighted levels of Table 2.
+//! 50 rad/s) and responses, the back-flow height (207.04 mm). Cai & Gu: the body
+//! natural frequency (1.28 Hz measured, 1.21 Hz simulated), the weighted levels of
+//! Table 2, the pulse road's maxima of Table 3, and a sensitivity study of what moves
+//! Table 3's trend (the bump's length, tyre enveloping, a seat cushion).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use identify::model::road::{Profile, RoadClass};
+use identify::model::seat::Cushion;
 use identify::model::vehicle::{HalfCar, QuarterCar, Tandem};
 use identify::weighting::{Filter, Weighting};
 use nalgebra::{Complex, DMatrix};
@@ -132,19 +135,138 @@ fn ride_leq(speed_kmh: f64, seconds: f64, seed: u64) -> [f64; 3] {
 /// Largest |vertical acceleration| per seat of the bus crossing a triangular bump of
 /// `height_m` over a 0.4 m base at `speed_kmh`.
 fn pulse_max(speed_kmh: f64, height_m: f64) -> [f64; 3] {
+    pulse_max_with(speed_kmh, height_m, 0.4, 0.0, None)
+}
+
+/// [`pulse_max`] for a bump of `base_m`, tyres of contact length `contact_m` (0: a
+/// point contact) and, when given, a seat cushion between the floor and the seat's
+/// accelerometer.
+fn pulse_max_with(speed_kmh: f64, height_m: f64, base_m: f64, contact_m: f64, cushion: Option<Cushion>) -> [f64; 3] {
     let bus = HalfCar::city_bus();
     let fs = 1280.0;
     let v = speed_kmh / 3.6;
     let wheelbase = bus.front_axle_m + bus.rear_axle_m;
-    let seconds = 2.0 + wheelbase / v + 3.0;
-    let road = Profile::triangular_pulse(v * seconds + wheelbase + 10.0, 0.005, 2.0 * v, height_m, 0.4);
+    let seconds = 2.0 + (wheelbase + base_m) / v + 3.0;
+    let road = Profile::triangular_pulse(v * seconds + wheelbase + 10.0, 0.005, 2.0 * v, height_m, base_m);
     let n = (seconds * fs) as usize;
-    let r = bus.simulate(&road.under_axle(v, fs, n, 0.0), &road.under_axle(v, fs, n, wheelbase), fs, 2, [0.0; 4]);
+    let front = road.under_tyre(v, fs, n, 0.0, contact_m);
+    let rear = road.under_tyre(v, fs, n, wheelbase, contact_m);
+    let r = bus.simulate(&front, &rear, fs, 2, [0.0; 4]);
     let mut out = [0.0; 3];
     for (o, a) in out.iter_mut().zip(&r.seat_acc_m_s2) {
-        *o = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let seat = cushion.map(|c| c.seat_acc(a, fs));
+        *o = seat.as_deref().unwrap_or(a).iter().fold(0.0f64, |m, x| m.max(x.abs()));
     }
     out
+}
+
+/// One configuration of the pulse-road sensitivity study.
+#[derive(Debug, Clone, Serialize)]
+pub struct PulseCase {
+    /// The triangle's base, m.
+    pub bump_base_m: f64,
+    /// The tyres' contact length, m (0: a point contact).
+    pub tyre_contact_m: f64,
+    /// The seat cushion, if any.
+    pub cushion: Option<Cushion>,
+    /// Maxima per speed of [`PULSE_SPEEDS_KMH`] and seat (front, middle, rear) for a
+    /// 100 mm bump, m/s² (the model is linear: the height scales them all).
+    pub max_m_s2: Vec<[f64; 3]>,
+    /// Maximum at 60 km/h over the one at 30 km/h, per seat.
+    pub growth: [f64; 3],
+    /// Rear seat over front seat, per speed.
+    pub rear_over_front: Vec<f64>,
+}
+
+/// The speeds of Table 3, km/h.
+pub const PULSE_SPEEDS_KMH: [f64; 4] = [30.0, 40.0, 50.0, 60.0];
+
+/// What moves Table 3's trend: the bump's length (the paper gives none), tyre
+/// enveloping over a bus tyre's contact patch and a seat cushion, each case over the
+/// four speeds. Computed once.
+pub fn pulse_study() -> &'static [PulseCase] {
+    static STUDY: std::sync::OnceLock<Vec<PulseCase>> = std::sync::OnceLock::new();
+    STUDY.get_or_init(|| {
+        let mut cases = Vec::new();
+        for cushion in [None, Some(Cushion::bus_seat())] {
+            for contact in [0.0, 0.25] {
+                for base in [0.4, 1.0, 2.0, 3.0] {
+                    let max: Vec<[f64; 3]> =
+                        PULSE_SPEEDS_KMH.iter().map(|&v| pulse_max_with(v, 0.1, base, contact, cushion)).collect();
+                    let last = max.len() - 1;
+                    cases.push(PulseCase {
+                        bump_base_m: base,
+                        tyre_contact_m: contact,
+                        cushion,
+                        growth: [0, 1, 2].map(|k| max[last][k] / max[0][k]),
+                        rear_over_front: max.iter().map(|m| m[2] / m[0]).collect(),
+                        max_m_s2: max,
+                    });
+                }
+            }
+        }
+        cases
+    })
+}
+
+/// The study's findings as rows: the speed trend follows the bump's length; the rear
+/// seat's excess over the front is out of reach.
+fn pulse_study_rows() -> Vec<SeedRow> {
+    const CG: &str = "Cai & Gu 2013";
+    let study = pulse_study();
+    let paper = table3_experiment();
+    let growth_paper: Vec<f64> = (0..3).map(|k| paper[paper.len() - 1].1[k] / paper[0].1[k]).collect();
+    let ratio_paper: Vec<f64> = paper.iter().map(|(_, m)| m[2] / m[0]).collect();
+    let grows = |c: &PulseCase| c.growth.iter().all(|&g| g > 1.0);
+    let falls = |c: &PulseCase| c.growth.iter().all(|&g| g < 1.0);
+    let long_grow =
+        study.iter().filter(|c| c.bump_base_m >= 3.0 || (c.bump_base_m >= 2.0 && c.cushion.is_none())).all(grows);
+    let short_fall = study.iter().filter(|c| c.bump_base_m <= 1.0).all(falls);
+    let (lo, hi) = study
+        .iter()
+        .flat_map(|c| c.rear_over_front.iter().copied())
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), r| (lo.min(r), hi.max(r)));
+    let paper_lo = ratio_paper.iter().copied().fold(f64::INFINITY, f64::min);
+    let paper_hi = ratio_paper.iter().copied().fold(0.0f64, f64::max);
+    vec![
+        SeedRow {
+            pass: long_grow && short_fall,
+            ..row(
+                CG,
+                format!(
+                    "pulse road sensitivity: a 3 m bump (2 m at the floor) makes the maxima grow from 30 to 60 km/h at \
+                     every seat, as Table 3's do (×{:.2}, ×{:.2}, ×{:.2}); bumps of 0.4 and 1 m make them fall",
+                    growth_paper[0], growth_paper[1], growth_paper[2]
+                ),
+                1.0,
+                f64::from(u8::from(long_grow && short_fall)),
+                "true",
+                f64::INFINITY,
+                "16 cases: bump base 0.4, 1, 2, 3 m; tyre contact 0 or 0.25 m; with or without a 4 Hz seat cushion. A \
+                 bump shorter than the wheel-hop period at speed is an impulse (falling as 1/v); a longer one is a \
+                 slope the body follows (rising with v). The paper's triangle has \"the size of the actual test\", not \
+                 given",
+            )
+        },
+        SeedRow {
+            held: false,
+            pass: hi >= paper_lo,
+            ..row(
+                CG,
+                format!(
+                    "pulse road sensitivity: the largest rear-over-front ratio of the 16 cases reaches Table 3's \
+                     lowest (ours {lo:.2} to {hi:.2}; Table 3 {paper_lo:.2} to {paper_hi:.2})"
+                ),
+                paper_lo,
+                hi,
+                "ratio",
+                f64::INFINITY,
+                "known gap: no bump length, tyre contact or seat cushion brings the rear seat to twice the front; the \
+                 ratio is the body's pitch over its heave at the two seats, which the bus's length, axle loads and \
+                 seat places set, and the paper gives none of them (ours are a 12 m city bus's)",
+            )
+        },
+    ]
 }
 
 /// Every row of the regression.
@@ -260,6 +382,7 @@ pub fn regression() -> Vec<SeedRow> {
         }
     }
     rows.extend(table3());
+    rows.extend(pulse_study_rows());
     rows
 }
 
@@ -534,7 +657,29 @@ fn html(rows: &[SeedRow], verdict: impl Fn(&SeedRow) -> &'static str) -> String 
             }
         }
     };
-    crate::html::page("Seed papers", body)
+    let study = maud::html! {
+        h2 { "Table 3: what moves the pulse road's trend" }
+        p { "Seat maxima of the half vehicle over a 100 mm triangular bump (the model is linear, so the bump's \
+             height scales every number alike), for each bump base, tyre contact length and seat. Table 3's \
+             maxima grow with speed (60 over 30 km/h: front ×1.19, middle ×1.47, rear ×1.40) and its rear seat \
+             has 2.1 to 2.6 times the front's." }
+        table {
+            tr { th { "bump base" } th { "tyre contact" } th { "seat" }
+                 @for v in PULSE_SPEEDS_KMH { th { (format!("rear at {v:.0} km/h")) } }
+                 th { "60/30 km/h front, middle, rear" } th { "rear / front" } }
+            @for c in pulse_study() {
+                tr {
+                    td.num { (format!("{} m", c.bump_base_m)) }
+                    td.num { (format!("{} m", c.tyre_contact_m)) }
+                    td { @match c.cushion { Some(k) => (format!("cushion {} Hz, ζ {}", k.natural_freq_hz, k.damping_ratio)), None => "the floor" } }
+                    @for m in &c.max_m_s2 { td.num { (format!("{:.1}", m[2])) } }
+                    td.num { (format!("×{:.2} ×{:.2} ×{:.2}", c.growth[0], c.growth[1], c.growth[2])) }
+                    td.num { (c.rear_over_front.iter().map(|r| format!("{r:.2}")).collect::<Vec<_>>().join(" ")) }
+                }
+            }
+        }
+    };
+    crate::html::page("Seed papers", maud::html! { (body) (study) })
 }
 
 /// Write the regression as HTML, JSON and Markdown into `out`.
@@ -570,6 +715,27 @@ pub fn write(rows: &[SeedRow], out: &Path) -> Result<[PathBuf; 3]> {
             cells.iter().enumerate().filter(|(k, _)| *k != 5).map(|(_, c)| c.replace('|', "\\|")).collect();
         let _ = writeln!(md, "| {} |", md_cells.join(" | "));
     }
+    md.push_str(
+        "\n## Table 3: what moves the pulse road's trend\n\nRear seat maxima over a 100 mm bump, m/s² (the model is \
+         linear), the growth from 30 to 60 km/h per seat and the rear-over-front ratio per speed.\n\n| bump base | tyre \
+         contact | seat | rear 30 / 40 / 50 / 60 km/h | 60/30 front, middle, rear | rear / front |\n|---|---|---|---|---|---|\n",
+    );
+    for c in pulse_study() {
+        let seat = c.cushion.map_or("the floor".to_string(), |k| format!("cushion {} Hz", k.natural_freq_hz));
+        let rear: Vec<String> = c.max_m_s2.iter().map(|m| format!("{:.1}", m[2])).collect();
+        let ratio: Vec<String> = c.rear_over_front.iter().map(|r| format!("{r:.2}")).collect();
+        let _ = writeln!(
+            md,
+            "| {} m | {} m | {seat} | {} | ×{:.2} ×{:.2} ×{:.2} | {} |",
+            c.bump_base_m,
+            c.tyre_contact_m,
+            rear.join(" / "),
+            c.growth[0],
+            c.growth[1],
+            c.growth[2],
+            ratio.join(" ")
+        );
+    }
     let h = html(rows, verdict);
     let files = [out.join("seeds.html"), out.join("seeds.json"), out.join("seeds.md")];
     let json = serde_json::to_string_pretty(rows).expect("plain data");
@@ -591,12 +757,16 @@ mod tests {
         let rows = regression();
         assert!(rows.len() >= 25, "{}", rows.len());
         let gaps: Vec<&SeedRow> = rows.iter().filter(|r| !r.held).collect();
-        assert_eq!(gaps.len(), 13);
+        assert_eq!(gaps.len(), 14);
         assert!(gaps.iter().all(|r| r.note.starts_with("known gap")));
-        assert_eq!(gaps.iter().filter(|r| r.quantity.contains("Table 3")).count(), 11);
+        assert_eq!(gaps.iter().filter(|r| r.quantity.starts_with("pulse road maximum")).count(), 11);
         // The pneumatic gaps: the capillary's damping and the back-flow in absolute
         // pressure, each far from the paper (their notes say why).
-        for q in ["capillary line: damping ratio", "back-flow height with absolute pressures"] {
+        for q in [
+            "capillary line: damping ratio",
+            "back-flow height with absolute pressures",
+            "pulse road sensitivity: the largest rear-over-front",
+        ] {
             let r = gaps.iter().find(|r| r.quantity.starts_with(q)).expect(q);
             assert!(!r.pass, "{q}: {}", r.ours);
         }

@@ -10,6 +10,7 @@
 //!   accelerometer channels.
 //! - [`pneumatic`]: Li & McLean's ride-height valve, transmission lines and back-flow
 //!   height.
+//! - [`seat`]: a seat cushion with its occupant, one vertical mode.
 //!
 //! Pure numerics like the rest of the crate: parameters in, time series out.
 
@@ -17,6 +18,7 @@ pub mod airspring;
 pub mod pneumatic;
 pub mod ride;
 pub mod road;
+pub mod seat;
 pub mod vehicle;
 
 use nalgebra::{DMatrix, DVector};

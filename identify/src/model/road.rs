@@ -135,6 +135,28 @@ impl Profile {
         (0..samples).map(|i| self.at(speed_m_s * i as f64 / rate_hz - behind_m)).collect()
     }
 
+    /// The road as a tyre of contact length `contact_m` feels it: the profile averaged
+    /// over the contact patch centred under the axle (the flat-plank approximation of
+    /// tyre enveloping: a bump shorter than the patch is spread over it and lowered, a
+    /// wave much longer than it passes unchanged). A contact of 0 is [`Profile::under_axle`].
+    pub fn under_tyre(&self, speed_m_s: f64, rate_hz: f64, samples: usize, behind_m: f64, contact_m: f64) -> Vec<f64> {
+        // Points across the patch at the profile's own spacing (at least 2).
+        let k = ((contact_m / self.spacing_m).ceil() as usize).max(1) + 1;
+        (0..samples)
+            .map(|i| {
+                let x = speed_m_s * i as f64 / rate_hz - behind_m;
+                if contact_m <= 0.0 {
+                    return self.at(x);
+                }
+                // The trapezoidal mean over [x − c/2, x + c/2].
+                let step = contact_m / (k - 1) as f64;
+                let ends = 0.5 * (self.at(x - contact_m / 2.0) + self.at(x + contact_m / 2.0));
+                let inner: f64 = (1..k - 1).map(|j| self.at(x - contact_m / 2.0 + j as f64 * step)).sum();
+                (ends + inner) / (k - 1) as f64
+            })
+            .collect()
+    }
+
     /// Length of the profile, m.
     pub fn length_m(&self) -> f64 {
         (self.height_m.len().saturating_sub(1)) as f64 * self.spacing_m
@@ -188,5 +210,29 @@ mod tests {
         assert_eq!((step.at(-3.0), step.at(9.0)), (0.5, 0.0), "level beyond the ends");
         let under = p.under_axle(10.0, 100.0, 100, 0.0);
         assert!((under[52] - 0.06).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_tyre_envelops_a_short_bump_and_rides_a_long_wave() {
+        // A 60 mm × 0.4 m triangle under a 0.4 m patch: centred, the patch averages the
+        // whole triangle, area 0.012 m² over 0.4 m = 30 mm; the area under the path is
+        // kept (the mean's integral equals the bump's).
+        let p = Profile::triangular_pulse(10.0, 0.001, 5.0, 0.06, 0.4);
+        let t = p.under_tyre(1.0, 1000.0, 10_000, 0.0, 0.4);
+        assert!((t[5200] - 0.03).abs() < 1e-6, "{}", t[5200]);
+        let area: f64 = t.iter().sum::<f64>() * 1e-3;
+        assert!((area - 0.012).abs() < 1e-6, "{area}");
+        assert!(t[4801] > 0.0 && t[4799] == 0.0, "the patch meets the bump 0.2 m early");
+        // A 20 m wave under a 0.25 m patch: the mean of a sine over c is
+        // sinc(c/λ) times it, 0.99872 here.
+        let wave = Profile {
+            spacing_m: 0.01,
+            height_m: (0..5000).map(|i| (2.0 * std::f64::consts::PI * i as f64 * 0.01 / 20.0).sin()).collect(),
+        };
+        let t = wave.under_tyre(1.0, 100.0, 4000, 0.0, 0.25);
+        let x = std::f64::consts::PI * 0.25 / 20.0;
+        let sinc = x.sin() / x;
+        assert!((t[1500] - sinc * (2.0 * std::f64::consts::PI * 15.0 / 20.0).sin()).abs() < 1e-5);
+        assert_eq!(wave.under_tyre(1.0, 100.0, 10, 0.0, 0.0), wave.under_axle(1.0, 100.0, 10, 0.0));
     }
 }
