@@ -321,6 +321,13 @@ class Staged:
                     except OSError as e:
                         raise FileError(f"{name}: cannot fetch for the joint air-spring fit: {e}") from e
                 copies[name] = str(copy)
+        # Copies of rig tests that left the campaign (or changed) are not kept.
+        inputs = self.local_out / ".inputs"
+        if inputs.is_dir():
+            keep = {Path(c).parent for c in copies.values()}
+            for d in inputs.iterdir():
+                if d not in keep:
+                    shutil.rmtree(d, ignore_errors=True)
         report = json.loads(self.plan.finish(outcomes, copies))
         if self.out is None:
             return dict(report)

@@ -170,11 +170,16 @@ def test_a_campaign_in_s3_equals_the_local_campaign(s3: S3, inputs: Path, tmp_pa
     assert len(rig) == 3 and sorted(s3.gets("bench/rides/")) == rig
     assert named(s3_rows(s3, "bench/out"), "s3://bench/rides") == named(rows(tmp_path / "local"), str(inputs))
 
-    # A recording removed from the bucket leaves the campaign, and its partitions go.
+    # Recordings removed from the bucket leave the campaign, and their partitions go.
     drop = next(r for r in got["results"] if r["path"].endswith("/drop.mcap"))
+    assert len(list((tmp_path / "staging" / ".inputs").iterdir())) == 3
     s3.fs.delete_file("bench/rides/drop.mcap")
+    s3.fs.delete_file(rig[0])
     third = bellows.campaign(s3.uri("bench/rides/"), s3.uri("bench/out"), staging=tmp_path / "staging")
-    assert (third["recordings"], third["analysed"]) == (6, 0)
+    assert (third["recordings"], third["analysed"]) == (5, 0)
+    assert len(third["airspring"]["tests"]) == 2
+    # The staging folder keeps copies of the rig tests still in the campaign only.
+    assert len(list((tmp_path / "staging" / ".inputs").iterdir())) == 2
     left = partitions(s3.fs, "bench/out/signals")
     assert left and not any(f"recording={drop['key']}/" in p for p in left)
     assert len(left) < len(partitions(pafs.LocalFileSystem(), str(tmp_path / "local/signals")))
@@ -209,3 +214,5 @@ def test_uris_that_name_nothing_or_reach_the_cli_are_clear_errors(s3: S3, tmp_pa
     assert p.returncode == 1 and "read by the Python package's campaign" in p.stderr, p.stderr
     p = subprocess.run([BIN, "campaign", tmp_path, "--out", "s3://bench/x"], capture_output=True, text=True)
     assert p.returncode == 1 and "written by the Python package's campaign" in p.stderr, p.stderr
+    p = subprocess.run([BIN, "campaign", tmp_path, "--out", tmp_path / "o", "--staging", tmp_path], capture_output=True, text=True)
+    assert p.returncode == 1 and "--staging is for --engine ray" in p.stderr, p.stderr

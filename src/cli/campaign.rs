@@ -36,6 +36,11 @@ pub struct CampaignArgs {
     /// Ray started for the run].
     #[arg(long, value_name = "ADDR")]
     pub ray_address: Option<String>,
+    /// With --engine ray and an --out URI (s3://...): the local folder the campaign is
+    /// worked on in before it is put there [default: one per URI under the temporary
+    /// directory].
+    #[arg(long, value_name = "DIR")]
+    pub staging: Option<PathBuf>,
 }
 
 /// Where the recordings are analysed.
@@ -53,6 +58,9 @@ pub fn run(a: CampaignArgs) -> Result<ExitCode> {
     }
     if a.ray_address.is_some() {
         anyhow::bail!("--ray-address is for --engine ray");
+    }
+    if a.staging.is_some() {
+        anyhow::bail!("--staging is for --engine ray with an --out URI (s3://...)");
     }
     let shutdown = daq::Shutdown::new();
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -113,6 +121,9 @@ fn ray(a: CampaignArgs) -> Result<ExitCode> {
     }
     if a.no_signals {
         cmd.arg("--no-signals");
+    }
+    if let Some(dir) = &a.staging {
+        cmd.arg("--staging").arg(dir);
     }
     let start = std::time::Instant::now();
     let out = cmd.stderr(std::process::Stdio::inherit()).output().with_context(|| {
