@@ -513,23 +513,6 @@ impl Task {
     }
 }
 
-impl Hashed {
-    /// The file's size, bytes.
-    pub fn bytes(&self) -> u64 {
-        self.bytes
-    }
-
-    /// Its modification time, ns since 1970.
-    pub fn modified_ns(&self) -> u128 {
-        self.modified_ns
-    }
-
-    /// Its content's SHA-256, hex.
-    pub fn sha256(&self) -> &str {
-        &self.sha256
-    }
-}
-
 impl Plan {
     /// Take note of one task's outcome as it comes (from any thread): the hash cache is
     /// written with it now and then (at the first outcome, then at most every 5 s), so a
@@ -1439,7 +1422,7 @@ mod tests {
         task.local = Some(copy.clone());
         let Outcome::Analysed(h, r) = run_task(&task, None).unwrap() else { panic!("not analysed") };
         // The hash is the copy's content's (SHA-256 of the 16 bytes, from sha256sum).
-        assert_eq!(h.sha256(), "e3f053ae24085ff8d462e4deaf91bbaf586327c311eb25a659aa56a275ceeb91");
+        assert_eq!(h.sha256, "e3f053ae24085ff8d462e4deaf91bbaf586327c311eb25a659aa56a275ceeb91");
         assert_eq!(r.path, name);
         assert!(r.key.starts_with("notes-"), "{}", r.key);
         let why = r.skipped.expect("not a recording");
