@@ -1,7 +1,7 @@
 //! A seat cushion with its occupant as one vertical mode: the seat's frame (the
 //! vehicle's floor) moves the occupant through a spring and damper. Conventional foam
 //! and sprung bus seats with a seated person resonate near 4 Hz with a transmissibility
-//! peak of about 2 (Griffin, *Handbook of Human Vibration*, 1990, ch. 9), which
+//! peak of about 2 (Griffin, *Handbook of Human Vibration*, 1990), which
 //! `Cushion::bus_seat` takes as 4 Hz with a damping ratio of 0.3 (peak 1.9).
 
 /// A base-excited single-degree-of-freedom seat.
