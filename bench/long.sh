@@ -7,7 +7,7 @@
 #
 # Usage: bench/long.sh [HOURS=1] [LONG_HOURS=8]   (LONG_HOURS=0 skips the long ride)
 # The files go to BENCH_DIR (default: a fresh directory under /var/tmp, removed at
-# the end); an hour of ride is about 1.5 GB of MCAP.
+# the end); an hour of ride is about 2.2 GB of MCAP.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 hours=${1:-1}
@@ -50,7 +50,7 @@ ride() {
   sync
 }
 
-echo "== $hours-hour ride: 15 accelerometer channels at 1280 Hz on two buses"
+echo "== $hours-hour ride: 21 accelerometer channels (7 triaxial sensors) at 1280 Hz on two buses"
 one=$work/ride_${hours}h.mcap
 ride "$hours" "$one"
 run "info (summary section)" $bin info "$one"

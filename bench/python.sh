@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Python package benchmark (figures for the campaigns issue and docs/PYTHON.md,
 # docs/SCALING.md), on the release build installed into .venv (python/test.sh):
-#  1. a ride of HOURS (15 accelerometer channels at 1280 Hz): one seat's three signals
+#  1. a ride of HOURS (21 accelerometer channels at 1280 Hz): one seat's three signals
 #     read into pyarrow by bellows.Recording.signals, against `bellows export` of the
 #     same signals to Parquet (the CLI's way into Python until now) and against reading
 #     that Parquet with pyarrow;

@@ -411,8 +411,9 @@ fn leq_of_a_cut_recording_uses_what_is_readable_and_says_where_it_stops() {
     assert!((a - b).abs() <= 1e-12 * b, "aw {a} from the cut file, {b} from the whole one");
 }
 
-/// `bellows compare` on the simulator's data: the same bump test with and without
-/// sensor noise rates excellent; the noise-free run scaled by 1.3 (a model 30 % off in
+/// `bellows compare` on the simulator's data (the floor under the driver's seat, the
+/// rigid body's bump response): the same bump test with and without sensor noise
+/// rates excellent; the noise-free run scaled by 1.3 (a model 30 % off in
 /// magnitude) shows Sprague & Geers magnitude 0.3, a peak error of +30 %, a Leq 2.28 dB
 /// higher and a lower ISO/TS 18571 rating; a 30 s window is refused for ISO 18571 only.
 #[test]
@@ -429,7 +430,7 @@ fn compare_simulated_with_measured() {
     };
     sim(&m, &[]);
     sim(&s, &["--no-noise"]);
-    let sig = ["--signal", "seat_front_z_m_s2", "--start", "1.5", "--end", "3.0"];
+    let sig = ["--signal", "floor_front_z_m_s2", "--start", "1.5", "--end", "3.0"];
     let same = json(bellows().arg("compare").arg(&m).arg(&s).args(sig));
     assert_eq!(same["iso18571"]["grade"], "excellent", "{}", same["iso18571"]);
     assert!(same["errors"]["nrmse"].as_f64().unwrap() < 0.05);
@@ -438,12 +439,12 @@ fn compare_simulated_with_measured() {
         bellows()
             .arg("export")
             .arg(&s)
-            .args(["--format", "csv", "--signals", "seat_front_z_m_s2", "-o"])
+            .args(["--format", "csv", "--signals", "floor_front_z_m_s2", "-o"])
             .arg(dir.path().join("t")),
     );
     assert!(out.status.success());
-    let text = std::fs::read_to_string(dir.path().join("t/AccelSeatFront.csv")).unwrap();
-    let mut scaled = String::from("time_s,seat_front_z_m_s2 [m/s^2]\n");
+    let text = std::fs::read_to_string(dir.path().join("t/AccelFloorFront.csv")).unwrap();
+    let mut scaled = String::from("time_s,floor_front_z_m_s2 [m/s^2]\n");
     for line in text.lines().skip(1) {
         let (t, v) = line.split_once(',').unwrap();
         let _ = writeln!(scaled, "{t},{}", 1.3 * v.parse::<f64>().unwrap());
@@ -463,14 +464,14 @@ fn compare_simulated_with_measured() {
     assert!((off["leq_db"][2].as_f64().unwrap() - 20.0 * 1.3f64.log10()).abs() < 0.05, "{}", off["leq_db"]);
     // The noise-free run as a table in g: converted to m/s² before the comparison,
     // it is the recording itself (to rounding), and a warning says so.
-    let mut in_g = String::from("time_s,seat_front_z [g]\n");
+    let mut in_g = String::from("time_s,floor_front_z [g]\n");
     for line in text.lines().skip(1) {
         let (t, v) = line.split_once(',').unwrap();
         let _ = writeln!(in_g, "{t},{:.17e}", v.parse::<f64>().unwrap() / 9.80665);
     }
     let g_table = dir.path().join("in_g.csv");
     std::fs::write(&g_table, in_g).unwrap();
-    let g = json(bellows().arg("compare").arg(&s).arg(&g_table).args(["--sim-signal", "seat_front_z"]).args(sig));
+    let g = json(bellows().arg("compare").arg(&s).arg(&g_table).args(["--sim-signal", "floor_front_z"]).args(sig));
     assert!(g["errors"]["nrmse"].as_f64().unwrap() < 1e-12, "{}", g["errors"]);
     assert_eq!(g["iso18571"]["overall"].as_f64(), Some(1.0), "{}", g["iso18571"]);
     let warned =
@@ -479,16 +480,54 @@ fn compare_simulated_with_measured() {
     // A simulation of another quantity (a displacement in mm) is refused.
     let mm_table = dir.path().join("in_mm.csv");
     std::fs::write(&mm_table, std::fs::read_to_string(&g_table).unwrap().replacen("[g]", "[mm]", 1)).unwrap();
-    let out = bellows().arg("compare").arg(&s).arg(&mm_table).args(["--sim-signal", "seat_front_z"]).args(sig).output();
+    let out =
+        bellows().arg("compare").arg(&s).arg(&mm_table).args(["--sim-signal", "floor_front_z"]).args(sig).output();
     let out = out.unwrap();
     let e = String::from_utf8(out.stderr).unwrap();
     assert!(!out.status.success() && e.contains("an acceleration (m/s²) and this a length (m)"), "{e}");
     // A long window: no ISO rating, a reason, and the other metrics.
     let long = dir.path().join("long.mcap");
     run_ok(bellows().args(["sim", "ride", "--seconds", "30", "--to"]).arg(&long));
-    let r = json(bellows().arg("compare").arg(&long).arg(&long).args(["--signal", "seat_front_z_m_s2"]));
+    let r = json(bellows().arg("compare").arg(&long).arg(&long).args(["--signal", "floor_front_z_m_s2"]));
     assert!(r["iso18571"].is_null());
     assert!(r["iso18571_note"].as_str().unwrap().contains("transients"), "{}", r["iso18571_note"]);
     assert_eq!(r["errors"]["fit_percent"].as_f64(), Some(100.0));
     assert!(r["natural_freq_hz"][2].as_f64().unwrap().abs() < 1e-9);
+}
+
+/// SEAT % on the simulator's own ride: the floor accelerometer under the driver's seat
+/// and the seat pan above it, recorded over CAN into MCAP, give the SEAT by r.m.s.
+/// that the frequency domain predicts from the floor's spectrum alone:
+/// `SEAT² = ∫ |T(f)|² W(f)² G(f) df / ∫ W(f)² G(f) df`, with the cushion's closed-form
+/// transmissibility `T` and Wk's `W` (independent of the time-domain cushion and the
+/// streamed weighting that `leq` uses).
+#[test]
+fn seat_of_a_simulated_ride_matches_the_floor_spectrum() {
+    use identify::model::vehicle::HalfCar;
+    use identify::spectral::{Welch, psd};
+    use identify::weighting::Weighting;
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("ride.mcap");
+    run_ok(bellows().args(["sim", "ride", "--seconds", "120", "--speed-kmh", "50", "--seed", "7", "--to"]).arg(&rec));
+    let r = json(bellows().arg("leq").arg(&rec).args(["--z", "seat_front_z_m_s2", "--floor", "floor_front_z_m_s2"]));
+    let got = r["seat"]["seat_rms_pct"].as_f64().unwrap();
+
+    let test = datasets::sim::RideTest {
+        vehicle: HalfCar::city_bus(),
+        speed_kmh: 50.0,
+        road: identify::model::ride::Road::Random { class: identify::model::road::RoadClass::B },
+        duration_s: 120.0,
+    };
+    let floor = test.response(7).unwrap().into_iter().find(|(n, _)| n == "floor_front_z_m_s2").unwrap().1;
+    let g = psd(&floor, 1280.0, Welch::new(16384)).unwrap();
+    let cushion = HalfCar::city_bus().seat;
+    let (mut seat, mut base) = (0.0, 0.0);
+    for (f, d) in g.freq_hz.iter().zip(&g.density).skip(1) {
+        let w2 = Weighting::Wk.factor(*f).powi(2) * d;
+        seat += cushion.transmissibility(*f).powi(2) * w2;
+        base += w2;
+    }
+    let want = 100.0 * (seat / base).sqrt();
+    assert!(want > 100.0 && want < 140.0, "a 4 Hz cushion amplifies Wk's band on this bus: {want} %");
+    close(got, want, 0.02, "SEAT by r.m.s. against the floor spectrum");
 }

@@ -97,10 +97,10 @@ fn sim(dir: &Path, args: &[&str], name: &str) -> PathBuf {
 #[test]
 fn foxglove_reads_every_message_of_every_layout() {
     let dir = tempfile::tempdir().unwrap();
-    // A ride: five decoded messages (each in chunks of its own) on two buses.
+    // A ride: seven decoded messages (each in chunks of its own) on two buses.
     let ride = sim(dir.path(), &["ride", "--seconds", "3"], "ride.mcap");
     let n = same_as_python(&ride);
-    assert_eq!(n, 3 * 1280 * 5 * 2 + 3, "every frame, decoded and raw, and the recorder's three events");
+    assert_eq!(n, 3 * 1280 * 7 * 2 + 3, "every frame, decoded and raw, and the recorder's three events");
     // A rig test: one bus, its own DBC.
     let rig = sim(dir.path(), &["rig", "--program", "sine", "--cycles", "3"], "rig.mcap");
     assert!(same_as_python(&rig) > 1000);
@@ -109,7 +109,7 @@ fn foxglove_reads_every_message_of_every_layout() {
     run_ok(bellows().args(["sim", "ride", "--seconds", "1", "--to"]).arg(&log));
     let raw = dir.path().join("raw.mcap");
     run_ok(bellows().arg("import").arg(&log).arg("-o").arg(&raw));
-    assert_eq!(same_as_python(&raw), 1280 * 5 + read_with_python(&raw)["events"].as_array().map_or(0, Vec::len));
+    assert_eq!(same_as_python(&raw), 1280 * 7 + read_with_python(&raw)["events"].as_array().map_or(0, Vec::len));
     let dbc = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/dbc/vehicle_accel.dbc");
     let decoded = dir.path().join("decoded.mcap");
     run_ok(bellows().arg("decode").arg(&raw).arg("--dbc").arg(&dbc).arg("-o").arg(&decoded));

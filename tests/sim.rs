@@ -172,7 +172,7 @@ fn sim_is_deterministic() {
     assert_eq!(a, b);
     assert_ne!(a, c);
     let text = String::from_utf8(a).unwrap();
-    assert_eq!(text.lines().count(), 5 * 1280);
+    assert_eq!(text.lines().count(), 7 * 1280);
     assert!(text.lines().next().unwrap().contains(" seats 20"), "{}", text.lines().next().unwrap());
 }
 

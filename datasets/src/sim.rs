@@ -15,8 +15,8 @@ use daq::dbc::Database;
 use daq::layout::{TestKind, TestRun};
 use identify::model::airspring::AirSpring;
 pub use identify::model::ride::Road;
-use identify::model::ride::{AXLE_CHANNELS, SEAT_CHANNELS, SEAT_HEIGHT_M, ride_channels, ride_motion, road_profile};
-use identify::model::vehicle::{HalfCar, HalfCarResponse};
+use identify::model::ride::{AXLE_CHANNELS, FLOOR_CHANNELS, RideAccels, SEAT_CHANNELS, ride_motion, road_profile};
+use identify::model::vehicle::HalfCar;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64;
@@ -476,9 +476,10 @@ impl RideTest {
     /// The half vehicle's motion over the test's road, at [`ACCEL_RATE_HZ`]; a random
     /// road draws its phases from `rng` (first, so a seed fixes the road whatever the
     /// noise).
-    fn motion(&self, rng: &mut Pcg64) -> HalfCarResponse {
+    fn motion(&self, rng: &mut Pcg64) -> RideAccels {
         let profile = road_profile(self.road, self.speed_kmh, self.road_length_m(), || rng.random::<f64>() * 2.0 * PI);
-        ride_motion(&self.vehicle, &profile, self.speed_kmh, self.duration_s, ACCEL_RATE_HZ)
+        let r = ride_motion(&self.vehicle, &profile, self.speed_kmh, self.duration_s, ACCEL_RATE_HZ);
+        RideAccels::new(&self.vehicle, r, ACCEL_RATE_HZ)
     }
 
     /// What the accelerometers would read without noise, quantisation or jitter: the
@@ -487,7 +488,7 @@ impl RideTest {
     /// This is the built-in model run that `bellows validate` compares with a test.
     pub fn response(&self, seed: u64) -> Result<Vec<(String, Vec<f64>)>> {
         self.check()?;
-        Ok(ride_channels(&self.motion(&mut Pcg64::seed_from_u64(seed))))
+        Ok(self.motion(&mut Pcg64::seed_from_u64(seed)).channels())
     }
 
     /// The test as CAN traffic on buses `seats` and `axles` through
@@ -500,23 +501,22 @@ impl RideTest {
             db.message(name).cloned().ok_or_else(|| SimError::Layout(format!("vehicle_accel.dbc has no {name}")))
         };
         let seat_msgs = [msg("AccelSeatFront")?, msg("AccelSeatMiddle")?, msg("AccelSeatRear")?];
+        let floor_msgs = [msg("AccelFloorFront")?, msg("AccelFloorRear")?];
         let axle_msgs = [msg("AccelAxleFront")?, msg("AccelAxleRear")?];
         let names = |prefix: &str| ["x", "y", "z"].map(|axis| format!("{prefix}_{axis}_m_s2"));
         let seat_names = SEAT_CHANNELS.map(names);
+        let floor_names = FLOOR_CHANNELS.map(|(f, _)| names(f));
         let axle_names = AXLE_CHANNELS.map(names);
         // Every message must take the signals the generator gives it: checked here, so
         // that generating frames later cannot fail.
-        for (m, n) in seat_msgs.iter().zip(&seat_names).chain(axle_msgs.iter().zip(&axle_names)) {
+        let pairs = seat_msgs.iter().zip(&seat_names).chain(floor_msgs.iter().zip(&floor_names));
+        for (m, n) in pairs.chain(axle_msgs.iter().zip(&axle_names)) {
             m.encode(&[(&n[0], 0.0), (&n[1], 0.0), (&n[2], 0.0), ("sample_counter", 0.0)]).map_err(SimError::Layout)?;
         }
         let mut rng = Pcg64::seed_from_u64(seed);
-        let r = self.motion(&mut rng);
-        let motion = RideSamples {
-            pitch_acc_rad_s2: r.pitch_acc_rad_s2,
-            seat_acc_m_s2: r.seat_acc_m_s2,
-            axle_acc_m_s2: r.axle_acc_m_s2,
-        };
-        let frames = RideFrames { motion, rng, noise, seat_msgs, axle_msgs, seat_names, axle_names };
+        let motion = self.motion(&mut rng);
+        let frames =
+            RideFrames { motion, rng, noise, seat_msgs, floor_msgs, axle_msgs, seat_names, floor_names, axle_names };
         let metadata = TestRun {
             rig: Some("instrumented city bus (simulated by bellows)".into()),
             specimen: Some("12 m city bus, half vehicle model on SRI1R230a air springs".into()),
@@ -539,24 +539,18 @@ impl RideTest {
     }
 }
 
-/// What the ride's accelerometers see, noise-free, per sample.
-#[derive(Debug)]
-struct RideSamples {
-    pitch_acc_rad_s2: Vec<f64>,
-    seat_acc_m_s2: [Vec<f64>; 3],
-    axle_acc_m_s2: [Vec<f64>; 2],
-}
-
 /// A ride test's frames, generated on demand from its motion and the noise generator
 /// as it stood after the road was drawn.
 #[derive(Debug)]
 pub struct RideFrames {
-    motion: RideSamples,
+    motion: RideAccels,
     rng: Pcg64,
     noise: Noise,
     seat_msgs: [daq::dbc::MessageDef; 3],
+    floor_msgs: [daq::dbc::MessageDef; 2],
     axle_msgs: [daq::dbc::MessageDef; 2],
     seat_names: [[String; 3]; 3],
+    floor_names: [[String; 3]; 2],
     axle_names: [[String; 3]; 2],
 }
 
@@ -566,7 +560,7 @@ const RIDE_BLOCK: usize = 1280;
 
 impl RideFrames {
     fn count(&self) -> u64 {
-        5 * self.motion.pitch_acc_rad_s2.len() as u64
+        (SEAT_CHANNELS.len() + FLOOR_CHANNELS.len() + AXLE_CHANNELS.len()) as u64 * self.motion.len() as u64
     }
 
     fn iter(&self) -> RideIter<'_> {
@@ -606,34 +600,32 @@ impl RideIter<'_> {
     /// sort and the cut at the next sample's instant give the order of one sort of
     /// the whole run.
     fn fill(&mut self) {
-        let m = &self.src.motion;
-        let n = m.pitch_acc_rad_s2.len();
+        let src = self.src;
+        let m = &src.motion;
+        let n = m.len();
         let end = self.next.saturating_add(self.block).min(n);
         for i in self.next..end {
             let t = sample_time_ns(i);
             let counter = (i % 65536) as f64;
-            for (s, msg) in self.src.seat_msgs.iter().enumerate() {
-                let names = &self.src.seat_names[s];
-                let x = -SEAT_HEIGHT_M * m.pitch_acc_rad_s2[i];
+            // The seat pans on bus 0; the floor and the axles on bus 1, the chassis
+            // bus (docs/FORMAT.md has the bus loads); each message 15 µs after the one
+            // before it on its bus.
+            let seats = src.seat_msgs.iter().zip(&src.seat_names).zip(&m.seat_z_m_s2);
+            let floors = src.floor_msgs.iter().zip(&src.floor_names).zip(&m.floor_z_m_s2);
+            let axles = src.axle_msgs.iter().zip(&src.axle_names).zip(&m.axle_z_m_s2).map(|a| (a, 0.0));
+            let chassis = floors.map(|f| (f, m.floor_x_m_s2[i])).chain(axles);
+            let sensors = seats.map(|s| (0, (s, m.seat_x_m_s2[i]))).chain(chassis.map(|c| (1, c)));
+            let mut slot = [0u64; 2];
+            for (bus, (((msg, names), z), x)) in sensors {
                 let values = [
                     (names[0].as_str(), x + self.gauss.sample(&mut self.rng)),
                     (names[1].as_str(), self.gauss.sample(&mut self.rng)),
-                    (names[2].as_str(), m.seat_acc_m_s2[s][i] + self.gauss.sample(&mut self.rng)),
+                    (names[2].as_str(), z[i] + self.gauss.sample(&mut self.rng)),
                     ("sample_counter", counter),
                 ];
-                let ts = t + (self.jitter.sample(&mut self.rng).abs() * 1e9) as u64 + s as u64 * 15_000;
-                self.push(0, ts, msg, &values);
-            }
-            for (a, msg) in self.src.axle_msgs.iter().enumerate() {
-                let names = &self.src.axle_names[a];
-                let values = [
-                    (names[0].as_str(), self.gauss.sample(&mut self.rng)),
-                    (names[1].as_str(), self.gauss.sample(&mut self.rng)),
-                    (names[2].as_str(), m.axle_acc_m_s2[a][i] + self.gauss.sample(&mut self.rng)),
-                    ("sample_counter", counter),
-                ];
-                let ts = t + (self.jitter.sample(&mut self.rng).abs() * 1e9) as u64 + a as u64 * 15_000;
-                self.push(1, ts, msg, &values);
+                let ts = t + (self.jitter.sample(&mut self.rng).abs() * 1e9) as u64 + slot[bus] * 15_000;
+                slot[bus] += 1;
+                self.push(bus as u8, ts, msg, &values);
             }
         }
         self.next = end;
@@ -659,7 +651,7 @@ impl Iterator for RideIter<'_> {
             if let Some(f) = self.ready.pop_front() {
                 return Some(f);
             }
-            if self.next >= self.src.motion.pitch_acc_rad_s2.len() && self.pending.is_empty() {
+            if self.next >= self.src.motion.len() && self.pending.is_empty() {
                 return None;
             }
             self.fill();
@@ -715,8 +707,11 @@ mod tests {
         assert!(slow < 1.05 && fast > 1.39, "{slow} {fast}");
     }
 
+    /// Seven sensors per sample, four on the chassis bus; decoded with the shipped DBC,
+    /// each seat and floor signal is the model's own (`response`) to within noise and
+    /// quantisation, and the seat's cushion makes it differ from the floor under it.
     #[test]
-    fn ride_frames_carry_the_seats_and_axles() {
+    fn ride_frames_carry_the_seats_floors_and_axles() {
         let t = RideTest {
             vehicle: HalfCar::city_bus(),
             speed_kmh: 50.0,
@@ -725,11 +720,37 @@ mod tests {
         };
         let run = t.simulate(3, Noise::default()).unwrap();
         let frames: Vec<(u8, Frame)> = run.frames().collect();
-        assert_eq!(frames.len(), 5 * 2560);
-        assert_eq!(run.frame_count(), 5 * 2560);
+        assert_eq!(frames.len(), 7 * 2560);
+        assert_eq!(run.frame_count(), 7 * 2560);
         assert!(frames.windows(2).all(|w| w[0].1.time_ns <= w[1].1.time_ns));
-        assert_eq!(frames.iter().filter(|(b, _)| *b == 1).count(), 2 * 2560);
+        assert_eq!(frames.iter().filter(|(b, _)| *b == 1).count(), 4 * 2560);
         assert!(t.simulate(3, Noise::default()).unwrap().frames().eq(frames.iter().copied()));
+
+        let quiet = t.simulate(3, Noise::none()).unwrap();
+        let want: std::collections::HashMap<String, Vec<f64>> = t.response(3).unwrap().into_iter().collect();
+        let db = VEHICLE_DBC.database().unwrap();
+        let mut out = Vec::new();
+        let mut gap = 0.0f64;
+        for (message, id, seat, floor) in [
+            ("AccelFloorFront", 0x203, "seat_front", "floor_front"),
+            ("AccelFloorRear", 0x204, "seat_rear", "floor_rear"),
+        ] {
+            let m = db.message(message).unwrap();
+            let z: Vec<f64> = quiet
+                .frames()
+                .filter(|(b, f)| *b == 1 && f.id == id)
+                .map(|(_, f)| {
+                    m.decode(f.payload(), &mut out);
+                    out[2].unwrap()
+                })
+                .collect();
+            let model = &want[&format!("{floor}_z_m_s2")];
+            assert_eq!(z.len(), model.len());
+            assert!(z.iter().zip(model).all(|(a, b)| (a - b).abs() <= 0.0005 + 1e-9), "{floor} decodes to the model");
+            let seat = &want[&format!("{seat}_z_m_s2")];
+            gap = gap.max(seat.iter().zip(model).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
+        }
+        assert!(gap > 0.05, "the cushion moves the seat apart from its floor ({gap} m/s²)");
     }
 
     /// Generated block by block, the frames are those of one sort of the whole run:

@@ -862,7 +862,7 @@ mod tests {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(300);
         let noise = Normal::new(0.0, 0.02).unwrap();
         let signals: Vec<Vec<f64>> = r
-            .seat_acc_m_s2
+            .floor_acc_m_s2
             .iter()
             .chain(&r.axle_acc_m_s2)
             .map(|s| s.iter().map(|v| v + noise.sample(&mut rng)).collect())

@@ -33,9 +33,10 @@ pub fn run(out: PathBuf, ride_seconds: f64, seed: u64, json: bool) -> Result<Exi
             d.natural_freq_hz, r.body_mode_hz
         );
     }
+    let signals = r.natfreq.modal_signals.len();
     for (d, name) in r.mode_deviations.iter().zip(["bounce", "pitch"]) {
         println!(
-            "  {name} mode {:.3} Hz ζ {:.3} from five signals (model {:.3} Hz ζ {:.3}: {:+.1} %, {:+.1} %)",
+            "  {name} mode {:.3} Hz ζ {:.3} from {signals} signals (model {:.3} Hz ζ {:.3}: {:+.1} %, {:+.1} %)",
             d.found_freq_hz,
             d.found_damping_ratio,
             d.model_freq_hz,
@@ -43,6 +44,14 @@ pub fn run(out: PathBuf, ride_seconds: f64, seed: u64, json: bool) -> Result<Exi
             d.freq_deviation_pct,
             d.damping_deviation_pct
         );
+    }
+    let seat: Vec<String> = r
+        .leq
+        .iter()
+        .filter_map(|l| l.seat_pct.map(|[vdv, _]| format!("{} {:.0} km/h {vdv:.0} %", l.seat, l.speed_kmh)))
+        .collect();
+    if !seat.is_empty() {
+        println!("  SEAT by VDV (ISO 10326-1): {}", seat.join(", "));
     }
     if let Some(p) = &r.airspring.physical {
         let n = p.parameters.iter().find(|e| e.name == "polytropic_n").map_or(f64::NAN, |e| e.value);

@@ -879,6 +879,10 @@ fn ride(path: &Path, signals: &[String]) -> Vec<MetricRow> {
     let has = |s: &String| signals.contains(s);
     for seat in seats(signals) {
         let axes = ["x", "y", "z"].map(|a| Some(format!("{seat}_{a}_m_s2")).filter(has));
+        // SEAT % where a floor accelerometer is under the seat (`floor_front` under
+        // `seat_front`), with the seat's z.
+        let floor =
+            seat.strip_prefix("seat_").map(|p| format!("floor_{p}_z_m_s2")).filter(|f| has(f) && axes[2].is_some());
         let r = analyze::leq(&analyze::LeqConfig {
             file: path.into(),
             axes,
@@ -887,7 +891,7 @@ fn ride(path: &Path, signals: &[String]) -> Vec<MetricRow> {
             plot_dir: None,
             unit: None,
             exposure_s: None,
-            floor: None,
+            floor,
         });
         rows.push(match r {
             Ok(r) => {
@@ -897,6 +901,12 @@ fn ride(path: &Path, signals: &[String]) -> Vec<MetricRow> {
                     ("leq_db".to_string(), r.total_leq_db),
                     ("msdv_z_m_s1_5".to_string(), r.msdv_z_m_s15.unwrap_or(f64::NAN)),
                 ];
+                if let Some(t) = &r.seat {
+                    values.push(("seat_vdv_pct".to_string(), t.seat_vdv_pct.unwrap_or(f64::NAN)));
+                    values.push(("seat_rms_pct".to_string(), t.seat_rms_pct.unwrap_or(f64::NAN)));
+                    values.push(("floor_aw_z_m_s2".to_string(), t.floor_aw_m_s2));
+                    values.push(("floor_vdv_z_m_s1_75".to_string(), t.floor_vdv_m_s175));
+                }
                 for a in &r.axes {
                     let x = a.axis;
                     values.push((format!("aw_{x}_m_s2"), a.aw_m_s2));
@@ -936,11 +946,11 @@ fn ride_peaks(path: &Path, signals: &[String]) -> Vec<MetricRow> {
 
 /// The natural frequency settings for a bus drop test: the seat above the rear axle
 /// (or the first seat) by the time-history method, and the modal identification over
-/// every seat and axle.
+/// every seat, floor and axle.
 pub fn free_decay_config(path: &Path, signals: &[String], plot_dir: Option<PathBuf>) -> Option<analyze::NatfreqConfig> {
     let z: Vec<String> = signals
         .iter()
-        .filter(|s| s.ends_with("_z_m_s2") && (s.starts_with("seat_") || s.starts_with("axle_")))
+        .filter(|s| s.ends_with("_z_m_s2") && ["seat_", "floor_", "axle_"].iter().any(|p| s.starts_with(p)))
         .cloned()
         .collect();
     let first =

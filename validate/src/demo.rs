@@ -198,6 +198,10 @@ pub fn run(
                 seat: seat.to_string(),
                 aw_total_m_s2: value(file, "iso2631", seat, "aw_total_m_s2")?,
                 leq_db: value(file, "iso2631", seat, "leq_db")?,
+                // The seats with a floor accelerometer under them.
+                seat_pct: value(file, "iso2631", seat, "seat_vdv_pct")
+                    .and_then(|v| Ok([v, value(file, "iso2631", seat, "seat_rms_pct")?]))
+                    .ok(),
             });
         }
     }
@@ -253,6 +257,9 @@ pub struct LeqCell {
     pub aw_total_m_s2: f64,
     /// Its level, dB (GB/T 4970).
     pub leq_db: f64,
+    /// SEAT % (ISO 10326-1) by VDV and by r.m.s. of z, against the floor under the
+    /// seat, where the bus has a floor accelerometer there.
+    pub seat_pct: Option<[f64; 2]>,
 }
 
 /// One identified mode against the model's.
@@ -404,7 +411,7 @@ fn index_html(r: &DemoReport, truth: &AirSpring) -> String {
         }
         @for p in &r.natfreq.plots { p { img src=(rel(r, p)); } }
         h2 { "Weighted vibration level Leq, dB (GB/T 4970, Table 2 layout)" }
-        p { "Random road, class B. Each cell: this simulation (aw), then Cai & Gu's experiment / simulation where the paper has them." }
+        p { "Random road, class B, at the seat pans. Each cell: this simulation (aw), then Cai & Gu's experiment / simulation where the paper has them." }
         table {
             tr { th { "speed" } th { "front seat" } th { "seat above rear axle" } th { "rear seat" } }
             @for row in r.leq.chunks(3) {
@@ -412,6 +419,21 @@ fn index_html(r: &DemoReport, truth: &AirSpring) -> String {
                     td { (format!("{:.0} km/h", row[0].speed_kmh)) }
                     @for (l, seat) in row.iter().zip(["front", "rear_axle", "rear"]) {
                         td.num { (format!("{:.1} ({:.3} m/s²)", l.leq_db, l.aw_total_m_s2)) (paper_cell(crate::paper::table2(), l.speed_kmh, seat)) }
+                    }
+                }
+            }
+        }
+        h2 { "Seat cushions: SEAT %, ISO 10326-1" }
+        p { "The seat pan's vertical vibration over the floor's under it, both Wk weighted: by VDV, then by r.m.s. "
+            "Below 100 % the seat isolates. The simulated seats are a 4 Hz, ζ 0.3 cushion with its occupant "
+            "(identify::model::seat); the floor accelerometers are under the driver's and the rear seat." }
+        table {
+            tr { th { "speed" } th { "front seat" } th { "rear seat" } }
+            @for row in r.leq.chunks(3) {
+                tr {
+                    td { (format!("{:.0} km/h", row[0].speed_kmh)) }
+                    @for l in row.iter().filter(|l| l.seat_pct.is_some()) {
+                        @if let Some([vdv, rms]) = l.seat_pct { td.num { (format!("{vdv:.0} % / {rms:.0} %")) } }
                     }
                 }
             }

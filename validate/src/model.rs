@@ -311,7 +311,8 @@ fn vehicle_run(
     let (kind, outputs, parameters, default): (&'static str, Vec<(String, Vec<f64>)>, _, &str) = match model {
         ModelConfig::HalfCar(_) => {
             let bus = with_overrides(&HalfCar::city_bus(), vehicle, "parameters").map_err(override_err)?;
-            let outputs = ride::ride_channels(&ride::ride_motion(&bus, &profile, speed_kmh, duration_s, rate));
+            let outputs =
+                ride::ride_channels(&bus, ride::ride_motion(&bus, &profile, speed_kmh, duration_s, rate), rate);
             ("half_car", outputs, serde_json::to_value(bus), "the built-in city bus (HalfCar::city_bus)")
         }
         ModelConfig::QuarterCar(_) => {

@@ -126,7 +126,7 @@ fn ride_leq(speed_kmh: f64, seconds: f64, seed: u64) -> [f64; 3] {
     let r = bus.simulate(&road.under_axle(v, fs, n, 0.0), &road.under_axle(v, fs, n, wheelbase), fs, 2, [0.0; 4]);
     let mut out = [0.0; 3];
     for (s, o) in out.iter_mut().enumerate() {
-        let w = Filter::new(Weighting::Wk, fs).expect("512 Hz suits Wk").apply(&r.seat_acc_m_s2[s]);
+        let w = Filter::new(Weighting::Wk, fs).expect("512 Hz suits Wk").apply(&r.floor_acc_m_s2[s]);
         *o = identify::comfort::leq_db(identify::comfort::aw(&w).unwrap_or(0.0));
     }
     out
@@ -153,7 +153,7 @@ fn pulse_max_with(speed_kmh: f64, height_m: f64, base_m: f64, contact_m: f64, cu
     let rear = road.under_tyre(v, fs, n, wheelbase, contact_m);
     let r = bus.simulate(&front, &rear, fs, 2, [0.0; 4]);
     let mut out = [0.0; 3];
-    for (o, a) in out.iter_mut().zip(&r.seat_acc_m_s2) {
+    for (o, a) in out.iter_mut().zip(&r.floor_acc_m_s2) {
         let seat = cushion.map(|c| c.seat_acc(a, fs));
         *o = seat.as_deref().unwrap_or(a).iter().fold(0.0f64, |m, x| m.max(x.abs()));
     }

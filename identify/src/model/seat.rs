@@ -5,7 +5,8 @@
 //! `Cushion::bus_seat` takes as 4 Hz with a damping ratio of 0.3 (peak 1.9).
 
 /// A base-excited single-degree-of-freedom seat.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Cushion {
     /// Natural frequency with the occupant, Hz.
     pub natural_freq_hz: f64,

@@ -13,6 +13,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::airspring::{AirSpring, Charge};
+use super::seat::Cushion;
 use super::{G_M_S2, Mode, modes, rk4_step};
 
 /// Li & McLean's quarter car.
@@ -185,6 +186,11 @@ pub struct HalfCar {
     /// Seats by their distance forward of the centre of gravity, m: driver (left
     /// front), left seat above the rear axle, left rear seat.
     pub seats_m: [f64; 3],
+    /// The seats' cushion with its occupant, between the floor and the seat pan's
+    /// accelerometer (vertical only). The body's equations do not see it: an
+    /// occupant's 70 kg is not fed back into a 6 t half body.
+    #[serde(default = "Cushion::bus_seat")]
+    pub seat: Cushion,
     /// Multiplies the air springs' force change from static (1 for the spring as it
     /// is): a model with a wrong spring rate, for validation tests.
     pub spring_rate_scale: f64,
@@ -200,8 +206,9 @@ pub struct HalfCarResponse {
     pub body_acc_m_s2: Vec<f64>,
     /// Body pitch acceleration, rad/s².
     pub pitch_acc_rad_s2: Vec<f64>,
-    /// Vertical acceleration at the three seats, m/s².
-    pub seat_acc_m_s2: [Vec<f64>; 3],
+    /// Vertical acceleration of the floor at the three seats, m/s² (the seat pans
+    /// move through their cushions: `ride::seat_pans`).
+    pub floor_acc_m_s2: [Vec<f64>; 3],
     /// Front and rear axle vertical acceleration.
     pub axle_acc_m_s2: [Vec<f64>; 2],
     /// Front and rear suspension compression from design height.
@@ -236,6 +243,7 @@ impl HalfCar {
             rear_springs: 2,
             design_height_m: 0.275,
             seats_m: [3.9, -2.4, -4.6],
+            seat: Cushion::bus_seat(),
             spring_rate_scale: 1.0,
         }
     }
@@ -356,7 +364,7 @@ impl HalfCar {
             out.body_acc_m_s2.push(a[0]);
             out.pitch_acc_rad_s2.push(a[1]);
             for (s, x) in self.seats_m.iter().enumerate() {
-                out.seat_acc_m_s2[s].push(a[0] + x * a[1]);
+                out.floor_acc_m_s2[s].push(a[0] + x * a[1]);
             }
             out.axle_acc_m_s2[0].push(a[2]);
             out.axle_acc_m_s2[1].push(a[3]);
