@@ -135,15 +135,22 @@ def test_a_cut_recording_is_read_up_to_where_it_is_readable(recs: dict[str, Path
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: len(data) // 2])
     rec = bellows.Recording(cut)
+    # A vertical signal whose channel the part before the cut announces (which ones
+    # depends on the order the messages' chunks filled).
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        present = [s["name"] for c in rec.channels() for s in c.get("signals", []) if s["name"].endswith("_z_m_s2")]
+    assert present, rec.channels()
+    name = present[0]
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        t = rec.signals("axle_front_z_m_s2")
+        t = rec.signals(name)
     assert any(issubclass(w.category, bellows.BellowsWarning) and "bellows recover" in str(w.message) for w in caught)
-    whole = bellows.Recording(recs["ride"]).signals("axle_front_z_m_s2")
+    whole = bellows.Recording(recs["ride"]).signals(name)
     # What is there is the first part of the whole, exactly (the bus's chunks before
     # the cut).
     assert 0 < t.num_rows <= whole.num_rows
-    np.testing.assert_array_equal(t["axle_front_z_m_s2"].to_numpy(), whole["axle_front_z_m_s2"].to_numpy()[: t.num_rows])
+    np.testing.assert_array_equal(t[name].to_numpy(), whole[name].to_numpy()[: t.num_rows])
     # A signal whose channel the cut part never announced is not there, and the
     # message says why.
     with pytest.raises(bellows.SignalNotFoundError, match="the file is incomplete"):
