@@ -415,3 +415,46 @@ fn sim_never_replaces_a_file_unless_told_to() {
     // Only the two targets are left: no staging files.
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
 }
+
+/// A levelling test on the simulated rig (load control, the levelling valve and Li &
+/// McLean's capillary line), recorded over CAN into MCAP and exported: the spring
+/// starts at its ride height, sinks under 30 % more load, is refilled to the edge of
+/// the valve's dead band (2° on a 180 mm lever: 6.29 mm low), rises when the load comes
+/// off and is vented to 6.29 mm high. Throughout, the recorded pressure times the
+/// spring's effective area at the recorded height is the recorded load (the rig's
+/// load cell and transducer agree through the air spring's area), within noise.
+#[test]
+fn sim_levelling_refills_and_vents_the_spring() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("level.mcap");
+    let args = ["sim", "rig", "--program", "level", "--load-step-pct", "30", "--hold-s", "60", "--to"];
+    run_ok(bellows().args(args).arg(&rec));
+    let out = dir.path().join("csv");
+    let signals = "actuator_displacement_m,load_n,spring_pressure_pa";
+    run_ok(bellows().arg("export").arg(&rec).args(["--format", "csv", "--signals", signals, "-o"]).arg(&out));
+    let column = |file: &str, col: usize| -> Vec<f64> {
+        let text = std::fs::read_to_string(out.join(file)).unwrap();
+        text.lines().skip(1).map(|l| l.split(',').nth(col).unwrap().parse().unwrap()).collect()
+    };
+    let (t, compression, load) = (column("RigMotion.csv", 0), column("RigMotion.csv", 1), column("RigMotion.csv", 2));
+    let pressure = column("RigPneumatic.csv", 1);
+    assert_eq!(t.len(), pressure.len());
+    let at = |s: f64| t.iter().position(|x| *x - t[0] >= s).unwrap();
+    let band = 0.18 * 2f64.to_radians().tan();
+    let mean = |x: &[f64], s: f64| x[at(s)..at(s + 0.5)].iter().sum::<f64>() / (at(s + 0.5) - at(s)) as f64;
+    assert!(mean(&compression, 1.0).abs() < 1e-4, "at the ride height first");
+    let deepest = compression.iter().cloned().fold(f64::MIN, f64::max);
+    assert!(deepest > 3.0 * band, "the step sinks it by {deepest} m before the valve refills it");
+    let held = mean(&compression, 61.0);
+    assert!((held - band).abs() < 3e-4, "refilled to {} mm low", held * 1e3);
+    let vented = mean(&compression, 121.0);
+    assert!((vented + band).abs() < 3e-4, "vented to {} mm high", -vented * 1e3);
+    let spring = identify::model::airspring::AirSpring::sri1r230a();
+    for s in [1.0, 10.0, 61.0, 70.0, 121.0] {
+        let i = at(s);
+        let want = pressure[i] * spring.area_m2(0.32 - compression[i]);
+        assert!((load[i] / want - 1.0).abs() < 0.01, "at {s} s: load {} N, p·A {want} N", load[i]);
+    }
+    let info = json(bellows().arg("info").arg(&rec));
+    assert!(info.to_string().contains(r#"\"kind\":\"levelling\""#), "the program is in the metadata");
+}

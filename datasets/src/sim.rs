@@ -197,6 +197,24 @@ pub enum RigProgram {
         /// Number of periods.
         cycles: u32,
     },
+    /// Levelling in load control (`identify::model::pneumatic::Levelling::rig`): the
+    /// load that carries the spring at its initial pressure and height (the ride
+    /// height), then `load_step` times more for `hold_s` (ramped over 0.5 s), then
+    /// back to the first load for `hold_s`; the levelling valve fills the spring from
+    /// an 828 kPa supply through Li & McLean's capillary line and exhausts it.
+    Levelling {
+        /// The added load over the first, as a fraction (0.3: 30 % more).
+        load_step: f64,
+        /// Time at each load, s.
+        hold_s: f64,
+    },
+}
+
+/// The load of a levelling test at `t`, N: `base_n` for 2 s, then `base_n·(1 +
+/// load_step)` for `hold_s`, then `base_n` again, each change a 0.5 s ramp.
+fn levelling_load_n(base_n: f64, load_step: f64, hold_s: f64, t: f64) -> f64 {
+    let ramp = |t0: f64| ((t - t0) / 0.5).clamp(0.0, 1.0);
+    base_n * (1.0 + load_step * (ramp(2.0) - ramp(2.0 + hold_s)))
 }
 
 /// One rig test: a specimen charged to a pressure at an initial height, driven by a
@@ -225,6 +243,8 @@ pub fn polytropic_for(program: RigProgram) -> f64 {
     let period_s = match program {
         RigProgram::Triangle { amplitude_m, speed_m_s, .. } => 4.0 * amplitude_m / speed_m_s,
         RigProgram::Sine { freq_hz, .. } => 1.0 / freq_hz,
+        // The air is let in and out over tens of seconds.
+        RigProgram::Levelling { hold_s, .. } => 2.0 * hold_s,
     };
     let tau_s = 2.0;
     let x = 2.0 * PI * tau_s / period_s;
@@ -271,6 +291,7 @@ impl RigTest {
         let kind = match self.program {
             RigProgram::Triangle { .. } => "sweep".to_string(),
             RigProgram::Sine { freq_hz, amplitude_m, .. } => format!("sine_{freq_hz}Hz_{:.0}mm", amplitude_m * 1e3),
+            RigProgram::Levelling { load_step, .. } => format!("levelling_{:+.0}pct", load_step * 100.0),
         };
         format!("rig_{kind}_{:.0}kPa_{:.0}mm", self.initial_pressure_pa / 1e3, self.initial_height_m * 1e3)
     }
@@ -279,6 +300,7 @@ impl RigTest {
         match self.program {
             RigProgram::Triangle { amplitude_m, speed_m_s, cycles } => cycles as f64 * 4.0 * amplitude_m / speed_m_s,
             RigProgram::Sine { freq_hz, cycles, .. } => cycles as f64 / freq_hz,
+            RigProgram::Levelling { hold_s, .. } => 2.0 + 2.0 * hold_s,
         }
     }
 
@@ -298,6 +320,8 @@ impl RigTest {
                     }
             }
             RigProgram::Sine { amplitude_m, freq_hz, .. } => amplitude_m * (2.0 * PI * freq_hz * t).sin(),
+            // In load control there is no displacement command.
+            RigProgram::Levelling { .. } => 0.0,
         }
     }
 
@@ -319,17 +343,59 @@ impl RigTest {
         let (motion, pneumatic, setpoint) = (msg("RigMotion")?, msg("RigPneumatic")?, msg("RigSetpoint")?);
         let spring = AirSpring { polytropic_n: polytropic_for(self.program), ..self.spring };
         let n = (self.duration_s() * RIG_RATE_HZ).round() as usize + 1;
-        // A servo follows its command with a small lag (first order, 5 ms).
-        let lag = (-1.0 / (RIG_RATE_HZ * 0.005)).exp();
-        let mut x = 0.0;
-        let compression: Vec<f64> = (0..n)
-            .map(|i| {
-                x = lag * x + (1.0 - lag) * self.command(i as f64 / RIG_RATE_HZ);
-                x
-            })
-            .collect();
-        let heights: Vec<f64> = compression.iter().map(|c| h0 - c).collect();
-        let (load, pressure) = spring.simulate(spring.charge(self.initial_pressure_pa, h0), &heights, RIG_RATE_HZ);
+        let p0_abs = self.initial_pressure_pa + identify::model::ATMOSPHERE_PA;
+        // Displacement control: a servo follows its command with a small lag (first
+        // order, 5 ms), and the spring's load and pressure follow. Load control (a
+        // levelling test): the spring's height and pressure follow the load and the
+        // valve; the gas temperature is then the gas law's for the air in the spring.
+        let (compression, load, pressure, temperature_k) = if let RigProgram::Levelling { load_step, hold_s } =
+            self.program
+        {
+            if !(load_step > -0.9 && load_step.is_finite() && hold_s > 0.0 && hold_s <= 3600.0) {
+                return Err(SimError::Parameter {
+                    what: "levelling test",
+                    why: format!("load step {load_step} must be above -0.9 and hold {hold_s} s in (0, 3600]"),
+                });
+            }
+            let rig = identify::model::pneumatic::Levelling {
+                spring,
+                temperature_k: 296.15,
+                ..identify::model::pneumatic::Levelling::rig(h0)
+            };
+            let base = spring.elastic_force_n(spring.charge(self.initial_pressure_pa, h0), h0);
+            let load: Vec<f64> =
+                (0..n).map(|i| levelling_load_n(base, load_step, hold_s, i as f64 / RIG_RATE_HZ)).collect();
+            let r = rig.simulate(&load, RIG_RATE_HZ, (0.175, 0.425));
+            let temperature: Vec<f64> = (0..n)
+                .map(|i| {
+                    let p_abs = r.pressure_pa[i] + identify::model::ATMOSPHERE_PA;
+                    p_abs * spring.volume_m3(r.height_m[i])
+                        / (r.air_mass_kg[i] * identify::model::pneumatic::AIR_GAS_CONSTANT_J_KG_K)
+                })
+                .collect();
+            (r.height_m.iter().map(|h| h0 - h).collect(), load, r.pressure_pa, temperature)
+        } else {
+            let lag = (-1.0 / (RIG_RATE_HZ * 0.005)).exp();
+            let mut x = 0.0;
+            let compression: Vec<f64> = (0..n)
+                .map(|i| {
+                    x = lag * x + (1.0 - lag) * self.command(i as f64 / RIG_RATE_HZ);
+                    x
+                })
+                .collect();
+            let heights: Vec<f64> = compression.iter().map(|c| h0 - c).collect();
+            let (load, pressure) = spring.simulate(spring.charge(self.initial_pressure_pa, h0), &heights, RIG_RATE_HZ);
+            // Gas temperature follows the polytropic change: T/T0 = (p/p0)^((n-1)/n).
+            let temperature = pressure
+                .iter()
+                .map(|p| {
+                    let p_abs = p + identify::model::ATMOSPHERE_PA;
+                    296.15 * (p_abs / p0_abs).powf((spring.polytropic_n - 1.0) / spring.polytropic_n)
+                })
+                .collect();
+            (compression, load, pressure, temperature)
+        };
+        let load_control = matches!(self.program, RigProgram::Levelling { .. });
         let mut rng = Pcg64::seed_from_u64(seed);
         let gauss = |s: f64| Normal::new(0.0, s.max(1e-300)).expect("finite sigma");
         let (nd, nl, np, nt) =
@@ -339,6 +405,7 @@ impl RigTest {
         let (freq, amp) = match self.program {
             RigProgram::Triangle { amplitude_m, .. } => (0.0, amplitude_m),
             RigProgram::Sine { freq_hz, amplitude_m, .. } => (freq_hz, amplitude_m),
+            RigProgram::Levelling { .. } => (0.0, 0.0),
         };
         let t0 = DEFAULT_START_NS;
         let stamp = |i: usize, rate: f64, rng: &mut Pcg64| -> u64 {
@@ -348,10 +415,7 @@ impl RigTest {
         let encode = |m: &daq::dbc::MessageDef, v: &[(&str, f64)]| m.encode(v).map_err(SimError::Layout);
         for i in 0..n {
             let counter = (i % 65536) as f64;
-            // Gas temperature follows the polytropic change: T/T0 = (p/p0)^((n-1)/n).
-            let p_abs = pressure[i] + identify::model::ATMOSPHERE_PA;
-            let p0_abs = self.initial_pressure_pa + identify::model::ATMOSPHERE_PA;
-            let temp = 296.15 * (p_abs / p0_abs).powf((spring.polytropic_n - 1.0) / spring.polytropic_n);
+            let temp = temperature_k[i];
             let state = if i + 1 == n { 0.0 } else { 1.0 };
             let d1 = encode(
                 motion,
@@ -376,7 +440,8 @@ impl RigTest {
                 0,
                 Frame::data_frame(ts + 20_000, pneumatic.id, pneumatic.extended, &d2).expect("8-byte frame"),
             ));
-            if i % (RIG_RATE_HZ / SETPOINT_RATE_HZ) as usize == 0 {
+            // In load control the controller sends no displacement setpoint.
+            if !load_control && i % (RIG_RATE_HZ / SETPOINT_RATE_HZ) as usize == 0 {
                 let k = i / (RIG_RATE_HZ / SETPOINT_RATE_HZ) as usize;
                 let d3 = encode(
                     setpoint,
@@ -434,7 +499,7 @@ pub struct RideTest {
 pub const ACCEL_RATE_HZ: f64 = 1280.0;
 
 /// The longest ride test, s: a working day's eight hours. Its road and motion are
-/// held in memory (about 2 GB of samples and, while the road is made, a 1 GB FFT);
+/// held in memory (about 2.4 GB of samples, 5.4 GB at the peak while they are made);
 /// its frames are generated as they are written.
 pub const MAX_RIDE_S: f64 = 8.0 * 3600.0;
 

@@ -18,6 +18,9 @@ pub enum ProgramKind {
     Sweep,
     /// Sinusoid at --freq-hz.
     Sine,
+    /// Levelling in load control: --load-step-pct more load for --hold-s, then back;
+    /// a levelling valve and Li & McLean's capillary line refill and vent the spring.
+    Level,
 }
 
 /// The road of a ride test.
@@ -80,9 +83,15 @@ pub struct RigArgs {
     /// Initial height, mm.
     #[arg(long, default_value_t = 320.0)]
     pub height_mm: f64,
-    /// sweep (triangle) or sine.
+    /// sweep (triangle), sine or level.
     #[arg(long, value_enum, default_value_t = ProgramKind::Sweep)]
     pub program: ProgramKind,
+    /// Levelling: the load added to the spring's initial load, per cent.
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
+    pub load_step_pct: f64,
+    /// Levelling: time at each load, s.
+    #[arg(long, default_value_t = 60.0)]
+    pub hold_s: f64,
     /// Compression amplitude, mm.
     #[arg(long, default_value_t = 50.0)]
     pub amplitude_mm: f64,
@@ -183,6 +192,9 @@ pub fn run(c: SimCommand) -> Result<ExitCode> {
             if let Some(kind) = a.campaign {
                 let dir = PathBuf::from(&a.t.to);
                 let mut done = Vec::new();
+                if kind == ProgramKind::Level {
+                    bail!("--campaign is sweep or sine; a levelling test is one run: --program level");
+                }
                 let tests = if kind == ProgramKind::Sine {
                     datasets::sim::sine_campaign(AirSpring::sri1r230a())
                 } else {
@@ -206,6 +218,7 @@ pub fn run(c: SimCommand) -> Result<ExitCode> {
                     speed_m_s: a.speed_mm_s / 1e3,
                     cycles: a.cycles,
                 },
+                ProgramKind::Level => RigProgram::Levelling { load_step: a.load_step_pct / 100.0, hold_s: a.hold_s },
             };
             if !(a.amplitude_mm > 0.0 && a.speed_mm_s > 0.0 && a.freq_hz > 0.0 && a.cycles > 0) {
                 bail!("--amplitude-mm, --speed-mm-s, --freq-hz and --cycles must be positive");

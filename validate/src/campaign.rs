@@ -728,6 +728,8 @@ pub fn classify(run: &TestRun, signals: &[String]) -> Kind {
     match &run.test_kind {
         Some(TestKind::Rig) => match program_kind.as_deref() {
             Some("sine") => Kind::RigSine,
+            // The air in the spring changes: no closed-spring fit applies.
+            Some("levelling") => Kind::Other,
             _ => Kind::RigQuasiStatic,
         },
         Some(TestKind::Ride) => match road {

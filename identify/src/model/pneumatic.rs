@@ -99,6 +99,56 @@ impl Line {
     pub fn area_m2(&self) -> f64 {
         std::f64::consts::PI * self.inner_diameter_m.powi(2) / 4.0
     }
+
+    /// Steady mass flow of air through the line, kg/s, from `up_pa` to `down_pa` (gauge;
+    /// negative when the flow goes the other way), the gas at `temperature_k`: isothermal
+    /// compressible flow in a smooth tube, `p1² − p2² = G²·R·T·(f·L/D + 2·ln(p1/p2))` in
+    /// absolute pressures with `G = ṁ/A`, and the Darcy friction factor of
+    /// [`smooth_tube_friction`]. When `p2` is below the pressure at which the exit
+    /// reaches the isothermal limit (`G·√(R·T) = p_exit`, Mach 1/√γ), the flow is choked
+    /// and does not depend on `p2`.
+    pub fn steady_mass_flow_kg_s(&self, up_pa: f64, down_pa: f64, temperature_k: f64) -> f64 {
+        if down_pa > up_pa {
+            return -self.steady_mass_flow_kg_s(down_pa, up_pa, temperature_k);
+        }
+        let (p1, p2) = (up_pa + ATMOSPHERE_PA, down_pa + ATMOSPHERE_PA);
+        if !(p2 > 0.0 && p1 > p2) {
+            return 0.0;
+        }
+        let rt = AIR_GAS_CONSTANT_J_KG_K * temperature_k;
+        let (d, l) = (self.inner_diameter_m, self.length_m);
+        let friction = |g: f64| smooth_tube_friction(g * d / AIR_VISCOSITY_PA_S) * l / d;
+        // The residual of the flow equation with the exit at `p_exit`; it grows with G.
+        let residual =
+            |g: f64, p_exit: f64| g * g * rt * (friction(g) + 2.0 * (p1 / p_exit).ln()) - (p1 * p1 - p_exit * p_exit);
+        let bisect = |f: &dyn Fn(f64) -> f64, hi: f64| {
+            let (mut lo, mut hi) = (0.0, hi);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if f(mid) < 0.0 { lo = mid } else { hi = mid }
+            }
+            0.5 * (lo + hi)
+        };
+        let g_max = p1 / rt.sqrt();
+        let g = bisect(&|g| residual(g, p2), g_max);
+        let g = if g * rt.sqrt() <= p2 {
+            g
+        } else {
+            // Choked: the exit pressure is G·√(RT) itself.
+            bisect(&|g| residual(g, (g * rt.sqrt()).max(1e-9)), g_max)
+        };
+        g * self.area_m2()
+    }
+}
+
+/// Darcy friction factor of a hydraulically smooth tube at Reynolds number `re`: the
+/// larger of the laminar `64/Re` and Haaland's `1/√f = −1.8·lg(6.9/Re)` (Haaland 1983,
+/// within 2 % of Colebrook from 4000 to 10⁸), which makes it continuous through the
+/// transition (they cross near Re 1400).
+pub fn smooth_tube_friction(re: f64) -> f64 {
+    let re = re.max(1e-9);
+    let turbulent = (-1.8 * (6.9 / re).log10()).powi(-2);
+    (64.0 / re).max(if re > 6.9 { turbulent } else { 0.0 })
 }
 
 /// What a line feeds: identical air springs at one pressure.
@@ -278,6 +328,152 @@ pub fn backflow_height_m(set_height_m: f64, static_pa: f64, supply_pa: f64, poly
     set_height_m * ((static_pa + ATMOSPHERE_PA) / (supply_pa + ATMOSPHERE_PA)).powf(1.0 / polytropic_exponent)
 }
 
+/// A levelling valve with its lever, as trailer and bus valves are specified: a dead
+/// angle either side of the ride position, then an opening that grows with the lever's
+/// angle until it is full at the end of the operating range.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LevellingValve {
+    /// Dead angle either side of the ride position, degrees.
+    pub dead_band_deg: f64,
+    /// Lever angle at which the valve is fully open, degrees.
+    pub full_open_deg: f64,
+    /// Lever length: the valve's spindle to the link, m.
+    pub lever_m: f64,
+}
+
+impl LevellingValve {
+    /// The data of a trailer levelling valve of the rotary kind (BPW ECO Tronic EBS
+    /// manual §5.2.3, an air suspension valve with zero-point adjustment: dead angle 2°
+    /// at 7-8 bar, operating range 45°), on a 180 mm lever (the example of Haldex's
+    /// trailer application guide, levelling valve with height limitation).
+    pub fn trailer() -> LevellingValve {
+        LevellingValve { dead_band_deg: 2.0, full_open_deg: 45.0, lever_m: 0.18 }
+    }
+
+    /// The lever's angle, degrees, for a spring `above_m` above its ride height.
+    pub fn angle_deg(&self, above_m: f64) -> f64 {
+        (above_m / self.lever_m).atan().to_degrees()
+    }
+
+    /// The opening, from −1 (exhausting, fully open) to 1 (filling, fully open):
+    /// filling when the spring is below its ride height, zero within the dead angle,
+    /// proportional to the angle beyond it.
+    pub fn opening(&self, angle_deg: f64) -> f64 {
+        let beyond = (angle_deg.abs() - self.dead_band_deg) / (self.full_open_deg - self.dead_band_deg);
+        -angle_deg.signum() * beyond.clamp(0.0, 1.0)
+    }
+}
+
+/// A levelled air spring on a rig in load control: the rig's load on the spring, the
+/// valve turned by the spring's height, air from a supply through a line when it fills
+/// and to the atmosphere through the same line when it exhausts. The valve's ports are
+/// taken as wider than the line, so that the fully open valve passes the line's steady
+/// flow ([`Line::steady_mass_flow_kg_s`]) and a partly open one its opening's share: no
+/// valve flow data were found, and Li & McLean's point is that the capillary line is
+/// what limits the flow.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Levelling {
+    /// The spring.
+    pub spring: super::airspring::AirSpring,
+    /// The valve.
+    pub valve: LevellingValve,
+    /// The line from the valve to the spring.
+    pub line: Line,
+    /// Supply (reservoir) pressure, Pa gauge.
+    pub supply_pa: f64,
+    /// The ride height the valve holds, m.
+    pub ride_height_m: f64,
+    /// Temperature of the air in the line, K.
+    pub temperature_k: f64,
+}
+
+/// A levelled spring's time histories.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LevellingResponse {
+    /// Height, m.
+    pub height_m: Vec<f64>,
+    /// Gauge pressure, Pa.
+    pub pressure_pa: Vec<f64>,
+    /// Mass flow into the spring, kg/s (negative: exhausting).
+    pub mass_flow_kg_s: Vec<f64>,
+    /// Air in the spring, kg.
+    pub air_mass_kg: Vec<f64>,
+    /// Whether the load pushed the spring to a height limit (it would sit on its
+    /// bump stop or hang on its rebound strap): the height is held there.
+    pub at_limit: bool,
+}
+
+impl Levelling {
+    /// Li & McLean's capillary line from an 828 kPa (120 psi) reservoir to one SRI1R230a
+    /// spring at `ride_height_m`, through the [`LevellingValve::trailer`] valve, at 20 °C.
+    pub fn rig(ride_height_m: f64) -> Levelling {
+        Levelling {
+            spring: super::airspring::AirSpring::sri1r230a(),
+            valve: LevellingValve::trailer(),
+            line: Line::li_mclean_capillary(),
+            supply_pa: 828e3,
+            ride_height_m,
+            temperature_k: 293.15,
+        }
+    }
+
+    /// The spring's height under `load_n`, m, with `charge`: where its elastic force
+    /// carries the load, by bisection between `limits_m`; the nearer limit, and `false`,
+    /// when no height in them does. Friction is left out: the rig's load control is
+    /// quasi-static.
+    fn height_for(&self, charge: super::airspring::Charge, load_n: f64, limits_m: (f64, f64)) -> (f64, bool) {
+        let f = |h: f64| self.spring.elastic_force_n(charge, h) - load_n;
+        let (mut lo, mut hi) = limits_m;
+        if f(lo) < 0.0 {
+            return (lo, false);
+        }
+        if f(hi) > 0.0 {
+            return (hi, false);
+        }
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if f(mid) > 0.0 { lo = mid } else { hi = mid }
+        }
+        (0.5 * (lo + hi), true)
+    }
+
+    /// The spring under the rig's `load_n` (sampled at `rate_hz`), starting with the
+    /// charge that carries the first load at the ride height. The air's state follows
+    /// the spring's polytropic exponent per unit mass, `p·(V/m)ⁿ` constant, so adding
+    /// air of mass dm multiplies `p·Vⁿ` by `((m + dm)/m)ⁿ`; the mass flow is the valve's
+    /// opening times the line's steady flow, integrated per sample. The spring's height
+    /// stays within `limits_m`.
+    pub fn simulate(&self, load_n: &[f64], rate_hz: f64, limits_m: (f64, f64)) -> LevellingResponse {
+        let mut out = LevellingResponse::default();
+        let Some(&first) = load_n.first() else { return out };
+        let s = &self.spring;
+        let c0 = s.charge_for_load(first, self.ride_height_m);
+        let p0 = s.pressure_pa(c0, self.ride_height_m) + ATMOSPHERE_PA;
+        let m0 = p0 * s.volume_m3(self.ride_height_m) / (AIR_GAS_CONSTANT_J_KG_K * self.temperature_k);
+        let mut m = m0;
+        let dt = 1.0 / rate_hz;
+        for &load in load_n {
+            let charge = super::airspring::Charge { gas_constant: c0.gas_constant * (m / m0).powf(s.polytropic_n) };
+            let (h, inside) = self.height_for(charge, load, limits_m);
+            out.at_limit |= !inside;
+            let p = s.pressure_pa(charge, h);
+            let opening = self.valve.opening(self.valve.angle_deg(h - self.ride_height_m));
+            let flow = if opening > 0.0 {
+                opening * self.line.steady_mass_flow_kg_s(self.supply_pa, p, self.temperature_k).max(0.0)
+            } else {
+                opening * self.line.steady_mass_flow_kg_s(p, 0.0, self.temperature_k).max(0.0)
+            };
+            out.height_m.push(h);
+            out.pressure_pa.push(p);
+            out.mass_flow_kg_s.push(flow);
+            out.air_mass_kg.push(m);
+            m = (m + flow * dt).max(1e-12);
+        }
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -396,5 +592,129 @@ mod tests {
         let after = (828e3 + ATMOSPHERE_PA) * h.powf(1.4);
         assert!((before / after - 1.0).abs() < 1e-12);
         assert!((h - 0.212_63).abs() < 1e-5, "{h}");
+    }
+
+    /// A long, fine line at a small pressure difference is laminar: the flow is the
+    /// compressible Poiseuille flow `ṁ = π·D⁴·(p1² − p2²) / (256·μ·L·R·T)`.
+    #[test]
+    fn a_laminar_line_passes_poiseuilles_flow() {
+        let line = Line { length_m: 10.0, inner_diameter_m: 0.5e-3 };
+        let t = 293.15;
+        let got = line.steady_mass_flow_kg_s(1000.0, 0.0, t);
+        let (p1, p2) = (ATMOSPHERE_PA + 1000.0, ATMOSPHERE_PA);
+        let want = std::f64::consts::PI * 0.5e-3f64.powi(4) * (p1 * p1 - p2 * p2)
+            / (256.0 * AIR_VISCOSITY_PA_S * 10.0 * AIR_GAS_CONSTANT_J_KG_K * t);
+        let re = got / line.area_m2() * 0.5e-3 / AIR_VISCOSITY_PA_S;
+        assert!(re < 100.0, "laminar: Re {re}");
+        assert!((got / want - 1.0).abs() < 1e-3, "{got} against {want}");
+        assert_eq!(line.steady_mass_flow_kg_s(0.0, 1000.0, t), -got);
+    }
+
+    /// Haaland's smooth-tube friction against Colebrook's equation, solved here by
+    /// fixed-point iteration: within 2 % from Re 10⁴ to 10⁷; 64/Re when laminar.
+    #[test]
+    fn the_friction_factor_is_colebrooks() {
+        for re in [1e4, 3e4, 1e5, 1e6, 1e7] {
+            let mut f = 0.02f64;
+            for _ in 0..100 {
+                f = (-2.0 * (2.51 / (re * f.sqrt())).log10()).powi(-2);
+            }
+            let got = smooth_tube_friction(re);
+            assert!((got / f - 1.0).abs() < 0.02, "Re {re}: {got} against Colebrook's {f}");
+        }
+        assert!((smooth_tube_friction(500.0) - 0.128).abs() < 1e-12);
+    }
+
+    /// Li & McLean's capillary from the 828 kPa reservoir into a spring at 639.5 kPa
+    /// is turbulent; its flow solves the isothermal pipe-flow equation with Colebrook's
+    /// friction (iterated here on the flow) within 1 %, and is not choked.
+    #[test]
+    fn the_capillary_fills_at_its_turbulent_flow() {
+        let line = Line::li_mclean_capillary();
+        let t = 293.15;
+        let got = line.steady_mass_flow_kg_s(828e3, 639.5e3, t);
+        let (p1, p2) = (828e3 + ATMOSPHERE_PA, 639.5e3 + ATMOSPHERE_PA);
+        let rt = AIR_GAS_CONSTANT_J_KG_K * t;
+        let (d, l) = (line.inner_diameter_m, line.length_m);
+        let mut g = 100.0f64;
+        for _ in 0..200 {
+            let re = g * d / AIR_VISCOSITY_PA_S;
+            let mut f = 0.02f64;
+            for _ in 0..50 {
+                f = (-2.0 * (2.51 / (re * f.sqrt())).log10()).powi(-2);
+            }
+            g = ((p1 * p1 - p2 * p2) / (rt * (f * l / d + 2.0 * (p1 / p2).ln()))).sqrt();
+        }
+        let want = g * line.area_m2();
+        assert!((got / want - 1.0).abs() < 0.01, "{got} kg/s against {want}");
+        assert!(g * rt.sqrt() < p2, "not choked");
+        let re = got / line.area_m2() * d / AIR_VISCOSITY_PA_S;
+        assert!(re > 1e5, "turbulent: Re {re}");
+    }
+
+    /// Exhausting a spring at 639.5 kPa to the atmosphere chokes the capillary: the
+    /// flow does not change with the downstream pressure, and the exit is at the
+    /// isothermal limit above the atmosphere's.
+    #[test]
+    fn an_exhausting_line_chokes() {
+        let line = Line::li_mclean_capillary();
+        let t = 293.15;
+        let to_air = line.steady_mass_flow_kg_s(639.5e3, 0.0, t);
+        let to_less = line.steady_mass_flow_kg_s(639.5e3, -50e3, t);
+        assert!((to_air / to_less - 1.0).abs() < 1e-9, "{to_air} {to_less}");
+        let exit_pa = to_air / line.area_m2() * (AIR_GAS_CONSTANT_J_KG_K * t).sqrt();
+        assert!(exit_pa > ATMOSPHERE_PA, "the exit at {exit_pa} Pa absolute");
+        // Unchoked below the choking pressure's downstream side: more back pressure, less flow.
+        assert!(line.steady_mass_flow_kg_s(639.5e3, 400e3, t) < to_air);
+    }
+
+    #[test]
+    fn the_levelling_valve_opens_beyond_its_dead_angle() {
+        let v = LevellingValve::trailer();
+        assert_eq!(v.opening(v.angle_deg(-0.006)), 0.0, "6 mm low is inside 2° on 180 mm (6.29 mm)");
+        assert!(v.opening(v.angle_deg(-0.007)) > 0.0 && v.opening(v.angle_deg(0.007)) < 0.0);
+        assert!((v.opening(-23.5) - 0.5).abs() < 1e-12, "half open half way through 2° to 45°");
+        assert_eq!(v.opening(-60.0), 1.0);
+        assert_eq!(v.opening(60.0), -1.0);
+    }
+
+    /// A rig in load control adds 30 % to an isothermal spring's load, holds it, then
+    /// takes it off. Each time the valve brings the spring back to the edge of its dead
+    /// band (6.29 mm from the ride height on a 180 mm lever) and nearly stops; the air it has
+    /// then is the gas law's `p·V/(R·T)` for the load at that height, which checks the
+    /// integrated flow against the state it should reach.
+    #[test]
+    fn levelling_brings_the_spring_back_to_its_dead_band() {
+        let mut rig = Levelling::rig(0.32);
+        rig.spring.polytropic_n = 1.0;
+        let s = rig.spring;
+        let l0 = 0.5e6 * s.area_m2(0.32);
+        let fs = 100.0;
+        let load: Vec<f64> = (0..(125.0 * fs) as usize)
+            .map(|i| {
+                let t = i as f64 / fs;
+                if (5.0..65.0).contains(&t) { 1.3 * l0 } else { l0 }
+            })
+            .collect();
+        let r = rig.simulate(&load, fs, (0.175, 0.425));
+        assert!(!r.at_limit);
+        assert!((r.height_m[100] - 0.32).abs() < 1e-9 && r.mass_flow_kg_s[100] == 0.0);
+        let band = 0.18 * 2f64.to_radians().tan();
+        let gas_law = |i: usize| {
+            let h = r.height_m[i];
+            (load[i] / s.area_m2(h) + ATMOSPHERE_PA) * s.volume_m3(h) / (AIR_GAS_CONSTANT_J_KG_K * rig.temperature_k)
+        };
+        let peak = r.mass_flow_kg_s.iter().fold(0.0f64, |m, f| m.max(f.abs()));
+        for (end, side) in [((64.9 * fs) as usize, -1.0), ((124.9 * fs) as usize, 1.0)] {
+            // The opening closes as the band's edge nears, so the spring creeps up to it.
+            let off = (r.height_m[end] - 0.32) * side;
+            assert!(off > band - 1e-6 && off < band + 2e-4, "{} mm from the ride height", off * 1e3);
+            assert!(r.mass_flow_kg_s[end].abs() < 0.01 * peak, "{} kg/s", r.mass_flow_kg_s[end]);
+            assert!((r.air_mass_kg[end] / gas_law(end) - 1.0).abs() < 1e-6, "{} {}", r.air_mass_kg[end], gas_law(end));
+        }
+        // The step compressed it far beyond the band first, and it filled from the line.
+        let lowest = r.height_m.iter().cloned().fold(f64::MAX, f64::min);
+        assert!(lowest < 0.32 - 3.0 * band, "{lowest}");
+        assert!(r.mass_flow_kg_s.iter().cloned().fold(0.0, f64::max) > 0.0);
     }
 }
