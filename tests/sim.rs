@@ -271,6 +271,13 @@ fn demo_runs_the_whole_job() {
         .map(|x| x["leq_db"].as_f64().unwrap())
         .collect();
     assert!(leq.len() == 3 && leq.windows(2).all(|w| w[1] > w[0]), "{leq:?}");
+    // SEAT for the seats with a floor accelerometer under them, and only those
+    // (tests/analysis.rs checks its value against the floor's spectrum).
+    for cell in r["leq"].as_array().unwrap() {
+        let has_floor = cell["seat"] != "seat_middle";
+        assert_eq!(cell["seat_pct"].is_array(), has_floor, "{cell}");
+    }
+    assert!(index.contains("SEAT %"), "the index shows SEAT");
     // The identification ran as a campaign over the demo's recordings.
     let campaign: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("campaign/campaign.json")).unwrap()).unwrap();

@@ -366,6 +366,16 @@ impl RigTest {
             let load: Vec<f64> =
                 (0..n).map(|i| levelling_load_n(base, load_step, hold_s, i as f64 / RIG_RATE_HZ)).collect();
             let r = rig.simulate(&load, RIG_RATE_HZ, (0.175, 0.425));
+            if r.at_limit {
+                return Err(SimError::Parameter {
+                    what: "levelling test",
+                    why: format!(
+                        "a load step of {:+.0} % pushes the spring beyond its 175-425 mm before the valve can \
+                         level it; choose a smaller --load-step-pct",
+                        load_step * 100.0
+                    ),
+                });
+            }
             let temperature: Vec<f64> = (0..n)
                 .map(|i| {
                     let p_abs = r.pressure_pa[i] + identify::model::ATMOSPHERE_PA;
@@ -762,6 +772,22 @@ mod tests {
         assert!(run.frames().eq(again.frames()));
         let other = test.simulate(2, Noise::default()).unwrap();
         assert!(!run.frames().eq(other.frames()));
+    }
+
+    /// A load step the spring cannot carry within its travel is refused, not recorded
+    /// as a spring sitting on its stop.
+    #[test]
+    fn a_levelling_step_beyond_the_travel_is_refused() {
+        let test = |load_step: f64| RigTest {
+            spring: AirSpring::sri1r230a(),
+            initial_pressure_pa: 0.5e6,
+            initial_height_m: 0.32,
+            program: RigProgram::Levelling { load_step, hold_s: 5.0 },
+        };
+        let e = test(3.0).simulate(1, Noise::none()).unwrap_err().to_string();
+        assert!(e.contains("+300 %") && e.contains("--load-step-pct"), "{e}");
+        let run = test(0.3).simulate(1, Noise::none()).unwrap();
+        assert_eq!(run.frame_count(), 2 * ((12.0 * RIG_RATE_HZ) as u64 + 1), "no setpoints in load control");
     }
 
     /// Slow strokes are nearly isothermal, fast ones nearly adiabatic.
