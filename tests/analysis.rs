@@ -326,6 +326,22 @@ fn fit_airspring_recovers_the_model() {
         let e = String::from_utf8(out.stderr).unwrap();
         assert!(!out.status.success() && e.contains(says) && e.contains("[kPa] or _kpa"), "{header}: {e}");
     }
+    assert!(!r["warnings"].to_string().contains("implausible"), "{}", r["warnings"]);
+    // A transducer dropout coded as -150 kPa (a negative absolute pressure) in five
+    // samples from 2 s: fitted all the same, with a warning that counts them and names
+    // the file, the signal and the first one's time.
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    for line in &mut lines[1 + 1024..1 + 1029] {
+        let mut cells: Vec<&str> = line.split(',').collect();
+        cells[3] = "-150000";
+        *line = cells.join(",");
+    }
+    let glitch = dir.path().join("glitch.csv");
+    std::fs::write(&glitch, lines.join("\n")).unwrap();
+    let g = json(bellows().args(["fit", "airspring", "--model", "poly", "--height", "height"]).arg(&glitch));
+    let w = g["warnings"].to_string();
+    assert!(w.contains("glitch.csv: 5 of 12288 samples of gauge pressure (`spring_pressure_pa`)"), "{w}");
+    assert!(w.contains("first -1.5000e5 Pa at 2.000 s") && w.contains("implausible"), "{w}");
     let poly = json(bellows().args(["fit", "airspring", "--model", "poly", "--height", "height"]).args(&files));
     assert!(poly["physical"].is_null());
     assert!(poly["empirical"][0]["pressure"]["r_squared"].as_f64().unwrap() > 0.99);

@@ -1033,7 +1033,37 @@ fn recorded_initial_height(input: &Input, file: &Path) -> Result<f64> {
 }
 
 /// One rig test read from a file as the config names its signals.
-fn rig_test(file: &Path, c: &AirspringConfig) -> Result<fit::RigTest> {
+/// Physically possible ranges of a rig test's samples, SI: a spring height, a gauge
+/// pressure whose absolute value is positive, a load within a 1 MN rig. Unlike a load
+/// table's rows, a test passes through zero load and pressure.
+const PLAUSIBLE_RIG: [(&str, &str, f64, f64); 3] = [
+    ("height", "m", 0.01, 2.0),
+    ("gauge pressure", "Pa", -identify::model::ATMOSPHERE_PA, 5e6),
+    ("load", "N", -1e6, 1e6),
+];
+
+/// One warning per rig-test signal with samples outside [`PLAUSIBLE_RIG`]: how many,
+/// and the first by its time.
+fn implausible_samples(file: &Path, rate_hz: f64, start_s: f64, series: [(&str, &[f64]); 3]) -> Vec<String> {
+    let mut out = Vec::new();
+    for ((what, si, lo, hi), (name, v)) in PLAUSIBLE_RIG.into_iter().zip(series) {
+        let bad = |x: &f64| !(lo..=hi).contains(x);
+        if let Some(first) = v.iter().position(bad) {
+            out.push(format!(
+                "{}: {} of {} samples of {what} (`{name}`) are outside {lo:e} to {hi:e} {si}, first {:.4e} {si} at \
+                 {:.3} s: implausible for an air spring on a rig; is the signal in the unit it says?",
+                file.display(),
+                v.iter().filter(|x| bad(x)).count(),
+                v.len(),
+                v[first],
+                start_s + first as f64 / rate_hz
+            ));
+        }
+    }
+    out
+}
+
+fn rig_test(file: &Path, c: &AirspringConfig) -> Result<(fit::RigTest, Vec<String>)> {
     let input = Input::open(file)?;
     let (height_name, h0) = match &c.height {
         HeightSource::Height(s) => (s.as_str(), None),
@@ -1066,13 +1096,20 @@ fn rig_test(file: &Path, c: &AirspringConfig) -> Result<fit::RigTest> {
         None => h.values[..n].to_vec(),
         Some(h0) => h.values[..n].iter().map(|d| h0 - d).collect(),
     };
-    Ok(fit::RigTest {
+    let warnings = implausible_samples(
+        file,
+        h.rate_hz,
+        h.start_s,
+        [(&h.name, &height_m), (&p.name, &p.values[..n]), (&f.name, &f.values[..n])],
+    );
+    let test = fit::RigTest {
         name: file.file_stem().map_or_else(|| file.display().to_string(), |s| s.to_string_lossy().into_owned()),
         rate_hz: h.rate_hz,
         height_m,
         load_n: f.values[..n].to_vec(),
         pressure_pa: p.values[..n].to_vec(),
-    })
+    };
+    Ok((test, warnings))
 }
 
 /// Read the rig tests and fit them.
@@ -1080,8 +1117,12 @@ pub fn airspring(c: &AirspringConfig) -> Result<AirspringReport> {
     if c.files.is_empty() {
         return Err(ValidateError::Usage("give at least one rig test file".into()));
     }
-    let tests: Vec<fit::RigTest> = c.files.iter().map(|f| rig_test(f, c)).collect::<Result<_>>()?;
-    airspring_tests(tests, c.model, c.degree, c.plot_dir.as_deref(), &c.table_heights_m, &c.table_pressures_pa)
+    let (tests, read): (Vec<fit::RigTest>, Vec<Vec<String>>) =
+        c.files.iter().map(|f| rig_test(f, c)).collect::<Result<Vec<_>>>()?.into_iter().unzip();
+    let mut r =
+        airspring_tests(tests, c.model, c.degree, c.plot_dir.as_deref(), &c.table_heights_m, &c.table_pressures_pa)?;
+    r.warnings.splice(0..0, read.into_iter().flatten());
+    Ok(r)
 }
 
 /// The air-spring analysis of tests already read.
