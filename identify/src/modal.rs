@@ -59,8 +59,8 @@ pub struct ModalOptions {
     pub mac_min: f64,
     /// Use the whole record as the decay. Otherwise the decay starts at the peak of
     /// the last excursion of at least half the largest amplitude (a drop test's rear
-    /// axle comes down after the front) and ends where all signals have fallen below
-    /// 3 % of that peak.
+    /// axle comes down after the front) and ends where the signals' r.m.s. amplitude,
+    /// each relative to its own largest value, has fallen below 3 % of that peak's.
     pub whole_record: bool,
 }
 
@@ -361,10 +361,12 @@ fn count(n: usize) -> String {
     if n == 1 { "1 mode".into() } else { format!("{n} modes") }
 }
 
-/// The decay in the low-passed, decimated signals: from the peak of the last excursion
-/// of at least half the largest (normalised) amplitude to where every signal has
-/// fallen below 3 % of it, and at least three periods of the band's bottom when the
-/// record has them.
+/// The decay in the low-passed, decimated signals, each relative to its own largest
+/// value: from the peak of the last excursion of their mean square to at least a
+/// quarter of its largest (half the amplitude), to the last sample where that mean
+/// square is above (3 %)² of its value at the start (the signals' r.m.s. amplitude at
+/// 3 % of it), and at least three periods of the band's bottom when the record has
+/// them.
 fn decay_window(y: &[Vec<f64>], fs: f64, lowest_hz: f64) -> (usize, usize) {
     let len = y[0].len();
     let peaks: Vec<f64> = y.iter().map(|ch| ch.iter().fold(0.0f64, |m, v| m.max(v.abs()))).collect();
