@@ -18,6 +18,11 @@
 //! Poiseuille's times `√(1 + α²/32)`, which joins the two asymptotes (1 for `α → 0`,
 //! `α/(4√2)` for the Stokes layer, `α → ∞`).
 //!
+//! For levelling, a line's steady flow is isothermal compressible pipe flow with a
+//! smooth tube's friction and the isothermal choking limit
+//! ([`Line::steady_mass_flow_kg_s`]); [`Levelling`] is a spring on a rig in load
+//! control whose air follows a [`LevellingValve`]'s opening times that flow.
+//!
 //! Pressures are gauge, as everywhere in the crate; the gas law takes them absolute.
 
 use super::ATMOSPHERE_PA;
@@ -459,7 +464,9 @@ impl Levelling {
             out.at_limit |= !inside;
             let p = s.pressure_pa(charge, h);
             let opening = self.valve.opening(self.valve.angle_deg(h - self.ride_height_m));
-            let flow = if opening > 0.0 {
+            let flow = if opening == 0.0 {
+                0.0
+            } else if opening > 0.0 {
                 opening * self.line.steady_mass_flow_kg_s(self.supply_pa, p, self.temperature_k).max(0.0)
             } else {
                 opening * self.line.steady_mass_flow_kg_s(p, 0.0, self.temperature_k).max(0.0)
@@ -716,5 +723,50 @@ mod tests {
         let lowest = r.height_m.iter().cloned().fold(f64::MAX, f64::min);
         assert!(lowest < 0.32 - 3.0 * band, "{lowest}");
         assert!(r.mass_flow_kg_s.iter().cloned().fold(0.0, f64::max) > 0.0);
+    }
+
+    /// Near the dead band's edge the refilling is a first-order approach, whose rate
+    /// follows from linearising the parts, independently of the simulation: the air
+    /// the load needs at height h, `m(h) = (L/A(h) + p_atm)·V(h)/(R·T)`, so
+    /// `dm/dh = (−L·A'/A² ·V + (L/A + p_atm)·A)/(R·T)`; the valve's flow per degree
+    /// beyond the band, the line's full flow over 43°; the lever's degrees per metre at
+    /// the edge, `180/π · cos²(θdb)/lever`. The excess over the band then decays as
+    /// `exp(−k·t)` with `k = (flow per degree)·(degrees per metre) / |dm/dh|`; fitted to
+    /// the simulated excess between 1 and 0.05 mm, the rate agrees within 1 % (0.2 % today).
+    #[test]
+    fn the_last_millimetres_follow_the_linearised_rate() {
+        let mut rig = Levelling::rig(0.32);
+        rig.spring.polytropic_n = 1.0;
+        let s = rig.spring;
+        let l1 = 1.3 * 0.5e6 * s.area_m2(0.32);
+        let fs = 100.0;
+        let load: Vec<f64> = (0..(200.0 * fs) as usize).map(|i| if i < 100 { l1 / 1.3 } else { l1 }).collect();
+        let r = rig.simulate(&load, fs, (0.175, 0.425));
+        let v = rig.valve;
+        let band = v.lever_m * v.dead_band_deg.to_radians().tan();
+        let edge = 0.32 - band;
+        let rt = AIR_GAS_CONSTANT_J_KG_K * rig.temperature_k;
+        let (a, da, vol) = (s.area_m2(edge), s.area_slope(edge), s.volume_m3(edge));
+        let dm_dh = (-l1 * da / (a * a) * vol + (l1 / a + ATMOSPHERE_PA) * a) / rt;
+        let p_edge = l1 / a;
+        let per_deg = rig.line.steady_mass_flow_kg_s(rig.supply_pa, p_edge, rig.temperature_k)
+            / (v.full_open_deg - v.dead_band_deg);
+        let deg_per_m = 180.0 / std::f64::consts::PI * v.dead_band_deg.to_radians().cos().powi(2) / v.lever_m;
+        let want = per_deg * deg_per_m / dm_dh.abs();
+        // The simulated excess below the band's edge, on a log scale, against time.
+        let pts: Vec<(f64, f64)> = r
+            .height_m
+            .iter()
+            .enumerate()
+            .map(|(i, h)| (i as f64 / fs, edge - h))
+            .filter(|(t, e)| *t > 2.0 && *e < 1e-3 && *e > 5e-5)
+            .map(|(t, e)| (t, e.ln()))
+            .collect();
+        assert!(pts.len() > 100, "{} points", pts.len());
+        let n = pts.len() as f64;
+        let (mt, me) = (pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n);
+        let slope = pts.iter().map(|(t, e)| (t - mt) * (e - me)).sum::<f64>()
+            / pts.iter().map(|(t, _)| (t - mt).powi(2)).sum::<f64>();
+        assert!((-slope / want - 1.0).abs() < 0.01, "simulated rate {} /s, linearised {want} /s", -slope);
     }
 }
