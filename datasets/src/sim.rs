@@ -509,7 +509,7 @@ pub struct RideTest {
 pub const ACCEL_RATE_HZ: f64 = 1280.0;
 
 /// The longest ride test, s: a working day's eight hours. Its road and motion are
-/// held in memory (about 2.4 GB of samples, 5.4 GB at the peak while they are made);
+/// held in memory (about 2.4 GB of samples, 4.6 GB at the peak while they are made);
 /// its frames are generated as they are written.
 pub const MAX_RIDE_S: f64 = 8.0 * 3600.0;
 

@@ -111,15 +111,22 @@ impl RideAccels {
     /// is the rigid body at each seat; each seat pan is its floor through the
     /// vehicle's cushion (vertical only: the cushion's fore-aft and the backrest are
     /// not modelled, so a seat's x is the body's at the pan's height).
-    pub fn new(vehicle: &HalfCar, r: HalfCarResponse, rate_hz: f64) -> RideAccels {
+    pub fn new(vehicle: &HalfCar, mut r: HalfCarResponse, rate_hz: f64) -> RideAccels {
+        // What no accelerometer sees goes before the cushions run: an eight-hour ride's
+        // series are 295 MB each.
+        r.body_acc_m_s2 = Vec::new();
+        r.deflection_m = Default::default();
+        r.pressure_pa = Default::default();
+        r.tyre_force_n = Default::default();
         let seat_z_m_s2 = r.floor_acc_m_s2.each_ref().map(|f| vehicle.seat.seat_acc(f, rate_hz));
-        let [front, _, rear] = r.floor_acc_m_s2;
+        let mut floors = r.floor_acc_m_s2.map(Some);
+        let floor_z_m_s2 = FLOOR_CHANNELS.map(|(_, seat)| floors[seat].take().unwrap_or_default());
         let pitch = |h: f64| r.pitch_acc_rad_s2.iter().map(|a| -h * a).collect::<Vec<f64>>();
         RideAccels {
             seat_x_m_s2: pitch(SEAT_HEIGHT_M),
             seat_z_m_s2,
             floor_x_m_s2: pitch(SEAT_HEIGHT_M - SEAT_PAN_ABOVE_FLOOR_M),
-            floor_z_m_s2: [front, rear],
+            floor_z_m_s2,
             axle_z_m_s2: r.axle_acc_m_s2,
         }
     }
