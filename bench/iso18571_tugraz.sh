@@ -5,7 +5,14 @@
 # and the wall time and peak RSS of each. The TU Graz code builds the full N x N cost
 # matrix (scipy cdist) and the full cumulative one before its banded DTW: 11 GB peak
 # at 2 s, 17 GB at 2.5 s, growing with N², so windows beyond 2.5 s do not fit this
-# machine's 24 GB on its side (5 s would need about 70 GB).
+# machine's 24 GB on its side. The 5 s case ran (1574 s, docs/ANALYSIS.md) with swap
+# added as root, a file and a zram device (zram stores pages of one repeated value,
+# such as the cumulative matrix's initial infinities, for nothing):
+#   fallocate -l 33G /var/tmp/swapfile && chmod 600 /var/tmp/swapfile
+#   mkswap /var/tmp/swapfile && swapon -p 10 /var/tmp/swapfile
+#   echo 40G > /sys/block/zram0/disksize && mkswap /dev/zram0 && swapon -p 5 /dev/zram0
+#   bench/iso18571_tugraz.sh 5
+#   swapoff /var/tmp/swapfile /dev/zram0; echo 1 > /sys/block/zram0/reset; rm /var/tmp/swapfile
 # Usage: bench/iso18571_tugraz.sh [WINDOWS_S="0.5 1 2 2.5"]
 set -euo pipefail
 cd "$(dirname "$0")/.."
