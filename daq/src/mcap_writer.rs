@@ -53,8 +53,9 @@ pub struct McapOptions {
     /// (`/signals/...`) its own chunks and keeps raw frames of every bus and events
     /// together, in time order.
     pub group: fn(&str) -> bool,
-    /// Compress chunks on a thread of their own, so serializing the next chunk and
-    /// compressing the last one use two cores. The file is the same either way.
+    /// Compress chunks on threads of their own (one per core, up to two), so
+    /// serializing the next chunk and compressing the last ones use every core. The
+    /// file is the same either way.
     pub background: bool,
     /// Shown every channel and message as it is written (the recorder's live view).
     pub tap: Option<TapRef>,
@@ -195,6 +196,8 @@ struct ChannelInfo {
 /// A closed chunk on its way to the file: what its header, message indexes and chunk
 /// index need, and, once compressed, its data and the CRC of its records.
 struct Closed {
+    /// Its place in the order chunks were closed (the compressors may finish out of it).
+    seq: u64,
     bounds: (u64, u64),
     uncompressed_len: usize,
     /// Its message index records, serialized.
@@ -204,11 +207,20 @@ struct Closed {
     done: Option<(Vec<u8>, u32)>,
 }
 
-/// The background compressor: chunks' records in, (records, compressed, CRC of the
-/// records) out, in order. At most two chunks wait for it, so memory stays bounded by the chunk size.
+/// The background compressors: chunks' records in, (records, compressed, CRC of the
+/// records) out, tagged with the chunk's sequence number. One thread per core, up to
+/// two: zstd is half of an import's CPU, so with one thread it alone bounds the wall
+/// time at half of the CPU time, and with two the compression runs on whichever core
+/// is free (a 10 M-frame import on two cores: 3.33 to 3.51 s in four runs, against
+/// 3.25 to 3.98 s with one). At most two chunks wait for them, so memory stays bounded
+/// by the chunk size.
 struct Background {
-    jobs: crossbeam_channel::Sender<Vec<u8>>,
-    done: crossbeam_channel::Receiver<io::Result<Compressed>>,
+    jobs: crossbeam_channel::Sender<(u64, Vec<u8>)>,
+    done: crossbeam_channel::Receiver<(u64, io::Result<Compressed>)>,
+    /// How many threads compress.
+    threads: usize,
+    /// The next chunk's sequence number.
+    next: u64,
 }
 
 /// A chunk back from the compressor: its records (for reuse), the compressed data and
@@ -217,21 +229,26 @@ type Compressed = (Vec<u8>, Vec<u8>, u32);
 
 impl Background {
     fn spawn(level: i32) -> io::Result<Background> {
-        let mut z = zstd::bulk::Compressor::new(level)?;
-        let (jobs, rx) = crossbeam_channel::bounded::<Vec<u8>>(2);
+        // Affinity and cgroup quotas count (`taskset -c 0` gives one thread).
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, 2);
+        let (jobs, rx) = crossbeam_channel::bounded::<(u64, Vec<u8>)>(2);
         let (tx, done) = crossbeam_channel::unbounded();
-        std::thread::Builder::new().name("mcap-zstd".into()).spawn(move || {
-            // Ends when the writer drops its end of the channel.
-            for records in rx {
-                let mut out = Vec::with_capacity(zstd::zstd_safe::compress_bound(records.len()));
-                let crc = crc32fast::hash(&records);
-                let r = z.compress_to_buffer(&records[..], &mut out).map(|_| (records, out, crc));
-                if tx.send(r).is_err() {
-                    break;
+        for i in 0..threads {
+            let mut z = zstd::bulk::Compressor::new(level)?;
+            let (rx, tx) = (rx.clone(), tx.clone());
+            std::thread::Builder::new().name(format!("mcap-zstd-{i}")).spawn(move || {
+                // Ends when the writer drops its end of the channel.
+                for (seq, records) in rx {
+                    let mut out = Vec::with_capacity(zstd::zstd_safe::compress_bound(records.len()));
+                    let crc = crc32fast::hash(&records);
+                    let r = z.compress_to_buffer(&records[..], &mut out).map(|_| (records, out, crc));
+                    if tx.send((seq, r)).is_err() {
+                        break;
+                    }
                 }
-            }
-        })?;
-        Ok(Background { jobs, done })
+            })?;
+        }
+        Ok(Background { jobs, done, threads, next: 0 })
     }
 }
 
@@ -247,8 +264,8 @@ pub struct McapWriter<W: Write> {
     compressor: Option<zstd::bulk::Compressor<'static>>,
     /// The background compressor, with `McapOptions::background`.
     background: Option<Background>,
-    /// Closed chunks not yet written, oldest first (the background thread returns
-    /// them in the order they were sent).
+    /// Closed chunks not yet written, oldest first (the background threads may
+    /// return them out of order; they are written in this one).
     pending: std::collections::VecDeque<Closed>,
     /// Uncompressed bytes of the pending chunks.
     pending_bytes: usize,
@@ -558,6 +575,7 @@ impl<W: Write> McapWriter<W> {
             indexes.end(at);
         }
         let closed = Closed {
+            seq: 0,
             bounds: bounds.unwrap_or((0, 0)),
             uncompressed_len: chunk.records.len(),
             indexes,
@@ -566,11 +584,13 @@ impl<W: Write> McapWriter<W> {
         };
         let mut records = chunk.records;
         self.open[g].records = self.spare.pop().unwrap_or_default();
-        match &self.background {
+        match &mut self.background {
             Some(bg) => {
+                let seq = bg.next;
+                bg.next += 1;
                 self.pending_bytes += closed.uncompressed_len;
-                self.pending.push_back(closed);
-                if bg.jobs.send(records).is_err() {
+                self.pending.push_back(Closed { seq, ..closed });
+                if bg.jobs.send((seq, records)).is_err() {
                     return Err(self.broken(io::Error::other("the chunk compressor thread has stopped")));
                 }
                 self.collect(false)
@@ -597,7 +617,7 @@ impl<W: Write> McapWriter<W> {
         }
     }
 
-    /// Take what the background compressor has finished (all of it, waiting, with
+    /// Take what the background compressors have finished (all of it, waiting, with
     /// `wait`), and write every chunk that is ready, in order.
     fn collect(&mut self, wait: bool) -> McapResult<()> {
         loop {
@@ -606,9 +626,10 @@ impl<W: Write> McapWriter<W> {
                 break;
             }
             let Some(bg) = &self.background else { break };
-            let got = if wait || waiting > 2 { bg.done.recv().ok() } else { bg.done.try_recv().ok() };
-            let Some(result) = got else {
-                if wait || waiting > 2 {
+            let block = wait || waiting > bg.threads + 1;
+            let got = if block { bg.done.recv().ok() } else { bg.done.try_recv().ok() };
+            let Some((seq, result)) = got else {
+                if block {
                     return Err(self.broken(io::Error::other("the chunk compressor thread has stopped")));
                 }
                 break;
@@ -617,7 +638,7 @@ impl<W: Write> McapWriter<W> {
                 Ok(r) => r,
                 Err(e) => return Err(self.broken(e)),
             };
-            if let Some(c) = self.pending.iter_mut().find(|c| c.done.is_none()) {
+            if let Some(c) = self.pending.iter_mut().find(|c| c.seq == seq) {
                 c.done = Some((compressed, crc));
             }
             records.clear();
@@ -630,8 +651,9 @@ impl<W: Write> McapWriter<W> {
     fn write_done(&mut self) -> McapResult<()> {
         let compression = if self.zstd_level.is_some() { "zstd" } else { "" };
         while self.pending.front().is_some_and(|c| c.done.is_some()) {
-            let Some(Closed { bounds: (start, end), uncompressed_len, indexes, offsets, done: Some((data, crc)) }) =
-                self.pending.pop_front()
+            let Some(Closed {
+                bounds: (start, end), uncompressed_len, indexes, offsets, done: Some((data, crc)), ..
+            }) = self.pending.pop_front()
             else {
                 break;
             };
@@ -965,6 +987,45 @@ mod tests {
         for (level, chunk) in [(Some(1), 4 << 20), (Some(3), 1000), (Some(1), 300), (None, 700)] {
             assert!(sample_with(level, chunk, true) == sample_with(level, chunk, false), "{level:?} {chunk}");
         }
+    }
+
+    /// Chunks of very different cost (incompressible 1 MB ones at level 19, tens of
+    /// milliseconds each, between cheap ones),
+    /// so that with two compressor threads a cheap chunk finishes before the one sent
+    /// ahead of it: the file must still be the one the inline compressor writes.
+    #[test]
+    fn compressors_finishing_out_of_order_write_the_same_bytes() {
+        let write = |background: bool| {
+            let options = McapOptions {
+                profile: "p".into(),
+                library: "test".into(),
+                zstd_level: Some(19),
+                chunk_bytes: 64 << 10,
+                group: |_| false,
+                background,
+                tap: None,
+            };
+            let mut w = McapWriter::new(Vec::new(), &options).unwrap();
+            let a = w.add_channel(0, "/a", "raw", &BTreeMap::new()).unwrap();
+            let mut state = 0x9E37_79B9_7F4A_7C15u64;
+            let mut noise = vec![0u8; 1 << 20];
+            for i in 0..100u64 {
+                if i % 20 == 0 {
+                    for b in noise.iter_mut() {
+                        state ^= state << 13;
+                        state ^= state >> 7;
+                        state ^= state << 17;
+                        *b = state as u8;
+                    }
+                    w.write_message(a, i as u32, i, i, &noise).unwrap();
+                } else {
+                    w.write_message(a, i as u32, i, i, &[7u8; 4000]).unwrap();
+                }
+            }
+            w.finish().unwrap();
+            w.into_inner()
+        };
+        assert!(write(true) == write(false));
     }
 
     #[test]
