@@ -8,6 +8,7 @@ pub mod config;
 pub mod control;
 pub mod counter;
 pub mod dbc;
+pub mod direct;
 pub mod error;
 pub mod frame;
 pub mod import;

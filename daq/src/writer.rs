@@ -67,11 +67,43 @@ impl Event {
     }
 }
 
-/// The file underneath the MCAP writer: buffered, and applies the fsync policy when
-/// the MCAP writer flushes.
+/// The file underneath the MCAP writer: buffered (or, for a replay, past the page
+/// cache), and applies the fsync policy when the MCAP writer flushes.
 struct FileOut {
-    inner: BufWriter<File>,
+    inner: Out,
     sync_on_flush: bool,
+}
+
+enum Out {
+    Buffered(BufWriter<File>),
+    /// Imports: a log is replayed as fast as it parses, and at that rate the copy into
+    /// the page cache is an eighth of the import's CPU (see `direct`). The live
+    /// recorder writes a few hundred kB/s and stays buffered.
+    Direct(crate::direct::DirectFile),
+}
+
+impl Out {
+    fn file(&self) -> &File {
+        match self {
+            Out::Buffered(w) => w.get_ref(),
+            Out::Direct(w) => w.get_ref(),
+        }
+    }
+}
+
+impl Write for Out {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        match self {
+            Out::Buffered(w) => w.write(buf),
+            Out::Direct(w) => w.write(buf),
+        }
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        match self {
+            Out::Buffered(w) => w.flush(),
+            Out::Direct(w) => w.flush(),
+        }
+    }
 }
 
 impl Write for FileOut {
@@ -81,7 +113,7 @@ impl Write for FileOut {
     fn flush(&mut self) -> std::io::Result<()> {
         self.inner.flush()?;
         if self.sync_on_flush {
-            self.inner.get_ref().sync_data()?;
+            self.inner.file().sync_data()?;
         }
         Ok(())
     }
@@ -226,7 +258,11 @@ impl Writer {
             .open(&path)
             .map_err(|e| DaqError::io(&path, "cannot create recording file (does it already exist?)", e))?;
         let out = FileOut {
-            inner: BufWriter::with_capacity(1 << 20, file),
+            inner: if self.replay {
+                Out::Direct(crate::direct::DirectFile::new(file, 1 << 20))
+            } else {
+                Out::Buffered(BufWriter::with_capacity(1 << 20, file))
+            },
             sync_on_flush: self.config.fsync == Fsync::Flush,
         };
         let options = McapOptions {
@@ -537,7 +573,7 @@ impl Writer {
         let mut inner = out.inner;
         inner.flush().map_err(|e| DaqError::io(&f.path, "cannot flush", e))?;
         if self.config.fsync != Fsync::None {
-            inner.get_ref().sync_all().map_err(|e| DaqError::io(&f.path, "cannot fsync", e))?;
+            inner.file().sync_all().map_err(|e| DaqError::io(&f.path, "cannot fsync", e))?;
         }
         lock(&self.status.writer).current_file = None;
         self.unflushed.iter_mut().for_each(|n| *n = 0);
