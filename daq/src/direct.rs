@@ -100,6 +100,12 @@ impl DirectFile {
         true
     }
 
+    /// Buffered writes from now on.
+    fn stop_direct(&mut self) {
+        self.set_direct(false);
+        self.direct = None;
+    }
+
     /// Write the buffer's first `n` bytes, a multiple of [`BLOCK`], at `at`, and move
     /// what follows them to the front.
     fn write_blocks(&mut self, n: usize) -> io::Result<()> {
@@ -107,7 +113,6 @@ impl DirectFile {
         if n == 0 {
             return Ok(());
         }
-        let direct = self.direct.is_some();
         let mut done = 0;
         while done < n {
             let at = self.at + done as u64;
@@ -119,16 +124,12 @@ impl DirectFile {
                 // A direct write the device refuses (alignment, a file system that
                 // accepted the flag but not the write, a full disk): the same bytes
                 // once more through the page cache, which reports a real error as is.
-                Err(_) if direct && self.direct.is_some() => {
-                    self.set_direct(false);
-                    self.direct = None;
-                }
+                Err(_) if self.direct.is_some() => self.stop_direct(),
                 Err(e) => return Err(e),
             }
             // A short direct write may end mid-block: finish buffered.
             if self.direct.is_some() && !done.is_multiple_of(BLOCK) {
-                self.set_direct(false);
-                self.direct = None;
+                self.stop_direct();
             }
         }
         self.at += n as u64;
