@@ -7,6 +7,7 @@
 //! `{"ok":false,"error":"..."}`.
 
 use std::io::{BufRead, BufReader, Read, Write};
+use std::os::fd::AsRawFd;
 use std::os::unix::fs::PermissionsExt;
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::{Path, PathBuf};
@@ -65,6 +66,8 @@ fn control_err(path: &Path, message: impl Into<String>) -> DaqError {
 pub struct ControlServer {
     path: PathBuf,
     stop: Shutdown,
+    /// Shared with the thread, so the descriptor stays open until both are done with it.
+    listener: Arc<UnixListener>,
     thread: Option<JoinHandle<()>>,
 }
 
@@ -93,15 +96,17 @@ impl ControlServer {
         let listener = UnixListener::bind(path).map_err(|e| control_err(path, format!("cannot listen: {e}")))?;
         std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600))
             .map_err(|e| control_err(path, format!("cannot set mode 0600: {e}")))?;
-        listener.set_nonblocking(true).map_err(|e| control_err(path, format!("cannot set non-blocking: {e}")))?;
+        // The thread blocks in `accept` (no polling while idle); stopping wakes it by
+        // shutting the listening socket down.
+        let listener = Arc::new(listener);
         let stop = Shutdown::new();
-        let (s, p) = (stop.clone(), path.to_path_buf());
+        let (s, p, l) = (stop.clone(), path.to_path_buf(), listener.clone());
         let thread = std::thread::Builder::new()
             .name("control".into())
-            .spawn(move || serve(listener, status, tx, recorder_stop, s, p))
+            .spawn(move || serve(&l, status, tx, recorder_stop, s, p))
             .map_err(|e| control_err(path, format!("cannot start thread: {e}")))?;
         tracing::info!(socket = %path.display(), "control API listening");
-        Ok(ControlServer { path: path.to_path_buf(), stop, thread: Some(thread) })
+        Ok(ControlServer { path: path.to_path_buf(), stop, listener, thread: Some(thread) })
     }
 
     /// Stop serving and remove the socket (dropping the server does the same).
@@ -111,6 +116,13 @@ impl ControlServer {
 impl Drop for ControlServer {
     fn drop(&mut self) {
         self.stop.request();
+        // SAFETY: the descriptor is open: `self.listener` holds it. On Linux, shutting a
+        // listening Unix socket down makes a blocked `accept` return (EINVAL).
+        let woken = unsafe { libc::shutdown(self.listener.as_raw_fd(), libc::SHUT_RDWR) } == 0;
+        if !woken {
+            // Wake it the ordinary way: one connection without a request.
+            let _ = UnixStream::connect(&self.path);
+        }
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
@@ -119,7 +131,7 @@ impl Drop for ControlServer {
 }
 
 fn serve(
-    listener: UnixListener,
+    listener: &UnixListener,
     status: Arc<Status>,
     tx: Sender<WriterMsg>,
     recorder_stop: Shutdown,
@@ -133,7 +145,7 @@ fn serve(
                     tracing::warn!(socket = %path.display(), "control request failed: {e}");
                 }
             }
-            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => std::thread::sleep(Duration::from_millis(50)),
+            Err(_) if stop.requested() => break,
             Err(e) => {
                 tracing::warn!(socket = %path.display(), "accept failed: {e}");
                 std::thread::sleep(Duration::from_millis(200));

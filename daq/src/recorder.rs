@@ -356,7 +356,9 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
             stop.request();
             break;
         }
-        std::thread::sleep(Duration::from_millis(20));
+        // A live recording is stopped by a person or a signal, where a tenth of a second
+        // is not noticed and fewer wake-ups are; a replay's end is waited for.
+        std::thread::sleep(Duration::from_millis(if any_live { 100 } else { 20 }));
     }
     stop.request();
     let mut source_errors = Vec::new();

@@ -15,7 +15,7 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use super::{BusMap, End, Flow, Output, Source, hex_val, parse_decimal_ns, parse_hex_u32, read_text_log};
+use super::{BusMap, End, Flow, Output, Source, hex_val, next_field, parse_decimal_ns, parse_hex_u32, read_text_log};
 use crate::error::Result;
 use crate::frame::{Frame, MAX_DATA_LEN, fd_dlc_to_len, flags, len_to_fd_dlc};
 use crate::shutdown::Shutdown;
@@ -47,19 +47,10 @@ pub struct Line<'a> {
 }
 
 fn parse_data(s: &[u8], max: usize, out: &mut [u8; MAX_DATA_LEN]) -> Result<usize, String> {
-    // The common case, plain hex pairs: a table lookup per digit. Anything else
-    // (dots, odd length, a bad digit, too long) takes the checking path below, which
-    // also words the error.
-    if s.len().is_multiple_of(2) && s.len() / 2 <= max {
-        let mut bad = 0u8;
-        for (o, pair) in out.iter_mut().zip(s.chunks_exact(2)) {
-            let (hi, lo) = (super::HEX[pair[0] as usize], super::HEX[pair[1] as usize]);
-            bad |= hi | lo;
-            *o = (hi << 4) | (lo & 0x0F);
-        }
-        if bad & 0xF0 == 0 {
-            return Ok(s.len() / 2);
-        }
+    // The common case, plain hex pairs. Anything else (dots, odd length, a bad digit,
+    // too long) takes the checking path below, which also words the error.
+    if let Some(n) = super::hex_pairs(s, &mut out[..max]) {
+        return Ok(n);
     }
     let mut n = 0;
     let mut i = 0;
@@ -78,16 +69,6 @@ fn parse_data(s: &[u8], max: usize, out: &mut [u8; MAX_DATA_LEN]) -> Result<usiz
         i += 2;
     }
     Ok(n)
-}
-
-/// The next whitespace-separated field of `s`, advancing `s` past it.
-#[inline]
-fn next_field<'a>(s: &mut &'a [u8]) -> Option<&'a [u8]> {
-    let start = s.iter().position(|c| !c.is_ascii_whitespace())?;
-    let field = &s[start..];
-    let end = field.iter().position(u8::is_ascii_whitespace).unwrap_or(field.len());
-    *s = &field[end..];
-    Some(&field[..end])
 }
 
 /// Parse one log line. `Ok(None)` for blank lines and `#` comments.

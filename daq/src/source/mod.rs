@@ -193,6 +193,33 @@ pub(crate) fn hex_val(c: u8) -> Option<u8> {
     (v != 0xFF).then_some(v)
 }
 
+/// Plain hex pairs (`0A1B...`, even length, at most `out.len()` bytes) into `out`: a
+/// table lookup per digit, for the formats that carry data bytes run together. `None`
+/// for anything else, which the caller's checking path then words as an error.
+#[inline]
+pub(crate) fn hex_pairs(s: &[u8], out: &mut [u8]) -> Option<usize> {
+    if !s.len().is_multiple_of(2) || s.len() / 2 > out.len() {
+        return None;
+    }
+    let mut bad = 0u8;
+    for (o, pair) in out.iter_mut().zip(s.chunks_exact(2)) {
+        let (hi, lo) = (HEX[pair[0] as usize], HEX[pair[1] as usize]);
+        bad |= hi | lo;
+        *o = (hi << 4) | (lo & 0x0F);
+    }
+    (bad & 0xF0 == 0).then_some(s.len() / 2)
+}
+
+/// The next whitespace-separated field of `s`, advancing `s` past it.
+#[inline]
+pub(crate) fn next_field<'a>(s: &mut &'a [u8]) -> Option<&'a [u8]> {
+    let start = s.iter().position(|c| !c.is_ascii_whitespace())?;
+    let field = &s[start..];
+    let end = field.iter().position(u8::is_ascii_whitespace).unwrap_or(field.len());
+    *s = &field[end..];
+    Some(&field[..end])
+}
+
 /// Parse a hex number of at most 8 digits.
 pub(crate) fn parse_hex_u32(s: &[u8]) -> Option<u32> {
     if s.is_empty() || s.len() > 8 {

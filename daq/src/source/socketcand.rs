@@ -30,6 +30,16 @@ const MAX_MESSAGE: usize = 1024;
 /// Gateway timestamps further than this from our clock are not wall-clock times (the
 /// gateway counts from boot, or its clock is wrong): we then stamp frames on arrival.
 const MAX_CLOCK_SKEW_NS: u64 = 10_000_000_000;
+/// After a read that did not fill the buffer, wait this long before the next one, so
+/// that one wake-up reads every frame that arrived meanwhile. socketcand sends each
+/// frame as it comes, so without the wait a busy bus costs a wake-up, a `recv` and an
+/// ACK per frame or two; with it, at most one per interval. Frames keep the gateway's
+/// timestamps, so only the delivery is later, by at most this much. Not used while
+/// frames are stamped on arrival, where the wait would coarsen the timestamps.
+const COALESCE: Duration = Duration::from_millis(10);
+/// Tokens kept on the stack when a message is split; longer messages (a CAN FD frame
+/// with spaced data bytes) fall back to a `Vec`.
+const STACK_TOKENS: usize = 16;
 
 /// Configuration of a socketcand bus.
 #[derive(Debug, Clone, serde::Deserialize, serde::Serialize)]
@@ -84,8 +94,9 @@ impl Framer {
         self.buf.extend_from_slice(bytes);
     }
 
-    /// The next complete message's inner text, `Ok(None)` when more bytes are needed.
-    pub fn next_message(&mut self) -> std::result::Result<Option<&str>, String> {
+    /// The next complete message's inner bytes (between `<` and `>`), `Ok(None)` when
+    /// more bytes are needed.
+    pub fn next_raw(&mut self) -> std::result::Result<Option<&[u8]>, String> {
         let rest = &self.buf[self.start..];
         let skip = rest.iter().take_while(|c| c.is_ascii_whitespace()).count();
         let rest = &rest[skip..];
@@ -112,19 +123,65 @@ impl Framer {
         };
         let begin = self.start + skip + 1;
         self.start = self.start + skip + end + 1;
-        std::str::from_utf8(&self.buf[begin..begin + end - 1])
-            .map(|s| Some(s.trim()))
-            .map_err(|_| "message is not ASCII".to_string())
+        Ok(Some(&self.buf[begin..begin + end - 1]))
+    }
+
+    /// The next complete message's inner text, trimmed, `Ok(None)` when more bytes are
+    /// needed.
+    pub fn next_message(&mut self) -> std::result::Result<Option<&str>, String> {
+        match self.next_raw()? {
+            None => Ok(None),
+            Some(raw) => message_text(raw).map(Some),
+        }
     }
 }
 
+fn message_text(raw: &[u8]) -> std::result::Result<&str, String> {
+    std::str::from_utf8(raw).map(str::trim).map_err(|_| "message is not ASCII".to_string())
+}
+
 fn parse_id(s: &str) -> std::result::Result<(u32, bool), String> {
-    let id = parse_hex_u32(s.as_bytes()).ok_or_else(|| format!("`{s}` is not a hex CAN id"))?;
-    let extended = s.len() == 8;
+    let (id, extended) = parse_id_bytes(s.as_bytes()).ok_or_else(|| format!("`{s}` is not a hex CAN id"))?;
     if id > crate::frame::max_id(extended) {
         return Err(format!("id `{s}` out of range"));
     }
     Ok((id, extended))
+}
+
+/// A hex id and whether it is a 29-bit one (8 digits), not yet checked against the
+/// range.
+fn parse_id_bytes(s: &[u8]) -> Option<(u32, bool)> {
+    Some((parse_hex_u32(s)?, s.len() == 8))
+}
+
+/// The bytes inside `< >` parsed. socketcand's everyday message, a classic frame with
+/// its data run together (`frame 123 1765000000.123456 11223344`), is parsed straight
+/// from the bytes; anything else, or anything unusual about it, goes through
+/// [`parse_message`], which also words the errors. Both give the same frame.
+pub fn parse_raw(raw: &[u8]) -> std::result::Result<Message, String> {
+    match classic_frame(raw) {
+        Some(f) => Ok(Message::Frame(f)),
+        None => parse_message(message_text(raw)?),
+    }
+}
+
+/// `frame ID SECS.USECS DATA` with single spaces and data run together, or `None`.
+fn classic_frame(raw: &[u8]) -> Option<Frame> {
+    let mut rest = raw.trim_ascii().strip_prefix(b"frame ")?;
+    let (id, extended) = parse_id_bytes(super::next_field(&mut rest)?)?;
+    let time_ns = parse_decimal_ns(super::next_field(&mut rest)?)?;
+    let mut f = Frame { time_ns, id, ..Frame::default() };
+    let data = super::next_field(&mut rest).unwrap_or_default();
+    let n = super::hex_pairs(data, &mut f.data[..8])?;
+    if id > crate::frame::max_id(extended) || !rest.trim_ascii().is_empty() {
+        return None;
+    }
+    f.len = n as u8;
+    f.dlc = n as u8;
+    if extended {
+        f.flags |= flags::EXTENDED;
+    }
+    Some(f)
 }
 
 fn parse_hex_data(tokens: &[&str], out: &mut [u8; MAX_DATA_LEN]) -> std::result::Result<usize, String> {
@@ -153,10 +210,27 @@ fn parse_hex_data(tokens: &[&str], out: &mut [u8; MAX_DATA_LEN]) -> std::result:
 
 /// Parse the text inside `< >`.
 pub fn parse_message(text: &str) -> std::result::Result<Message, String> {
-    let tokens: Vec<&str> = text.split_ascii_whitespace().collect();
+    // Split without allocating: a busy bus brings thousands of messages a second.
+    let mut stack = [""; STACK_TOKENS];
+    let mut n = 0;
+    let mut split = text.split_ascii_whitespace();
+    let spilled: Vec<&str>;
+    let tokens: &[&str] = loop {
+        match split.next() {
+            Some(t) if n < STACK_TOKENS => {
+                stack[n] = t;
+                n += 1;
+            }
+            Some(t) => {
+                spilled = stack.iter().copied().chain(std::iter::once(t)).chain(split).collect();
+                break &spilled;
+            }
+            None => break &stack[..n],
+        }
+    };
     let time =
         |s: &str| parse_decimal_ns(s.as_bytes()).ok_or_else(|| format!("`{s}` is not a SECONDS.USECS timestamp"));
-    match tokens.as_slice() {
+    match tokens {
         ["hi"] => Ok(Message::Hi),
         ["ok"] => Ok(Message::Ok),
         ["echo"] => Ok(Message::Echo),
@@ -331,17 +405,20 @@ impl Source for SocketcandSource {
         tracing::info!(source = %self.describe(), "socketcand connected in raw mode");
         let mut chunk = vec![0u8; 64 * 1024];
         loop {
-            while let Some(text) = framer.next_message().map_err(|m| self.err(m))? {
-                match parse_message(text).map_err(|m| self.err(format!("bad message `< {text} >`: {m}")))? {
+            // One clock reading per read: the frames of one read arrived together.
+            let now = now_ns();
+            while let Some(raw) = framer.next_raw().map_err(|m| self.err(m))? {
+                let message = parse_raw(raw)
+                    .map_err(|m| self.err(format!("bad message `< {} >`: {m}", String::from_utf8_lossy(raw).trim())))?;
+                match message {
                     Message::Frame(mut f) => {
-                        let now = now_ns();
                         if f.time_ns.abs_diff(now) > MAX_CLOCK_SKEW_NS {
                             if !self.warned_clock {
                                 self.warned_clock = true;
                                 out.event(EventKind::Clock, Some(bus), "gateway timestamps are not wall-clock time: frames are stamped on arrival, the gateway's time is kept in hw_time_ns", 0);
                             }
                             f.hw_time_ns = f.time_ns;
-                            f.time_ns = now;
+                            f.time_ns = now_ns();
                         }
                         out.frame(bus, &f);
                     }
@@ -358,7 +435,12 @@ impl Source for SocketcandSource {
                     out.flush();
                     return Err(self.err("server closed the connection"));
                 }
-                Ok(n) => framer.push(&chunk[..n]),
+                Ok(n) => {
+                    framer.push(&chunk[..n]);
+                    if n < chunk.len() && !self.warned_clock {
+                        std::thread::sleep(COALESCE);
+                    }
+                }
                 Err(e)
                     if matches!(
                         e.kind(),
@@ -417,6 +499,47 @@ mod tests {
         ] {
             assert!(parse_message(bad).is_err(), "{bad}");
         }
+    }
+
+    #[test]
+    fn the_fast_path_gives_what_the_general_parser_gives() {
+        // Messages assembled from well-formed and malformed pieces (a seeded xorshift
+        // picks them): whatever the fast path accepts must parse to the same frame
+        // through `parse_message`, and everything else must go there unchanged.
+        let heads = ["frame", "frame", "frame", "fdframe", "frames", "Frame", "rtr", "error", ""];
+        let ids = ["123", "7FF", "800", "0", "00000123", "1FFFFFFF", "20000000", "12G", "123456789", ""];
+        let times = ["1765000000.123456", "0.5", "12", "1.0000000001", "abc", "-1.0", "1.2.3", ""];
+        let data = ["", "11223344", "0011223344556677", "001122334455667788", "A", "ABC", "zz", "11 22 33", "1g"];
+        let seps = [" ", " ", " ", "  ", "\t", "\n", "\u{b}", "\u{a0}"];
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        let mut pick = |n: usize| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x % n as u64) as usize
+        };
+        let mut fast = 0;
+        for i in 0..20_000 {
+            // Every other message from the well-formed pieces only (the first ones of
+            // each list), so that the fast path is taken often.
+            let good = i % 2 == 0;
+            let mut any = |list: &[&'static str], n_good: usize| list[pick(if good { n_good } else { list.len() })];
+            let mut m = String::new();
+            m.push_str(any(&seps, 3));
+            for part in [any(&heads, 1), any(&ids, 6), any(&times, 3)] {
+                m.push_str(part);
+                m.push_str(any(&seps, 3));
+            }
+            m.push_str(any(&data, 3));
+            if i % 3 == 0 {
+                m.push_str(any(&seps, 3));
+            }
+            let general = message_text(m.as_bytes()).and_then(parse_message);
+            assert_eq!(parse_raw(m.as_bytes()), general, "{m:?}");
+            fast += classic_frame(m.as_bytes()).is_some() as u32;
+        }
+        // Both paths were taken often.
+        assert!((8_000..12_000).contains(&fast), "{fast} of 20000 took the fast path");
     }
 
     #[test]
