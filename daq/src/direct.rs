@@ -55,6 +55,9 @@ pub struct DirectFile {
     /// The file's status flags with `O_DIRECT` set, while it is in use.
     direct: Option<libc::c_int>,
     failed: bool,
+    /// Bytes were written since the last flush (a second flush, or the one on drop
+    /// after an explicit one, then has nothing to do).
+    dirty: bool,
 }
 
 impl DirectFile {
@@ -73,7 +76,7 @@ impl DirectFile {
             (try_direct && flags >= 0 && unsafe { libc::fcntl(fd, libc::F_SETFL, flags | libc::O_DIRECT) } == 0)
                 .then_some(flags | libc::O_DIRECT);
         let blocks = buffer_bytes.div_ceil(BLOCK).max(1);
-        DirectFile { file, buf: vec![Block([0; BLOCK]); blocks], len: 0, at: 0, direct, failed: false }
+        DirectFile { file, buf: vec![Block([0; BLOCK]); blocks], len: 0, at: 0, direct, failed: false, dirty: false }
     }
 
     /// Whether writes still go past the page cache.
@@ -146,6 +149,7 @@ impl Write for DirectFile {
             return Err(io::Error::other("an earlier write to this file failed"));
         }
         let cap = self.buf.len() * BLOCK;
+        self.dirty |= !data.is_empty();
         let mut rest = data;
         while !rest.is_empty() {
             let len = self.len;
@@ -169,6 +173,9 @@ impl Write for DirectFile {
         if self.failed {
             return Err(io::Error::other("an earlier write to this file failed"));
         }
+        if !self.dirty {
+            return Ok(());
+        }
         let whole = self.len / BLOCK * BLOCK;
         let r = self.write_blocks(whole).and_then(|_| {
             if self.len == 0 {
@@ -183,8 +190,9 @@ impl Write for DirectFile {
             }
             r
         });
-        if r.is_err() {
-            self.failed = true;
+        match r {
+            Ok(()) => self.dirty = false,
+            Err(_) => self.failed = true,
         }
         r
     }
