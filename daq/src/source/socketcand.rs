@@ -165,7 +165,8 @@ pub fn parse_raw(raw: &[u8]) -> std::result::Result<Message, String> {
     }
 }
 
-/// `frame ID SECS.USECS DATA` with single spaces and data run together, or `None`.
+/// `frame ID SECS.USECS DATA` (`frame` and one space, then the fields separated by
+/// ASCII whitespace, the data bytes run together), or `None`.
 fn classic_frame(raw: &[u8]) -> Option<Frame> {
     let mut rest = raw.trim_ascii().strip_prefix(b"frame ")?;
     let (id, extended) = parse_id_bytes(super::next_field(&mut rest)?)?;
@@ -210,7 +211,7 @@ fn parse_hex_data(tokens: &[&str], out: &mut [u8; MAX_DATA_LEN]) -> std::result:
 
 /// Parse the text inside `< >`.
 pub fn parse_message(text: &str) -> std::result::Result<Message, String> {
-    // Split without allocating: a busy bus brings thousands of messages a second.
+    // Split without allocating: on a CAN FD bus every frame comes through here.
     let mut stack = [""; STACK_TOKENS];
     let mut n = 0;
     let mut split = text.split_ascii_whitespace();
