@@ -78,7 +78,55 @@ pub fn parse_line(line: &str) -> Result<Option<Line<'_>>, String> {
 
 /// [`parse_line`] on the line's bytes, as they come from the file: only the interface
 /// name has to be UTF-8.
+#[inline]
 pub fn parse_bytes(line: &[u8]) -> Result<Option<Line<'_>>, String> {
+    match classic_line(line) {
+        Some(l) => Ok(Some(l)),
+        None => parse_general(line),
+    }
+}
+
+/// The everyday line, `(SECONDS.USEC) IFACE ID#DATA` with one space between the
+/// fields, a 3-digit id and up to 8 data bytes as plain hex pairs, parsed in one pass
+/// over the bytes (an import reads millions of them). `None` for anything else,
+/// including every malformed line: [`parse_general`] takes those and words the error.
+/// Both give the same frame for a line this accepts (a seeded test, the fuzz target).
+#[inline]
+fn classic_line(line: &[u8]) -> Option<Line<'_>> {
+    let b = line.strip_suffix(b"\n").unwrap_or(line);
+    let (&b'(', b) = b.split_first()? else { return None };
+    // Seconds: 1 to 10 digits (10 cannot overflow u64 nanoseconds), then `.` and
+    // exactly 6 digits of microseconds, as candump writes them.
+    let digits = b.iter().take(11).take_while(|c| c.is_ascii_digit()).count();
+    if !(1..=10).contains(&digits) {
+        return None;
+    }
+    let secs = b[..digits].iter().fold(0u64, |v, &c| v * 10 + u64::from(c - b'0'));
+    let (b'.', b) = b[digits..].split_first()? else { return None };
+    let (usec, b) = b.split_first_chunk::<6>()?;
+    if !usec.iter().all(u8::is_ascii_digit) {
+        return None;
+    }
+    let usec = usec.iter().fold(0u64, |v, &c| v * 10 + u64::from(c - b'0'));
+    let b = b.strip_prefix(b") ")?;
+    // The interface: printable ASCII up to the one space (so it is UTF-8 as well).
+    let end = b.iter().position(|c| !c.is_ascii_graphic())?;
+    let (interface, b) = b.split_at(end);
+    let b = b.strip_prefix(b" ")?;
+    let ([h, m, l, b'#'], data) = b.split_first_chunk::<4>()? else { return None };
+    let id = (u32::from(hex_val(*h)?) << 8) | (u32::from(hex_val(*m)?) << 4) | u32::from(hex_val(*l)?);
+    if interface.is_empty() || id > 0x7FF {
+        return None;
+    }
+    let mut frame = Frame { time_ns: secs * 1_000_000_000 + usec * 1000, id, ..Frame::default() };
+    let n = super::hex_pairs(data, &mut frame.data[..8])? as u8;
+    (frame.len, frame.dlc) = (n, n);
+    Some(Line { frame, interface: std::str::from_utf8(interface).ok()? })
+}
+
+/// Any line: the checking parser alone, which words what is wrong. [`parse_bytes`]
+/// gives the same result faster; this is public for the fuzz target's comparison.
+pub fn parse_general(line: &[u8]) -> Result<Option<Line<'_>>, String> {
     let mut b = line;
     while let [rest @ .., b'\r' | b'\n'] = b {
         b = rest;
@@ -281,6 +329,84 @@ mod tests {
         assert_eq!(frame(&big).dlc, 15);
         assert_eq!(frame("(1436509052.249713) can0 123#").time_ns, 1_436_509_052_249_713_000);
         assert_eq!(parse_line("(1.0) can0 123#00").unwrap().unwrap().interface, "can0");
+    }
+
+    #[test]
+    fn the_fast_path_gives_what_the_general_parser_gives() {
+        // Lines assembled from pieces (seeded): whatever the fast path accepts must
+        // parse to the same line through `parse_general`, and everything else must
+        // reach it unchanged. Each part lists its well-formed pieces first; a line is
+        // made of those, or has one part replaced by any piece of its list.
+        let parts: [(&[&str], usize); 7] = [
+            (
+                &[
+                    "(1765000000.123456)",
+                    "(0.000001)",
+                    "(9999999999.999999)",
+                    "(12345678901.000000)",
+                    "(99999999999.000000)",
+                    "(1.5)",
+                    "(1.1234567)",
+                    "(.123456)",
+                    "(1a.123456)",
+                    "1.123456)",
+                    "(1.123456",
+                    "(1.12345x)",
+                    "[1.123456]",
+                    "",
+                ],
+                3,
+            ),
+            (&[" ", "  ", "\t", "\u{b}", ""], 1),
+            (&["can0", "vcan12", "rig#1", "", "ca\u{e9}n", "c\u{1}n", "can0)"], 3),
+            (&[" ", "  ", "\t", "\u{b}", ""], 1),
+            (&["123", "7FF", "000", "abc", "800", "FFF", "12", "1234", "00000123", "12G", "1FFFFFFF", "-12"], 3),
+            (
+                &[
+                    "#",
+                    "#11223344",
+                    "#0011223344556677",
+                    "#deadBEEF",
+                    "#001122334455667788",
+                    "#A",
+                    "#zz",
+                    "#R",
+                    "#R5",
+                    "##1",
+                    "##0112233",
+                    "#11.22",
+                    "#1122334455667788_E",
+                    "",
+                    "#11 R",
+                    "#11 T",
+                    "#11 X",
+                    "##11",
+                ],
+                4,
+            ),
+            (&["\n", "", "\r\n", "\n\n", " \n", "\t", "\u{0}"], 2),
+        ];
+        let mut pick = crate::source::Pick(0x2545_F491_4F6C_DD1D);
+        let mut fast = 0;
+        for i in 0..20_000 {
+            let odd = if i % 2 == 1 { pick.below(parts.len()) } else { usize::MAX };
+            let mut line = String::new();
+            for (k, &(pieces, n_good)) in parts.iter().enumerate() {
+                line.push_str(pieces[pick.below(if k == odd { pieces.len() } else { n_good })]);
+            }
+            let general = parse_general(line.as_bytes());
+            assert_eq!(parse_bytes(line.as_bytes()), general, "{line:?}");
+            match classic_line(line.as_bytes()) {
+                Some(l) => {
+                    assert_eq!(Ok(Some(l)), general, "{line:?}");
+                    fast += 1;
+                }
+                None => assert!(odd != usize::MAX, "a well-formed line missed the fast path: {line:?}"),
+            }
+        }
+        // Some of the lines with an odd part took the fast path too (an odd part can
+        // be a well-formed piece), most did not.
+        assert!((11_000..14_000).contains(&fast), "{fast} of 20000 took the fast path");
     }
 
     #[test]

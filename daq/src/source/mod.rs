@@ -107,9 +107,14 @@ pub(crate) enum Flow {
 /// every field, is under 400 bytes; this bounds memory on a file that is not a log.
 pub(crate) const MAX_LINE_BYTES: usize = 64 * 1024;
 
-/// Read a text log line by line, handing each line (bytes, newline included) to
-/// `each`. An error from `each` stops the source with the file, line number, format
-/// and the line's text; everything pushed before it stays recorded.
+/// How much of a text log is read at a time. Lines are handed out in place from this
+/// block (no copy per line); a line cut by the block's end moves to its front first.
+const TEXT_BLOCK_BYTES: usize = 1 << 20;
+const _: () = assert!(TEXT_BLOCK_BYTES > 2 * (MAX_LINE_BYTES + 1));
+
+/// Read a text log line by line, handing each line (bytes, newline included; the last
+/// line may have none) to `each`. An error from `each` stops the source with the file,
+/// line number, format and the line's text; everything pushed before it stays recorded.
 pub(crate) fn read_text_log(
     path: &std::path::Path,
     format: &'static str,
@@ -117,24 +122,40 @@ pub(crate) fn read_text_log(
     shutdown: &Shutdown,
     mut each: impl FnMut(&[u8], u64, &mut dyn Output) -> std::result::Result<Flow, String>,
 ) -> Result<End> {
-    use std::io::{BufRead, Read};
-    let file = std::fs::File::open(path).map_err(|e| crate::error::DaqError::io(path, "cannot open log", e))?;
-    let mut reader = std::io::BufReader::with_capacity(1 << 20, file);
-    let mut line = Vec::new();
+    use std::io::Read;
+    let mut file = std::fs::File::open(path).map_err(|e| crate::error::DaqError::io(path, "cannot open log", e))?;
+    // Bytes, not a String: no UTF-8 check of whole lines (the parsers check the fields
+    // they keep), and bounded lines, so a file without newlines cannot grow memory.
+    let mut buf = vec![0u8; TEXT_BLOCK_BYTES];
+    let (mut start, mut end, mut eof) = (0, 0, false);
     let mut n = 0u64;
     loop {
-        line.clear();
-        // Bytes, not a String: no UTF-8 check of whole lines (the parsers check the
-        // fields they keep), and a bounded read so a file without newlines cannot
-        // grow the buffer without limit.
-        let got = (&mut reader)
-            .take(MAX_LINE_BYTES as u64 + 1)
-            .read_until(b'\n', &mut line)
-            .map_err(|e| crate::error::DaqError::io(path, "cannot read log", e))?;
-        if got == 0 {
-            out.flush();
-            return Ok(End::Exhausted);
-        }
+        let rest = &buf[start..end];
+        let len = match memchr::memchr(b'\n', rest) {
+            Some(p) => p + 1,
+            // A line longer than the limit: its first MAX_LINE_BYTES + 1 bytes, which
+            // the check below refuses.
+            None if rest.len() > MAX_LINE_BYTES => MAX_LINE_BYTES + 1,
+            None if eof && rest.is_empty() => {
+                out.flush();
+                return Ok(End::Exhausted);
+            }
+            None if eof => rest.len(),
+            None => {
+                // Move the partial line to the front and read more after it.
+                buf.copy_within(start..end, 0);
+                (start, end) = (0, end - start);
+                match file.read(&mut buf[end..]) {
+                    Ok(0) => eof = true,
+                    Ok(got) => end += got,
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                    Err(e) => return Err(crate::error::DaqError::io(path, "cannot read log", e)),
+                }
+                continue;
+            }
+        };
+        let line = &buf[start..start + len];
+        start += len;
         n += 1;
         if n.is_multiple_of(4096) && shutdown.requested() {
             out.flush();
@@ -143,7 +164,7 @@ pub(crate) fn read_text_log(
         let result = if line.len() > MAX_LINE_BYTES {
             Err(format!("line longer than {MAX_LINE_BYTES} bytes (is this a {format} log?)"))
         } else {
-            each(&line, n, out)
+            each(line, n, out)
         };
         match result {
             Ok(Flow::Next) => {}
@@ -273,6 +294,22 @@ pub fn now_ns() -> u64 {
 }
 
 /// An [`Output`] that keeps everything, for source unit tests.
+/// Picks from lists of test pieces: a seeded xorshift, so a failing case repeats.
+#[cfg(test)]
+pub(crate) struct Pick(pub u64);
+
+#[cfg(test)]
+impl Pick {
+    /// The next pick below `n`.
+    pub(crate) fn below(&mut self, n: usize) -> usize {
+        let x = &mut self.0;
+        *x ^= *x << 13;
+        *x ^= *x >> 7;
+        *x ^= *x << 17;
+        (*x % n as u64) as usize
+    }
+}
+
 #[cfg(test)]
 #[derive(Debug, Default)]
 pub(crate) struct Collect {

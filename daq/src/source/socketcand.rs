@@ -512,19 +512,14 @@ mod tests {
         let times = ["1765000000.123456", "0.5", "12", "1.0000000001", "abc", "-1.0", "1.2.3", ""];
         let data = ["", "11223344", "0011223344556677", "001122334455667788", "A", "ABC", "zz", "11 22 33", "1g"];
         let seps = [" ", " ", " ", "  ", "\t", "\n", "\u{b}", "\u{a0}"];
-        let mut x = 0x9E37_79B9_7F4A_7C15u64;
-        let mut pick = |n: usize| {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x % n as u64) as usize
-        };
+        let mut pick = crate::source::Pick(0x9E37_79B9_7F4A_7C15);
         let mut fast = 0;
         for i in 0..20_000 {
             // Every other message from the well-formed pieces only (the first ones of
             // each list), so that the fast path is taken often.
             let good = i % 2 == 0;
-            let mut any = |list: &[&'static str], n_good: usize| list[pick(if good { n_good } else { list.len() })];
+            let mut any =
+                |list: &[&'static str], n_good: usize| list[pick.below(if good { n_good } else { list.len() })];
             let mut m = String::new();
             m.push_str(any(&seps, 3));
             for part in [any(&heads, 1), any(&ids, 6), any(&times, 3)] {
