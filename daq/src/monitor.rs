@@ -281,6 +281,9 @@ pub struct Monitor {
     /// The `Status::reset_generation` last seen.
     generation: u64,
     trigger: Option<TriggerWatch>,
+    /// Whether anything reads the live values (`Status::signals`, which the control
+    /// socket's `status` shows).
+    values_read: bool,
 }
 
 struct TriggerWatch {
@@ -296,7 +299,20 @@ impl Monitor {
     pub fn new(limits: Vec<LimitConfig>, trigger: Option<TriggerConfig>) -> Monitor {
         let state = vec![LimitState::default(); limits.len()];
         let trigger = trigger.map(|config| TriggerWatch { config, previous: None, last: None });
-        Monitor { limits, state, buses: Vec::new(), generation: 0, trigger }
+        Monitor { limits, state, buses: Vec::new(), generation: 0, trigger, values_read: true }
+    }
+
+    /// Nothing reads the live values (a run without a control socket, such as an
+    /// import): with no limits and no trigger either, frames are not decoded here at
+    /// all (the writer decodes them for the file regardless).
+    pub fn without_live_values(mut self) -> Monitor {
+        self.values_read = false;
+        self
+    }
+
+    /// Whether feeding frames does anything.
+    fn watching(&self) -> bool {
+        self.values_read || !self.limits.is_empty() || self.trigger.is_some()
     }
 
     fn bus(&mut self, bus: BusId, status: &Status) -> Option<&mut BusMonitor> {
@@ -343,6 +359,9 @@ impl Monitor {
         out: &mut Vec<Crossing>,
         triggers: &mut Vec<usize>,
     ) {
+        if !self.watching() {
+            return;
+        }
         let generation = status.reset_generation.load(Relaxed);
         if generation != self.generation {
             self.generation = generation;
@@ -522,6 +541,24 @@ BO_ 257 Pneumatic: 8 A
         m.publish(&status);
         let load = lock(&status.signals).iter().find(|s| s.signal == "load_n").cloned().unwrap();
         assert_eq!((load.min, load.max, load.count), (1.0, 1.0, 1));
+    }
+
+    #[test]
+    fn without_live_values_only_limits_decode() {
+        let status = Status::default();
+        let bus = status.open_bus("rig", "test", Some(db()));
+        let frames = load_frames(&db(), &[3.0, 120.0], 1_000_000);
+        let mut out = Vec::new();
+        // Nothing to watch and nobody reading: no values are kept.
+        let mut m = Monitor::new(Vec::new(), None).without_live_values();
+        m.feed(bus, &frames, &status, &mut out);
+        m.publish(&status);
+        assert!(lock(&status.signals).is_empty());
+        // A limit is still watched without the live values.
+        let mut m = Monitor::new(vec![limit(None, Some(100.0), 0.0)], None).without_live_values();
+        m.feed(bus, &frames, &status, &mut out);
+        assert_eq!(out.len(), 1, "{out:?}");
+        assert!(out[0].text.contains("above max 100 N"), "{}", out[0].text);
     }
 
     #[test]

@@ -310,9 +310,12 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
         let _ = status.live.set(l.hub().clone());
     }
     let replay = config.buses.iter().all(BusConfig::is_file);
-    let mut writer = Writer::new(config.output.clone(), header, status.clone(), replay)
+    let writer = Writer::new(config.output.clone(), header, status.clone(), replay)
         .with_live(live.as_ref().map(|l| l.hub().clone()))
         .with_limits(config.limits.clone(), config.trigger.clone(), stop.clone());
+    // The live values are for the control socket's `status`: without one (an import)
+    // the monitor does not decode every frame a second time.
+    let mut writer = if control.is_none() { writer.without_live_values() } else { writer };
     let text = format!("recording started with {} configured sources", config.buses.len());
     writer.start(Event::now(EventKind::Start, None, text, config.buses.len() as u64))?;
     let writer_thread = std::thread::Builder::new()

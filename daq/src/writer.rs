@@ -240,6 +240,13 @@ impl Writer {
         self
     }
 
+    /// Nothing reads the live values (no control socket): the monitor then decodes
+    /// frames only for limits and a trigger.
+    pub fn without_live_values(mut self) -> Writer {
+        self.monitor = self.monitor.without_live_values();
+        self
+    }
+
     /// Show everything written to the live view's viewers too.
     pub fn with_live(mut self, hub: Option<Arc<crate::live::Hub>>) -> Writer {
         self.live = hub;
