@@ -44,7 +44,9 @@ impl Tracker {
     }
 
     fn delta(&self, from: u64, to: u64) -> u64 {
-        if self.modulus == 0 { to.wrapping_sub(from) } else { (to + self.modulus - from % self.modulus) % self.modulus }
+        // The modulus is a power of two (0 for 64 bits): a mask, not two divisions
+        // (this runs on every decoded frame).
+        to.wrapping_sub(from) & self.modulus.wrapping_sub(1)
     }
 
     /// Feed the next value; `None` when it is the expected successor.

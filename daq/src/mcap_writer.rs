@@ -485,11 +485,16 @@ impl<W: Write> McapWriter<W> {
         let chunk = &mut self.open[g];
         let offset = chunk.records.len() as u64;
         let b = &mut chunk.records;
-        let at = b.begin(op::MESSAGE);
-        b.u16(channel);
-        b.u32(sequence);
-        b.u64(log_time);
-        b.u64(publish_time);
+        // The record's head in one copy (opcode, length to fill in, channel, sequence,
+        // both times): this runs twice per frame of a decoded import.
+        let mut head = [0u8; 31];
+        head[0] = op::MESSAGE;
+        head[9..11].copy_from_slice(&channel.to_le_bytes());
+        head[11..15].copy_from_slice(&sequence.to_le_bytes());
+        head[15..23].copy_from_slice(&log_time.to_le_bytes());
+        head[23..31].copy_from_slice(&publish_time.to_le_bytes());
+        let at = b.len() + 1;
+        b.extend_from_slice(&head);
         let payload = b.len();
         encode(b);
         b.end(at);
