@@ -437,13 +437,23 @@ impl MessageDef {
     /// when this frame does not carry it.
     pub fn decode(&self, data: &[u8], out: &mut Vec<Option<f64>>) {
         out.clear();
+        out.resize(self.signals.len(), None);
+        self.decode_each(data, |i, _, v| out[i] = Some(v));
+    }
+
+    /// `found(i, signal, physical value)` for each signal this frame carries, in DBC
+    /// order, without a vector in between (the recorder encodes as it decodes).
+    #[inline]
+    pub fn decode_each(&self, data: &[u8], mut found: impl FnMut(usize, &SignalDef, f64)) {
         let switch = self.switch.and_then(|i| self.signals[i].raw(data));
-        for s in &self.signals {
+        for (i, s) in self.signals.iter().enumerate() {
             let present = match s.mux {
                 Mux::Plain | Mux::Switch => true,
                 Mux::When(v) => switch == Some(v),
             };
-            out.push(if present { s.raw(data).map(|r| s.physical(r)) } else { None });
+            if present && let Some(r) = s.raw(data) {
+                found(i, s, s.physical(r));
+            }
         }
     }
 }

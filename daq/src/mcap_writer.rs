@@ -292,9 +292,9 @@ pub struct McapWriter<W: Write> {
     open_bytes: usize,
     /// Per channel id (index 0 unused): its group.
     channel_group: Vec<usize>,
-    /// Per channel id: (log_time, offset in its group's open chunk) of its messages
-    /// there.
-    index: Vec<Vec<(u64, u64)>>,
+    /// Per channel id: the message index entries of its messages in its group's open
+    /// chunk (log_time, offset), 16 bytes each, as the file has them.
+    index: Vec<Vec<u8>>,
     scratch: Vec<u8>,
     /// (name, encoding, data); the id is the index plus one.
     schemas: Vec<(String, String, Vec<u8>)>,
@@ -516,7 +516,10 @@ impl<W: Write> McapWriter<W> {
             t.0.message(channel, log_time, &b[payload..]);
         }
         self.open_bytes += b.len() - offset as usize;
-        self.index[c].push((log_time, offset));
+        let mut entry = [0u8; 16];
+        entry[..8].copy_from_slice(&log_time.to_le_bytes());
+        entry[8..].copy_from_slice(&offset.to_le_bytes());
+        self.index[c].extend_from_slice(&entry);
         self.message_counts[c] += 1;
         chunk.bounds = Some(match chunk.bounds {
             Some((s, e)) => (s.min(log_time), e.max(log_time)),
@@ -575,8 +578,9 @@ impl<W: Write> McapWriter<W> {
                 None => (s, e),
             });
         }
-        // Message indexes, in channel id order, at offsets from their start.
-        let mut indexes = Vec::new();
+        // Message indexes, in channel id order, at offsets from their start (each
+        // record's head is 15 bytes).
+        let mut indexes = Vec::with_capacity(chunk.channels.iter().map(|&id| self.index[id as usize].len() + 15).sum());
         let mut offsets: Vec<(u16, u64)> = Vec::new();
         for &id in &chunk.channels {
             let entries = &mut self.index[id as usize];
@@ -586,11 +590,9 @@ impl<W: Write> McapWriter<W> {
             offsets.push((id, indexes.len() as u64));
             let at = indexes.begin(op::MESSAGE_INDEX);
             indexes.u16(id);
-            indexes.u32((entries.len() * 16) as u32);
-            for (t, o) in entries.drain(..) {
-                indexes.u64(t);
-                indexes.u64(o);
-            }
+            indexes.u32(entries.len() as u32);
+            indexes.extend_from_slice(entries);
+            entries.clear();
             indexes.end(at);
         }
         let closed = Closed {

@@ -9,7 +9,7 @@ use std::sync::Arc;
 use crate::counter::{Anomaly, Tracker};
 use crate::dbc::Database;
 use crate::frame::Frame;
-use crate::layout::signals::{channel_metadata, encode, is_counter, schema};
+use crate::layout::signals::{channel_metadata, encode_value, is_counter, schema};
 use crate::layout::{ENCODING, Topic};
 use crate::mcap_writer::McapWriter;
 
@@ -19,7 +19,6 @@ pub struct SignalChannels {
     bus: String,
     /// Per DBC message index: its channel, once created.
     channels: Vec<Option<u16>>,
-    values: Vec<Option<f64>>,
     /// Frames whose id the DBC does not define.
     pub unknown: u64,
     /// Per DBC message: its sample counter (signal index and tracker), if it has one.
@@ -87,7 +86,6 @@ impl SignalChannels {
             db,
             bus: bus.to_string(),
             channels: vec![None; n],
-            values: Vec::new(),
             unknown: 0,
             counters,
             anomalies: Vec::new(),
@@ -148,17 +146,6 @@ impl SignalChannels {
                 c
             }
         };
-        m.decode(frame.payload(), &mut self.values);
-        // A DBC range with min < max is a physical limit: values outside are kept but
-        // counted (a sensor fault, a wrong DBC, or an overload). min = max = 0 means none.
-        for (i, (sd, v)) in m.signals.iter().zip(&self.values).enumerate() {
-            if let Some(v) = v
-                && sd.min < sd.max
-                && !(sd.min..=sd.max).contains(v)
-            {
-                *self.out_of_range.entry((idx, i)).or_default() += 1;
-            }
-        }
         if let Some((i, tracker)) = self.counters[idx].as_mut()
             && let Some(raw) = m.signals[*i].raw(frame.payload())
             && let Some(a) = tracker.feed(raw)
@@ -182,8 +169,18 @@ impl SignalChannels {
                 });
             }
         }
-        let values = &self.values;
-        mcap.write_message_with(channel, sequence, frame.time_ns, frame.time_ns, |b| encode(values, b))?;
+        // Decoded straight into the message. A DBC range with min < max is a physical
+        // limit: values outside are kept but counted (a sensor fault, a wrong DBC, or
+        // an overload). min = max = 0 means none.
+        let out_of_range = &mut self.out_of_range;
+        mcap.write_message_with(channel, sequence, frame.time_ns, frame.time_ns, |b| {
+            m.decode_each(frame.payload(), |i, sd, v| {
+                if sd.min < sd.max && !(sd.min..=sd.max).contains(&v) {
+                    *out_of_range.entry((idx, i)).or_default() += 1;
+                }
+                encode_value(i, v, b);
+            })
+        })?;
         Ok(true)
     }
 }

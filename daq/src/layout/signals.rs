@@ -171,15 +171,12 @@ pub fn frames_source(meta: &BTreeMap<String, String>) -> Option<&str> {
     meta.get(SOURCE).map(String::as_str)
 }
 
-/// Encode decoded values: field `i + 1` is a double for every `Some`, appended to `buf`.
+/// Encode the value of signal `i` as field `i + 1`, a double, appended to `buf`. A
+/// decoded message is the values of the signals the frame carries, in DBC order.
 #[inline]
-pub fn encode(values: &[Option<f64>], buf: &mut Vec<u8>) {
-    for (i, v) in values.iter().enumerate() {
-        if let Some(v) = v {
-            prost::encoding::encode_key(i as u32 + 1, prost::encoding::WireType::SixtyFourBit, buf);
-            buf.extend_from_slice(&v.to_le_bytes());
-        }
-    }
+pub fn encode_value(i: usize, v: f64, buf: &mut Vec<u8>) {
+    prost::encoding::encode_key(i as u32 + 1, prost::encoding::WireType::SixtyFourBit, buf);
+    buf.extend_from_slice(&v.to_le_bytes());
 }
 
 /// Decode one decoded message: `found(field number, value)` for each field. Fails on a
@@ -209,6 +206,14 @@ pub fn decode(mut b: &[u8], mut found: impl FnMut(u32, f64)) -> Result<(), Strin
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn encode(values: &[Option<f64>], buf: &mut Vec<u8>) {
+        for (i, v) in values.iter().enumerate() {
+            if let Some(v) = v {
+                encode_value(i, *v, buf);
+            }
+        }
+    }
 
     #[test]
     fn values_round_trip_and_bad_wire_types_are_refused() {
