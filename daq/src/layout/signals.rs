@@ -215,6 +215,19 @@ mod tests {
         }
     }
 
+    /// The bytes are what prost writes for an `optional double` field, with one-byte
+    /// keys (fields 1 to 15) and longer ones.
+    #[test]
+    fn a_value_is_encoded_as_prost_encodes_a_double_field() {
+        for i in 0..40 {
+            let v = -1.25e-3 * (i as f64 + 0.5);
+            let (mut ours, mut theirs) = (Vec::new(), Vec::new());
+            encode_value(i, v, &mut ours);
+            prost::encoding::double::encode(i as u32 + 1, &v, &mut theirs);
+            assert_eq!(ours, theirs, "signal {i}");
+        }
+    }
+
     #[test]
     fn values_round_trip_and_bad_wire_types_are_refused() {
         let values = [Some(1.5), None, Some(-2.25), Some(0.0)];
