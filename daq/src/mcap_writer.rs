@@ -57,6 +57,11 @@ pub struct McapOptions {
     /// serializing the next chunk and compressing the last ones use every core. The
     /// file is the same either way.
     pub background: bool,
+    /// Run those threads below the priority of the threads that feed them (nice
+    /// [`COMPRESSOR_NICE`]): for a replay, whose source and writer are the serial
+    /// stages zstd waits for. A live recording leaves them at its own priority, so
+    /// another program's load on the rig PC cannot starve its compression.
+    pub background_low_priority: bool,
     /// Shown every channel and message as it is written (the recorder's live view).
     pub tap: Option<TapRef>,
 }
@@ -96,6 +101,7 @@ impl Default for McapOptions {
             chunk_bytes: 4 << 20,
             group: crate::layout::own_chunks,
             background: true,
+            background_low_priority: false,
             tap: None,
         }
     }
@@ -223,22 +229,22 @@ struct Background {
     next: u64,
 }
 
-/// The compressor threads' nice value (Linux keeps one per thread). The writer and the
-/// sources are serial stages that feed them; at the same priority the scheduler gives
-/// each of the four threads of a two-core import an equal share, so the writer, which
-/// zstd waits for, got half a core at times and the cores idled 10 to 15 % of the run.
-/// Below the writer, zstd takes what the serial stages leave: the import kept both
-/// cores 94 to 96 % busy (four runs each, interleaved; 86 to 91 % before). It is
-/// bounded by the chunks that wait for it, so it cannot starve: the writer stops
-/// feeding when it falls behind. On a live recorder the sources come first too.
-const COMPRESSOR_NICE: libc::c_int = 10;
+/// The compressor threads' nice value in a replay (Linux keeps one per thread;
+/// [`McapOptions::background_low_priority`]). The source and the writer are serial
+/// stages that feed them; at the same priority the scheduler gives each of the four
+/// threads of a two-core import an equal share, so the writer, which zstd waits for,
+/// got half a core at times and the cores idled 10 to 15 % of the run. Below the
+/// writer, zstd takes what the serial stages leave: the import kept both cores 94 to
+/// 96 % busy (four runs each, interleaved; 86 to 91 % before). Our own compression
+/// cannot starve: the writer stops feeding it when too many chunks wait.
+pub const COMPRESSOR_NICE: libc::c_int = 10;
 
 /// A chunk back from the compressor: its records (for reuse), the compressed data and
 /// the CRC of the records.
 type Compressed = (Vec<u8>, Vec<u8>, u32);
 
 impl Background {
-    fn spawn(level: i32) -> io::Result<Background> {
+    fn spawn(level: i32, low_priority: bool) -> io::Result<Background> {
         // Affinity and cgroup quotas count (`taskset -c 0` gives one thread).
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, 2);
         let (jobs, rx) = crossbeam_channel::bounded::<(u64, Vec<u8>)>(2);
@@ -249,8 +255,10 @@ impl Background {
             std::thread::Builder::new().name(format!("mcap-zstd-{i}")).spawn(move || {
                 // Below the threads that feed it (see COMPRESSOR_NICE). A refusal
                 // leaves the thread at the process's priority, which only costs speed.
-                // SAFETY: setpriority on this thread's own id; no memory is passed.
-                unsafe { libc::setpriority(libc::PRIO_PROCESS, libc::gettid() as libc::id_t, COMPRESSOR_NICE) };
+                if low_priority {
+                    // SAFETY: setpriority on this thread's own id; no memory is passed.
+                    unsafe { libc::setpriority(libc::PRIO_PROCESS, libc::gettid() as libc::id_t, COMPRESSOR_NICE) };
+                }
                 // Ends when the writer drops its end of the channel.
                 for (seq, records) in rx {
                     let mut out = Vec::with_capacity(zstd::zstd_safe::compress_bound(records.len()));
@@ -321,7 +329,7 @@ impl<W: Write> McapWriter<W> {
     /// Write the magic and the header record.
     pub fn new(out: W, options: &McapOptions) -> McapResult<Self> {
         let background = match (options.background, options.zstd_level) {
-            (true, Some(level)) => Some(Background::spawn(level)?),
+            (true, Some(level)) => Some(Background::spawn(level, options.background_low_priority)?),
             _ => None,
         };
         let compressor = match (options.zstd_level, &background) {
@@ -902,6 +910,7 @@ mod tests {
             chunk_bytes,
             group: |_| false,
             background,
+            background_low_priority: background,
             tap: None,
         };
         let mut w = McapWriter::new(Vec::new(), &options).unwrap();
@@ -1024,6 +1033,7 @@ mod tests {
                 chunk_bytes: 64 << 10,
                 group: |_| false,
                 background,
+                background_low_priority: background,
                 tap: None,
             };
             let mut w = McapWriter::new(Vec::new(), &options).unwrap();
@@ -1135,10 +1145,11 @@ mod tests {
         out
     }
 
-    /// The compressor threads run below the thread that feeds them, and only they do.
+    /// With `background_low_priority`, the compressor threads run below the thread
+    /// that feeds them, and only they do.
     #[test]
     fn compressor_threads_run_below_the_writer() {
-        let options = McapOptions { background: true, ..McapOptions::default() };
+        let options = McapOptions { background: true, background_low_priority: true, ..McapOptions::default() };
         let w = McapWriter::new(Vec::new(), &options).unwrap();
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, 2);
         // SAFETY: getpriority of this thread; no memory is passed.

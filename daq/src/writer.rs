@@ -282,6 +282,9 @@ impl Writer {
             chunk_bytes: self.config.chunk_bytes,
             group: layout::own_chunks,
             background: true,
+            // In a replay zstd waits for the source and this thread; live, the load is
+            // light and the compressors must keep up whatever else the PC runs.
+            background_low_priority: self.replay,
             tap: self.live.as_ref().map(|h| h.tap()),
         };
         let mut header = self.header.clone();
