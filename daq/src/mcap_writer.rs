@@ -1157,16 +1157,18 @@ mod tests {
         // Raising a nice value needs no privilege; at the ceiling (19) it stays there.
         let want = (here + i64::from(COMPRESSOR_NICE)).min(19);
         // A new thread names itself and sets its priority when it starts: wait for
-        // that. Other tests' writers may have compressor threads too.
+        // that. Other tests' writers may have compressor threads too, at either
+        // priority, so this counts the ones at `want`.
         let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+        let low = |all: &[i64]| all.iter().filter(|&&n| n == want).count();
         let ours = loop {
             let ours = nice_of_threads("mcap-zstd-");
-            if (ours.len() >= threads && ours.iter().all(|&n| n == want)) || std::time::Instant::now() > deadline {
+            if low(&ours) >= threads || std::time::Instant::now() > deadline {
                 break ours;
             }
             std::thread::sleep(std::time::Duration::from_millis(10));
         };
-        assert!(ours.len() >= threads && ours.iter().all(|&n| n == want), "{ours:?}: want {want} (ours {here})");
+        assert!(low(&ours) >= threads, "{ours:?}: want {threads} at {want} (ours {here})");
         assert!(want > here || here == 19, "the writer's thread keeps its priority");
         drop(w);
     }
