@@ -1,5 +1,7 @@
 //! The validating MCAP walk that `recover`, `decode`, `info --verify` and the index of
-//! a file without summary share, over a whole (possibly damaged) file in memory.
+//! a file without summary share, over a whole (possibly damaged) file in memory; and
+//! the decoder of raw-frame batches (`bellows.CanFrames`) over the same bytes, which
+//! must agree with the batch counter whenever it decodes.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 
@@ -9,4 +11,8 @@ fuzz_target!(|data: &[u8]| {
         records += 1;
         Ok(())
     });
+    let mut frames = 0u64;
+    if daq::layout::decode_batch(data, u64::MAX / 2, &mut |_| frames += 1).is_ok() {
+        assert_eq!(daq::layout::batch_len(data), Ok(frames));
+    }
 });

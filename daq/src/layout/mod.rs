@@ -23,13 +23,26 @@ use prost_types::{DescriptorProto, FieldDescriptorProto, FileDescriptorProto, Fi
 
 use crate::frame::Frame;
 
-/// Schema name of raw CAN frames.
+/// Schema name of raw CAN frames, one per message (files written before batches, and
+/// with `batch_frames = false`).
 pub const FRAME_SCHEMA: &str = "bellows.CanFrame";
+/// Schema name of raw CAN frames in batches: one message holds a run of one bus's
+/// frames (see [`encode_batched_frame`]).
+pub const FRAMES_SCHEMA: &str = "bellows.CanFrames";
+/// A batch holds at most this many frames...
+pub const BATCH_MAX_FRAMES: usize = 256;
+/// ...received at most this long after its first: a reader that wants the frames from
+/// time `t` on starts at the messages from `t - BATCH_MAX_SPAN_NS`.
+pub const BATCH_MAX_SPAN_NS: u64 = 100_000_000;
 /// Schema name of recorder and operator events.
 pub const EVENT_SCHEMA: &str = "bellows.Event";
 /// Schema name of the events again as log lines, Foxglove's own `foxglove.Log`, so
 /// the Log panel lists them with no set-up.
 pub const LOG_SCHEMA: &str = "foxglove.Log";
+/// Name of the metadata record, written as a file is finished, that gives the frames
+/// in each batched frames channel (topic -> count): the summary counts its messages,
+/// which are batches.
+pub const FRAME_COUNTS_METADATA: &str = "bellows.frames";
 /// Name of the metadata record that describes the test run.
 pub const TEST_RUN_METADATA: &str = "bellows.test_run";
 /// Media type of an attached DBC file.
@@ -175,6 +188,93 @@ pub fn encode_frame(f: &Frame, buf: &mut Vec<u8>) {
     }
 }
 
+/// Append one frame of a batch (`bellows.CanFrames`, field 1) to `buf`: the frame's
+/// `bellows.CanFrame` fields, then `offset_ns` (11), its time after the batch
+/// message's `log_time`, which must not be later than the frame's.
+#[inline]
+pub fn encode_batched_frame(f: &Frame, log_time: u64, buf: &mut Vec<u8>) {
+    debug_assert!(f.time_ns >= log_time, "a batch starts at its first frame");
+    buf.push(0x0A);
+    let at = buf.len();
+    buf.push(0);
+    encode_frame(f, buf);
+    let offset = f.time_ns - log_time;
+    if offset != 0 {
+        buf.push(0x58);
+        let mut v = offset;
+        while v >= 0x80 {
+            buf.push(v as u8 | 0x80);
+            v >>= 7;
+        }
+        buf.push(v as u8);
+    }
+    // At most 109 bytes (an FD frame with every field at its widest), so the length
+    // is one varint byte; the wider form is kept for safety.
+    let len = buf.len() - at - 1;
+    if len < 0x80 {
+        buf[at] = len as u8;
+    } else {
+        buf.splice(at..at + 1, [len as u8 | 0x80, (len >> 7) as u8]);
+    }
+}
+
+/// The frames of a `bellows.CanFrames` message whose `log_time` is `log_time`, in
+/// order, each with its time; an error says what does not decode.
+pub fn decode_batch(data: &[u8], log_time: u64, each: &mut dyn FnMut(Frame)) -> Result<(), String> {
+    #[derive(Clone, PartialEq, prost::Message)]
+    struct Offset {
+        #[prost(uint64, tag = "11")]
+        offset_ns: u64,
+    }
+    let mut n = 0usize;
+    batch_frames(data, &mut |body| {
+        let bad = |e: prost::DecodeError| format!("frame {n} of the batch does not decode: {e}");
+        let msg = CanFrameMsg::decode(body).map_err(bad)?;
+        let offset = Offset::decode(body).map_err(bad)?.offset_ns;
+        let time = log_time.checked_add(offset).ok_or_else(|| format!("frame {n} of the batch: time overflows"))?;
+        each(msg.to_frame(time).ok_or_else(|| format!("frame {n} of the batch is out of range"))?);
+        n += 1;
+        Ok(())
+    })
+}
+
+/// Frames in a `bellows.CanFrames` message, counted without decoding them.
+pub fn batch_len(data: &[u8]) -> Result<u64, String> {
+    let mut n = 0;
+    batch_frames(data, &mut |_| {
+        n += 1;
+        Ok(())
+    })?;
+    Ok(n)
+}
+
+/// Each frame's bytes (field 1) of a `bellows.CanFrames` message; other fields, which a
+/// later version may add, are skipped as protobuf skips them.
+fn batch_frames(data: &[u8], each: &mut dyn FnMut(&[u8]) -> Result<(), String>) -> Result<(), String> {
+    let varint =
+        |buf: &mut &[u8]| prost::encoding::decode_varint(buf).map_err(|e| format!("batch does not decode: {e}"));
+    let mut buf = data;
+    while !buf.is_empty() {
+        let key = varint(&mut buf)?;
+        let len = match key & 7 {
+            0 => {
+                varint(&mut buf)?;
+                0
+            }
+            1 => 8,
+            5 => 4,
+            2 => usize::try_from(varint(&mut buf)?).unwrap_or(usize::MAX),
+            w => return Err(format!("batch has a field of wire type {w}")),
+        };
+        let body = buf.get(..len).ok_or("batch ends inside a field")?;
+        buf = &buf[len..];
+        if key == 0x0A {
+            each(body)?;
+        }
+    }
+    Ok(())
+}
+
 /// The wire form of an event (`bellows.Event`).
 #[derive(Clone, PartialEq, prost::Message)]
 pub struct EventMsg {
@@ -314,22 +414,40 @@ fn descriptor_set(message: DescriptorProto) -> Vec<u8> {
 
 /// `FileDescriptorSet` bytes of `bellows.CanFrame`, kept in step with [`CanFrameMsg`].
 pub fn frame_schema() -> Vec<u8> {
+    descriptor_set(DescriptorProto { name: Some("CanFrame".into()), field: frame_fields(), ..Default::default() })
+}
+
+/// `FileDescriptorSet` bytes of `bellows.CanFrames`: `repeated Frame frames = 1`, where
+/// the nested `Frame` has `bellows.CanFrame`'s fields and `offset_ns` (11).
+pub fn frames_schema() -> Vec<u8> {
+    let mut fields = frame_fields();
+    fields.push(field("offset_ns", 11, Type::Uint64));
+    let frames = FieldDescriptorProto {
+        label: Some(Label::Repeated as i32),
+        type_name: Some(".bellows.CanFrames.Frame".into()),
+        ..field("frames", 1, Type::Message)
+    };
     descriptor_set(DescriptorProto {
-        name: Some("CanFrame".into()),
-        field: vec![
-            field("id", 1, Type::Uint32),
-            field("extended", 2, Type::Bool),
-            field("rtr", 3, Type::Bool),
-            field("error", 4, Type::Bool),
-            field("fd", 5, Type::Bool),
-            field("brs", 6, Type::Bool),
-            field("esi", 7, Type::Bool),
-            field("dlc", 8, Type::Uint32),
-            field("data", 9, Type::Bytes),
-            field("hw_time_ns", 10, Type::Uint64),
-        ],
+        name: Some("CanFrames".into()),
+        field: vec![frames],
+        nested_type: vec![DescriptorProto { name: Some("Frame".into()), field: fields, ..Default::default() }],
         ..Default::default()
     })
+}
+
+fn frame_fields() -> Vec<FieldDescriptorProto> {
+    vec![
+        field("id", 1, Type::Uint32),
+        field("extended", 2, Type::Bool),
+        field("rtr", 3, Type::Bool),
+        field("error", 4, Type::Bool),
+        field("fd", 5, Type::Bool),
+        field("brs", 6, Type::Bool),
+        field("esi", 7, Type::Bool),
+        field("dlc", 8, Type::Uint32),
+        field("data", 9, Type::Bytes),
+        field("hw_time_ns", 10, Type::Uint64),
+    ]
 }
 
 /// `FileDescriptorSet` bytes of `bellows.Event`, kept in step with [`EventMsg`].
@@ -392,45 +510,197 @@ mod tests {
         assert_eq!(seen, ["id", "extended", "rtr", "error", "fd", "brs", "esi", "dlc", "data", "hw_time_ns"]);
     }
 
-    /// The hand-written encoder makes prost's bytes for every kind of frame.
-    #[test]
-    fn encode_frame_matches_prost() {
-        let mut rng = 0x9E37_79B9_7F4A_7C15u64;
+    /// Frames of every kind (classic, FD, extended, error, RTR-free, with and without
+    /// hardware times, id 0), from a seeded xorshift; times as the xorshift gives them.
+    fn random_frames(n: usize, seed: u64) -> Vec<Frame> {
+        let mut rng = seed;
         let mut next = || {
             rng ^= rng << 13;
             rng ^= rng >> 7;
             rng ^= rng << 17;
             rng
         };
+        (0..n)
+            .map(|i| {
+                let r = next();
+                let len = [0, 1, 8, 12, 64][(r % 5) as usize];
+                let data: Vec<u8> = (0..len).map(|_| next() as u8).collect();
+                let extended = r & 0x200 != 0;
+                let id = (r >> 20) as u32 & if extended { 0x1FFF_FFFF } else { 0x7FF };
+                let mut f = if len > 8 || r & 0x100 != 0 {
+                    Frame::fd_frame(r, id, extended, r & 0x400 != 0, r & 0x800 != 0, &data)
+                } else {
+                    Frame::data_frame(r, id, extended, &data)
+                }
+                .unwrap();
+                if i % 7 == 0 {
+                    f.flags |= crate::frame::flags::ERROR;
+                }
+                if i % 3 == 0 {
+                    f.hw_time_ns = next() >> (i % 60);
+                }
+                if i % 11 == 0 {
+                    f.id = 0;
+                }
+                f
+            })
+            .collect()
+    }
+
+    /// The hand-written encoder makes prost's bytes for every kind of frame.
+    #[test]
+    fn encode_frame_matches_prost() {
         let mut m = CanFrameMsg::default();
         let (mut ours, mut theirs) = (Vec::new(), Vec::new());
-        for i in 0..20_000 {
-            let r = next();
-            let len = [0, 1, 8, 12, 64][(r % 5) as usize];
-            let data: Vec<u8> = (0..len).map(|_| next() as u8).collect();
-            let extended = r & 0x200 != 0;
-            let id = (r >> 20) as u32 & if extended { 0x1FFF_FFFF } else { 0x7FF };
-            let mut f = if len > 8 || r & 0x100 != 0 {
-                Frame::fd_frame(r, id, extended, r & 0x400 != 0, r & 0x800 != 0, &data)
-            } else {
-                Frame::data_frame(r, id, extended, &data)
-            }
-            .unwrap();
-            if i % 7 == 0 {
-                f.flags |= crate::frame::flags::ERROR;
-            }
-            if i % 3 == 0 {
-                f.hw_time_ns = next() >> (i % 60);
-            }
-            if i % 11 == 0 {
-                f.id = 0;
-            }
-            m.set(&f);
+        for (i, f) in random_frames(20_000, 0x9E37_79B9_7F4A_7C15).iter().enumerate() {
+            m.set(f);
             m.encode_into(&mut theirs);
             ours.clear();
-            encode_frame(&f, &mut ours);
+            encode_frame(f, &mut ours);
             assert_eq!(ours, theirs, "frame {i}: {f:?}");
         }
+    }
+
+    /// prost's form of `bellows.CanFrames`, the reference for the batch encoder.
+    #[derive(Clone, PartialEq, prost::Message)]
+    struct BatchRef {
+        #[prost(message, repeated, tag = "1")]
+        frames: Vec<BatchFrameRef>,
+    }
+
+    #[derive(Clone, PartialEq, prost::Message)]
+    struct BatchFrameRef {
+        #[prost(uint32, tag = "1")]
+        id: u32,
+        #[prost(bool, tag = "2")]
+        extended: bool,
+        #[prost(bool, tag = "3")]
+        rtr: bool,
+        #[prost(bool, tag = "4")]
+        error: bool,
+        #[prost(bool, tag = "5")]
+        fd: bool,
+        #[prost(bool, tag = "6")]
+        brs: bool,
+        #[prost(bool, tag = "7")]
+        esi: bool,
+        #[prost(uint32, tag = "8")]
+        dlc: u32,
+        #[prost(bytes = "vec", tag = "9")]
+        data: Vec<u8>,
+        #[prost(uint64, tag = "10")]
+        hw_time_ns: u64,
+        #[prost(uint64, tag = "11")]
+        offset_ns: u64,
+    }
+
+    /// Batches of every kind of frame: our bytes are prost's for `bellows.CanFrames`
+    /// (so the schema's readers decode them), they decode back to the same frames at
+    /// the same times, and `batch_len` counts them.
+    #[test]
+    fn batches_match_prost_and_round_trip() {
+        let frames = random_frames(5_000, 0x2545_F491_4F6C_DD1D);
+        for (k, group) in frames.chunks(BATCH_MAX_FRAMES).enumerate() {
+            // Times from the batch's start, 0 to 2^40 ns after it (one-byte and wide offsets).
+            let t0 = 1_797_206_400_000_000_000 + k as u64;
+            let batch: Vec<Frame> = group
+                .iter()
+                .enumerate()
+                .map(|(i, f)| Frame { time_ns: t0 + if i == 0 { 0 } else { f.time_ns >> (24 + i % 40) }, ..*f })
+                .collect();
+            let mut ours = Vec::new();
+            for f in &batch {
+                encode_batched_frame(f, t0, &mut ours);
+            }
+            let reference = BatchRef {
+                frames: batch
+                    .iter()
+                    .map(|f| BatchFrameRef {
+                        id: f.id,
+                        extended: f.is_extended(),
+                        rtr: f.is_rtr(),
+                        error: f.is_error(),
+                        fd: f.is_fd(),
+                        brs: f.is_brs(),
+                        esi: f.is_esi(),
+                        dlc: u32::from(f.dlc),
+                        data: f.payload().to_vec(),
+                        hw_time_ns: f.hw_time_ns,
+                        offset_ns: f.time_ns - t0,
+                    })
+                    .collect(),
+            };
+            assert_eq!(ours, reference.encode_to_vec(), "batch {k}");
+            let mut back = Vec::new();
+            decode_batch(&ours, t0, &mut |f| back.push(f)).unwrap();
+            assert_eq!(back, batch, "batch {k}");
+            assert_eq!(batch_len(&ours), Ok(batch.len() as u64));
+        }
+    }
+
+    /// The widest frame there is still has a one-byte length in its batch.
+    #[test]
+    fn the_widest_frame_fits_a_one_byte_length() {
+        let mut f = Frame::fd_frame(u64::MAX, 0x1FFF_FFFF, true, true, true, &[0xFF; 64]).unwrap();
+        f.flags |= crate::frame::flags::ERROR;
+        f.hw_time_ns = u64::MAX;
+        let mut buf = Vec::new();
+        encode_batched_frame(&f, 0, &mut buf);
+        assert!(buf[1] < 0x80 && buf.len() == 2 + buf[1] as usize, "{} bytes", buf.len());
+        let mut back = Vec::new();
+        decode_batch(&buf, 0, &mut |f| back.push(f)).unwrap();
+        assert_eq!(back, [f]);
+    }
+
+    /// A damaged batch is an error or fewer frames, never a panic or a wrong frame:
+    /// every prefix and every single-byte change of a real batch.
+    #[test]
+    fn damaged_batches_are_errors() {
+        let frames = random_frames(40, 7);
+        let t0 = frames.iter().map(|f| f.time_ns).min().unwrap();
+        let mut buf = Vec::new();
+        for f in &frames {
+            encode_batched_frame(f, t0, &mut buf);
+        }
+        for cut in 0..buf.len() {
+            let mut n = 0;
+            let r = decode_batch(&buf[..cut], t0, &mut |f| {
+                assert_eq!(f, frames[n], "prefix {cut}");
+                n += 1;
+            });
+            assert!(r.is_err() || n < frames.len(), "prefix {cut}");
+            assert!(batch_len(&buf[..cut]).is_err() || r.is_ok());
+        }
+        for at in 0..buf.len() {
+            let mut bad = buf.clone();
+            bad[at] ^= 0xA5;
+            let _ = decode_batch(&bad, t0, &mut |_| {});
+            let _ = batch_len(&bad);
+        }
+        let e = decode_batch(&[0x0A, 0x05, 0x08], t0, &mut |_| {}).unwrap_err();
+        assert!(e.contains("batch ends inside"), "{e}");
+    }
+
+    /// The schema's nested frame has `bellows.CanFrame`'s fields and `offset_ns`, and
+    /// `frames` is a repeated field of that type.
+    #[test]
+    fn batch_descriptor_matches_encoding() {
+        let set = FileDescriptorSet::decode(frames_schema().as_slice()).unwrap();
+        let single = FileDescriptorSet::decode(frame_schema().as_slice()).unwrap();
+        let file = &set.file[0];
+        assert_eq!(file.package.as_deref(), Some("bellows"));
+        let batch = &file.message_type[0];
+        assert_eq!(format!("bellows.{}", batch.name()), FRAMES_SCHEMA);
+        let frames = &batch.field[0];
+        assert_eq!((frames.name(), frames.number(), frames.label()), ("frames", 1, Label::Repeated));
+        assert_eq!(frames.type_name(), ".bellows.CanFrames.Frame");
+        let nested = &batch.nested_type[0];
+        assert_eq!(nested.name(), "Frame");
+        let names =
+            |fs: &[FieldDescriptorProto]| fs.iter().map(|f| (f.name().to_string(), f.number())).collect::<Vec<_>>();
+        let mut want = names(&single.file[0].message_type[0].field);
+        want.push(("offset_ns".into(), 11));
+        assert_eq!(names(&nested.field), want);
     }
 
     #[test]
