@@ -7,7 +7,7 @@
 #
 # Usage: bench/long.sh [HOURS=1] [LONG_HOURS=8]   (LONG_HOURS=0 skips the long ride)
 # The files go to BENCH_DIR (default: a fresh directory under /var/tmp, removed at
-# the end); an hour of ride is about 2.2 GB of MCAP.
+# the end); an hour of ride is about 1.6 GB of MCAP.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 hours=${1:-1}
@@ -45,7 +45,7 @@ ride() {
     run "sim ride --seconds $secs" $bin -q sim ride --seconds "$secs" --speed-kmh 50 --to "$file"
   fi
   local frames
-  frames=$($bin info "$file" --json | python3 -c "import json,sys; d=json.load(sys.stdin); print(sum(c[\"messages\"] for c in d[\"channels\"] if c[\"topic\"].startswith(\"/can/\")))")
+  frames=$($bin info "$file" --json | python3 -c "import json,sys; d=json.load(sys.stdin); print(sum(c.get(\"frames\", c[\"messages\"]) for c in d[\"channels\"] if c[\"topic\"].startswith(\"/can/\")))")
   ls -l "$file" | awk -v f="$frames" -v h="$h" '{printf "  %s: %.2f GB (%.2f GB per hour), %.1f bytes per frame over %d frames\n", $9, $5/1e9, $5/1e9/h, (f > 0 ? $5/f : 0), f}'
   sync
 }

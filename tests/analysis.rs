@@ -391,7 +391,8 @@ fn bad_input_is_explained() {
     run_ok(bellows().args(["sim", "ride", "--seconds", "2", "--to"]).arg(&rec));
     let bytes = std::fs::read(&rec).unwrap();
     let cut = dir.path().join("cut.mcap");
-    std::fs::write(&cut, &bytes[..bytes.len() / 3]).unwrap();
+    // Cut inside the first chunk, before any decoded channel is readable.
+    std::fs::write(&cut, &bytes[..bytes.len() / 6]).unwrap();
     let e = err(&["psd", cut.to_str().unwrap(), "--signal", "seat_front_z_m_s2"]);
     assert!(e.contains("cut.mcap") && e.contains("incomplete") && e.contains("bellows recover"), "{e}");
 }

@@ -127,7 +127,8 @@ fn truncated_asc_imports_what_it_can_and_says_where_it_stopped() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains(&format!("cut.asc:{}", cut + 1)) && err.contains("malformed ASC line"), "{err}");
     let info = daq::recording::info_of(&mcap).unwrap();
-    let frames: u64 = info.channels.iter().filter(|c| c.topic.starts_with("/can/")).map(|c| c.messages).sum();
+    let frames: u64 =
+        info.channels.iter().filter(|c| c.topic.starts_with("/can/")).map(|c| c.frames.unwrap_or(c.messages)).sum();
     assert_eq!(frames, 1000);
     assert!(info.complete);
 }
@@ -283,7 +284,9 @@ fn dump_writes_logs_python_can_reads_frame_for_frame() {
 fn dump_of_a_truncated_recording_writes_what_is_readable() {
     let dir = tempfile::tempdir().unwrap();
     let mcap = dir.path().join("ride.mcap");
-    run_ok(bellows().args(["sim", "ride", "--seconds", "20", "--to"]).arg(&mcap));
+    // 60 s, so the raw frames (in batches, a small part of the file) fill several
+    // chunks and the cut falls after some of them.
+    run_ok(bellows().args(["sim", "ride", "--seconds", "60", "--to"]).arg(&mcap));
     let bytes = std::fs::read(&mcap).unwrap();
     let cut = dir.path().join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() * 85 / 100]).unwrap();

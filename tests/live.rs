@@ -262,7 +262,7 @@ fn a_stalled_viewer_costs_the_recording_nothing() {
         .unwrap()
         .iter()
         .filter(|c| c["topic"].as_str().unwrap().starts_with("/can/"))
-        .map(|c| c["messages"].as_u64().unwrap())
+        .map(|c| c.get("frames").unwrap_or(&c["messages"]).as_u64().unwrap())
         .sum();
     assert_eq!(frames, total, "every frame is in the file");
     let live = &summary["live"];
@@ -272,9 +272,9 @@ fn a_stalled_viewer_costs_the_recording_nothing() {
 /// Off loopback the live view needs a token: without one the recorder refuses to
 /// start and says what to do; with one, a viewer without it or with a wrong one is
 /// refused (401), with it connects; a client offering no Foxglove subprotocol gets 400.
-/// The same recorder decimates the raw channels to 20 messages/s per viewer
-/// (`channel_max_rate_hz`): the viewer gets, of the file's frames, exactly the first
-/// at least 50 ms after the last one sent, and every decoded message.
+/// The same recorder decimates the decoded channels to 20 messages/s per viewer
+/// (`channel_max_rate_hz`): the viewer gets, of the file's messages, exactly the first
+/// at least 50 ms after the last one sent, and every raw frame.
 #[test]
 fn a_token_guards_the_live_view_off_loopback() {
     let dir = tempfile::tempdir().unwrap();
@@ -287,7 +287,9 @@ fn a_token_guards_the_live_view_off_loopback() {
     assert!(!out.status.success() && err.contains("needs a token") && err.contains("--live-token"), "{err}");
     assert!(std::fs::read_dir(dir.path()).unwrap().next().is_none(), "no file was made");
 
-    let rig = start(4, "token = \"s3cret\"\nchannel_max_rate_hz = { \"/can/*\" = 20 }");
+    // Decoded channels thinned (one message a frame, so the rule is seen per frame);
+    // raw frames, in batches, untouched.
+    let rig = start(4, "token = \"s3cret\"\nchannel_max_rate_hz = { \"/signals/*\" = 20 }");
     let ok = viewer(&format!("{}/?token=s3cret", rig.url()), "foxglove.sdk.v1", "read");
     let refused = |url: &str, protocol: &str| {
         let v = Command::new("node").arg(js("live_client.mjs")).args([url, protocol, "read"]).output().unwrap();
@@ -300,10 +302,10 @@ fn a_token_guards_the_live_view_off_loopback() {
     let (_summary, file, _dir) = rig.stop();
     let v = finish(ok);
     let recorded = read_with_foxglove(&file);
-    assert!(same_in(&v, &recorded, &["signals"]) > 1000);
+    assert!(same_in(&v, &recorded, &["frames"]) > 1000);
     let time = |m: &Value| m[0].as_str().unwrap().parse::<u64>().unwrap();
-    for (topic, got) in v["frames"].as_object().unwrap() {
-        let all = recorded["frames"][topic].as_array().unwrap();
+    for (topic, got) in v["signals"].as_object().unwrap() {
+        let all = recorded["signals"][topic].as_array().unwrap();
         let first = all.iter().position(|m| *m == got[0]).unwrap();
         let mut want = vec![&all[first]];
         for m in &all[first + 1..] {

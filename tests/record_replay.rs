@@ -36,10 +36,14 @@ fn official_reader_decodes_every_frame_of_a_replay() {
     let file = single_mcap(&out);
     let py = read_with_python(&file);
     assert_eq!(py["has_summary"], true);
-    assert_eq!(py["topics"]["/can/can0/frames"], 4000);
-    assert_eq!(py["topics"]["/can/can1/frames"], 4000 + 1000);
+    let frames = |topic: &str| py["frames"][topic].as_array().map_or(0, Vec::len);
+    assert_eq!(frames("/can/can0/frames"), 4000);
+    assert_eq!(frames("/can/can1/frames"), 4000 + 1000);
+    // In batches of one bus's frames, up to 256 a message.
+    let batches = py["topics"]["/can/can0/frames"].as_u64().unwrap();
+    assert!((4000u64.div_ceil(256)..4000).contains(&batches), "{batches} batches");
     assert_eq!(sent, 9000);
-    assert_eq!(py["schemas"]["/can/can0/frames"], serde_json::json!(["bellows.CanFrame", "protobuf", "protobuf"]));
+    assert_eq!(py["schemas"]["/can/can0/frames"], serde_json::json!(["bellows.CanFrames", "protobuf", "protobuf"]));
     for (bus, topic) in [(0u8, "/can/can0/frames"), (1, "/can/can1/frames")] {
         let want: Vec<_> = plan.frames().filter(|f| f.bus == bus).map(|f| expected_row(&f)).collect();
         let got = py["frames"][topic].as_array().unwrap();
@@ -69,8 +73,18 @@ fn official_reader_decodes_every_frame_of_a_replay() {
 
 /// Every frame kind survives the trip: FD with BRS/ESI, RTR, raw DLC, error frames,
 /// direction suffixes. Compared field by field with what the official reader decodes.
+///
+/// Both layouts of the raw frames: in batches (the default) and one a message
+/// (`--one-frame-per-message`, as every file before batches), which Bellows and the
+/// official reader read alike.
 #[test]
 fn every_frame_kind_round_trips_through_the_official_reader() {
+    for one_a_message in [false, true] {
+        frame_kinds_round_trip(one_a_message);
+    }
+}
+
+fn frame_kinds_round_trip(one_a_message: bool) {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("kinds.log");
     let lines = [
@@ -84,7 +98,16 @@ fn every_frame_kind_round_trips_through_the_official_reader() {
     ];
     std::fs::write(&log, lines.join("\n") + "\n").unwrap();
     let out = dir.path().join("rec");
-    let py = read_with_python(&record_log(&log, &out, None));
+    let mut record = bellows();
+    record.args(["record", "--no-control", "--out"]).arg(&out);
+    if one_a_message {
+        record.arg("--one-frame-per-message");
+    }
+    run_ok(record.arg("--source").arg(format!("candump:{}", log.display())));
+    let py = read_with_python(&single_mcap(&out));
+    let (schema, messages) = if one_a_message { ("bellows.CanFrame", 7) } else { ("bellows.CanFrames", 1) };
+    assert_eq!(py["schemas"]["/can/can0/frames"][0], schema);
+    assert_eq!(py["topics"]["/can/can0/frames"], messages);
     let rows = py["frames"]["/can/can0/frames"].as_array().unwrap();
     let t = |us: u64| 1_797_206_400_000_000_000u64 + us * 1000;
     // [log_time, id, extended, rtr, error, fd, brs, esi, dlc, data]
@@ -141,7 +164,8 @@ fn malformed_line_is_reported_with_its_line_and_nothing_before_it_is_lost() {
     assert!(err.contains("bad.log:101") && err.contains("not a hex digit"), "{err}");
     let info = daq::recording::info_of(&single_mcap(&out)).unwrap();
     assert!(info.complete);
-    let frames: u64 = info.channels.iter().filter(|c| c.topic == "/can/can0/frames").map(|c| c.messages).sum();
+    let frames: u64 =
+        info.channels.iter().filter(|c| c.topic == "/can/can0/frames").map(|c| c.frames.unwrap_or(c.messages)).sum();
     assert_eq!(frames, 100);
 }
 

@@ -1,5 +1,5 @@
 //! Rotation under load: a log replayed as fast as the recorder goes, split into files
-//! of 300 kB, loses and duplicates nothing across the file boundaries. Every frame
+//! of 120 kB, loses and duplicates nothing across the file boundaries. Every frame
 //! carries its stream's sequence number, and the files, read in order by the official
 //! Python reader, give every stream's numbers exactly once, in order.
 #![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
@@ -21,7 +21,7 @@ fn rotation_under_load_loses_and_duplicates_nothing() {
     std::fs::write(
         &config,
         format!(
-            "[output]\ndir = \"{}\"\ncompression = \"none\"\nrotate_bytes = 300000\n[control]\ndisabled = true\n\
+            "[output]\ndir = \"{}\"\ncompression = \"none\"\nrotate_bytes = 120000\n[control]\ndisabled = true\n\
              [[bus]]\nkind = \"candump\"\npath = \"{}\"\n",
             out.display(),
             log.display()

@@ -56,7 +56,7 @@ fn recorder_writes_decoded_channels_that_match_cantools() {
     assert_eq!(s["schemas"]["/signals/rig/RigMotion"], "bellows.signals.rig.RigMotion");
     // Unknown ids stay in the raw channel, and an event says how many.
     let py = read_with_python(&file);
-    assert_eq!(py["topics"]["/can/rig/frames"], 4000);
+    assert_eq!(py["frames"]["/can/rig/frames"].as_array().map(Vec::len), Some(4000));
     let ev = py["events"].as_array().unwrap().iter().find(|e| e[1] == "unknown_ids").expect("unknown_ids event");
     assert_eq!(ev[4], 1000);
     assert!(py["attachments"].as_array().unwrap().iter().any(|a| a[0] == "mts_rig.dbc"));
@@ -76,6 +76,27 @@ fn offline_decode_matches_cantools_and_replaces_old_decoded_channels() {
     let s = check_signals(&dec, &dbc);
     assert_eq!(s["buses"]["rig"]["decoded"], 3000);
     assert_eq!(s["buses"]["rig"]["mismatches"], serde_json::json!([]));
+    // The copied batches keep their frame count in the new file's summary.
+    let info = daq::recording::info_of(&dec).unwrap();
+    let raw_channel = info.channels.iter().find(|c| c.topic == "/can/rig/frames").unwrap();
+    assert_eq!((raw_channel.frames, info.index), (Some(4000), daq::recording::IndexSource::Summary));
+    // A recording with one frame a message (every file before batches) decodes alike.
+    let single = dir.path().join("single");
+    run_ok(
+        bellows()
+            .args(["record", "--no-control", "--one-frame-per-message", "--out"])
+            .arg(&single)
+            .arg("--source")
+            .arg(format!("candump:{}", log.display())),
+    );
+    let dec1 = dir.path().join("dec1.mcap");
+    let r = decode_json(&single_mcap(&single), &dbc, &dec1);
+    assert_eq!((r["decoded"].as_u64(), r["unknown_ids"].as_u64()), (Some(3000), Some(1000)));
+    let s = check_signals(&dec1, &dbc);
+    assert_eq!(
+        (&s["buses"]["rig"]["decoded"], &s["buses"]["rig"]["mismatches"]),
+        (&serde_json::json!(3000), &serde_json::json!([]))
+    );
     // Decoding the decoded file again replaces its decoded channels instead of doubling them.
     let again = dir.path().join("again.mcap");
     run_ok(bellows().arg("decode").arg(&dec).arg("--dbc").arg(&dbc).arg("-o").arg(&again));

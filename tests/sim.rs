@@ -342,7 +342,8 @@ fn gateway_config_records_the_simulator() {
             .unwrap()
             .iter()
             .find(|c| c["topic"] == topic)
-            .map_or(0, |c| c["messages"].as_u64().unwrap())
+            // A raw channel counts its frames; its messages are batches of them.
+            .map_or(0, |c| c.get("frames").unwrap_or(&c["messages"]).as_u64().unwrap())
     };
     assert_eq!(msgs("/can/seats/frames") + msgs("/can/axles/frames"), total);
     assert_eq!(msgs("/signals/seats/AccelSeatFront"), 2 * 1280);

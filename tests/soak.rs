@@ -92,7 +92,7 @@ fn eight_buses_at_full_load_with_rotation() {
         assert_eq!(info["complete"], true, "{f}");
         for c in info["channels"].as_array().unwrap() {
             if c["topic"].as_str().unwrap().ends_with("/frames") {
-                in_files += c["messages"].as_u64().unwrap();
+                in_files += c.get("frames").unwrap_or(&c["messages"]).as_u64().unwrap();
             }
         }
     }

@@ -186,7 +186,7 @@ fn garbage_from_the_server_is_a_clear_error_and_other_buses_keep_recording() {
     assert!(wait_exit(&mut child.0).success());
     let py = read_with_python(&single_mcap(&out));
     assert_eq!(py["has_summary"], true, "SIGTERM finishes the file");
-    assert_eq!(py["topics"]["/can/can0/frames"], 2000);
+    assert_eq!(py["frames"]["/can/can0/frames"].as_array().map(Vec::len), Some(2000));
     let lost = py["events"]
         .as_array()
         .unwrap()

@@ -69,6 +69,11 @@ pub struct OutputConfig {
     /// counting every frame that arrives meanwhile as dropped. Unset: stop writing at
     /// the first error and keep counting.
     pub resume_after_error_s: Option<f64>,
+    /// Raw frames in batches of up to 256 of one bus a message (`bellows.CanFrames`,
+    /// the default: smaller files, quicker imports), or one message each
+    /// (`bellows.CanFrame`, as in every file written before batches came, for a Foxglove panel that shows
+    /// single raw frames). Decoded channels are one message per frame either way.
+    pub batch_frames: bool,
 }
 
 impl Default for OutputConfig {
@@ -85,6 +90,7 @@ impl Default for OutputConfig {
             chunk_bytes: 4 << 20,
             resume_after_error_s: None,
             queue_batches: 512,
+            batch_frames: true,
         }
     }
 }

@@ -63,6 +63,8 @@ pub struct ImportConfig {
     pub dbc: Option<PathBuf>,
     /// The format, when the extension does not say.
     pub format: Option<LogFormat>,
+    /// Raw frames one per message (`bellows.CanFrame`) instead of in batches.
+    pub one_frame_per_message: bool,
 }
 
 /// The recorder's summary of the import and the file written.
@@ -113,6 +115,7 @@ pub fn run(config: &ImportConfig, shutdown: Shutdown) -> Result<ImportReport> {
     let mut rc = RecorderConfig::default();
     rc.output.dir = staging.clone();
     rc.output.prefix = "import".into();
+    rc.output.batch_frames = !config.one_frame_per_message;
     rc.control.disabled = true;
     rc.metadata.extra.insert(key::imported_from.name.into(), meta_value(&log.display().to_string()));
     rc.buses.push(bus);

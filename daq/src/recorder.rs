@@ -251,7 +251,7 @@ fn file_header(config: &RecorderConfig) -> Result<FileHeader> {
             attachments.push((name, layout::DBC_MEDIA_TYPE.into(), data));
         }
     }
-    Ok(FileHeader { test_run, attachments })
+    Ok(FileHeader { test_run, attachments, batch_frames: config.output.batch_frames })
 }
 
 /// What every live viewer is told about the run (its `serverInfo` metadata): the

@@ -61,6 +61,10 @@ pub enum Command {
         /// Format, when the extension does not say.
         #[arg(long, value_enum)]
         format: Option<daq::import::LogFormat>,
+        /// Raw frames one per message (bellows.CanFrame), as files before batches were,
+        /// for a Foxglove panel that shows single raw frames (bigger, slower files).
+        #[arg(long)]
+        one_frame_per_message: bool,
         /// Print the import's run summary (per bus, and any error that stopped it) as JSON.
         #[arg(long)]
         json: bool,
@@ -247,6 +251,10 @@ pub struct RecordArgs {
     /// Rotate files after this many seconds.
     #[arg(long)]
     pub rotate_s: Option<f64>,
+    /// Raw frames one per message (bellows.CanFrame) instead of in batches
+    /// (`batch_frames = false` in `[output]`).
+    #[arg(long)]
+    pub one_frame_per_message: bool,
     /// Control socket path (overrides the config).
     #[arg(long)]
     pub socket: Option<PathBuf>,
@@ -324,8 +332,8 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Import { file, output, dbc, format, json } => {
-            import(&daq::import::ImportConfig { log: file, output, dbc, format }, json)
+        Command::Import { file, output, dbc, format, one_frame_per_message, json } => {
+            import(&daq::import::ImportConfig { log: file, output, dbc, format, one_frame_per_message }, json)
         }
         Command::Decode { input, dbc, bus, output, json } => {
             let db = std::sync::Arc::new(daq::dbc::Database::load(&dbc)?);
@@ -493,6 +501,9 @@ fn record(a: RecordArgs) -> Result<ExitCode> {
     }
     if a.rotate_s.is_some() {
         config.output.rotate_seconds = a.rotate_s;
+    }
+    if a.one_frame_per_message {
+        config.output.batch_frames = false;
     }
     if let Some(s) = a.socket {
         config.control.socket = Some(s);

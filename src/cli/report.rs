@@ -48,8 +48,12 @@ pub fn info_text(i: &FileInfo) -> String {
     }
     let _ = writeln!(s, "channels:");
     for c in &i.channels {
-        let _ =
-            writeln!(s, "  {:>3} {:<32} {:>10} msgs  {} ({})", c.id, c.topic, c.messages, c.schema, c.message_encoding);
+        let frames = c.frames.map_or(String::new(), |n| format!(", {n} frames"));
+        let _ = writeln!(
+            s,
+            "  {:>3} {:<32} {:>10} msgs  {} ({}){frames}",
+            c.id, c.topic, c.messages, c.schema, c.message_encoding
+        );
     }
     for (name, m) in &i.metadata {
         let _ = writeln!(s, "metadata {name}:");

@@ -25,12 +25,18 @@ with open(sys.argv[1], "rb") as f:
         t = channel.topic
         if t.startswith("/can/") and t.endswith("/frames"):
             bus = t.split("/")[2]
-            m = by_id.get((decoded.id, decoded.extended))
-            if m is None or decoded.error or decoded.rtr:
-                unknown[bus] = unknown.get(bus, 0) + (0 if decoded.error else 1)
-                continue
-            values = m.decode(decoded.data, decode_choices=False, allow_truncated=True)
-            raw.setdefault(bus, []).append([message.log_time, m.name, {k: float(v) for k, v in values.items()}])
+            # One frame a message, or a batch (bellows.CanFrames) at time + offset_ns.
+            if schema.name == "bellows.CanFrames":
+                frames = [(message.log_time + f.offset_ns, f) for f in decoded.frames]
+            else:
+                frames = [(message.log_time, decoded)]
+            for time, fr in frames:
+                m = by_id.get((fr.id, fr.extended))
+                if m is None or fr.error or fr.rtr:
+                    unknown[bus] = unknown.get(bus, 0) + (0 if fr.error else 1)
+                    continue
+                values = m.decode(fr.data, decode_choices=False, allow_truncated=True)
+                raw.setdefault(bus, []).append([time, m.name, {k: float(v) for k, v in values.items()}])
         elif t.startswith("/signals/"):
             _, _, bus, name = t.split("/")
             schemas[t] = schema.name

@@ -1,7 +1,8 @@
 """Read a Bellows recording with the official MCAP reader and its protobuf decoder.
 
 Prints one JSON object: per topic the message count, the decoded frames (as
-candump-style tuples) for /can/*/frames, events, metadata and attachments. The Rust
+candump-style tuples, one per frame whether the file holds them one a message or in
+batches) for /can/*/frames, events, metadata and attachments. The Rust
 test compares this with what it sent. Nothing here comes from Bellows: schemas are
 taken from the file and decoded by google.protobuf.
 """
@@ -24,9 +25,16 @@ def main(path):
             out["topics"][channel.topic] = out["topics"].get(channel.topic, 0) + 1
             out["schemas"][channel.topic] = [schema.name, schema.encoding, channel.message_encoding]
             if channel.topic.startswith("/can/"):
-                out["frames"].setdefault(channel.topic, []).append(
-                    [message.log_time, decoded.id, decoded.extended, decoded.rtr, decoded.error,
-                     decoded.fd, decoded.brs, decoded.esi, decoded.dlc, decoded.data.hex().upper()])
+                # One frame a message (bellows.CanFrame), or a batch of them
+                # (bellows.CanFrames), each at the message's time plus its offset_ns.
+                rows = out["frames"].setdefault(channel.topic, [])
+                if schema.name == "bellows.CanFrames":
+                    batch = [(message.log_time + f.offset_ns, f) for f in decoded.frames]
+                    assert batch, f"an empty batch at {message.log_time}"
+                else:
+                    batch = [(message.log_time, decoded)]
+                for t, f in batch:
+                    rows.append([t, f.id, f.extended, f.rtr, f.error, f.fd, f.brs, f.esi, f.dlc, f.data.hex().upper()])
             elif channel.topic.startswith("/signals/"):
                 out.setdefault("signals", {}).setdefault(channel.topic, []).append(
                     [message.log_time, {fd.name: v for fd, v in decoded.ListFields()}])

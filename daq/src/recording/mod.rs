@@ -50,12 +50,23 @@ pub struct Channel {
     pub message_encoding: String,
     /// Messages in the file.
     pub messages: u64,
+    /// For a raw-frame channel in batches (`bellows.CanFrames`): the frames its
+    /// messages hold.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frames: Option<u64>,
     /// Channel metadata.
     #[serde(skip)]
     pub metadata: BTreeMap<String, String>,
     /// For decoded channels: (field number, signal name) in schema order.
     #[serde(skip)]
     pub fields: Vec<(u32, String)>,
+}
+
+impl Channel {
+    /// A raw-frame channel whose messages are batches of frames.
+    pub fn is_batched(&self) -> bool {
+        matches!(self.layout, Some(Topic::Frames { .. })) && self.schema == layout::FRAMES_SCHEMA
+    }
 }
 
 /// An attachment, without its data.
@@ -278,6 +289,24 @@ impl Recording {
                 c.messages = n;
             }
         }
+        // Batched frames are counted in the `bellows.frames` record the writer leaves
+        // as it finishes a file; a file without it (finished by another writer) is
+        // walked, as the summary counts batches, not frames.
+        let counts = self.metadata.iter().find(|(name, _)| name == layout::FRAME_COUNTS_METADATA).map(|m| &m.1);
+        let mut seen = Vec::new();
+        for c in self.channels.values_mut().filter(|c| c.is_batched()) {
+            let n = counts.and_then(|m| m.get(&c.topic)).and_then(|n| n.parse::<u64>().ok());
+            let Some(n) = n else {
+                let file = self.file.try_clone().map_err(|e| format!("cannot reopen: {e}"))?;
+                let complete = self.complete;
+                *self = Recording::unindexed(self.path.clone(), file, self.bytes);
+                self.complete = complete;
+                return Ok(false);
+            };
+            // The record counts per topic: a second channel of one topic adds none.
+            c.frames = Some(if seen.contains(&c.topic) { 0 } else { n });
+            seen.push(c.topic.clone());
+        }
         self.chunks.sort_by_key(|c| c.offset);
         self.index = IndexSource::Summary;
         Ok(true)
@@ -317,6 +346,7 @@ impl Recording {
             schema,
             message_encoding: c.message_encoding,
             messages: 0,
+            frames: None,
             metadata: c.metadata,
             fields,
         });
@@ -364,8 +394,14 @@ impl Recording {
                         schemas.entry(header.id).or_insert((header.name, data.into_owned()));
                     }
                     Record::Channel(c) => self.add_channel(c, &schemas),
-                    Record::Message { header, .. } => {
+                    Record::Message { header, data } => {
                         note(&header);
+                        if let Some(c) = self.channels.get_mut(&header.channel_id)
+                            && c.is_batched()
+                        {
+                            // What a reader finds: none in a batch that does not decode.
+                            *c.frames.get_or_insert(0) += layout::batch_len(&data).unwrap_or(0);
+                        }
                         if top {
                             self.loose_messages = true;
                         } else if let Err(i) = chunk_channels.binary_search(&header.channel_id) {
@@ -478,9 +514,14 @@ impl Recording {
         out
     }
 
-    /// Raw frames in the file (every `/can/<bus>/frames` message).
+    /// Raw frames in the file (on every `/can/<bus>/frames` channel: its messages, or
+    /// the frames its batches hold).
     pub fn frame_count(&self) -> u64 {
-        self.channels.values().filter(|c| matches!(c.layout, Some(Topic::Frames { .. }))).map(|c| c.messages).sum()
+        self.channels
+            .values()
+            .filter(|c| matches!(c.layout, Some(Topic::Frames { .. })))
+            .map(|c| c.frames.unwrap_or(c.messages))
+            .sum()
     }
 
     /// What `bellows info` prints, from the index.
@@ -755,7 +796,7 @@ mod tests {
     use super::read::Window;
     use super::write::{FileHeader, RecordingWriter};
     use super::*;
-    use crate::mcap_writer::McapOptions;
+    use crate::mcap_writer::{McapOptions, McapWriter};
     use std::sync::Arc;
 
     const DBC: &str = "VERSION \"\"\nBO_ 256 Motion: 8 Rig\n SG_ load_n : 0|32@1- (0.5,0) [0|0] \"N\" Rig\n SG_ sample_counter : 32|16@1+ (1,0) [0|65535] \"\" Rig\nBO_ 512 Seat: 8 Car\n SG_ seat_z_m_s2 : 0|16@1- (0.001,0) [0|0] \"m/s^2\" Car\n";
@@ -768,7 +809,9 @@ mod tests {
         let file = std::io::BufWriter::new(File::create(&path).unwrap());
         let options = McapOptions { chunk_bytes: 4096, ..McapOptions::default() };
         let test_run = TestRun { speed_kmh: Some(50.0), test: Some("t".into()), ..TestRun::default() };
-        let mut w = RecordingWriter::create(file, &options, &FileHeader { test_run, attachments: vec![] }).unwrap();
+        let mut w =
+            RecordingWriter::create(file, &options, &FileHeader { test_run, attachments: vec![], batch_frames: false })
+                .unwrap();
         w.add_bus(0, "rig", Some("candump:x.log"), Some(db.clone())).unwrap();
         w.add_bus(1, "car", None, Some(db)).unwrap();
         for k in 0..frames {
@@ -816,6 +859,102 @@ mod tests {
         assert!(e.contains("no signal `pressure`; the file has: car/Seat.seat_z_m_s2, rig/Motion.load_n"), "{e}");
         let (tables, _) = rec.read_tables(&|bus, _| bus == "car").unwrap();
         assert_eq!((tables.len(), tables[0].time_ns.len()), (1, 2000));
+    }
+
+    /// Raw frames in batches: one bus's frames are split at 256 a batch, at 100 ms
+    /// after a batch's first frame and where time goes back; they read back frame for
+    /// frame, decoded as well; the summary's count comes from the `bellows.frames`
+    /// record, a file cut short counts what its batches hold, and a complete file
+    /// without the record (another writer's) is walked to count them.
+    #[test]
+    fn batched_frames_are_split_counted_and_read_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let db = Arc::new(crate::dbc::Database::parse(Path::new("t.dbc"), DBC).unwrap());
+        let path = dir.path().join("b.mcap");
+        let file = std::io::BufWriter::new(File::create(&path).unwrap());
+        let options = McapOptions { chunk_bytes: 4096, ..McapOptions::default() };
+        let header = FileHeader { batch_frames: true, ..FileHeader::default() };
+        let mut w = RecordingWriter::create(file, &options, &header).unwrap();
+        w.add_bus(0, "rig", None, Some(db)).unwrap();
+        w.add_bus(1, "car", None, None).unwrap();
+        let t0 = 1_700_000_000_000_000_000u64;
+        let rig = |k: u64, t: u64| {
+            let mut d = [0u8; 8];
+            d[..4].copy_from_slice(&(k as i32).to_le_bytes());
+            crate::Frame::data_frame(t, 256, false, &d).unwrap()
+        };
+        // 600 frames 10 us apart (by count: 256, 256, 88), 300 frames 1 ms apart (by
+        // span: 101, 101, 98), 10 frames with time going back at the sixth (5, 5).
+        let mut sent = Vec::new();
+        sent.extend((0..600).map(|k| rig(k, t0 + k * 10_000)));
+        let t1 = t0 + 1_000_000_000;
+        sent.extend((0..300).map(|k| rig(600 + k, t1 + k * 1_000_000)));
+        let t2 = t0 + 2_000_000_000;
+        sent.extend((0..10).map(|k| rig(900 + k, t2 + if k < 5 { 10_000 + k * 1_000 } else { (k - 5) * 1_000 })));
+        for part in [&sent[..600], &sent[600..900], &sent[900..]] {
+            w.write_frames(0, part).unwrap();
+        }
+        let car: Vec<_> =
+            (0..50).map(|k| crate::Frame::data_frame(t0 + k * 7_000_000, 512, false, &[k as u8]).unwrap()).collect();
+        for f in &car {
+            w.write_frames(1, std::slice::from_ref(f)).unwrap();
+        }
+        w.finish().unwrap();
+        std::io::Write::flush(&mut w.into_inner()).unwrap();
+
+        let rec = Recording::open(&path).unwrap();
+        assert_eq!(rec.info().index, IndexSource::Summary);
+        let raw = |topic: &str| rec.channels().find(|c| c.topic == topic).unwrap().clone();
+        let (r, c) = (raw("/can/rig/frames"), raw("/can/car/frames"));
+        assert_eq!((r.schema.as_str(), r.messages, r.frames), (layout::FRAMES_SCHEMA, 3 + 3 + 2, Some(910)));
+        assert_eq!((c.messages, c.frames), (50, Some(50)));
+        assert_eq!(rec.frame_count(), 960);
+        let mut got: BTreeMap<String, Vec<crate::Frame>> = BTreeMap::new();
+        rec.for_each_frame(None, &mut |bus, f| {
+            got.entry(bus.to_string()).or_default().push(*f);
+            Ok(())
+        })
+        .unwrap();
+        assert!(got["rig"] == sent && got["car"] == car, "every frame back, at its own time");
+        let s = rec.read_signals(&["load_n"], &Window::default()).unwrap();
+        let want: Vec<f64> = (0..910).map(|k| k as f64 * 0.5).collect();
+        assert_eq!(s.series[0].values, want);
+
+        // Cut short: the walk counts the frames in the batches it can read.
+        let whole = std::fs::read(&path).unwrap();
+        let cut = dir.path().join("cut.mcap");
+        std::fs::write(&cut, &whole[..whole.len() * 2 / 3]).unwrap();
+        let rec = Recording::open(&cut).unwrap();
+        assert_eq!(rec.info().index, IndexSource::Scan);
+        let mut n = 0u64;
+        rec.for_each_frame(None, &mut |_, _| {
+            n += 1;
+            Ok(())
+        })
+        .unwrap();
+        assert!(n > 0 && n < 960 && rec.frame_count() == n, "{n} read, {} counted", rec.frame_count());
+        // Recovered, the file counts them in its own record again.
+        let fixed = dir.path().join("fixed.mcap");
+        rewrite::recover(&cut, &fixed).unwrap();
+        let rec = Recording::open(&fixed).unwrap();
+        assert_eq!((rec.info().index, rec.frame_count()), (IndexSource::Summary, n));
+
+        // Complete, but without the record: walked, and counted all the same.
+        let bare = dir.path().join("bare.mcap");
+        let mut m = McapWriter::new(std::io::BufWriter::new(File::create(&bare).unwrap()), &options).unwrap();
+        let schema = m.add_schema(layout::FRAMES_SCHEMA, layout::ENCODING, &layout::frames_schema()).unwrap();
+        let ch = m.add_channel(schema, "/can/rig/frames", layout::ENCODING, &BTreeMap::new()).unwrap();
+        for (k, batch) in sent.chunks(100).enumerate() {
+            let mut data = Vec::new();
+            for f in batch {
+                layout::encode_batched_frame(f, batch[0].time_ns.min(f.time_ns), &mut data);
+            }
+            m.write_message(ch, k as u32, batch[0].time_ns, batch[0].time_ns, &data).ok();
+        }
+        m.finish().unwrap();
+        drop(m);
+        let rec = Recording::open(&bare).unwrap();
+        assert_eq!((rec.info().index, rec.complete(), rec.frame_count()), (IndexSource::Scan, true, 910));
     }
 
     /// A file cut short (a crash) is walked once; what is readable is read, and where

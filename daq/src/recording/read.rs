@@ -469,7 +469,7 @@ impl Recording {
         include: &dyn Fn(&str, &str) -> bool,
         mut frames: Option<&mut FrameSink<'_>>,
     ) -> Result<(Vec<Table>, Option<Stop>)> {
-        let mut frame_bus: BTreeMap<u16, String> = BTreeMap::new();
+        let mut frame_bus: BTreeMap<u16, (String, bool)> = BTreeMap::new();
         if frames.is_some() {
             frame_bus = self.frame_channels(None);
         }
@@ -514,7 +514,8 @@ impl Recording {
         };
         let decode = |part: &mut Part, m: &Msg<'_>| {
             let Some((idx, by_number)) = plan.get(&m.channel) else {
-                part.1.push((m.channel, frame_of(m)?));
+                let batched = frame_bus.get(&m.channel).is_some_and(|b| b.1);
+                frames_of(m, batched, &mut |f| part.1.push((m.channel, f)))?;
                 return Ok(());
             };
             let (_, times, cols) = &mut part.0[*idx];
@@ -538,7 +539,7 @@ impl Recording {
             }
             if let Some(sink) = frames.as_mut() {
                 for (c, f) in &raw {
-                    sink(&frame_bus[c], f)?;
+                    sink(&frame_bus[c].0, f)?;
                 }
             }
             Ok(())
@@ -546,15 +547,16 @@ impl Recording {
         Ok((tables, stopped))
     }
 
-    /// The raw-frame channels (of `bus`, or of every bus) and their buses.
-    fn frame_channels(&self, bus: Option<&str>) -> BTreeMap<u16, String> {
+    /// The raw-frame channels (of `bus`, or of every bus), their buses and whether
+    /// they hold batches.
+    fn frame_channels(&self, bus: Option<&str>) -> BTreeMap<u16, (String, bool)> {
         let mut names = BTreeMap::new();
         for c in self.channels() {
             if let Some(Topic::Frames { bus: b }) = &c.layout
                 && c.message_encoding == layout::ENCODING
                 && bus.is_none_or(|want| want == b)
             {
-                names.insert(c.id, b.clone());
+                names.insert(c.id, (b.clone(), c.is_batched()));
             }
         }
         names
@@ -570,12 +572,13 @@ impl Recording {
         let wanted = |c: u16| names.contains_key(&c);
         let make = Vec::<(u16, Frame)>::new;
         let decode = |out: &mut Vec<(u16, Frame)>, m: &Msg<'_>| {
-            out.push((m.channel, frame_of(m)?));
+            let batched = names.get(&m.channel).is_some_and(|b| b.1);
+            frames_of(m, batched, &mut |f| out.push((m.channel, f)))?;
             Ok(())
         };
         self.read_messages(&wanted, (0, u64::MAX), &make, &decode, &mut |frames| {
             for (c, f) in &frames {
-                sink(&names[c], f)?;
+                sink(&names[c].0, f)?;
             }
             Ok(())
         })
@@ -585,10 +588,14 @@ impl Recording {
 /// What takes raw frames as they are read: `sink(bus, frame)`.
 pub type FrameSink<'a> = dyn FnMut(&str, &Frame) -> Result<()> + 'a;
 
-/// A raw-frame message as a frame.
-fn frame_of(m: &Msg<'_>) -> std::result::Result<Frame, String> {
+/// The frames of a raw-frame message: the one it holds, or a batch's.
+fn frames_of(m: &Msg<'_>, batched: bool, each: &mut dyn FnMut(Frame)) -> std::result::Result<(), String> {
+    if batched {
+        return layout::decode_batch(m.data, m.log_time, each);
+    }
     let msg = layout::CanFrameMsg::decode(m.data).map_err(|e| format!("frame does not decode: {e}"))?;
-    Ok(msg.to_frame(m.log_time).ok_or("frame is out of range")?)
+    each(msg.to_frame(m.log_time).ok_or("frame is out of range")?);
+    Ok(())
 }
 
 #[cfg(test)]

@@ -105,13 +105,18 @@ fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<Recove
     let mut channels: BTreeMap<u16, (u16, String)> = BTreeMap::new();
     let mut per_topic: BTreeMap<String, u64> = BTreeMap::new();
     // Input frames channel -> the decoder's slot in the writer.
-    let mut decoders: BTreeMap<u16, BusId> = BTreeMap::new();
+    let mut decoders: BTreeMap<u16, (BusId, bool)> = BTreeMap::new();
+    // Input schemas that are frame batches.
+    let mut batch_schemas: Vec<u16> = Vec::new();
     let mut decoded = 0u64;
     let (mut start, mut end): (Option<u64>, Option<u64>) = (None, None);
     let s = map
         .scan(&mut |r| {
             match r {
                 Record::Schema { header, data } => {
+                    if header.name == layout::FRAMES_SCHEMA {
+                        batch_schemas.push(header.id);
+                    }
                     if let std::collections::btree_map::Entry::Vacant(e) = schemas.entry(header.id) {
                         e.insert(w.copy_schema(&header.name, &header.encoding, &data).map_err(mcap_err("add schema"))?);
                     }
@@ -133,7 +138,7 @@ fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<Recove
                             s.anomaly_room = 0;
                             let slot = decoders.len() as BusId;
                             w.add_decoder(slot, s);
-                            decoders.insert(ch.id, slot);
+                            decoders.insert(ch.id, (slot, batch_schemas.contains(&ch.schema_id)));
                         }
                     }
                     if let std::collections::btree_map::Entry::Vacant(e) = channels.entry(ch.id) {
@@ -155,13 +160,21 @@ fn rewrite(input: &Path, output: &Path, decode: Option<Decode>) -> Result<Recove
                         start = Some(start.map_or(t, |s| s.min(t)));
                         end = Some(end.map_or(t, |e| e.max(t)));
                     }
-                    if let Some(&slot) = decoders.get(&header.channel_id) {
-                        let frame =
-                            layout::CanFrameMsg::decode(&data[..]).ok().and_then(|m| m.to_frame(header.log_time));
-                        if let Some(frame) = frame
-                            && w.decode_frame(slot, &frame, header.sequence).map_err(mcap_err("write decoded"))?
+                    if let Some(&(slot, batched)) = decoders.get(&header.channel_id) {
+                        // A frame that does not decode stays in the raw channel only.
+                        let mut frames = Vec::new();
+                        if batched {
+                            // Up to the first frame that does not decode.
+                            let _ = layout::decode_batch(&data, header.log_time, &mut |f| frames.push(f));
+                        } else if let Some(f) =
+                            layout::CanFrameMsg::decode(&data[..]).ok().and_then(|m| m.to_frame(header.log_time))
                         {
-                            decoded += 1;
+                            frames.push(f);
+                        }
+                        for frame in &frames {
+                            if w.decode_frame(slot, frame, header.sequence).map_err(mcap_err("write decoded"))? {
+                                decoded += 1;
+                            }
                         }
                     }
                 }

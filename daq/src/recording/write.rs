@@ -27,6 +27,9 @@ pub struct FileHeader {
     pub test_run: TestRun,
     /// (name, media type, bytes)
     pub attachments: Vec<(String, String, Vec<u8>)>,
+    /// Raw frames in batches (`bellows.CanFrames`, up to [`layout::BATCH_MAX_FRAMES`]
+    /// a message) rather than one `bellows.CanFrame` message each.
+    pub batch_frames: bool,
 }
 
 /// One bus in the file being written.
@@ -41,6 +44,13 @@ struct BusOut {
 pub struct RecordingWriter<W: Write> {
     mcap: McapWriter<W>,
     frame_schema: Option<u16>,
+    /// Whether new frames channels batch their frames.
+    batch_frames: bool,
+    /// Schemas of this file that are `bellows.CanFrames`.
+    batch_schemas: Vec<u16>,
+    /// Frames written to each batched frames channel: topic and count, written as the
+    /// `bellows.frames` metadata record when the file is finished.
+    batched: BTreeMap<u16, (String, u64)>,
     events: Option<u16>,
     /// `/bellows/log`, beside the events channel.
     log: Option<u16>,
@@ -58,7 +68,8 @@ impl<W: Write> RecordingWriter<W> {
         for (name, media_type, data) in &header.attachments {
             w.mcap.attach(t, t, name, media_type, data)?;
         }
-        w.frame_schema = Some(w.mcap.add_schema(layout::FRAME_SCHEMA, layout::ENCODING, &layout::frame_schema())?);
+        w.batch_frames = header.batch_frames;
+        w.frame_schema = Some(w.add_frame_schema()?);
         let event_schema = w.mcap.add_schema(layout::EVENT_SCHEMA, layout::ENCODING, &layout::event_schema())?;
         w.events =
             Some(w.mcap.add_channel(event_schema, &Topic::Events.to_string(), layout::ENCODING, &BTreeMap::new())?);
@@ -73,11 +84,25 @@ impl<W: Write> RecordingWriter<W> {
         Ok(RecordingWriter {
             mcap: McapWriter::new(out, options)?,
             frame_schema: None,
+            batch_frames: false,
+            batch_schemas: Vec::new(),
+            batched: BTreeMap::new(),
             events: None,
             log: None,
             buses: Vec::new(),
             sequence: 0,
         })
+    }
+
+    /// The raw frames' schema, batched or not.
+    fn add_frame_schema(&mut self) -> McapResult<u16> {
+        if self.batch_frames {
+            let s = self.mcap.add_schema(layout::FRAMES_SCHEMA, layout::ENCODING, &layout::frames_schema())?;
+            self.batch_schemas.push(s);
+            Ok(s)
+        } else {
+            self.mcap.add_schema(layout::FRAME_SCHEMA, layout::ENCODING, &layout::frame_schema())
+        }
     }
 
     fn slot(&mut self, bus: BusId) -> &mut Option<BusOut> {
@@ -105,13 +130,17 @@ impl<W: Write> RecordingWriter<W> {
         let schema = match self.frame_schema {
             Some(s) => s,
             None => {
-                let s = self.mcap.add_schema(layout::FRAME_SCHEMA, layout::ENCODING, &layout::frame_schema())?;
+                let s = self.add_frame_schema()?;
                 self.frame_schema = Some(s);
                 s
             }
         };
         let meta = layout::signals::frames_metadata(name, source);
-        let frames = self.mcap.add_channel(schema, &Topic::frames(name).to_string(), layout::ENCODING, &meta)?;
+        let topic = Topic::frames(name).to_string();
+        let frames = self.mcap.add_channel(schema, &topic, layout::ENCODING, &meta)?;
+        if self.batch_frames {
+            self.batched.insert(frames, (topic, 0));
+        }
         *self.slot(bus) = Some(BusOut { frames: Some(frames), signals: dbc.map(|db| SignalChannels::new(db, name)) });
         Ok(())
     }
@@ -142,6 +171,36 @@ impl<W: Write> RecordingWriter<W> {
             return Err(mcap::McapError::UnknownChannel(self.sequence, bus));
         };
         let mut unknown = 0;
+        if let Some((_, count)) = self.batched.get_mut(&channel) {
+            // Batches, each followed by its frames' decoded messages.
+            let mut rest = frames;
+            while let Some(first) = rest.first() {
+                let t0 = first.time_ns;
+                let n = rest
+                    .iter()
+                    .take(layout::BATCH_MAX_FRAMES)
+                    .position(|f| f.time_ns < t0 || f.time_ns - t0 > layout::BATCH_MAX_SPAN_NS)
+                    .unwrap_or(rest.len().min(layout::BATCH_MAX_FRAMES));
+                let (batch, after) = rest.split_at(n);
+                rest = after;
+                self.sequence = self.sequence.wrapping_add(1);
+                self.mcap.write_message_with(channel, self.sequence, t0, t0, |buf| {
+                    for fr in batch {
+                        layout::encode_batched_frame(fr, t0, buf);
+                    }
+                })?;
+                *count += batch.len() as u64;
+                if let Some(sig) = b.signals.as_mut() {
+                    for fr in batch {
+                        self.sequence = self.sequence.wrapping_add(1);
+                        if !sig.write(&mut self.mcap, fr, self.sequence)? && !fr.is_error() {
+                            unknown += 1;
+                        }
+                    }
+                }
+            }
+            return Ok(unknown);
+        }
         for fr in frames {
             self.sequence = self.sequence.wrapping_add(1);
             self.mcap.write_message_with(channel, self.sequence, fr.time_ns, fr.time_ns, |buf| {
@@ -185,7 +244,11 @@ impl<W: Write> RecordingWriter<W> {
 
     /// Copy a schema; returns its id in this file.
     pub fn copy_schema(&mut self, name: &str, encoding: &str, data: &[u8]) -> McapResult<u16> {
-        self.mcap.add_schema(name, encoding, data)
+        let id = self.mcap.add_schema(name, encoding, data)?;
+        if name == layout::FRAMES_SCHEMA && !self.batch_schemas.contains(&id) {
+            self.batch_schemas.push(id);
+        }
+        Ok(id)
     }
 
     /// Copy a channel; returns its id in this file.
@@ -196,7 +259,11 @@ impl<W: Write> RecordingWriter<W> {
         encoding: &str,
         metadata: &BTreeMap<String, String>,
     ) -> McapResult<u16> {
-        self.mcap.add_channel(schema, topic, encoding, metadata)
+        let id = self.mcap.add_channel(schema, topic, encoding, metadata)?;
+        if self.batch_schemas.contains(&schema) && matches!(Topic::parse(topic), Some(Topic::Frames { .. })) {
+            self.batched.entry(id).or_insert_with(|| (topic.to_string(), 0));
+        }
+        Ok(id)
     }
 
     /// Copy a message onto a channel of this file.
@@ -208,7 +275,13 @@ impl<W: Write> RecordingWriter<W> {
         publish_time: u64,
         data: &[u8],
     ) -> McapResult<()> {
-        self.mcap.write_message(channel, sequence, log_time, publish_time, data)
+        self.mcap.write_message(channel, sequence, log_time, publish_time, data)?;
+        if let Some((_, count)) = self.batched.get_mut(&channel) {
+            // A batch that does not decode is copied as it is and counts no frames,
+            // as a reader finds none in it.
+            *count += layout::batch_len(data).unwrap_or(0);
+        }
+        Ok(())
     }
 
     /// Write a metadata record.
@@ -233,8 +306,17 @@ impl<W: Write> RecordingWriter<W> {
         self.mcap.flush()
     }
 
-    /// Write the summary and footer.
+    /// Write the frame counts of batched channels (the `bellows.frames` metadata
+    /// record, which `info` reads instead of every batch), the summary and the footer.
     pub fn finish(&mut self) -> McapResult<()> {
+        if !self.batched.is_empty() {
+            let mut counts: BTreeMap<String, String> = BTreeMap::new();
+            for (topic, n) in self.batched.values() {
+                let total = counts.get(topic).and_then(|c| c.parse::<u64>().ok()).unwrap_or(0) + n;
+                counts.insert(topic.clone(), total.to_string());
+            }
+            self.mcap.write_metadata(layout::FRAME_COUNTS_METADATA, &counts)?;
+        }
         self.mcap.finish()
     }
 

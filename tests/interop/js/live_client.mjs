@@ -16,6 +16,7 @@ import WebSocket from "ws";
 import wsProtocol from "@foxglove/ws-protocol";
 import protobuf from "protobufjs";
 import descriptor from "protobufjs/ext/descriptor/index.js";
+import { frameRows } from "./frames.mjs";
 
 const { FoxgloveClient } = wsProtocol;
 const [url, subprotocol, mode] = process.argv.slice(2);
@@ -27,7 +28,6 @@ const client = new FoxgloveClient({ ws });
 
 const channels = new Map(); // subscription id -> { topic, type }
 const out = { topics: {}, frames: {}, signals: {}, events: [], schemas: {}, serverInfo: null, protocol: null };
-const hex = (bytes) => Buffer.from(bytes).toString("hex").toUpperCase();
 let stalled = false;
 
 client.on("open", () => {
@@ -42,7 +42,7 @@ client.on("advertise", (list) => {
     const set = descriptor.FileDescriptorSet.decode(Buffer.from(c.schema, "base64"));
     const type = protobuf.Root.fromDescriptor(set).lookupType(c.schemaName);
     const id = client.subscribe(c.id);
-    channels.set(id, { topic: c.topic, type });
+    channels.set(id, { topic: c.topic, type, schemaName: c.schemaName });
     out.schemas[c.topic] = [c.schemaName, c.schemaEncoding, c.encoding];
   }
 });
@@ -57,7 +57,7 @@ client.on("message", ({ subscriptionId, timestamp, data }) => {
     }
     return;
   }
-  const { topic, type } = channels.get(subscriptionId);
+  const { topic, type, schemaName } = channels.get(subscriptionId);
   const bytes = new Uint8Array(data.buffer, data.byteOffset, data.byteLength);
   const msg = type.decode(bytes);
   if (mode === "count") {
@@ -68,7 +68,7 @@ client.on("message", ({ subscriptionId, timestamp, data }) => {
   const logTime = String(timestamp);
   out.topics[topic] = (out.topics[topic] ?? 0) + 1;
   if (topic.startsWith("/can/")) {
-    (out.frames[topic] ??= []).push([logTime, d.id, d.extended, d.rtr, d.error, d.fd, d.brs, d.esi, d.dlc, hex(d.data)]);
+    (out.frames[topic] ??= []).push(...frameRows(schemaName, logTime, d));
   } else if (topic.startsWith("/signals/")) {
     (out.signals[topic] ??= []).push([logTime, type.toObject(msg, { longs: String })]);
   } else if (topic === "/bellows/events") {

@@ -16,6 +16,7 @@ import { McapIndexedReader } from "@mcap/core";
 import * as zstd from "@foxglove/wasm-zstd";
 import protobuf from "protobufjs";
 import descriptor from "protobufjs/ext/descriptor/index.js";
+import { frameRows } from "./frames.mjs";
 
 const path = process.argv[2];
 await zstd.isLoaded;
@@ -47,7 +48,6 @@ function typeOf(schema) {
   return t;
 }
 
-const hex = (bytes) => Buffer.from(bytes).toString("hex").toUpperCase();
 const out = { topics: {}, frames: {}, signals: {}, events: [], schemas: {} };
 for await (const m of reader.readMessages()) {
   const channel = reader.channelsById.get(m.channelId);
@@ -60,9 +60,7 @@ for await (const m of reader.readMessages()) {
   out.topics[topic] = (out.topics[topic] ?? 0) + 1;
   out.schemas[topic] = [schema.name, schema.encoding, channel.messageEncoding];
   if (topic.startsWith("/can/")) {
-    (out.frames[topic] ??= []).push([
-      logTime, d.id, d.extended, d.rtr, d.error, d.fd, d.brs, d.esi, d.dlc, hex(d.data),
-    ]);
+    (out.frames[topic] ??= []).push(...frameRows(schema.name, logTime, d));
   } else if (topic.startsWith("/signals/")) {
     // Without defaults: the fields on the wire, so a multiplexed signal that is
     // absent from a frame stays absent.
