@@ -945,16 +945,25 @@ mod tests {
         let schema = m.add_schema(layout::FRAMES_SCHEMA, layout::ENCODING, &layout::frames_schema()).unwrap();
         let ch = m.add_channel(schema, "/can/rig/frames", layout::ENCODING, &BTreeMap::new()).unwrap();
         for (k, batch) in sent.chunks(100).enumerate() {
+            // Another writer's batches: 100 frames, from the earliest frame's time.
+            let t = batch.iter().map(|f| f.time_ns).min().unwrap();
             let mut data = Vec::new();
             for f in batch {
-                layout::encode_batched_frame(f, batch[0].time_ns.min(f.time_ns), &mut data);
+                layout::encode_batched_frame(f, t, &mut data);
             }
-            m.write_message(ch, k as u32, batch[0].time_ns, batch[0].time_ns, &data).ok();
+            m.write_message(ch, k as u32, t, t, &data).unwrap();
         }
         m.finish().unwrap();
         drop(m);
         let rec = Recording::open(&bare).unwrap();
         assert_eq!((rec.info().index, rec.complete(), rec.frame_count()), (IndexSource::Scan, true, 910));
+        let mut back = Vec::new();
+        rec.for_each_frame(None, &mut |_, f| {
+            back.push(*f);
+            Ok(())
+        })
+        .unwrap();
+        assert!(back == sent, "another writer's batches read back frame for frame");
     }
 
     /// A file cut short (a crash) is walked once; what is readable is read, and where
