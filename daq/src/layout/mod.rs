@@ -149,17 +149,9 @@ impl CanFrameMsg {
 /// filling a message first. The recorder writes every frame through this.
 #[inline]
 pub fn encode_frame(f: &Frame, buf: &mut Vec<u8>) {
-    #[inline]
-    fn varint(buf: &mut Vec<u8>, mut v: u64) {
-        while v >= 0x80 {
-            buf.push(v as u8 | 0x80);
-            v >>= 7;
-        }
-        buf.push(v as u8);
-    }
     if f.id != 0 {
         buf.push(0x08);
-        varint(buf, u64::from(f.id));
+        push_varint(buf, u64::from(f.id));
     }
     for (set, key) in [
         (f.is_extended(), 0x10),
@@ -184,8 +176,18 @@ pub fn encode_frame(f: &Frame, buf: &mut Vec<u8>) {
     }
     if f.hw_time_ns != 0 {
         buf.push(0x50);
-        varint(buf, f.hw_time_ns);
+        push_varint(buf, f.hw_time_ns);
     }
+}
+
+/// Append `v` as a protobuf varint.
+#[inline]
+fn push_varint(buf: &mut Vec<u8>, mut v: u64) {
+    while v >= 0x80 {
+        buf.push(v as u8 | 0x80);
+        v >>= 7;
+    }
+    buf.push(v as u8);
 }
 
 /// Append one frame of a batch (`bellows.CanFrames`, field 1) to `buf`: the frame's
@@ -201,12 +203,7 @@ pub fn encode_batched_frame(f: &Frame, log_time: u64, buf: &mut Vec<u8>) {
     let offset = f.time_ns - log_time;
     if offset != 0 {
         buf.push(0x58);
-        let mut v = offset;
-        while v >= 0x80 {
-            buf.push(v as u8 | 0x80);
-            v >>= 7;
-        }
-        buf.push(v as u8);
+        push_varint(buf, offset);
     }
     // At most 109 bytes (an FD frame with every field at its widest), so the length
     // is one varint byte; the wider form is kept for safety.
