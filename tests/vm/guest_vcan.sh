@@ -134,6 +134,9 @@ frec=$!
 i=0; while [ ! -S /tmp/flap.sock ] && [ $i -lt 100 ]; do sleep 0.1; i=$((i+1)); done
 status2() { bellows ctl --socket /tmp/flap.sock status --json | tr -d '\n'; }
 frames2() { status2 | sed 's/.*"frames": *\([0-9]*\).*/\1/'; }
+# The control socket opens before the bus's CAN socket is bound: wait for the bus to
+# be recording, or frames sent before it are lost to the test, not to the recorder.
+for i in $(seq 1 80); do status2 | grep -q '"state": *"recording"' && break; sleep 0.25; done
 cangen vcan2 -g 0 -I 200 -L 8 -n 100 -p 10
 for i in $(seq 1 80); do [ "$(frames2)" = 100 ] && break; sleep 0.25; done
 ip link set vcan2 down
