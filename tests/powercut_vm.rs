@@ -4,7 +4,9 @@
 //! booted again, and each file is recovered. With "flush" at most one flush interval
 //! (200 ms, 800 frames here, plus the 50 ms batching) is lost; with "none" the page
 //! cache held nearly everything, and it is gone. The disk image is a real file on the
-//! host, so what the guest had flushed is what survives.
+//! host, so what the guest had flushed is what survives. The recorders replay a log in
+//! real time, which is written as a live recording is (buffered): an import's direct
+//! writes would put nearly everything on disk whatever the fsync policy.
 #![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 use std::path::Path;

@@ -231,6 +231,12 @@ impl BusConfig {
         self.log_path().is_some()
     }
 
+    /// A log replayed in real time (paced by its time stamps), standing in for a live
+    /// bus.
+    pub fn is_paced(&self) -> bool {
+        matches!(self, BusConfig::Candump(c) if c.realtime)
+    }
+
     /// The log a file source replays.
     pub fn log_path(&self) -> Option<&Path> {
         match self {
@@ -335,6 +341,14 @@ impl RecorderConfig {
 }
 
 impl RecorderConfig {
+    /// Every source is a log and none is paced in real time: an import, replayed as
+    /// fast as the logs parse. Its file is written past the page cache (`direct`) and
+    /// its compressors run below the threads that feed them; a replay paced in real
+    /// time stands in for a live bus and is written as a live recording is.
+    pub fn is_fast_replay(&self) -> bool {
+        !self.buses.is_empty() && self.buses.iter().all(|b| b.is_file() && !b.is_paced())
+    }
+
     /// `message`, prefixed with the line of the config file where `needle` first
     /// appears (when the config came from a file and holds it).
     pub fn at_line(&self, needle: &str, message: String) -> String {
@@ -583,5 +597,24 @@ realtime = true
         for bad in ["serial:ttyS0", "socketcan:", "socketcand:host", "nothing"] {
             assert!(parse_source_spec(bad, false).is_err(), "{bad}");
         }
+    }
+
+    /// Only an import (logs replayed as fast as they parse) writes past the page
+    /// cache: a replay paced in real time, or one beside a live bus, is written as a
+    /// live recording is, so `fsync = "none"` means the same there (the power-cut VM
+    /// test depends on it).
+    #[test]
+    fn only_unpaced_log_replays_are_fast() {
+        let config = |specs: &[(&str, bool)]| RecorderConfig {
+            buses: specs.iter().map(|&(s, paced)| parse_source_spec(s, paced).unwrap()).collect(),
+            ..RecorderConfig::default()
+        };
+        assert!(config(&[("candump:a.log", false)]).is_fast_replay());
+        assert!(config(&[("candump:a.log", false), ("candump:b.log", false)]).is_fast_replay());
+        assert!(!config(&[("candump:a.log", true)]).is_fast_replay());
+        assert!(!config(&[("candump:a.log", false), ("candump:b.log", true)]).is_fast_replay());
+        assert!(!config(&[("candump:a.log", false), ("socketcan:vcan0", false)]).is_fast_replay());
+        assert!(!config(&[("socketcand:gw.local/can1", false)]).is_fast_replay());
+        assert!(!config(&[]).is_fast_replay());
     }
 }

@@ -311,6 +311,7 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
     }
     let replay = config.buses.iter().all(BusConfig::is_file);
     let writer = Writer::new(config.output.clone(), header, status.clone(), replay)
+        .fast_replay(config.is_fast_replay())
         .with_live(live.as_ref().map(|l| l.hub().clone()))
         .with_limits(config.limits.clone(), config.trigger.clone(), stop.clone());
     // The live values are for the control socket's `status`: without one (an import)

@@ -67,8 +67,9 @@ impl Event {
     }
 }
 
-/// The file underneath the MCAP writer: buffered (or, for a replay, past the page
-/// cache), and applies the fsync policy when the MCAP writer flushes.
+/// The file underneath the MCAP writer: buffered (or, for a replay as fast as the logs
+/// parse, past the page cache), and applies the fsync policy when the MCAP writer
+/// flushes.
 struct FileOut {
     inner: Out,
     sync_on_flush: bool,
@@ -78,7 +79,9 @@ enum Out {
     Buffered(BufWriter<File>),
     /// Imports: a log is replayed as fast as it parses, and at that rate the copy into
     /// the page cache is an eighth of the import's CPU (see `direct`). The live
-    /// recorder writes a few hundred kB/s and stays buffered.
+    /// recorder writes a few hundred kB/s and stays buffered, and so does a replay
+    /// paced in real time: it stands in for a live bus, and with `fsync = "none"` a
+    /// direct write would make its data durable where a live recording's is not.
     Direct(crate::direct::DirectFile),
 }
 
@@ -139,6 +142,10 @@ pub struct Writer {
     /// Replaying logs only: events go on the log's timeline (the time of the latest
     /// frame), not the wall clock, so the file's time range is the log's.
     replay: bool,
+    /// Replaying logs as fast as they parse (an import; no source paced in real
+    /// time): the file is written past the page cache and the compressors run below
+    /// the threads that feed them.
+    fast_replay: bool,
     /// log_time of the latest frame written.
     data_clock_ns: Option<u64>,
     /// Replay events that arrived before the first frame.
@@ -204,6 +211,7 @@ impl Writer {
             reported: Vec::new(),
             failed: false,
             replay,
+            fast_replay: false,
             data_clock_ns: None,
             pending: Vec::new(),
             counter_events: 0,
@@ -247,6 +255,13 @@ impl Writer {
         self
     }
 
+    /// Every source is a log replayed as fast as it parses (an import): write the
+    /// files past the page cache and run the compressors below the feeding threads.
+    pub fn fast_replay(mut self, fast: bool) -> Writer {
+        self.fast_replay = fast;
+        self
+    }
+
     /// Show everything written to the live view's viewers too.
     pub fn with_live(mut self, hub: Option<Arc<crate::live::Hub>>) -> Writer {
         self.live = hub;
@@ -265,7 +280,7 @@ impl Writer {
             .open(&path)
             .map_err(|e| DaqError::io(&path, "cannot create recording file (does it already exist?)", e))?;
         let out = FileOut {
-            inner: if self.replay {
+            inner: if self.fast_replay {
                 Out::Direct(crate::direct::DirectFile::new(file, 1 << 20))
             } else {
                 Out::Buffered(BufWriter::with_capacity(1 << 20, file))
@@ -282,9 +297,10 @@ impl Writer {
             chunk_bytes: self.config.chunk_bytes,
             group: layout::own_chunks,
             background: true,
-            // In a replay zstd waits for the source and this thread; live, the load is
-            // light and the compressors must keep up whatever else the PC runs.
-            background_low_priority: self.replay,
+            // In an import zstd waits for the source and this thread; live (or paced
+            // in real time) the load is light and the compressors must keep up
+            // whatever else the PC runs.
+            background_low_priority: self.fast_replay,
             tap: self.live.as_ref().map(|h| h.tap()),
         };
         let mut header = self.header.clone();
