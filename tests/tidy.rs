@@ -189,6 +189,46 @@ fn only_the_binary_turns_on_clap() {
     assert!(bad.is_empty(), "a library turns on clap (the binary does, for the CLI):\n{}", bad.join("\n"));
 }
 
+/// Each analysis's options and defaults are declared once (`validate::options`): the
+/// Python package passes them through as keyword arguments and gives none a default
+/// of its own. Checked for the options whose names carry a unit or a second word (a
+/// bare `unit` or `model` may be the wrapper's own argument), and for the default
+/// signal names.
+#[test]
+fn python_gives_no_option_a_default_of_its_own() {
+    let mut bad = Vec::new();
+    let dir = root().join("python/bellows");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .expect("python/bellows")
+        .map(|e| e.expect("an entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "py"))
+        .collect();
+    files.sort();
+    for analysis in validate::options::ANALYSES {
+        for (name, value) in validate::options::defaults(analysis).expect("an analysis with options") {
+            for f in &files {
+                for (i, line) in read(f).lines().enumerate() {
+                    let l = line.trim_start();
+                    let param = name.contains('_')
+                        && l.strip_prefix(name.as_str()).is_some_and(|rest| {
+                            let rest = rest.trim_start();
+                            (rest.starts_with(':') || rest.starts_with('=')) && rest.contains('=')
+                        });
+                    let text = value.as_str().is_some_and(|v| v.contains('_') && l.contains(&format!("\"{v}\"")));
+                    if param || text {
+                        bad.push(format!("{}:{}: {analysis}'s `{name}`: {}", rel(f), i + 1, l));
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        bad.is_empty(),
+        "an option's default written again in Python (validate::options has it):\n{}",
+        bad.join("\n")
+    );
+}
+
 /// Libraries report through return values and callbacks; only the binary prints.
 #[test]
 fn libraries_never_print() {
@@ -343,6 +383,8 @@ const NOT_LAYOUT: &[(&str, &str, &str)] = &[
     ("src/cli/mod.rs", "config", "clap's id of the --config argument"),
     ("validate/src/model.rs", "config", "where a model setting came from, for the report"),
     ("daq/src/config.rs", "limit", "the name of the config's [[limit]] tables"),
+    ("validate/src/options.rs", "start", "the --start flag of the analysis window"),
+    ("validate/src/options.rs", "initial_height_m", "clap's id of the option --initial-height-m"),
 ];
 
 #[test]

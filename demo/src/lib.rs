@@ -196,7 +196,7 @@ pub fn run(
         shutdown,
         &|_| {},
     )?;
-    if let Some(s) = camp.skipped.first() {
+    if let Some(s) = camp.summary.skipped.first() {
         return Err(demo_err(&s.path, format!("the campaign skipped a demo recording: {}", s.reason)));
     }
     let airspring = camp.airspring.clone().ok_or_else(|| {
@@ -260,7 +260,7 @@ pub fn run(
         body_modes: modes[..2].to_vec(),
         mode_deviations,
         leq,
-        campaign: camp.index.clone(),
+        campaign: camp.summary.index.clone(),
         pulse_max_m_s2: pulse_max,
     };
     std::fs::write(&index, index_html(&report, &spring)).map_err(|e| io(&index, e))?;

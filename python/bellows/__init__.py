@@ -27,7 +27,7 @@ import os
 import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Optional, Union
+from typing import TYPE_CHECKING, Any, Optional, Union
 
 import numpy as np
 import pyarrow as pa
@@ -42,6 +42,11 @@ from .errors import (
     SignalNotFoundError,
     UsageError,
 )
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
+
+    from ._options import AirspringOptions, CompareOptions, LeqOptions, NatfreqOptions, PsdOptions
 
 __version__: str = _native.version()
 
@@ -221,9 +226,13 @@ def _inputs(
     return _table("<arrays>", arrays, rate_hz, unit), {k: (k if k in arrays else None) for k in signals}
 
 
-def _band(band_hz: Sequence[float]) -> tuple[float, float]:
-    low, high = band_hz
-    return float(low), float(high)
+def options(analysis: str) -> dict[str, Any]:
+    """The options of ``analysis`` (``"psd"``, ``"natfreq"``, ``"leq"``,
+    ``"fit_airspring"``, ``"compare"``) with their defaults: the keyword arguments
+    its function takes beyond the signals, the same as the CLI's flags. They are
+    declared once, in Rust (``validate::options``); nothing here repeats them.
+    """
+    return dict(json.loads(_native.defaults(analysis)))
 
 
 def _plot(plot_dir: Optional[PathLike]) -> Optional[str]:
@@ -238,43 +247,38 @@ def psd(
     signal: Union[str, ArrayLike, None] = None,
     *,
     rate_hz: Optional[float] = None,
-    resolution_hz: float = 0.05,
-    band_hz: tuple[float, float] = (0.3, 80.0),
     start: Optional[float] = None,
     end: Optional[float] = None,
     unit: str = "",
     plot_dir: Optional[PathLike] = None,
+    **options: Unpack[PsdOptions],
 ) -> dict[str, Any]:
     """Welch power spectral density of one signal, with its peak in ``band_hz`` and
     its r.m.s.: the fields of ``bellows psd --json`` (``freq_hz``, ``density``,
     ``peak``, ``rms``, ``segments``, ``signal``, ``warnings``).
 
     ``source`` is a :class:`Recording` or a path (``signal`` is then a name), or
-    ``None`` with ``signal`` an array sampled at ``rate_hz`` (in ``unit``).
+    ``None`` with ``signal`` an array sampled at ``rate_hz`` (in ``unit``). The
+    options (``resolution_hz``, ``band_hz``) and their defaults:
+    ``bellows.options("psd")``.
     """
     src, names = _inputs(source, {"signal": signal}, rate_hz, unit)
     if names["signal"] is None:
         raise UsageError("give the signal")
-    return json.loads(
-        _native.psd(src, names["signal"], resolution_hz, _band(band_hz), start, end, rate_hz, _plot(plot_dir))
-    )
+    return json.loads(_native.psd(src, names["signal"], start, end, rate_hz, _plot(plot_dir), **options))
 
 
 def natfreq(
     source: Any = None,
     signals: Union[str, ArrayLike, Sequence[str], Mapping[str, ArrayLike], None] = None,
     *,
-    modes: Optional[int] = None,
     input: Union[str, ArrayLike, None] = None,
-    method: str = "both",
-    lowpass_hz: float = 20.0,
-    band_hz: tuple[float, float] = (0.5, 3.0),
-    resolution_hz: float = 0.05,
     rate_hz: Optional[float] = None,
     start: Optional[float] = None,
     end: Optional[float] = None,
     unit: str = "",
     plot_dir: Optional[PathLike] = None,
+    **options: Unpack[NatfreqOptions],
 ) -> dict[str, Any]:
     """Natural frequency and damping of a free decay (the time-history method of Cai
     & Gu, the spectral peak, and with several signals the modal identification of
@@ -283,7 +287,9 @@ def natfreq(
 
     ``signals`` is a name or a list of names in ``source``, or an array or a dict of
     name to array (sampled at ``rate_hz``) with ``source`` left out. ``input`` is
-    the excitation below the body, for the FRF and an SDOF fit.
+    the excitation below the body, for the FRF and an SDOF fit. The options
+    (``modes``, ``method``, ``lowpass_hz``, ``band_hz``, ``resolution_hz``) and their
+    defaults: ``bellows.options("natfreq")``.
     """
     if signals is None:
         raise UsageError("give the signal (or several)")
@@ -300,20 +306,7 @@ def natfreq(
     response = [names[k] or k for k in named if k != "input"]
     excitation = names.get("input")
     return json.loads(
-        _native.natfreq(
-            src,
-            response,
-            modes,
-            excitation,
-            method,
-            lowpass_hz,
-            _band(band_hz),
-            resolution_hz,
-            start,
-            end,
-            rate_hz,
-            _plot(plot_dir),
-        )
+        _native.natfreq(src, response, excitation, start, end, rate_hz, _plot(plot_dir), **options)
     )
 
 
@@ -323,14 +316,12 @@ def leq(
     x: Union[str, ArrayLike, None] = None,
     y: Union[str, ArrayLike, None] = None,
     z: Union[str, ArrayLike, None] = None,
-    posture: str = "seated",
-    unit: Optional[str] = None,
-    exposure_hours: float = 8.0,
     floor: Union[str, ArrayLike, None] = None,
     rate_hz: Optional[float] = None,
     start: Optional[float] = None,
     end: Optional[float] = None,
     plot_dir: Optional[PathLike] = None,
+    **options: Unpack[LeqOptions],
 ) -> dict[str, Any]:
     """ISO 2631-1 / GB/T 4970 ride values: per axis aw, Leq, VDV, MTVV and crest
     factor, the total, the comfort band, MSDV, the daily exposure against the EU
@@ -339,26 +330,18 @@ def leq(
     ``x``, ``y``, ``z`` (and ``floor``) are names in ``source``, or arrays at
     ``rate_hz`` with ``source`` left out; arrays are in m/s² unless ``unit="g"``.
     A recording's signal whose unit is not an acceleration is refused unless
-    ``unit`` says what it is.
+    ``unit`` says what it is. The options (``posture``, ``unit``,
+    ``exposure_hours``) and their defaults: ``bellows.options("leq")``.
     """
     axes = {"x": x, "y": y, "z": z, "floor": floor}
     arrays = any(_is_array(v) for v in axes.values())
+    unit = options.get("unit")
+    if arrays:
+        # The arrays' unit goes on their table; the file-unit override has no file.
+        options.pop("unit", None)
     src, names = _inputs(source, axes, rate_hz, (unit or "m/s²") if arrays else "")
     return json.loads(
-        _native.leq(
-            src,
-            names["x"],
-            names["y"],
-            names["z"],
-            posture,
-            None if arrays else unit,
-            exposure_hours,
-            names["floor"],
-            start,
-            end,
-            rate_hz,
-            _plot(plot_dir),
-        )
+        _native.leq(src, names["x"], names["y"], names["z"], names["floor"], start, end, rate_hz, _plot(plot_dir), **options)
     )
 
 
@@ -369,19 +352,11 @@ def fit_airspring(
     height_m: Optional[ArrayLike] = None,
     pressure_pa: Optional[ArrayLike] = None,
     load_n: Optional[ArrayLike] = None,
-    model: str = "physical",
-    height: Optional[str] = None,
-    displacement: str = "actuator_displacement_m",
-    initial_height_m: Optional[float] = None,
-    load: str = "load_n",
-    pressure: str = "spring_pressure_pa",
-    degree: int = 3,
-    table_heights_m: Sequence[float] = (0.415, 0.340, 0.290, 0.240, 0.175),
-    table_pressures_pa: Sequence[float] = (0.3e6, 0.5e6, 0.8e6),
     rate_hz: Optional[float] = None,
     start: Optional[float] = None,
     end: Optional[float] = None,
     plot_dir: Optional[PathLike] = None,
+    **options: Unpack[AirspringOptions],
 ) -> dict[str, Any]:
     """Air-spring characteristics, as ``bellows fit airspring --json``:
 
@@ -393,6 +368,10 @@ def fit_airspring(
       load columns in any unit its header names), or from the arrays ``height_m``,
       ``pressure_pa`` (gauge) and ``load_n``: the effective-area fit and the
       capacity table.
+
+    The options (``model``, the signals ``height``, ``displacement``, ``load`` and
+    ``pressure``, ``initial_height_m``, ``degree``, ``table_heights_m``,
+    ``table_pressures_pa``) and their defaults: ``bellows.options("fit_airspring")``.
     """
     arrays = [v for v in (height_m, pressure_pa, load_n) if v is not None]
     if arrays:
@@ -405,31 +384,16 @@ def fit_airspring(
         n = len(data["height"]) // 8
         units = {"height": "m", "pressure": "Pa", "load": "N"}
         t = _native.Table("<arrays>", np.arange(n, dtype=np.float64).tobytes(), [(k, units[k], v) for k, v in data.items()])
-        return json.loads(_native.fit_airspring_table(t, degree))
+        return json.loads(_native.fit_airspring_table(t, **options))
     if table is not None:
         if recordings is not None:
             raise UsageError("give rig-test recordings or a load table, not both")
-        return json.loads(_native.fit_airspring_table(os.fspath(table), degree))
+        return json.loads(_native.fit_airspring_table(os.fspath(table), **options))
     if recordings is None:
         raise UsageError("give rig-test recordings, a load table, or height_m, pressure_pa and load_n")
     files = [_source(r) for r in recordings]
     return json.loads(
-        _native.fit_airspring(
-            files,
-            model,
-            height,
-            displacement,
-            initial_height_m,
-            load,
-            pressure,
-            degree,
-            [float(h) for h in table_heights_m],
-            [float(p) for p in table_pressures_pa],
-            start,
-            end,
-            rate_hz,
-            _plot(plot_dir),
-        )
+        _native.fit_airspring(files, start, end, rate_hz, _plot(plot_dir), **options)
     )
 
 
@@ -439,14 +403,13 @@ def compare(
     signal: Optional[str] = None,
     *,
     sim_signal: Optional[str] = None,
-    align: bool = False,
-    decay_lowpass_hz: Optional[float] = None,
     rate_hz: Optional[float] = None,
     unit: str = "",
     start: Optional[float] = None,
     end: Optional[float] = None,
     plot_dir: Optional[PathLike] = None,
     png: bool = False,
+    **options: Unpack[CompareOptions],
 ) -> dict[str, Any]:
     """One simulated signal against a measured one: ISO/TS 18571 (corridor, phase,
     magnitude, slope), the classic error measures, band levels, and with
@@ -470,13 +433,12 @@ def compare(
             side(simulated),
             name,
             sim_signal if not _is_array(simulated) else None,
-            align,
-            decay_lowpass_hz,
             png,
             start,
             end,
             rate_hz,
             _plot(plot_dir),
+            **options,
         )
     )
 
@@ -544,6 +506,7 @@ __all__ = [
     "fit_airspring",
     "compare",
     "campaign",
+    "options",
     "__version__",
     *errors.__all__,
 ]

@@ -4,12 +4,17 @@ from os import PathLike
 from collections.abc import Mapping, Sequence
 from typing import Any, Callable, Optional, Union, final
 
+from typing_extensions import Unpack
+
+from bellows._options import AirspringOptions, CompareOptions, LeqOptions, NatfreqOptions, PsdOptions
+
 __all__ = [
     "CampaignPlan",
     "Recording",
     "Table",
     "campaign",
     "compare",
+    "defaults",
     "find_recordings",
     "fit_airspring",
     "fit_airspring_table",
@@ -48,71 +53,56 @@ class Recording:
 def psd(
     source: _Source,
     signal: str,
-    resolution_hz: float,
-    band_hz: tuple[float, float],
     start_s: Optional[float],
     end_s: Optional[float],
     rate_hz: Optional[float],
     plot_dir: Optional[_Path],
+    **options: Unpack[PsdOptions],
 ) -> str: ...
 def natfreq(
     source: _Source,
     signals: list[str],
-    modes: Optional[int],
     input: Optional[str],
-    method: str,
-    lowpass_hz: float,
-    band_hz: tuple[float, float],
-    resolution_hz: float,
     start_s: Optional[float],
     end_s: Optional[float],
     rate_hz: Optional[float],
     plot_dir: Optional[_Path],
+    **options: Unpack[NatfreqOptions],
 ) -> str: ...
 def leq(
     source: _Source,
     x: Optional[str],
     y: Optional[str],
     z: Optional[str],
-    posture: str,
-    unit: Optional[str],
-    exposure_hours: float,
     floor: Optional[str],
     start_s: Optional[float],
     end_s: Optional[float],
     rate_hz: Optional[float],
     plot_dir: Optional[_Path],
+    **options: Unpack[LeqOptions],
 ) -> str: ...
 def fit_airspring(
     files: list[_Path],
-    model: str,
-    height: Optional[str],
-    displacement: str,
-    initial_height_m: Optional[float],
-    load: str,
-    pressure: str,
-    degree: int,
-    table_heights_m: list[float],
-    table_pressures_pa: list[float],
     start_s: Optional[float],
     end_s: Optional[float],
     rate_hz: Optional[float],
     plot_dir: Optional[_Path],
+    **options: Unpack[AirspringOptions],
 ) -> str: ...
-def fit_airspring_table(source: _Source, degree: int) -> str: ...
+def fit_airspring_table(source: _Source, **options: Unpack[AirspringOptions]) -> str: ...
 def compare(
     measured: _Source,
     simulated: _Source,
     signal: str,
     sim_signal: Optional[str],
-    align: bool,
-    decay_lowpass_hz: Optional[float],
     png: bool,
     start_s: Optional[float],
     end_s: Optional[float],
     rate_hz: Optional[float],
     plot_dir: Optional[_Path],
+    **options: Unpack[CompareOptions],
 ) -> str: ...
+def defaults(analysis: str) -> str: ...
 def campaign(
     inputs: list[str],
     out: _Path,

@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use pyo3::prelude::*;
-use pyo3::types::PyBytes;
+use pyo3::types::{PyBytes, PyDict};
 
 use export::input::Source;
 use export::table::{Cells, Table};
@@ -197,40 +197,68 @@ fn json<T: serde::Serialize>(value: &T) -> PyResult<String> {
 
 /// A choice by the CLI's own spelling of it (`seated`, `both`, `physical`): the
 /// library's serde names, which the CLI's value names are too.
-fn choice<T: serde::de::DeserializeOwned>(what: &str, text: &str) -> PyResult<T> {
-    serde_json::from_value(serde_json::Value::String(text.to_ascii_lowercase()))
-        .map_err(|e| usage(format!("{what} `{text}`: {e}")))
+/// A keyword argument's value as JSON: what the options types deserialize from.
+fn to_json(name: &str, v: &Bound<'_, PyAny>) -> PyResult<serde_json::Value> {
+    use pyo3::types::{PyBool, PyFloat, PyInt, PyList, PyString, PyTuple};
+    use serde_json::Value;
+    if v.is_none() {
+        Ok(Value::Null)
+    } else if v.is_instance_of::<PyBool>() {
+        Ok(Value::Bool(v.extract()?))
+    } else if v.is_instance_of::<PyInt>() {
+        Ok(Value::from(v.extract::<i64>()?))
+    } else if v.is_instance_of::<PyFloat>() {
+        let x: f64 = v.extract()?;
+        serde_json::Number::from_f64(x)
+            .map(Value::Number)
+            .ok_or_else(|| usage(format!("option {name}: {x} is not a finite number")))
+    } else if v.is_instance_of::<PyString>() {
+        Ok(Value::String(v.extract()?))
+    } else if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
+        v.try_iter()?.map(|x| to_json(name, &x?)).collect::<PyResult<Vec<_>>>().map(Value::Array)
+    } else {
+        let ty = v.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
+        Err(usage(format!("option {name}: a {ty} is not an option value (give a number, a string, a bool or a list)")))
+    }
 }
 
-fn band(what: &str, b: (f64, f64)) -> PyResult<(f64, f64)> {
-    if b.0 >= 0.0 && b.1 > b.0 {
-        Ok(b)
-    } else {
-        Err(usage(format!("{what} ({}, {}): the band needs 0 <= low < high, Hz", b.0, b.1)))
+/// The options of `analysis` from the keyword arguments (`validate::options`: the
+/// names, their types and their defaults are declared there, once).
+fn options<O: serde::de::DeserializeOwned>(analysis: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<O> {
+    let mut named = serde_json::Map::new();
+    for (k, v) in kwargs.into_iter().flatten() {
+        let k: String = k.extract()?;
+        let v = to_json(&k, &v)?;
+        named.insert(k, v);
     }
+    validate::options::from_named(analysis, named).map_err(|e| usage(e.to_string()))
+}
+
+/// The options of an analysis with their defaults, as JSON (`bellows.options`).
+#[pyfunction]
+fn defaults(analysis: &str) -> PyResult<String> {
+    json(&validate::options::defaults(analysis).map_err(|e| usage(e.to_string()))?)
 }
 
 /// Welch PSD, as `bellows psd --json`.
 #[pyfunction]
-#[pyo3(signature = (source, signal, resolution_hz, band_hz, start_s, end_s, rate_hz, plot_dir))]
+#[pyo3(signature = (source, signal, start_s, end_s, rate_hz, plot_dir, **options))]
 #[allow(clippy::too_many_arguments)]
 fn psd(
     py: Python<'_>,
     source: SourceArg,
     signal: String,
-    resolution_hz: f64,
-    band_hz: (f64, f64),
     start_s: Option<f64>,
     end_s: Option<f64>,
     rate_hz: Option<f64>,
     plot_dir: Option<PathBuf>,
+    options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<String> {
     let c = an::PsdConfig {
         file: source.source(),
         signal,
         window: Window { start_s, end_s, rate_hz },
-        resolution_hz,
-        band_hz: band("band_hz", band_hz)?,
+        options: self::options("psd", options)?,
         plot_dir,
     };
     let r = py.detach(|| an::psd(&c)).raise(py)?;
@@ -239,22 +267,18 @@ fn psd(
 
 /// Natural frequency, damping and body modes, as `bellows natfreq --json`.
 #[pyfunction]
-#[pyo3(signature = (source, signals, modes, input, method, lowpass_hz, band_hz, resolution_hz, start_s, end_s, rate_hz, plot_dir))]
+#[pyo3(signature = (source, signals, input, start_s, end_s, rate_hz, plot_dir, **options))]
 #[allow(clippy::too_many_arguments)]
 fn natfreq(
     py: Python<'_>,
     source: SourceArg,
     signals: Vec<String>,
-    modes: Option<usize>,
     input: Option<String>,
-    method: &str,
-    lowpass_hz: f64,
-    band_hz: (f64, f64),
-    resolution_hz: f64,
     start_s: Option<f64>,
     end_s: Option<f64>,
     rate_hz: Option<f64>,
     plot_dir: Option<PathBuf>,
+    options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<String> {
     let mut signals = signals.into_iter();
     let signal = signals.next().ok_or_else(|| usage("give at least one signal".into()))?;
@@ -262,13 +286,9 @@ fn natfreq(
         file: source.source(),
         signal,
         others: signals.collect(),
-        modes,
         input,
         window: Window { start_s, end_s, rate_hz },
-        method: choice("method", method)?,
-        lowpass_hz,
-        band_hz: band("band_hz", band_hz)?,
-        resolution_hz,
+        options: self::options("natfreq", options)?,
         plot_dir,
     };
     let r = py.detach(|| an::natfreq(&c)).raise(py)?;
@@ -277,7 +297,7 @@ fn natfreq(
 
 /// ISO 2631-1 / GB/T 4970 ride values, as `bellows leq --json`.
 #[pyfunction]
-#[pyo3(signature = (source, x, y, z, posture, unit, exposure_hours, floor, start_s, end_s, rate_hz, plot_dir))]
+#[pyo3(signature = (source, x, y, z, floor, start_s, end_s, rate_hz, plot_dir, **options))]
 #[allow(clippy::too_many_arguments)]
 fn leq(
     py: Python<'_>,
@@ -285,23 +305,19 @@ fn leq(
     x: Option<String>,
     y: Option<String>,
     z: Option<String>,
-    posture: &str,
-    unit: Option<String>,
-    exposure_hours: f64,
     floor: Option<String>,
     start_s: Option<f64>,
     end_s: Option<f64>,
     rate_hz: Option<f64>,
     plot_dir: Option<PathBuf>,
+    options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<String> {
     let c = an::LeqConfig {
         file: source.source(),
         axes: [x, y, z],
-        posture: choice("posture", posture)?,
         window: Window { start_s, end_s, rate_hz },
+        options: self::options("leq", options)?,
         plot_dir,
-        unit,
-        exposure_s: Some(exposure_hours * 3600.0),
         floor,
     };
     let r = py.detach(|| an::leq(&c)).raise(py)?;
@@ -310,52 +326,36 @@ fn leq(
 
 /// The air-spring fit over rig tests, as `bellows fit airspring --json`.
 #[pyfunction]
-#[pyo3(signature = (files, model, height, displacement, initial_height_m, load, pressure, degree, table_heights_m, table_pressures_pa, start_s, end_s, rate_hz, plot_dir))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (files, start_s, end_s, rate_hz, plot_dir, **options))]
 fn fit_airspring(
     py: Python<'_>,
     files: Vec<PathBuf>,
-    model: &str,
-    height: Option<String>,
-    displacement: String,
-    initial_height_m: Option<f64>,
-    load: String,
-    pressure: String,
-    degree: usize,
-    table_heights_m: Vec<f64>,
-    table_pressures_pa: Vec<f64>,
     start_s: Option<f64>,
     end_s: Option<f64>,
     rate_hz: Option<f64>,
     plot_dir: Option<PathBuf>,
+    options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<String> {
-    let height = match height {
-        Some(h) => an::HeightSource::Height(h),
-        None => an::HeightSource::Displacement { signal: displacement, initial_height_m },
-    };
     let c = an::AirspringConfig {
         files,
-        model: choice("model", model)?,
-        height,
-        load,
-        pressure,
         window: Window { start_s, end_s, rate_hz },
-        degree,
+        options: self::options("fit_airspring", options)?,
         plot_dir,
-        table_heights_m,
-        table_pressures_pa,
     };
     let r = py.detach(|| an::airspring(&c)).raise(py)?;
     json(&r)
 }
 
-/// The effective-area fit of a load table, as `bellows fit airspring --table --json`.
+/// The effective-area fit of a load table, as `bellows fit airspring --table --json`
+/// (of the options, it uses the degree).
 #[pyfunction]
-fn fit_airspring_table(py: Python<'_>, source: SourceArg, degree: usize) -> PyResult<String> {
+#[pyo3(signature = (source, **options))]
+fn fit_airspring_table(py: Python<'_>, source: SourceArg, options: Option<&Bound<'_, PyDict>>) -> PyResult<String> {
+    let o: an::AirspringOptions = self::options("fit_airspring", options)?;
     let r = py
         .detach(|| match source.source() {
-            Source::File(p) => an::airspring_table(&p, degree),
-            Source::Memory(t) => an::airspring_table_of(&t, degree),
+            Source::File(p) => an::airspring_table(&p, o.degree),
+            Source::Memory(t) => an::airspring_table_of(&t, o.degree),
         })
         .raise(py)?;
     json(&r)
@@ -363,7 +363,7 @@ fn fit_airspring_table(py: Python<'_>, source: SourceArg, degree: usize) -> PyRe
 
 /// One simulated signal against a measured one, as `bellows compare --json`.
 #[pyfunction]
-#[pyo3(signature = (measured, simulated, signal, sim_signal, align, decay_lowpass_hz, png, start_s, end_s, rate_hz, plot_dir))]
+#[pyo3(signature = (measured, simulated, signal, sim_signal, png, start_s, end_s, rate_hz, plot_dir, **options))]
 #[allow(clippy::too_many_arguments)]
 fn compare(
     py: Python<'_>,
@@ -371,21 +371,21 @@ fn compare(
     simulated: SourceArg,
     signal: String,
     sim_signal: Option<String>,
-    align: bool,
-    decay_lowpass_hz: Option<f64>,
     png: bool,
     start_s: Option<f64>,
     end_s: Option<f64>,
     rate_hz: Option<f64>,
     plot_dir: Option<PathBuf>,
+    options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<String> {
+    let o: validate::compare::CompareOptions = self::options("compare", options)?;
     let c = validate::compare::CompareConfig {
         measured: measured.source(),
         simulated: simulated.source(),
         signal,
         sim_signal,
         window: Window { start_s, end_s, rate_hz },
-        options: validate::compare::Options { align, plot_dir, png, decay_lowpass_hz },
+        options: validate::compare::CompareOptions { plot_dir, png, ..o },
     };
     let r = py.detach(|| validate::compare::compare(&c)).raise(py)?;
     json(&r)
@@ -401,7 +401,9 @@ fn version() -> &'static str {
 #[pymodule]
 mod _native {
     #[pymodule_export]
-    use super::{PyRecording, PyTable, compare, fit_airspring, fit_airspring_table, leq, natfreq, psd, version};
+    use super::{
+        PyRecording, PyTable, compare, defaults, fit_airspring, fit_airspring_table, leq, natfreq, psd, version,
+    };
 
     #[pymodule_export]
     use super::campaign::{CampaignPlan, campaign, find_recordings, reuse, run_task};

@@ -30,7 +30,7 @@ def test_leq_equals_the_cli(recs: dict[str, Path]) -> None:
 
 def test_psd_equals_the_cli(recs: dict[str, Path]) -> None:
     got = bellows.psd(str(recs["ride"]), "seat_front_z_m_s2", resolution_hz=0.1, band_hz=(0.5, 20.0))
-    want = cli_json("psd", recs["ride"], "--signal", "seat_front_z_m_s2", "--resolution-hz", "0.1", "--band", "0.5,20")
+    want = cli_json("psd", recs["ride"], "--signal", "seat_front_z_m_s2", "--resolution-hz", "0.1", "--band-hz", "0.5,20")
     assert got == want
     assert 0.5 <= got["peak"]["freq_hz"] <= 20.0
 

@@ -7,20 +7,14 @@ use std::process::ExitCode;
 
 use anyhow::{Result, bail};
 use clap::{Args, Subcommand};
-use validate::analyze::{self as an, HeightSource, NatfreqMethod, Posture, SpringModel, Window};
+use validate::analyze::{self as an, AirspringOptions, LeqOptions, NatfreqOptions, Posture, PsdOptions, Window};
+use validate::compare::CompareOptions;
 
-/// Input and window options shared by the analysis commands.
+/// The window and the outputs, shared by the analysis commands.
 #[derive(Args, Debug, Clone)]
 pub struct WindowArgs {
-    /// Start of the analysed window, s since the recording's start.
-    #[arg(long)]
-    pub start: Option<f64>,
-    /// End of the analysed window, s.
-    #[arg(long)]
-    pub end: Option<f64>,
-    /// Sample rate to assume, Hz (default: from the time stamps).
-    #[arg(long)]
-    pub rate_hz: Option<f64>,
+    #[command(flatten)]
+    pub window: Window,
     /// Print the full result as JSON.
     #[arg(long)]
     pub json: bool,
@@ -31,18 +25,8 @@ pub struct WindowArgs {
 
 impl WindowArgs {
     fn window(&self) -> Window {
-        Window { start_s: self.start, end_s: self.end, rate_hz: self.rate_hz }
+        self.window
     }
-}
-
-fn band(s: &str) -> Result<(f64, f64), String> {
-    let (a, b) = s.split_once(',').ok_or("give the band as LOW,HIGH in Hz, e.g. 0.5,3")?;
-    let (a, b): (f64, f64) =
-        (a.trim().parse().map_err(|_| "LOW is not a number")?, b.trim().parse().map_err(|_| "HIGH is not a number")?);
-    if !(a >= 0.0 && b > a) {
-        return Err("the band needs 0 <= LOW < HIGH".into());
-    }
-    Ok((a, b))
 }
 
 #[derive(Args, Debug)]
@@ -52,12 +36,8 @@ pub struct PsdArgs {
     /// Signal: name, Message.signal or bus/Message.signal; for tables the column.
     #[arg(long)]
     pub signal: String,
-    /// Frequency resolution, Hz (sets the Welch segment length).
-    #[arg(long, default_value_t = 0.05)]
-    pub resolution_hz: f64,
-    /// Band in which to report the peak, Hz.
-    #[arg(long, value_parser = band, default_value = "0.3,80")]
-    pub band: (f64, f64),
+    #[command(flatten)]
+    pub options: PsdOptions,
     #[command(flatten)]
     pub w: WindowArgs,
 }
@@ -71,26 +51,11 @@ pub struct NatfreqArgs {
     /// time-history and spectral methods use the first.
     #[arg(long, required = true)]
     pub signal: Vec<String>,
-    /// Modes the modal identification (ERA over all the --signal given) reports: the
-    /// stable ones in --band that carry the most of the decay [default: 2 with more
-    /// than one --signal].
-    #[arg(long)]
-    pub modes: Option<usize>,
     /// The excitation below it (axle), for the FRF and an SDOF fit.
     #[arg(long)]
     pub input: Option<String>,
-    /// decay (time history of a free decay), spectral, or both.
-    #[arg(long, value_enum, default_value_t = NatfreqMethod::Both)]
-    pub method: NatfreqMethod,
-    /// Low-pass before peak picking, Hz (Cai & Gu: 20).
-    #[arg(long, default_value_t = 20.0)]
-    pub lowpass_hz: f64,
-    /// Where to look for the mode, Hz.
-    #[arg(long, value_parser = band, default_value = "0.5,3")]
-    pub band: (f64, f64),
-    /// Spectral resolution, Hz.
-    #[arg(long, default_value_t = 0.05)]
-    pub resolution_hz: f64,
+    #[command(flatten)]
+    pub options: NatfreqOptions,
     #[command(flatten)]
     pub w: WindowArgs,
 }
@@ -108,17 +73,8 @@ pub struct LeqArgs {
     /// Vertical acceleration signal.
     #[arg(long)]
     pub z: Option<String>,
-    /// seated (x, y Wd with k 1.4; z Wk) or standing (all k 1).
-    #[arg(long, value_enum, default_value_t = Posture::Seated)]
-    pub posture: Posture,
-    /// The signals' unit (m/s2 or g), when the file gives none or a wrong one. Without
-    /// it, a signal whose unit is not an acceleration is refused.
-    #[arg(long)]
-    pub unit: Option<String>,
-    /// Daily exposure time, hours, for A(8) and the daily VDV against the EU
-    /// directive's action and limit values (2002/44/EC).
-    #[arg(long, default_value_t = 8.0)]
-    pub exposure_hours: f64,
+    #[command(flatten)]
+    pub options: LeqOptions,
     /// The floor's vertical acceleration under the seat of --z: SEAT % (ISO 10326-1).
     #[arg(long)]
     pub floor: Option<String>,
@@ -138,38 +94,11 @@ pub struct AirspringArgs {
     /// Rig test recordings or tables, one per test; with --table, one load table.
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
-    /// physical (joint gas-law and friction fit of quasi-static tests), poly (per-test
-    /// polynomials only) or dynamic (sinusoidal tests: |K*| and loss angle per test).
-    #[arg(long, value_enum, default_value_t = SpringModel::Physical)]
-    pub model: SpringModel,
     /// The file is a load table (height, pressure, load columns), not rig tests.
     #[arg(long)]
     pub table: bool,
-    /// Height signal, m.
-    #[arg(long, conflicts_with = "displacement")]
-    pub height: Option<String>,
-    /// Actuator displacement signal (compression positive, m), with --initial-height-mm.
-    #[arg(long, default_value = "actuator_displacement_m")]
-    pub displacement: String,
-    /// Height at zero displacement, mm (default: each recording's initial_height_m
-    /// metadata).
-    #[arg(long)]
-    pub initial_height_mm: Option<f64>,
-    /// Load-cell signal, N.
-    #[arg(long, default_value = "load_n")]
-    pub load: String,
-    /// Air-spring gauge pressure signal, Pa.
-    #[arg(long, default_value = "spring_pressure_pa")]
-    pub pressure: String,
-    /// Degree of the per-test polynomials (and of the table's area fit).
-    #[arg(long, default_value_t = 3)]
-    pub degree: usize,
-    /// Heights of the load-capacity table, mm.
-    #[arg(long, value_delimiter = ',', default_value = "415,340,290,240,175")]
-    pub table_heights_mm: Vec<f64>,
-    /// Pressures of the load-capacity table, MPa.
-    #[arg(long, value_delimiter = ',', default_value = "0.3,0.5,0.8")]
-    pub table_pressures_mpa: Vec<f64>,
+    #[command(flatten)]
+    pub options: AirspringOptions,
     #[command(flatten)]
     pub w: WindowArgs,
 }
@@ -206,8 +135,7 @@ pub fn psd(a: PsdArgs) -> Result<ExitCode> {
         file: a.file.into(),
         signal: a.signal,
         window: a.w.window(),
-        resolution_hz: a.resolution_hz,
-        band_hz: a.band,
+        options: a.options,
         plot_dir: a.w.plot.clone(),
     })?;
     emit(a.w.json, &r, |r| {
@@ -234,19 +162,14 @@ pub fn psd(a: PsdArgs) -> Result<ExitCode> {
 }
 
 pub fn natfreq(a: NatfreqArgs) -> Result<ExitCode> {
-    let method = a.method;
     let mut signals = a.signal.into_iter();
     let r = an::natfreq(&an::NatfreqConfig {
         file: a.file.into(),
         signal: signals.next().expect("clap requires one --signal"),
         others: signals.collect(),
-        modes: a.modes,
         input: a.input,
         window: a.w.window(),
-        method,
-        lowpass_hz: a.lowpass_hz,
-        band_hz: a.band,
-        resolution_hz: a.resolution_hz,
+        options: a.options,
         plot_dir: a.w.plot.clone(),
     })?;
     emit(a.w.json, &r, |r| {
@@ -348,15 +271,12 @@ pub fn natfreq(a: NatfreqArgs) -> Result<ExitCode> {
 }
 
 pub fn leq(a: LeqArgs) -> Result<ExitCode> {
-    let posture = a.posture;
     let r = an::leq(&an::LeqConfig {
         file: a.file.into(),
         axes: [a.x, a.y, a.z],
-        posture,
         window: a.w.window(),
+        options: a.options,
         plot_dir: a.w.plot.clone(),
-        unit: a.unit,
-        exposure_s: Some(a.exposure_hours * 3600.0),
         floor: a.floor,
     })?;
     emit(a.w.json, &r, |r| {
@@ -441,7 +361,7 @@ pub fn fit(c: FitCommand) -> Result<ExitCode> {
     let FitCommand::Airspring(a) = c;
     if a.table {
         let [file] = a.files.as_slice() else { bail!("--table takes one table file") };
-        let r = an::airspring_table(file, a.degree)?;
+        let r = an::airspring_table(file, a.options.degree)?;
         return emit(a.w.json, &r, |r| {
             let mut s = String::new();
             let read: Vec<String> = r
@@ -479,24 +399,11 @@ pub fn fit(c: FitCommand) -> Result<ExitCode> {
             s
         });
     }
-    let height = match a.height {
-        Some(h) => HeightSource::Height(h),
-        None => HeightSource::Displacement {
-            signal: a.displacement,
-            initial_height_m: a.initial_height_mm.map(|h| h / 1e3),
-        },
-    };
     let r = an::airspring(&an::AirspringConfig {
         files: a.files,
-        model: a.model,
-        height,
-        load: a.load,
-        pressure: a.pressure,
         window: a.w.window(),
-        degree: a.degree,
+        options: a.options,
         plot_dir: a.w.plot.clone(),
-        table_heights_m: a.table_heights_mm.iter().map(|h| h / 1e3).collect(),
-        table_pressures_pa: a.table_pressures_mpa.iter().map(|p| p * 1e6).collect(),
     })?;
     emit(a.w.json, &r, |r| {
         let mut s = String::new();
@@ -594,15 +501,8 @@ pub struct CompareArgs {
     /// The simulated signal's name, when it differs.
     #[arg(long)]
     pub sim_signal: Option<String>,
-    /// Shift the simulation by the lag of maximum cross-correlation first (off by
-    /// default: ISO/TS 18571's phase score measures that lag).
-    #[arg(long)]
-    pub align: bool,
-    /// The window is a free decay: compare natural frequency and damping by the
-    /// time-history method after a zero-phase low-pass at this corner, Hz (about twice
-    /// the mode's frequency: 4 for a bus body).
-    #[arg(long, value_name = "HZ")]
-    pub decay_lowpass_hz: Option<f64>,
+    #[command(flatten)]
+    pub options: CompareOptions,
     /// Write each plot as PNG too (with --plot).
     #[arg(long)]
     pub png: bool,
@@ -617,12 +517,7 @@ pub fn compare(a: CompareArgs) -> Result<ExitCode> {
         signal: a.signal,
         sim_signal: a.sim_signal,
         window: a.w.window(),
-        options: validate::compare::Options {
-            align: a.align,
-            plot_dir: a.w.plot.clone(),
-            png: a.png,
-            decay_lowpass_hz: a.decay_lowpass_hz,
-        },
+        options: CompareOptions { plot_dir: a.w.plot.clone(), png: a.png, ..a.options },
     })?;
     emit(a.w.json, &r, |r| {
         let mut s = String::new();

@@ -103,7 +103,7 @@ pub fn run(a: CampaignArgs) -> Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&r)?);
         return Ok(ExitCode::SUCCESS);
     }
-    summary(&r.summary(), start.elapsed().as_secs_f64());
+    summary(&r.summary, start.elapsed().as_secs_f64());
     Ok(ExitCode::SUCCESS)
 }
 

@@ -17,20 +17,13 @@ use serde::Serialize;
 
 use export::input::{Input, Source};
 
+pub use crate::options::{
+    AirspringOptions, Band, HeightSource, LeqOptions, NatfreqMethod, NatfreqOptions, Posture, PsdOptions, SpringModel,
+    Window,
+};
 use crate::plot::{self, Chart, Line, Scale};
 use crate::uniform::Uniform;
 use crate::{Result, ValidateError};
-
-/// Which part of a signal to analyse.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Window {
-    /// Seconds since the recording's (or table's) start.
-    pub start_s: Option<f64>,
-    /// To this time, s since the start.
-    pub end_s: Option<f64>,
-    /// Sample rate to assume instead of the one the time stamps give.
-    pub rate_hz: Option<f64>,
-}
 
 /// A uniformly sampled, checked signal.
 #[derive(Debug, Clone, Serialize)]
@@ -254,10 +247,8 @@ pub struct PsdConfig {
     pub signal: String,
     /// Which part.
     pub window: Window,
-    /// Frequency resolution, Hz.
-    pub resolution_hz: f64,
-    /// Where to look for the peak.
-    pub band_hz: (f64, f64),
+    /// How.
+    pub options: PsdOptions,
     /// Write plots here.
     pub plot_dir: Option<PathBuf>,
 }
@@ -299,7 +290,7 @@ pub fn psd(c: &PsdConfig) -> Result<PsdReport> {
         let s = match &mut stream {
             Some(s) => s,
             slot => {
-                let welch = Welch::for_resolution(rate, c.resolution_hz).map_err(e)?;
+                let welch = Welch::for_resolution(rate, c.options.resolution_hz).map_err(e)?;
                 slot.insert((welch, spectral::PsdStream::new(rate, welch).map_err(e)?))
             }
         };
@@ -317,7 +308,7 @@ pub fn psd(c: &PsdConfig) -> Result<PsdReport> {
     if factor != 1.0 {
         s.density.iter_mut().for_each(|d| *d *= factor * factor);
     }
-    let peak = s.peak(c.band_hz.0, c.band_hz.1);
+    let peak = s.peak(c.options.band_hz.0, c.options.band_hz.1);
     let mut plots = Vec::new();
     if let Some(dir) = &c.plot_dir {
         let path = plot_path(dir, &format!("psd_{}.svg", stem(&sig.name)))?;
@@ -363,19 +354,6 @@ pub fn psd(c: &PsdConfig) -> Result<PsdReport> {
 
 // ------------------------------------------------------------------------ natfreq
 
-/// Which natural-frequency methods to run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
-pub enum NatfreqMethod {
-    /// The time-history method on a free decay (Cai & Gu).
-    Decay,
-    /// The spectral peak, with an SDOF fit when the input is given.
-    Spectral,
-    /// Both.
-    Both,
-}
-
 #[derive(Debug, Clone)]
 /// What `bellows natfreq` analyses.
 pub struct NatfreqConfig {
@@ -386,20 +364,12 @@ pub struct NatfreqConfig {
     /// More responses of the same decay (seats, axles): with them, or with `modes`,
     /// the modal identification runs over `signal` and these together.
     pub others: Vec<String>,
-    /// How many modes the modal identification reports (2 when `others` are given).
-    pub modes: Option<usize>,
     /// The excitation (axle under the body) for the FRF and SDOF fit.
     pub input: Option<String>,
     /// Which part.
     pub window: Window,
-    /// Which methods.
-    pub method: NatfreqMethod,
-    /// Low-pass corner before the time-history method, Hz.
-    pub lowpass_hz: f64,
-    /// Where to look for the mode, Hz.
-    pub band_hz: (f64, f64),
-    /// Spectral resolution, Hz.
-    pub resolution_hz: f64,
+    /// How.
+    pub options: NatfreqOptions,
     /// Write plots here.
     pub plot_dir: Option<PathBuf>,
 }
@@ -451,13 +421,13 @@ pub fn natfreq(c: &NatfreqConfig) -> Result<NatfreqReport> {
         modal_error: None,
         plots: vec![],
     };
-    if !others.is_empty() || c.modes.is_some() {
+    if !others.is_empty() || c.options.modes.is_some() {
         let mut all = vec![&sig];
         all.extend(&others);
         report.modal_signals = all.iter().map(|s| s.name.clone()).collect();
         let opts = ModalOptions {
-            band_hz: c.band_hz,
-            modes: c.modes.unwrap_or(2),
+            band_hz: c.options.band_hz.hz(),
+            modes: c.options.modes.unwrap_or(2),
             // The time-history method's corner is for one mode's peaks; the modal fit
             // wants the band and some room above it.
             lowpass_hz: None,
@@ -467,28 +437,28 @@ pub fn natfreq(c: &NatfreqConfig) -> Result<NatfreqReport> {
         };
         match modal_of(&all, &opts) {
             Ok(m) => report.modal = Some(m),
-            Err(e) if !others.is_empty() && c.modes.is_none() => report.modal_error = Some(e.to_string()),
+            Err(e) if !others.is_empty() && c.options.modes.is_none() => report.modal_error = Some(e.to_string()),
             Err(e) => return Err(e),
         }
     }
-    if c.method != NatfreqMethod::Spectral {
-        let opts = DecayOptions { lowpass_hz: c.lowpass_hz.min(0.45 * sig.rate_hz), ..DecayOptions::default() };
+    if c.options.method != NatfreqMethod::Spectral {
+        let opts = DecayOptions { lowpass_hz: c.options.lowpass_hz.min(0.45 * sig.rate_hz), ..DecayOptions::default() };
         match natfreq::free_decay(&sig.values, sig.rate_hz, opts) {
             Ok(mut d) => {
-                if d.natural_freq_hz < c.band_hz.0 || d.natural_freq_hz > c.band_hz.1 {
+                if d.natural_freq_hz < c.options.band_hz.0 || d.natural_freq_hz > c.options.band_hz.1 {
                     d.warnings.push(format!(
                         "the decay is at {:.2} Hz, outside the {:.2}-{:.2} Hz band asked for: another mode dominates \
                          after the low-pass; lower --lowpass-hz (to about twice the band's top)",
-                        d.natural_freq_hz, c.band_hz.0, c.band_hz.1
+                        d.natural_freq_hz, c.options.band_hz.0, c.options.band_hz.1
                     ));
                 }
                 report.decay = Some(d)
             }
-            Err(e) if c.method == NatfreqMethod::Both => report.decay_error = Some(e.to_string()),
+            Err(e) if c.options.method == NatfreqMethod::Both => report.decay_error = Some(e.to_string()),
             Err(e) => return Err(identify_err(&sig, e)),
         }
     }
-    if c.method != NatfreqMethod::Decay {
+    if c.options.method != NatfreqMethod::Decay {
         let input = match excitation {
             Some(u) => {
                 if u.samples != sig.samples {
@@ -505,9 +475,15 @@ pub fn natfreq(c: &NatfreqConfig) -> Result<NatfreqReport> {
             }
             None => None,
         };
-        match natfreq::spectral(&sig.values, input.as_deref(), sig.rate_hz, c.band_hz, c.resolution_hz) {
+        match natfreq::spectral(
+            &sig.values,
+            input.as_deref(),
+            sig.rate_hz,
+            c.options.band_hz.hz(),
+            c.options.resolution_hz,
+        ) {
             Ok(m) => report.spectral = Some(m),
-            Err(e) if c.method == NatfreqMethod::Both => report.spectral_error = Some(e.to_string()),
+            Err(e) if c.options.method == NatfreqMethod::Both => report.spectral_error = Some(e.to_string()),
             Err(e) => return Err(identify_err(&sig, e)),
         }
     }
@@ -524,8 +500,9 @@ pub fn natfreq(c: &NatfreqConfig) -> Result<NatfreqReport> {
         });
     }
     if let (Some(dir), Some(d)) = (&c.plot_dir, &report.decay) {
-        let filtered = natfreq::lowpass_zero_phase(&sig.values, sig.rate_hz, c.lowpass_hz.min(0.45 * sig.rate_hz))
-            .map_err(|e| identify_err(&sig, e))?;
+        let filtered =
+            natfreq::lowpass_zero_phase(&sig.values, sig.rate_hz, c.options.lowpass_hz.min(0.45 * sig.rate_hz))
+                .map_err(|e| identify_err(&sig, e))?;
         let t: Vec<f64> = (0..sig.samples).map(|i| sig.start_s + i as f64 / sig.rate_hz).collect();
         let (a, b) = ((d.start_s - 1.0).max(0.0), d.end_s + 1.0);
         let range: Vec<usize> =
@@ -622,8 +599,6 @@ fn stabilisation_plot(dir: &Path, name: &str, m: &Modal) -> Result<PathBuf> {
 
 // ---------------------------------------------------------------------------- leq
 
-pub use identify::comfort::Posture;
-
 #[derive(Debug, Clone)]
 /// What `bellows leq` analyses.
 pub struct LeqConfig {
@@ -631,16 +606,12 @@ pub struct LeqConfig {
     pub file: Source,
     /// Signals for x, y and z; any may be absent.
     pub axes: [Option<String>; 3],
-    /// Seated or standing.
-    pub posture: Posture,
     /// Which part.
     pub window: Window,
+    /// How.
+    pub options: LeqOptions,
     /// Write plots here.
     pub plot_dir: Option<PathBuf>,
-    /// The signals' unit when the file's is missing or wrong (`m/s2`, `g`).
-    pub unit: Option<String>,
-    /// Daily exposure time for A(8) and the daily VDV, s (8 h when not given).
-    pub exposure_s: Option<f64>,
     /// The floor's vertical acceleration under the seat whose z is given: SEAT %.
     pub floor: Option<String>,
 }
@@ -746,7 +717,7 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
         return Err(ValidateError::Usage("give at least one of --x, --y, --z".into()));
     }
     let names = ["x", "y", "z"];
-    let rules = c.posture.axes();
+    let rules = c.options.posture.axes();
     let (weights, ks) = (rules.map(|r| r.0), rules.map(|r| r.1));
     let mut axes = Vec::new();
     let mut warnings = Vec::new();
@@ -806,9 +777,9 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
         // Every value below is linear in the signal (the weighting, the r.m.s., VDV's
         // fourth root of a fourth power, MTVV), so a signal in g is weighted as read
         // and its values scaled to m/s² after.
-        let scale = acceleration_factor(c.file.path(), &sig, c.unit.as_deref())?;
+        let scale = acceleration_factor(c.file.path(), &sig, c.options.unit.as_deref())?;
         if scale != 1.0 {
-            let read = c.unit.as_deref().unwrap_or(&sig.unit);
+            let read = c.options.unit.as_deref().unwrap_or(&sig.unit);
             warnings.push(format!("{} is in {read}: converted to m/s² (× {scale})", sig.name));
         }
         // What the values below are in.
@@ -853,7 +824,7 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
         _ => None,
     };
     let measured_s = axes.iter().map(|a| a.signal.duration_s()).fold(0.0, f64::max);
-    let exposure_s = c.exposure_s.unwrap_or(exposure::REFERENCE_DAY_S);
+    let exposure_s = c.options.exposure_hours * 3600.0;
     let per_axis: Vec<exposure::AxisExposure> = axes
         .iter()
         .map(|a| exposure::AxisExposure { axis: a.axis, k: a.k, aw_m_s2: a.aw_m_s2, vdv_m_s1_75: a.vdv_m_s1_75 })
@@ -861,7 +832,7 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
     let exposure = exposure::daily(&per_axis, measured_s, exposure_s);
     let seat = match (floor, z) {
         (Some((mut sig, ride)), Some(z)) => {
-            let scale = acceleration_factor(c.file.path(), &sig, c.unit.as_deref())?;
+            let scale = acceleration_factor(c.file.path(), &sig, c.options.unit.as_deref())?;
             sig.unit = "m/s²".into();
             let e = |e| identify_err(&sig, e);
             let r =
@@ -902,7 +873,7 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
         }
     }
     Ok(LeqReport {
-        posture: c.posture,
+        posture: c.options.posture,
         axes,
         total_aw_m_s2: total,
         total_leq_db: comfort::leq_db(total),
@@ -917,58 +888,17 @@ pub fn leq(c: &LeqConfig) -> Result<LeqReport> {
 
 // ---------------------------------------------------------------------- airspring
 
-/// Which air-spring fit to make.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
-pub enum SpringModel {
-    /// The joint physical fit of quasi-static tests.
-    Physical,
-    /// Per-test polynomials only.
-    Poly,
-    /// Sinusoidal tests: dynamic stiffness and loss angle per test.
-    Dynamic,
-}
-
-/// Where a rig test's height comes from.
-#[derive(Debug, Clone)]
-pub enum HeightSource {
-    /// A height signal, m.
-    Height(String),
-    /// An actuator displacement (compression positive, m) from an initial height; with
-    /// none given, each MCAP recording's `initial_height_m` metadata (what the
-    /// simulator and a configured recorder write).
-    Displacement {
-        /// The displacement signal.
-        signal: String,
-        /// Height at zero displacement, m.
-        initial_height_m: Option<f64>,
-    },
-}
-
 #[derive(Debug, Clone)]
 /// What `bellows fit airspring` fits.
 pub struct AirspringConfig {
     /// One rig test per file.
     pub files: Vec<PathBuf>,
-    /// Which fit.
-    pub model: SpringModel,
-    /// Where the height comes from.
-    pub height: HeightSource,
-    /// The load signal, N.
-    pub load: String,
-    /// The gauge pressure signal, Pa.
-    pub pressure: String,
     /// Which part of each test.
     pub window: Window,
-    /// Degree of the per-test polynomials.
-    pub degree: usize,
+    /// Which signals, which fit.
+    pub options: AirspringOptions,
     /// Write plots here.
     pub plot_dir: Option<PathBuf>,
-    /// Heights and pressures of the load-capacity table.
-    pub table_heights_m: Vec<f64>,
-    /// Pressures of the load-capacity table, Pa.
-    pub table_pressures_pa: Vec<f64>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -997,7 +927,7 @@ fn recorded_initial_height(input: &Input, file: &Path) -> Result<f64> {
     let missing = |why: String| ValidateError::Data {
         path: file.to_path_buf(),
         signal: k.name.into(),
-        message: format!("{why}; give the height at zero displacement with --initial-height-mm"),
+        message: format!("{why}; give the height at zero displacement with --initial-height-m"),
     };
     let Some(run) = input.test_run() else {
         return Err(missing("a table carries no test-run metadata".into()));
@@ -1041,7 +971,8 @@ fn implausible_samples(file: &Path, rate_hz: f64, start_s: f64, series: [(&str, 
 
 fn rig_test(file: &Path, c: &AirspringConfig) -> Result<(fit::RigTest, Vec<String>)> {
     let input = Input::open(file)?;
-    let (height_name, h0) = match &c.height {
+    let height = c.options.height_source();
+    let (height_name, h0) = match &height {
         HeightSource::Height(s) => (s.as_str(), None),
         HeightSource::Displacement { signal, initial_height_m } => {
             let h0 = match initial_height_m {
@@ -1051,7 +982,7 @@ fn rig_test(file: &Path, c: &AirspringConfig) -> Result<(fit::RigTest, Vec<Strin
             (signal.as_str(), Some(h0))
         }
     };
-    let mut read = load_many(&input, &[height_name, &c.load, &c.pressure], &c.window)?.into_iter();
+    let mut read = load_many(&input, &[height_name, &c.options.load, &c.options.pressure], &c.window)?.into_iter();
     let (mut h, mut f, mut p) = (read.next().expect("three"), read.next().expect("three"), read.next().expect("three"));
     use export::units::Quantity;
     for (sig, quantity) in [(&mut h, Quantity::Length), (&mut f, Quantity::Force), (&mut p, Quantity::Pressure)] {
@@ -1061,7 +992,7 @@ fn rig_test(file: &Path, c: &AirspringConfig) -> Result<(fit::RigTest, Vec<Strin
     if [h.samples, f.samples, p.samples].iter().any(|&k| k > n + 2) {
         return Err(ValidateError::Data {
             path: file.to_path_buf(),
-            signal: c.load.clone(),
+            signal: c.options.load.clone(),
             message: format!(
                 "height, load and pressure have {}, {} and {} samples; they must share one sample clock",
                 h.samples, f.samples, p.samples
@@ -1095,8 +1026,14 @@ pub fn airspring(c: &AirspringConfig) -> Result<AirspringReport> {
     }
     let (tests, read): (Vec<fit::RigTest>, Vec<Vec<String>>) =
         c.files.iter().map(|f| rig_test(f, c)).collect::<Result<Vec<_>>>()?.into_iter().unzip();
-    let mut r =
-        airspring_tests(tests, c.model, c.degree, c.plot_dir.as_deref(), &c.table_heights_m, &c.table_pressures_pa)?;
+    let mut r = airspring_tests(
+        tests,
+        c.options.model,
+        c.options.degree,
+        c.plot_dir.as_deref(),
+        &c.options.table_heights_m,
+        &c.options.table_pressures_pa,
+    )?;
     r.warnings.splice(0..0, read.into_iter().flatten());
     Ok(r)
 }

@@ -32,7 +32,7 @@ use recording::layout::test_run::{Key, TestKind, TestRun, key};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::analyze::{self, HeightSource, NatfreqMethod, Posture, SpringModel, Window};
+use crate::analyze::{self, AirspringOptions, Band, LeqOptions, NatfreqMethod, NatfreqOptions, SpringModel, Window};
 use crate::{Result, ValidateError};
 
 /// Bumped when an analysis changes what it computes: results kept by an older version
@@ -169,32 +169,15 @@ pub struct Skipped {
 pub struct CampaignReport {
     /// Its folder.
     pub out: PathBuf,
-    /// The summary page.
-    pub index: PathBuf,
-    /// The metrics table.
-    pub metrics: PathBuf,
-    /// The signals dataset, when written.
-    pub signals: Option<PathBuf>,
-    /// Recordings found (files, each once).
-    pub recordings: usize,
-    /// Recordings analysed in this run.
-    pub analysed: usize,
-    /// Recordings whose kept results were used (unchanged since an earlier run).
-    pub reused: usize,
-    /// Recordings skipped, with why.
-    pub skipped: Vec<Skipped>,
-    /// Rows of the metrics table.
-    pub rows: usize,
+    /// What it made, in brief (its fields are this report's in the JSON).
+    #[serde(flatten)]
+    pub summary: CampaignSummary,
     /// Every recording's results, in path order.
     pub results: Vec<RecordingResult>,
     /// The joint air-spring fit of the quasi-static rig tests.
     pub airspring: Option<analyze::AirspringReport>,
     /// Why the joint fit was not made, when there were rig tests.
     pub airspring_error: Option<String>,
-    /// The campaign tables written (CSV).
-    pub tables: Vec<PathBuf>,
-    /// What to be careful about.
-    pub warnings: Vec<String>,
 }
 
 /// What a campaign made, in brief: the fields of [`CampaignReport`]'s JSON that the
@@ -224,23 +207,6 @@ pub struct CampaignSummary {
     pub warnings: Vec<String>,
 }
 
-impl CampaignReport {
-    /// The report in brief.
-    pub fn summary(&self) -> CampaignSummary {
-        CampaignSummary {
-            index: self.index.clone(),
-            metrics: self.metrics.clone(),
-            signals: self.signals.clone(),
-            recordings: self.recordings,
-            analysed: self.analysed,
-            reused: self.reused,
-            skipped: self.skipped.clone(),
-            rows: self.rows,
-            tables: self.tables.clone(),
-            warnings: self.warnings.clone(),
-        }
-    }
-}
 
 /// What the campaign is doing, for a progress bar.
 #[derive(Debug, Clone)]
@@ -781,7 +747,14 @@ pub fn classify(run: &TestRun, signals: &[String]) -> Kind {
             Some(Road::Drop { .. }) => Kind::FreeDecay,
             _ => Kind::Ride,
         },
-        _ if has(RIG_LOAD) && has(RIG_PRESSURE) && has(RIG_DISPLACEMENT) => Kind::RigQuasiStatic,
+        // The rig signals the air-spring analyses read by default (the MTS rig DBC's).
+        _ if {
+            let d = AirspringOptions::default();
+            has(&d.load) && has(&d.pressure) && has(&d.displacement)
+        } =>
+        {
+            Kind::RigQuasiStatic
+        }
         _ if !seats(signals).is_empty() => Kind::Ride,
         _ => Kind::Other,
     }
@@ -789,11 +762,6 @@ pub fn classify(run: &TestRun, signals: &[String]) -> Kind {
 
 /// The subject of a rig test's rows: the specimen.
 const SPRING: &str = "air_spring";
-
-/// The rig signals the air-spring analyses read (the MTS rig DBC's names).
-const RIG_LOAD: &str = "load_n";
-const RIG_PRESSURE: &str = "spring_pressure_pa";
-const RIG_DISPLACEMENT: &str = "actuator_displacement_m";
 
 /// Seats with a vertical accelerometer (`seat_<where>_z_m_s2`), by name.
 fn seats(signals: &[String]) -> Vec<String> {
@@ -854,15 +822,16 @@ fn analyse_recording(path: &Path) -> Analysed {
 fn airspring_config(files: Vec<PathBuf>, model: SpringModel) -> analyze::AirspringConfig {
     analyze::AirspringConfig {
         files,
-        model,
-        height: HeightSource::Displacement { signal: RIG_DISPLACEMENT.into(), initial_height_m: None },
-        load: RIG_LOAD.into(),
-        pressure: RIG_PRESSURE.into(),
         window: Window::default(),
-        degree: 3,
+        options: AirspringOptions {
+            model,
+            // The campaign's table is at the rig tests' own heights and pressures
+            // unless the campaign config names them (set by the caller).
+            table_heights_m: Vec::new(),
+            table_pressures_pa: Vec::new(),
+            ..AirspringOptions::default()
+        },
         plot_dir: None,
-        table_heights_m: Vec::new(),
-        table_pressures_pa: Vec::new(),
     }
 }
 
@@ -933,11 +902,9 @@ fn ride(path: &Path, signals: &[String]) -> Vec<MetricRow> {
         let r = analyze::leq(&analyze::LeqConfig {
             file: path.into(),
             axes,
-            posture: Posture::Seated,
             window: Window::default(),
+            options: LeqOptions::default(),
             plot_dir: None,
-            unit: None,
-            exposure_s: None,
             floor,
         });
         rows.push(match r {
@@ -1006,16 +973,18 @@ pub fn free_decay_config(path: &Path, signals: &[String], plot_dir: Option<PathB
     Some(analyze::NatfreqConfig {
         file: path.into(),
         signal: first.clone(),
-        modes: (!others.is_empty()).then_some(2),
+        options: NatfreqOptions {
+            modes: (!others.is_empty()).then_some(2),
+            method: NatfreqMethod::Decay,
+            // Cai & Gu low-pass at 20 Hz; on seat acceleration after a drop that keeps
+            // the axle hop (7 to 8 Hz), which then dominates. 4 Hz leaves the body modes.
+            lowpass_hz: 4.0,
+            band_hz: Band(0.5, 3.0),
+            resolution_hz: 0.1,
+        },
         others,
         input: None,
         window: Window::default(),
-        method: NatfreqMethod::Decay,
-        // Cai & Gu low-pass at 20 Hz; on seat acceleration after a drop that keeps the
-        // axle hop (7 to 8 Hz), which then dominates. 4 Hz leaves the body modes.
-        lowpass_hz: 4.0,
-        band_hz: (0.5, 3.0),
-        resolution_hz: 0.1,
         plot_dir,
     })
 }
@@ -1130,9 +1099,9 @@ fn campaign_level(
         };
         let files = rig.iter().map(|r| copies.get(&r.path).unwrap_or(&r.path).clone()).collect();
         let mut cfg = airspring_config(files, SpringModel::Physical);
-        cfg.table_heights_m =
+        cfg.options.table_heights_m =
             if c.table_heights_m.is_empty() { distinct(key::initial_height_m) } else { c.table_heights_m.clone() };
-        cfg.table_pressures_pa = if c.table_pressures_pa.is_empty() {
+        cfg.options.table_pressures_pa = if c.table_pressures_pa.is_empty() {
             distinct(key::initial_pressure_pa).into_iter().rev().collect()
         } else {
             c.table_pressures_pa.clone()
@@ -1156,19 +1125,21 @@ fn campaign_level(
     let index = c.out.join("index.html");
     let report = CampaignReport {
         out: c.out.clone(),
-        index: index.clone(),
-        metrics,
-        signals: c.signals.then(|| c.out.join("signals")),
-        recordings: found,
-        analysed,
-        reused,
-        skipped,
-        rows,
+        summary: CampaignSummary {
+            index: index.clone(),
+            metrics,
+            signals: c.signals.then(|| c.out.join("signals")),
+            recordings: found,
+            analysed,
+            reused,
+            skipped,
+            rows,
+            tables,
+            warnings,
+        },
         results,
         airspring,
         airspring_error,
-        tables,
-        warnings,
     };
     write_atomic(&index, index_html(&report).as_bytes())?;
     let json = c.out.join("campaign.json");
@@ -1337,20 +1308,20 @@ fn index_html(r: &CampaignReport) -> String {
     }
     let body = html! {
         h1 { "Bellows campaign" }
-        p { (r.recordings) " recordings: " (r.analysed) " analysed in this run, " (r.reused)
-            " unchanged since an earlier run, " (r.skipped.len()) " skipped. "
-            (r.rows) " rows in " a href="metrics.parquet" { "metrics.parquet" }
-            @if let Some(s) = &r.signals { "; the decoded signals in " a href=(rel(s)) { (rel(s)) "/" } " (Hive partitions bus=/message=/recording=)" }
+        p { (r.summary.recordings) " recordings: " (r.summary.analysed) " analysed in this run, " (r.summary.reused)
+            " unchanged since an earlier run, " (r.summary.skipped.len()) " skipped. "
+            (r.summary.rows) " rows in " a href="metrics.parquet" { "metrics.parquet" }
+            @if let Some(s) = &r.summary.signals { "; the decoded signals in " a href=(rel(s)) { (rel(s)) "/" } " (Hive partitions bus=/message=/recording=)" }
             "." }
         table {
             tr { th { "kind" } th { "recordings" } }
             @for (k, n) in &kinds { tr { td { (k) } td.num { (n) } } }
         }
-        @if !r.skipped.is_empty() {
+        @if !r.summary.skipped.is_empty() {
             h2 { "Skipped" }
-            ul { @for s in &r.skipped { li { (s.path.display()) ": " (s.reason) } } }
+            ul { @for s in &r.summary.skipped { li { (s.path.display()) ": " (s.reason) } } }
         }
-        @for w in &r.warnings { p.warn { (w) } }
+        @for w in &r.summary.warnings { p.warn { (w) } }
         @for t in seat_tables(&r.results) {
             h2 { (t.title) }
             table {

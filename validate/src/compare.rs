@@ -17,6 +17,7 @@ use serde::Serialize;
 
 use crate::analyze::{Signal, Window, load};
 use crate::metrics::{self, Errors, Iso18571, Iso18571Params};
+pub use crate::options::CompareOptions;
 use crate::plot::{self, Chart, Line, Scale};
 use crate::{Result, ValidateError};
 use export::input::Source;
@@ -42,21 +43,7 @@ pub struct CompareConfig {
     /// Which part.
     pub window: Window,
     /// How.
-    pub options: Options,
-}
-
-/// How a pair is compared, whatever the simulated signal's source.
-#[derive(Debug, Clone, Default)]
-pub struct Options {
-    /// Shift the simulation by the lag of maximum cross-correlation before comparing.
-    pub align: bool,
-    /// Write plots here.
-    pub plot_dir: Option<PathBuf>,
-    /// Also write each plot as PNG.
-    pub png: bool,
-    /// Treat the window as a free decay: natural frequency and damping of each by the
-    /// time-history method, after a zero-phase low-pass at this corner, Hz.
-    pub decay_lowpass_hz: Option<f64>,
+    pub options: CompareOptions,
 }
 
 /// Natural frequency and damping of both free decays.
@@ -160,7 +147,7 @@ fn mkdir(dir: &Path) -> Result<()> {
 
 /// Compare two signals already read and checked: `s` is compared with `m` over the
 /// overlap of their time ranges (s since each recording's start).
-pub fn compare_signals(m: Signal, s: Signal, c: &Options) -> Result<CompareReport> {
+pub fn compare_signals(m: Signal, s: Signal, c: &CompareOptions) -> Result<CompareReport> {
     // What reading them found (a damaged file, a unit converted), then both in SI
     // (for signals read by other means), so that a measurement in g compares with a
     // simulation in m/s².
@@ -313,7 +300,7 @@ fn spectra(
     mv: &[f64],
     sv: &[f64],
     rate: f64,
-    c: &Options,
+    c: &CompareOptions,
     plots: &mut Vec<PathBuf>,
 ) -> Result<(Vec<BandLevel>, Option<[f64; 3]>)> {
     let n = mv.len();

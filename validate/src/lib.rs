@@ -19,6 +19,7 @@ pub mod external;
 pub mod metrics;
 pub mod model;
 pub mod number;
+pub mod options;
 pub mod plot;
 pub mod report;
 pub mod seeds;

@@ -28,7 +28,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::analyze::{Signal, Window, checked, load};
-use crate::compare::{CompareReport, Options, compare_signals, value_at};
+use crate::compare::{CompareOptions, CompareReport, compare_signals, value_at};
 use crate::external::{self, Columns};
 use crate::model::{self, ModelConfig, ModelRun};
 use crate::plot::{self, Chart, Line, Scale};
@@ -72,18 +72,12 @@ pub struct PairConfig {
     #[serde(default)]
     /// The simulated signal's name, when it differs.
     pub sim_signal: Option<String>,
-    #[serde(default)]
-    /// Window start, s.
-    pub start_s: Option<f64>,
-    #[serde(default)]
-    /// Window end, s.
-    pub end_s: Option<f64>,
-    #[serde(default)]
-    /// Shift the simulation by the lag of maximum cross-correlation first.
-    pub align: bool,
-    /// The window is a free decay: compare fn and ζ after a low-pass at this corner.
-    #[serde(default)]
-    pub decay_lowpass_hz: Option<f64>,
+    /// Which part (`start_s`, `end_s`, `rate_hz`), as the analyses take it.
+    #[serde(flatten)]
+    pub window: Window,
+    /// How (`align`, `decay_lowpass_hz`), as `bellows compare` takes it.
+    #[serde(flatten)]
+    pub options: CompareOptions,
     /// Draw the hysteresis loop against this measured signal (an air-spring model
     /// run uses its driving displacement without it).
     #[serde(default)]
@@ -290,7 +284,7 @@ pub fn run(config_path: &Path, out: &Path, png: bool) -> Result<ValidationReport
     let mut inputs: Vec<InputFile> = Vec::new();
     for (i, p) in cfg.pairs.iter().enumerate() {
         let m = base.join(&p.measured);
-        let window = Window { start_s: p.start_s, end_s: p.end_s, rate_hz: None };
+        let window = p.window;
         let bad = |message: String| ValidateError::Input {
             path: config_path.to_path_buf(),
             message: format!("pair {} `{}`: {message}", i + 1, p.name),
@@ -328,8 +322,7 @@ pub fn run(config_path: &Path, out: &Path, png: bool) -> Result<ValidationReport
             }
         }
         let dir = plots.join(format!("pair{}", i + 1));
-        let options =
-            Options { align: p.align, plot_dir: Some(dir.clone()), png: cfg.png, decay_lowpass_hz: p.decay_lowpass_hz };
+        let options = CompareOptions { plot_dir: Some(dir.clone()), png: cfg.png, ..p.options.clone() };
         let x = match (&p.hysteresis_x, &simulation) {
             (Some(name), _) => Some(load(&m.clone().into(), name, &window)?),
             (None, Simulation::Model(run)) => run.driving.clone(),

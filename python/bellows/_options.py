@@ -1,0 +1,56 @@
+"""The analyses' keyword options, for type checkers: names and types only.
+
+The options and their defaults are declared once, in Rust (``validate::options``);
+``bellows.options(name)`` gives the defaults, and python/tests checks that these
+dictionaries name the same options with types their defaults have.
+"""
+
+from __future__ import annotations
+
+from typing import Optional, TypedDict
+
+
+class PsdOptions(TypedDict, total=False):
+    resolution_hz: float
+    band_hz: tuple[float, float]
+
+
+class NatfreqOptions(TypedDict, total=False):
+    modes: Optional[int]
+    method: str
+    lowpass_hz: float
+    band_hz: tuple[float, float]
+    resolution_hz: float
+
+
+class LeqOptions(TypedDict, total=False):
+    posture: str
+    unit: Optional[str]
+    exposure_hours: float
+
+
+class AirspringOptions(TypedDict, total=False):
+    model: str
+    height: Optional[str]
+    displacement: str
+    initial_height_m: Optional[float]
+    load: str
+    pressure: str
+    degree: int
+    table_heights_m: list[float]
+    table_pressures_pa: list[float]
+
+
+class CompareOptions(TypedDict, total=False):
+    align: bool
+    decay_lowpass_hz: Optional[float]
+
+
+#: The options dictionary of each analysis, by the name ``bellows.options`` takes.
+BY_ANALYSIS = {
+    "psd": PsdOptions,
+    "natfreq": NatfreqOptions,
+    "leq": LeqOptions,
+    "fit_airspring": AirspringOptions,
+    "compare": CompareOptions,
+}
