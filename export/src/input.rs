@@ -292,6 +292,7 @@ pub fn read_series(path: &Path, name: &str) -> Result<Series> {
 }
 
 #[cfg(test)]
+#[cfg(feature = "polars")]
 mod tests {
     use super::*;
     use polars::prelude::*;

@@ -12,7 +12,7 @@
 //! `mxCHAR` in UTF-16 code units.
 
 use std::collections::HashSet;
-use std::io::Write;
+use std::io::{Seek, Write};
 use std::path::Path;
 
 use crate::{ExportError, Result};
@@ -41,6 +41,9 @@ pub enum Value {
     Text(String),
     /// A 1 × 1 struct, fields in order (names already valid: see [`matlab_name`]).
     Struct(Vec<(String, Value)>),
+    /// A column of this many doubles whose values come later: [`create`] leaves room
+    /// for them and [`Columns::push`] fills it, so a long column is never held.
+    Later(u64),
 }
 
 /// A valid MATLAB name for `s`, unique among `taken` (which it joins): letters,
@@ -76,11 +79,30 @@ fn int32s(v: &[i32]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
 }
 
-/// Bytes of `value` as one `miMATRIX` element named `name` (empty for fields).
-fn matrix(name: &str, value: &Value) -> Vec<u8> {
+/// A stretch of a MAT-file: bytes, or room left for a [`Value::Later`] column.
+#[derive(Debug)]
+enum Part {
+    Bytes(Vec<u8>),
+    Room(u64),
+}
+
+fn parts_len(parts: &[Part]) -> u64 {
+    parts
+        .iter()
+        .map(|p| match p {
+            Part::Bytes(b) => b.len() as u64,
+            Part::Room(n) => *n,
+        })
+        .sum()
+}
+
+/// `value` as one `miMATRIX` element named `name` (empty for fields), in parts.
+fn matrix_parts(name: &str, value: &Value, out: &mut Vec<Part>) {
     let mut body = Vec::new();
+    let mut rest = Vec::new();
     let (class, dims) = match value {
         Value::Doubles(v) => (MX_DOUBLE, [v.len() as i32, 1]),
+        Value::Later(n) => (MX_DOUBLE, [*n as i32, 1]),
         Value::Text(t) => (MX_CHAR, [1, t.encode_utf16().count() as i32]),
         Value::Struct(_) => (MX_STRUCT, [1, 1]),
     };
@@ -92,6 +114,12 @@ fn matrix(name: &str, value: &Value) -> Vec<u8> {
         Value::Doubles(v) => {
             let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
             element(&mut body, MI_DOUBLE, &bytes);
+        }
+        Value::Later(n) => {
+            // The tag now, the doubles (a multiple of 8 bytes: no padding) later.
+            body.extend_from_slice(&MI_DOUBLE.to_le_bytes());
+            body.extend_from_slice(&((8 * n) as u32).to_le_bytes());
+            rest.push(Part::Room(8 * n));
         }
         Value::Text(t) => {
             let bytes: Vec<u8> = t.encode_utf16().flat_map(|u| u.to_le_bytes()).collect();
@@ -107,15 +135,36 @@ fn matrix(name: &str, value: &Value) -> Vec<u8> {
             }
             element(&mut body, MI_INT8, &names);
             for (_, v) in fields {
-                body.extend_from_slice(&matrix("", v));
+                matrix_parts("", v, &mut rest);
             }
         }
     }
-    let mut out = Vec::with_capacity(body.len() + 8);
-    out.extend_from_slice(&MI_MATRIX.to_le_bytes());
-    out.extend_from_slice(&(body.len() as u32).to_le_bytes());
-    out.extend_from_slice(&body);
-    out
+    let total = body.len() as u64 + parts_len(&rest);
+    let mut head = Vec::with_capacity(body.len() + 8);
+    head.extend_from_slice(&MI_MATRIX.to_le_bytes());
+    head.extend_from_slice(&(total as u32).to_le_bytes());
+    head.extend_from_slice(&body);
+    out.push(Part::Bytes(head));
+    // Adjacent bytes in one part: one write each.
+    for p in rest {
+        match (out.last_mut(), p) {
+            (Some(Part::Bytes(a)), Part::Bytes(b)) => a.extend_from_slice(&b),
+            (_, p) => out.push(p),
+        }
+    }
+}
+
+#[cfg(test)]
+fn matrix(name: &str, value: &Value) -> Vec<u8> {
+    let mut parts = Vec::new();
+    matrix_parts(name, value, &mut parts);
+    parts
+        .into_iter()
+        .flat_map(|p| match p {
+            Part::Bytes(b) => b,
+            Part::Room(n) => vec![0; n as usize],
+        })
+        .collect()
 }
 
 /// Bytes `value` takes as a variable, before writing: the check against
@@ -125,6 +174,7 @@ fn size(value: &Value) -> u64 {
     let head = 8 + 16 + 16 + 8 + 64; // tag, flags, dims, name (at most 63 + padding)
     head + match value {
         Value::Doubles(v) => 8 + pad(8 * v.len() as u64),
+        Value::Later(n) => 8 + 8 * n,
         Value::Text(t) => 8 + pad(2 * t.encode_utf16().count() as u64),
         Value::Struct(f) => 8 + 8 + pad(64 * f.len() as u64) + f.iter().map(|(_, v)| size(v)).sum::<u64>(),
     }
@@ -133,10 +183,17 @@ fn size(value: &Value) -> u64 {
 /// Write `variables` (names valid, see [`matlab_name`]) to `path`. A variable of 2 GiB
 /// or more is refused before anything is written.
 pub fn write(path: &Path, variables: &[(String, Value)], header_text: &str) -> Result<()> {
-    write_limited(path, variables, header_text, VARIABLE_MAX)
+    create(path, variables, header_text)?.finish()
 }
 
-fn write_limited(path: &Path, variables: &[(String, Value)], header_text: &str, limit: u64) -> Result<()> {
+/// Write `variables` to `path`, leaving room for their [`Value::Later`] columns, which
+/// [`Columns::push`] then fills in the order they appear. A variable of 2 GiB or more is
+/// refused before anything is written.
+pub fn create(path: &Path, variables: &[(String, Value)], header_text: &str) -> Result<Columns> {
+    create_limited(path, variables, header_text, VARIABLE_MAX)
+}
+
+fn create_limited(path: &Path, variables: &[(String, Value)], header_text: &str, limit: u64) -> Result<Columns> {
     for (name, v) in variables {
         let bytes = size(v);
         if bytes >= limit {
@@ -162,10 +219,109 @@ fn write_limited(path: &Path, variables: &[(String, Value)], header_text: &str, 
     head.extend_from_slice(&0x0100u16.to_le_bytes());
     head.extend_from_slice(b"IM");
     w.write_all(&head).map_err(io)?;
+    let mut at = head.len() as u64;
+    let mut rooms = Vec::new();
     for (name, v) in variables {
-        w.write_all(&matrix(name, v)).map_err(io)?;
+        let mut parts = Vec::new();
+        matrix_parts(name, v, &mut parts);
+        for p in parts {
+            match p {
+                Part::Bytes(b) => {
+                    w.write_all(&b).map_err(io)?;
+                    at += b.len() as u64;
+                }
+                Part::Room(n) => {
+                    w.seek(std::io::SeekFrom::Current(n as i64)).map_err(io)?;
+                    rooms.push(Room { at, len: n, filled: 0, pending: Vec::new() });
+                    at += n;
+                }
+            }
+        }
     }
-    w.flush().map_err(io)
+    let file = w.into_inner().map_err(|e| io(e.into_error()))?;
+    // Room at the very end is not yet in the file: its length says it is there.
+    file.set_len(at).map_err(io)?;
+    Ok(Columns { path: path.to_path_buf(), file, rooms })
+}
+
+/// The room [`create`] left for one [`Value::Later`] column.
+#[derive(Debug)]
+struct Room {
+    at: u64,
+    len: u64,
+    filled: u64,
+    pending: Vec<u8>,
+}
+
+/// Bytes a column gathers before it is written (per column: a table of many signals
+/// holds this much for each).
+const PENDING_BYTES: usize = 256 << 10;
+
+/// The [`Value::Later`] columns of a file [`create`] wrote, filled as values come.
+#[derive(Debug)]
+pub struct Columns {
+    path: std::path::PathBuf,
+    file: std::fs::File,
+    rooms: Vec<Room>,
+}
+
+impl Columns {
+    /// Append `values` to the `k`-th [`Value::Later`] column (in the order of the
+    /// variables and fields). More values than the room was made for is an error.
+    pub fn push(&mut self, k: usize, values: &[f64]) -> Result<()> {
+        let path = self.path.clone();
+        let r = self.rooms.get_mut(k).ok_or_else(|| ExportError::Io {
+            path: path.clone(),
+            action: "cannot write",
+            source: std::io::Error::other(format!("no column {k}")),
+        })?;
+        if r.filled + r.pending.len() as u64 + 8 * values.len() as u64 > r.len {
+            return Err(ExportError::Io {
+                path,
+                action: "cannot write",
+                source: std::io::Error::other(format!(
+                    "column {k} was made for {} values and got more; was the recording written to meanwhile?",
+                    r.len / 8
+                )),
+            });
+        }
+        r.pending.extend(values.iter().flat_map(|x| x.to_le_bytes()));
+        if r.pending.len() >= PENDING_BYTES {
+            Self::write_pending(&self.file, &self.path, r)?;
+        }
+        Ok(())
+    }
+
+    fn write_pending(file: &std::fs::File, path: &Path, r: &mut Room) -> Result<()> {
+        use std::os::unix::fs::FileExt;
+        file.write_all_at(&r.pending, r.at + r.filled).map_err(|source| ExportError::Io {
+            path: path.to_path_buf(),
+            action: "cannot write",
+            source,
+        })?;
+        r.filled += r.pending.len() as u64;
+        r.pending.clear();
+        Ok(())
+    }
+
+    /// Write what is gathered and check every column got the values it was made for.
+    pub fn finish(mut self) -> Result<()> {
+        for (k, r) in self.rooms.iter_mut().enumerate() {
+            Self::write_pending(&self.file, &self.path, r)?;
+            if r.filled != r.len {
+                return Err(ExportError::Io {
+                    path: self.path.clone(),
+                    action: "cannot write",
+                    source: std::io::Error::other(format!(
+                        "column {k} got {} of the {} values it was made for; was the recording written to meanwhile?",
+                        r.filled / 8,
+                        r.len / 8
+                    )),
+                });
+            }
+        }
+        Ok(())
+    }
 }
 
 // ------------------------------------------------------------------------ reading
@@ -347,6 +503,20 @@ fn variable(b: &[u8], prefix: &str, depth: usize, out: &mut Vec<Column>) -> std:
                 .chunks(len)
                 .map(|c| String::from_utf8_lossy(c.split(|&x| x == 0).next().unwrap_or(&[])).into_owned())
                 .collect();
+            // Each field of each element is an element of at least a tag: a count the
+            // bytes cannot hold is the file's error (and, unchecked, a struct array of
+            // 2^40 elements without fields would loop that long over nothing).
+            let need = count.saturating_mul(fields.len()).saturating_mul(8);
+            if need > b.len() - at.min(b.len()) {
+                return Err(format!(
+                    "`{full}`: a struct array of {count} elements with {} fields needs {need} bytes or more, {} are left",
+                    fields.len(),
+                    b.len() - at.min(b.len())
+                ));
+            }
+            if fields.is_empty() {
+                return Ok(());
+            }
             for k in 0..count {
                 let element = if count == 1 { full.clone() } else { format!("{full}({})", k + 1) };
                 for f in &fields {
@@ -407,12 +577,82 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("big.mat");
         let vars = [("Big".to_string(), Value::Struct(vec![("x".into(), Value::Doubles(vec![0.0; 1000]))]))];
-        let e = write_limited(&path, &vars, "test", 4096).unwrap_err().to_string();
+        let e = create_limited(&path, &vars, "test", 4096).unwrap_err().to_string();
         assert!(e.contains("`Big`") && e.contains("under 2 GiB") && e.contains("--start/--end"), "{e}");
         assert!(!path.exists());
-        write_limited(&path, &vars, "test", 1 << 20).unwrap();
+        create_limited(&path, &vars, "test", 1 << 20).unwrap().finish().unwrap();
         assert!(std::fs::metadata(&path).unwrap().len() > 8000);
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Columns whose values come later read back as if written whole: the same bytes
+    /// as [`write`] gives with the values in hand, whichever way the values arrive
+    /// (pieces of uneven size, past the gathering limit, a column ending the file).
+    /// Too many values or too few are errors, not a file that looks whole.
+    #[test]
+    fn columns_filled_later_equal_columns_written_whole() {
+        let dir = std::env::temp_dir().join(format!("bellows-mat-later-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let n = 100_003usize; // more than a gathering's 32768 doubles, and odd
+        let a: Vec<f64> = (0..n).map(|k| k as f64 * 0.5).collect();
+        let b: Vec<f64> = (0..n).map(|k| if k % 7 == 0 { f64::NAN } else { -(k as f64) }).collect();
+        let vars = |x: Value, y: Value| {
+            vec![
+                ("m".to_string(), Value::Struct(vec![("a".into(), x), ("u".into(), Value::Text("s".into()))])),
+                ("last".to_string(), y),
+            ]
+        };
+        let whole = dir.join("whole.mat");
+        write(&whole, &vars(Value::Doubles(a.clone()), Value::Doubles(b.clone())), "t").unwrap();
+        let later = dir.join("later.mat");
+        let mut c = create(&later, &vars(Value::Later(n as u64), Value::Later(n as u64)), "t").unwrap();
+        let mut at = 0;
+        for step in [1usize, 4095, 40_000, 7].iter().cycle() {
+            if at == n {
+                break;
+            }
+            let end = (at + step).min(n);
+            // The two columns in turn, as a table's rows arrive.
+            c.push(0, &a[at..end]).unwrap();
+            c.push(1, &b[at..end]).unwrap();
+            at = end;
+        }
+        c.finish().unwrap();
+        assert_eq!(std::fs::read(&whole).unwrap(), std::fs::read(&later).unwrap());
+        let mut c = create(&later, &vars(Value::Later(3), Value::Later(2)), "t").unwrap();
+        let e = c.push(1, &[1.0, 2.0, 3.0]).unwrap_err().to_string();
+        assert!(e.contains("made for 2 values and got more"), "{e}");
+        c.push(0, &[1.0]).unwrap();
+        let e = c.finish().unwrap_err().to_string();
+        assert!(e.contains("got 1 of the 3 values"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A struct array whose dimensions promise more elements than its bytes hold is an
+    /// error at once; one without fields has no columns, at once too (the fuzz target
+    /// found one of billions of elements and no fields, which took minutes to walk).
+    #[test]
+    fn a_struct_array_larger_than_its_bytes_is_refused() {
+        let path = Path::new("huge.mat");
+        for names in [&b""[..], b"a\0"] {
+            let mut body = Vec::new();
+            element(&mut body, MI_UINT32, &[MX_STRUCT as u8, 0, 0, 0, 0, 0, 0, 0]);
+            element(&mut body, MI_INT32, &int32s(&[1 << 30, 4]));
+            element(&mut body, MI_INT8, b"s");
+            element(&mut body, MI_INT32, &int32s(&[2]));
+            element(&mut body, MI_INT8, names);
+            let mut file = vec![b' '; 116];
+            file.extend_from_slice(&[0; 8]);
+            file.extend_from_slice(&0x0100u16.to_le_bytes());
+            file.extend_from_slice(b"IM");
+            element(&mut file, MI_MATRIX, &body);
+            match parse(path, &file) {
+                Ok(cols) => assert!(names.is_empty() && cols.is_empty()),
+                Err(e) => {
+                    assert!(!names.is_empty() && e.to_string().contains("a struct array of 4294967296 elements"), "{e}")
+                }
+            }
+        }
     }
 
     /// Damaged input never panics: every prefix of a file, and the file with bytes

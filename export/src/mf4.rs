@@ -7,9 +7,10 @@
 use std::io::BufWriter;
 use std::path::Path;
 
-use canlog::mdf::write::{MdfWriter, Signal};
+use canlog::mdf::write::MdfWriter;
 
-use crate::{ExportError, ExportReport, Format, Result, Selection, TableReport};
+use crate::write::{self, ExportReport, Format, Selection, TableReport};
+use crate::{ExportError, Result};
 
 /// Write the messages `include` names (their chosen signals) and the recording's frames
 /// to `dir` (the `.mf4` file, or its folder). A failed export removes what it wrote.
@@ -21,7 +22,7 @@ pub(crate) fn export(
     known: &[recording::read::SignalRef],
     sel: &Selection,
 ) -> Result<ExportReport> {
-    let path = crate::one_file(dir, Format::Mf4)?;
+    let path = write::one_file(dir, Format::Mf4)?;
     let partial = path.with_extension("mf4.partial");
     let r = write(rec, input, &path, &partial, include, known, sel);
     if r.is_err() {
@@ -57,47 +58,52 @@ fn write(
     let mut w = MdfWriter::new(BufWriter::with_capacity(1 << 20, file), start_ns).map_err(io("cannot write"))?;
     let number: std::collections::BTreeMap<&str, u8> =
         channels.iter().map(|c| (c.bus.as_str(), c.channel as u8)).collect();
+    // The tables' groups first, then frames and rows as the one pass reads them.
+    let schemas = rec.table_schemas(include);
+    let chosen = write::chosen_tables(&schemas, sel, known);
+    let mut report =
+        ExportReport { source: input.to_path_buf(), start_ns, tables: Vec::new(), frames: None, stopped: None };
+    let mut groups = Vec::new();
+    for c in &chosen {
+        let t = &schemas[c.table];
+        let signals: Vec<(&str, &str)> =
+            c.picked.iter().map(|&i| (t.signals[i].as_str(), t.units[i].as_str())).collect();
+        let comment = format!("{}/{} from {}", t.bus, t.message, input.display());
+        groups.push(w.open_group(&c.stem, &t.bus, &comment, &signals));
+        let mut columns = vec!["time".to_string()];
+        columns.extend(c.picked.iter().map(|&i| t.signals[i].clone()));
+        report.tables.push(TableReport {
+            file: path.clone(),
+            bus: t.bus.clone(),
+            message: t.message.clone(),
+            rows: 0,
+            columns,
+        });
+    }
+    let w = std::cell::RefCell::new(w);
     let mut frame = |bus: &str, f: &recording::Frame| {
         let t = f.time_ns.saturating_sub(start_ns) as f64 / 1e9;
         if !sel.in_window(t) {
             return Ok(());
         }
-        w.frame(number[bus], f).map_err(|source| recording::RecordingError::Io {
+        w.borrow_mut().frame(number[bus], f).map_err(|source| recording::RecordingError::Io {
             path: partial.clone(),
             action: "cannot write",
             source,
         })
     };
-    let (tables, stopped) = rec.read_tables_and_frames(include, Some(&mut frame))?;
-    let stopped = crate::stopped_text(input, stopped);
-    let mut report = ExportReport { source: input.to_path_buf(), start_ns, tables: Vec::new(), frames: None, stopped };
+    let stopped =
+        write::stream_rows(rec, include, &schemas, &chosen, start_ns, Some(&mut frame), &mut |k, time, cols| {
+            // A sample the message did not carry (a multiplexed signal) is NaN.
+            let values: Vec<Vec<f64>> =
+                cols.iter().map(|c| c.iter().map(|x| x.unwrap_or(f64::NAN)).collect()).collect();
+            let columns: Vec<&[f64]> = values.iter().map(Vec::as_slice).collect();
+            report.tables[k].rows += time.len();
+            w.borrow_mut().rows(groups[k], time, &columns).map_err(io("cannot write"))
+        })?;
+    let mut w = w.into_inner();
+    report.stopped = write::stopped_text(input, stopped);
     report.frames = Some(w.frame_counts());
-    for t in crate::chosen_tables(&tables, sel) {
-        let own = sel.for_table(t);
-        let (times, rows) = crate::window_rows(t, start_ns, &own)?;
-        let time: Vec<f64> = rows.iter().map(|&k| times[k]).collect();
-        let picked: Vec<usize> = (0..t.signals.len()).filter(|&i| own.wants(t, &t.signals[i])).collect();
-        // A sample the message did not carry (a multiplexed signal) is NaN.
-        let values: Vec<Vec<f64>> =
-            picked.iter().map(|&i| rows.iter().map(|&k| t.columns[i][k].unwrap_or(f64::NAN)).collect()).collect();
-        let signals: Vec<Signal<'_>> = picked
-            .iter()
-            .zip(&values)
-            .map(|(&i, v)| Signal { name: &t.signals[i], unit: &t.units[i], values: v })
-            .collect();
-        let name = crate::table_stem(t, known);
-        let comment = format!("{}/{} from {}", t.bus, t.message, input.display());
-        w.signal_group(&name, &t.bus, &comment, &time, &signals).map_err(io("cannot write"))?;
-        let mut columns = vec!["time".to_string()];
-        columns.extend(picked.iter().map(|&i| t.signals[i].clone()));
-        report.tables.push(TableReport {
-            file: path.clone(),
-            bus: t.bus.clone(),
-            message: t.message.clone(),
-            rows: rows.len(),
-            columns,
-        });
-    }
     let werr = io("cannot write");
     let mut properties = vec![
         ("source".to_string(), input.display().to_string()),

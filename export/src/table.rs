@@ -9,6 +9,7 @@
 
 use std::path::{Path, PathBuf};
 
+#[cfg(feature = "polars")]
 use polars::prelude::*;
 
 use crate::{ExportError, Result};
@@ -228,6 +229,16 @@ fn extension(path: &Path) -> String {
     path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).unwrap_or_default()
 }
 
+/// Without polars (the fuzz targets' build) there is no Parquet reader.
+#[cfg(not(feature = "polars"))]
+fn read_parquet(path: &Path) -> Result<Table> {
+    Err(ExportError::Table {
+        path: path.to_path_buf(),
+        message: "this build reads no Parquet (the export crate's `polars` feature is off)".into(),
+    })
+}
+
+#[cfg(feature = "polars")]
 fn read_parquet(path: &Path) -> Result<Table> {
     let polars = |source: PolarsError| ExportError::PolarsRead { path: path.to_path_buf(), source };
     let f = std::fs::File::open(path).map_err(|source| ExportError::Io {

@@ -180,6 +180,12 @@ impl SignalRef {
 /// What [`Recording::stream_signals`] hands samples to: `(signal, time_s, values)`.
 pub type SampleSink<'a> = dyn FnMut(usize, &[f64], &[f64]) -> Result<()> + 'a;
 
+/// What [`Recording::stream_tables`] hands rows to: `(table, time_ns, columns)`.
+pub type TableSink<'a> = dyn FnMut(usize, &[u64], &[Vec<Option<f64>>]) -> Result<()> + 'a;
+
+/// Channel -> (table, field number -> column).
+type TablePlan = BTreeMap<u16, (usize, BTreeMap<u32, usize>)>;
+
 /// Signals read into memory.
 #[derive(Debug, Clone)]
 pub struct Signals {
@@ -453,15 +459,30 @@ impl Recording {
     pub fn read_tables_and_frames(
         &self,
         include: &dyn Fn(&str, &str) -> bool,
-        mut frames: Option<&mut FrameSink<'_>>,
+        frames: Option<&mut FrameSink<'_>>,
     ) -> Result<(Vec<Table>, Option<Stop>)> {
-        let mut frame_bus: BTreeMap<u16, (String, bool)> = BTreeMap::new();
-        if frames.is_some() {
-            frame_bus = self.frame_channels(None);
-        }
+        let mut tables = self.table_schemas(include);
+        let stopped = self.stream_tables(include, frames, &mut |i, times, cols| {
+            let t = &mut tables[i];
+            t.time_ns.extend_from_slice(times);
+            for (dst, src) in t.columns.iter_mut().zip(cols) {
+                dst.extend_from_slice(src);
+            }
+            Ok(())
+        })?;
+        Ok((tables, stopped))
+    }
+
+    /// The tables [`Self::stream_tables`] fills, without rows: bus, message, signals,
+    /// units and counter of each decoded message `include` says yes to, in the order
+    /// whose index `stream_tables` hands its rows with.
+    pub fn table_schemas(&self, include: &dyn Fn(&str, &str) -> bool) -> Vec<Table> {
+        self.table_plan(include).0
+    }
+
+    fn table_plan(&self, include: &dyn Fn(&str, &str) -> bool) -> (Vec<Table>, TablePlan) {
         let mut tables: Vec<Table> = Vec::new();
-        // channel -> (table, field number -> column)
-        let mut plan: BTreeMap<u16, (usize, BTreeMap<u32, usize>)> = BTreeMap::new();
+        let mut plan = TablePlan::new();
         for c in self.channels() {
             let Some(Topic::Signals { bus, message }) = &c.layout else { continue };
             if c.fields.is_empty() || !include(bus, message) {
@@ -492,6 +513,25 @@ impl Recording {
             let by_number = c.fields.iter().enumerate().map(|(i, (num, _))| (*num, i)).collect();
             plan.insert(c.id, (idx, by_number));
         }
+        (tables, plan)
+    }
+
+    /// Stream the decoded messages `include` says yes to: `rows(table, time_ns,
+    /// columns)` gets each table's rows chunk by chunk, in file order (the table is the
+    /// index into [`Self::table_schemas`], a column `None` where a frame did not carry
+    /// the signal), and every raw frame goes to `frames` in the same pass. Memory is a
+    /// few chunks' rows, however long the recording.
+    pub fn stream_tables(
+        &self,
+        include: &dyn Fn(&str, &str) -> bool,
+        mut frames: Option<&mut FrameSink<'_>>,
+        rows: &mut TableSink<'_>,
+    ) -> Result<Option<Stop>> {
+        let mut frame_bus: BTreeMap<u16, (String, bool)> = BTreeMap::new();
+        if frames.is_some() {
+            frame_bus = self.frame_channels(None);
+        }
+        let (tables, plan) = self.table_plan(include);
         let wanted = |c: u16| plan.contains_key(&c) || frame_bus.contains_key(&c);
         type Part = (Vec<(usize, Vec<u64>, Vec<Vec<Option<f64>>>)>, Vec<(u16, Frame)>);
         let widths: Vec<usize> = tables.iter().map(|t| t.signals.len()).collect();
@@ -515,12 +555,10 @@ impl Recording {
                 }
             })
         };
-        let stopped = self.read_messages(&wanted, (0, u64::MAX), &make, &decode, &mut |(part, raw)| {
-            for (i, times, cols) in part {
-                let t = &mut tables[i];
-                t.time_ns.extend_from_slice(&times);
-                for (dst, src) in t.columns.iter_mut().zip(cols) {
-                    dst.extend(src);
+        self.read_messages(&wanted, (0, u64::MAX), &make, &decode, &mut |(part, raw)| {
+            for (i, times, cols) in &part {
+                if !times.is_empty() {
+                    rows(*i, times, cols)?;
                 }
             }
             if let Some(sink) = frames.as_mut() {
@@ -529,8 +567,7 @@ impl Recording {
                 }
             }
             Ok(())
-        })?;
-        Ok((tables, stopped))
+        })
     }
 
     /// The raw-frame channels (of `bus`, or of every bus), their buses and whether
