@@ -62,3 +62,74 @@ fn rotation_under_load_loses_and_duplicates_nothing() {
     assert_eq!(bus["dropped"], 0);
     eprintln!("{} frames in {} files of {:?} frames", total, files.len(), &per_file[..per_file.len().min(5)]);
 }
+
+/// `[output] max_total_bytes` and `min_free_bytes`: rotating files of about 40 kB in
+/// a folder held to 150 kB, the oldest finished files are deleted, each with a
+/// `deleted` event, and the folder stays within the limit but for the open file; an
+/// earlier run's recording in the folder is left alone. Then with `min_free_bytes`
+/// above what any disk here has, every finished file goes and the open one stays.
+/// The log is replayed in real time, as a live bus delivers, so the writer rotates
+/// and the closer deletes while frames arrive.
+#[test]
+fn old_files_are_deleted_to_keep_within_the_limits() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = Plan::uniform(1, 4, 1000.0, 5.0, 7);
+    let log = dir.path().join("in.log");
+    write_log(&plan, &log);
+    let out = dir.path().join("rec");
+    std::fs::create_dir_all(&out).unwrap();
+    let other_run = out.join("bellows-20200101T000000Z-001.mcap");
+    std::fs::write(&other_run, vec![0u8; 200_000]).unwrap();
+    let record = |limit: &str| -> serde_json::Value {
+        let config = dir.path().join("rec.toml");
+        std::fs::write(
+            &config,
+            format!(
+                "[output]\ndir = \"{}\"\ncompression = \"none\"\nrotate_bytes = 40000\nflush_interval_ms = 200\n{limit}\n\
+                 [control]\ndisabled = true\n[[bus]]\nkind = \"candump\"\npath = \"{}\"\nrealtime = true\n",
+                out.display(),
+                log.display()
+            ),
+        )
+        .unwrap();
+        serde_json::from_slice(&run_ok(bellows().args(["record", "--json", "--config"]).arg(&config)).stdout).unwrap()
+    };
+    let size = |p: &std::path::Path| std::fs::metadata(p).unwrap().len();
+    let summary = record("max_total_bytes = 150000");
+    let kept: Vec<std::path::PathBuf> =
+        summary["files"].as_array().unwrap().iter().map(|f| f.as_str().unwrap().into()).collect();
+    let deleted = summary["deleted"].as_array().unwrap();
+    assert!(
+        deleted.len() >= 5,
+        "{} deleted, {} kept: the run made many files over the limit",
+        deleted.len(),
+        kept.len()
+    );
+    assert!(deleted.iter().all(|d| !std::path::Path::new(d.as_str().unwrap()).exists()));
+    assert!(kept.iter().all(|f| f.exists()));
+    // Within the limit but for the open file at the end (which may be up to a file
+    // and a chunk over, and the other run's file is not counted against us: it
+    // cannot be deleted), and the folder holds nothing else.
+    let ours: u64 = kept.iter().map(|f| size(f)).sum();
+    assert!(ours <= 150_000 + 40_000 + 16_384, "{ours} bytes kept");
+    assert_eq!(mcap_files(&out).len(), kept.len() + 1);
+    assert!(other_run.exists(), "another run's file is never deleted unless configured");
+    // The deletions are events, in the files that are left.
+    let events: Vec<String> = kept
+        .iter()
+        .flat_map(|f| read_with_python(f)["events"].as_array().cloned().unwrap_or_default())
+        .filter(|e| e[1] == "deleted")
+        .map(|e| e[3].as_str().unwrap().to_string())
+        .collect();
+    assert!(!events.is_empty() && events[0].contains("over max_total_bytes"), "{events:?}");
+    for f in &kept {
+        std::fs::remove_file(f).unwrap();
+    }
+    // Free space below any disk's: every finished file goes, the open one stays.
+    let summary = record("min_free_bytes = 1_000_000_000_000_000_000");
+    let kept = summary["files"].as_array().unwrap();
+    assert_eq!(kept.len(), 1, "only the last file, open until the end: {kept:?}");
+    assert!(summary["deleted"].as_array().unwrap().len() >= 5);
+    assert!(other_run.exists());
+    assert_eq!(mcap_files(&out).len(), 2);
+}

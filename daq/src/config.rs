@@ -50,6 +50,15 @@ pub struct OutputConfig {
     pub rotate_bytes: Option<u64>,
     /// Start a new file after this many seconds.
     pub rotate_seconds: Option<f64>,
+    /// Keep the folder's recordings (of this prefix) within this many bytes together,
+    /// deleting the oldest complete ones (see `daq::retention`).
+    pub max_total_bytes: Option<u64>,
+    /// Keep at least this much free space on the folder's file system, deleting the
+    /// oldest complete recordings.
+    pub min_free_bytes: Option<u64>,
+    /// Let the two limits above delete recordings of other runs in the folder too
+    /// (by default only this run's).
+    pub delete_other_runs: bool,
     /// Close the open chunk this often, bounding what a crash can lose.
     pub flush_interval_ms: u64,
     /// When the file is fsync'ed.
@@ -60,9 +69,15 @@ pub struct OutputConfig {
     pub zstd_level: u32,
     /// Target uncompressed chunk size.
     pub chunk_bytes: u64,
-    /// Bound of the queue between the bus threads and the writer, in batches of up to
-    /// 256 frames (so at most about 22 kB times this of frames in flight).
-    pub queue_batches: usize,
+    /// How long the queue between the bus threads and the writer holds when every
+    /// configured bus carries the most a CAN bus can ([`QUEUE_FRAMES_PER_S`]), s: the
+    /// longest the writer may be away (a slow disk, a busy CPU) without a frame
+    /// dropped. Its bound in batches follows from it, within `queue_max_bytes`.
+    pub queue_seconds: f64,
+    /// The most memory the queued frames may take, bytes.
+    pub queue_max_bytes: u64,
+    /// The bound in batches of up to 256 frames, instead of one from `queue_seconds`.
+    pub queue_batches: Option<usize>,
     /// After a write error (a full disk, say), try a new file this often, in seconds,
     /// counting every frame that arrives meanwhile as dropped. Unset: stop writing at
     /// the first error and keep counting.
@@ -81,19 +96,44 @@ impl Default for OutputConfig {
             prefix: "bellows".into(),
             rotate_bytes: None,
             rotate_seconds: None,
+            max_total_bytes: None,
+            min_free_bytes: None,
+            delete_other_runs: false,
             flush_interval_ms: 1000,
             fsync: Fsync::Flush,
             compression: Compression::Zstd,
             zstd_level: 1,
             chunk_bytes: 4 << 20,
             resume_after_error_s: None,
-            queue_batches: 512,
+            queue_seconds: 10.0,
+            queue_max_bytes: 256 << 20,
+            queue_batches: None,
             batch_frames: true,
         }
     }
 }
 
+/// Frames per second a bus is assumed to carry at the most when the queue is sized by
+/// time: a classic 1 Mbit/s bus carries about 8 000 8-byte frames a second, a CAN FD
+/// bus with short payloads about twice that.
+pub const QUEUE_FRAMES_PER_S: f64 = 16_000.0;
+
 impl OutputConfig {
+    /// The writer queue's bound in batches for `buses` sources: `queue_batches` when
+    /// given, else `queue_seconds` of every bus at [`QUEUE_FRAMES_PER_S`] in full
+    /// batches (or one batch per bus every 50 ms, whichever is more), at most
+    /// `queue_max_bytes` of frames, and at least 64.
+    pub fn queue_capacity(&self, buses: usize) -> usize {
+        if let Some(n) = self.queue_batches {
+            return n.max(2);
+        }
+        let batch = crate::recorder::BATCH as f64;
+        let per_bus = (QUEUE_FRAMES_PER_S / batch).max(1.0 / crate::recorder::BATCH_MAX_AGE.as_secs_f64());
+        let by_time = (self.queue_seconds * per_bus * buses.max(1) as f64).ceil();
+        let by_memory = self.queue_max_bytes as f64 / (batch * std::mem::size_of::<recording::Frame>() as f64);
+        by_time.min(by_memory).max(64.0) as usize
+    }
+
     /// `flush_interval_ms` as a duration (at least 10 ms).
     pub fn flush_interval(&self) -> Duration {
         Duration::from_millis(self.flush_interval_ms.max(10))
@@ -369,6 +409,16 @@ impl RecorderConfig {
         }
         if self.buses.is_empty() {
             return Err(err("no [[bus]] to record from: add one, or pass --source".into()));
+        }
+        let o = &self.output;
+        if !(o.queue_seconds.is_finite() && o.queue_seconds > 0.0) {
+            return Err(err(self.at_line(
+                "queue_seconds",
+                format!(
+                    "[output] queue_seconds = {} must be a positive number of seconds (default 10)",
+                    o.queue_seconds
+                ),
+            )));
         }
         self.live.address().map_err(|m| err(self.at_line("[live]", m)))?;
         for l in &self.limits {

@@ -14,9 +14,12 @@ pub mod error;
 pub mod import;
 pub mod live;
 pub mod monitor;
+pub mod notify;
 pub mod recorder;
+pub mod retention;
 pub(crate) mod socketcand_server;
 pub mod source;
+pub mod stall;
 pub mod status;
 pub(crate) mod writer;
 

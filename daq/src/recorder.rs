@@ -37,7 +37,7 @@ use recording::write::FileHeader;
 /// Frames per batch sent to the writer.
 pub const BATCH: usize = 256;
 /// A partly filled batch is handed over at the latest after this long.
-const BATCH_MAX_AGE: Duration = Duration::from_millis(50);
+pub(crate) const BATCH_MAX_AGE: Duration = Duration::from_millis(50);
 
 /// What a finished run reports.
 #[derive(Debug, Clone, Serialize)]
@@ -54,6 +54,13 @@ pub struct RunSummary {
     pub writer_error: Option<String>,
     /// Write errors the writer came back from on a new file (`resume_after_error_s`).
     pub resumed_errors: Vec<String>,
+    /// How long the writer was away from its queue at a time, and the queue.
+    pub writer_stalls: crate::stall::StallStats,
+    /// Rotated files that could not be finished (`bellows recover` rebuilds them).
+    pub close_errors: Vec<String>,
+    /// Recordings deleted to keep the folder within `max_total_bytes` or
+    /// `min_free_bytes` (this run's are not in `files`).
+    pub deleted: Vec<PathBuf>,
     /// The live view at the end of the run (what its viewers were sent and lost).
     pub live: Option<crate::live::LiveSnapshot>,
 }
@@ -385,7 +392,8 @@ pub fn record(
             },
         }
     })?;
-    let (tx, rx) = crossbeam_channel::bounded::<WriterMsg>(config.output.queue_batches.max(2));
+    let queue = config.output.queue_capacity(inputs.len());
+    let (tx, rx) = crossbeam_channel::bounded::<WriterMsg>(queue);
     let stop = Shutdown::new();
 
     // The control socket first: a second recorder on the same socket stops here,
@@ -408,6 +416,7 @@ pub fn record(
         Target::Folder => None,
     };
     let writer = Writer::new(config.output.clone(), header, status.clone(), replay)
+        .with_queue_capacity(queue)
         .with_target_file(file)
         .fast_replay(fast)
         .with_live(live.as_ref().map(|l| l.hub().clone()))
@@ -459,7 +468,27 @@ pub fn record(
             threads.push((live, handle));
         }
         let any_live = threads.iter().any(|(live, _)| *live);
+        // Under systemd (Type=notify): ready now, the watchdog fed while the writer
+        // comes round its loop (it does at least every flush interval).
+        let notifier = crate::notify::Notifier::from_env();
+        notifier.send(&format!("READY=1\nSTATUS=recording {n} sources to {}", where_.display()));
+        let mut fed = Instant::now();
+        let alive_within = config.output.flush_interval() + notifier.watchdog_interval().unwrap_or_default();
         loop {
+            if let Some(every) = notifier.watchdog_interval()
+                && fed.elapsed() >= every
+            {
+                let alive_ns = status.writer_alive_ns.load(Relaxed);
+                if crate::source::now_ns().saturating_sub(alive_ns) <= alive_within.as_nanos() as u64 {
+                    notifier.send("WATCHDOG=1");
+                } else {
+                    tracing::warn!(
+                        "the writer has not come round its loop for {:?}: the watchdog is not fed",
+                        alive_within
+                    );
+                }
+                fed = Instant::now();
+            }
             if shutdown.requested() {
                 stop.request();
             }
@@ -475,6 +504,7 @@ pub fn record(
             std::thread::sleep(Duration::from_millis(if any_live { 100 } else { 20 }));
         }
         stop.request();
+        notifier.send("STOPPING=1\nSTATUS=stopping: finishing the file");
         let mut source_errors = Vec::new();
         for (_, t) in threads {
             match t.join() {
@@ -496,9 +526,9 @@ pub fn record(
         c.stop();
     }
     let live = live.map(crate::live::LiveServer::stop);
-    let (files, resumed_errors) = {
+    let (files, resumed_errors, writer_stalls, close_errors, deleted) = {
         let w = lock(&status.writer);
-        (w.files.clone(), w.resumed_errors.clone())
+        (w.files.clone(), w.resumed_errors.clone(), w.stalls.clone(), w.close_errors.clone(), w.deleted.clone())
     };
     Ok(RunSummary {
         files,
@@ -507,6 +537,9 @@ pub fn record(
         source_errors,
         writer_error,
         resumed_errors,
+        writer_stalls,
+        close_errors,
+        deleted,
         live,
     })
 }

@@ -58,6 +58,17 @@ pub struct WriterStatus {
     /// Write errors the writer came back from (with `resume_after_error_s`), oldest
     /// first.
     pub resumed_errors: Vec<String>,
+    /// How long the writer was away from its queue at a time, and the queue.
+    #[serde(default)]
+    pub stalls: crate::stall::StallStats,
+    /// Rotated files that could not be finished (their summary is missing; `bellows
+    /// recover` rebuilds it).
+    #[serde(default)]
+    pub close_errors: Vec<String>,
+    /// Recordings deleted to keep within `max_total_bytes` / `min_free_bytes` (this
+    /// run's leave `files` then).
+    #[serde(default)]
+    pub deleted: Vec<PathBuf>,
 }
 
 /// Everything `bellows ctl status` shows.
@@ -75,6 +86,9 @@ pub struct Status {
     pub signals: Mutex<Vec<crate::monitor::SignalValue>>,
     /// Bumped by `ctl reset-stats`: the monitor starts the minima and maxima again.
     pub reset_generation: AtomicU64,
+    /// When the writer last came round its loop (took a message or its flush timer),
+    /// ns since the epoch: the service watchdog is fed only while this moves.
+    pub writer_alive_ns: AtomicU64,
 }
 
 /// A snapshot of one bus for status output.

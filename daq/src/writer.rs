@@ -69,10 +69,92 @@ impl Event {
 
 /// The file underneath the MCAP writer: buffered (or, for a replay as fast as the logs
 /// parse, past the page cache), and applies the fsync policy when the MCAP writer
-/// flushes.
+/// flushes: with `fsync = "flush"`, through its [`Syncer`], so the writer does not
+/// wait for the disk.
 struct FileOut {
     inner: Out,
-    sync_on_flush: bool,
+    sync: Option<Syncer>,
+}
+
+/// fsync on a thread of its own. An fsync can take seconds when another process
+/// writes to the same disk (ext4 commits the journal for both), and the writer thread
+/// must be back at its queue before the queue fills: so the writer hands each flush's
+/// data over and goes on. A sync already running takes the newer data with it when it
+/// runs again. Its error comes back at the next flush and fails the writer as a
+/// synchronous one would, one flush interval later; the frames it put at risk are
+/// counted (see `Writer::unsynced`).
+struct Syncer {
+    tx: Option<crossbeam_channel::Sender<()>>,
+    state: Arc<SyncState>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+/// What the fsync thread has done, for the writer to count what is at risk.
+#[derive(Debug, Default)]
+struct SyncState {
+    /// Flushes handed over.
+    wanted: std::sync::atomic::AtomicU64,
+    /// The last of them an fsync has covered, successfully.
+    done: std::sync::atomic::AtomicU64,
+    /// The first fsync error, until the writer takes it.
+    error: std::sync::Mutex<Option<std::io::Error>>,
+}
+
+impl SyncState {
+    /// Whether every flush handed over is on the disk.
+    fn caught_up(&self) -> bool {
+        self.done.load(Relaxed) >= self.wanted.load(Relaxed)
+    }
+}
+
+impl Syncer {
+    fn start(file: &File, timed: Arc<std::sync::Mutex<crate::stall::Stalls>>) -> std::io::Result<Syncer> {
+        let f = file.try_clone()?;
+        let state = Arc::new(SyncState::default());
+        let (tx, rx) = crossbeam_channel::bounded::<()>(1);
+        let st = state.clone();
+        let thread = std::thread::Builder::new().name("fsync".into()).spawn(move || {
+            while rx.recv().is_ok() {
+                let wanted = st.wanted.load(Relaxed);
+                let t = Instant::now();
+                match f.sync_data() {
+                    Ok(()) => {
+                        st.done.fetch_max(wanted, Relaxed);
+                    }
+                    Err(err) => {
+                        lock(&st.error).get_or_insert(err);
+                    }
+                }
+                lock(&timed).record(t.elapsed(), crate::stall::Work::Flush, now_ns(), None);
+            }
+        })?;
+        Ok(Syncer { tx: Some(tx), state, thread: Some(thread) })
+    }
+
+    /// Sync what was written so far, soon; the error of an earlier sync, if one failed.
+    fn request(&self) -> std::io::Result<()> {
+        if let Some(e) = lock(&self.state.error).take() {
+            return Err(e);
+        }
+        self.state.wanted.fetch_add(1, Relaxed);
+        if let Some(tx) = &self.tx {
+            // Full: a request is already waiting, and its sync will cover this data.
+            let _ = tx.try_send(());
+        }
+        Ok(())
+    }
+
+    /// Wait for the syncs asked for, and end the thread; the error of any of them.
+    fn stop(mut self) -> std::io::Result<()> {
+        self.tx = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        match lock(&self.state.error).take() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
 }
 
 enum Out {
@@ -115,8 +197,8 @@ impl Write for FileOut {
     }
     fn flush(&mut self) -> std::io::Result<()> {
         self.inner.flush()?;
-        if self.sync_on_flush {
-            self.inner.file().sync_data()?;
+        if let Some(s) = &self.sync {
+            s.request()?;
         }
         Ok(())
     }
@@ -154,6 +236,17 @@ pub struct Writer {
     counter_events: u32,
     /// Per bus: frames written to the current file since its last successful flush.
     unflushed: Vec<u64>,
+    /// Per bus: frames the last flush handed to the fsync thread (with `fsync =
+    /// "flush"`), at risk until the next flush finds that fsync went well.
+    unsynced: Vec<u64>,
+    /// Finishes rotated files off this thread.
+    closer: Closer,
+    /// The open file's fsync thread, with `fsync = "flush"`.
+    sync_state: Option<Arc<SyncState>>,
+    /// How long each fsync took on the fsync threads.
+    fsyncs: Arc<std::sync::Mutex<crate::stall::Stalls>>,
+    /// How long finishing each rotated file took on the closer's thread.
+    closes: Arc<std::sync::Mutex<crate::stall::Stalls>>,
     /// With `resume_after_error_s`: when to try a new file, and the error to resume from.
     retry: Option<(Instant, String)>,
     /// The live view, which sees everything written.
@@ -168,6 +261,16 @@ pub struct Writer {
     gate: Option<Gate>,
     /// Record into this one file (created new) instead of the folder's rotated files.
     target_file: Option<PathBuf>,
+    /// How long each piece of work kept the writer from its queue.
+    stalls: crate::stall::Stalls,
+    /// The queue's bound, peak and rate.
+    queue: crate::stall::QueueFigures,
+    /// Batches received since the last tick.
+    batches_since_tick: u64,
+    /// `max_total_bytes` and `min_free_bytes`, when set.
+    retention: Option<crate::retention::Limits>,
+    /// When the folder was last held to them.
+    retained: Option<Instant>,
 }
 
 /// Events kept while armed, for the next window's file.
@@ -221,6 +324,11 @@ impl Writer {
             pending: Vec::new(),
             counter_events: 0,
             unflushed: Vec::new(),
+            unsynced: Vec::new(),
+            closer: Closer::default(),
+            sync_state: None,
+            fsyncs: Default::default(),
+            closes: Default::default(),
             retry: None,
             live: None,
             monitor: crate::monitor::Monitor::new(Vec::new(), None),
@@ -229,7 +337,32 @@ impl Writer {
             published: Instant::now(),
             gate: None,
             target_file: None,
+            stalls: crate::stall::Stalls::default(),
+            queue: crate::stall::QueueFigures::default(),
+            batches_since_tick: 0,
+            retention: None,
+            retained: None,
         }
+    }
+
+    /// The bound of the queue the writer reads (for the stall figures).
+    pub fn with_queue_capacity(mut self, batches: usize) -> Writer {
+        self.queue.capacity_batches = batches;
+        self
+    }
+
+    /// Keep the folder within `max_total_bytes` and `min_free_bytes` (not for a
+    /// recording into one file, which has no folder of its own).
+    fn retention_limits(&self) -> Option<crate::retention::Limits> {
+        let c = &self.config;
+        let l = crate::retention::Limits {
+            dir: c.dir.clone(),
+            prefix: c.prefix.clone(),
+            max_total_bytes: c.max_total_bytes,
+            min_free_bytes: c.min_free_bytes,
+            delete_other_runs: c.delete_other_runs,
+        };
+        (l.any() && self.target_file.is_none()).then_some(l)
     }
 
     /// Record into this one file, created new (never over an existing one), instead
@@ -315,13 +448,23 @@ impl Writer {
             };
             DaqError::io(&path, what, e)
         })?;
+        let sync = match self.config.fsync {
+            Fsync::Flush => {
+                let timed = self.fsyncs.clone();
+                let s =
+                    Syncer::start(&file, timed).map_err(|e| DaqError::io(&path, "cannot start the fsync thread", e))?;
+                self.sync_state = Some(s.state.clone());
+                Some(s)
+            }
+            _ => None,
+        };
         let out = FileOut {
             inner: if self.fast_replay {
                 Out::Direct(crate::direct::DirectFile::new(file, 1 << 20))
             } else {
                 Out::Buffered(BufWriter::with_capacity(1 << 20, file))
             },
-            sync_on_flush: self.config.fsync == Fsync::Flush,
+            sync,
         };
         let options = McapOptions {
             profile: layout::PROFILE.into(),
@@ -596,6 +739,40 @@ impl Writer {
 
     /// Close the current file cleanly: finish the summary, flush and fsync.
     fn close(&mut self) -> Result<()> {
+        if self.file.is_none() {
+            return Ok(());
+        }
+        // What the closer has in hand first (files end in order), and its news
+        // (deletions) into this file while it is open.
+        self.closer.wait();
+        let news = std::mem::take(&mut *lock(&self.closer.events));
+        for e in news {
+            self.write_event(&e)?;
+        }
+        let Some((f, _)) = self.seal()? else {
+            return Ok(());
+        };
+        finish_file(f, self.config.fsync)?;
+        self.sync_state = None;
+        lock(&self.status.writer).current_file = None;
+        Ok(())
+    }
+
+    /// Per bus: frames written since the last flush, and those of the last flush
+    /// whose fsync has not been seen to succeed.
+    fn at_risk(&self) -> Vec<u64> {
+        // The last flush's frames are safe once its fsync is seen to have gone well.
+        let synced = self.sync_state.as_ref().is_none_or(|s| s.caught_up());
+        let unsynced = |b: usize| if synced { 0 } else { self.unsynced.get(b).copied().unwrap_or(0) };
+        (0..self.unflushed.len().max(self.unsynced.len()))
+            .map(|b| self.unflushed.get(b).copied().unwrap_or(0) + unsynced(b))
+            .collect()
+    }
+
+    /// The events that end a file (its counters' totals), then the file, taken, with
+    /// the frames at risk until it is finished ([`Writer::at_risk`]): what is left is
+    /// to finish it ([`finish_file`]).
+    fn seal(&mut self) -> Result<Option<(OpenFile, Vec<u64>)>> {
         let mut events = Vec::new();
         if let Some(f) = &self.file {
             for (bus, s) in f.rec.decoders() {
@@ -627,19 +804,11 @@ impl Writer {
             self.write_event(&e)?;
         }
         self.counter_events = 0;
-        let Some(mut f) = self.file.take() else {
-            return Ok(());
-        };
-        f.rec.finish().map_err(mcap_err(&f.path, "finish"))?;
-        let out = f.rec.into_inner();
-        let mut inner = out.inner;
-        inner.flush().map_err(|e| DaqError::io(&f.path, "cannot flush", e))?;
-        if self.config.fsync != Fsync::None {
-            inner.file().sync_all().map_err(|e| DaqError::io(&f.path, "cannot fsync", e))?;
-        }
-        lock(&self.status.writer).current_file = None;
+        let Some(f) = self.file.take() else { return Ok(None) };
+        let at_risk = self.at_risk();
         self.unflushed.iter_mut().for_each(|n| *n = 0);
-        Ok(())
+        self.unsynced.iter_mut().for_each(|n| *n = 0);
+        Ok(Some((f, at_risk)))
     }
 
     /// End the open chunk so everything so far is readable after a crash.
@@ -647,7 +816,18 @@ impl Writer {
         if let Some(f) = self.file.as_mut() {
             f.rec.flush().map_err(mcap_err(&f.path, "flush"))?;
         }
-        self.unflushed.iter_mut().for_each(|n| *n = 0);
+        // Flushed, and (with fsync = "flush") being synced: at risk until the next
+        // flush says that sync went well.
+        let flushed = std::mem::take(&mut self.unflushed);
+        if self.sync_state.as_ref().is_none_or(|s| s.caught_up()) {
+            self.unsynced = flushed;
+        } else {
+            // The earlier flush's fsync is still running (or failed): both at risk.
+            if self.unsynced.len() < flushed.len() {
+                self.unsynced.resize(flushed.len(), 0);
+            }
+            self.unsynced.iter_mut().zip(flushed).for_each(|(a, b)| *a += b);
+        }
         Ok(())
     }
 
@@ -655,7 +835,22 @@ impl Writer {
         let old = self.file.as_ref().map(|f| f.path.clone());
         let next_index = self.file_index + 1;
         self.write_event(&Event::now(EventKind::Split, None, format!("{reason}: continues in file {next_index}"), 0))?;
-        self.close()?;
+        // The old file is finished (its last chunks, the summary, the fsync) on the
+        // closer's thread, while this one goes back to its queue.
+        if let Some((f, at_risk)) = self.seal()? {
+            self.closer.close(Closing {
+                file: f,
+                fsync: self.config.fsync,
+                status: self.status.clone(),
+                at_risk,
+                timed: self.closes.clone(),
+            });
+            // A file is complete: the folder may be over its limits.
+            if let Some(l) = self.retention_limits() {
+                self.closer.send(Job::Retain(l, self.status.clone()));
+                self.retained = Some(Instant::now());
+            }
+        }
         let text = format!("{reason}: continued from {}", old.map(|p| p.display().to_string()).unwrap_or_default());
         self.open(Some(Event::now(EventKind::Split, None, text, 0)))
     }
@@ -712,6 +907,51 @@ impl Writer {
         if let Some(f) = &self.file {
             lock(&self.status.writer).current_file_bytes = f.mcap_len();
         }
+        if self.retention.is_none() {
+            self.retention = self.retention_limits();
+        }
+        if let Some(l) = &self.retention
+            && self.retained.is_none_or(|t| t.elapsed() >= Duration::from_secs(5))
+        {
+            self.closer.send(Job::Retain(l.clone(), self.status.clone()));
+            self.retained = Some(Instant::now());
+        }
+        let deletions = std::mem::take(&mut *lock(&self.closer.events));
+        for e in deletions {
+            self.write_event(&e)?;
+        }
+        let rate = self.batches_since_tick as f64 / dt.as_secs_f64().max(1e-9);
+        self.batches_since_tick = 0;
+        self.queue.batches_per_s = rate;
+        self.queue.holds_s = (rate > 0.0).then(|| self.queue.capacity_batches as f64 / rate);
+        Ok(())
+    }
+
+    fn publish_stalls(&self) {
+        let mut s = self.stalls.snapshot(self.queue);
+        s.fsync = lock(&self.fsyncs).timings();
+        s.close = lock(&self.closes).timings();
+        lock(&self.status.writer).stalls = s;
+    }
+
+    /// Time one turn of the loop took away from the queue: into the figures, and a
+    /// `stall` event when it was more than half of what the queue holds.
+    fn timed(&mut self, parts: [(crate::stall::Work, Duration); 3]) -> Result<()> {
+        let total: Duration = parts.iter().map(|p| p.1).sum();
+        let (work, _) = parts.iter().copied().max_by_key(|p| p.1).expect("three parts");
+        let half = self.queue.holds_s.map(|h| Duration::from_secs_f64(h / 2.0));
+        if self.stalls.record(total, work, now_ns(), half) {
+            let text = format!(
+                "the writer was away from its queue for {:.3} s ({}), more than half of the {:.1} s the queue \
+                 holds at {:.0} batches/s; frames drop if it is away for all of it",
+                total.as_secs_f64(),
+                work.as_str(),
+                self.queue.holds_s.unwrap_or(0.0),
+                self.queue.batches_per_s
+            );
+            tracing::warn!("{text}");
+            self.write_event(&Event::now(EventKind::Stall, None, text, total.as_millis() as u64))?;
+        }
         Ok(())
     }
 
@@ -737,13 +977,15 @@ impl Writer {
         lock(&self.status.writer).error = Some(e.to_string());
         self.failed = true;
         self.retry = retry.map(|d| (Instant::now() + d, e.to_string()));
-        // What was written since the last flush may not have reached the disk.
-        for (bus, n) in self.unflushed.iter_mut().enumerate() {
+        // What was written since the last flush may not have reached the disk, nor
+        // what the last flush handed to an fsync that has not said it went well.
+        for (bus, n) in self.at_risk().into_iter().enumerate() {
             if let Some(s) = self.status.bus(bus as BusId) {
-                s.unflushed_at_error.fetch_add(*n, Relaxed);
+                s.unflushed_at_error.fetch_add(n, Relaxed);
             }
-            *n = 0;
         }
+        self.unflushed.iter_mut().for_each(|n| *n = 0);
+        self.unsynced.iter_mut().for_each(|n| *n = 0);
         // Leave the file as it is: everything up to the last flush is intact and
         // recoverable. Finishing would append to a file that just failed to write.
         if let Some(f) = self.file.take() {
@@ -821,6 +1063,19 @@ impl Writer {
                 Err(RecvTimeoutError::Timeout) => None,
                 Err(RecvTimeoutError::Disconnected) => Some(WriterMsg::Stop),
             };
+            self.status.writer_alive_ns.store(now_ns(), Relaxed);
+            // The queue as the writer comes back to it: what waited, and this message.
+            self.queue.peak_batches = self.queue.peak_batches.max(rx.len() + usize::from(msg.is_some()));
+            let began = Instant::now();
+            use crate::stall::Work;
+            let work = match &msg {
+                Some(WriterMsg::Frames { .. }) => {
+                    self.batches_since_tick += 1;
+                    Work::Frames
+                }
+                Some(WriterMsg::Split) => Work::Rotation,
+                _ => Work::Event,
+            };
             if self.failed {
                 match msg {
                     Some(WriterMsg::Stop) => break,
@@ -872,19 +1127,28 @@ impl Writer {
                 }
                 None => Ok(()),
             };
+            let handled = began.elapsed();
+            let (mut flushed, mut rotated) = (Duration::ZERO, Duration::ZERO);
             let result = result.and_then(|_| {
                 if Instant::now() >= next_flush {
+                    let t = Instant::now();
                     let dt = last_tick.elapsed();
                     last_tick = Instant::now();
                     next_flush = Instant::now() + interval;
                     self.tick(dt, &mut last_frames)?;
                     self.flush()?;
+                    flushed = t.elapsed();
                 }
-                match self.needs_rotation() {
+                let t = Instant::now();
+                let r = match self.needs_rotation() {
                     Some(reason) => self.rotate(reason),
                     None => Ok(()),
-                }
+                };
+                rotated = t.elapsed();
+                r
             });
+            let result =
+                result.and_then(|_| self.timed([(work, handled), (Work::Flush, flushed), (Work::Rotation, rotated)]));
             if let Err(e) = result {
                 self.fail(&e);
                 first_error.get_or_insert(e);
@@ -894,13 +1158,179 @@ impl Writer {
             }
             if self.published.elapsed() >= Duration::from_millis(200) {
                 self.monitor.publish(&self.status);
+                self.publish_stalls();
                 self.published = Instant::now();
             }
         }
         self.monitor.publish(&self.status);
+        self.publish_stalls();
         match first_error {
             Some(e) => Err(e),
             None => Ok(()),
+        }
+    }
+}
+
+/// Finish `f`: its last chunks, the summary and footer, the buffer, the fsync
+/// thread's last sync, and with `fsync` other than `none` a full fsync.
+fn finish_file(f: OpenFile, fsync: Fsync) -> Result<()> {
+    let OpenFile { mut rec, path, .. } = f;
+    rec.finish().map_err(mcap_err(&path, "finish"))?;
+    let FileOut { mut inner, sync } = rec.into_inner();
+    inner.flush().map_err(|e| DaqError::io(&path, "cannot flush", e))?;
+    if let Some(s) = sync {
+        s.stop().map_err(|e| DaqError::io(&path, "cannot fsync", e))?;
+    }
+    if fsync != Fsync::None {
+        inner.file().sync_all().map_err(|e| DaqError::io(&path, "cannot fsync", e))?;
+    }
+    Ok(())
+}
+
+/// Rotated files finished on a thread of their own: finishing writes the last chunks
+/// and the summary and fsyncs them, which on a busy disk takes seconds that the
+/// writer thread must spend at its queue. One file at a time, in order; a file that
+/// cannot be finished is an error in the log and the run summary, and the frames of
+/// its last flush interval count as at risk (`unflushed_at_error`); `bellows recover`
+/// rebuilds its summary. The same thread keeps the folder within `max_total_bytes`
+/// and `min_free_bytes` ([`crate::retention`]): deleting a large file takes time too.
+#[derive(Default)]
+struct Closer {
+    tx: Option<crossbeam_channel::Sender<Job>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+    /// This run's files that are finished, oldest first (what retention may delete).
+    finished: Arc<std::sync::Mutex<Vec<PathBuf>>>,
+    /// Events of the closer's thread for the writer to write (deletions).
+    events: Arc<std::sync::Mutex<Vec<Event>>>,
+}
+
+/// Work for the closer's thread.
+enum Job {
+    // Boxed: a file being closed is large, and jobs wait in the channel.
+    Close(Box<Closing>),
+    Retain(crate::retention::Limits, Arc<Status>),
+}
+
+/// A file for the closer, with what it needs to report a failure.
+struct Closing {
+    file: OpenFile,
+    fsync: Fsync,
+    status: Arc<Status>,
+    at_risk: Vec<u64>,
+    timed: Arc<std::sync::Mutex<crate::stall::Stalls>>,
+}
+
+impl Closing {
+    /// Finish the file; whether it went well.
+    fn finish(self) -> Option<PathBuf> {
+        let path = self.file.path.clone();
+        let t = Instant::now();
+        let r = finish_file(self.file, self.fsync);
+        lock(&self.timed).record(t.elapsed(), crate::stall::Work::Rotation, now_ns(), None);
+        match r {
+            Ok(()) => Some(path),
+            Err(e) => {
+                tracing::error!("{e}; `bellows recover {}` rebuilds the file's summary", path.display());
+                for (bus, n) in self.at_risk.into_iter().enumerate() {
+                    if let Some(s) = self.status.bus(bus as BusId) {
+                        s.unflushed_at_error.fetch_add(n, Relaxed);
+                    }
+                }
+                lock(&self.status.writer).close_errors.push(e.to_string());
+                None
+            }
+        }
+    }
+}
+
+/// Keep the folder within its limits: delete, and tell the writer (events) and the
+/// status; a warning when the limits cannot be met, once until it changes.
+fn retain(
+    limits: &crate::retention::Limits,
+    status: &Status,
+    finished: &std::sync::Mutex<Vec<PathBuf>>,
+    events: &std::sync::Mutex<Vec<Event>>,
+    warned: &mut Option<String>,
+) {
+    let done = lock(finished).clone();
+    let ours = lock(&status.writer).files.clone();
+    let (gone, warning) = limits.apply(&done, &ours);
+    for d in gone {
+        let text = format!("deleted {} ({} bytes): {}", d.path.display(), d.bytes, d.why);
+        tracing::warn!("{text}");
+        lock(finished).retain(|p| *p != d.path);
+        {
+            let mut w = lock(&status.writer);
+            w.files.retain(|p| *p != d.path);
+            w.deleted.push(d.path.clone());
+        }
+        lock(events).push(Event::now(EventKind::Deleted, None, text, d.bytes));
+    }
+    if warning != *warned {
+        if let Some(w) = &warning {
+            tracing::warn!("{w}");
+        }
+        *warned = warning;
+    }
+}
+
+impl Closer {
+    fn send(&mut self, job: Job) {
+        if self.tx.is_none() {
+            let (tx, rx) = crossbeam_channel::unbounded::<Job>();
+            let (finished, events) = (self.finished.clone(), self.events.clone());
+            let spawned = std::thread::Builder::new().name("closer".into()).spawn(move || {
+                let mut warned = None;
+                for job in rx {
+                    match job {
+                        Job::Close(c) => {
+                            if let Some(p) = (*c).finish() {
+                                lock(&finished).push(p);
+                            }
+                        }
+                        Job::Retain(limits, status) => retain(&limits, &status, &finished, &events, &mut warned),
+                    }
+                }
+            });
+            match spawned {
+                Ok(t) => {
+                    self.tx = Some(tx);
+                    self.thread = Some(t);
+                }
+                Err(e) => {
+                    tracing::warn!("cannot start the closer thread ({e}); finishing files on the writer's");
+                    return self.inline(job);
+                }
+            }
+        }
+        if let Some(tx) = &self.tx
+            && let Err(crossbeam_channel::SendError(job)) = tx.send(job)
+        {
+            self.inline(job);
+        }
+    }
+
+    /// A job on the caller's thread, when the closer's cannot take it.
+    fn inline(&self, job: Job) {
+        match job {
+            Job::Close(c) => {
+                if let Some(p) = (*c).finish() {
+                    lock(&self.finished).push(p);
+                }
+            }
+            Job::Retain(limits, status) => retain(&limits, &status, &self.finished, &self.events, &mut None),
+        }
+    }
+
+    fn close(&mut self, c: Closing) {
+        self.send(Job::Close(Box::new(c)));
+    }
+
+    /// Wait until every job handed over is done (the thread starts again on the next).
+    fn wait(&mut self) {
+        self.tx = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
         }
     }
 }

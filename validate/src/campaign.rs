@@ -207,7 +207,6 @@ pub struct CampaignSummary {
     pub warnings: Vec<String>,
 }
 
-
 /// What the campaign is doing, for a progress bar.
 #[derive(Debug, Clone)]
 pub enum Progress<'a> {

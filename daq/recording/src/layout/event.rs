@@ -80,6 +80,12 @@ event_kinds! {
     Skipped = "skipped",
     /// A log's note on the bus (a TRC or ASC bus-status line, an error-counter change).
     BusStatus = "bus_status",
+    /// The writer was away from its queue for more than half of what the queue holds
+    /// (count: the stall in ms; text: what it was doing).
+    Stall = "stall",
+    /// A complete recording deleted to keep the folder within `max_total_bytes` or
+    /// `min_free_bytes` (count: its bytes; text: the file and why).
+    Deleted = "deleted",
 }
 
 impl EventKind {
@@ -88,9 +94,9 @@ impl EventKind {
         use EventKind::*;
         match self {
             Start | Stop | Mark | Split | SourceEnd | SourceRestored | Clock | Resumed | CounterSummary | Trigger
-            | Skipped => 2,
+            | Skipped | Deleted => 2,
             SourceLost | Drops | KernelDrops | UnknownIds | OutOfRange | CounterGap | CounterReset | CounterRepeat
-            | Limit | BusStatus => 3,
+            | Limit | BusStatus | Stall => 3,
             Error => 4,
         }
     }
