@@ -7,14 +7,19 @@
 # their values through pyarrow, MAT through scipy, MF4 through asammdf) so that a
 # faster export that writes something else shows.
 #
-# Usage: BEFORE_BIN=/path/to/old/bellows bench/export.sh [HOURS=1]
+# Usage: BEFORE_BIN=/path/to/old/bellows [BIN=/path/to/new] [ALL=1] bench/export.sh [HOURS=1]
+# ALL=1 adds a Parquet export of every signal (an in-memory build needs about 5 GB of
+# RAM per hour of ride for it).
 # The files go to BENCH_DIR (default: a fresh directory under /var/tmp, removed at
 # the end); an hour of ride is about 1.6 GB of MCAP, its exports about 1 GB more.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 hours=${1:-1}
-cargo test --workspace --release --no-run --quiet
-bin=${CARGO_TARGET_DIR:-target}/release/bellows
+# BIN: a build to measure instead of this tree's (which is built first otherwise).
+if [ -z "${BIN:-}" ]; then
+  cargo test --workspace --release --no-run --quiet
+fi
+bin=${BIN:-${CARGO_TARGET_DIR:-target}/release/bellows}
 py=${PYTHON:-.venv/bin/python}
 if [ -n "${BENCH_DIR:-}" ]; then
   work=$BENCH_DIR
@@ -54,7 +59,9 @@ for b in "${builds[@]}"; do
   mkdir -p "$work/$b"
   run "$b: csv, 3 signals" $exe -q export "$ride" --format csv -o "$work/$b/csv" --signals "$sigs"
   run "$b: parquet, 3 signals" $exe -q export "$ride" --format parquet -o "$work/$b/pq" --signals "$sigs"
-  run "$b: parquet, every signal" $exe -q export "$ride" --format parquet -o "$work/$b/pq_all"
+  if [ -n "${ALL:-}" ]; then
+    run "$b: parquet, every signal" $exe -q export "$ride" --format parquet -o "$work/$b/pq_all"
+  fi
   run "$b: mat, 3 signals" $exe -q export "$ride" --format mat -o "$work/$b/ride.mat" --signals "$sigs"
   run "$b: mf4, 3 signals and every raw frame" $exe -q export "$ride" --format mf4 -o "$work/$b/ride.mf4" --signals "$sigs"
   # The every-signal Parquet is the largest output; keep the disk for the next build.
@@ -71,6 +78,8 @@ def same(x, y, what):
     assert np.array_equal(x, y, equal_nan=True), f"{what}: values differ"
 n = 0
 for kind, read in [("csv", pyarrow.csv.read_csv), ("pq", pyarrow.parquet.read_table), ("pq_all", pyarrow.parquet.read_table)]:
+    if not (a / kind).exists():
+        continue
     for f in sorted((a / kind).glob("*.*")):
         if f.suffix == ".json":
             continue
