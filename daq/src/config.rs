@@ -324,6 +324,15 @@ impl BusConfig {
         }
     }
 
+    /// The bus's bitrate as configured (`bitrate`, for the record and the bus load).
+    pub fn bitrate(&self) -> Option<u32> {
+        match self {
+            BusConfig::Socketcan(c) => c.bitrate,
+            BusConfig::Socketcand(c) => c.bitrate,
+            BusConfig::Log(_) => None,
+        }
+    }
+
     /// A log file (as opposed to a live bus).
     pub fn is_file(&self) -> bool {
         self.log_path().is_some()

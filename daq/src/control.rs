@@ -191,6 +191,7 @@ fn answer(req: Request, status: &Status, tx: &Sender<WriterMsg>, recorder_stop: 
                 buses: status.snapshot(),
                 live: status.live.get().map(|h| h.snapshot()),
                 signals: lock(&status.signals).clone(),
+                health: lock(&status.health).clone(),
             };
             return serde_json::to_value(reply)
                 .unwrap_or_else(|e| serde_json::json!({"ok": false, "error": format!("status: {e}")}));
@@ -233,6 +234,9 @@ pub struct StatusReply {
     pub live: Option<LiveSnapshot>,
     /// The decoded signals the monitor follows (last, min, max).
     pub signals: Vec<SignalValue>,
+    /// Per bus: load, error state and errors, and the messages' cycle times.
+    #[serde(default)]
+    pub health: Vec<crate::health::HealthSnapshot>,
 }
 
 /// Ask the recorder at `path` for its status.

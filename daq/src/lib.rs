@@ -11,6 +11,7 @@ pub mod control;
 pub mod deliver;
 pub(crate) mod direct;
 pub mod error;
+pub mod health;
 pub mod import;
 pub mod live;
 pub mod monitor;

@@ -58,6 +58,8 @@ pub struct RunSummary {
     pub writer_stalls: crate::stall::StallStats,
     /// Rotated files that could not be finished (`bellows recover` rebuilds them).
     pub close_errors: Vec<String>,
+    /// Per bus: load, error state and errors, and the messages' cycle times.
+    pub health: Vec<crate::health::HealthSnapshot>,
     /// Recordings deleted to keep the folder within `max_total_bytes` or
     /// `min_free_bytes` (this run's are not in `files`).
     pub deleted: Vec<PathBuf>,
@@ -71,6 +73,7 @@ struct QueueOutput {
     status: Arc<Status>,
     source: String,
     dbc: Option<Arc<Database>>,
+    bitrate: Option<u32>,
     live: bool,
     batches: Vec<Vec<Frame>>,
     last_send: Instant,
@@ -119,6 +122,9 @@ impl QueueOutput {
 impl canlog::Sink for QueueOutput {
     fn open_bus(&mut self, name: &str) -> BusId {
         let id = self.status.open_bus(name, &self.source, self.dbc.clone());
+        if let (Some(b), Some(s)) = (self.bitrate, self.status.bus(id)) {
+            s.bitrate.store(b, Relaxed);
+        }
         if self.batches.len() <= id as usize {
             self.batches.resize_with(id as usize + 1, || Vec::with_capacity(BATCH));
         }
@@ -211,12 +217,14 @@ pub struct Input<'a> {
     pub bus: Option<String>,
     /// The DBC its frames are decoded with (and which is attached to the file).
     pub dbc: Option<Dbc>,
+    /// Its bus's bitrate, bit/s, when configured (for the bus load).
+    pub bitrate: Option<u32>,
 }
 
 impl<'a> Input<'a> {
     /// A source without a DBC.
     pub fn new(source: impl Source + 'a) -> Input<'a> {
-        Input { source: Box::new(source), bus: None, dbc: None }
+        Input { source: Box::new(source), bus: None, dbc: None, bitrate: None }
     }
 
     /// Decoded with `dbc`.
@@ -346,7 +354,12 @@ pub fn run(config: RecorderConfig, shutdown: Shutdown) -> Result<RunSummary> {
     let mut inputs = Vec::with_capacity(config.buses.len());
     for bus in &config.buses {
         let dbc = bus.dbc().map(Dbc::load).transpose()?;
-        inputs.push(Input { source: build_source(bus), bus: bus.bus_name().map(str::to_string), dbc });
+        inputs.push(Input {
+            source: build_source(bus),
+            bus: bus.bus_name().map(str::to_string),
+            dbc,
+            bitrate: bus.bitrate(),
+        });
     }
     record(inputs, Target::Folder, &config, shutdown)
 }
@@ -452,6 +465,7 @@ pub fn record(
                 status: status.clone(),
                 source: source.describe(),
                 dbc: input.dbc.map(|d| d.db),
+                bitrate: input.bitrate,
                 live,
                 batches: Vec::new(),
                 last_send: Instant::now(),
@@ -540,6 +554,7 @@ pub fn record(
         writer_stalls,
         close_errors,
         deleted,
+        health: lock(&status.health).clone(),
         live,
     })
 }

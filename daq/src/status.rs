@@ -42,6 +42,8 @@ pub struct BusStats {
     pub dbc: Option<Arc<recording::dbc::Database>>,
     /// Frames whose id the DBC does not define (kept in the raw channel only).
     pub unknown_ids: AtomicU64,
+    /// The configured bitrate, bit/s; 0 when not given.
+    pub bitrate: std::sync::atomic::AtomicU32,
 }
 
 /// What the writer reports.
@@ -86,6 +88,9 @@ pub struct Status {
     pub signals: Mutex<Vec<crate::monitor::SignalValue>>,
     /// Bumped by `ctl reset-stats`: the monitor starts the minima and maxima again.
     pub reset_generation: AtomicU64,
+    /// Per bus: load, error state and errors, and the messages' cycle times (the
+    /// writer's health watch copies them here every tick).
+    pub health: Mutex<Vec<crate::health::HealthSnapshot>>,
     /// When the writer last came round its loop (took a message or its flush timer),
     /// ns since the epoch: the service watchdog is fed only while this moves.
     pub writer_alive_ns: AtomicU64,

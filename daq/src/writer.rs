@@ -267,6 +267,8 @@ pub struct Writer {
     queue: crate::stall::QueueFigures,
     /// Batches received since the last tick.
     batches_since_tick: u64,
+    /// Per bus: cycle times, error state, load ([`crate::health`]).
+    health: Vec<Option<crate::health::BusHealth>>,
     /// `max_total_bytes` and `min_free_bytes`, when set.
     retention: Option<crate::retention::Limits>,
     /// When the folder was last held to them.
@@ -340,6 +342,7 @@ impl Writer {
             stalls: crate::stall::Stalls::default(),
             queue: crate::stall::QueueFigures::default(),
             batches_since_tick: 0,
+            health: Vec::new(),
             retention: None,
             retained: None,
         }
@@ -517,6 +520,7 @@ impl Writer {
     /// Frames from a source: written, or with a `[trigger]` kept or written as the
     /// trigger's windows say; then watched by the monitor.
     fn take_frames(&mut self, bus: BusId, frames: &[Frame]) -> Result<()> {
+        self.watch_health(bus, frames)?;
         if let Some(last) = frames.last() {
             let first = self.data_clock_ns.is_none();
             self.data_clock_ns = Some(self.data_clock_ns.map_or(last.time_ns, |t| t.max(last.time_ns)));
@@ -920,6 +924,7 @@ impl Writer {
         for e in deletions {
             self.write_event(&e)?;
         }
+        self.tick_health(dt)?;
         let rate = self.batches_since_tick as f64 / dt.as_secs_f64().max(1e-9);
         self.batches_since_tick = 0;
         self.queue.batches_per_s = rate;
@@ -932,6 +937,75 @@ impl Writer {
         s.fsync = lock(&self.fsyncs).timings();
         s.close = lock(&self.closes).timings();
         lock(&self.status.writer).stalls = s;
+    }
+
+    /// Bus health from frames just taken: error-state changes and returning messages
+    /// are events at once.
+    fn watch_health(&mut self, bus: BusId, frames: &[Frame]) -> Result<()> {
+        let b = bus as usize;
+        if self.health.len() <= b {
+            self.health.resize_with(b + 1, || None);
+        }
+        if self.health[b].is_none() {
+            let stats = self.status.bus(bus);
+            let bitrate = stats.as_ref().map(|s| s.bitrate.load(Relaxed)).filter(|r| *r > 0);
+            let dbc = stats.as_ref().and_then(|s| s.dbc.clone());
+            self.health[b] = Some(crate::health::BusHealth::new(bitrate, dbc.as_deref()));
+        }
+        let mut changes = Vec::new();
+        if let Some(h) = self.health[b].as_mut() {
+            h.feed(frames, &mut changes);
+        }
+        let at = frames.last().map(|f| f.time_ns);
+        self.health_events(bus, changes, at)
+    }
+
+    /// What the health watch found, as events (stamped on the frames' clock).
+    fn health_events(&mut self, bus: BusId, changes: Vec<crate::health::Change>, at: Option<u64>) -> Result<()> {
+        use crate::health::Change;
+        let name = self.status.bus(bus).map(|s| s.name.clone()).unwrap_or_default();
+        for c in changes {
+            let (kind, text, count) = match c {
+                Change::Timeout { message, cycle_ms, missing_ms } => (
+                    EventKind::Timeout,
+                    format!("{name}: {message} missing for {missing_ms:.0} ms, over three of its {cycle_ms} ms cycles"),
+                    missing_ms as u64,
+                ),
+                Change::Back { message, gap_ms } => (
+                    EventKind::TimeoutEnd,
+                    format!("{name}: {message} received again after {gap_ms:.0} ms"),
+                    gap_ms as u64,
+                ),
+                Change::ErrorState { from, to } => {
+                    (EventKind::ErrorState, format!("{name}: the controller went from error {from} to {to}"), 0)
+                }
+            };
+            tracing::warn!("{text}");
+            let time_ns = at.unwrap_or_else(now_ns);
+            self.write_event(&Event { data_time: true, time_ns, kind, bus: Some(bus), text, count })?;
+        }
+        Ok(())
+    }
+
+    /// Every bus's health at the tick: the load, the timeouts; then into the status.
+    fn tick_health(&mut self, dt: Duration) -> Result<()> {
+        // On the frames' clock: a replay's time is the log's.
+        let now = if self.replay { self.data_clock_ns.unwrap_or(0) } else { now_ns() };
+        let mut found = Vec::new();
+        let mut snapshots = Vec::new();
+        for (b, h) in self.health.iter_mut().enumerate() {
+            let Some(h) = h else { continue };
+            let mut changes = Vec::new();
+            h.tick(now, dt.as_secs_f64(), &mut changes);
+            found.push((b as BusId, changes));
+            let name = self.status.bus(b as BusId).map(|s| s.name.clone()).unwrap_or_default();
+            snapshots.push(h.snapshot(&name));
+        }
+        *lock(&self.status.health) = snapshots;
+        for (bus, changes) in found {
+            self.health_events(bus, changes, Some(now))?;
+        }
+        Ok(())
     }
 
     /// Time one turn of the loop took away from the queue: into the figures, and a

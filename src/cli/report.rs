@@ -168,6 +168,32 @@ pub fn status_text(v: &daq::control::StatusReply) -> String {
             b.state
         );
     }
+    let st = &w.stalls;
+    if st.count > 0 {
+        let _ = writeln!(
+            s,
+            "writer stalls: p99 {:.1} ms, longest {:.1} ms ({}); queue {} of {} batches at most, holds {}",
+            st.p99_ms,
+            st.max_ms,
+            st.longest_in.as_deref().unwrap_or("-"),
+            st.queue.peak_batches,
+            st.queue.capacity_batches,
+            st.queue.holds_s.map_or("-".into(), |h| format!("{h:.0} s"))
+        );
+    }
+    for h in &v.health {
+        let load = h.load_pct.map_or(format!("{:.0} bit/s", h.bits_per_s), |l| format!("{l:.1} % load"));
+        let errors: Vec<String> = h.errors.iter().map(|(k, n)| format!("{k} {n}")).collect();
+        let late: Vec<&str> = h.messages.iter().filter(|m| m.timed_out).map(|m| m.name.as_str()).collect();
+        let _ = writeln!(
+            s,
+            "{}: {load}, error {}{}{}",
+            h.bus,
+            h.error_state,
+            if errors.is_empty() { String::new() } else { format!(", error frames: {}", errors.join(", ")) },
+            if late.is_empty() { String::new() } else { format!(", missing: {}", late.join(", ")) }
+        );
+    }
     if !v.signals.is_empty() {
         let _ = writeln!(s, "{:<44} {:>14} {:>14} {:>14}  unit", "signal", "last", "min", "max");
         for g in &v.signals {
@@ -235,6 +261,7 @@ mod tests {
             ],
             live: None,
             signals: vec![],
+            health: vec![],
         };
         let text = super::status_text(&v);
         let lines: Vec<&str> = text.lines().skip(1).collect();

@@ -123,6 +123,9 @@ pub struct MessageDef {
     pub switches: Vec<usize>,
     /// The DBC comment.
     pub comment: Option<String>,
+    /// How often the message is sent, ms: the `GenMsgCycleTime` attribute (Vector's
+    /// convention), when the DBC gives one above 0 (0 means sent on event).
+    pub cycle_time_ms: Option<f64>,
 }
 
 /// The messages of one DBC file.
@@ -317,6 +320,7 @@ impl Database {
                 signals,
                 switches,
                 comment: dbc.message_comment(m.id).map(str::to_string),
+                cycle_time_ms: cycle_time_ms(&dbc, &m.id),
             });
         }
         Ok(db)
@@ -648,6 +652,24 @@ impl SignalDef {
         let key = self.raw_number(raw) as i64;
         self.choices.iter().find(|(v, _)| *v == key).map(|(_, l)| l.as_str())
     }
+}
+
+/// The `GenMsgCycleTime` of message `id`, ms: its own `BA_`, else the attribute's
+/// default (`BA_DEF_DEF_`); `None` for 0 (sent on event) or none given.
+fn cycle_time_ms(dbc: &can_dbc::Dbc, id: &can_dbc::MessageId) -> Option<f64> {
+    let number = |v: &AttributeValue| match v {
+        AttributeValue::Uint(n) => Some(*n as f64),
+        AttributeValue::Int(n) => Some(*n as f64),
+        AttributeValue::Double(x) => Some(*x),
+        AttributeValue::String(_) => None,
+    };
+    let own = dbc
+        .attribute_values_message
+        .iter()
+        .find(|a| a.name == "GenMsgCycleTime" && a.message_id == *id)
+        .and_then(|a| number(&a.value));
+    let default = || dbc.attribute_defaults.iter().find(|d| d.name == "GenMsgCycleTime").and_then(|d| number(&d.value));
+    own.or_else(default).filter(|ms| ms.is_finite() && *ms > 0.0)
 }
 
 impl MessageDef {

@@ -86,6 +86,13 @@ event_kinds! {
     /// A complete recording deleted to keep the folder within `max_total_bytes` or
     /// `min_free_bytes` (count: its bytes; text: the file and why).
     Deleted = "deleted",
+    /// A message with a DBC cycle time missing for three cycles (count: ms missing).
+    Timeout = "timeout",
+    /// A timed-out message received again (count: the gap in ms).
+    TimeoutEnd = "timeout_end",
+    /// The bus controller's error state changed, from its error frames (text: from and
+    /// to: `active`, `warning`, `passive`, `bus_off`).
+    ErrorState = "error_state",
 }
 
 impl EventKind {
@@ -94,9 +101,9 @@ impl EventKind {
         use EventKind::*;
         match self {
             Start | Stop | Mark | Split | SourceEnd | SourceRestored | Clock | Resumed | CounterSummary | Trigger
-            | Skipped | Deleted => 2,
+            | Skipped | Deleted | TimeoutEnd => 2,
             SourceLost | Drops | KernelDrops | UnknownIds | OutOfRange | CounterGap | CounterReset | CounterRepeat
-            | Limit | BusStatus | Stall => 3,
+            | Limit | BusStatus | Stall | Timeout | ErrorState => 3,
             Error => 4,
         }
     }
