@@ -1236,6 +1236,9 @@ impl Writer {
                 self.published = Instant::now();
             }
         }
+        // Rotated files the closer still has (after a failure, or while armed for a
+        // trigger, no close waited for them): finished before the run ends.
+        self.closer.wait();
         self.monitor.publish(&self.status);
         self.publish_stalls();
         match first_error {
