@@ -708,6 +708,19 @@ impl Writer {
             };
             self.write_event(&Event { data_time: true, time_ns: a.time_ns, kind, bus: Some(bus), text, count })?;
         }
+        self.transport_events(bus)
+    }
+
+    /// The J1939 transfers of `bus` that did not complete, as events.
+    fn transport_events(&mut self, bus: BusId) -> Result<()> {
+        let Some(f) = self.file.as_mut() else { return Ok(()) };
+        let notices = f.rec.decoder(bus).map(|s| s.take_transport_notices()).unwrap_or_default();
+        for n in notices {
+            let kind = if n.aborted() { EventKind::TransportAborted } else { EventKind::TransportIncomplete };
+            let e =
+                Event { data_time: true, time_ns: n.notice.time_ns, kind, bus: Some(bus), text: n.text(), count: 0 };
+            self.write_event(&e)?;
+        }
         Ok(())
     }
 
@@ -777,6 +790,16 @@ impl Writer {
     /// the frames at risk until it is finished ([`Writer::at_risk`]): what is left is
     /// to finish it ([`finish_file`]).
     fn seal(&mut self) -> Result<Option<(OpenFile, Vec<u64>)>> {
+        // J1939 transfers still open end with this file.
+        let end_ns = if self.replay { self.data_clock_ns.unwrap_or(0) } else { now_ns() };
+        let buses: Vec<BusId> =
+            self.file.as_ref().map(|f| f.rec.decoders().map(|(b, _)| b).collect()).unwrap_or_default();
+        for bus in buses {
+            if let Some(s) = self.file.as_mut().and_then(|f| f.rec.decoder(bus)) {
+                s.finish_transport(end_ns);
+            }
+            self.transport_events(bus)?;
+        }
         let mut events = Vec::new();
         if let Some(f) = &self.file {
             for (bus, s) in f.rec.decoders() {

@@ -126,6 +126,11 @@ pub struct MessageDef {
     /// How often the message is sent, ms: the `GenMsgCycleTime` attribute (Vector's
     /// convention), when the DBC gives one above 0 (0 means sent on event).
     pub cycle_time_ms: Option<f64>,
+    /// A J1939 parameter group: its `VFrameFormat` is `J1939PG`, or the DBC's
+    /// `ProtocolType` is `J1939` and the message is extended with no `VFrameFormat`.
+    /// Frames match it by PGN, from any sender (see [`Database::message_index`]), and
+    /// it may be up to 1785 bytes (the transport protocol's largest).
+    pub j1939: bool,
 }
 
 /// The messages of one DBC file.
@@ -139,6 +144,8 @@ pub struct Database {
     /// Standard (11-bit) ids straight to their message index plus one (0: none), the
     /// lookup every frame of a rig bus makes.
     standard: Vec<u16>,
+    /// J1939 messages by PGN (the first a PGN's messages in file order).
+    by_pgn: HashMap<u32, usize>,
     /// What is wrong but decodable, each naming the line: signals past their message's
     /// declared size. [`Database::load`] logs them.
     pub warnings: Vec<String>,
@@ -216,8 +223,21 @@ impl Database {
                 (MessageId::Standard(id), _) => (id as u32, false),
             };
             let line_no = line.map_or(0, |b| b.line);
-            if m.size > 64 {
-                return Err(bad(format!("message {} declares {} bytes; CAN FD carries at most 64", m.name, m.size)));
+            let j1939 = extended && is_j1939(&dbc, &m.id);
+            let max_bytes = if j1939 { crate::j1939::MAX_TP_BYTES as u64 } else { 64 };
+            if m.size > max_bytes {
+                return Err(bad(if j1939 {
+                    format!(
+                        "line {line_no}: message {} declares {} bytes; the J1939 transport protocol carries at most {max_bytes}",
+                        m.name, m.size
+                    )
+                } else {
+                    format!(
+                        "line {line_no}: message {} declares {} bytes; CAN FD carries at most 64 (a J1939 message, \
+                         with VFrameFormat J1939PG, up to 1785)",
+                        m.name, m.size
+                    )
+                }));
             }
             let long_message = dbc.attribute_values_message.iter().find_map(|a| match &a.value {
                 AttributeValue::String(v) if a.name == "SystemMessageLongSymbol" && a.message_id == m.id => {
@@ -274,8 +294,11 @@ impl Database {
                     comment: dbc.signal_comment(m.id, &s.name).map(str::to_string),
                 };
                 let last = def.last_bit();
-                if last >= 512 {
-                    return Err(bad(format!("signal {}.{} ends at bit {last}, beyond 64 bytes", m.name, s.name)));
+                if u64::from(last) >= max_bytes * 8 {
+                    return Err(bad(format!(
+                        "signal {}.{} ends at bit {last}, beyond {max_bytes} bytes",
+                        m.name, s.name
+                    )));
                 }
                 // cantools (strict) refuses such a DBC. Refusing would stop a recording
                 // for one bad signal among hundreds, so it is said, and the signal
@@ -307,6 +330,9 @@ impl Database {
                 )));
             }
             first_line.insert((id, extended), line_no);
+            if j1939 {
+                db.by_pgn.entry(crate::j1939::pgn(id)).or_insert(idx);
+            }
             if !extended && id < 0x800 && idx < u16::MAX as usize {
                 db.standard.resize(0x800, 0);
                 db.standard[id as usize] = idx as u16 + 1;
@@ -321,6 +347,7 @@ impl Database {
                 switches,
                 comment: dbc.message_comment(m.id).map(str::to_string),
                 cycle_time_ms: cycle_time_ms(&dbc, &m.id),
+                j1939,
             });
         }
         Ok(db)
@@ -331,7 +358,10 @@ impl Database {
         self.message_index(frame).map(|i| &self.messages[i])
     }
 
-    /// Index in `messages` of the frame's message (none for error and remote frames).
+    /// Index in `messages` of the frame's message (none for error and remote frames):
+    /// the message of its id; for a 29-bit id the DBC does not give, the J1939
+    /// message of its PGN (priority, source address and, for PDU1, the destination
+    /// masked), so one DBC decodes a parameter group from every sender.
     pub fn message_index(&self, frame: &Frame) -> Option<usize> {
         if frame.is_error() || frame.is_rtr() {
             return None;
@@ -341,7 +371,21 @@ impl Database {
         {
             return i.checked_sub(1).map(usize::from);
         }
-        self.by_id.get(&(frame.id, frame.is_extended())).copied()
+        let exact = self.by_id.get(&(frame.id, frame.is_extended())).copied();
+        if exact.is_none() && frame.is_extended() && !self.by_pgn.is_empty() {
+            return self.message_of_pgn(crate::j1939::pgn(frame.id));
+        }
+        exact
+    }
+
+    /// Index of the J1939 message of a PGN.
+    pub fn message_of_pgn(&self, pgn: u32) -> Option<usize> {
+        self.by_pgn.get(&pgn).copied()
+    }
+
+    /// Whether any message is a J1939 parameter group.
+    pub fn has_j1939(&self) -> bool {
+        !self.by_pgn.is_empty()
     }
 
     /// A message by name (or by the short name of a long one).
@@ -670,6 +714,38 @@ fn cycle_time_ms(dbc: &can_dbc::Dbc, id: &can_dbc::MessageId) -> Option<f64> {
         .and_then(|a| number(&a.value));
     let default = || dbc.attribute_defaults.iter().find(|d| d.name == "GenMsgCycleTime").and_then(|d| number(&d.value));
     own.or_else(default).filter(|ms| ms.is_finite() && *ms > 0.0)
+}
+
+/// Whether message `id` is a J1939 parameter group: its `VFrameFormat` (own value, else
+/// the attribute's default) is `J1939PG`; with no `VFrameFormat` for it, the DBC's
+/// `ProtocolType` is `J1939`. `VFrameFormat` is an enum: its value is an index into
+/// the `BA_DEF_` list, its default the name.
+fn is_j1939(dbc: &can_dbc::Dbc, id: &can_dbc::MessageId) -> bool {
+    const FORMAT: &str = "VFrameFormat";
+    let names = dbc.attribute_definitions.iter().find_map(|d| match d {
+        can_dbc::AttributeDefinition::Message(n, can_dbc::AttributeValueType::Enum(list)) if n == FORMAT => Some(list),
+        _ => None,
+    });
+    let name = |v: &AttributeValue| -> Option<String> {
+        match v {
+            AttributeValue::String(s) => Some(s.clone()),
+            AttributeValue::Uint(i) => names.and_then(|l| l.get(*i as usize)).cloned(),
+            AttributeValue::Int(i) => names.and_then(|l| l.get(usize::try_from(*i).ok()?)).cloned(),
+            AttributeValue::Double(_) => None,
+        }
+    };
+    let own = dbc.attribute_values_message.iter().find(|a| a.name == FORMAT && a.message_id == *id);
+    let format = match own {
+        Some(a) => name(&a.value),
+        None => dbc.attribute_defaults.iter().find(|d| d.name == FORMAT).and_then(|d| name(&d.value)),
+    };
+    match format {
+        Some(f) => f == "J1939PG",
+        None => dbc
+            .attribute_values_database
+            .iter()
+            .any(|a| a.name == "ProtocolType" && matches!(&a.value, AttributeValue::String(p) if p == "J1939")),
+    }
 }
 
 impl MessageDef {
@@ -1084,5 +1160,52 @@ BA_ "SystemSignalLongSymbol" SG_ 2147484000 Short_signal_name_cut_at_32_char "Sh
         assert!(parse(&moto).warnings.is_empty());
         let w = parse(&moto.replace("7|16@0+", "63|16@0+")).warnings;
         assert!(w.len() == 1 && w[0].starts_with("line 4: signal Foo.a reaches byte 8"), "{w:?}");
+    }
+
+    #[test]
+    fn j1939_messages_match_by_pgn_from_any_sender() {
+        let db = Database::parse(Path::new("j1939.dbc"), include_str!("../../../tests/data/j1939.dbc")).unwrap();
+        let j: Vec<(&str, bool)> = db.messages.iter().map(|m| (m.name.as_str(), m.j1939)).collect();
+        // What cantools says too: the gateway's VFrameFormat is ExtendedCAN.
+        assert_eq!(
+            j,
+            [("EEC1", true), ("CCVS1", true), ("DM1", true), ("AirSuspensionState", true), ("GatewayStatus", false)]
+        );
+        let name = |id: u32| db.message_for(&Frame::data_frame(0, id, true, &[0; 8]).unwrap()).map(|m| m.name.clone());
+        // EEC1 (PGN 61444) from engine #1 and #2, at another priority.
+        assert_eq!(name(0x0CF0_0400).as_deref(), Some("EEC1"));
+        assert_eq!(name(0x0CF0_0401).as_deref(), Some("EEC1"));
+        assert_eq!(name(0x18F0_0401).as_deref(), Some("EEC1"));
+        // PDU1: the destination is masked too.
+        assert_eq!(name(0x18EF_002F).as_deref(), Some("AirSuspensionState"));
+        // Not J1939: only its whole id.
+        assert_eq!(name(0x18FF_2010).as_deref(), Some("GatewayStatus"));
+        assert_eq!(name(0x18FF_2011), None);
+        // The same PGN on another data page is another PGN; a standard id never matches.
+        assert_eq!(name(0x0DF0_0400), None);
+        assert!(db.message_for(&Frame::data_frame(0, 0x400, false, &[0; 8]).unwrap()).is_none());
+        assert_eq!(db.message("AirSuspensionState").unwrap().size, 20);
+        // Without ProtocolType or VFrameFormat an extended message is plain CAN.
+        let plain = Database::parse(
+            Path::new("p.dbc"),
+            "VERSION \"\"\nBU_: A\nBO_ 2364539904 E: 8 A\n SG_ s : 0|8@1+ (1,0) [0|255] \"\" A\n",
+        )
+        .unwrap();
+        assert!(!plain.messages[0].j1939);
+        assert!(plain.message_for(&Frame::data_frame(0, 0x0CF0_0401, true, &[0; 8]).unwrap()).is_none());
+        // A 65-byte message is refused unless it is J1939.
+        let big = "VERSION \"\"\nBU_: A\nBO_ 2364539904 E: 100 A\n SG_ s : 792|8@1+ (1,0) [0|255] \"\" A\n";
+        let e = Database::parse(Path::new("b.dbc"), big).unwrap_err().to_string();
+        assert!(e.contains("CAN FD carries at most 64") && e.contains("J1939PG"), "{e}");
+        let j1939 = format!(
+            "{big}BA_DEF_ BO_ \"VFrameFormat\" ENUM \"StandardCAN\",\"ExtendedCAN\",\"reserved\",\"J1939PG\";\nBA_ \"VFrameFormat\" BO_ 2364539904 3;\n"
+        );
+        let db = Database::parse(Path::new("b.dbc"), &j1939).unwrap();
+        assert!(db.messages[0].j1939);
+        let mut data = vec![0u8; 100];
+        data[99] = 42;
+        let mut out = Vec::new();
+        db.messages[0].decode(&data, &mut out);
+        assert_eq!(out, [Some(42.0)]);
     }
 }

@@ -20,6 +20,7 @@ pub mod dbc;
 pub mod error;
 pub mod frame;
 pub(crate) mod index;
+pub mod j1939;
 pub mod layout;
 pub mod mcap_writer;
 pub mod read;

@@ -161,7 +161,8 @@ impl SignalRef {
     }
 
     /// Whether `name` (`signal`, `Message.signal`, `bus/Message.signal` or
-    /// `bus/signal`) names it.
+    /// `bus/signal`) names it. A J1939 channel's message, `EEC1@0x00`, is also named
+    /// by `EEC1`: one sender's is found by it, several senders' are an ambiguity.
     pub fn is_named(&self, name: &str) -> bool {
         let (bus, rest) = match name.split_once('/') {
             Some((b, r)) => (Some(b), r),
@@ -173,7 +174,7 @@ impl SignalRef {
         };
         (signal == self.signal || self.alias.as_deref() == Some(signal))
             && bus.is_none_or(|b| b == self.bus)
-            && message.is_none_or(|m| m == self.message)
+            && message.is_none_or(|m| m == self.message || m == layout::signals::dbc_message_name(&self.message))
     }
 }
 

@@ -93,6 +93,12 @@ event_kinds! {
     /// The bus controller's error state changed, from its error frames (text: from and
     /// to: `active`, `warning`, `passive`, `bus_off`).
     ErrorState = "error_state",
+    /// A J1939 transport protocol transfer (BAM or RTS/CTS) ended before its last
+    /// packet: its payload is not decoded (text: sender, receiver, PGN, packets, why).
+    TransportIncomplete = "tp_incomplete",
+    /// A J1939 transport protocol transfer ended by a connection abort (text: the
+    /// reason the abort gave).
+    TransportAborted = "tp_aborted",
 }
 
 impl EventKind {
@@ -103,7 +109,7 @@ impl EventKind {
             Start | Stop | Mark | Split | SourceEnd | SourceRestored | Clock | Resumed | CounterSummary | Trigger
             | Skipped | Deleted | TimeoutEnd => 2,
             SourceLost | Drops | KernelDrops | UnknownIds | OutOfRange | CounterGap | CounterReset | CounterRepeat
-            | Limit | BusStatus | Stall | Timeout | ErrorState => 3,
+            | Limit | BusStatus | Stall | Timeout | ErrorState | TransportIncomplete | TransportAborted => 3,
             Error => 4,
         }
     }

@@ -29,6 +29,8 @@ const MAX: &str = "max.";
 const COUNTER: &str = "counter";
 const COUNTER_BITS: &str = "counter_bits";
 const ALIAS: &str = "alias.";
+const J1939_PGN: &str = "j1939_pgn";
+const J1939_SOURCE_ADDRESS: &str = "j1939_source_address";
 
 // Channel metadata keys of a raw frames channel.
 const BUS: &str = "bus";
@@ -138,6 +140,23 @@ pub fn channel_metadata(db: &Database, m: &MessageDef) -> BTreeMap<String, Strin
         meta.insert(COUNTER_BITS.into(), c.size.to_string());
     }
     meta
+}
+
+/// The message part of a J1939 decoded channel's topic: the DBC message and its
+/// sender, `EEC1@0x00`.
+pub fn j1939_message_name(message: &str, source_address: u8) -> String {
+    format!("{message}@0x{source_address:02X}")
+}
+
+/// The DBC message a topic's message part names: `EEC1` of `EEC1@0x00`.
+pub fn dbc_message_name(topic_message: &str) -> &str {
+    topic_message.split_once("@0x").map_or(topic_message, |(m, _)| m)
+}
+
+/// Add a J1939 channel's PGN and source address (decimal) to its metadata.
+pub fn j1939_metadata(meta: &mut BTreeMap<String, String>, pgn: u32, source_address: u8) {
+    meta.insert(J1939_PGN.into(), pgn.to_string());
+    meta.insert(J1939_SOURCE_ADDRESS.into(), source_address.to_string());
 }
 
 /// What a reader takes from a decoded channel's metadata.
