@@ -101,6 +101,9 @@ impl Source for Memory<'_> {
     fn is_live(&self) -> bool {
         false
     }
+    fn clock(&self) -> crate::source::Clock {
+        crate::source::Clock::Generated
+    }
     fn run(&mut self, out: &mut dyn Output, shutdown: &Shutdown) -> Result<End> {
         let ids: Vec<_> = self.buses.iter().map(|b| out.open_bus(b)).collect();
         let Some(frames) = self.frames.take() else { return Ok(End::Exhausted) };

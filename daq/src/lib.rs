@@ -6,6 +6,7 @@
 //! files) is the `recording` crate; log formats are `canlog`. Crates that only read
 //! recordings depend on those, not on this one.
 
+pub mod clock;
 pub mod config;
 pub mod control;
 pub mod deliver;

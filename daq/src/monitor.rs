@@ -509,7 +509,7 @@ BO_ 257 Pneumatic: 8 A
     #[test]
     fn a_limit_counts_from_the_first_sample_beyond_and_rearms_when_back() {
         let status = Status::default();
-        let bus = status.open_bus("rig", "test", Some(db()));
+        let bus = status.open_bus("rig", "test", None, Some(db()));
         let mut m = Monitor::new(vec![limit(None, Some(100.0), 0.0), limit(Some(-50.0), None, 0.025)], None);
         let loads = [0.0, 50.0, 100.0, 100.5, 120.0, 90.0, 101.0, -60.0, -60.0, -60.0, -60.0, 0.0];
         let mut out = Vec::new();
@@ -528,7 +528,7 @@ BO_ 257 Pneumatic: 8 A
     #[test]
     fn live_values_track_last_min_max_until_a_reset() {
         let status = Status::default();
-        let bus = status.open_bus("rig", "test", Some(db()));
+        let bus = status.open_bus("rig", "test", None, Some(db()));
         let mut m = Monitor::new(Vec::new(), None);
         let mut out = Vec::new();
         let frames = load_frames(&db(), &[3.0, -7.5, 12.25, 1.0], 1_000_000);
@@ -551,7 +551,7 @@ BO_ 257 Pneumatic: 8 A
     #[test]
     fn without_live_values_only_limits_decode() {
         let status = Status::default();
-        let bus = status.open_bus("rig", "test", Some(db()));
+        let bus = status.open_bus("rig", "test", None, Some(db()));
         let frames = load_frames(&db(), &[3.0, 120.0], 1_000_000);
         let mut out = Vec::new();
         // Nothing to watch and nobody reading: no values are kept.
@@ -569,7 +569,7 @@ BO_ 257 Pneumatic: 8 A
     #[test]
     fn a_trigger_fires_on_its_edge_and_holds_off() {
         let status = Status::default();
-        let bus = status.open_bus("rig", "test", Some(db()));
+        let bus = status.open_bus("rig", "test", None, Some(db()));
         let loads = [0.0, 5.0, 10.0, 12.0, 8.0, 10.0, 4.0, 11.0, 9.0];
         let frames = load_frames(&db(), &loads, 10_000_000);
         let fired = |edge: Edge, holdoff_s: f64| {

@@ -72,6 +72,7 @@ struct QueueOutput {
     tx: Sender<WriterMsg>,
     status: Arc<Status>,
     source: String,
+    clock: crate::source::Clock,
     dbc: Option<Arc<Database>>,
     bitrate: Option<u32>,
     live: bool,
@@ -121,7 +122,7 @@ impl QueueOutput {
 
 impl canlog::Sink for QueueOutput {
     fn open_bus(&mut self, name: &str) -> BusId {
-        let id = self.status.open_bus(name, &self.source, self.dbc.clone());
+        let id = self.status.open_bus(name, &self.source, Some(self.clock), self.dbc.clone());
         if let (Some(b), Some(s)) = (self.bitrate, self.status.bus(id)) {
             s.bitrate.store(b, Relaxed);
         }
@@ -464,6 +465,7 @@ pub fn record(
                 tx: tx.clone(),
                 status: status.clone(),
                 source: source.describe(),
+                clock: source.clock(),
                 dbc: input.dbc.map(|d| d.db),
                 bitrate: input.bitrate,
                 live,

@@ -18,6 +18,8 @@ pub struct BusStats {
     pub name: String,
     /// The source it comes from (`socketcan:can0`).
     pub source: String,
+    /// The clock the source stamps its frames from.
+    pub clock: Option<recording::layout::signals::Clock>,
     /// Frames received from the source.
     pub frames: AtomicU64,
     /// Error frames among them.
@@ -127,7 +129,13 @@ pub struct BusSnapshot {
 
 impl Status {
     /// The id of the bus called `name`, registering it (for `source`) if new.
-    pub fn open_bus(&self, name: &str, source: &str, dbc: Option<Arc<recording::dbc::Database>>) -> BusId {
+    pub fn open_bus(
+        &self,
+        name: &str,
+        source: &str,
+        clock: Option<recording::layout::signals::Clock>,
+        dbc: Option<Arc<recording::dbc::Database>>,
+    ) -> BusId {
         let mut buses = lock(&self.buses);
         if let Some(i) = buses.iter().position(|b| b.name == name) {
             return i as BusId;
@@ -135,6 +143,7 @@ impl Status {
         buses.push(Arc::new(BusStats {
             name: name.to_string(),
             source: source.to_string(),
+            clock,
             state: Mutex::new("recording".into()),
             dbc,
             ..BusStats::default()

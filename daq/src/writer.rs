@@ -269,6 +269,12 @@ pub struct Writer {
     batches_since_tick: u64,
     /// Per bus: cycle times, error state, load ([`crate::health`]).
     health: Vec<Option<crate::health::BusHealth>>,
+    /// Per bus: its frame times, checked (crate::clock).
+    times: Vec<crate::clock::BusTime>,
+    /// `time_backwards` events in the open file.
+    time_events: u32,
+    /// This machine's wall clock against its boot clock, looked at each tick (live).
+    steps: crate::clock::StepWatch,
     /// `max_total_bytes` and `min_free_bytes`, when set.
     retention: Option<crate::retention::Limits>,
     /// When the folder was last held to them.
@@ -301,6 +307,8 @@ struct Gate {
 
 /// Counter gap/reset events per file; the `counter_summary` event at close counts all.
 const MAX_COUNTER_EVENTS: u32 = 1000;
+/// `time_backwards` events per file, the same way (the count of all is in the status).
+const MAX_TIME_EVENTS: u32 = 1000;
 
 fn mcap_err<'a>(
     path: &'a Path,
@@ -343,6 +351,9 @@ impl Writer {
             queue: crate::stall::QueueFigures::default(),
             batches_since_tick: 0,
             health: Vec::new(),
+            times: Vec::new(),
+            time_events: 0,
+            steps: crate::clock::StepWatch::default(),
             retention: None,
             retained: None,
         }
@@ -513,13 +524,15 @@ impl Writer {
         let stats = self.status.bus(bus);
         let name = stats.as_ref().map(|s| s.name.clone()).unwrap_or_else(|| format!("bus{bus}"));
         let source = stats.as_ref().map(|s| s.source.clone());
+        let clock = stats.as_ref().and_then(|s| s.clock);
         let dbc = stats.as_ref().and_then(|s| s.dbc.clone());
-        f.rec.add_bus(bus, &name, source.as_deref(), dbc).map_err(mcap_err(&f.path, "add channel"))
+        f.rec.add_bus(bus, &name, source.as_deref(), clock, dbc).map_err(mcap_err(&f.path, "add channel"))
     }
 
     /// Frames from a source: written, or with a `[trigger]` kept or written as the
     /// trigger's windows say; then watched by the monitor.
     fn take_frames(&mut self, bus: BusId, frames: &[Frame]) -> Result<()> {
+        self.watch_time(bus, frames)?;
         self.watch_health(bus, frames)?;
         if let Some(last) = frames.last() {
             let first = self.data_clock_ns.is_none();
@@ -831,6 +844,7 @@ impl Writer {
             self.write_event(&e)?;
         }
         self.counter_events = 0;
+        self.time_events = 0;
         let Some(f) = self.file.take() else { return Ok(None) };
         let at_risk = self.at_risk();
         self.unflushed.iter_mut().for_each(|n| *n = 0);
@@ -948,6 +962,18 @@ impl Writer {
             self.write_event(&e)?;
         }
         self.tick_health(dt)?;
+        if !self.replay
+            && let Some(step) = self.steps.look()
+        {
+            let (dir, by) = if step > 0 { ("forward", step as u64) } else { ("back", step.unsigned_abs()) };
+            let text = format!(
+                "this machine's clock stepped {dir} by {} (NTP or a manual change): frames stamped by the kernel \
+                 before and after it are on different timelines",
+                crate::clock::span_text(by)
+            );
+            tracing::warn!("{text}");
+            self.write_event(&Event::now(EventKind::ClockStep, None, text, by / 1_000_000))?;
+        }
         let rate = self.batches_since_tick as f64 / dt.as_secs_f64().max(1e-9);
         self.batches_since_tick = 0;
         self.queue.batches_per_s = rate;
@@ -960,6 +986,59 @@ impl Writer {
         s.fsync = lock(&self.fsyncs).timings();
         s.close = lock(&self.closes).timings();
         lock(&self.status.writer).stalls = s;
+    }
+
+    /// The frames' times: going backwards within the bus, or implausible (before 2000,
+    /// more than a day ahead of this machine). Events, stamped with the frame's time;
+    /// the frames are written as stamped.
+    fn watch_time(&mut self, bus: BusId, frames: &[Frame]) -> Result<()> {
+        use crate::clock::{TimeFinding, span_text};
+        let b = bus as usize;
+        if self.times.len() <= b {
+            self.times.resize_with(b + 1, Default::default);
+        }
+        let mut found = Vec::new();
+        self.times[b].feed(frames, now_ns(), &mut found);
+        if found.is_empty() {
+            return Ok(());
+        }
+        let name = self.status.bus(bus).map(|s| s.name.clone()).unwrap_or_default();
+        for f in found {
+            let (kind, time_ns, text, count) = match f {
+                TimeFinding::Backwards { time_ns, previous_ns } => {
+                    if self.time_events >= MAX_TIME_EVENTS {
+                        continue;
+                    }
+                    self.time_events += 1;
+                    let back = previous_ns - time_ns;
+                    let text = format!(
+                        "{name}: a frame stamped {} before the frame ahead of it ({}, then {}); time went backwards on \
+                         this bus (a clock step, or a source that merges clocks)",
+                        span_text(back),
+                        recording::time::utc_text(previous_ns),
+                        recording::time::utc_text(time_ns)
+                    );
+                    (EventKind::TimeBackwards, time_ns, text, back / 1_000_000)
+                }
+                TimeFinding::Implausible { time_ns, before_2000 } => {
+                    let when =
+                        if before_2000 { "before 2000" } else { "more than a day ahead of this machine's clock" };
+                    let text = format!(
+                        "{name}: frames stamped {when} ({}): the source's clock is not set? They are recorded as \
+                         stamped",
+                        recording::time::utc_text(time_ns)
+                    );
+                    (EventKind::TimeImplausible, time_ns, text, 0)
+                }
+                TimeFinding::PlausibleAgain { time_ns, frames } => {
+                    let text = format!("{name}: plausible stamps again after {frames} implausible ones");
+                    (EventKind::TimeImplausible, time_ns, text, frames)
+                }
+            };
+            tracing::warn!("{text}");
+            self.write_event(&Event { data_time: true, time_ns, kind, bus: Some(bus), text, count })?;
+        }
+        Ok(())
     }
 
     /// Bus health from frames just taken: error-state changes and returning messages

@@ -5,7 +5,7 @@
 # receive time). A third bus reads vcan0 through a kernel ID filter and must hold
 # exactly its id-123 frames. `bellows sim --to socketcan:vcan0` sends a simulated ride
 # that candump must see, and vcan2 goes down and up under a recorder, which must say
-# so and record again. Prints "BELLOWS-VM: PASS ..." on success.
+# so and record again. The clock is set back under a recorder: a clock_step event. Prints "BELLOWS-VM: PASS ..." on success.
 ip link add dev vcan0 type vcan && ip link set up vcan0
 ip link add dev vcan1 type vcan && ip link set vcan1 mtu 72 && ip link set up vcan1
 # Room for bursts in every socket, ours and candump's. Under TCG on a busy host the one
@@ -157,5 +157,28 @@ before=$(bellows dump "$f2" | grep -c ' 200#')
 grep -q 'source_restored' /tmp/flap.err || { ok=0; echo "BELLOWS-VM: no source_restored event"; }
 [ "$before" = 100 ] && [ "$after" = 100 ] || { ok=0; echo "BELLOWS-VM: flap recorded $before before and $after after"; }
 echo "BELLOWS-VM: interface down and up: $before frames before, $after after, $(grep -c source_lost /tmp/flap.err) source_lost event(s)"
+# The machine's clock set back 30 s under a recorder (as a manual `date -s` or an NTP
+# step would): a clock_step event, the kernel's stamps going back are a time_backwards
+# event on the bus, and every frame is still in a complete file.
+ip link add dev vcan3 type vcan && ip link set up vcan3
+mkdir -p /rec3
+printf '[output]\ndir = "/rec3"\nflush_interval_ms = 200\n[control]\nsocket = "/tmp/step.sock"\n[[bus]]\nkind = "socketcan"\ninterface = "vcan3"\n' > /tmp/step.toml
+BELLOWS_LOG=info bellows record --config /tmp/step.toml --json > /tmp/step.json 2>/tmp/step.err &
+srec=$!
+i=0; while [ ! -S /tmp/step.sock ] && [ $i -lt 100 ]; do sleep 0.1; i=$((i+1)); done
+for i in $(seq 1 80); do bellows ctl --socket /tmp/step.sock status --json | tr -d '\n' | grep -q '"state": *"recording"' && break; sleep 0.25; done
+cangen vcan3 -g 10 -I 300 -L 8 -n 100
+date -s "@$(( $(date +%s) - 30 ))" > /dev/null
+cangen vcan3 -g 10 -I 301 -L 8 -n 100
+sleep 1
+bellows ctl --socket /tmp/step.sock stop
+wait $srec
+f3=$(ls /rec3/*.mcap)
+grep -q 'clock_step' /tmp/step.err || { ok=0; echo "BELLOWS-VM: no clock_step event"; tail -5 /tmp/step.err; }
+grep -q 'time_backwards' /tmp/step.err || { ok=0; echo "BELLOWS-VM: no time_backwards event"; }
+stepped=$(bellows dump "$f3" | grep -c ' vcan3 30[01]#')
+bellows info "$f3" | grep -q 'complete:   yes' || { ok=0; echo "BELLOWS-VM: stepped file not complete"; }
+[ "$stepped" = 200 ] || { ok=0; echo "BELLOWS-VM: clock step recorded $stepped of 200 frames"; }
+echo "BELLOWS-VM: clock set back 30 s: $stepped of 200 frames, $(grep -o 'stepped back by [0-9.]* s' /tmp/step.err | head -1)"
 n=$(cat /tmp/got.vcan0 /tmp/got.vcan1 | wc -l)
 if [ $ok = 1 ] && [ "$n" -ge 4257 ]; then echo "BELLOWS-VM: PASS frames=$n"; else echo "BELLOWS-VM: FAIL frames=$n"; cat /tmp/record.err; fi

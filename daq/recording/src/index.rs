@@ -700,8 +700,8 @@ mod tests {
         let mut w =
             RecordingWriter::create(file, &options, &FileHeader { test_run, attachments: vec![], batch_frames: false })
                 .unwrap();
-        w.add_bus(0, "rig", Some("candump:x.log"), Some(db.clone())).unwrap();
-        w.add_bus(1, "car", None, Some(db)).unwrap();
+        w.add_bus(0, "rig", Some("candump:x.log"), Some(layout::signals::Clock::Log), Some(db.clone())).unwrap();
+        w.add_bus(1, "car", None, None, Some(db)).unwrap();
         for k in 0..frames {
             let t = 1_700_000_000_000_000_000 + k * 1_000_000;
             let mut rig = [0u8; 8];
@@ -763,8 +763,8 @@ mod tests {
         let options = McapOptions { chunk_bytes: 4096, ..McapOptions::default() };
         let header = FileHeader { batch_frames: true, ..FileHeader::default() };
         let mut w = RecordingWriter::create(file, &options, &header).unwrap();
-        w.add_bus(0, "rig", None, Some(db)).unwrap();
-        w.add_bus(1, "car", None, None).unwrap();
+        w.add_bus(0, "rig", None, None, Some(db)).unwrap();
+        w.add_bus(1, "car", None, None, None).unwrap();
         let t0 = 1_700_000_000_000_000_000u64;
         let rig = |k: u64, t: u64| {
             let mut d = [0u8; 8];

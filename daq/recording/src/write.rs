@@ -118,13 +118,15 @@ impl<W: Write> RecordingWriter<W> {
         self.buses.get(bus as usize).is_some_and(Option::is_some)
     }
 
-    /// Add a bus: its frames channel (with the source in the channel metadata) and,
-    /// with a DBC, its decoder (decoded channels appear with each message's first frame).
+    /// Add a bus: its frames channel (with the source and its clock in the channel
+    /// metadata) and, with a DBC, its decoder (decoded channels appear with each
+    /// message's first frame).
     pub fn add_bus(
         &mut self,
         bus: BusId,
         name: &str,
         source: Option<&str>,
+        clock: Option<layout::signals::Clock>,
         dbc: Option<Arc<Database>>,
     ) -> McapResult<()> {
         let schema = match self.frame_schema {
@@ -135,7 +137,7 @@ impl<W: Write> RecordingWriter<W> {
                 s
             }
         };
-        let meta = layout::signals::frames_metadata(name, source);
+        let meta = layout::signals::frames_metadata(name, source, clock);
         let topic = Topic::frames(name).to_string();
         let frames = self.mcap.add_channel(schema, &topic, layout::ENCODING, &meta)?;
         if self.batch_frames {

@@ -63,6 +63,10 @@ impl Source for LogSource {
         false
     }
 
+    fn clock(&self) -> super::Clock {
+        super::Clock::Log
+    }
+
     fn is_paced(&self) -> bool {
         self.config.realtime
     }

@@ -25,6 +25,7 @@ pub use canlog::End;
 // The text fields of the socketcand protocol are those of the text logs.
 pub(crate) use canlog::{hex_pairs, hex_val, next_field, parse_decimal_ns, parse_hex_u32};
 pub use recording::frame::BusId;
+pub use recording::layout::signals::Clock;
 pub use recording::time::now_ns;
 
 /// What a source pushes into: a log reader's [`canlog::Sink`], and the kernel's loss
@@ -41,6 +42,8 @@ pub trait Source: Send {
     fn describe(&self) -> String;
     /// Live sources lose frames when not read in time; file sources do not.
     fn is_live(&self) -> bool;
+    /// The clock its frames are stamped from, for the frames channel's metadata.
+    fn clock(&self) -> Clock;
     /// A file source paced in real time (standing in for a live bus).
     fn is_paced(&self) -> bool {
         false

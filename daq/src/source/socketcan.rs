@@ -349,6 +349,10 @@ impl Source for SocketCanSource {
         true
     }
 
+    fn clock(&self) -> super::Clock {
+        super::Clock::Kernel
+    }
+
     fn run(&mut self, out: &mut dyn Output, shutdown: &Shutdown) -> Result<End> {
         let sock = self.open()?;
         let bus: BusId = out.open_bus(self.bus_name());

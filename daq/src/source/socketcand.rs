@@ -394,6 +394,10 @@ impl Source for SocketcandSource {
         true
     }
 
+    fn clock(&self) -> super::Clock {
+        super::Clock::Gateway
+    }
+
     fn run(&mut self, out: &mut dyn Output, shutdown: &Shutdown) -> Result<End> {
         let bus: BusId = out.open_bus(self.config.name.as_deref().unwrap_or(&self.config.channel));
         let mut stream = self.connect()?;

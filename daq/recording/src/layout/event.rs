@@ -99,6 +99,17 @@ event_kinds! {
     /// A J1939 transport protocol transfer ended by a connection abort (text: the
     /// reason the abort gave).
     TransportAborted = "tp_aborted",
+    /// The recording machine's wall clock stepped by more than 10 ms (NTP or a manual
+    /// change; count: the step in ms; text: its size and direction): the frames'
+    /// kernel stamps before and after it are on different timelines.
+    ClockStep = "clock_step",
+    /// A frame older than the frame before it on the same bus (count: how much older,
+    /// ms).
+    TimeBackwards = "time_backwards",
+    /// Frames stamped before 2000 or more than a day ahead of the recording machine's
+    /// clock (a device without a set clock): the first of a run, and the first good
+    /// stamp after it (count: the frames in the run).
+    TimeImplausible = "time_implausible",
 }
 
 impl EventKind {
@@ -109,7 +120,8 @@ impl EventKind {
             Start | Stop | Mark | Split | SourceEnd | SourceRestored | Clock | Resumed | CounterSummary | Trigger
             | Skipped | Deleted | TimeoutEnd => 2,
             SourceLost | Drops | KernelDrops | UnknownIds | OutOfRange | CounterGap | CounterReset | CounterRepeat
-            | Limit | BusStatus | Stall | Timeout | ErrorState | TransportIncomplete | TransportAborted => 3,
+            | Limit | BusStatus | Stall | Timeout | ErrorState | TransportIncomplete | TransportAborted | ClockStep
+            | TimeBackwards | TimeImplausible => 3,
             Error => 4,
         }
     }

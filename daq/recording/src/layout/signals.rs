@@ -35,6 +35,43 @@ const J1939_SOURCE_ADDRESS: &str = "j1939_source_address";
 // Channel metadata keys of a raw frames channel.
 const BUS: &str = "bus";
 const SOURCE: &str = "source";
+const CLOCK: &str = "clock";
+
+/// The clock a bus's frame times (`log_time`, the frames' `time_ns`) are read from, in
+/// its frames channel's metadata as `clock`. Where a second clock exists (an adapter's
+/// hardware time, a gateway's own stamp that was not wall time) it is in the frames'
+/// `hw_time_ns`, never instead of `time_ns`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Clock {
+    /// The recording machine's kernel receive time (`SO_TIMESTAMPNS`, CLOCK_REALTIME);
+    /// an adapter with hardware time stamps puts them in `hw_time_ns`.
+    Kernel,
+    /// A socketcand gateway's own receive time, taken while it agrees with ours within
+    /// 5 s; otherwise frames are stamped on arrival here (a `clock` event says so).
+    Gateway,
+    /// The time a log file gives each frame.
+    Log,
+    /// The time a generator (the simulator, reference traffic) gave each frame.
+    Generated,
+}
+
+impl Clock {
+    /// The metadata value.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Clock::Kernel => "kernel",
+            Clock::Gateway => "gateway",
+            Clock::Log => "log",
+            Clock::Generated => "generated",
+        }
+    }
+
+    /// The clock a metadata value names.
+    pub fn parse(s: &str) -> Option<Clock> {
+        [Clock::Kernel, Clock::Gateway, Clock::Log, Clock::Generated].into_iter().find(|c| c.as_str() == s)
+    }
+}
 
 /// A protobuf identifier from a DBC or bus name.
 fn ident(s: &str) -> String {
@@ -186,13 +223,21 @@ impl SignalsMeta {
 }
 
 /// Channel metadata of a raw frames channel.
-pub fn frames_metadata(bus: &str, source: Option<&str>) -> BTreeMap<String, String> {
+pub fn frames_metadata(bus: &str, source: Option<&str>, clock: Option<Clock>) -> BTreeMap<String, String> {
     let mut meta = BTreeMap::new();
     meta.insert(BUS.to_string(), bus.to_string());
     if let Some(s) = source {
         meta.insert(SOURCE.to_string(), s.to_string());
     }
+    if let Some(c) = clock {
+        meta.insert(CLOCK.to_string(), c.as_str().to_string());
+    }
     meta
+}
+
+/// The clock a frames channel's times come from, when the writer said.
+pub fn frames_clock(meta: &BTreeMap<String, String>) -> Option<Clock> {
+    meta.get(CLOCK).and_then(|c| Clock::parse(c))
 }
 
 /// The source a frames channel was recorded from (`socketcan:can0`, ...).
