@@ -11,9 +11,11 @@
 //! - [`spectral`]: Welch spectra, FRFs, peaks; [`natfreq`]: natural frequency and damping;
 //!   [`modal`]: several modes at once from several signals of a free decay (ERA);
 //! - [`airspring_fit`]: branches, polynomials, the joint physical fit, load tables,
-//!   dynamic stiffness.
+//!   dynamic stiffness;
+//! - [`align`]: the offset and drift between the clocks of two records of one motion.
 
 pub mod airspring_fit;
+pub mod align;
 pub mod comfort;
 pub mod error;
 pub mod exposure;

@@ -1,4 +1,4 @@
-//! Arguments of the analysis commands (`psd`, `natfreq`, `leq`, `fit airspring`) and
+//! Arguments of the analysis commands (`psd`, `align`, `natfreq`, `leq`, `fit airspring`) and
 //! their text output; the work is `validate::analyze`.
 
 use std::fmt::Write;
@@ -7,7 +7,9 @@ use std::process::ExitCode;
 
 use anyhow::{Result, bail};
 use clap::{Args, Subcommand};
-use validate::analyze::{self as an, AirspringOptions, LeqOptions, NatfreqOptions, Posture, PsdOptions, Window};
+use validate::analyze::{
+    self as an, AirspringOptions, AlignOptions, LeqOptions, NatfreqOptions, Posture, PsdOptions, Window,
+};
 use validate::compare::CompareOptions;
 
 /// The window and the outputs, shared by the analysis commands.
@@ -38,6 +40,24 @@ pub struct PsdArgs {
     pub signal: String,
     #[command(flatten)]
     pub options: PsdOptions,
+    #[command(flatten)]
+    pub w: WindowArgs,
+}
+
+#[derive(Args, Debug)]
+pub struct AlignArgs {
+    /// The reference: MCAP recording or CSV/Parquet table (the result is on its clock).
+    pub first: PathBuf,
+    /// The record whose clock is measured against the first's.
+    pub second: PathBuf,
+    /// The signal: name, Message.signal or bus/Message.signal; for tables the column.
+    /// Once: the same name in both; twice: the first's, then the second's. The same
+    /// motion must be in both (the rig's load cell recorded by the MTS controller and by
+    /// the CAN gateway, one body accelerometer on two loggers).
+    #[arg(long, required = true, num_args = 1, value_name = "SIGNAL")]
+    pub signal: Vec<String>,
+    #[command(flatten)]
+    pub options: AlignOptions,
     #[command(flatten)]
     pub w: WindowArgs,
 }
@@ -153,6 +173,57 @@ pub fn psd(a: PsdArgs) -> Result<ExitCode> {
             let unit = if r.signal.unit.is_empty() { "1" } else { &r.signal.unit };
             let _ = writeln!(s, "peak:       {:.4} Hz ({:.4e} ({unit})²/Hz)", p.freq_hz, p.value);
         }
+        for w in &r.warnings {
+            let _ = writeln!(s, "warning: {w}");
+        }
+        plots(&mut s, &r.plots);
+        s
+    })
+}
+
+pub fn align(a: AlignArgs) -> Result<ExitCode> {
+    if a.signal.len() > 2 {
+        bail!(
+            "--signal is given once (the same name in both) or twice (the first's, then the second's), not {} times",
+            a.signal.len()
+        );
+    }
+    let r = an::align(&an::AlignConfig {
+        first: a.first.into(),
+        second: a.second.into(),
+        signal: a.signal[0].clone(),
+        second_signal: a.signal.get(1).cloned(),
+        window: a.w.window(),
+        options: a.options,
+        plot_dir: a.w.plot.clone(),
+    })?;
+    emit(a.w.json, &r, |r| {
+        let mut s = String::new();
+        signal_line(&mut s, &r.first, 10);
+        signal_line(&mut s, &r.second, 10);
+        let al = &r.alignment;
+        let std = |v: f64, unit: &str| if v.is_finite() { format!(" ± {v:.3} {unit}") } else { String::new() };
+        let _ = writeln!(
+            s,
+            "offset:   {:.3} ms{} (the second's clock ahead of the first's at the first's start)",
+            al.offset_s * 1e3,
+            std(al.offset_std_s * 1e3, "ms")
+        );
+        let _ = writeln!(
+            s,
+            "drift:    {:.2} ppm{} (positive: the second's clock runs fast)",
+            al.drift_ppm,
+            std(al.drift_std_ppm, "ppm")
+        );
+        let used = al.windows.iter().filter(|w| w.used).count();
+        let _ = writeln!(
+            s,
+            "windows:  {used} of {} used, at {:.1} Hz, r.m.s. about the line {:.3} ms",
+            al.windows.len(),
+            al.rate_hz,
+            al.residual_rms_s * 1e3
+        );
+        let _ = writeln!(s, "map:      t_first = (t_second - {:.6}) / (1 + {:.3e})", al.offset_s, al.drift_ppm * 1e-6);
         for w in &r.warnings {
             let _ = writeln!(s, "warning: {w}");
         }

@@ -172,6 +172,9 @@ pub enum Command {
     Sim(crate::cli::sim::SimCommand),
     /// Power spectral density of a signal (Welch), with its peak.
     Psd(crate::cli::analyze::PsdArgs),
+    /// The offset and drift between the clocks of two records of one motion (a rig
+    /// controller and a vehicle logger), from the motion itself.
+    Align(crate::cli::analyze::AlignArgs),
     /// Natural frequency and damping: time-history method on a free decay (Cai & Gu)
     /// and/or the spectral peak, with an SDOF fit when the input is given.
     Natfreq(crate::cli::analyze::NatfreqArgs),
@@ -394,6 +397,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Demo { out, ride_seconds, seed, json } => crate::cli::demo::run(out, ride_seconds, seed, json),
         Command::Sim(c) => crate::cli::sim::run(c),
         Command::Psd(a) => crate::cli::analyze::psd(a),
+        Command::Align(a) => crate::cli::analyze::align(a),
         Command::Natfreq(a) => crate::cli::analyze::natfreq(a),
         Command::Leq(a) => crate::cli::analyze::leq(a),
         Command::Campaign(a) => crate::cli::campaign::run(a),

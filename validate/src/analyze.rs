@@ -18,8 +18,8 @@ use serde::Serialize;
 use export::input::{Input, Source};
 
 pub use crate::options::{
-    AirspringOptions, Band, HeightSource, LeqOptions, NatfreqMethod, NatfreqOptions, Posture, PsdOptions, SpringModel,
-    Window,
+    AirspringOptions, AlignOptions, Band, HeightSource, LeqOptions, NatfreqMethod, NatfreqOptions, Posture, PsdOptions,
+    SpringModel, Window,
 };
 use crate::plot::{self, Chart, Line, Scale};
 use crate::uniform::Uniform;
@@ -71,6 +71,14 @@ pub fn load(source: &Source, name: &str, w: &Window) -> Result<Signal> {
 /// recording that is damaged or cut short is read up to where it is readable, and
 /// that is said (in the log and in the signals' warnings).
 pub fn load_many(input: &Input, names: &[&str], w: &Window) -> Result<Vec<Signal>> {
+    Ok(load_timed(input, names, w)?.into_iter().map(|(s, _)| s).collect())
+}
+
+/// [`load_many`], and each signal's time grid fitted to its stamps by least squares,
+/// `(t0_s, rate_hz)`: the first stamp and the mean spacing carry the jitter of the
+/// first and last frames (a CAN receive time's tenth of a millisecond), the fit that
+/// of all of them. With `--rate-hz`, that rate and the fitted start.
+fn load_timed(input: &Input, names: &[&str], w: &Window) -> Result<Vec<(Signal, (f64, f64))>> {
     let file = match input {
         Input::Recording(r) => r.path().to_path_buf(),
         Input::Table(t) => t.path.clone(),
@@ -80,12 +88,38 @@ pub fn load_many(input: &Input, names: &[&str], w: &Window) -> Result<Vec<Signal
     read.series
         .into_iter()
         .map(|s| {
+            let inside = |t: &&f64| w.start_s.is_none_or(|a| **t >= a) && w.end_s.is_none_or(|b| **t <= b);
+            let times: Vec<f64> = s.time_s.iter().filter(inside).copied().collect();
             let (mut sig, note) = to_si(checked_within(&file, s, w, Some(read.span_s))?);
             sig.warnings.extend(note);
             sig.warnings.extend(damage.clone());
-            Ok(sig)
+            let grid = fitted_grid(&times, w.rate_hz).unwrap_or((sig.start_s, sig.rate_hz));
+            Ok((sig, grid))
         })
         .collect()
+}
+
+/// `t_k ≈ t0 + k / rate` by least squares over the stamps (the rate given, if it is).
+fn fitted_grid(t: &[f64], rate_hz: Option<f64>) -> Option<(f64, f64)> {
+    let n = t.len();
+    if n < 2 {
+        return None;
+    }
+    let km = (n - 1) as f64 / 2.0;
+    let tm = t.iter().sum::<f64>() / n as f64;
+    let spacing = match rate_hz {
+        Some(r) => 1.0 / r,
+        None => {
+            let (mut sxy, mut sxx) = (0.0, 0.0);
+            for (k, t) in t.iter().enumerate() {
+                let dk = k as f64 - km;
+                sxy += dk * (t - tm);
+                sxx += dk * dk;
+            }
+            sxy / sxx
+        }
+    };
+    (spacing.is_finite() && spacing > 0.0).then(|| (tm - spacing * km, 1.0 / spacing))
 }
 
 /// Check that `sig` (already in SI, see [`to_si`]) is a `quantity`, or refuse it
@@ -350,6 +384,128 @@ pub fn psd(c: &PsdConfig) -> Result<PsdReport> {
         signal: sig,
         plots,
     })
+}
+
+// -------------------------------------------------------------------------- align
+
+#[derive(Debug, Clone)]
+/// What `bellows align` compares.
+pub struct AlignConfig {
+    /// The reference record (its clock is the one the result is on).
+    pub first: Source,
+    /// The record whose clock is measured against it.
+    pub second: Source,
+    /// The signal in the first.
+    pub signal: String,
+    /// The signal in the second (default: the same name).
+    pub second_signal: Option<String>,
+    /// Which part, on each file's own time axis.
+    pub window: Window,
+    /// How.
+    pub options: AlignOptions,
+    /// Write the plot here.
+    pub plot_dir: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+/// What `bellows align` found: an event the first stamps at `t` (s since its start) is
+/// stamped by the second at `t + offset_s + drift_ppm·1e-6·t`, both on the first's axis
+/// (for recordings, their absolute start times are taken into account).
+pub struct AlignReport {
+    /// The first signal.
+    pub first: Signal,
+    /// The second.
+    pub second: Signal,
+    /// The second's start minus the first's, s, by their own clocks (0 for tables,
+    /// whose times have no date).
+    pub starts_apart_s: f64,
+    /// Offset, drift, their standard errors and each window.
+    #[serde(flatten)]
+    pub alignment: identify::align::Alignment,
+    /// Plots written.
+    pub plots: Vec<PathBuf>,
+    /// What to be careful about.
+    pub warnings: Vec<String>,
+}
+
+/// The offset and drift between the clocks of two records of one motion.
+pub fn align(c: &AlignConfig) -> Result<AlignReport> {
+    let open = |src: &Source, name: &str| -> Result<(Signal, (f64, f64), Option<u64>)> {
+        let input = src.open()?;
+        let start = input.recording().map(|r| r.start_ns());
+        let (sig, grid) = load_timed(&input, &[name], &c.window)?.remove(0);
+        Ok((sig, grid, start))
+    };
+    let (first, grid_a, start_a) = open(&c.first, &c.signal)?;
+    let (second, grid_b, start_b) = open(&c.second, c.second_signal.as_deref().unwrap_or(&c.signal))?;
+    let mut warnings: Vec<String> = first.warnings.iter().chain(&second.warnings).cloned().collect();
+    let starts_apart_s = match (start_a, start_b) {
+        (Some(a), Some(b)) => (i128::from(b) - i128::from(a)) as f64 / 1e9,
+        (None, None) => 0.0,
+        _ => {
+            warnings.push(
+                "one of the two is a table, whose times have no date: its time_s is taken as seconds since the \
+                 recording's start"
+                    .into(),
+            );
+            0.0
+        }
+    };
+    fn rec(s: &Signal, (t0_s, rate_hz): (f64, f64)) -> identify::align::Record<'_> {
+        identify::align::Record { t0_s, rate_hz, values: &s.values }
+    }
+    let alignment = identify::align::align(
+        rec(&first, grid_a),
+        rec(&second, (grid_b.0 + starts_apart_s, grid_b.1)),
+        &c.options.settings(),
+    )
+    .map_err(|e| ValidateError::Identify {
+        path: c.second.path().to_path_buf(),
+        signal: second.name.clone(),
+        source: e,
+    })?;
+    let unused = alignment.windows.iter().filter(|w| !w.used).count();
+    if unused > 0 {
+        warnings.push(format!(
+            "{unused} of {} windows left out (correlation below {} or their peak at the edge of the search)",
+            alignment.windows.len(),
+            c.options.min_correlation
+        ));
+    }
+    if alignment.inverted {
+        warnings.push(format!(
+            "{} moves against {}: the sensors are mounted opposite ways (or one sign is flipped in its DBC)",
+            second.name, first.name
+        ));
+    }
+    let mut plots = Vec::new();
+    if let Some(dir) = &c.plot_dir {
+        let path = plot_path(dir, "align.svg")?;
+        let used: Vec<&identify::align::Window> = alignment.windows.iter().filter(|w| w.used).collect();
+        let t: Vec<f64> = used.iter().map(|w| w.time_s).collect();
+        let d: Vec<f64> = used.iter().map(|w| w.delay_s * 1e3).collect();
+        let line: Vec<f64> = t.iter().map(|t| (alignment.offset_s + alignment.drift_ppm * 1e-6 * t) * 1e3).collect();
+        let title = format!(
+            "{} against {}: offset {:.3} ms, drift {:.2} ppm",
+            second.name,
+            first.name,
+            alignment.offset_s * 1e3,
+            alignment.drift_ppm
+        );
+        plot::draw(
+            &path,
+            &Chart {
+                title: &title,
+                x_label: "time on the first record [s]",
+                y_label: "second clock − first [ms]",
+                lines: vec![Line { label: "fit", x: &t, y: &line }],
+                scale: Scale::Linear,
+                points: vec![Line { label: "windows", x: &t, y: &d }],
+            },
+        )?;
+        plots.push(path);
+    }
+    Ok(AlignReport { first, second, starts_apart_s, alignment, plots, warnings })
 }
 
 // ------------------------------------------------------------------------ natfreq

@@ -96,6 +96,51 @@ impl Default for PsdOptions {
     }
 }
 
+/// How `bellows align` searches for the offset and drift between two clocks; the
+/// defaults are [`identify::align::Settings`]'s.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+#[cfg_attr(feature = "clap", derive(clap::Args))]
+pub struct AlignOptions {
+    /// Length of each window compared, s (longer: steadier with noise; shorter: more
+    /// windows, less of the drift within each).
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = AlignOptions::default().window_s))]
+    pub window_s: f64,
+    /// Most windows spread over the overlap.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = AlignOptions::default().windows))]
+    pub windows: usize,
+    /// Largest drift between the clocks searched, ppm.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = AlignOptions::default().max_drift_ppm))]
+    pub max_drift_ppm: f64,
+    /// Windows whose correlation peak is lower are left out of the fit.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = AlignOptions::default().min_correlation))]
+    pub min_correlation: f64,
+}
+
+impl Default for AlignOptions {
+    fn default() -> AlignOptions {
+        let s = identify::align::Settings::default();
+        AlignOptions {
+            window_s: s.window_s,
+            windows: s.windows,
+            max_drift_ppm: s.max_drift_ppm,
+            min_correlation: s.min_correlation,
+        }
+    }
+}
+
+impl AlignOptions {
+    /// The numerics' settings.
+    pub fn settings(&self) -> identify::align::Settings {
+        identify::align::Settings {
+            window_s: self.window_s,
+            windows: self.windows,
+            max_drift_ppm: self.max_drift_ppm,
+            min_correlation: self.min_correlation,
+        }
+    }
+}
+
 /// Which natural-frequency methods to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
