@@ -46,7 +46,7 @@ from .errors import (
 if TYPE_CHECKING:
     from typing_extensions import Unpack
 
-    from ._options import AirspringOptions, CompareOptions, LeqOptions, NatfreqOptions, PsdOptions
+    from ._options import AirspringOptions, AlignOptions, CompareOptions, LeqOptions, NatfreqOptions, PsdOptions
 
 __version__: str = _native.version()
 
@@ -227,7 +227,7 @@ def _inputs(
 
 
 def options(analysis: str) -> dict[str, Any]:
-    """The options of ``analysis`` (``"psd"``, ``"natfreq"``, ``"leq"``,
+    """The options of ``analysis`` (``"psd"``, ``"align"``, ``"natfreq"``, ``"leq"``,
     ``"fit_airspring"``, ``"compare"``) with their defaults: the keyword arguments
     its function takes beyond the signals, the same as the CLI's flags. They are
     declared once, in Rust (``validate::options``); nothing here repeats them.
@@ -266,6 +266,37 @@ def psd(
     if names["signal"] is None:
         raise UsageError("give the signal")
     return json.loads(_native.psd(src, names["signal"], start, end, rate_hz, _plot(plot_dir), **options))
+
+
+def align(
+    first: Any,
+    second: Any,
+    signal: str,
+    second_signal: Optional[str] = None,
+    *,
+    start: Optional[float] = None,
+    end: Optional[float] = None,
+    rate_hz: Optional[float] = None,
+    plot_dir: Optional[PathLike] = None,
+    **options: Unpack[AlignOptions],
+) -> dict[str, Any]:
+    """The offset and drift between the clocks of two records of one motion: the
+    fields of ``bellows align --json`` (``offset_s``, ``drift_ppm``, their
+    ``offset_std_s`` and ``drift_std_ppm``, ``windows``, ``inverted``, ``warnings``).
+    An event ``first`` stamps at ``t`` (s since its start), ``second`` stamps at
+    ``t + offset_s + drift_ppm * 1e-6 * t``.
+
+    ``first`` and ``second`` are each a :class:`Recording` or a path (a recording or
+    a CSV/Parquet table with ``time_s``); ``signal`` is the name in the first, and in
+    the second too unless ``second_signal`` is given. The options (``window_s``,
+    ``windows``, ``max_drift_ppm``, ``min_correlation``) and their defaults:
+    ``bellows.options("align")``.
+    """
+    return json.loads(
+        _native.align(
+            _source(first), _source(second), signal, second_signal, start, end, rate_hz, _plot(plot_dir), **options
+        )
+    )
 
 
 def natfreq(
@@ -501,6 +532,7 @@ def campaign(
 __all__ = [
     "Recording",
     "psd",
+    "align",
     "natfreq",
     "leq",
     "fit_airspring",

@@ -6,12 +6,13 @@ from typing import Any, Callable, Optional, Union, final
 
 from typing_extensions import Unpack
 
-from bellows._options import AirspringOptions, CompareOptions, LeqOptions, NatfreqOptions, PsdOptions
+from bellows._options import AirspringOptions, AlignOptions, CompareOptions, LeqOptions, NatfreqOptions, PsdOptions
 
 __all__ = [
     "CampaignPlan",
     "Recording",
     "Table",
+    "align",
     "campaign",
     "compare",
     "defaults",
@@ -58,6 +59,17 @@ def psd(
     rate_hz: Optional[float],
     plot_dir: Optional[_Path],
     **options: Unpack[PsdOptions],
+) -> str: ...
+def align(
+    first: _Source,
+    second: _Source,
+    signal: str,
+    second_signal: Optional[str],
+    start_s: Optional[float],
+    end_s: Optional[float],
+    rate_hz: Optional[float],
+    plot_dir: Optional[_Path],
+    **options: Unpack[AlignOptions],
 ) -> str: ...
 def natfreq(
     source: _Source,

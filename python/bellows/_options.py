@@ -15,6 +15,13 @@ class PsdOptions(TypedDict, total=False):
     band_hz: tuple[float, float]
 
 
+class AlignOptions(TypedDict, total=False):
+    window_s: float
+    windows: int
+    max_drift_ppm: float
+    min_correlation: float
+
+
 class NatfreqOptions(TypedDict, total=False):
     modes: Optional[int]
     method: str
@@ -49,6 +56,7 @@ class CompareOptions(TypedDict, total=False):
 #: The options dictionary of each analysis, by the name ``bellows.options`` takes.
 BY_ANALYSIS = {
     "psd": PsdOptions,
+    "align": AlignOptions,
     "natfreq": NatfreqOptions,
     "leq": LeqOptions,
     "fit_airspring": AirspringOptions,

@@ -265,6 +265,35 @@ fn psd(
     json(&r)
 }
 
+/// The offset and drift between two records' clocks, as `bellows align --json`.
+#[pyfunction]
+#[pyo3(signature = (first, second, signal, second_signal, start_s, end_s, rate_hz, plot_dir, **options))]
+#[allow(clippy::too_many_arguments)]
+fn align(
+    py: Python<'_>,
+    first: SourceArg,
+    second: SourceArg,
+    signal: String,
+    second_signal: Option<String>,
+    start_s: Option<f64>,
+    end_s: Option<f64>,
+    rate_hz: Option<f64>,
+    plot_dir: Option<PathBuf>,
+    options: Option<&Bound<'_, PyDict>>,
+) -> PyResult<String> {
+    let c = an::AlignConfig {
+        first: first.source(),
+        second: second.source(),
+        signal,
+        second_signal,
+        window: Window { start_s, end_s, rate_hz },
+        options: self::options("align", options)?,
+        plot_dir,
+    };
+    let r = py.detach(|| an::align(&c)).raise(py)?;
+    json(&r)
+}
+
 /// Natural frequency, damping and body modes, as `bellows natfreq --json`.
 #[pyfunction]
 #[pyo3(signature = (source, signals, input, start_s, end_s, rate_hz, plot_dir, **options))]
@@ -402,7 +431,7 @@ fn version() -> &'static str {
 mod _native {
     #[pymodule_export]
     use super::{
-        PyRecording, PyTable, compare, defaults, fit_airspring, fit_airspring_table, leq, natfreq, psd, version,
+        PyRecording, PyTable, align, compare, defaults, fit_airspring, fit_airspring_table, leq, natfreq, psd, version,
     };
 
     #[pymodule_export]

@@ -67,6 +67,26 @@ def test_compare_equals_the_cli(recs: dict[str, Path]) -> None:
     assert got == want
 
 
+def test_align_equals_the_cli_and_finds_a_known_clock(tmp_path: Path) -> None:
+    # One motion (sinusoids 0.2 to 5 Hz) on two clocks, the second 250 ms ahead and
+    # 100 ppm fast, at 200 and 100 Hz.
+    def motion(t: np.ndarray) -> np.ndarray:
+        return sum(np.sin(2 * np.pi * 0.2 * 1.25**k * t + 0.9 * k * k) for k in range(15))
+
+    def table(path: Path, rate_hz: float, offset_s: float, drift: float) -> None:
+        clock = np.arange(int(60 * rate_hz)) / rate_hz
+        values = motion((clock - offset_s) / (1 + drift))
+        np.savetxt(path, np.column_stack([clock, values]), delimiter=",", header="time_s,disp_m", comments="", fmt="%.6f")
+
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    table(a, 200.0, 0.0, 0.0)
+    table(b, 100.0, 0.25, 100e-6)
+    got = bellows.align(a, b, "disp_m", window_s=5.0)
+    want = cli_json("align", a, b, "--signal", "disp_m", "--window-s", "5")
+    assert got == want
+    assert abs(got["offset_s"] - 0.25) < 1e-4 and abs(got["drift_ppm"] - 100.0) < 2.0, got
+
+
 def test_a_missing_signal_raises_the_cli_message(recs: dict[str, Path]) -> None:
     with pytest.raises(bellows.SignalNotFoundError) as e:
         bellows.leq(recs["ride"], z="seat_roof_z_m_s2")

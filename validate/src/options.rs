@@ -346,13 +346,14 @@ pub struct CompareOptions {
 }
 
 /// The analyses with options, by the name the Python binding and [`defaults`] use.
-pub const ANALYSES: [&str; 5] = ["psd", "natfreq", "leq", "fit_airspring", "compare"];
+pub const ANALYSES: [&str; 6] = ["psd", "align", "natfreq", "leq", "fit_airspring", "compare"];
 
 /// The options of `analysis` (one of [`ANALYSES`]) with their defaults, as JSON: the
 /// names and values the Python binding accepts as keyword arguments.
 pub fn defaults(analysis: &str) -> Result<serde_json::Map<String, serde_json::Value>, ValidateError> {
     let v = match analysis {
         "psd" => serde_json::to_value(PsdOptions::default()),
+        "align" => serde_json::to_value(AlignOptions::default()),
         "natfreq" => serde_json::to_value(NatfreqOptions::default()),
         "leq" => serde_json::to_value(LeqOptions::default()),
         "fit_airspring" => serde_json::to_value(AirspringOptions::default()),
