@@ -126,17 +126,26 @@ cmp -s /tmp/sim.got /tmp/sim.want || { ok=0; echo "BELLOWS-VM: sim mismatch"; di
 echo "BELLOWS-VM: sim sent to vcan0, candump saw $(wc -l < /tmp/sim.got) of $(wc -l < /tmp/sim.want)"
 # An interface that goes down and comes back: the recorder says why the bus stopped
 # (ctl status and its log), retries, and records again once the interface is up.
-ip link add dev vcan2 type vcan && ip link set up vcan2
-mkdir -p /rec2
-printf '[output]\ndir = "/rec2"\nflush_interval_ms = 200\n[control]\nsocket = "/tmp/flap.sock"\n[[bus]]\nkind = "socketcan"\ninterface = "vcan2"\n' > /tmp/flap.toml
-BELLOWS_LOG=info bellows record --config /tmp/flap.toml --json > /tmp/flap.json 2>/tmp/flap.err &
-frec=$!
-i=0; while [ ! -S /tmp/flap.sock ] && [ $i -lt 100 ]; do sleep 0.1; i=$((i+1)); done
+# A recorder of one new vcan, NAME on IFACE: its folder /rec-NAME, control socket
+# /tmp/NAME.sock, log /tmp/NAME.err; its pid in $rec. Returns once the bus records:
+# the control socket opens before the bus's CAN socket is bound, and frames sent
+# before it would be lost to the test, not to the recorder.
+recorder() {
+  ip link add dev "$2" type vcan && ip link set up "$2"
+  mkdir -p "/rec-$1"
+  printf '[output]\ndir = "/rec-%s"\nflush_interval_ms = 200\n[control]\nsocket = "/tmp/%s.sock"\n[[bus]]\nkind = "socketcan"\ninterface = "%s"\n' "$1" "$1" "$2" > "/tmp/$1.toml"
+  BELLOWS_LOG=info bellows record --config "/tmp/$1.toml" --json > "/tmp/$1.json" 2>"/tmp/$1.err" &
+  rec=$!
+  i=0; while [ ! -S "/tmp/$1.sock" ] && [ $i -lt 100 ]; do sleep 0.1; i=$((i+1)); done
+  for i in $(seq 1 80); do
+    bellows ctl --socket "/tmp/$1.sock" status --json | tr -d '\n' | grep -q '"state": *"recording"' && break
+    sleep 0.25
+  done
+}
+recorder flap vcan2
+frec=$rec
 status2() { bellows ctl --socket /tmp/flap.sock status --json | tr -d '\n'; }
 frames2() { status2 | sed 's/.*"frames": *\([0-9]*\).*/\1/'; }
-# The control socket opens before the bus's CAN socket is bound: wait for the bus to
-# be recording, or frames sent before it are lost to the test, not to the recorder.
-for i in $(seq 1 80); do status2 | grep -q '"state": *"recording"' && break; sleep 0.25; done
 cangen vcan2 -g 0 -I 200 -L 8 -n 100 -p 10
 for i in $(seq 1 80); do [ "$(frames2)" = 100 ] && break; sleep 0.25; done
 ip link set vcan2 down
@@ -151,7 +160,7 @@ status2 > /tmp/flap.status
 grep -q '"state": *"recording"' /tmp/flap.status || { ok=0; echo "BELLOWS-VM: bus not recording again"; cat /tmp/flap.status; }
 bellows ctl --socket /tmp/flap.sock stop
 wait $frec
-f2=$(ls /rec2/*.mcap)
+f2=$(ls /rec-flap/*.mcap)
 after=$(bellows dump "$f2" | grep -c ' 201#')
 before=$(bellows dump "$f2" | grep -c ' 200#')
 grep -q 'source_restored' /tmp/flap.err || { ok=0; echo "BELLOWS-VM: no source_restored event"; }
@@ -160,20 +169,15 @@ echo "BELLOWS-VM: interface down and up: $before frames before, $after after, $(
 # The machine's clock set back 30 s under a recorder (as a manual `date -s` or an NTP
 # step would): a clock_step event, the kernel's stamps going back are a time_backwards
 # event on the bus, and every frame is still in a complete file.
-ip link add dev vcan3 type vcan && ip link set up vcan3
-mkdir -p /rec3
-printf '[output]\ndir = "/rec3"\nflush_interval_ms = 200\n[control]\nsocket = "/tmp/step.sock"\n[[bus]]\nkind = "socketcan"\ninterface = "vcan3"\n' > /tmp/step.toml
-BELLOWS_LOG=info bellows record --config /tmp/step.toml --json > /tmp/step.json 2>/tmp/step.err &
-srec=$!
-i=0; while [ ! -S /tmp/step.sock ] && [ $i -lt 100 ]; do sleep 0.1; i=$((i+1)); done
-for i in $(seq 1 80); do bellows ctl --socket /tmp/step.sock status --json | tr -d '\n' | grep -q '"state": *"recording"' && break; sleep 0.25; done
+recorder step vcan3
+srec=$rec
 cangen vcan3 -g 10 -I 300 -L 8 -n 100
 date -s "@$(( $(date +%s) - 30 ))" > /dev/null
 cangen vcan3 -g 10 -I 301 -L 8 -n 100
 sleep 1
 bellows ctl --socket /tmp/step.sock stop
 wait $srec
-f3=$(ls /rec3/*.mcap)
+f3=$(ls /rec-step/*.mcap)
 grep -q 'clock_step' /tmp/step.err || { ok=0; echo "BELLOWS-VM: no clock_step event"; tail -5 /tmp/step.err; }
 grep -q 'time_backwards' /tmp/step.err || { ok=0; echo "BELLOWS-VM: no time_backwards event"; }
 stepped=$(bellows dump "$f3" | grep -c ' vcan3 30[01]#')
