@@ -477,6 +477,10 @@ fn variable(b: &[u8], prefix: &str, depth: usize, out: &mut Vec<Column>) -> std:
         .try_fold(1usize, |a, &d| a.checked_mul(d))
         .ok_or_else(|| format!("`{full}`: dimensions {dims:?} overflow"))?;
     match class {
+        // An empty matrix has no values, and no columns: a 0×N one would otherwise be
+        // N empty columns, and N is the file's word (the fuzz target found 0 by 1.5
+        // billion, which took 60 GB to hold).
+        6..=15 if count == 0 => {}
         6..=15 if !complex && dims.len() == 2 => {
             let (kind, real, _) = tag(b, at)?;
             let Some(v) = numbers(kind, real) else { return Ok(()) };
@@ -652,6 +656,26 @@ mod tests {
                     assert!(!names.is_empty() && e.to_string().contains("a struct array of 4294967296 elements"), "{e}")
                 }
             }
+        }
+    }
+
+    /// An empty matrix is no columns, whatever its other dimension says (the fuzz
+    /// target's 0 by 1 560 281 335 doubles, 283 bytes, made that many empty columns).
+    #[test]
+    fn an_empty_matrix_has_no_columns_however_wide() {
+        let path = Path::new("empty.mat");
+        for dims in [[0, 1_560_281_335], [1_560_281_335, 0], [0, 0], [1, 0]] {
+            let mut body = Vec::new();
+            element(&mut body, MI_UINT32, &[6, 0, 0, 0, 0, 0, 0, 0]);
+            element(&mut body, MI_INT32, &int32s(&dims));
+            element(&mut body, MI_INT8, b"x");
+            element(&mut body, MI_DOUBLE, &[]);
+            let mut file = vec![b' '; 116];
+            file.extend_from_slice(&[0; 8]);
+            file.extend_from_slice(&0x0100u16.to_le_bytes());
+            file.extend_from_slice(b"IM");
+            element(&mut file, MI_MATRIX, &body);
+            assert_eq!(parse(path, &file).unwrap(), Vec::<Column>::new(), "{dims:?}");
         }
     }
 
