@@ -195,21 +195,18 @@ pub fn align(first: Record<'_>, second: Record<'_>, s: &Settings) -> Result<Alig
     let centre_s = |i0: usize| first.t0_s + (i0 as f64 + half) / rate;
     // The first pass: each window's match in B near the coarse shift, within what the
     // drift may move it, as a delay at the window's centre.
-    let pass = |bb: &[f64], predict: &dyn Fn(usize) -> i64, m: i64| -> Result<Vec<Window>> {
-        starts
-            .iter()
-            .map(|&i0| {
-                let (delay_s, correlation, used) = match peak(&a[i0..i0 + w], bb, predict(i0), m, sign)? {
-                    Some((j, c, inside)) => {
-                        (second.t0_s + (j + half) / rate - centre_s(i0), c, inside && c >= s.min_correlation)
-                    }
-                    None => (f64::NAN, 0.0, false),
-                };
-                Ok(Window { time_s: centre_s(i0), delay_s, correlation, used })
-            })
-            .collect()
-    };
-    let first_pass = pass(&b, &|i0| i0 as i64 + coarse, margin)?;
+    let first_pass = starts
+        .iter()
+        .map(|&i0| {
+            let (delay_s, correlation, used) = match peak(&a[i0..i0 + w], &b, i0 as i64 + coarse, margin, sign)? {
+                Some((j, c, inside)) => {
+                    (second.t0_s + (j + half) / rate - centre_s(i0), c, inside && c >= s.min_correlation)
+                }
+                None => (f64::NAN, 0.0, false),
+            };
+            Ok(Window { time_s: centre_s(i0), delay_s, correlation, used })
+        })
+        .collect::<Result<Vec<Window>>>()?;
     let (o, d, _) = fit_line(&first_pass).ok_or_else(|| too_few(&first_pass, s))?;
     // Within a window the first pass's lag moves by the drift (2 ms over 10 s at
     // 200 ppm), and a parabola through a broad, lopsided peak (a mostly slow motion)
@@ -330,8 +327,7 @@ fn at(r: Record<'_>, t_s: f64) -> Option<f64> {
 
 /// `x` less its mean; an error when nothing is left (a constant signal).
 fn centred(what: &'static str, x: &[f64]) -> Result<Vec<f64>> {
-    let mean = x.iter().sum::<f64>() / x.len() as f64;
-    let v: Vec<f64> = x.iter().map(|v| v - mean).collect();
+    let v = demeaned(x);
     let scale = x.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(f64::MIN_POSITIVE);
     if v.iter().all(|d| d.abs() <= 1e-12 * scale) {
         return Err(IdentifyError::NotFound {
