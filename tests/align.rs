@@ -182,4 +182,56 @@ fn recordings_on_clocks_an_hour_apart_are_aligned_by_their_start_times_and_motio
     assert!((drift + 150.0).abs() < 4.0 * drift_std && drift_std < 2.0, "drift {drift} ± {drift_std}");
     assert_eq!(f(&r, "rate_hz").round(), 100.0);
     eprintln!("recordings: offset {offset} ± {offset_std}, drift {drift} ± {drift_std}");
+
+    // --write stores the map in the logger's recording; from then on its reads are on
+    // the rig's clock, so the same alignment finds nothing left.
+    let before = read_with_python(&rb);
+    let w = json(bellows().arg("align").arg(&ra).arg(&rb).args([
+        "--signal",
+        "actuator_m",
+        "--signal",
+        "body_z_m_s2",
+        "--write",
+    ]));
+    let map = &w["written"];
+    assert_eq!(map["reference"], ra.file_name().unwrap().to_str().unwrap(), "{w}");
+    assert!((f(map, "offset_s") - offset).abs() < 1e-9 && (f(map, "drift_ppm") - drift).abs() < 1e-6, "{w}");
+    let again = json(bellows().arg("align").arg(&ra).arg(&rb).args(["--signal", "actuator_m", "--signal", "body_z_m_s2"]));
+    let (o2, d2) = (f(&again, "offset_s"), f(&again, "drift_ppm"));
+    assert!(o2.abs() < 4.0 * offset_std && d2.abs() < 4.0 * drift_std, "left after the map: {o2} s, {d2} ppm: {again}");
+    // Its time_s is the rig's: the two have one time zero, and the logger's first
+    // sample is 5 s after the rig's.
+    assert_eq!(f(&again, "starts_apart_s"), 0.0, "{again}");
+    assert!((f(&again["second"], "start_s") - 5.0).abs() < 1e-3, "the logger started 5 s after the rig: {again}");
+    assert!(again["warnings"].to_string().contains("read through the clock map"), "{again}");
+    eprintln!("after --write: offset {o2} s, drift {d2} ppm");
+    // The file is still every message it was, to the official reader, with every CRC
+    // holding, and the map is a metadata record it sees.
+    let after = read_with_python(&rb);
+    assert_eq!(after["topics"], before["topics"]);
+    assert!(after["records_crc_checked"].as_u64().unwrap() > 0);
+    let stored = &after["metadata"]["bellows.time_map"];
+    assert_eq!(stored["offset_s"].as_str().unwrap().parse::<f64>().unwrap(), f(map, "offset_s"), "{after}");
+    let info = json(bellows().args(["info", "--verify"]).arg(&rb));
+    assert_eq!(info["complete"], true, "{info}");
+    assert!(info["damaged"].is_null() && info["stopped"].is_null(), "{info}");
+    assert_eq!(f(&info["time_map"], "drift_ppm"), f(map, "drift_ppm"));
+    // A second --write composes with the first (what is left, on top of it).
+    let twice = json(bellows().arg("align").arg(&ra).arg(&rb).args([
+        "--signal",
+        "actuator_m",
+        "--signal",
+        "body_z_m_s2",
+        "--write",
+    ]));
+    let m2 = &twice["written"];
+    assert!((f(m2, "offset_s") - offset).abs() < 4.0 * offset_std, "{twice}");
+    assert!((f(m2, "drift_ppm") - drift).abs() < 4.0 * drift_std, "{twice}");
+
+    // A table second has nowhere to keep the map: said, with what to do.
+    let table = dir.path().join("t.csv");
+    std::fs::write(&table, "time_s,body_z_m_s2\n0,1\n").unwrap();
+    let out = bellows().arg("align").arg(&ra).arg(&table).args(["--signal", "actuator_m", "--write"]).output();
+    let e = String::from_utf8_lossy(&out.unwrap().stderr).to_string();
+    assert!(e.contains("t.csv is a table") && e.contains("give the recording second"), "{e}");
 }

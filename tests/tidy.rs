@@ -55,7 +55,8 @@ fn read(p: &Path) -> String {
 
 /// The code before the file's unit-test module, where the rules apply.
 fn non_test_code(text: &str) -> &str {
-    text.find("#[cfg(test)]\nmod tests").map_or(text, |i| &text[..i])
+    let at = ["#[cfg(test)]\nmod tests", "#[cfg(test)]\npub(crate) mod tests"].iter().filter_map(|m| text.find(m)).min();
+    at.map_or(text, |i| &text[..i])
 }
 
 /// (line, text) of every string literal outside comments.

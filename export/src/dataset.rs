@@ -126,7 +126,7 @@ pub fn write_partitions(input: &Path, source: &str, root: &Path, recording: &str
         )));
     }
     let rec = recording::Recording::open(input)?;
-    let start_ns = rec.start_ns();
+    let start_ns = rec.origin_ns();
     let mut messages: Vec<(String, String)> = rec.signal_refs().into_iter().map(|r| (r.bus, r.message)).collect();
     messages.sort();
     messages.dedup();
@@ -154,7 +154,7 @@ pub fn write_partitions(input: &Path, source: &str, root: &Path, recording: &str
             root.join(format!("bus={bus}")).join(format!("message={message}")).join(format!("recording={recording}"));
         std::fs::create_dir_all(&dir).map_err(io(&dir, "cannot create"))?;
         let times: Vec<Option<i64>> = t.time_ns.iter().map(|&n| i64::try_from(n).ok()).collect();
-        let secs: Vec<f64> = t.time_ns.iter().map(|&n| n.saturating_sub(start_ns) as f64 / 1e9).collect();
+        let secs: Vec<f64> = t.time_ns.iter().map(|&n| recording::time::seconds_since(n, start_ns)).collect();
         let mut cols = vec![Column::new("time_ns".into(), times), Column::new("time_s".into(), secs)];
         let mut units = serde_json::Map::new();
         for (i, name) in t.signals.iter().enumerate() {

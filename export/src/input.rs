@@ -164,7 +164,7 @@ impl Input {
         match self {
             Input::Recording(r) => {
                 let s = r.read_signals(names, window)?;
-                let span = r.time_range().map_or((0.0, 0.0), |(a, b)| (0.0, (b - a) as f64 / 1e9));
+                let span = r.time_range().map_or((0.0, 0.0), |(a, b)| (r.time_s(a), r.time_s(b)));
                 Ok(Read { series: s.series, stopped: s.stopped, span_s: span })
             }
             Input::Table(t) => {
@@ -252,7 +252,7 @@ impl Input {
                 if let Some(e) = failed {
                     return Err(e);
                 }
-                let span = r.time_range().map_or((0.0, 0.0), |(a, b)| (0.0, (b - a) as f64 / 1e9));
+                let span = r.time_range().map_or((0.0, 0.0), |(a, b)| (r.time_s(a), r.time_s(b)));
                 Ok(Streamed {
                     signals: refs.iter().map(|s| (s.qualified(), s.unit.clone())).collect(),
                     stopped: stopped.map_err(ExportError::from)?,

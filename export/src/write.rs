@@ -116,7 +116,7 @@ pub fn to_dataframe(t: &Table, start_ns: u64, sel: &Selection) -> Result<DataFra
 pub fn dataframe(path: &Path, message: &str) -> Result<DataFrame> {
     let rec = recording::Recording::open(path)?;
     let (tables, _) = rec.read_tables(&|bus, m| m == message || format!("{bus}/{m}") == message)?;
-    let start = rec.start_ns();
+    let start = rec.origin_ns();
     let t = tables.iter().find(|t| t.message == message || format!("{}/{}", t.bus, t.message) == message).ok_or_else(
         || {
             ExportError::NotFound(format!(
@@ -185,7 +185,8 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
         return Err(ExportError::Selection(format!("--start {s} is after --end {e}")));
     }
     let rec = recording::Recording::open(input)?;
-    let start_ns = rec.start_ns();
+    // time_s counts from the origin (the clock map's reference zero, when there is one).
+    let start_ns = rec.origin_ns();
     // Names are checked against the index first, so a typo costs no read.
     let known = rec.signal_refs();
     // MDF carries the raw frames too, so a recording without decoded channels still has
@@ -322,7 +323,7 @@ pub(crate) fn stream_rows(
             }
             return Ok(());
         }
-        let times: Vec<f64> = time_ns.iter().map(|t| t.saturating_sub(start_ns) as f64 / 1e9).collect();
+        let times: Vec<f64> = time_ns.iter().map(|t| recording::time::seconds_since(*t, start_ns)).collect();
         let cols: Vec<&[Option<f64>]> = cols.iter().map(Vec::as_slice).collect();
         emit(k, &times, &cols, &mut failed)
     });
@@ -496,7 +497,7 @@ fn export_mat(
 ) -> Result<ExportReport> {
     use mat::{Value, matlab_name};
     let path = one_file(dir, Format::Mat)?;
-    let start_ns = rec.start_ns();
+    let start_ns = rec.origin_ns();
     let mut counts = vec![0u64; chosen.len()];
     let stopped = stream_rows(rec, include, schemas, chosen, start_ns, None, &mut |k, time, _| {
         counts[k] += time.len() as u64;

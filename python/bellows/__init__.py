@@ -116,7 +116,8 @@ class Recording:
     def time_range(self) -> Optional[tuple[float, float]]:
         """First and last message time, s since the Unix epoch (UTC); ``None`` for a
         file without messages. ``start``/``end`` of :meth:`signals` and the analyses
-        count from the first."""
+        count from the first (for a recording with a clock map, ``bellows align
+        --write``, from its reference's time zero)."""
         info = self.info()
         if info.get("start_ns") is None:
             return None
@@ -278,6 +279,7 @@ def align(
     end: Optional[float] = None,
     rate_hz: Optional[float] = None,
     plot_dir: Optional[PathLike] = None,
+    write: bool = False,
     **options: Unpack[AlignOptions],
 ) -> dict[str, Any]:
     """The offset and drift between the clocks of two records of one motion: the
@@ -290,11 +292,22 @@ def align(
     a CSV/Parquet table with ``time_s``); ``signal`` is the name in the first, and in
     the second too unless ``second_signal`` is given. The options (``window_s``,
     ``windows``, ``max_drift_ppm``, ``min_correlation``) and their defaults:
-    ``bellows.options("align")``.
+    ``bellows.options("align")``. With ``write=True`` the map is stored in
+    ``second`` (a recording), as ``bellows align --write`` does: every read of it
+    from then on gives its times on ``first``'s clock (the report's ``written``).
     """
     return json.loads(
         _native.align(
-            _source(first), _source(second), signal, second_signal, start, end, rate_hz, _plot(plot_dir), **options
+            _source(first),
+            _source(second),
+            signal,
+            second_signal,
+            start,
+            end,
+            rate_hz,
+            _plot(plot_dir),
+            write,
+            **options,
         )
     )
 

@@ -69,6 +69,7 @@ def align(
     end_s: Optional[float],
     rate_hz: Optional[float],
     plot_dir: Optional[_Path],
+    write: bool,
     **options: Unpack[AlignOptions],
 ) -> str: ...
 def natfreq(

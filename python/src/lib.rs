@@ -173,7 +173,7 @@ impl PyRecording {
             };
             columns.push((name.clone(), s.unit.clone(), f64_bytes(py, &values)?, bitmap, nulls));
         }
-        Ok((time, columns, warnings, read.series.first().map_or(self.inner.start_ns(), |s| s.start_ns)))
+        Ok((time, columns, warnings, read.series.first().map_or(self.inner.origin_ns(), |s| s.start_ns)))
     }
 }
 
@@ -267,7 +267,7 @@ fn psd(
 
 /// The offset and drift between two records' clocks, as `bellows align --json`.
 #[pyfunction]
-#[pyo3(signature = (first, second, signal, second_signal, start_s, end_s, rate_hz, plot_dir, **options))]
+#[pyo3(signature = (first, second, signal, second_signal, start_s, end_s, rate_hz, plot_dir, write, **options))]
 #[allow(clippy::too_many_arguments)]
 fn align(
     py: Python<'_>,
@@ -279,6 +279,7 @@ fn align(
     end_s: Option<f64>,
     rate_hz: Option<f64>,
     plot_dir: Option<PathBuf>,
+    write: bool,
     options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<String> {
     let c = an::AlignConfig {
@@ -289,6 +290,7 @@ fn align(
         window: Window { start_s, end_s, rate_hz },
         options: self::options("align", options)?,
         plot_dir,
+        write,
     };
     let r = py.detach(|| an::align(&c)).raise(py)?;
     json(&r)

@@ -5,6 +5,7 @@ weighting factors, a damped oscillator's parameters, an effective-area law)."""
 from __future__ import annotations
 
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -85,6 +86,31 @@ def test_align_equals_the_cli_and_finds_a_known_clock(tmp_path: Path) -> None:
     want = cli_json("align", a, b, "--signal", "disp_m", "--window-s", "5")
     assert got == want
     assert abs(got["offset_s"] - 0.25) < 1e-4 and abs(got["drift_ppm"] - 100.0) < 2.0, got
+
+
+def test_align_write_puts_the_recording_on_the_tables_clock(recs: dict[str, Path], tmp_path: Path) -> None:
+    # The ride's seat acceleration, as a logger on a clock 50 ms behind and 80 ppm
+    # slow would have it: the table is the reference, the recording (a copy) gets the
+    # map, and every read of it afterwards is on the table's clock.
+    ride = tmp_path / "ride.mcap"
+    shutil.copy(recs["ride"], ride)
+    t = bellows.Recording(ride).signals("seat_front_z_m_s2")
+    time, values = t["time_s"].to_numpy(), t["seat_front_z_m_s2"].to_numpy()
+    ref = tmp_path / "logger.csv"
+    clock = time - 0.05 - 80e-6 * time
+    np.savetxt(ref, np.column_stack([clock, values]), delimiter=",", header="time_s,seat_front_z_m_s2", comments="", fmt="%.9f")
+    with pytest.raises(bellows.UsageError) as e:
+        bellows.align(ride, ref, "seat_front_z_m_s2", write=True)
+    assert "is a table" in str(e.value)
+    got = bellows.align(ref, ride, "seat_front_z_m_s2", window_s=5.0, write=True)
+    # The recording's clock is ahead: 0.05 s at the table's zero, and fast by
+    # 80 ppm (to first order).
+    assert abs(got["offset_s"] - 0.05) < 1e-4 and abs(got["drift_ppm"] - 80.0) < 2.0, got
+    assert got["written"]["offset_s"] == got["offset_s"]
+    assert bellows.Recording(ride).info()["time_map"]["reference"] == "logger.csv"
+    again = bellows.align(ref, ride, "seat_front_z_m_s2", window_s=5.0)
+    assert abs(again["offset_s"]) < 1e-4 and abs(again["drift_ppm"]) < 2.0, again
+    assert "written" not in again
 
 
 def test_a_missing_signal_raises_the_cli_message(recs: dict[str, Path]) -> None:

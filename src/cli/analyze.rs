@@ -56,6 +56,11 @@ pub struct AlignArgs {
     /// the CAN gateway, one body accelerometer on two loggers).
     #[arg(long, required = true, num_args = 1, value_name = "SIGNAL")]
     pub signal: Vec<String>,
+    /// Store the map in the second (a recording): from then on every analysis and
+    /// export reads its times on the first's clock. The stamps in the file stay as
+    /// recorded; the map is a metadata record (`bellows info` shows it).
+    #[arg(long)]
+    pub write: bool,
     #[command(flatten)]
     pub options: AlignOptions,
     #[command(flatten)]
@@ -196,6 +201,7 @@ pub fn align(a: AlignArgs) -> Result<ExitCode> {
         window: a.w.window(),
         options: a.options,
         plot_dir: a.w.plot.clone(),
+        write: a.write,
     })?;
     emit(a.w.json, &r, |r| {
         let mut s = String::new();
@@ -224,6 +230,16 @@ pub fn align(a: AlignArgs) -> Result<ExitCode> {
             al.residual_rms_s * 1e3
         );
         let _ = writeln!(s, "map:      t_first = (t_second - {:.6}) / (1 + {:.3e})", al.offset_s, al.drift_ppm * 1e-6);
+        if let Some(m) = &r.written {
+            let _ = writeln!(
+                s,
+                "written:  {} now reads on {}'s clock (offset {:.6} s, drift {:.3} ppm from its stamps)",
+                r.second.file.display(),
+                m.reference,
+                m.offset_s,
+                m.drift_ppm
+            );
+        }
         for w in &r.warnings {
             let _ = writeln!(s, "warning: {w}");
         }

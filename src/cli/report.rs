@@ -49,6 +49,14 @@ pub fn info_text(i: &FileInfo) -> String {
     if let (Some(a), Some(b)) = (i.start_ns, i.end_ns) {
         let _ = writeln!(s, "            {} .. {} UTC", recording::time::utc_text(a), recording::time::utc_text(b));
     }
+    if let Some(m) = &i.time_map {
+        let _ = writeln!(
+            s,
+            "clock map:  reads give these stamps on {}'s clock (offset {:.6} s at its start, drift {:.3} ppm; \
+             `bellows align --write` stored it)",
+            m.reference, m.offset_s, m.drift_ppm
+        );
+    }
     let _ = writeln!(s, "channels:");
     for c in &i.channels {
         let frames = c.frames.map_or(String::new(), |n| format!(", {n} frames"));

@@ -405,6 +405,9 @@ pub struct AlignConfig {
     pub options: AlignOptions,
     /// Write the plot here.
     pub plot_dir: Option<PathBuf>,
+    /// Store the map in the second (a recording), so every read of it gives its times
+    /// on the first's clock (`--write`).
+    pub write: bool,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -422,6 +425,10 @@ pub struct AlignReport {
     /// Offset, drift, their standard errors and each window.
     #[serde(flatten)]
     pub alignment: identify::align::Alignment,
+    /// With `--write`: the map stored in the second, from its stamps as stored to the
+    /// first's clock (an earlier map of the second's and this one, as one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub written: Option<recording::layout::TimeMap>,
     /// Plots written.
     pub plots: Vec<PathBuf>,
     /// What to be careful about.
@@ -430,15 +437,32 @@ pub struct AlignReport {
 
 /// The offset and drift between the clocks of two records of one motion.
 pub fn align(c: &AlignConfig) -> Result<AlignReport> {
-    let open = |src: &Source, name: &str| -> Result<(Signal, (f64, f64), Option<u64>)> {
-        let input = src.open()?;
-        let start = input.recording().map(|r| r.start_ns());
-        let (sig, grid) = load_timed(&input, &[name], &c.window)?.remove(0);
-        Ok((sig, grid, start))
+    let (input_a, input_b) = (c.first.open()?, c.second.open()?);
+    let second_rec = input_b.recording();
+    if c.write && second_rec.is_none() {
+        return Err(ValidateError::Usage(format!(
+            "--write stores the map in the second input, and {} is a table, which holds no metadata: give the \
+             recording second (the table's clock is then the reference)",
+            c.second.path().display()
+        )));
+    }
+    let load = |input: &Input, name: &str| -> Result<(Signal, (f64, f64))> {
+        Ok(load_timed(input, &[name], &c.window)?.remove(0))
     };
-    let (first, grid_a, start_a) = open(&c.first, &c.signal)?;
-    let (second, grid_b, start_b) = open(&c.second, c.second_signal.as_deref().unwrap_or(&c.signal))?;
+    let (first, grid_a) = load(&input_a, &c.signal)?;
+    let (second, grid_b) = load(&input_b, c.second_signal.as_deref().unwrap_or(&c.signal))?;
+    // Each time_s counts from its file's origin (its start, or its clock map's reference zero).
+    let (start_a, start_b) = (input_a.recording().map(|r| r.origin_ns()), second_rec.map(|r| r.origin_ns()));
     let mut warnings: Vec<String> = first.warnings.iter().chain(&second.warnings).cloned().collect();
+    if let Some(m) = second_rec.and_then(|r| r.time_map()) {
+        warnings.push(format!(
+            "{} was read through the clock map stored in it (onto {}'s clock): the offset and drift are what is left \
+             of the difference{}",
+            c.second.path().display(),
+            m.reference,
+            if c.write { "; the map written is the two as one" } else { "" }
+        ));
+    }
     let starts_apart_s = match (start_a, start_b) {
         (Some(a), Some(b)) => (i128::from(b) - i128::from(a)) as f64 / 1e9,
         (None, None) => 0.0,
@@ -505,7 +529,25 @@ pub fn align(c: &AlignConfig) -> Result<AlignReport> {
         )?;
         plots.push(path);
     }
-    Ok(AlignReport { first, second, starts_apart_s, alignment, plots, warnings })
+    let written = match second_rec.filter(|_| c.write) {
+        Some(rec) => {
+            let name = |p: &Path| p.file_name().map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into());
+            let here = recording::layout::TimeMap {
+                reference: name(c.first.path()),
+                // A table's time zero is taken as the recording's (its start, or the
+                // reference zero of its map).
+                reference_start_ns: start_a.unwrap_or(rec.origin_ns()),
+                offset_s: alignment.offset_s,
+                drift_ppm: alignment.drift_ppm,
+                measured_with: format!("{} in the reference, {} here", first.name, second.name),
+            };
+            let map = rec.time_map().map_or_else(|| here.clone(), |earlier| earlier.then(&here));
+            recording::amend::add_metadata(rec.path(), recording::layout::TIME_MAP_METADATA, &map.to_map())?;
+            Some(map)
+        }
+        None => None,
+    };
+    Ok(AlignReport { first, second, starts_apart_s, alignment, written, plots, warnings })
 }
 
 // ------------------------------------------------------------------------ natfreq

@@ -26,7 +26,7 @@ use mcap::records::{Record, op};
 use serde::Serialize;
 
 use crate::error::{RecordingError, Result};
-use crate::layout::{self, TestRun, Topic};
+use crate::layout::{self, TestRun, TimeMap, Topic};
 use crate::scan::{self, Stop, Visit};
 
 /// One channel of a recording.
@@ -123,6 +123,7 @@ pub struct Recording {
     messages: u64,
     time: Option<(u64, u64)>,
     test_run: TestRun,
+    time_map: Option<TimeMap>,
 }
 
 /// What `bellows info` prints.
@@ -160,6 +161,10 @@ pub struct FileInfo {
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
     /// Every attachment.
     pub attachments: Vec<AttachmentInfo>,
+    /// The clock map reads apply (`start_ns` and `end_ns` above are the stamps as
+    /// stored).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub time_map: Option<TimeMap>,
 }
 
 /// Bytes of the footer record and the closing magic.
@@ -189,7 +194,7 @@ impl Recording {
                 rec.scan_index()?;
             }
         }
-        rec.finish_index();
+        rec.finish_index()?;
         Ok(rec)
     }
 
@@ -388,6 +393,7 @@ impl Recording {
             messages: 0,
             time: None,
             test_run: TestRun::default(),
+            time_map: None,
         }
     }
 
@@ -496,9 +502,25 @@ impl Recording {
         Ok(())
     }
 
-    fn finish_index(&mut self) {
+    fn finish_index(&mut self) -> Result<()> {
         let run = self.metadata.iter().find(|(n, _)| n == layout::TEST_RUN_METADATA);
         self.test_run = run.map(|(_, m)| TestRun::from_map(m)).unwrap_or_default();
+        // A map that cannot be read would leave every time on the wrong clock without
+        // a word: the file is refused, with what to do.
+        let map = self.metadata.iter().rfind(|(n, _)| n == layout::TIME_MAP_METADATA);
+        self.time_map = map
+            .map(|(_, m)| TimeMap::from_map(m))
+            .transpose()
+            .map_err(|why| RecordingError::BadMcap {
+                path: self.path.clone(),
+                message: format!(
+                    "its `{}` metadata (the clock map `bellows align --write` stores) cannot be read: {why}; \
+                     run `bellows align REFERENCE {} --signal ... --write` again",
+                    layout::TIME_MAP_METADATA,
+                    self.path.display()
+                ),
+            })?;
+        Ok(())
     }
 
     /// The file.
@@ -551,14 +573,47 @@ impl Recording {
         self.messages
     }
 
-    /// Earliest and latest message time, ns since the epoch.
+    /// Earliest and latest message time, ns since the epoch, as reads give them (on
+    /// the reference's clock when the file has a [`TimeMap`]).
     pub fn time_range(&self) -> Option<(u64, u64)> {
-        self.time
+        self.time.map(|(a, b)| (self.stamp(a), self.stamp(b)))
     }
 
-    /// The time `time_s = 0` of every series read from this file: its earliest message.
+    /// The earliest message, ns since the epoch (on the reference's clock when the
+    /// file has a [`TimeMap`]).
     pub fn start_ns(&self) -> u64 {
-        self.time.map_or(0, |t| t.0)
+        self.time.map_or(0, |t| self.stamp(t.0))
+    }
+
+    /// The time `time_s = 0` of every series read from this file: its earliest
+    /// message, or with a [`TimeMap`] the reference's time zero, so that its `time_s`
+    /// is the reference's (and negative for what it recorded before the reference
+    /// started).
+    pub fn origin_ns(&self) -> u64 {
+        self.time_map.as_ref().map_or_else(|| self.start_ns(), |m| m.reference_start_ns)
+    }
+
+    /// A time as reads give it, in s since [`Recording::origin_ns`].
+    #[inline]
+    pub fn time_s(&self, read_ns: u64) -> f64 {
+        crate::time::seconds_since(read_ns, self.origin_ns())
+    }
+
+    /// The clock map `bellows align --write` stored, which every read applies.
+    pub fn time_map(&self) -> Option<&TimeMap> {
+        self.time_map.as_ref()
+    }
+
+    /// A stamp in the file as reads give it: on the reference's clock when the file
+    /// has a [`TimeMap`], else as stored.
+    #[inline]
+    pub fn stamp(&self, stored_ns: u64) -> u64 {
+        self.time_map.as_ref().map_or(stored_ns, |m| m.to_reference_ns(stored_ns))
+    }
+
+    /// The stored stamp a read's time stands for (the inverse of [`Recording::stamp`]).
+    pub(crate) fn stored(&self, read_ns: u64) -> u64 {
+        self.time_map.as_ref().map_or(read_ns, |m| m.to_stamp_ns(read_ns))
     }
 
     /// The raw-frame channels' buses, in channel order.
@@ -603,6 +658,7 @@ impl Recording {
             channels: self.channels.values().cloned().collect(),
             metadata: self.metadata.iter().cloned().collect(),
             attachments: self.attachments.clone(),
+            time_map: self.time_map.clone(),
         }
     }
 
@@ -680,7 +736,7 @@ impl FileInfo {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::mcap_writer::{McapOptions, McapWriter};
     use crate::read::Window;
@@ -691,7 +747,7 @@ mod tests {
 
     /// A recording of two buses, each with a DBC, over many small chunks: frame `k` of
     /// the rig carries load `k/2` N, frame `k` of the car seat acceleration `-k` mm/s².
-    fn recording(dir: &Path, frames: u64) -> PathBuf {
+    pub(crate) fn recording(dir: &Path, frames: u64) -> PathBuf {
         let db = Arc::new(crate::dbc::Database::parse(Path::new("t.dbc"), DBC).unwrap());
         let path = dir.join("t.mcap");
         let file = std::io::BufWriter::new(File::create(&path).unwrap());

@@ -11,10 +11,12 @@
 //!   scanner; [`mcap_writer`], the MCAP writer;
 //! - [`Recording`] (`index`): a recording opened by its summary or one walk;
 //!   [`read`], selective parallel reads; [`scan`], the validating walk; [`write`](mod@write), the
-//!   layout on top of the writer; [`rewrite`], `recover` and `decode`;
+//!   layout on top of the writer; [`rewrite`], `recover` and `decode`; [`amend`], a
+//!   metadata record added to a closed file (`align --write`);
 //! - [`series`], what reads produce; [`time`], time as Bellows keeps it; [`Shutdown`],
 //!   the stop flag long work checks.
 
+pub mod amend;
 pub mod counter;
 pub mod dbc;
 pub mod error;

@@ -138,7 +138,7 @@ impl<W: Write> Sink<W> {
 }
 
 /// Little-endian record encoding into a byte buffer.
-trait Put {
+pub(crate) trait Put {
     fn u16(&mut self, v: u16);
     fn u32(&mut self, v: u32);
     fn u64(&mut self, v: u64);
@@ -190,6 +190,44 @@ impl Put for Vec<u8> {
         let n = (self.len() - at - 8) as u64;
         self[at..at + 8].copy_from_slice(&n.to_le_bytes());
     }
+}
+
+/// End the summary section `s` (which starts at `summary_start` in the file and holds
+/// `groups`, each (opcode, start, length)) with its summary offsets, the footer and
+/// the closing magic.
+pub(crate) fn close_summary(s: &mut Vec<u8>, summary_start: u64, groups: &[(u8, u64, u64)]) {
+    let summary_offset_start = summary_start + s.len() as u64;
+    for &(opcode, start, length) in groups {
+        let at = s.begin(op::SUMMARY_OFFSET);
+        s.push(opcode);
+        s.u64(start);
+        s.u64(length);
+        s.end(at);
+    }
+    // The footer's CRC covers the summary and the footer up to the CRC itself.
+    s.push(op::FOOTER);
+    s.u64(20);
+    s.u64(summary_start);
+    s.u64(summary_offset_start);
+    let crc = crc32fast::hash(s);
+    s.u32(crc);
+    s.extend_from_slice(MAGIC);
+}
+
+/// A metadata record to be written at `offset`, and its summary's metadata index.
+pub(crate) fn metadata_record(name: &str, metadata: &BTreeMap<String, String>, offset: u64) -> (Vec<u8>, Vec<u8>) {
+    let mut b = Vec::new();
+    let at = b.begin(op::METADATA);
+    b.bytes32(name.as_bytes());
+    b.map(metadata);
+    b.end(at);
+    let mut i = Vec::new();
+    let at = i.begin(op::METADATA_INDEX);
+    i.u64(offset);
+    i.u64(b.len() as u64);
+    i.bytes32(name.as_bytes());
+    i.end(at);
+    (b, i)
 }
 
 #[derive(PartialEq)]
@@ -735,19 +773,10 @@ impl<W: Write> McapWriter<W> {
     pub fn write_metadata(&mut self, name: &str, metadata: &BTreeMap<String, String>) -> McapResult<()> {
         self.check()?;
         self.finish_chunks()?;
-        let mut b = Vec::new();
-        let at = b.begin(op::METADATA);
-        b.bytes32(name.as_bytes());
-        b.map(metadata);
-        b.end(at);
         let offset = self.sink.pos;
+        let (b, i) = metadata_record(name, metadata, offset);
         self.put(&b)?;
-        let i = &mut self.metadata_indexes;
-        let at = i.begin(op::METADATA_INDEX);
-        i.u64(offset);
-        i.u64(b.len() as u64);
-        i.bytes32(name.as_bytes());
-        i.end(at);
+        self.metadata_indexes.extend_from_slice(&i);
         self.metadata_count += 1;
         Ok(())
     }
@@ -865,22 +894,7 @@ impl<W: Write> McapWriter<W> {
             s.extend_from_slice(records);
             group(&mut s, opcode, from);
         }
-        let summary_offset_start = summary_start + s.len() as u64;
-        for (opcode, start, length) in groups {
-            let at = s.begin(op::SUMMARY_OFFSET);
-            s.push(opcode);
-            s.u64(start);
-            s.u64(length);
-            s.end(at);
-        }
-        // The footer's CRC covers the summary and the footer up to the CRC itself.
-        s.push(op::FOOTER);
-        s.u64(20);
-        s.u64(summary_start);
-        s.u64(summary_offset_start);
-        let crc = crc32fast::hash(&s);
-        s.u32(crc);
-        s.extend_from_slice(MAGIC);
+        close_summary(&mut s, summary_start, &groups);
         self.put(&s)?;
         self.sink.out.flush().map_err(|e| self.broken(e))?;
         self.finished = true;

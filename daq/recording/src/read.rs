@@ -357,21 +357,23 @@ impl Recording {
         }
     }
 
-    /// The time span of a window, ns since the epoch, for skipping chunks (a little
-    /// wider than the window: the exact test is on seconds, as the samples get them).
+    /// The time span of a window, ns since the epoch as stored, for skipping chunks (a
+    /// little wider than the window: the exact test is on seconds, as the samples get
+    /// them).
     fn span_ns(&self, w: &Window) -> (u64, u64) {
-        let start = self.start_ns() as f64;
-        let lo = w.start_s.map_or(0, |s| (start + s * 1e9 - 1e3).max(0.0) as u64);
+        let start = self.origin_ns() as f64;
+        let lo = w.start_s.map_or(0, |s| self.stored((start + s * 1e9 - 1e3).max(0.0) as u64).saturating_sub(1_000));
         let hi = w.end_s.map_or(u64::MAX, |e| {
             let v = start + e * 1e9 + 1e3;
-            if v < 0.0 { 0 } else { v.min(u64::MAX as f64) as u64 }
+            let v = if v < 0.0 { 0 } else { v.min(u64::MAX as f64) as u64 };
+            if v == u64::MAX { v } else { self.stored(v).saturating_add(1_000) }
         });
         (lo, hi)
     }
 
     /// Stream the samples of `signals` in `window`: `sink(i, time_s, values)` gets
-    /// signal `i`'s samples chunk by chunk, in file order. Times are seconds since the
-    /// recording's start; a multiplexed signal a frame did not carry has no sample.
+    /// signal `i`'s samples chunk by chunk, in file order. Times are seconds since
+    /// [`Recording::origin_ns`]; a multiplexed signal a frame did not carry has no sample.
     pub fn stream_signals(
         &self,
         signals: &[SignalRef],
@@ -392,11 +394,10 @@ impl Recording {
             v
         };
         let wanted = |c: u16| by_channel.get(c as usize).is_some_and(Option::is_some);
-        let start_ns = self.start_ns();
         let n = signals.len();
         let make = || vec![(Vec::<f64>::new(), Vec::<f64>::new()); n];
         let decode = |out: &mut Vec<(Vec<f64>, Vec<f64>)>, m: &Msg<'_>| {
-            let t = m.log_time.saturating_sub(start_ns) as f64 / 1e9;
+            let t = self.time_s(self.stamp(m.log_time));
             if !window.contains(t) {
                 return Ok(());
             }
@@ -429,7 +430,7 @@ impl Recording {
             .map(|r| Series {
                 name: r.qualified(),
                 unit: r.unit.clone(),
-                start_ns: self.start_ns(),
+                start_ns: self.origin_ns(),
                 time_s: Vec::new(),
                 values: Vec::new(),
             })
@@ -542,11 +543,11 @@ impl Recording {
         let decode = |part: &mut Part, m: &Msg<'_>| {
             let Some((idx, by_number)) = plan.get(&m.channel) else {
                 let batched = frame_bus.get(&m.channel).is_some_and(|b| b.1);
-                frames_of(m, batched, &mut |f| part.1.push((m.channel, f)))?;
+                frames_of(self, m, batched, &mut |f| part.1.push((m.channel, f)))?;
                 return Ok(());
             };
             let (_, times, cols) = &mut part.0[*idx];
-            times.push(m.log_time);
+            times.push(self.stamp(m.log_time));
             for col in cols.iter_mut() {
                 col.push(None);
             }
@@ -597,7 +598,7 @@ impl Recording {
         let make = Vec::<(u16, Frame)>::new;
         let decode = |out: &mut Vec<(u16, Frame)>, m: &Msg<'_>| {
             let batched = names.get(&m.channel).is_some_and(|b| b.1);
-            frames_of(m, batched, &mut |f| out.push((m.channel, f)))?;
+            frames_of(self, m, batched, &mut |f| out.push((m.channel, f)))?;
             Ok(())
         };
         self.read_messages(&wanted, (0, u64::MAX), &make, &decode, &mut |frames| {
@@ -612,10 +613,20 @@ impl Recording {
 /// What takes raw frames as they are read: `sink(bus, frame)`.
 pub type FrameSink<'a> = dyn FnMut(&str, &Frame) -> Result<()> + 'a;
 
-/// The frames of a raw-frame message: the one it holds, or a batch's.
-fn frames_of(m: &Msg<'_>, batched: bool, each: &mut dyn FnMut(Frame)) -> std::result::Result<(), String> {
+/// The frames of a raw-frame message: the one it holds, or a batch's, each at its
+/// time as reads give it ([`Recording::stamp`]).
+fn frames_of(
+    rec: &Recording,
+    m: &Msg<'_>,
+    batched: bool,
+    each: &mut dyn FnMut(Frame),
+) -> std::result::Result<(), String> {
+    let mut each = |mut f: Frame| {
+        f.time_ns = rec.stamp(f.time_ns);
+        each(f)
+    };
     if batched {
-        return layout::decode_batch(m.data, m.log_time, each);
+        return layout::decode_batch(m.data, m.log_time, &mut each);
     }
     let msg = layout::CanFrameMsg::decode(m.data).map_err(|e| format!("frame does not decode: {e}"))?;
     each(msg.to_frame(m.log_time).ok_or("frame is out of range")?);

@@ -27,7 +27,7 @@ pub struct Table {
 }
 
 impl Table {
-    /// Times in seconds since `start_ns`: the receive times, or, with a nominal rate
+    /// Times in seconds since `start_ns` (negative before it): the receive times, or, with a nominal rate
     /// and a sample counter, the time base rebuilt from the counter (receive times
     /// jitter, the counter does not). Also returns the counter's gaps and resets.
     pub fn times_s(
@@ -35,7 +35,7 @@ impl Table {
         start_ns: u64,
         counter_rate_hz: Option<f64>,
     ) -> Result<(Vec<f64>, Option<CounterReport>), String> {
-        let received: Vec<f64> = self.time_ns.iter().map(|t| t.saturating_sub(start_ns) as f64 / 1e9).collect();
+        let received: Vec<f64> = self.time_ns.iter().map(|t| crate::time::seconds_since(*t, start_ns)).collect();
         let Some(rate) = counter_rate_hz else { return Ok((received, None)) };
         if !(rate.is_finite() && rate > 0.0) {
             return Err(format!("the nominal rate must be a positive number of Hz, not {rate}"));

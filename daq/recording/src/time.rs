@@ -1,6 +1,12 @@
 //! Time as Bellows keeps it: nanoseconds since the Unix epoch (UTC), and the calendar
 //! fields log headers and file names are written in.
 
+/// Seconds from `origin_ns` to `t_ns` (negative before it).
+#[inline]
+pub fn seconds_since(t_ns: u64, origin_ns: u64) -> f64 {
+    (i128::from(t_ns) - i128::from(origin_ns)) as f64 / 1e9
+}
+
 /// Wall-clock now, nanoseconds since the Unix epoch.
 pub fn now_ns() -> u64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)

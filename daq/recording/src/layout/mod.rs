@@ -1,5 +1,6 @@
 //! The MCAP layout of a Bellows recording: topics ([`Topic`]), event kinds
-//! ([`EventKind`]), the test-run metadata ([`TestRun`]), schemas and message encoding.
+//! ([`EventKind`]), the test-run metadata ([`TestRun`]), the time map ([`TimeMap`]),
+//! schemas and message encoding.
 //! This module is the only place that knows it; `docs/FORMAT.md` describes the same
 //! thing for people, and the tidy test (`tests/tidy.rs`) fails when a topic prefix,
 //! event kind or metadata key is spelt out anywhere else.
@@ -11,10 +12,12 @@
 pub mod event;
 pub mod signals;
 pub mod test_run;
+pub mod time_map;
 pub mod topic;
 
 pub use event::EventKind;
 pub use test_run::{TestKind, TestRun};
+pub use time_map::{TIME_MAP_METADATA, TimeMap};
 pub use topic::{Topic, own_chunks};
 
 use prost::Message as _;
