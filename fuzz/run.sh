@@ -15,7 +15,7 @@ seconds=${1:-30}
 shift || true
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
-  targets=(candump asc blf mdf trc csvlog dbc mcap socketcand config control live_request table mat)
+  targets=(candump asc blf mdf trc csvlog dbc mcap socketcand config control live_request table mat rpc3)
 fi
 target_dir=${FUZZ_TARGET_DIR:-${CARGO_TARGET_DIR:-target}-fuzz}
 scratch=$(mktemp -d)

@@ -196,7 +196,8 @@ fn recordings_on_clocks_an_hour_apart_are_aligned_by_their_start_times_and_motio
     let map = &w["written"];
     assert_eq!(map["reference"], ra.file_name().unwrap().to_str().unwrap(), "{w}");
     assert!((f(map, "offset_s") - offset).abs() < 1e-9 && (f(map, "drift_ppm") - drift).abs() < 1e-6, "{w}");
-    let again = json(bellows().arg("align").arg(&ra).arg(&rb).args(["--signal", "actuator_m", "--signal", "body_z_m_s2"]));
+    let again =
+        json(bellows().arg("align").arg(&ra).arg(&rb).args(["--signal", "actuator_m", "--signal", "body_z_m_s2"]));
     let (o2, d2) = (f(&again, "offset_s"), f(&again, "drift_ppm"));
     assert!(o2.abs() < 4.0 * offset_std && d2.abs() < 4.0 * drift_std, "left after the map: {o2} s, {d2} ppm: {again}");
     // Its time_s is the rig's: the two have one time zero, and the logger's first

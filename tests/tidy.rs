@@ -55,7 +55,8 @@ fn read(p: &Path) -> String {
 
 /// The code before the file's unit-test module, where the rules apply.
 fn non_test_code(text: &str) -> &str {
-    let at = ["#[cfg(test)]\nmod tests", "#[cfg(test)]\npub(crate) mod tests"].iter().filter_map(|m| text.find(m)).min();
+    let at =
+        ["#[cfg(test)]\nmod tests", "#[cfg(test)]\npub(crate) mod tests"].iter().filter_map(|m| text.find(m)).min();
     at.map_or(text, |i| &text[..i])
 }
 
@@ -266,7 +267,7 @@ fn analysis_inputs_are_told_apart_in_one_place() {
             continue;
         }
         for (line, lit) in string_literals(non_test_code(&read(&f))) {
-            if ["mcap", "csv", "parquet", "pq", "mat"].contains(&lit.as_str()) {
+            if ["mcap", "csv", "parquet", "pq", "mat", "rsp", "drv", "tim", "rpc", "rpc3"].contains(&lit.as_str()) {
                 let text = read(&f);
                 let code = text.lines().nth(line - 1).unwrap_or("");
                 if code.contains("extension") || code.contains("Some(\"") {

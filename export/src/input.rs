@@ -24,6 +24,9 @@ pub enum FileKind {
     Table,
     /// `.mat`: a MATLAB file (a simulation result, read by column mapping).
     Mat,
+    /// `.rsp`, `.drv`, `.tim`, `.rpc`, `.rpc3`: an MTS RPC III time history, read as a
+    /// table (`time_s` and one column per channel).
+    Rpc3,
 }
 
 impl FileKind {
@@ -33,6 +36,7 @@ impl FileKind {
             Some("mcap") => Some(FileKind::Recording),
             Some("csv" | "parquet" | "pq") => Some(FileKind::Table),
             Some("mat") => Some(FileKind::Mat),
+            Some("rsp" | "drv" | "tim" | "rpc" | "rpc3") => Some(FileKind::Rpc3),
             _ => None,
         }
     }
@@ -115,7 +119,7 @@ pub struct Read {
 }
 
 impl Input {
-    /// Open `path` by its extension: `.mcap`, `.csv`, `.parquet`/`.pq`.
+    /// Open `path` by its extension: `.mcap`, `.csv`, `.parquet`/`.pq`, RPC III.
     pub fn open(path: &Path) -> Result<Input> {
         match FileKind::of(path) {
             Some(FileKind::Recording) => Ok(Input::Recording(Box::new(recording::Recording::open(path)?))),
@@ -124,8 +128,10 @@ impl Input {
                 require_time(&t)?;
                 Ok(Input::Table(Arc::new(t)))
             }
+            Some(FileKind::Rpc3) => Ok(Input::Table(Arc::new(crate::rpc3::Rpc3File::open(path)?.table()?))),
             Some(FileKind::Mat) | None => Err(ExportError::Selection(format!(
-                "{}: not a recording or a table; give an .mcap recording or a .csv or .parquet table",
+                "{}: not a recording or a table; give an .mcap recording, a .csv or .parquet table or an RPC III \
+                 time history (.rsp, .drv, .tim, .rpc)",
                 path.display()
             ))),
         }

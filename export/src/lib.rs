@@ -6,6 +6,8 @@
 //! - [`input`]: the input of every analysis, a recording or a table;
 //! - [`units`]: the units of columns and signals (brackets, name suffixes, DBC units)
 //!   and their conversion to SI;
+//! - [`rpc3`]: MTS RPC III time histories, read (as a table, or group by group) and
+//!   written;
 //! - this module: `bellows export`, the decoded channels of a recording as tables.
 //!
 //! One table per decoded message: a `time_s` column (seconds since the recording's
@@ -26,6 +28,9 @@ pub mod input;
 pub mod mat;
 #[cfg(feature = "polars")]
 mod mf4;
+pub mod rpc3;
+#[cfg(feature = "polars")]
+mod rpc3_export;
 pub mod table;
 pub mod units;
 #[cfg(feature = "polars")]

@@ -61,8 +61,7 @@ fn write(
     // The tables' groups first, then frames and rows as the one pass reads them.
     let schemas = rec.table_schemas(include);
     let chosen = write::chosen_tables(&schemas, sel, known);
-    let mut report =
-        ExportReport { source: input.to_path_buf(), start_ns, tables: Vec::new(), frames: None, stopped: None };
+    let mut report = ExportReport::new(input, start_ns, None);
     let mut groups = Vec::new();
     for c in &chosen {
         let t = &schemas[c.table];

@@ -30,6 +30,13 @@ pub enum Format {
     /// DBCs attached. `-o` is the file when it ends in `.mf4`, else the folder of
     /// `recording.mf4`.
     Mf4,
+    /// One MTS RPC III time history of the chosen signals (16-bit integers with a
+    /// scale per channel, as MTS software writes them): the signals of one message,
+    /// or of several with `--resample-hz`. `-o` is the file when it ends in `.rsp`,
+    /// `.drv`, `.tim` or `.rpc`, else the folder of `recording.rsp`.
+    Rpc3,
+    /// The same with 32-bit floats (no quantisation; twice the size).
+    Rpc3Float,
 }
 
 impl Format {
@@ -39,6 +46,7 @@ impl Format {
             Format::Parquet => "parquet",
             Format::Mat => "mat",
             Format::Mf4 => "mf4",
+            Format::Rpc3 | Format::Rpc3Float => "rsp",
         }
     }
 }
@@ -54,6 +62,9 @@ pub struct Selection {
     pub end_s: Option<f64>,
     /// Rebuild `time_s` from each message's sample counter at this nominal rate.
     pub counter_rate_hz: Option<f64>,
+    /// RPC III: put the chosen signals on one grid at this rate (linear
+    /// interpolation); without it they must be one message's.
+    pub resample_hz: Option<f64>,
 }
 
 impl Selection {
@@ -159,6 +170,24 @@ pub struct ExportReport {
     /// what came before.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub stopped: Option<String>,
+    /// How the values were put on their time base (RPC III: the time step, any
+    /// resampling).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
+}
+
+impl ExportReport {
+    /// Nothing written yet.
+    pub(crate) fn new(source: &Path, start_ns: u64, stopped: Option<String>) -> ExportReport {
+        ExportReport {
+            source: source.to_path_buf(),
+            start_ns,
+            tables: Vec::new(),
+            frames: None,
+            stopped,
+            notes: Vec::new(),
+        }
+    }
 }
 
 /// One table written.
@@ -225,6 +254,14 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
     if format == Format::Mat {
         return export_mat(&rec, input, dir, &include, &schemas, &chosen);
     }
+    if matches!(format, Format::Rpc3 | Format::Rpc3Float) {
+        return crate::rpc3_export::export_rpc3(&rec, input, dir, &include, &schemas, &chosen, format, sel.resample_hz);
+    }
+    if sel.resample_hz.is_some() {
+        return Err(ExportError::Selection(
+            "--resample-hz is for --format rpc3 (tables keep each message's times)".into(),
+        ));
+    }
     std::fs::create_dir_all(dir).map_err(|source| ExportError::Io {
         path: dir.to_path_buf(),
         action: "cannot create",
@@ -237,7 +274,7 @@ pub fn export(input: &Path, format: Format, dir: &Path, sel: &Selection) -> Resu
     let stopped =
         stream_rows(&rec, &include, &schemas, &chosen, start_ns, None, &mut |k, time, cols| outs[k].rows(time, cols))?;
     let stopped = stopped_text(input, stopped);
-    let mut report = ExportReport { source: input.to_path_buf(), start_ns, tables: Vec::new(), frames: None, stopped };
+    let mut report = ExportReport::new(input, start_ns, stopped);
     for (c, out) in chosen.iter().zip(outs) {
         let t = &schemas[c.table];
         let (file, rows, columns) = out.finish()?;
@@ -396,8 +433,8 @@ impl TableOut {
                     ParquetWriter::new(out).with_key_value_metadata(Some(meta)).batched(&schema).map_err(polars)?,
                 ))
             }
-            // (MAT and MDF write one file for every message: not here.)
-            Format::Csv | Format::Mat | Format::Mf4 => {
+            // (MAT, MDF and RPC III write one file for every message: not here.)
+            Format::Csv | Format::Mat | Format::Mf4 | Format::Rpc3 | Format::Rpc3Float => {
                 Batched::Csv(CsvWriter::new(out).include_header(true).batched(&schema).map_err(polars)?)
             }
         };
@@ -465,7 +502,9 @@ pub(crate) fn stopped_text(input: &Path, stopped: Option<recording::scan::Stop>)
 /// The file of a one-file format: `dir` itself when it has the format's extension,
 /// else `dir/recording.<ext>` (the folder is made).
 pub(crate) fn one_file(dir: &Path, format: Format) -> Result<PathBuf> {
-    if dir.extension().is_some_and(|e| e.eq_ignore_ascii_case(format.ext())) {
+    let rpc3 = matches!(format, Format::Rpc3 | Format::Rpc3Float)
+        && crate::input::FileKind::of(dir) == Some(crate::input::FileKind::Rpc3);
+    if rpc3 || dir.extension().is_some_and(|e| e.eq_ignore_ascii_case(format.ext())) {
         return Ok(dir.to_path_buf());
     }
     std::fs::create_dir_all(dir).map_err(|source| ExportError::Io {
@@ -505,7 +544,7 @@ fn export_mat(
     })?;
     let stopped = stopped_text(input, stopped);
     let mut taken = std::collections::HashSet::from(["recording".to_string()]);
-    let mut report = ExportReport { source: input.to_path_buf(), start_ns, tables: Vec::new(), frames: None, stopped };
+    let mut report = ExportReport::new(input, start_ns, stopped);
     let mut vars = Vec::new();
     for (c, &n) in chosen.iter().zip(&counts) {
         let t = &schemas[c.table];

@@ -47,10 +47,12 @@ pub enum Command {
         json: bool,
     },
     /// Import a CAN log into MCAP: candump .log, Vector .asc or .blf, python-can .csv, ASAM
-    /// MDF 4 .mf4 (its CAN bus logging). With a DBC it also writes decoded /signals channels. A malformed line stops the import
-    /// there: what came before is kept, and the error names the line.
+    /// MDF 4 .mf4 (its CAN bus logging). With a DBC it also writes decoded /signals
+    /// channels. A malformed line stops the import there: what came before is kept, and
+    /// the error names the line. An MTS RPC III time history (.rsp, .drv, .tim, .rpc)
+    /// becomes one decoded channel, /signals/rpc3/<file>.
     Import {
-        /// The CAN log.
+        /// The CAN log or RPC III file.
         file: PathBuf,
         /// The MCAP file to write.
         #[arg(short, long)]
@@ -114,6 +116,10 @@ pub enum Command {
         /// instead of using the jittering receive times.
         #[arg(long)]
         counter_rate_hz: Option<f64>,
+        /// rpc3: put the chosen signals on one time grid at this rate (linear
+        /// interpolation); without it they must be one message's.
+        #[arg(long)]
+        resample_hz: Option<f64>,
         /// Print what was written (one entry per table) as JSON.
         #[arg(long)]
         json: bool,
@@ -348,6 +354,31 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
+        Command::Import { file, output, dbc, format, one_frame_per_message, json }
+            if format.is_none() && export::input::FileKind::of(&file) == Some(export::input::FileKind::Rpc3) =>
+        {
+            if dbc.is_some() || one_frame_per_message {
+                bail!(
+                    "{}: an RPC III file holds no CAN frames: --dbc and --one-frame-per-message do not apply",
+                    file.display()
+                );
+            }
+            let r = export::rpc3::import(&file, &output)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                eprintln!(
+                    "imported {} channels of {} points at {} Hz from {} into {} (start from {})",
+                    r.signals.len(),
+                    r.samples,
+                    r.rate_hz,
+                    file.display(),
+                    r.output.display(),
+                    r.time_source
+                );
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Import { file, output, dbc, format, one_frame_per_message, json } => {
             import(&daq::import::ImportConfig { log: file, output, dbc, format, one_frame_per_message }, json)
         }
@@ -367,12 +398,12 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Export { input, format, output, signals, start, end, counter_rate_hz, json } => {
+        Command::Export { input, format, output, signals, start, end, counter_rate_hz, resample_hz, json } => {
             let r = export::export(
                 &input,
                 format,
                 &output,
-                &export::Selection { signals, start_s: start, end_s: end, counter_rate_hz },
+                &export::Selection { signals, start_s: start, end_s: end, counter_rate_hz, resample_hz },
             )?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&r)?);

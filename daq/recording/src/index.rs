@@ -508,18 +508,15 @@ impl Recording {
         // A map that cannot be read would leave every time on the wrong clock without
         // a word: the file is refused, with what to do.
         let map = self.metadata.iter().rfind(|(n, _)| n == layout::TIME_MAP_METADATA);
-        self.time_map = map
-            .map(|(_, m)| TimeMap::from_map(m))
-            .transpose()
-            .map_err(|why| RecordingError::BadMcap {
-                path: self.path.clone(),
-                message: format!(
-                    "its `{}` metadata (the clock map `bellows align --write` stores) cannot be read: {why}; \
+        self.time_map = map.map(|(_, m)| TimeMap::from_map(m)).transpose().map_err(|why| RecordingError::BadMcap {
+            path: self.path.clone(),
+            message: format!(
+                "its `{}` metadata (the clock map `bellows align --write` stores) cannot be read: {why}; \
                      run `bellows align REFERENCE {} --signal ... --write` again",
-                    layout::TIME_MAP_METADATA,
-                    self.path.display()
-                ),
-            })?;
+                layout::TIME_MAP_METADATA,
+                self.path.display()
+            ),
+        })?;
         Ok(())
     }
 

@@ -286,6 +286,26 @@ impl<W: Write> RecordingWriter<W> {
         Ok(())
     }
 
+    /// A decoded channel `/signals/<bus>/<message>` that no DBC defines (an imported
+    /// time history's channels, see [`layout::signals::values_message`]); its messages
+    /// are written with [`RecordingWriter::write_values`].
+    pub fn add_values_channel(&mut self, bus: &str, m: &crate::dbc::MessageDef, source: &str) -> McapResult<u16> {
+        let (name, data) = layout::signals::schema(bus, m);
+        let schema = self.mcap.add_schema(&name, layout::ENCODING, &data)?;
+        let meta = layout::signals::values_metadata(m, source);
+        self.mcap.add_channel(schema, &Topic::signals(bus, &m.name).to_string(), layout::ENCODING, &meta)
+    }
+
+    /// One sample of every signal of a channel from [`RecordingWriter::add_values_channel`].
+    pub fn write_values(&mut self, channel: u16, time_ns: u64, values: &[f64]) -> McapResult<()> {
+        self.sequence = self.sequence.wrapping_add(1);
+        self.mcap.write_message_with(channel, self.sequence, time_ns, time_ns, |b| {
+            for (i, v) in values.iter().enumerate() {
+                layout::signals::encode_value(i, *v, b);
+            }
+        })
+    }
+
     /// Write a metadata record.
     pub fn write_metadata(&mut self, name: &str, metadata: &BTreeMap<String, String>) -> McapResult<()> {
         self.mcap.write_metadata(name, metadata)

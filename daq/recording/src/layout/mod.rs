@@ -48,6 +48,11 @@ pub const LOG_SCHEMA: &str = "foxglove.Log";
 pub const FRAME_COUNTS_METADATA: &str = "bellows.frames";
 /// Name of the metadata record that describes the test run.
 pub const TEST_RUN_METADATA: &str = "bellows.test_run";
+/// Name of the metadata record of an imported RPC III file's header: every parameter
+/// as the file had it (keyword -> value).
+pub const RPC3_HEADER_METADATA: &str = "bellows.rpc3_header";
+/// The bus of an imported RPC III file's decoded channel (`/signals/rpc3/<file>`).
+pub const RPC3_BUS: &str = "rpc3";
 /// Media type of an attached DBC file.
 pub const DBC_MEDIA_TYPE: &str = "text/x-dbc";
 /// Media type of the attached recorder config.

@@ -179,6 +179,56 @@ pub fn channel_metadata(db: &Database, m: &MessageDef) -> BTreeMap<String, Strin
     meta
 }
 
+/// A decoded message that no DBC defines (the channels of an imported time history):
+/// every signal a double, with its unit. Its schema is [`schema`]'s; its channel
+/// metadata is [`values_metadata`].
+pub fn values_message(name: &str, signals: &[(String, String)]) -> MessageDef {
+    let signals = signals
+        .iter()
+        .map(|(n, unit)| crate::dbc::SignalDef {
+            name: n.clone(),
+            start_bit: 0,
+            size: 64,
+            little_endian: true,
+            kind: crate::dbc::RawKind::Float64,
+            factor: 1.0,
+            offset: 0.0,
+            min: 0.0,
+            max: 0.0,
+            unit: unit.clone(),
+            mux: Mux::Plain,
+            is_switch: false,
+            alias: None,
+            choices: Vec::new(),
+            comment: None,
+        })
+        .collect();
+    MessageDef {
+        name: name.to_string(),
+        alias: None,
+        id: 0,
+        extended: false,
+        size: 0,
+        signals,
+        switches: Vec::new(),
+        comment: None,
+        cycle_time_ms: None,
+        j1939: false,
+    }
+}
+
+/// Channel metadata of a [`values_message`]: the units and where the values came from
+/// (no DBC, no CAN id).
+pub fn values_metadata(m: &MessageDef, source: &str) -> BTreeMap<String, String> {
+    let mut meta = BTreeMap::from([(SOURCE.to_string(), source.to_string())]);
+    for s in &m.signals {
+        if !s.unit.is_empty() {
+            meta.insert(format!("{UNIT}{}", s.name), s.unit.clone());
+        }
+    }
+    meta
+}
+
 /// The message part of a J1939 decoded channel's topic: the DBC message and its
 /// sender, `EEC1@0x00`.
 pub fn j1939_message_name(message: &str, source_address: u8) -> String {

@@ -203,6 +203,9 @@ test_run! {
     file_index: u32,
     /// The log an import was made from.
     imported_from: String,
+    /// Imports of a file without absolute times (RPC III): where the start time came
+    /// from (`DATE`, or the file's modification time less its length).
+    time_source: String,
     /// Rig tests: the spring's initial gauge pressure, Pa.
     initial_pressure_pa: f64,
     /// Rig tests: the spring's height at zero actuator displacement, m.
