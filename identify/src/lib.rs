@@ -12,13 +12,16 @@
 //!   [`modal`]: several modes at once from several signals of a free decay (ERA);
 //! - [`airspring_fit`]: branches, polynomials, the joint physical fit, load tables,
 //!   dynamic stiffness;
-//! - [`align`]: the offset and drift between the clocks of two records of one motion.
+//! - [`align`]: the offset and drift between the clocks of two records of one motion;
+//! - [`fatigue`]: rainflow counting, Miner damage on a Basquin curve, damage-equivalent
+//!   loads, rainflow matrices and level crossings, streaming.
 
 pub mod airspring_fit;
 pub mod align;
 pub mod comfort;
 pub mod error;
 pub mod exposure;
+pub mod fatigue;
 pub mod modal;
 pub mod model;
 pub mod natfreq;

@@ -46,7 +46,15 @@ from .errors import (
 if TYPE_CHECKING:
     from typing_extensions import Unpack
 
-    from ._options import AirspringOptions, AlignOptions, CompareOptions, LeqOptions, NatfreqOptions, PsdOptions
+    from ._options import (
+        AirspringOptions,
+        AlignOptions,
+        CompareOptions,
+        FatigueOptions,
+        LeqOptions,
+        NatfreqOptions,
+        PsdOptions,
+    )
 
 __version__: str = _native.version()
 
@@ -267,6 +275,35 @@ def psd(
     if names["signal"] is None:
         raise UsageError("give the signal")
     return json.loads(_native.psd(src, names["signal"], start, end, rate_hz, _plot(plot_dir), **options))
+
+
+def fatigue(
+    source: Any = None,
+    signal: Union[str, ArrayLike, None] = None,
+    *,
+    rate_hz: Optional[float] = None,
+    start: Optional[float] = None,
+    end: Optional[float] = None,
+    unit: str = "",
+    plot_dir: Optional[PathLike] = None,
+    **options: Unpack[FatigueOptions],
+) -> dict[str, Any]:
+    """Durability of one signal: rainflow cycles (ASTM E1049-85 or four-point),
+    Miner damage on a Basquin S-N curve, the damage-equivalent range, the rainflow
+    matrices and level crossings: the fields of ``bellows fatigue --json``
+    (``cycles``, ``half_cycles``, ``del_range``, ``pseudo_damage``, ``damage``,
+    ``matrices``, ``damage_history``, ``signal``, ``warnings``).
+
+    ``source`` is a :class:`Recording` or a path (``signal`` is then a name), or
+    ``None`` with ``signal`` an array sampled at ``rate_hz`` (in ``unit``). The
+    options (``method``, ``residue``, ``slope_m``, ``del_cycles``,
+    ``reference_range``, ``reference_cycles``, ``bins``) and their defaults:
+    ``bellows.options("fatigue")``.
+    """
+    src, names = _inputs(source, {"signal": signal}, rate_hz, unit)
+    if names["signal"] is None:
+        raise UsageError("give the signal")
+    return json.loads(_native.fatigue(src, names["signal"], start, end, rate_hz, _plot(plot_dir), **options))
 
 
 def align(
@@ -545,6 +582,7 @@ def campaign(
 __all__ = [
     "Recording",
     "psd",
+    "fatigue",
     "align",
     "natfreq",
     "leq",

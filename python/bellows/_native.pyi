@@ -6,7 +6,15 @@ from typing import Any, Callable, Optional, Union, final
 
 from typing_extensions import Unpack
 
-from bellows._options import AirspringOptions, AlignOptions, CompareOptions, LeqOptions, NatfreqOptions, PsdOptions
+from bellows._options import (
+    AirspringOptions,
+    AlignOptions,
+    CompareOptions,
+    FatigueOptions,
+    LeqOptions,
+    NatfreqOptions,
+    PsdOptions,
+)
 
 __all__ = [
     "CampaignPlan",
@@ -16,6 +24,7 @@ __all__ = [
     "campaign",
     "compare",
     "defaults",
+    "fatigue",
     "find_recordings",
     "fit_airspring",
     "fit_airspring_table",
@@ -59,6 +68,15 @@ def psd(
     rate_hz: Optional[float],
     plot_dir: Optional[_Path],
     **options: Unpack[PsdOptions],
+) -> str: ...
+def fatigue(
+    source: _Source,
+    signal: str,
+    start_s: Optional[float],
+    end_s: Optional[float],
+    rate_hz: Optional[float],
+    plot_dir: Optional[_Path],
+    **options: Unpack[FatigueOptions],
 ) -> str: ...
 def align(
     first: _Source,

@@ -53,6 +53,17 @@ class CompareOptions(TypedDict, total=False):
     decay_lowpass_hz: Optional[float]
 
 
+class FatigueOptions(TypedDict, total=False):
+    method: str
+    residue: str
+    slope_m: float
+    del_cycles: float
+    reference_range: Optional[float]
+    reference_cycles: float
+    bins: int
+    psd_resolution_hz: float
+
+
 #: The options dictionary of each analysis, by the name ``bellows.options`` takes.
 BY_ANALYSIS = {
     "psd": PsdOptions,
@@ -61,4 +72,5 @@ BY_ANALYSIS = {
     "leq": LeqOptions,
     "fit_airspring": AirspringOptions,
     "compare": CompareOptions,
+    "fatigue": FatigueOptions,
 }

@@ -265,6 +265,31 @@ fn psd(
     json(&r)
 }
 
+/// Rainflow cycles, damage and the damage-equivalent range, as `bellows fatigue --json`.
+#[pyfunction]
+#[pyo3(signature = (source, signal, start_s, end_s, rate_hz, plot_dir, **options))]
+#[allow(clippy::too_many_arguments)]
+fn fatigue(
+    py: Python<'_>,
+    source: SourceArg,
+    signal: String,
+    start_s: Option<f64>,
+    end_s: Option<f64>,
+    rate_hz: Option<f64>,
+    plot_dir: Option<PathBuf>,
+    options: Option<&Bound<'_, PyDict>>,
+) -> PyResult<String> {
+    let c = an::FatigueConfig {
+        file: source.source(),
+        signal,
+        window: Window { start_s, end_s, rate_hz },
+        options: self::options("fatigue", options)?,
+        plot_dir,
+    };
+    let r = py.detach(|| an::fatigue(&c)).raise(py)?;
+    json(&r)
+}
+
 /// The offset and drift between two records' clocks, as `bellows align --json`.
 #[pyfunction]
 #[pyo3(signature = (first, second, signal, second_signal, start_s, end_s, rate_hz, plot_dir, write, **options))]
@@ -433,7 +458,8 @@ fn version() -> &'static str {
 mod _native {
     #[pymodule_export]
     use super::{
-        PyRecording, PyTable, align, compare, defaults, fit_airspring, fit_airspring_table, leq, natfreq, psd, version,
+        PyRecording, PyTable, align, compare, defaults, fatigue, fit_airspring, fit_airspring_table, leq, natfreq, psd,
+        version,
     };
 
     #[pymodule_export]

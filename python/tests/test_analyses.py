@@ -88,6 +88,22 @@ def test_align_equals_the_cli_and_finds_a_known_clock(tmp_path: Path) -> None:
     assert abs(got["offset_s"] - 0.25) < 1e-4 and abs(got["drift_ppm"] - 100.0) < 2.0, got
 
 
+def test_fatigue_of_an_array_equals_the_cli_on_its_table(tmp_path: Path) -> None:
+    # The ASTM E1049-85 example (Table 4: 4 cycles, 6 of them half) and a random load.
+    got = bellows.fatigue(signal=np.array([-2.0, 1, -3, 5, -1, 3, -4, 4, -2]), rate_hz=1.0, unit="N", slope_m=2.0)
+    assert (got["cycles"], got["half_cycles"], got["pseudo_damage"]) == (4.0, 6, 151.0)
+    rng = np.random.default_rng(5)
+    x = np.cumsum(rng.standard_normal(20000)) * 10.0
+    table = tmp_path / "load.csv"
+    t = np.arange(len(x)) / 200.0
+    np.savetxt(table, np.column_stack([t, x]), delimiter=",", header="time_s,load_n", comments="", fmt="%.17g")
+    got = bellows.fatigue(signal=x, rate_hz=200.0, unit="N", method="four-point", residue="repeat", slope_m=3.0)
+    want = cli_json("fatigue", table, "--signal", "load_n", "--method", "four-point", "--residue", "repeat", "--slope-m", "3")
+    for key in ["cycles", "half_cycles", "max_range", "pseudo_damage", "del_range", "max_residue"]:
+        assert got[key] == want[key], key
+    assert got["matrices"] == want["matrices"]
+
+
 def test_align_write_puts_the_recording_on_the_tables_clock(recs: dict[str, Path], tmp_path: Path) -> None:
     # The ride's seat acceleration, as a logger on a clock 50 ms behind and 80 ppm
     # slow would have it: the table is the reference, the recording (a copy) gets the

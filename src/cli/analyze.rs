@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use anyhow::{Result, bail};
 use clap::{Args, Subcommand};
 use validate::analyze::{
-    self as an, AirspringOptions, AlignOptions, LeqOptions, NatfreqOptions, Posture, PsdOptions, Window,
+    self as an, AirspringOptions, AlignOptions, FatigueOptions, LeqOptions, NatfreqOptions, Posture, PsdOptions, Window,
 };
 use validate::compare::CompareOptions;
 
@@ -29,6 +29,21 @@ impl WindowArgs {
     fn window(&self) -> Window {
         self.window
     }
+}
+
+#[derive(Args, Debug)]
+pub struct FatigueArgs {
+    /// MCAP recording (decoded channels), CSV/Parquet table with a time_s column, or RPC
+    /// III file.
+    pub file: PathBuf,
+    /// The load, stress or strain signal: name, Message.signal or bus/Message.signal;
+    /// for tables the column.
+    #[arg(long)]
+    pub signal: String,
+    #[command(flatten)]
+    pub options: FatigueOptions,
+    #[command(flatten)]
+    pub w: WindowArgs,
 }
 
 #[derive(Args, Debug)]
@@ -153,6 +168,38 @@ fn plots(s: &mut String, p: &[PathBuf]) {
     for p in p {
         let _ = writeln!(s, "plot: {}", p.display());
     }
+}
+
+pub fn fatigue(a: FatigueArgs) -> Result<ExitCode> {
+    let r = an::fatigue(&an::FatigueConfig {
+        file: a.file.into(),
+        signal: a.signal,
+        window: a.w.window(),
+        options: a.options,
+        plot_dir: a.w.plot.clone(),
+    })?;
+    emit(a.w.json, &r, |r| {
+        let mut s = String::new();
+        let u = &r.signal.unit;
+        signal_line(&mut s, &r.signal, 12);
+        let _ = writeln!(
+            s,
+            "cycles:     {} ({} half cycles), {:?} counting, residue as {:?}",
+            r.cycles, r.half_cycles, r.method, r.residue
+        );
+        let _ = writeln!(s, "max range:  {:.6} {u}", r.max_range);
+        let _ =
+            writeln!(s, "DEL:        {:.6} {u} range for {:e} cycles (slope {})", r.del_range, r.del_cycles, r.slope_m);
+        let _ = writeln!(s, "pseudo-damage: {:.6e} (sum of n S^{})", r.pseudo_damage, r.slope_m);
+        if let (Some(d), Some(life)) = (r.damage, r.repeats_to_failure) {
+            let _ = writeln!(s, "damage:     {d:.6e} (Miner), the record {life:.4e} times to failure");
+        }
+        for w in &r.warnings {
+            let _ = writeln!(s, "warning: {w}");
+        }
+        plots(&mut s, &r.plots);
+        s
+    })
 }
 
 pub fn psd(a: PsdArgs) -> Result<ExitCode> {

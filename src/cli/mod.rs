@@ -178,6 +178,10 @@ pub enum Command {
     Sim(crate::cli::sim::SimCommand),
     /// Power spectral density of a signal (Welch), with its peak.
     Psd(crate::cli::analyze::PsdArgs),
+    /// Durability of one signal: rainflow cycles (ASTM E1049-85), Miner damage on a
+    /// Basquin S-N curve, the damage-equivalent range, rainflow matrices and level
+    /// crossings; streams, so an eight-hour channel costs its residue.
+    Fatigue(crate::cli::analyze::FatigueArgs),
     /// The offset and drift between the clocks of two records of one motion (a rig
     /// controller and a vehicle logger), from the motion itself.
     Align(crate::cli::analyze::AlignArgs),
@@ -428,6 +432,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Demo { out, ride_seconds, seed, json } => crate::cli::demo::run(out, ride_seconds, seed, json),
         Command::Sim(c) => crate::cli::sim::run(c),
         Command::Psd(a) => crate::cli::analyze::psd(a),
+        Command::Fatigue(a) => crate::cli::analyze::fatigue(a),
         Command::Align(a) => crate::cli::analyze::align(a),
         Command::Natfreq(a) => crate::cli::analyze::natfreq(a),
         Command::Leq(a) => crate::cli::analyze::leq(a),

@@ -18,8 +18,8 @@ use serde::Serialize;
 use export::input::{Input, Source};
 
 pub use crate::options::{
-    AirspringOptions, AlignOptions, Band, HeightSource, LeqOptions, NatfreqMethod, NatfreqOptions, Posture, PsdOptions,
-    SpringModel, Window,
+    AirspringOptions, AlignOptions, Band, FatigueOptions, HeightSource, LeqOptions, NatfreqMethod, NatfreqOptions,
+    Posture, PsdOptions, SpringModel, Window,
 };
 use crate::plot::{self, Chart, Line, Scale};
 use crate::uniform::Uniform;
@@ -383,6 +383,312 @@ pub fn psd(c: &PsdConfig) -> Result<PsdReport> {
         density: s.density,
         signal: sig,
         plots,
+    })
+}
+
+// ------------------------------------------------------------------------ fatigue
+
+#[derive(Debug, Clone)]
+/// What `bellows fatigue` counts.
+pub struct FatigueConfig {
+    /// The recording or table (or a table in memory).
+    pub file: Source,
+    /// The load (or stress, strain, acceleration) signal.
+    pub signal: String,
+    /// Which part.
+    pub window: Window,
+    /// How.
+    pub options: FatigueOptions,
+    /// Write plots here.
+    pub plot_dir: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+/// What `bellows fatigue` found: the cycles, their damage and how they are spread.
+pub struct FatigueReport {
+    /// The signal counted (values in its SI unit).
+    pub signal: Signal,
+    /// How cycles were taken.
+    pub method: identify::fatigue::Method,
+    /// What the residue counted as.
+    pub residue: identify::fatigue::Residue,
+    /// Cycles counted (a half cycle is 0.5).
+    pub cycles: f64,
+    /// Of them, half cycles (each counted 0.5 in `cycles`).
+    pub half_cycles: u64,
+    /// The largest range.
+    pub max_range: f64,
+    /// Σ n·S^m for the slope: the pseudo-damage (damage on a curve with C = 1), what a
+    /// rig-to-road ratio compares.
+    pub pseudo_damage: f64,
+    /// The S-N slope used.
+    pub slope_m: f64,
+    /// The damage-equivalent range: repeated `del_cycles` times it does the same damage.
+    pub del_range: f64,
+    /// Its cycles.
+    pub del_cycles: f64,
+    /// With a reference point: the S-N curve, Miner's damage and the repeats of the
+    /// record to failure (1 / damage).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sn_curve: Option<identify::fatigue::SnCurve>,
+    /// Miner's damage of the record on `sn_curve`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub damage: Option<f64>,
+    /// Repeats of the record to failure.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub repeats_to_failure: Option<f64>,
+    /// Range-mean, from-to and level-crossing counts.
+    pub matrices: identify::fatigue::Matrices,
+    /// Cumulative pseudo-damage at the end of each of up to 256 equal stretches of the
+    /// record: (time_s, Σ n·S^m so far).
+    pub damage_history: Vec<(f64, f64)>,
+    /// Most turning points held at once (the memory the count took).
+    pub max_residue: usize,
+    /// The same damage from the record's PSD by the spectral methods (for a
+    /// stationary Gaussian load), per second and over the record.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spectral: Option<SpectralFatigue>,
+    /// Why there is no `spectral` (a record shorter than one PSD segment).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spectral_error: Option<String>,
+    /// Plots written.
+    pub plots: Vec<PathBuf>,
+    /// What to be careful about.
+    pub warnings: Vec<String>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+/// Spectral fatigue of a record: the methods' rates, their pseudo-damage over the
+/// record (comparable with the rainflow count's), and the PSD they started from.
+pub struct SpectralFatigue {
+    /// Moments, rates and the three methods' pseudo-damage per second.
+    #[serde(flatten)]
+    pub rates: identify::fatigue::SpectralDamage,
+    /// The record's length, s.
+    pub record_s: f64,
+    /// Pseudo-damage over the record: narrow band, Dirlik, Tovo-Benasciutti.
+    pub pseudo_damage: [f64; 3],
+    /// The PSD: frequencies, Hz.
+    pub freq_hz: Vec<f64>,
+    /// The PSD: (SI unit)²/Hz.
+    pub density: Vec<f64>,
+}
+
+/// Rainflow counting, Miner damage and the damage-equivalent range of one signal,
+/// streaming: the record is read twice (its span first, for the matrices' bins), and
+/// memory is the residue, not the record.
+pub fn fatigue(c: &FatigueConfig) -> Result<FatigueReport> {
+    use identify::fatigue::{DamageSum, Matrices, Rainflow, Reversals, SnCurve};
+    let o = &c.options;
+    let bad = |name: &'static str, value: f64, why: &'static str| ValidateError::Identify {
+        path: c.file.path().to_path_buf(),
+        signal: c.signal.clone(),
+        source: identify::IdentifyError::BadParameter { what: "fatigue", name, value, why },
+    };
+    if !(o.slope_m.is_finite() && o.slope_m > 0.0) {
+        return Err(bad("slope_m", o.slope_m, "the S-N slope must be a positive number"));
+    }
+    if !(o.del_cycles.is_finite() && o.del_cycles > 0.0) {
+        return Err(bad("del_cycles", o.del_cycles, "the equivalent cycles must be a positive number"));
+    }
+    let curve =
+        o.reference_range.map(|r| SnCurve::through(o.slope_m, r, o.reference_cycles)).transpose().map_err(|e| {
+            ValidateError::Identify { path: c.file.path().to_path_buf(), signal: c.signal.clone(), source: e }
+        })?;
+    // Pass 1: the span (for the bins) and the length (for the damage history).
+    let (mut low, mut high, mut n) = (f64::INFINITY, f64::NEG_INFINITY, 0u64);
+    let first = stream_checked(&c.file, &[&c.signal], &c.window, &mut |_, _, _, x| {
+        for v in x {
+            low = low.min(*v);
+            high = high.max(*v);
+        }
+        n += x.len() as u64;
+        Ok(())
+    })?
+    .remove(0);
+    let factor = export::units::parse(&first.unit).map_or(1.0, |u| u.factor());
+    let (sig, unit_note) = to_si(first);
+    let (low, high) = (low * factor, high * factor);
+    let matrices = Matrices::new(low, high, o.bins).map_err(|e| ValidateError::Identify {
+        path: sig.file.clone(),
+        signal: sig.name.clone(),
+        source: e,
+    })?;
+    // Pass 2: count.
+    struct Tally {
+        sum: DamageSum,
+        matrices: Matrices,
+        history: Vec<f64>,
+        half: u64,
+        stretches: u64,
+        n: u64,
+        slope: f64,
+    }
+    impl Tally {
+        fn take(&mut self, cy: identify::fatigue::Cycle) {
+            self.sum.add(&cy, self.slope);
+            self.matrices.add(&cy);
+            if cy.count < 1.0 {
+                self.half += 1;
+            }
+            let k = ((cy.end_index * self.stretches) / self.n.max(1)).min(self.stretches - 1) as usize;
+            self.history[k] += cy.count * cy.range().powf(self.slope);
+        }
+    }
+    let stretches = n.clamp(1, 256);
+    let slope = o.slope_m;
+    let mut t = Tally {
+        sum: DamageSum::default(),
+        matrices,
+        history: vec![0.0; stretches as usize],
+        half: 0,
+        stretches,
+        n,
+        slope,
+    };
+    let mut rev = Reversals::new();
+    let mut rf = Rainflow::new(o.method);
+    let mut psd: Option<std::result::Result<spectral::PsdStream, identify::IdentifyError>> = None;
+    let mut si = Vec::new();
+    stream_checked(&c.file, &[&c.signal], &c.window, &mut |_, _, rate, x| {
+        si.clear();
+        si.extend(x.iter().map(|v| v * factor));
+        for &v in &si {
+            t.matrices.add_sample(v, 1.0 / rate);
+            rev.push(v, &mut |p, i| rf.push(p, i, &mut |cy| t.take(cy)));
+        }
+        let stream = psd.get_or_insert_with(|| {
+            Welch::for_resolution(rate, o.psd_resolution_hz).and_then(|w| spectral::PsdStream::new(rate, w))
+        });
+        if let Ok(s) = stream
+            && let Err(e) = s.push(&si)
+        {
+            *stream = Err(e);
+        }
+        Ok(())
+    })?;
+    rev.finish(&mut |p, i| rf.push(p, i, &mut |cy| t.take(cy)));
+    let max_residue = rf.max_residue;
+    rf.finish(o.residue, &mut |cy| t.take(cy));
+    let Tally { sum, matrices, history, half, .. } = t;
+    let mut acc = 0.0;
+    let damage_history: Vec<(f64, f64)> = history
+        .iter()
+        .enumerate()
+        .map(|(k, d)| {
+            acc += d;
+            (sig.start_s + ((k as u64 + 1) * n / stretches) as f64 / sig.rate_hz, acc)
+        })
+        .collect();
+    let damage = curve.as_ref().map(|cv| sum.damage(cv));
+    let record_s = sig.duration_s();
+    let spectral = psd
+        .ok_or(identify::IdentifyError::Empty { what: "spectral fatigue" })
+        .and_then(|s| s)
+        .and_then(|s| s.finish())
+        .and_then(|s| {
+            let rates = identify::fatigue::spectral_damage(&s.freq_hz, &s.density, slope)?;
+            Ok(SpectralFatigue {
+                pseudo_damage: [rates.narrow_band, rates.dirlik, rates.tovo_benasciutti].map(|d| d * record_s),
+                rates,
+                record_s,
+                freq_hz: s.freq_hz,
+                density: s.density,
+            })
+        });
+    let (spectral, spectral_error) = match spectral {
+        Ok(s) => (Some(s), None),
+        Err(e) => (None, Some(e.to_string())),
+    };
+    let mut warnings = sig.warnings.clone();
+    warnings.extend(unit_note);
+    let mut plots = Vec::new();
+    if let Some(dir) = &c.plot_dir {
+        let unit = if sig.unit.is_empty() { "1".to_string() } else { sig.unit.clone() };
+        // Exceedance: cycles with a range at or above each range bin's lower edge.
+        let per_range: Vec<f64> = matrices.range_mean.iter().map(|row| row.iter().sum()).collect();
+        let mut above: Vec<f64> = per_range
+            .iter()
+            .rev()
+            .scan(0.0, |s, v| {
+                *s += v;
+                Some(*s)
+            })
+            .collect();
+        above.reverse();
+        let edges = &matrices.range_edges[..per_range.len()];
+        let (x, y): (Vec<f64>, Vec<f64>) =
+            edges.iter().zip(&above).filter(|(_, n)| **n > 0.0).map(|(e, n)| (*n, *e)).unzip();
+        let path = plot_path(dir, &format!("fatigue_ranges_{}.svg", stem(&sig.name)))?;
+        let title = format!("Rainflow ranges of {} ({:.0} cycles)", sig.name, sum.cycles);
+        let x_label = "cycles exceeding";
+        let y_label = format!("range [{unit}]");
+        plot::draw(
+            &path,
+            &Chart {
+                title: &title,
+                x_label,
+                y_label: &y_label,
+                lines: vec![Line { label: "", x: &x, y: &y }],
+                scale: Scale::Linear,
+                points: vec![],
+            },
+        )?;
+        plots.push(path);
+        let levels: Vec<f64> = matrices.level_edges[1..matrices.level_edges.len() - 1].to_vec();
+        let path = plot_path(dir, &format!("fatigue_crossings_{}.svg", stem(&sig.name)))?;
+        let title = format!("Level crossings of {}", sig.name);
+        let x_label = format!("level [{unit}]");
+        plot::draw(
+            &path,
+            &Chart {
+                title: &title,
+                x_label: &x_label,
+                y_label: "upward crossings",
+                lines: vec![Line { label: "", x: &levels, y: &matrices.crossings }],
+                scale: Scale::Linear,
+                points: vec![],
+            },
+        )?;
+        plots.push(path);
+        let (t, d): (Vec<f64>, Vec<f64>) =
+            damage_history.iter().map(|(t, d)| (*t, d / sum.sum_n_s_m.max(f64::MIN_POSITIVE))).unzip();
+        let path = plot_path(dir, &format!("fatigue_damage_{}.svg", stem(&sig.name)))?;
+        let title = format!("Cumulative damage of {} (slope {})", sig.name, slope);
+        plot::draw(
+            &path,
+            &Chart {
+                title: &title,
+                x_label: "time [s]",
+                y_label: "share of the record's damage",
+                lines: vec![Line { label: "", x: &t, y: &d }],
+                scale: Scale::Linear,
+                points: vec![],
+            },
+        )?;
+        plots.push(path);
+    }
+    Ok(FatigueReport {
+        method: o.method,
+        residue: o.residue,
+        cycles: sum.cycles,
+        half_cycles: half,
+        max_range: sum.max_range,
+        pseudo_damage: sum.sum_n_s_m,
+        slope_m: slope,
+        del_range: sum.equivalent_range(slope, o.del_cycles),
+        del_cycles: o.del_cycles,
+        repeats_to_failure: damage.map(|d| 1.0 / d),
+        damage,
+        sn_curve: curve,
+        matrices,
+        damage_history,
+        max_residue,
+        spectral,
+        spectral_error,
+        plots,
+        warnings,
+        signal: sig,
     })
 }
 

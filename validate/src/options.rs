@@ -345,8 +345,60 @@ pub struct CompareOptions {
     pub png: bool,
 }
 
+/// How `bellows fatigue` counts cycles and rates their damage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+#[cfg_attr(feature = "clap", derive(clap::Args))]
+pub struct FatigueOptions {
+    /// How cycles are taken from the turning points: astm (ASTM E1049-85, three points
+    /// at a time, the start counted as half cycles) or four-point.
+    #[cfg_attr(feature = "clap", arg(long, value_enum, default_value_t = FatigueOptions::default().method))]
+    pub method: identify::fatigue::Method,
+    /// What the residue (the turning points no cycle closed) counts as: half-cycles, or
+    /// repeat (the record played again: closed into whole cycles).
+    #[cfg_attr(feature = "clap", arg(long, value_enum, default_value_t = FatigueOptions::default().residue))]
+    pub residue: identify::fatigue::Residue,
+    /// Slope m of the Basquin S-N curve in ranges, N = C·S^-m (3 welds, 5 steel and
+    /// rubber, 10 and more composites).
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = FatigueOptions::default().slope_m))]
+    pub slope_m: f64,
+    /// Cycles of the damage-equivalent range (DEL).
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = FatigueOptions::default().del_cycles))]
+    pub del_cycles: f64,
+    /// A point of the S-N curve: this range (in the signal's SI unit) fails the part
+    /// in the reference cycles below; with it the report gives Miner's damage and the
+    /// life.
+    #[cfg_attr(feature = "clap", arg(long))]
+    pub reference_range: Option<f64>,
+    /// Cycles to failure at --reference-range.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = FatigueOptions::default().reference_cycles))]
+    pub reference_cycles: f64,
+    /// Bins of the rainflow matrices and level crossings, across the signal's span.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = FatigueOptions::default().bins))]
+    pub bins: usize,
+    /// Frequency resolution of the PSD the spectral methods (narrow band, Dirlik,
+    /// Tovo-Benasciutti) start from, Hz.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = FatigueOptions::default().psd_resolution_hz))]
+    pub psd_resolution_hz: f64,
+}
+
+impl Default for FatigueOptions {
+    fn default() -> FatigueOptions {
+        FatigueOptions {
+            method: identify::fatigue::Method::Astm,
+            residue: identify::fatigue::Residue::HalfCycles,
+            slope_m: 5.0,
+            del_cycles: 1e6,
+            reference_range: None,
+            reference_cycles: 2e6,
+            bins: 64,
+            psd_resolution_hz: 0.5,
+        }
+    }
+}
+
 /// The analyses with options, by the name the Python binding and [`defaults`] use.
-pub const ANALYSES: [&str; 6] = ["psd", "align", "natfreq", "leq", "fit_airspring", "compare"];
+pub const ANALYSES: [&str; 7] = ["psd", "align", "natfreq", "leq", "fit_airspring", "compare", "fatigue"];
 
 /// The options of `analysis` (one of [`ANALYSES`]) with their defaults, as JSON: the
 /// names and values the Python binding accepts as keyword arguments.
@@ -358,6 +410,7 @@ pub fn defaults(analysis: &str) -> Result<serde_json::Map<String, serde_json::Va
         "leq" => serde_json::to_value(LeqOptions::default()),
         "fit_airspring" => serde_json::to_value(AirspringOptions::default()),
         "compare" => serde_json::to_value(CompareOptions::default()),
+        "fatigue" => serde_json::to_value(FatigueOptions::default()),
         other => {
             return Err(ValidateError::Usage(format!(
                 "no analysis `{other}` has options; those that do: {}",
