@@ -290,13 +290,15 @@ pub struct DamageSum {
 }
 
 impl DamageSum {
-    /// Add a cycle, for slope `m`.
+    /// Add a cycle, for slope `m`; returns its `n·S^m`.
     #[inline]
-    pub fn add(&mut self, c: &Cycle, slope_m: f64) {
+    pub fn add(&mut self, c: &Cycle, slope_m: f64) -> f64 {
         let r = c.range();
-        self.sum_n_s_m += c.count * r.powf(slope_m);
+        let d = c.count * r.powf(slope_m);
+        self.sum_n_s_m += d;
         self.cycles += c.count;
         self.max_range = self.max_range.max(r);
+        d
     }
 
     /// Palmgren-Miner damage on `curve` (1 is failure).
@@ -614,7 +616,11 @@ mod tests {
             s ^= s >> 7;
             s ^= s << 17;
             let v = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
-            rev.push(v, &mut |p, i| rf.push(p, i, &mut |c| d.add(&c, 3.0)));
+            rev.push(v, &mut |p, i| {
+                rf.push(p, i, &mut |c| {
+                    d.add(&c, 3.0);
+                })
+            });
         }
         assert!(rf.max_residue < 64, "{}", rf.max_residue);
         assert!(d.cycles > 300_000.0);

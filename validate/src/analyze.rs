@@ -526,13 +526,13 @@ pub fn fatigue(c: &FatigueConfig) -> Result<FatigueReport> {
     }
     impl Tally {
         fn take(&mut self, cy: identify::fatigue::Cycle) {
-            self.sum.add(&cy, self.slope);
+            let d = self.sum.add(&cy, self.slope);
             self.matrices.add(&cy);
             if cy.count < 1.0 {
                 self.half += 1;
             }
             let k = ((cy.end_index * self.stretches) / self.n.max(1)).min(self.stretches - 1) as usize;
-            self.history[k] += cy.count * cy.range().powf(self.slope);
+            self.history[k] += d;
         }
     }
     let stretches = n.clamp(1, 256);
