@@ -131,7 +131,7 @@ fn a_campaign_analyses_each_recording_by_its_kind() {
         assert_eq!(row["kind"], "rig_quasi_static");
     }
     let n = common::fitted(&r["airspring"], "polytropic_n");
-    let n_sim = datasets::sim::polytropic_for(datasets::sim::campaign(spring)[0].program);
+    let n_sim = datasets::sim::polytropic_for(&datasets::sim::campaign(spring)[0].program);
     assert!((n - n_sim).abs() < 0.01, "{n} vs {n_sim}");
     let table = std::fs::read_to_string(out.join("tables/airspring_load_capacity_kg.csv")).unwrap();
     assert_eq!(table.lines().count(), 4, "three heights and a header:\n{table}");
@@ -141,6 +141,12 @@ fn a_campaign_analyses_each_recording_by_its_kind() {
     assert!((f(&d["freq_hz"]) - 2.0).abs() < 0.01, "{d}");
     assert!((f(&d["amplitude_m"]) / 0.010 - 1.0).abs() < 0.02, "{d}");
     assert!(f(&d["dynamic_stiffness_n_m"]) > 0.0 && d["kind"] == "rig_sine");
+    // Its load cell's fatigue row is `bellows fatigue`'s on the same file.
+    let row = one(metrics, &sine, "fatigue", "load_n");
+    let single = json(bellows().arg("fatigue").arg(&sine).args(["--signal", "load_n"]));
+    for (col, key) in [("pseudo_damage_m5", "pseudo_damage"), ("del_range_n", "del_range"), ("cycles", "cycles")] {
+        assert_eq!(f(&row[col]), f(&single[key]), "{col}: {row}");
+    }
 
     // Rides: each seat's ISO 2631 values are `bellows leq`'s on the same file; Leq rises
     // with speed on the same road class.

@@ -62,6 +62,29 @@ fn the_astm_example_counts_as_the_standard_does() {
         "repeat",
     ]));
     assert_eq!((f(&rep, "cycles"), rep["half_cycles"].as_u64().unwrap()), (4.0, 0), "{rep}");
+    // An S-N curve from a file with a knee at 5 N: slope 2 above (through 10 N at 1e4
+    // cycles, so N(S) = 1e6/S²), slope 4 below (N(S) = 2.5e7/S⁴ · 1e0, equal at the knee:
+    // 4e4 cycles). Miner by hand over the table's cycles: ½/N(3) + 1½/N(4) + ½/N(6) +
+    // 1/N(8) + ½/N(9), with N(3) = 2.5e7/81 and N(4) = 2.5e7/256 below the knee.
+    let sn = dir.path().join("sn.csv");
+    std::fs::write(&sn, "# range_n, cycles\nrange_n,cycles\n20, 2500\n5; 40000\n1\t25000000\n").unwrap();
+    let t = json(bellows().arg("fatigue").arg(&table).args(["--signal", "load_n", "--sn-file"]).arg(&sn));
+    let by_hand = 0.5 * 81.0 / 2.5e7 + 1.5 * 256.0 / 2.5e7 + 0.5 * 36.0 / 1e6 + 64.0 / 1e6 + 0.5 * 81.0 / 1e6;
+    assert!((f(&t, "damage") / by_hand - 1.0).abs() < 1e-12, "{} against {by_hand}", t["damage"]);
+    assert_eq!(t["sn_table"]["points"].as_array().unwrap().len(), 3);
+    // A file that is not a curve names its line; both curves at once are refused.
+    std::fs::write(&sn, "range_n,cycles\n20,2500\n5,forty thousand\n").unwrap();
+    let out = bellows().arg("fatigue").arg(&table).args(["--signal", "load_n", "--sn-file"]).arg(&sn).output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && e.contains("sn.csv") && e.contains("line 3"), "{e}");
+    let out = bellows()
+        .arg("fatigue")
+        .arg(&table)
+        .args(["--signal", "load_n", "--reference-range", "10", "--sn-file"])
+        .arg(&sn)
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not both"));
 }
 
 /// A fixed generator (xorshift): uniform in (-0.5, 0.5).
@@ -151,7 +174,22 @@ fn plots_and_bad_options() {
     random_load(&table, 20_000);
     let plots = dir.path().join("plots");
     let r = json(bellows().arg("fatigue").arg(&table).args(["--signal", "load_n", "--plot"]).arg(&plots));
-    assert_eq!(r["plots"].as_array().unwrap().len(), 3, "{r}");
+    assert_eq!(r["plots"].as_array().unwrap().len(), 4, "{r}");
+    // The rainflow matrix as a heat map: a cell per non-empty range-mean bin.
+    let matrix = r["plots"].as_array().unwrap().iter().find(|p| p.as_str().unwrap().contains("matrix")).unwrap();
+    let svg = std::fs::read_to_string(matrix.as_str().unwrap()).unwrap();
+    let cells = r["matrices"]["range_mean"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|row| row.as_array().unwrap())
+        .filter(|c| c.as_f64().unwrap() > 0.0)
+        .count();
+    assert!(
+        cells > 50 && svg.matches("<rect").count() >= cells,
+        "{cells} cells, {} rects",
+        svg.matches("<rect").count()
+    );
     for p in r["plots"].as_array().unwrap() {
         assert!(std::fs::metadata(p.as_str().unwrap()).unwrap().len() > 1000);
     }

@@ -292,3 +292,60 @@ fn bad_config_is_explained() {
     let e = String::from_utf8(bellows().args(["validate", "--config"]).arg(&config).output().unwrap().stderr).unwrap();
     assert!(e.contains("no [[pair]]"), "{e}");
 }
+
+/// Rig against road: the pseudo-damage ratio of a pair. A rig that reproduces the
+/// road's load at 0.9 of its amplitude does 0.9⁵ = 0.590 of its damage for slope 5 (every
+/// rainflow range scales with the load), inside 0.5 to 2; at 0.8 it does 0.328 and
+/// fails; a ratio tolerance without the slope it is for is a config error.
+#[test]
+fn rig_against_road_by_pseudo_damage_ratio() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut x = 0.0;
+    let load: Vec<f64> = (0..20_000)
+        .map(|_| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            x = 0.95 * x + (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            1000.0 * x
+        })
+        .collect();
+    for (name, scale) in [("road", 1.0), ("rig90", 0.9), ("rig80", 0.8)] {
+        let mut s = String::from("time_s,load_n\n");
+        for (k, v) in load.iter().enumerate() {
+            s.push_str(&format!("{},{}\n", k as f64 / 500.0, v * scale));
+        }
+        std::fs::write(dir.path().join(format!("{name}.csv")), s).unwrap();
+    }
+    let config = dir.path().join("v.toml");
+    let pair = |rig: &str| {
+        format!(
+            "[[pair]]\nname = \"{rig}\"\nmeasured = \"road.csv\"\nsimulated = \"{rig}.csv\"\nsignal = \"load_n\"\n\
+             damage_slope_m = 5\ntolerances = {{ pseudo_damage_ratio_min = 0.5, pseudo_damage_ratio_max = 2.0 }}\n"
+        )
+    };
+    std::fs::write(&config, pair("rig90") + &pair("rig80")).unwrap();
+    let out = dir.path().join("report");
+    let run = bellows().args(["validate", "--config"]).arg(&config).arg("-o").arg(&out).arg("--json").output().unwrap();
+    assert_eq!(run.status.code(), Some(3), "the 0.8 rig fails: {}", String::from_utf8_lossy(&run.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let pairs = r["pairs"].as_array().unwrap();
+    for (p, scale, pass) in [(&pairs[0], 0.9f64, true), (&pairs[1], 0.8, false)] {
+        let d = &p["comparison"]["pseudo_damage"];
+        let ratio = d["ratio"].as_f64().unwrap();
+        assert!((ratio / scale.powi(5) - 1.0).abs() < 1e-9, "{d}");
+        assert_eq!(d["cycles"][0], d["cycles"][1], "the same cycles: {d}");
+        let check = &p["checks"][0];
+        assert_eq!(
+            (check["metric"].as_str().unwrap(), check["pass"].as_bool().unwrap()),
+            ("pseudo_damage_ratio", pass)
+        );
+        assert_eq!(check["tolerance"], "0.5 to 2");
+    }
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("pseudo_damage_ratio"), "{md}");
+    std::fs::write(&config, pair("rig90").replace("damage_slope_m = 5\n", "")).unwrap();
+    let e = String::from_utf8(bellows().args(["validate", "--config"]).arg(&config).output().unwrap().stderr).unwrap();
+    assert!(e.contains("v.toml") && e.contains("damage_slope_m"), "{e}");
+}

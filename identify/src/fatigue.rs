@@ -278,6 +278,61 @@ impl SnCurve {
     }
 }
 
+/// An S-N curve given as points (a supplier's or a standard's table): cycles to
+/// failure at each range, interpolated linearly in log S against log N, and beyond the
+/// first and last points extended with the end segments' slopes (an endurance limit is
+/// a last point far out, such as 1e12 cycles just below the limit's range).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SnTable {
+    /// (range, cycles to failure), ranges ascending and cycles descending.
+    pub points: Vec<(f64, f64)>,
+}
+
+impl SnTable {
+    /// The table of `points` (range, cycles), in any order: at least two, each
+    /// positive and finite, no range twice, fewer cycles at a larger range.
+    pub fn new(mut points: Vec<(f64, f64)>) -> Result<SnTable> {
+        let bad = |name, value, why| IdentifyError::BadParameter { what: "S-N table", name, value, why };
+        if points.len() < 2 {
+            return Err(bad("points", points.len() as f64, "an S-N table needs at least two (range, cycles) points"));
+        }
+        for &(s, n) in &points {
+            if !(s.is_finite() && s > 0.0) {
+                return Err(bad("range", s, "every range must be a positive number"));
+            }
+            if !(n.is_finite() && n > 0.0) {
+                return Err(bad("cycles", n, "every number of cycles must be positive"));
+            }
+        }
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for w in points.windows(2) {
+            if w[1].0 == w[0].0 {
+                return Err(bad("range", w[0].0, "a range is given twice"));
+            }
+            if w[1].1 >= w[0].1 {
+                return Err(bad(
+                    "cycles",
+                    w[1].1,
+                    "a larger range must fail in fewer cycles (the cycles must fall as the range grows)",
+                ));
+            }
+        }
+        Ok(SnTable { points })
+    }
+
+    /// Cycles to failure at `range` (infinite at a range of zero).
+    pub fn cycles_to_failure(&self, range: f64) -> f64 {
+        if range <= 0.0 {
+            return f64::INFINITY;
+        }
+        let p = &self.points;
+        let k = p.partition_point(|(s, _)| *s < range).clamp(1, p.len() - 1);
+        let ((s0, n0), (s1, n1)) = (p[k - 1], p[k]);
+        let u = (range.ln() - s0.ln()) / (s1.ln() - s0.ln());
+        (n0.ln() + u * (n1.ln() - n0.ln())).exp()
+    }
+}
+
 /// Damage and equivalent range accumulated over cycles, as they are counted.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct DamageSum {
@@ -562,6 +617,31 @@ mod tests {
         // The range that, 2e5 times, does 0.1: 100 (as 2e5 / 2e6 = 0.1).
         assert!((d.equivalent_range(5.0, 2e5) - 100.0).abs() < 1e-9);
         assert!(SnCurve::through(0.0, 1.0, 1.0).is_err());
+    }
+
+    #[test]
+    fn an_sn_table_of_a_basquin_curve_is_that_curve_and_extends_its_ends() {
+        // Points on N = 2e6·(100/S)^5, given out of order: between and beyond them the
+        // table is the curve itself (a straight line in log-log).
+        let curve = SnCurve::through(5.0, 100.0, 2e6).unwrap();
+        let pts = [400.0, 50.0, 100.0, 200.0].map(|s| (s, curve.cycles_to_failure(s))).to_vec();
+        let t = SnTable::new(pts).unwrap();
+        for s in [10.0, 50.0, 73.0, 100.0, 150.0, 399.0, 1000.0] {
+            let (a, b) = (t.cycles_to_failure(s), curve.cycles_to_failure(s));
+            assert!((a / b - 1.0).abs() < 1e-12, "{s}: {a} against {b}");
+        }
+        // A knee: slope 3 above 100, slope 5 below; half-way (in log) between 100 and
+        // 50 the cycles are 2e6 · 2^(5/2).
+        let t = SnTable::new(vec![(200.0, 2.5e5), (100.0, 2e6), (50.0, 6.4e7)]).unwrap();
+        assert!((t.cycles_to_failure(200.0) - 2.5e5).abs() < 1e-6);
+        assert!((t.cycles_to_failure(50f64.sqrt() * 10.0) / (2e6 * 2f64.powf(2.5)) - 1.0).abs() < 1e-12);
+        assert_eq!(t.cycles_to_failure(0.0), f64::INFINITY);
+        // Tables that cannot be a curve.
+        assert!(SnTable::new(vec![(100.0, 1e6)]).is_err());
+        assert!(SnTable::new(vec![(100.0, 1e6), (200.0, 2e6)]).is_err());
+        assert!(SnTable::new(vec![(100.0, 1e6), (100.0, 2e6)]).is_err());
+        assert!(SnTable::new(vec![(100.0, 1e6), (-1.0, 2e6)]).is_err());
+        assert!(SnTable::new(vec![(100.0, f64::NAN), (50.0, 2e6)]).is_err());
     }
 
     #[test]

@@ -494,7 +494,8 @@ def compare(
 ) -> dict[str, Any]:
     """One simulated signal against a measured one: ISO/TS 18571 (corridor, phase,
     magnitude, slope), the classic error measures, band levels, and with
-    ``decay_lowpass_hz`` the decays' frequency and damping; the fields of ``bellows
+    ``decay_lowpass_hz`` the decays' frequency and damping, with ``damage_slope_m``
+    both signals' rainflow pseudo-damage and their ratio; the fields of ``bellows
     compare --json``.
 
     ``measured`` and ``simulated`` are each a :class:`Recording`, a path (a

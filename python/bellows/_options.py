@@ -51,6 +51,7 @@ class AirspringOptions(TypedDict, total=False):
 class CompareOptions(TypedDict, total=False):
     align: bool
     decay_lowpass_hz: Optional[float]
+    damage_slope_m: Optional[float]
 
 
 class FatigueOptions(TypedDict, total=False):
@@ -60,6 +61,7 @@ class FatigueOptions(TypedDict, total=False):
     del_cycles: float
     reference_range: Optional[float]
     reference_cycles: float
+    sn_file: Optional[str]
     bins: int
     psd_resolution_hz: float
 

@@ -705,6 +705,13 @@ pub fn compare(a: CompareArgs) -> Result<ExitCode> {
         if let Some([a, b, d]) = r.natural_freq_hz {
             let _ = writeln!(s, "body-mode peak: measured {a:.3} Hz, simulated {b:.3} Hz ({d:+.1} %)");
         }
+        if let Some(d) = &r.pseudo_damage {
+            let _ = writeln!(
+                s,
+                "pseudo-damage (m = {}): measured {:.4e} ({:.1} cycles), simulated {:.4e} ({:.1} cycles), ratio {:.4}",
+                d.slope_m, d.measured, d.cycles[0], d.simulated, d.cycles[1], d.ratio
+            );
+        }
         if let Some(d) = &r.decay {
             let _ = writeln!(
                 s,

@@ -431,7 +431,10 @@ pub struct FatigueReport {
     /// record to failure (1 / damage).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sn_curve: Option<identify::fatigue::SnCurve>,
-    /// Miner's damage of the record on `sn_curve`.
+    /// With `sn_file`: the S-N curve read from it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sn_table: Option<identify::fatigue::SnTable>,
+    /// Miner's damage of the record on `sn_curve` or `sn_table`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub damage: Option<f64>,
     /// Repeats of the record to failure.
@@ -495,6 +498,16 @@ pub fn fatigue(c: &FatigueConfig) -> Result<FatigueReport> {
         o.reference_range.map(|r| SnCurve::through(o.slope_m, r, o.reference_cycles)).transpose().map_err(|e| {
             ValidateError::Identify { path: c.file.path().to_path_buf(), signal: c.signal.clone(), source: e }
         })?;
+    let table = match (&o.sn_file, &curve) {
+        (Some(f), Some(_)) => {
+            return Err(ValidateError::Input {
+                path: f.clone(),
+                message: "give an S-N curve from a file or by --reference-range, not both".into(),
+            });
+        }
+        (Some(f), None) => Some(read_sn_table(f)?),
+        (None, _) => None,
+    };
     // Pass 1: the span (for the bins) and the length (for the damage history).
     let (mut low, mut high, mut n) = (f64::INFINITY, f64::NEG_INFINITY, 0u64);
     let first = stream_checked(&c.file, &[&c.signal], &c.window, &mut |_, _, _, x| {
@@ -517,6 +530,8 @@ pub fn fatigue(c: &FatigueConfig) -> Result<FatigueReport> {
     // Pass 2: count.
     struct Tally {
         sum: DamageSum,
+        table: Option<identify::fatigue::SnTable>,
+        table_damage: f64,
         matrices: Matrices,
         history: Vec<f64>,
         half: u64,
@@ -527,6 +542,9 @@ pub fn fatigue(c: &FatigueConfig) -> Result<FatigueReport> {
     impl Tally {
         fn take(&mut self, cy: identify::fatigue::Cycle) {
             let d = self.sum.add(&cy, self.slope);
+            if let Some(t) = &self.table {
+                self.table_damage += cy.count / t.cycles_to_failure(cy.range());
+            }
             self.matrices.add(&cy);
             if cy.count < 1.0 {
                 self.half += 1;
@@ -539,6 +557,8 @@ pub fn fatigue(c: &FatigueConfig) -> Result<FatigueReport> {
     let slope = o.slope_m;
     let mut t = Tally {
         sum: DamageSum::default(),
+        table,
+        table_damage: 0.0,
         matrices,
         history: vec![0.0; stretches as usize],
         half: 0,
@@ -570,7 +590,7 @@ pub fn fatigue(c: &FatigueConfig) -> Result<FatigueReport> {
     rev.finish(&mut |p, i| rf.push(p, i, &mut |cy| t.take(cy)));
     let max_residue = rf.max_residue;
     rf.finish(o.residue, &mut |cy| t.take(cy));
-    let Tally { sum, matrices, history, half, .. } = t;
+    let Tally { sum, matrices, history, half, table, table_damage, .. } = t;
     let mut acc = 0.0;
     let damage_history: Vec<(f64, f64)> = history
         .iter()
@@ -580,7 +600,7 @@ pub fn fatigue(c: &FatigueConfig) -> Result<FatigueReport> {
             (sig.start_s + ((k as u64 + 1) * n / stretches) as f64 / sig.rate_hz, acc)
         })
         .collect();
-    let damage = curve.as_ref().map(|cv| sum.damage(cv));
+    let damage = curve.as_ref().map(|cv| sum.damage(cv)).or(table.as_ref().map(|_| table_damage));
     let record_s = sig.duration_s();
     let spectral = psd
         .ok_or(identify::IdentifyError::Empty { what: "spectral fatigue" })
@@ -635,6 +655,21 @@ pub fn fatigue(c: &FatigueConfig) -> Result<FatigueReport> {
             },
         )?;
         plots.push(path);
+        let path = plot_path(dir, &format!("fatigue_matrix_{}.svg", stem(&sig.name)))?;
+        let title = format!("Rainflow matrix of {} (cycles per cell)", sig.name);
+        let (x_label, y_label) = (format!("range [{unit}]"), format!("mean [{unit}]"));
+        plot::draw_heatmap(
+            &path,
+            &plot::Heatmap {
+                title: &title,
+                x_label: &x_label,
+                y_label: &y_label,
+                x_edges: &matrices.range_edges,
+                y_edges: &matrices.level_edges,
+                counts: &matrices.range_mean,
+            },
+        )?;
+        plots.push(path);
         let levels: Vec<f64> = matrices.level_edges[1..matrices.level_edges.len() - 1].to_vec();
         let path = plot_path(dir, &format!("fatigue_crossings_{}.svg", stem(&sig.name)))?;
         let title = format!("Level crossings of {}", sig.name);
@@ -681,6 +716,7 @@ pub fn fatigue(c: &FatigueConfig) -> Result<FatigueReport> {
         repeats_to_failure: damage.map(|d| 1.0 / d),
         damage,
         sn_curve: curve,
+        sn_table: table,
         matrices,
         damage_history,
         max_residue,
@@ -690,6 +726,37 @@ pub fn fatigue(c: &FatigueConfig) -> Result<FatigueReport> {
         warnings,
         signal: sig,
     })
+}
+
+/// An S-N curve from a text file: per line a range and its cycles to failure,
+/// separated by a comma, semicolon, tab or spaces; `#` starts a comment, and a first
+/// line that is not two numbers is a header.
+pub fn read_sn_table(path: &Path) -> Result<identify::fatigue::SnTable> {
+    let text = std::fs::read_to_string(path).map_err(|e| ValidateError::io(path, "cannot read the S-N curve", e))?;
+    let bad = |message: String| ValidateError::Input { path: path.to_path_buf(), message };
+    let mut points = Vec::new();
+    let mut seen = false;
+    for (k, line) in text.lines().enumerate() {
+        let line = line.split('#').next().unwrap_or("").trim();
+        if line.is_empty() {
+            continue;
+        }
+        let fields: Vec<&str> =
+            line.split(|c: char| c == ',' || c == ';' || c.is_whitespace()).filter(|f| !f.is_empty()).collect();
+        let numbers: Vec<Option<f64>> = fields.iter().map(|f| f.parse::<f64>().ok()).collect();
+        match numbers.as_slice() {
+            [Some(s), Some(n)] => points.push((*s, *n)),
+            _ if !seen => {}
+            _ => {
+                return Err(bad(format!(
+                    "line {}: `{line}` is not a range and its cycles to failure (two numbers)",
+                    k + 1
+                )));
+            }
+        }
+        seen = true;
+    }
+    identify::fatigue::SnTable::new(points).map_err(|e| bad(format!("S-N curve: {e}")))
 }
 
 // -------------------------------------------------------------------------- align

@@ -6,7 +6,9 @@
 //!   per-test air-spring fit (quasi-static) or the dynamic stiffness (sinusoidal), ride
 //!   tests ISO 2631-1 values per seat and the peak vertical acceleration, free decays
 //!   (drop tests) the natural frequency by the time-history method and the body modes
-//!   by the modal identification.
+//!   by the modal identification; every recording's load cell and vertical
+//!   accelerations get a `fatigue` row (rainflow pseudo-damage and the
+//!   damage-equivalent range, `bellows fatigue`'s defaults).
 //! - Results are kept per recording in `DIR/.campaign/recordings/<sha256>.json`, keyed
 //!   by the SHA-256 of the file's content: a second run analyses only recordings that
 //!   are new or changed, and a run killed half-way resumes where it was. Every file is
@@ -37,7 +39,7 @@ use crate::{Result, ValidateError};
 
 /// Bumped when an analysis changes what it computes: results kept by an older version
 /// are analysed again.
-pub const ANALYSIS_VERSION: u32 = 1;
+pub const ANALYSIS_VERSION: u32 = 2;
 
 /// What `bellows campaign` does.
 #[derive(Debug, Clone)]
@@ -70,6 +72,9 @@ pub enum Kind {
     Ride,
     /// A free decay (a drop test): natural frequency, damping, body modes.
     FreeDecay,
+    /// A drive file played on the rig (a durability test): the rainflow rows of its
+    /// load cell.
+    RigDrive,
     /// Nothing Bellows knows how to analyse: listed, with its signals in the dataset.
     Other,
 }
@@ -81,6 +86,7 @@ impl Kind {
             Kind::RigSine => "rig_sine",
             Kind::Ride => "ride",
             Kind::FreeDecay => "free_decay",
+            Kind::RigDrive => "rig_drive",
             Kind::Other => "other",
         }
     }
@@ -89,7 +95,7 @@ impl Kind {
 /// One row of the metrics: a recording's results for one subject.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MetricRow {
-    /// `airspring`, `dynamic_stiffness`, `iso2631`, `peak`, `natfreq`, `modal`.
+    /// `airspring`, `dynamic_stiffness`, `iso2631`, `peak`, `natfreq`, `modal`, `fatigue`.
     pub analysis: String,
     /// What the values are of: a seat (`seat_front`), a mode (`mode_1`), the
     /// specimen of a rig test (`air_spring`).
@@ -740,6 +746,7 @@ pub fn classify(run: &TestRun, signals: &[String]) -> Kind {
             Some("sine") => Kind::RigSine,
             // The air in the spring changes: no closed-spring fit applies.
             Some("levelling") => Kind::Other,
+            Some("drive") => Kind::RigDrive,
             _ => Kind::RigQuasiStatic,
         },
         Some(TestKind::Ride) => match road {
@@ -812,8 +819,10 @@ fn analyse_recording(path: &Path) -> Analysed {
             rows.extend(ride_peaks(path, &signals));
             rows
         }
-        Kind::Other => Vec::new(),
+        Kind::RigDrive | Kind::Other => Vec::new(),
     };
+    let mut rows = rows;
+    rows.extend(durability(path, &signals));
     Analysed { kind, metadata: run.to_map(), skipped: None, rows }
 }
 
@@ -935,6 +944,61 @@ fn ride(path: &Path, signals: &[String]) -> Vec<MetricRow> {
     }
     rows.extend(ride_peaks(path, signals));
     rows
+}
+
+/// The channels a campaign counts cycles in: the rig's load cell and every vertical
+/// acceleration (seats, floors, axles), with the unit their columns are named in.
+fn durability_channels(signals: &[String]) -> Vec<(&str, &'static str)> {
+    let load = AirspringOptions::default().load;
+    signals
+        .iter()
+        .filter_map(|s| {
+            if *s == load {
+                Some((s.as_str(), "n"))
+            } else if s.ends_with("_z_m_s2") {
+                Some((s.as_str(), "m_s2"))
+            } else {
+                None
+            }
+        })
+        .collect()
+}
+
+/// Rainflow pseudo-damage and the damage-equivalent range of each durability channel
+/// (`bellows fatigue`'s defaults: ASTM, the residue as half cycles, slope 5, 10⁶
+/// cycles), one `fatigue` row per channel.
+fn durability(path: &Path, signals: &[String]) -> Vec<MetricRow> {
+    let o = analyze::FatigueOptions::default();
+    let slope = o.slope_m;
+    durability_channels(signals)
+        .into_iter()
+        .map(|(name, unit)| {
+            let r = analyze::fatigue(&analyze::FatigueConfig {
+                file: path.into(),
+                signal: name.to_string(),
+                window: Window::default(),
+                options: o.clone(),
+                plot_dir: None,
+            });
+            match r {
+                Ok(r) => MetricRow {
+                    analysis: "fatigue".into(),
+                    subject: name.to_string(),
+                    values: [
+                        (format!("pseudo_damage_m{slope}"), r.pseudo_damage),
+                        (format!("del_range_{unit}"), r.del_range),
+                        (format!("max_range_{unit}"), r.max_range),
+                        ("cycles".to_string(), r.cycles),
+                    ]
+                    .into_iter()
+                    .filter(|(_, v)| v.is_finite())
+                    .collect(),
+                    note: (!r.warnings.is_empty()).then(|| r.warnings.join("; ")),
+                },
+                Err(e) => row("fatigue", name, vec![], Some(e.to_string())),
+            }
+        })
+        .collect()
 }
 
 /// The largest |vertical acceleration| of each seat (Cai & Gu Table 3).

@@ -61,6 +61,22 @@ pub struct DecayComparison {
     pub damping_ratio_difference: f64,
 }
 
+/// Rig against road: the rainflow pseudo-damage of both signals (ASTM E1049-85, the
+/// residue as half cycles) over the compared window, each on its own samples.
+#[derive(Debug, Clone, Serialize)]
+pub struct PseudoDamage {
+    /// The S-N slope m.
+    pub slope_m: f64,
+    /// Σ n·S^m of the measured signal (the road), in its SI unit to the m.
+    pub measured: f64,
+    /// Σ n·S^m of the simulated signal (the rig).
+    pub simulated: f64,
+    /// simulated / measured: 1 when the rig damages the part as the road does.
+    pub ratio: f64,
+    /// Cycles counted in each (measured, simulated).
+    pub cycles: [f64; 2],
+}
+
 /// One one-third-octave band of both spectra.
 #[derive(Debug, Clone, Serialize)]
 pub struct BandLevel {
@@ -106,6 +122,8 @@ pub struct CompareReport {
     pub natural_freq_hz: Option<[f64; 3]>,
     /// With `decay_lowpass_hz`: both decays (or, in `warnings`, why not).
     pub decay: Option<DecayComparison>,
+    /// With `damage_slope_m`: both signals' pseudo-damage and their ratio.
+    pub pseudo_damage: Option<PseudoDamage>,
     /// One-third-octave band levels.
     pub bands: Vec<BandLevel>,
     /// What to be careful about.
@@ -183,6 +201,11 @@ pub fn compare_signals(m: Signal, s: Signal, c: &CompareOptions) -> Result<Compa
     let mut plots = Vec::new();
     let (bands, natural_freq_hz) = spectra(&m, &mv, &sv, rate, c, &mut plots)?;
     let decay = c.decay_lowpass_hz.and_then(|lowpass_hz| decays(&mv, &sv, rate, lowpass_hz, &mut warnings));
+    let pseudo_damage = c
+        .damage_slope_m
+        .map(|m_slope| pseudo_damage(&m, &s, (start, end), shift_s.unwrap_or(0.0), m_slope))
+        .transpose()
+        .map_err(data)?;
     if let Some(dir) = &c.plot_dir {
         mkdir(dir)?;
         let t: Vec<f64> = (0..n).map(|k| start + k as f64 / rate).collect();
@@ -209,9 +232,46 @@ pub fn compare_signals(m: Signal, s: Signal, c: &CompareOptions) -> Result<Compa
         leq_db,
         natural_freq_hz,
         decay,
+        pseudo_damage,
         bands,
         warnings,
         plots,
+    })
+}
+
+/// [`PseudoDamage`] of `m` over `[start, end]` and of `s` over the same span shifted by
+/// `shift`: rainflow on each signal's own samples (resampling would cut peaks).
+fn pseudo_damage(
+    m: &Signal,
+    s: &Signal,
+    (start, end): (f64, f64),
+    shift: f64,
+    slope_m: f64,
+) -> Result<PseudoDamage, String> {
+    use identify::fatigue::{DamageSum, Method, Residue, cycles};
+    if !(slope_m.is_finite() && slope_m > 0.0) {
+        return Err(format!(
+            "damage_slope_m = {slope_m}: the S-N slope must be a positive number (5 for rubber and steel)"
+        ));
+    }
+    let count = |sig: &Signal, a: f64, b: f64| -> Result<DamageSum, String> {
+        let i0 = (((a - sig.start_s) * sig.rate_hz).ceil().max(0.0) as usize).min(sig.samples);
+        let i1 = ((((b - sig.start_s) * sig.rate_hz).floor() + 1.0).max(0.0) as usize).min(sig.samples);
+        let mut sum = DamageSum::default();
+        for c in cycles(&sig.values[i0..i1.max(i0)], Method::Astm, Residue::HalfCycles)
+            .map_err(|e| format!("pseudo-damage of {}: {e}", sig.name))?
+        {
+            sum.add(&c, slope_m);
+        }
+        Ok(sum)
+    };
+    let (dm, ds) = (count(m, start, end)?, count(s, start + shift, end + shift)?);
+    Ok(PseudoDamage {
+        slope_m,
+        measured: dm.sum_n_s_m,
+        simulated: ds.sum_n_s_m,
+        ratio: ds.sum_n_s_m / dm.sum_n_s_m,
+        cycles: [dm.cycles, ds.cycles],
     })
 }
 

@@ -335,6 +335,11 @@ pub struct CompareOptions {
     /// the mode's frequency: 4 for a bus body).
     #[cfg_attr(feature = "clap", arg(long, value_name = "HZ"))]
     pub decay_lowpass_hz: Option<f64>,
+    /// Rig against road: the rainflow pseudo-damage Σ n·S^m of each signal over the
+    /// window for this S-N slope m (5 for rubber and steel), and their ratio,
+    /// simulated (the rig) over measured (the road).
+    #[cfg_attr(feature = "clap", arg(long, value_name = "M"))]
+    pub damage_slope_m: Option<f64>,
     /// Write plots here (an output, not an option: set by the caller).
     #[serde(skip)]
     #[cfg_attr(feature = "clap", arg(skip))]
@@ -373,6 +378,11 @@ pub struct FatigueOptions {
     /// Cycles to failure at --reference-range.
     #[cfg_attr(feature = "clap", arg(long, default_value_t = FatigueOptions::default().reference_cycles))]
     pub reference_cycles: f64,
+    /// Or an S-N curve from a file: a range and its cycles to failure per line (CSV,
+    /// ranges in the signal's SI unit), interpolated in log-log; Miner's damage is
+    /// then on it (the slope above still sets the pseudo-damage and the DEL).
+    #[cfg_attr(feature = "clap", arg(long, value_name = "FILE"))]
+    pub sn_file: Option<PathBuf>,
     /// Bins of the rainflow matrices and level crossings, across the signal's span.
     #[cfg_attr(feature = "clap", arg(long, default_value_t = FatigueOptions::default().bins))]
     pub bins: usize,
@@ -391,6 +401,7 @@ impl Default for FatigueOptions {
             del_cycles: 1e6,
             reference_range: None,
             reference_cycles: 2e6,
+            sn_file: None,
             bins: 64,
             psd_resolution_hz: 0.5,
         }

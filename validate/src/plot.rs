@@ -237,9 +237,159 @@ fn render<DB: DrawingBackend>(
     Ok(())
 }
 
+/// Counts over a grid of bins (a rainflow matrix), drawn as coloured cells.
+#[derive(Debug, Clone, Copy)]
+pub struct Heatmap<'a> {
+    /// Title.
+    pub title: &'a str,
+    /// x axis label.
+    pub x_label: &'a str,
+    /// y axis label.
+    pub y_label: &'a str,
+    /// Bin edges along x, one more than the columns.
+    pub x_edges: &'a [f64],
+    /// Bin edges along y, one more than the rows.
+    pub y_edges: &'a [f64],
+    /// `counts[i][j]`: the cell of x bin `i` and y bin `j`.
+    pub counts: &'a [Vec<f64>],
+}
+
+/// The colour of a cell holding a share `u` in [0, 1] of the decades between the
+/// smallest and the largest count: pale yellow through orange to dark red.
+fn heat(u: f64) -> RGBColor {
+    let stops = [(255.0, 237.0, 160.0), (254.0, 178.0, 76.0), (240.0, 59.0, 32.0), (128.0, 0.0, 38.0)];
+    let x = u.clamp(0.0, 1.0) * (stops.len() - 1) as f64;
+    let k = (x.floor() as usize).min(stops.len() - 2);
+    let f = x - k as f64;
+    let mix = |a: f64, b: f64| (a + (b - a) * f).round() as u8;
+    RGBColor(mix(stops[k].0, stops[k + 1].0), mix(stops[k].1, stops[k + 1].1), mix(stops[k].2, stops[k + 1].2))
+}
+
+/// Draw `map` into `path` (SVG, or PNG for `.png`), 900 × 600: each non-empty cell in
+/// a colour by the logarithm of its count (a rainflow matrix spans decades), empty
+/// cells left white, and a scale of the counts on the right.
+pub fn draw_heatmap(path: &Path, map: &Heatmap) -> Result<()> {
+    register_font();
+    let err = |message: String| ValidateError::Plot { path: path.to_path_buf(), message };
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
+        render_heatmap(BitMapBackend::new(path, (900, 600)).into_drawing_area(), map, &err)
+    } else {
+        render_heatmap(SVGBackend::new(path, (900, 600)).into_drawing_area(), map, &err)
+    }
+}
+
+fn render_heatmap<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    map: &Heatmap,
+    err: &dyn Fn(String) -> ValidateError,
+) -> Result<()> {
+    let (nx, ny) = (map.x_edges.len().saturating_sub(1), map.y_edges.len().saturating_sub(1));
+    if nx == 0 || ny == 0 || map.counts.len() != nx || map.counts.iter().any(|r| r.len() != ny) {
+        return Err(err(format!("a {}×{} grid needs {nx}×{ny} counts", map.x_edges.len(), map.y_edges.len())));
+    }
+    let cells: Vec<(usize, usize, f64)> = map
+        .counts
+        .iter()
+        .enumerate()
+        .flat_map(|(i, r)| r.iter().enumerate().map(move |(j, c)| (i, j, *c)))
+        .filter(|(_, _, c)| c.is_finite() && *c > 0.0)
+        .collect();
+    if cells.is_empty() {
+        return Err(err("no cycles to plot: every cell is empty".into()));
+    }
+    let (lo, hi) = cells.iter().fold((f64::MAX, f64::MIN), |(a, b), (_, _, c)| (a.min(*c), b.max(*c)));
+    let (l0, l1) = (lo.log10(), hi.log10());
+    let share = |c: f64| if l1 > l0 { (c.log10() - l0) / (l1 - l0) } else { 1.0 };
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let (area, bar) = root.split_horizontally(800);
+    let (x0, x1) = (map.x_edges[0], map.x_edges[nx]);
+    let (y0, y1) = (map.y_edges[0], map.y_edges[ny]);
+    let mut ctx = ChartBuilder::on(&area)
+        .caption(map.title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| err(e.to_string()))?;
+    ctx.configure_mesh()
+        .x_desc(map.x_label)
+        .y_desc(map.y_label)
+        .light_line_style(RGBColor(240, 240, 240))
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    ctx.draw_series(cells.iter().map(|&(i, j, c)| {
+        Rectangle::new(
+            [(map.x_edges[i], map.y_edges[j]), (map.x_edges[i + 1], map.y_edges[j + 1])],
+            heat(share(c)).filled(),
+        )
+    }))
+    .map_err(|e| err(e.to_string()))?;
+    // The scale: ten steps from the fewest cycles to the most, labelled at its ends.
+    let mut scale = ChartBuilder::on(&bar)
+        .margin_top(44)
+        .margin_bottom(52)
+        .margin_right(40)
+        .y_label_area_size(0)
+        .build_cartesian_2d(0.0..1.0, 0.0..1.0)
+        .map_err(|e| err(e.to_string()))?;
+    scale
+        .draw_series((0..10).map(|k| {
+            let u = k as f64 / 10.0;
+            Rectangle::new([(0.0, u), (1.0, u + 0.1)], heat(u + 0.05).filled())
+        }))
+        .map_err(|e| err(e.to_string()))?;
+    let label = |v: f64| if v >= 1e4 { format!("{v:.1e}") } else { format!("{v:.3}") };
+    for (v, y) in [(hi, 1.0), (lo, 0.0)] {
+        scale
+            .draw_series(std::iter::once(Text::new(label(v), (0.0, y), ("sans-serif", 12))))
+            .map_err(|e| err(e.to_string()))?;
+    }
+    root.present().map_err(|e| err(e.to_string()))?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A heat map: one filled cell per non-empty bin, coloured by its count's
+    /// logarithm (the fewest cycles pale, the most dark), the title and the axes.
+    #[test]
+    fn a_heatmap_draws_each_nonempty_cell_in_its_colour() {
+        let dir = tempfile::tempdir().unwrap();
+        let edges: Vec<f64> = (0..=4).map(f64::from).collect();
+        let mut counts = vec![vec![0.0; 4]; 4];
+        counts[0][1] = 1.0;
+        counts[2][3] = 1000.0;
+        counts[3][0] = 10.0;
+        let path = dir.path().join("m.svg");
+        let map = Heatmap {
+            title: "Rainflow matrix",
+            x_label: "range [N]",
+            y_label: "mean [N]",
+            x_edges: &edges,
+            y_edges: &edges,
+            counts: &counts,
+        };
+        draw_heatmap(&path, &map).unwrap();
+        let svg = std::fs::read_to_string(&path).unwrap();
+        for text in ["Rainflow matrix", "range [N]", "mean [N]"] {
+            assert!(svg.contains(text), "missing {text}");
+        }
+        let hex = |c: RGBColor| format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2);
+        // The three cells in the scale's colours at 0, 1/3 and 1 of its three decades.
+        for u in [0.0, 1.0 / 3.0, 1.0] {
+            assert!(svg.contains(&hex(heat(u))), "no cell coloured {}", hex(heat(u)));
+        }
+        assert_eq!(heat(0.0), RGBColor(255, 237, 160));
+        assert_eq!(heat(1.0), RGBColor(128, 0, 38));
+        draw_heatmap(&dir.path().join("m.png"), &map).unwrap();
+        let empty = vec![vec![0.0; 4]; 4];
+        let e = draw_heatmap(&dir.path().join("e.svg"), &Heatmap { counts: &empty, ..map });
+        assert!(e.unwrap_err().to_string().contains("every cell is empty"));
+        let e = draw_heatmap(&dir.path().join("b.svg"), &Heatmap { counts: &counts[..3], ..map });
+        assert!(e.is_err());
+    }
 
     /// The file is SVG with the title, the axis labels and one path per line; a
     /// million-point line is decimated but keeps its extremes.

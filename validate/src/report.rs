@@ -21,6 +21,9 @@
 //! natural_freq_deviation_pct_max = 5.0
 //! sg_comprehensive_max = 0.2
 //! ```
+//!
+//! A rig against the road it reproduces: `damage_slope_m = 5` in the pair, and
+//! `pseudo_damage_ratio_min = 0.5`, `pseudo_damage_ratio_max = 2.0` in its tolerances.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -127,6 +130,11 @@ pub struct Tolerances {
     pub decay_freq_deviation_pct_max: Option<f64>,
     /// Largest |Δζ| of the free decays.
     pub damping_ratio_difference_max: Option<f64>,
+    /// Rig against road (with `damage_slope_m`): the least pseudo-damage ratio,
+    /// simulated over measured (0.5 is a common limit).
+    pub pseudo_damage_ratio_min: Option<f64>,
+    /// The largest pseudo-damage ratio (2 is a common limit).
+    pub pseudo_damage_ratio_max: Option<f64>,
 }
 
 /// One metric against its tolerance.
@@ -240,6 +248,24 @@ fn checks(r: &CompareReport, t: &Tolerances) -> Vec<Check> {
         r.decay.as_ref().map(|d| d.damping_ratio_difference),
         t.damping_ratio_difference_max,
     );
+    let ratio = r.pseudo_damage.as_ref().map(|d| d.ratio).filter(|v| v.is_finite());
+    match (t.pseudo_damage_ratio_min, t.pseudo_damage_ratio_max) {
+        (None, None) => {}
+        (lo, hi) => {
+            let (lo, hi) = (lo.unwrap_or(0.0), hi.unwrap_or(f64::INFINITY));
+            let tolerance = match (t.pseudo_damage_ratio_min, t.pseudo_damage_ratio_max) {
+                (Some(_), Some(_)) => format!("{lo} to {hi}"),
+                (Some(_), None) => format!("≥ {lo}"),
+                _ => format!("≤ {hi}"),
+            };
+            out.push(Check {
+                metric: "pseudo_damage_ratio",
+                value: ratio,
+                tolerance,
+                pass: ratio.is_some_and(|v| (lo..=hi).contains(&v)),
+            });
+        }
+    }
     if let Some(tol) = t.iso18571_min {
         let value = r.iso18571.as_ref().map(|i| i.overall);
         out.push(Check {
@@ -289,6 +315,15 @@ pub fn run(config_path: &Path, out: &Path, png: bool) -> Result<ValidationReport
             path: config_path.to_path_buf(),
             message: format!("pair {} `{}`: {message}", i + 1, p.name),
         };
+        if (p.tolerances.pseudo_damage_ratio_min.is_some() || p.tolerances.pseudo_damage_ratio_max.is_some())
+            && p.options.damage_slope_m.is_none()
+        {
+            return Err(bad(
+                "a pseudo_damage_ratio tolerance needs the S-N slope it is for: add damage_slope_m (5 for rubber and \
+                 steel)"
+                    .into(),
+            ));
+        }
         let mut files = vec![m.clone()];
         let measured = load(&m.clone().into(), &p.signal, &window)?;
         let sim_name = p.sim_signal.as_deref().unwrap_or(&p.signal);
