@@ -20,7 +20,8 @@ use crate::{ExportError, Result};
 pub enum FileKind {
     /// `.mcap`: a recording.
     Recording,
-    /// `.csv`, `.parquet`, `.pq`: a table with a `time_s` column.
+    /// `.csv`, `.parquet`, `.pq`: a table with a `time_s` column; `.dat`, `.txt` (and
+    /// `.csv`): an MTS 793 MPT data file or a TestSuite export ([`crate::mts`]).
     Table,
     /// `.mat`: a MATLAB file (a simulation result, read by column mapping).
     Mat,
@@ -34,7 +35,7 @@ impl FileKind {
     pub fn of(path: &Path) -> Option<FileKind> {
         match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
             Some("mcap") => Some(FileKind::Recording),
-            Some("csv" | "parquet" | "pq") => Some(FileKind::Table),
+            Some("csv" | "parquet" | "pq" | "dat" | "txt") => Some(FileKind::Table),
             Some("mat") => Some(FileKind::Mat),
             Some("rsp" | "drv" | "tim" | "rpc" | "rpc3") => Some(FileKind::Rpc3),
             _ => None,
@@ -130,8 +131,8 @@ impl Input {
             }
             Some(FileKind::Rpc3) => Ok(Input::Table(Arc::new(crate::rpc3::Rpc3File::open(path)?.table()?))),
             Some(FileKind::Mat) | None => Err(ExportError::Selection(format!(
-                "{}: not a recording or a table; give an .mcap recording, a .csv or .parquet table or an RPC III \
-                 time history (.rsp, .drv, .tim, .rpc)",
+                "{}: not a recording or a table; give an .mcap recording, a .csv or .parquet table, an MTS text \
+                 export (.dat, .txt) or an RPC III time history (.rsp, .drv, .tim, .rpc)",
                 path.display()
             ))),
         }

@@ -28,6 +28,7 @@ pub mod input;
 pub mod mat;
 #[cfg(feature = "polars")]
 mod mf4;
+pub mod mts;
 pub mod rpc3;
 #[cfg(feature = "polars")]
 mod rpc3_export;

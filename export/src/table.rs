@@ -1,6 +1,7 @@
 //! The one reader of tables: CSV and other delimited or whitespace-separated text
 //! (through the `csv` crate, or split on whitespace for Adams-style `.tab` files), and
-//! Parquet (through polars). Every table input of Bellows goes through here: analysis
+//! Parquet (through polars), and MTS 793 and TestSuite text exports ([`crate::mts`]).
+//! Every table input of Bellows goes through here: analysis
 //! inputs, load tables, Adams/Simulink results, road profiles and the seed tables.
 //!
 //! A column holds numbers when every non-empty cell is one (an empty cell is a gap,
@@ -85,6 +86,10 @@ impl Table {
                     action: "cannot read",
                     source,
                 })?;
+                // An MTS 793 or TestSuite export (its own header block and units row).
+                if *options == TextOptions::default() && crate::mts::sniff(&text) {
+                    return Ok(crate::mts::parse(path, &text)?.0);
+                }
                 Table::parse(path, &text, options)
             }
         }

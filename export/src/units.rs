@@ -131,8 +131,10 @@ const KNOWN: &[Known] = &[
     Known { unit: unit("g", Quantity::Acceleration, G_M_S2, 1.0), spellings: &["g"], suffixes: &["g"] },
     Known { unit: unit("m/s", Quantity::Velocity, 1.0, 1.0), spellings: &["m/s"], suffixes: &["m_s"] },
     Known { unit: unit("km/h", Quantity::Velocity, 1.0, 3.6), spellings: &["km/h"], suffixes: &["km_h", "kmh"] },
-    Known { unit: unit("s", Quantity::Time, 1.0, 1.0), spellings: &["s"], suffixes: &["s"] },
+    // `sec` and `min`: MTS 793 and TestSuite exports write them.
+    Known { unit: unit("s", Quantity::Time, 1.0, 1.0), spellings: &["s", "sec"], suffixes: &["s"] },
     Known { unit: unit("ms", Quantity::Time, 1.0, 1e3), spellings: &["ms"], suffixes: &["ms"] },
+    Known { unit: unit("min", Quantity::Time, 60.0, 1.0), spellings: &["min"], suffixes: &[] },
     Known { unit: unit("Hz", Quantity::Frequency, 1.0, 1.0), spellings: &["Hz"], suffixes: &["hz"] },
 ];
 

@@ -1,7 +1,8 @@
 //! The one table reader (`export::table`), on text: the first byte picks the
 //! delimiter, the header line and the lines skipped after it, as a validation config's
 //! column mapping would; the rest is the file. A table read is also taken apart as an
-//! analysis would: each header's unit parsed, each column converted.
+//! analysis would: each header's unit parsed, each column converted. The same text
+//! goes through the MTS 793 / TestSuite export reader (`export::mts`).
 #![no_main]
 use export::table::{Delimiter, Table, TextOptions};
 use libfuzzer_sys::fuzz_target;
@@ -20,6 +21,9 @@ fuzz_target!(|data: &[u8]| {
         skip_after_header: usize::from(pick >> 6),
     };
     let text = String::from_utf8_lossy(rest);
+    if export::mts::sniff(&text) {
+        let _ = export::mts::parse("Specimen.dat".as_ref(), &text);
+    }
     let Ok(t) = Table::parse("fuzz.csv".as_ref(), &text, &options) else { return };
     for h in &t.headers {
         let _ = export::units::header(h);
