@@ -55,7 +55,7 @@ fn sim_campaign_is_fitted_back() {
     let get = |n: &str| {
         p["parameters"].as_array().unwrap().iter().find(|e| e["name"] == n).unwrap()["value"].as_f64().unwrap()
     };
-    let n_sim = datasets::sim::polytropic_for(datasets::sim::RigProgram::Triangle {
+    let n_sim = datasets::sim::polytropic_for(&datasets::sim::RigProgram::Triangle {
         amplitude_m: 0.05,
         speed_m_s: 0.01,
         cycles: 3,
@@ -248,7 +248,7 @@ fn demo_runs_the_whole_job() {
     }
     let n = common::fitted(&r["airspring"], "polytropic_n");
     let n_sim = datasets::sim::polytropic_for(
-        datasets::sim::campaign(identify::model::airspring::AirSpring::sri1r230a())[0].program,
+        &datasets::sim::campaign(identify::model::airspring::AirSpring::sri1r230a())[0].program,
     );
     assert!((n - n_sim).abs() < 0.01, "{n} vs {n_sim}");
     let f = r["natfreq"]["decay"]["natural_freq_hz"].as_f64().unwrap();
@@ -285,6 +285,36 @@ fn demo_runs_the_whole_job() {
     assert!(campaign["skipped"].as_array().unwrap().is_empty() && out.join("campaign/metrics.parquet").exists());
     assert!(r["seeds"].as_array().unwrap().iter().all(|s| s["pass"] == true || s["held"] == false), "{}", r["seeds"]);
     assert!(out.join("seeds/seeds.html").exists() && index.contains("seeds/seeds.html"));
+    // Durability: the road's spring load played on the rig as an RPC III drive. The
+    // rig follows the drive through its servo's first-order lag, whose gain is below
+    // one at every frequency, so it does a little less damage than the road; the load
+    // cell's 20 N noise adds thousands of small cycles but, at slope 5, a negligible
+    // share of the pseudo-damage. The single counts agree with the pair's ratio (DEL
+    // goes as its fifth root), and the campaign counted the rig's recording as a drive.
+    let d = &r["durability"];
+    for f in ["road_load", "drive", "rig"] {
+        assert!(Path::new(d[f].as_str().unwrap()).exists(), "{f}: {d}");
+    }
+    let ratio = d["comparison"]["pseudo_damage"]["ratio"].as_f64().unwrap();
+    assert!((0.95..1.0).contains(&ratio), "pseudo-damage ratio {ratio}");
+    let errors = &d["comparison"]["errors"];
+    assert!(
+        errors["correlation"].as_f64().unwrap() > 0.98 && errors["peak_error"].as_f64().unwrap().abs() < 0.01,
+        "{errors}"
+    );
+    let (road, rig) = (d["road"]["del_range"].as_f64().unwrap(), d["rig_fatigue"]["del_range"].as_f64().unwrap());
+    assert!(
+        road > 100.0 && (rig / road / ratio.powf(0.2) - 1.0).abs() < 1e-3,
+        "DEL {road} N on the road, {rig} N on the rig"
+    );
+    assert!(index.contains("Durability") && index.contains("fatigue_matrix"), "the index shows the durability step");
+    let kept: Vec<serde_json::Value> = std::fs::read_dir(out.join("campaign/.campaign/recordings"))
+        .unwrap()
+        .map(|e| serde_json::from_str(&std::fs::read_to_string(e.unwrap().path()).unwrap()).unwrap())
+        .collect();
+    let drive = kept.iter().find(|k| k["kind"] == "rig_drive").expect("the rig's drive recording, as a drive");
+    let row = drive["rows"].as_array().unwrap().iter().find(|x| x["analysis"] == "fatigue" && x["subject"] == "load_n");
+    assert_eq!(row.unwrap()["values"]["del_range_n"], d["rig_fatigue"]["del_range"], "{drive}");
 }
 
 /// The shipped gateway config records the simulator over socketcand: both buses, every
@@ -378,7 +408,7 @@ fn sine_campaign_dynamic_stiffness() {
             .unwrap()
     };
     for f in [0.5, 1.0, 2.0, 5.0, 10.0] {
-        let n = datasets::sim::polytropic_for(datasets::sim::RigProgram::Sine {
+        let n = datasets::sim::polytropic_for(&datasets::sim::RigProgram::Sine {
             amplitude_m: 0.01,
             freq_hz: f,
             cycles: 10,
@@ -497,4 +527,70 @@ fn sim_levelling_refills_and_vents_the_spring() {
     }
     let info = json(bellows().arg("info").arg(&rec));
     assert!(info.to_string().contains(r#"\"kind\":\"levelling\""#), "the program is in the metadata");
+}
+
+/// `sim rig --program drive`: a drive file (here a CSV in mm at 1000 Hz: any table the
+/// analyses read) is played in displacement control. The recorded actuator position
+/// is the drive through the servo's first-order lag (5 ms, at the rig's 1024 Hz):
+/// after the start, a 1 Hz, 10 mm sine comes out as the discrete filter's exact
+/// response to it, `(1 − a)/(1 − a·e^(−iωT))` with `a = e^(−T/τ)`, to within the DBC's
+/// 1 µm. A drive in newtons, or one that leaves the spring's stroke, is refused with
+/// what to do.
+#[test]
+fn a_drive_file_plays_through_the_servo() {
+    let dir = tempfile::tempdir().unwrap();
+    let drive = dir.path().join("road.csv");
+    let mut s = String::from("time_s,stroke_mm,force_n\n");
+    for k in 0..=5000 {
+        let t = k as f64 / 1000.0;
+        s.push_str(&format!("{t},{},{}\n", 10.0 * (2.0 * std::f64::consts::PI * t).sin(), 1000.0 * t));
+    }
+    std::fs::write(&drive, s).unwrap();
+    let rec = dir.path().join("rig.mcap");
+    let args = ["sim", "rig", "--program", "drive", "--drive-signal"];
+    let r =
+        json(bellows().args(args).arg("stroke_mm").arg("--drive").arg(&drive).arg("--no-noise").arg("--to").arg(&rec));
+    assert_eq!(r[0]["test"], "rig_drive_road_500kPa_320mm", "{r}");
+    let program: serde_json::Value =
+        serde_json::from_str(recording::Recording::open(&rec).unwrap().test_run().program.as_deref().unwrap()).unwrap();
+    assert_eq!((program["kind"].as_str(), program["samples"].as_u64()), (Some("drive"), Some(5001)), "{program}");
+    // The stroke period for the gas's exponent, from the crossings of its mean.
+    assert!((program["period_s"].as_f64().unwrap() - 1.0).abs() < 0.15, "{program}");
+    let x = validate::analyze::load(&rec.clone().into(), "actuator_displacement_m", &Default::default()).unwrap();
+    let (rate, tau) = (datasets::sim::RIG_RATE_HZ, 0.005);
+    let a = (-1.0 / (rate * tau)).exp();
+    let w = 2.0 * std::f64::consts::PI / rate;
+    // H = (1 − a) / (1 − a·cos ω + i·a·sin ω).
+    let (re, im) = (1.0 - a * w.cos(), a * w.sin());
+    let (gain, phase) = ((1.0 - a) / re.hypot(im), -im.atan2(re));
+    let mut worst = 0.0f64;
+    for (k, v) in x.values.iter().enumerate().skip(100) {
+        let want = 0.010 * gain * (w * k as f64 + phase).sin();
+        worst = worst.max((v - want).abs());
+    }
+    assert!(worst < 1.5e-6, "largest difference from the lagged drive {worst} m");
+    // About 4.5 ms of delay at 1 Hz.
+    assert!(gain < 0.9999 && phase < -0.025, "the lag is there: gain {gain}, phase {phase}");
+    let out = bellows()
+        .args(args)
+        .arg("force_n")
+        .arg("--drive")
+        .arg(&drive)
+        .arg("--to")
+        .arg(dir.path().join("f.mcap"))
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && e.contains("road.csv") && e.contains("m or mm"), "{e}");
+    let out = bellows()
+        .args(args)
+        .arg("stroke_mm")
+        .args(["--height-mm", "180", "--drive"])
+        .arg(&drive)
+        .arg("--to")
+        .arg(dir.path().join("h.mcap"))
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && e.contains("175-425 mm"), "{e}");
 }

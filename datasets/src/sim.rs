@@ -175,7 +175,7 @@ impl Default for Noise {
 }
 
 /// What the actuator does.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 #[serde(rename_all = "snake_case", tag = "kind")]
 pub enum RigProgram {
     /// Quasi-static triangle: compress by `amplitude_m`, extend by as much, back, at
@@ -208,6 +208,53 @@ pub enum RigProgram {
         /// Time at each load, s.
         hold_s: f64,
     },
+    /// A drive file played in displacement control (a road-load time history as an
+    /// MTS rig plays an RPC drive): the compression at each of its points, linearly
+    /// interpolated between them. Made by [`RigProgram::drive`].
+    Drive {
+        /// What it is (the drive file's name), for the test's name and metadata.
+        source: String,
+        /// Its points' rate, Hz.
+        rate_hz: f64,
+        /// Points.
+        samples: usize,
+        /// Its largest |compression|, m.
+        peak_m: f64,
+        /// Its mean period from its zero crossings (about its mean), s: the stroke
+        /// period the gas's polytropic exponent follows.
+        period_s: f64,
+        /// The commanded compression, m (not in the metadata: the drive file has it).
+        #[serde(skip)]
+        compression_m: Vec<f64>,
+    },
+}
+
+impl RigProgram {
+    /// A drive program: `compression_m` (positive compresses the spring) at `rate_hz`,
+    /// from `source`; at least two finite points.
+    pub fn drive(source: &str, rate_hz: f64, compression_m: Vec<f64>) -> Result<RigProgram> {
+        let bad = |why: String| SimError::Parameter { what: "drive", why };
+        if !(rate_hz.is_finite() && rate_hz > 0.0) {
+            return Err(bad(format!("{source}: the drive's rate {rate_hz} Hz must be positive")));
+        }
+        if compression_m.len() < 2 {
+            return Err(bad(format!("{source}: a drive needs at least two points, it has {}", compression_m.len())));
+        }
+        if let Some(i) = compression_m.iter().position(|v| !v.is_finite()) {
+            return Err(bad(format!("{source}: point {i} of the drive is {} (NaN or infinite)", compression_m[i])));
+        }
+        let mean = compression_m.iter().sum::<f64>() / compression_m.len() as f64;
+        let crossings = compression_m.windows(2).filter(|w| (w[0] - mean) * (w[1] - mean) < 0.0).count();
+        let duration_s = (compression_m.len() - 1) as f64 / rate_hz;
+        Ok(RigProgram::Drive {
+            source: source.to_string(),
+            rate_hz,
+            samples: compression_m.len(),
+            peak_m: compression_m.iter().fold(0.0f64, |m, v| m.max(v.abs())),
+            period_s: if crossings > 0 { 2.0 * duration_s / crossings as f64 } else { duration_s },
+            compression_m,
+        })
+    }
 }
 
 /// The load of a levelling test at `t`, N: `base_n` for 2 s, then `base_n·(1 +
@@ -219,7 +266,7 @@ fn levelling_load_n(base_n: f64, load_step: f64, hold_s: f64, t: f64) -> f64 {
 
 /// One rig test: a specimen charged to a pressure at an initial height, driven by a
 /// program.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct RigTest {
     /// The specimen's model.
     pub spring: AirSpring,
@@ -238,12 +285,13 @@ pub const SETPOINT_RATE_HZ: f64 = 128.0;
 
 /// Polytropic exponent for a program's motion (`identify`'s thermal blend for the
 /// stroke's period).
-pub fn polytropic_for(program: RigProgram) -> f64 {
-    let period_s = match program {
+pub fn polytropic_for(program: &RigProgram) -> f64 {
+    let period_s = match *program {
         RigProgram::Triangle { amplitude_m, speed_m_s, .. } => 4.0 * amplitude_m / speed_m_s,
         RigProgram::Sine { freq_hz, .. } => 1.0 / freq_hz,
         // The air is let in and out over tens of seconds.
         RigProgram::Levelling { hold_s, .. } => 2.0 * hold_s,
+        RigProgram::Drive { period_s, .. } => period_s,
     };
     identify::model::airspring::polytropic_for_period(period_s)
 }
@@ -285,10 +333,14 @@ pub fn sine_campaign(spring: AirSpring) -> Vec<RigTest> {
 impl RigTest {
     /// The file stem of the test, e.g. `rig_sweep_500kPa_320mm`.
     pub fn name(&self) -> String {
-        let kind = match self.program {
+        let kind = match &self.program {
             RigProgram::Triangle { .. } => "sweep".to_string(),
             RigProgram::Sine { freq_hz, amplitude_m, .. } => format!("sine_{freq_hz}Hz_{:.0}mm", amplitude_m * 1e3),
             RigProgram::Levelling { load_step, .. } => format!("levelling_{:+.0}pct", load_step * 100.0),
+            RigProgram::Drive { source, .. } => format!(
+                "drive_{}",
+                source.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' }).collect::<String>()
+            ),
         };
         format!("rig_{kind}_{:.0}kPa_{:.0}mm", self.initial_pressure_pa / 1e3, self.initial_height_m * 1e3)
     }
@@ -298,13 +350,16 @@ impl RigTest {
             RigProgram::Triangle { amplitude_m, speed_m_s, cycles } => cycles as f64 * 4.0 * amplitude_m / speed_m_s,
             RigProgram::Sine { freq_hz, cycles, .. } => cycles as f64 / freq_hz,
             RigProgram::Levelling { hold_s, .. } => 2.0 + 2.0 * hold_s,
+            RigProgram::Drive { rate_hz, ref compression_m, .. } => {
+                compression_m.len().saturating_sub(1) as f64 / rate_hz
+            }
         }
     }
 
     /// Commanded compression at time t (positive = spring compressed), m.
     fn command(&self, t: f64) -> f64 {
-        match self.program {
-            RigProgram::Triangle { amplitude_m, speed_m_s, .. } => {
+        match &self.program {
+            &RigProgram::Triangle { amplitude_m, speed_m_s, .. } => {
                 let period = 4.0 * amplitude_m / speed_m_s;
                 let u = (t / period).fract();
                 amplitude_m
@@ -316,9 +371,18 @@ impl RigTest {
                         4.0 * u - 4.0
                     }
             }
-            RigProgram::Sine { amplitude_m, freq_hz, .. } => amplitude_m * (2.0 * PI * freq_hz * t).sin(),
+            &RigProgram::Sine { amplitude_m, freq_hz, .. } => amplitude_m * (2.0 * PI * freq_hz * t).sin(),
             // In load control there is no displacement command.
             RigProgram::Levelling { .. } => 0.0,
+            RigProgram::Drive { rate_hz, compression_m, .. } => {
+                if compression_m.len() < 2 {
+                    return compression_m.first().copied().unwrap_or(0.0);
+                }
+                let u = (t * rate_hz).max(0.0);
+                let i = (u.floor() as usize).min(compression_m.len() - 2);
+                let f = (u - i as f64).min(1.0);
+                compression_m[i] * (1.0 - f) + compression_m[i + 1] * f
+            }
         }
     }
 
@@ -338,7 +402,22 @@ impl RigTest {
         let db = RIG_DBC.database()?;
         let msg = |name: &str| db.message(name).ok_or_else(|| SimError::Layout(format!("mts_rig.dbc has no {name}")));
         let (motion, pneumatic, setpoint) = (msg("RigMotion")?, msg("RigPneumatic")?, msg("RigSetpoint")?);
-        let spring = AirSpring { polytropic_n: polytropic_for(self.program), ..self.spring };
+        let spring = AirSpring { polytropic_n: polytropic_for(&self.program), ..self.spring };
+        if let RigProgram::Drive { source, compression_m, .. } = &self.program {
+            let (lo, hi) = compression_m.iter().fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
+            if h0 - hi < 0.175 || h0 - lo > 0.425 {
+                return Err(SimError::Parameter {
+                    what: "drive",
+                    why: format!(
+                        "{source} compresses the spring from {:.1} to {:.1} mm about its {:.0} mm: that leaves the \
+                         spring's 175-425 mm; is the drive in metres, compression positive?",
+                        lo * 1e3,
+                        hi * 1e3,
+                        h0 * 1e3
+                    ),
+                });
+            }
+        }
         let n = (self.duration_s() * RIG_RATE_HZ).round() as usize + 1;
         let p0_abs = self.initial_pressure_pa + identify::model::ATMOSPHERE_PA;
         // Displacement control: a servo follows its command with a small lag (first
@@ -416,6 +495,7 @@ impl RigTest {
             RigProgram::Triangle { amplitude_m, .. } => (0.0, amplitude_m),
             RigProgram::Sine { freq_hz, amplitude_m, .. } => (freq_hz, amplitude_m),
             RigProgram::Levelling { .. } => (0.0, 0.0),
+            RigProgram::Drive { peak_m, .. } => (0.0, peak_m),
         };
         let t0 = DEFAULT_START_NS;
         let stamp = |i: usize, rate: f64, rng: &mut Pcg64| -> u64 {
@@ -503,6 +583,59 @@ pub struct RideTest {
     pub road: Road,
     /// Length of the run, s.
     pub duration_s: f64,
+}
+
+/// Road-load data of one of the bus's rear air springs, as a road-load acquisition
+/// records it (a displacement transducer across the spring and a load cell under it):
+/// what a durability test plays on the rig as its drive and compares the rig's
+/// response with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RoadLoad {
+    /// Its name (the ride test's, `road_load_` first).
+    pub name: String,
+    /// Sample rate, Hz (the rig's: [`RIG_RATE_HZ`]).
+    pub rate_hz: f64,
+    /// The spring's compression from the design height, m.
+    pub compression_m: Vec<f64>,
+    /// The spring's force, N (with the static load).
+    pub load_n: Vec<f64>,
+    /// The spring's design height, m: the rig test's initial height.
+    pub design_height_m: f64,
+    /// The spring's gauge pressure at the design height, Pa: the rig test's initial
+    /// pressure.
+    pub initial_pressure_pa: f64,
+}
+
+impl RideTest {
+    /// The road load of a rear air spring on the test's road (the same road as
+    /// [`RideTest::simulate`] with `seed`), at [`RIG_RATE_HZ`], noise-free: the
+    /// compression is the half vehicle's rear suspension deflection, and the force is
+    /// the spring's (`AirSpring::simulate`: the gas, its friction and its viscous
+    /// term) along it, charged for its static load, with the polytropic exponent the
+    /// rig uses for the same drive ([`polytropic_for`] of [`RigProgram::drive`]), so a
+    /// rig that followed the drive exactly would measure exactly this force.
+    pub fn road_load(&self, seed: u64) -> Result<RoadLoad> {
+        self.check()?;
+        let mut rng = Pcg64::seed_from_u64(seed);
+        let profile = road_profile(self.road, self.speed_kmh, self.road_length_m(), || rng.random::<f64>() * 2.0 * PI);
+        let mut r = ride_motion(&self.vehicle, &profile, self.speed_kmh, self.duration_s, RIG_RATE_HZ);
+        let name = format!("road_load_{}", self.name().trim_start_matches("ride_"));
+        let compression = std::mem::take(&mut r.deflection_m[1]);
+        let program = RigProgram::drive(&name, RIG_RATE_HZ, compression.clone())?;
+        let spring = AirSpring { polytropic_n: polytropic_for(&program), ..self.vehicle.spring };
+        let h0 = self.vehicle.design_height_m;
+        let charge = spring.charge_for_load(self.vehicle.static_spring_loads_n()[1], h0);
+        let heights: Vec<f64> = compression.iter().map(|c| h0 - c).collect();
+        let (load_n, _) = spring.simulate(charge, &heights, RIG_RATE_HZ);
+        Ok(RoadLoad {
+            name,
+            rate_hz: RIG_RATE_HZ,
+            compression_m: compression,
+            load_n,
+            design_height_m: h0,
+            initial_pressure_pa: spring.pressure_pa(charge, h0),
+        })
+    }
 }
 
 /// Sample rate of the accelerometers, Hz (Cai & Gu sampled at 1280 Hz).
@@ -763,7 +896,7 @@ mod tests {
         db.message("RigMotion").unwrap().decode(motion[1024].payload(), &mut out);
         let d = out[0].unwrap();
         assert!((d - 0.05).abs() < 0.001, "{d}");
-        let s = AirSpring { polytropic_n: polytropic_for(test.program), ..test.spring };
+        let s = AirSpring { polytropic_n: polytropic_for(&test.program), ..test.spring };
         let want = s.elastic_force_n(s.charge(0.5e6, 0.32), 0.32 - d);
         assert!((out[1].unwrap() - want).abs() < 1.5 * s.friction_max_n, "{:?} vs {want}", out[1]);
         db.message("RigMotion").unwrap().decode(motion[1025].payload(), &mut out);
@@ -793,8 +926,8 @@ mod tests {
     /// Slow strokes are nearly isothermal, fast ones nearly adiabatic.
     #[test]
     fn polytropic_exponent_follows_the_rate() {
-        let slow = polytropic_for(RigProgram::Triangle { amplitude_m: 0.05, speed_m_s: 0.001, cycles: 1 });
-        let fast = polytropic_for(RigProgram::Sine { amplitude_m: 0.01, freq_hz: 5.0, cycles: 1 });
+        let slow = polytropic_for(&RigProgram::Triangle { amplitude_m: 0.05, speed_m_s: 0.001, cycles: 1 });
+        let fast = polytropic_for(&RigProgram::Sine { amplitude_m: 0.01, freq_hz: 5.0, cycles: 1 });
         assert!(slow < 1.05 && fast > 1.39, "{slow} {fast}");
     }
 

@@ -9,6 +9,11 @@
 //!    load-capacity table, Leq per seat and speed (Table 2 layout), the pulse's maximum
 //!    accelerations (Table 3 layout); then the drop test's natural frequency and body
 //!    modes again with their plots.
+//! 2a. Durability: a class C road's load on one of the bus's rear air springs (its
+//!    compression and force, noise-free) is written as RPC III files, the road-load
+//!    response and the drive; the rig plays the drive (read back through the one
+//!    reader) on the same spring, the recording is counted by rainflow beside the road
+//!    and the rig's pseudo-damage is compared with the road's.
 //! 3. The index page puts the numbers beside the model's own values (eigenvalues, the
 //!    specimen's parameters) so the deviations can be read off, and links the seed
 //!    papers' numbers recomputed (`seeds/`).
@@ -23,6 +28,7 @@ use identify::model::vehicle::HalfCar;
 use maud::{Markup, html};
 use serde::Serialize;
 
+use validate::analyze::Window;
 use validate::{ValidateError, analyze};
 
 pub mod simulate;
@@ -91,6 +97,25 @@ pub struct DemoReport {
     pub pulse_max_m_s2: Vec<(f64, String, f64)>,
     /// The seed papers' numbers recomputed with the models (`bellows validate --seeds`).
     pub seeds: Vec<validate::seeds::SeedRow>,
+    /// The road load played on the rig, counted and compared.
+    pub durability: Durability,
+}
+
+/// The demo's durability step: a road's load on a rear air spring played on the rig.
+#[derive(Debug, Clone, Serialize)]
+pub struct Durability {
+    /// The road-load response file (RPC III): `spring_compression_m`, `spring_load_n`.
+    pub road_load: PathBuf,
+    /// The drive file the rig played (RPC III, `TIME_TYPE DRIVE`): the compression.
+    pub drive: PathBuf,
+    /// The rig's recording.
+    pub rig: PathBuf,
+    /// Rainflow of the road's spring force.
+    pub road: analyze::FatigueReport,
+    /// Rainflow of the rig's load cell.
+    pub rig_fatigue: analyze::FatigueReport,
+    /// The rig's load against the road's (NRMSE, pseudo-damage ratio for slope 5).
+    pub comparison: validate::compare::CompareReport,
 }
 
 fn io(path: &Path, e: std::io::Error) -> DemoError {
@@ -137,8 +162,9 @@ pub fn run(
     let tests = campaign(spring);
     const RANDOM_KMH: [f64; 3] = [40.0, 50.0, 60.0];
     const PULSE_KMH: [f64; 4] = [30.0, 40.0, 50.0, 60.0];
-    // Rig tests, ride tests (random, pulse, drop), the campaign, the drop's modes, the seeds.
-    let steps = tests.len() + RANDOM_KMH.len() + PULSE_KMH.len() + 1 + 2 + 1;
+    // Rig tests, ride tests (random, pulse, drop), durability, the campaign, the drop's
+    // modes, the seeds.
+    let steps = tests.len() + RANDOM_KMH.len() + PULSE_KMH.len() + 1 + 1 + 2 + 1;
     let mut step = 0;
     let mut progress = |what: &str| {
         step += 1;
@@ -180,6 +206,54 @@ pub fn run(
     let drop = RideTest { vehicle: bus, speed_kmh: 5.0, road: Road::Drop { height_m: 0.06 }, duration_s: 12.0 };
     let run = drop.simulate(c.seed + 300, Noise::default())?;
     let drop_file = record(run, ride_dir.join(format!("{}.mcap", drop.name())))?;
+
+    progress("durability: a class C road's load on a rear air spring, played on the rig as an RPC III drive");
+    let dur_dir = c.out.join("durability");
+    std::fs::create_dir_all(&dur_dir).map_err(|e| io(&dur_dir, e))?;
+    let road_test =
+        RideTest { vehicle: bus, speed_kmh: 50.0, road: Road::Random { class: RoadClass::C }, duration_s: 60.0 };
+    let load = road_test.road_load(c.seed + 400)?;
+    let road_file = dur_dir.join(format!("{}.rsp", load.name));
+    let drive_file = dur_dir.join(format!("{}.drv", load.name));
+    write_rpc(&road_file, &load, true)?;
+    write_rpc(&drive_file, &load, false)?;
+    let rig_test = datasets::sim::RigTest {
+        spring: bus.spring,
+        initial_pressure_pa: load.initial_pressure_pa,
+        initial_height_m: load.design_height_m,
+        program: simulate::drive(&drive_file, "spring_compression_m")?,
+    };
+    let rig_file =
+        record(rig_test.simulate(c.seed + 401, Noise::default())?, dur_dir.join(format!("{}.mcap", rig_test.name())))?;
+    let dur_plots = plots.join("durability");
+    let count = |file: &Path, signal: &str| {
+        analyze::fatigue(&analyze::FatigueConfig {
+            file: file.into(),
+            signal: signal.into(),
+            window: Window::default(),
+            options: analyze::FatigueOptions::default(),
+            plot_dir: Some(dur_plots.clone()),
+        })
+    };
+    let durability = Durability {
+        road: count(&road_file, "spring_load_n")?,
+        rig_fatigue: count(&rig_file, "load_n")?,
+        comparison: validate::compare::compare(&validate::compare::CompareConfig {
+            measured: road_file.clone().into(),
+            simulated: rig_file.clone().into(),
+            signal: "spring_load_n".into(),
+            sim_signal: Some("load_n".into()),
+            window: Window::default(),
+            options: validate::compare::CompareOptions {
+                damage_slope_m: Some(analyze::FatigueOptions::default().slope_m),
+                plot_dir: Some(dur_plots.clone()),
+                ..Default::default()
+            },
+        })?,
+        road_load: road_file,
+        drive: drive_file,
+        rig: rig_file,
+    };
 
     progress("identify: campaign over the recordings (each by its kind, then the joint air-spring fit and the tables)");
     let inputs = recordings.iter().map(|p| p.display().to_string()).collect();
@@ -262,11 +336,50 @@ pub fn run(
         leq,
         campaign: camp.summary.index.clone(),
         pulse_max_m_s2: pulse_max,
+        durability,
     };
     std::fs::write(&index, index_html(&report, &spring)).map_err(|e| io(&index, e))?;
     let json = c.out.join("results.json");
     std::fs::write(&json, serde_json::to_string_pretty(&report).expect("plain data")).map_err(|e| io(&json, e))?;
     Ok(report)
+}
+
+/// `load` as an RPC III file in 16-bit integers: the road-load response (`response`:
+/// the compression and the force, `TIME_TYPE RESPONSE`) or the drive (the compression
+/// alone, `TIME_TYPE DRIVE`).
+fn write_rpc(path: &Path, load: &datasets::sim::RoadLoad, response: bool) -> Result<()> {
+    use export::rpc3::{DataType, Rpc3Writer, WriteSpec};
+    let mut columns = vec![("spring_compression_m", "m", &load.compression_m)];
+    if response {
+        columns.push(("spring_load_n", "N", &load.load_n));
+    }
+    let range = |x: &[f64]| x.iter().fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
+    let spec = WriteSpec {
+        channels: columns.iter().map(|(n, u, _)| (n.to_string(), u.to_string())).collect(),
+        delta_t_s: 1.0 / load.rate_hz,
+        samples: load.compression_m.len(),
+        ranges: columns.iter().map(|(_, _, x)| range(x)).collect(),
+        data_type: DataType::ShortInteger,
+        pts_per_frame: 1024,
+        time_type: if response { "RESPONSE" } else { "DRIVE" }.into(),
+        // The simulator's recordings start at this instant; so does the road load.
+        date: {
+            let (y, mo, d, h, mi, s) = recording::time::utc(datasets::traffic::DEFAULT_START_NS);
+            format!("{y:04}-{mo:02}-{d:02}T{h:02}:{mi:02}:{s:02}")
+        },
+        extra: vec![("OPERATION".into(), "bellows demo: simulated road load, rear air spring".into())],
+    };
+    let err = |e: export::ExportError| DemoError::from(ValidateError::from(e));
+    let mut w = Rpc3Writer::create(path, spec).map_err(err)?;
+    let mut row = vec![0.0; columns.len()];
+    for i in 0..load.compression_m.len() {
+        for (v, (_, _, x)) in row.iter_mut().zip(&columns) {
+            *v = x[i];
+        }
+        w.push(&row).map_err(err)?;
+    }
+    w.finish().map_err(err)?;
+    Ok(())
 }
 
 /// A random-road ride's ride values at one seat.
@@ -353,7 +466,7 @@ fn index_html(r: &DemoReport, truth: &AirSpring) -> String {
         truth.area_m2[3],
         truth.ref_volume_m3,
         // The simulator's exponent for the campaign's sweep rate.
-        datasets::sim::polytropic_for(datasets::sim::campaign(*truth)[0].program),
+        datasets::sim::polytropic_for(&datasets::sim::campaign(*truth)[0].program),
         truth.friction_max_n,
         truth.friction_x2_m,
         truth.viscous_n_s_m,
@@ -473,6 +586,36 @@ fn index_html(r: &DemoReport, truth: &AirSpring) -> String {
                     }
                 }
             }
+        }
+        h2 { "Durability: the road on the rig" }
+        @let d = &r.durability;
+        p { "A class C road at 50 km/h under the bus: one rear air spring's compression and force, written as RPC III ("
+            a href=(rel(r, &d.road_load)) { (rel(r, &d.road_load)) } "), its compression as the drive ("
+            a href=(rel(r, &d.drive)) { (rel(r, &d.drive)) } ") played on the simulated rig with the same spring ("
+            a href=(rel(r, &d.rig)) { (rel(r, &d.rig)) } "), both counted by rainflow (ASTM, slope "
+            (d.road.slope_m) ")." }
+        table {
+            tr { th {} th { "cycles" } th { "largest range" } th { "DEL (10⁶ cycles)" } th { "pseudo-damage Σ n·S^m" } }
+            @for (name, f) in [("road (spring force)", &d.road), ("rig (load cell)", &d.rig_fatigue)] {
+                tr {
+                    td { (name) }
+                    td.num { (format!("{:.1}", f.cycles)) }
+                    td.num { (format!("{:.0} N", f.max_range)) }
+                    td.num { (format!("{:.1} N", f.del_range)) }
+                    td.num { (format!("{:.4e}", f.pseudo_damage)) }
+                }
+            }
+        }
+        @if let Some(p) = &d.comparison.pseudo_damage {
+            p { (format!(
+                "Pseudo-damage ratio, rig over road: {:.3} (NRMSE of the load {:.4}). The drive is the road's \
+                 compression itself, not an iterated drive: the servo's 5 ms lag and the load cell's noise are \
+                 what separate the two.",
+                p.ratio, d.comparison.errors.nrmse
+            )) }
+        }
+        @for p in d.road.plots.iter().chain(&d.rig_fatigue.plots).filter(|p| p.to_string_lossy().contains("matrix")) {
+            p { img src=(rel(r, p)); }
         }
         h2 { "The seed papers, recomputed" }
         p { (passed) " of " (held) " numbers of Li & McLean and Cai & Gu held by the regression are within their tolerances; "

@@ -57,6 +57,13 @@ pub fn run(out: PathBuf, ride_seconds: f64, seed: u64, json: bool) -> Result<Exi
         let n = p.parameters.iter().find(|e| e.name == "polytropic_n").map_or(f64::NAN, |e| e.value);
         println!("  air spring: polytropic exponent {n:.3}, load r.m.s. residual {:.1} N", p.load_rms_n);
     }
+    if let Some(p) = &r.durability.comparison.pseudo_damage {
+        println!(
+            "  durability: a class C road's spring load played on the rig, DEL {:.0} N on the road, {:.0} N on the rig, \
+             pseudo-damage ratio {:.3}",
+            r.durability.road.del_range, r.durability.rig_fatigue.del_range, p.ratio
+        );
+    }
     let passed = r.seeds.iter().filter(|s| s.pass).count();
     println!(
         "  seed papers: {passed} of {} numbers within tolerance ({})",

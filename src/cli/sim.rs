@@ -22,6 +22,9 @@ pub enum ProgramKind {
     /// Levelling in load control: --load-step-pct more load for --hold-s, then back;
     /// a levelling valve and Li & McLean's capillary line refill and vent the spring.
     Level,
+    /// A drive file played in displacement control (--drive FILE --drive-signal NAME):
+    /// a road-load time history as an RPC drive.
+    Drive,
 }
 
 /// The road of a ride test.
@@ -84,9 +87,16 @@ pub struct RigArgs {
     /// Initial height, mm.
     #[arg(long, default_value_t = 320.0)]
     pub height_mm: f64,
-    /// sweep (triangle), sine or level.
+    /// sweep (triangle), sine, level or drive.
     #[arg(long, value_enum, default_value_t = ProgramKind::Sweep)]
     pub program: ProgramKind,
+    /// Drive: the file to play (an RPC III .drv/.rsp, a CSV or Parquet table, a
+    /// recording), its channel a displacement (compression positive) in m or mm.
+    #[arg(long, value_name = "FILE")]
+    pub drive: Option<PathBuf>,
+    /// Drive: the channel of --drive to play.
+    #[arg(long, value_name = "NAME")]
+    pub drive_signal: Option<String>,
     /// Levelling: the load added to the spring's initial load, per cent.
     #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     pub load_step_pct: f64,
@@ -193,8 +203,8 @@ pub fn run(c: SimCommand) -> Result<ExitCode> {
             if let Some(kind) = a.campaign {
                 let dir = PathBuf::from(&a.t.to);
                 let mut done = Vec::new();
-                if kind == ProgramKind::Level {
-                    bail!("--campaign is sweep or sine; a levelling test is one run: --program level");
+                if matches!(kind, ProgramKind::Level | ProgramKind::Drive) {
+                    bail!("--campaign is sweep or sine; a levelling test or a drive is one run: --program level|drive");
                 }
                 let tests = if kind == ProgramKind::Sine {
                     datasets::sim::sine_campaign(AirSpring::sri1r230a())
@@ -220,6 +230,10 @@ pub fn run(c: SimCommand) -> Result<ExitCode> {
                     cycles: a.cycles,
                 },
                 ProgramKind::Level => RigProgram::Levelling { load_step: a.load_step_pct / 100.0, hold_s: a.hold_s },
+                ProgramKind::Drive => match (&a.drive, &a.drive_signal) {
+                    (Some(file), Some(signal)) => demo::simulate::drive(file, signal)?,
+                    _ => bail!("--program drive plays --drive FILE's channel --drive-signal NAME: give both"),
+                },
             };
             if !(a.amplitude_mm > 0.0 && a.speed_mm_s > 0.0 && a.freq_hz > 0.0 && a.cycles > 0) {
                 bail!("--amplitude-mm, --speed-mm-s, --freq-hz and --cycles must be positive");
