@@ -340,8 +340,12 @@ mod tests {
         }
         std::fs::write(&mixed, text).unwrap();
         assert_eq!(read_series(&mixed, "v").unwrap().values[4001], 4001.5);
+        std::fs::write(dir.path().join("x.doc"), "a").unwrap();
+        let e = read_series(&dir.path().join("x.doc"), "a").unwrap_err().to_string();
+        assert!(e.contains("not a recording or a table"), "{e}");
+        // A .txt is a table (an MTS export, say): one without time is said to be so.
         std::fs::write(dir.path().join("x.txt"), "a").unwrap();
         let e = read_series(&dir.path().join("x.txt"), "a").unwrap_err().to_string();
-        assert!(e.contains("not a recording or a table"), "{e}");
+        assert!(e.contains("no `time_s` column"), "{e}");
     }
 }

@@ -216,7 +216,10 @@ pub fn spellings(quantity: Quantity) -> String {
     KNOWN
         .iter()
         .filter(|k| k.unit.quantity == quantity)
-        .map(|k| format!("[{}] or _{}", k.spellings[0], k.suffixes[0]))
+        .map(|k| match k.suffixes.first() {
+            Some(suffix) => format!("[{}] or _{suffix}", k.spellings[0]),
+            None => format!("[{}]", k.spellings[0]),
+        })
         .collect::<Vec<_>>()
         .join(", ")
 }

@@ -92,6 +92,11 @@ def test_fatigue_of_an_array_equals_the_cli_on_its_table(tmp_path: Path) -> None
     # The ASTM E1049-85 example (Table 4: 4 cycles, 6 of them half) and a random load.
     got = bellows.fatigue(signal=np.array([-2.0, 1, -3, 5, -1, 3, -4, 4, -2]), rate_hz=1.0, unit="N", slope_m=2.0)
     assert (got["cycles"], got["half_cycles"], got["pseudo_damage"]) == (4.0, 6, 151.0)
+    # Miner on an S-N table through 10 N at 1e4 cycles (slope 2 in log-log): C = 1e6.
+    sn = tmp_path / "sn.csv"
+    sn.write_text("range_n,cycles\n1,1e6\n10,1e4\n")
+    on_table = bellows.fatigue(signal=np.array([-2.0, 1, -3, 5, -1, 3, -4, 4, -2]), rate_hz=1.0, unit="N", sn_file=str(sn))
+    assert on_table["damage"] == pytest.approx(151e-6, rel=1e-12)
     rng = np.random.default_rng(5)
     x = np.cumsum(rng.standard_normal(20000)) * 10.0
     table = tmp_path / "load.csv"
@@ -189,6 +194,11 @@ def test_compare_on_arrays_rates_a_copy_1_and_a_scaled_copy_lower() -> None:
     assert same["iso18571"]["overall"] == pytest.approx(1.0, abs=1e-9)
     scaled = bellows.compare(x, 1.2 * x, rate_hz=rate)
     assert scaled["iso18571"]["magnitude"] < 1.0 and scaled["iso18571"]["overall"] < 1.0
+    # Rig against road: every rainflow range scales with the load, so the
+    # pseudo-damage ratio for slope 5 is 1.2^5.
+    assert scaled.get("pseudo_damage") is None
+    rated = bellows.compare(x, 1.2 * x, rate_hz=rate, damage_slope_m=5.0)
+    assert rated["pseudo_damage"]["ratio"] == pytest.approx(1.2**5, rel=1e-9)
 
 
 def test_fit_airspring_on_arrays_recovers_the_effective_area() -> None:
