@@ -7,13 +7,18 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 hours=${1:-8}
-cargo build --release -q
-bin=${CARGO_TARGET_DIR:-target}/release/bellows
+# BELLOWS=path/to/bellows uses that binary (the test build's, say: a plain `cargo build`
+# has other features unified and rebuilds polars).
+bin=${BELLOWS:-}
+if [ -z "$bin" ]; then
+  cargo build --release -q
+  bin=${CARGO_TARGET_DIR:-target}/release/bellows
+fi
 py=.venv/bin/python
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-# The load: two AR(2) resonances (1.5 Hz body, 11 Hz axle) driven by Gaussian noise
-# about a 20 kN static load, written by rpc3-file (not by Bellows).
+# The load: two AR(2) resonances (1.5 Hz body, 2 kN r.m.s.; 11 Hz axle, 0.5 kN) driven
+# by Gaussian noise about a 20 kN static load, written by rpc3-file (not by Bellows).
 "$py" - "$work/load.rsp" "$hours" <<'PY'
 import sys
 import numpy as np
@@ -30,7 +35,8 @@ e = rng.standard_normal(n)
 def ar2(f_hz, r):
     w = 2 * np.pi * f_hz / rate
     return lfilter([1.0], [1.0, -2 * r * np.cos(w), r * r], e)
-y = 20000.0 + 40.0 * ar2(1.5, 0.995) + 150.0 * ar2(11.0, 0.97)
+body, axle = ar2(1.5, 0.995), ar2(11.0, 0.97)
+y = 20000.0 + 2000.0 * body / body.std() + 500.0 * axle / axle.std()
 rpc3.write(path, [rpc3.Channel("Spring_load", "N", 1.0 / rate, y)], datatype=int, pts_per_group=1024, overwrite=True)
 print(f"wrote {n} points")
 PY
