@@ -9,12 +9,12 @@
 //!    load-capacity table, Leq per seat and speed (Table 2 layout), the pulse's maximum
 //!    accelerations (Table 3 layout); then the drop test's natural frequency and body
 //!    modes again with their plots.
-//! 2a. Durability: a class C road's load on one of the bus's rear air springs (its
+//! 3. Durability: a class C road's load on one of the bus's rear air springs (its
 //!    compression and force, noise-free) is written as RPC III files, the road-load
 //!    response and the drive; the rig plays the drive (read back through the one
 //!    reader) on the same spring, the recording is counted by rainflow beside the road
 //!    and the rig's pseudo-damage is compared with the road's.
-//! 3. The index page puts the numbers beside the model's own values (eigenvalues, the
+//! 4. The index page puts the numbers beside the model's own values (eigenvalues, the
 //!    specimen's parameters) so the deviations can be read off, and links the seed
 //!    papers' numbers recomputed (`seeds/`).
 

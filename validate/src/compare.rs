@@ -255,8 +255,9 @@ fn pseudo_damage(
         ));
     }
     let count = |sig: &Signal, a: f64, b: f64| -> Result<DamageSum, String> {
-        let i0 = (((a - sig.start_s) * sig.rate_hz).ceil().max(0.0) as usize).min(sig.samples);
-        let i1 = ((((b - sig.start_s) * sig.rate_hz).floor() + 1.0).max(0.0) as usize).min(sig.samples);
+        // The samples inside [a, b], a millionth of a sample's rounding allowed.
+        let i0 = (((a - sig.start_s) * sig.rate_hz - 1e-6).ceil().max(0.0) as usize).min(sig.samples);
+        let i1 = ((((b - sig.start_s) * sig.rate_hz + 1e-6).floor() + 1.0).max(0.0) as usize).min(sig.samples);
         let mut sum = DamageSum::default();
         for c in cycles(&sig.values[i0..i1.max(i0)], Method::Astm, Residue::HalfCycles)
             .map_err(|e| format!("pseudo-damage of {}: {e}", sig.name))?
