@@ -90,6 +90,39 @@ fn number(cell: &str, decimal: char) -> Option<f64> {
     if decimal == ',' { cell.replace(',', ".").parse().ok() } else { cell.parse().ok() }
 }
 
+/// Whether `cells` are a row of data: a number in at least one, and every other empty
+/// (a value not written, read as NaN).
+fn numeric(cells: &[String], decimal: char) -> bool {
+    cells.iter().any(|c| number(c, decimal).is_some())
+        && cells.iter().all(|c| c.is_empty() || number(c, decimal).is_some())
+}
+
+/// `cells` cut to `n` when what is beyond is empty (a delimiter at the end of the
+/// line, as spreadsheet exports write one).
+fn fit(mut cells: Vec<String>, n: usize) -> Vec<String> {
+    while cells.len() > n && cells.last().is_some_and(String::is_empty) {
+        cells.pop();
+    }
+    cells
+}
+
+/// The names of a names line (a delimiter at its end dropped), when it is one: two or
+/// more cells, none empty and none a number.
+fn names_of(line: &str, f: Format) -> Option<Vec<String>> {
+    let names = fit(cells(line, f.delimiter), 0);
+    (names.len() >= 2 && names.iter().all(|c| !c.is_empty() && number(c, f.decimal).is_none())).then_some(names)
+}
+
+/// The units line under `n` names: as many cells (a unit may be empty), none a number.
+fn units_of(line: &str, n: usize, f: Format) -> Option<Vec<String>> {
+    let mut units = fit(cells(line, f.delimiter), n);
+    if units.len() < n && line.trim().is_empty() {
+        return None;
+    }
+    units.resize(n, String::new());
+    (units.len() == n && units.iter().all(|c| number(c, f.decimal).is_none())).then_some(units)
+}
+
 /// Whether `text` is an MTS export this module reads: an MPT format line first, or
 /// (TestSuite) a names line, a units line and a row of numbers within its first 60
 /// lines, and no `time_s` column on its first line (a Bellows table).
@@ -115,21 +148,16 @@ fn testsuite_delimiter(lines: &[&str]) -> u8 {
         .unwrap_or(b',')
 }
 
-/// The index of the names line in `lines`: the first line of two or more cells, none
-/// a number, followed by a units line of as many cells (none a number) and a row of
-/// as many numbers.
-fn find_columns(lines: &[&str], f: Format) -> Option<usize> {
-    (0..lines.len().saturating_sub(2)).find(|&i| {
-        let names = cells(lines[i], f.delimiter);
+/// The index of the names line in `lines` and its names and units: the first line of
+/// two or more cells, none a number, followed by a units line of as many cells (none
+/// a number) and a row of as many cells of data.
+fn find_columns(lines: &[&str], f: Format) -> Option<(usize, Vec<String>, Vec<String>)> {
+    (0..lines.len().saturating_sub(2)).find_map(|i| {
+        let names = names_of(lines[i], f)?;
         let n = names.len();
-        n >= 2
-            && names.iter().all(|c| !c.is_empty() && number(c, f.decimal).is_none())
-            && cells(lines[i + 1], f.delimiter).len() == n
-            && cells(lines[i + 1], f.delimiter).iter().all(|c| number(c, f.decimal).is_none())
-            && {
-                let row = cells(lines[i + 2], f.delimiter);
-                row.len() == n && row.iter().all(|c| number(c, f.decimal).is_some())
-            }
+        let units = units_of(lines[i + 1], n, f)?;
+        let row = fit(cells(lines[i + 2], f.delimiter), n);
+        (row.len() == n && numeric(&row, f.decimal)).then_some((i, names, units))
     })
 }
 
@@ -165,10 +193,10 @@ pub fn parse(path: &Path, text: &str) -> Result<(Table, Export)> {
             i += 1;
             continue;
         }
-        let c = cells(line, format.delimiter);
-        let numeric = c.iter().all(|x| number(x, format.decimal).is_some());
+        let c = fit(cells(line, format.delimiter), names.as_ref().map_or(0, Vec::len));
+        let is_row = numeric(&c, format.decimal);
         match &names {
-            Some(n) if numeric => {
+            Some(n) if is_row => {
                 if c.len() != n.len() {
                     return Err(bad(format!(
                         "line {}: {} cells where the columns ({}) are {}",
@@ -188,9 +216,7 @@ pub fn parse(path: &Path, text: &str) -> Result<(Table, Export)> {
             _ => {}
         }
         // A header line: a names line (with its units line), or a `Key: value` line.
-        if let Some(0) = find_columns(&lines[i..(i + 3).min(lines.len())], format) {
-            let found = cells(line, format.delimiter);
-            let units = cells(lines[i + 1], format.delimiter);
+        if let Some((0, found, units)) = find_columns(&lines[i..(i + 3).min(lines.len())], format) {
             match &names {
                 None => {
                     columns = vec![Vec::new(); found.len()];
@@ -212,7 +238,7 @@ pub fn parse(path: &Path, text: &str) -> Result<(Table, Export)> {
             i += 2;
             continue;
         }
-        if names.is_some() && !numeric && export.buffers > 0 && !line.contains(':') {
+        if names.is_some() && !is_row && export.buffers > 0 && !line.contains(':') {
             return Err(bad(format!("line {}: `{}` is neither a row of numbers nor a header", i + 1, line.trim())));
         }
         let (key, value) = line.split_once(':').unwrap_or((line, ""));
@@ -327,6 +353,17 @@ mod tests {
         assert_eq!(numbers(&t, 0), [30.0, 60.0]);
         assert_eq!(e.metadata, [("Test Run Name".into(), "Run 3".into()), ("Specimen".into(), "SRI1R230a #2".into())]);
         assert!(!sniff("time_s,load_n\n0,1\n1,2\n"), "a Bellows table is not sniffed");
+    }
+
+    /// A spreadsheet's delimiter at the end of every line, a column without a unit
+    /// and a value not written (NaN) read as they are meant.
+    #[test]
+    fn trailing_delimiters_empty_units_and_gaps() {
+        let text = "MTS793|MPT|ENU|1|2|.|/|:|1|0|0|A\nTime\tCount\tForce\t\nSec\t\tkN\t\n0\t1\t2\t\n1\t\t3\t\n";
+        let (t, _) = table(text).unwrap();
+        assert_eq!(t.headers, ["time_s", "Count", "Force [kN]"]);
+        assert_eq!(numbers(&t, 2), [2.0, 3.0]);
+        assert!(numbers(&t, 1)[1].is_nan() && numbers(&t, 1)[0] == 1.0);
     }
 
     /// What is wrong, and on which line.
