@@ -36,6 +36,9 @@ use num_complex::Complex64;
 use crate::error::{IdentifyError, Result, check_finite, check_rate};
 use crate::natfreq::lowpass_zero_phase;
 
+mod lscf;
+pub use lscf::{FrfModal, lscf};
+
 /// Options of the modal identification.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ModalOptions {
@@ -290,6 +293,37 @@ pub fn era(signals: &[&[f64]], rate_hz: f64, opts: &ModalOptions) -> Result<Moda
         let raw = poles(order, &z, fs, &matrix);
         orders.push(refine(raw, (lo, hi), fs, &matrix));
     }
+    let (modes, stabilisation, warnings) = select(
+        &mut orders,
+        opts,
+        &scale,
+        max_order,
+        "use a longer decay, or give the window of the decay (its start and end)",
+    )?;
+    Ok(Modal {
+        modes,
+        start_s: (start * step) as f64 / rate_hz,
+        end_s: ((end - 1) * step) as f64 / rate_hz,
+        analysis_rate_hz: fs,
+        lowpass_hz,
+        max_order,
+        stabilisation,
+        warnings,
+    })
+}
+
+/// Mark each pole stable to the next order, collect the in-band ones for the
+/// stabilisation diagram, group the stable ones into modes and report the most
+/// energetic `opts.modes` of those stable over enough orders (by frequency).
+fn select(
+    orders: &mut [Vec<Pole>],
+    opts: &ModalOptions,
+    scale: &[f64],
+    max_order: usize,
+    hint: &str,
+) -> Result<(Vec<ModalMode>, Vec<StabilisationPoint>, Vec<String>)> {
+    const WHAT: &str = "modal identification";
+    let (lo, hi) = opts.band_hz;
     // Stability to the next order.
     for k in 0..orders.len().saturating_sub(1) {
         let (now, next) = orders.split_at_mut(k + 1);
@@ -317,7 +351,7 @@ pub fn era(signals: &[&[f64]], rate_hz: f64, opts: &ModalOptions) -> Result<Moda
     let mut modes: Vec<(usize, ModalMode)> = clusters
         .into_iter()
         .filter(|c| c.len() >= opts.min_stable_orders)
-        .map(|c| (c.len(), summarise(&c, &scale)))
+        .map(|c| (c.len(), summarise(&c, scale)))
         .collect();
     // The most energetic of the stable ones: a nonlinear response's harmonics and the
     // noise can be stable over many orders too, but carry little of the decay.
@@ -339,22 +373,13 @@ pub fn era(signals: &[&[f64]], rate_hz: f64, opts: &ModalOptions) -> Result<Moda
         return Err(IdentifyError::NotFound {
             what: WHAT,
             why: format!(
-                "no mode in {lo:.2}-{hi:.2} Hz is stable over {} model orders (2 to {max_order}); check the band, use \
-                 a longer decay, or give the window of the decay (its start and end)",
+                "no mode in {lo:.2}-{hi:.2} Hz is stable over {} model orders (2 to {max_order}); check the band, \
+                 {hint}",
                 opts.min_stable_orders
             ),
         });
     }
-    Ok(Modal {
-        modes,
-        start_s: (start * step) as f64 / rate_hz,
-        end_s: ((end - 1) * step) as f64 / rate_hz,
-        analysis_rate_hz: fs,
-        lowpass_hz,
-        max_order,
-        stabilisation,
-        warnings,
-    })
+    Ok((modes, stabilisation, warnings))
 }
 
 fn count(n: usize) -> String {
@@ -437,17 +462,24 @@ impl Residues {
 }
 
 fn pole_of(order: usize, z: Complex64, fs: f64, shape: Vec<Complex64>, energy: f64) -> Pole {
-    let lambda = z.ln() * fs;
-    Pole {
-        order,
-        freq_hz: lambda.norm() / (2.0 * PI),
-        damped_hz: lambda.im / (2.0 * PI),
-        zeta: -lambda.re / lambda.norm(),
-        freq_se_hz: f64::NAN,
-        zeta_se: f64::NAN,
-        shape,
-        energy,
-        stable: false,
+    Pole::of_lambda(order, z.ln() * fs, shape, energy)
+}
+
+impl Pole {
+    /// The pole of continuous eigenvalue `lambda` (rad/s), not yet refined or marked
+    /// stable.
+    fn of_lambda(order: usize, lambda: Complex64, shape: Vec<Complex64>, energy: f64) -> Pole {
+        Pole {
+            order,
+            freq_hz: lambda.norm() / (2.0 * PI),
+            damped_hz: lambda.im / (2.0 * PI),
+            zeta: -lambda.re / lambda.norm(),
+            freq_se_hz: f64::NAN,
+            zeta_se: f64::NAN,
+            shape,
+            energy,
+            stable: false,
+        }
     }
 }
 

@@ -1,10 +1,23 @@
 //! Spectra by Welch's method: auto- and cross-spectral densities, frequency response
-//! functions (H1, H2) with coherence, and interpolated peaks.
+//! functions (H1, H2, Hv) with coherence and confidence bands, and interpolated peaks.
 //!
 //! Conventions are scipy.signal's (`welch`, `csd`, `coherence`), so results can be
-//! checked against it: a periodic Hann window, constant (mean) detrend per segment,
-//! density scaling `1 / (fs · Σw²)`, one-sided spectra with every bin but DC and
-//! Nyquist doubled, and `Pxy = mean(conj(X) · Y)`.
+//! checked against it: a periodic window (Hann unless another [`Taper`] is chosen),
+//! constant (mean) detrend per segment, density scaling `1 / (fs · Σw²)`, one-sided
+//! spectra with every bin but DC and Nyquist doubled, and `Pxy = mean(conj(X) · Y)`.
+//!
+//! Estimators of the response of a single input `x` to an output `y` (Bendat & Piersol,
+//! *Random Data*, 4th ed., 2010, §9.1–9.2; Shin & Hammond, *Fundamentals of Signal
+//! Processing for Sound and Vibration Engineers*, 2008, §9.2): `H1 = Pxy/Pxx` is
+//! unbiased by noise on the output, `H2 = Pyy/Pyx` by noise on the input, and `Hv`
+//! (total least squares with equal noise on both, in their own units) lies between
+//! them. The confidence band of `H1` is Goodman's circle, exact for Gaussian data:
+//! `|H − Ĥ| ≤ |Ĥ|·√((α^(−1/(m−1)) − 1)(1 − γ²)/γ²)` with probability `1 − α`, `m` the
+//! independent averages (Bendat & Piersol eq. 9.95 with the F quantile of 2 and
+//! `2m − 2` degrees of freedom in closed form). Overlapping segments are not
+//! independent: `m` is the segments' count divided by `1 + 2 Σ ρ(j)²`, `ρ(j)` the
+//! window's correlation with itself `j` steps on (Welch 1967; 0.95 of the segments for a
+//! Hann window at 50 % overlap).
 
 use std::f64::consts::PI;
 use std::sync::Arc;
@@ -14,6 +27,34 @@ use rustfft::{Fft, FftPlanner};
 
 use crate::error::{IdentifyError, Result, check_finite, check_rate};
 
+/// The window each segment is multiplied by, periodic ("DFT-even") as
+/// `scipy.signal.get_window` makes them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum Taper {
+    /// Hann: `0.5 − 0.5 cos(2πi/n)`; low leakage, for random excitation.
+    #[default]
+    Hann,
+    /// Hamming: `0.54 − 0.46 cos(2πi/n)`.
+    Hamming,
+    /// Rectangular (no window): for periodic excitation whole in each segment, and
+    /// transients that die out within it.
+    Boxcar,
+}
+
+impl Taper {
+    /// The `n` coefficients.
+    pub fn coefficients(self, n: usize) -> Vec<f64> {
+        let c = |i: usize| (2.0 * PI * i as f64 / n as f64).cos();
+        match self {
+            Taper::Hann => (0..n).map(|i| 0.5 - 0.5 * c(i)).collect(),
+            Taper::Hamming => (0..n).map(|i| 0.54 - 0.46 * c(i)).collect(),
+            Taper::Boxcar => vec![1.0; n],
+        }
+    }
+}
+
 /// How to cut a record into segments.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Welch {
@@ -21,12 +62,46 @@ pub struct Welch {
     pub segment_len: usize,
     /// Samples shared by neighbouring segments (scipy's default is half a segment).
     pub overlap: usize,
+    /// The window of each segment.
+    pub taper: Taper,
 }
 
 impl Welch {
-    /// Segments of `segment_len` samples with 50 % overlap.
+    /// Segments of `segment_len` samples with 50 % overlap and a Hann window.
     pub fn new(segment_len: usize) -> Welch {
-        Welch { segment_len, overlap: segment_len / 2 }
+        Welch { segment_len, overlap: segment_len / 2, taper: Taper::Hann }
+    }
+
+    /// The same segments overlapping by `fraction` of their length (rounded down),
+    /// windowed by `taper`; a fraction outside `[0, 1)` is refused.
+    pub fn with(self, fraction: f64, taper: Taper) -> Result<Welch> {
+        if !(0.0..1.0).contains(&fraction) {
+            return Err(IdentifyError::BadParameter {
+                what: "Welch spectrum",
+                name: "overlap",
+                value: fraction,
+                why: "the overlap is a fraction of a segment, from 0 up to (not including) 1",
+            });
+        }
+        Ok(Welch { overlap: (fraction * self.segment_len as f64).floor() as usize, taper, ..self })
+    }
+
+    /// The number of independent averages that `segments` overlapping segments are
+    /// worth for the variance of a spectral estimate: `segments / (1 + 2 Σ ρ(j)²)`,
+    /// `ρ(j)` the window's normalised overlap with itself `j` steps on (Welch 1967).
+    pub fn effective_averages(&self, segments: usize) -> f64 {
+        let w = self.taper.coefficients(self.segment_len);
+        let power: f64 = w.iter().map(|v| v * v).sum();
+        let step = (self.segment_len - self.overlap).max(1);
+        let mut sum = 0.0;
+        let mut j = 1;
+        while j * step < self.segment_len && j < segments {
+            let shift = j * step;
+            let rho: f64 = w[shift..].iter().zip(&w).map(|(a, b)| a * b).sum::<f64>() / power;
+            sum += (1.0 - j as f64 / segments as f64) * rho * rho;
+            j += 1;
+        }
+        segments as f64 / (1.0 + 2.0 * sum)
     }
 
     /// The shortest segment that resolves `resolution_hz` at `rate_hz`: a body mode at
@@ -114,6 +189,21 @@ impl Spectrum {
     }
 }
 
+/// Which estimate of a frequency response.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum FrfEstimator {
+    /// `Pxy / Pxx`: unbiased by noise on the output (a load cell's, an accelerometer's).
+    #[default]
+    H1,
+    /// `Pyy / Pyx`: unbiased by noise on the input.
+    H2,
+    /// Total least squares with equal noise on both (in their own units): between H1
+    /// and H2.
+    Hv,
+}
+
 /// Frequency response between an input and an output, with coherence.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Frf {
@@ -123,12 +213,41 @@ pub struct Frf {
     pub h1: Vec<Complex64>,
     /// H2 = Pyy / Pyx: unbiased by noise on the input.
     pub h2: Vec<Complex64>,
+    /// Hv = (Pyy − Pxx + √((Pxx − Pyy)² + 4|Pxy|²)) / (2 Pyx).
+    pub hv: Vec<Complex64>,
     /// γ² = |Pxy|² / (Pxx · Pyy), 0 to 1.
     pub coherence: Vec<f64>,
     /// Segments averaged.
     pub segments: usize,
+    /// The independent averages they are worth ([`Welch::effective_averages`]).
+    pub averages: f64,
     /// Bin spacing, Hz.
     pub resolution_hz: f64,
+}
+
+impl Frf {
+    /// The estimate asked for.
+    pub fn estimate(&self, e: FrfEstimator) -> &[Complex64] {
+        match e {
+            FrfEstimator::H1 => &self.h1,
+            FrfEstimator::H2 => &self.h2,
+            FrfEstimator::Hv => &self.hv,
+        }
+    }
+
+    /// The radius of the confidence circle about H1 at bin `k`, relative to |H1|, that
+    /// holds the true response with probability `level` (0.95): Goodman's, see the
+    /// module's notes. Infinite where the coherence is 0, and with fewer than two
+    /// averages.
+    pub fn relative_radius(&self, k: usize, level: f64) -> f64 {
+        let g = self.coherence[k].clamp(0.0, 1.0);
+        let m = self.averages;
+        if g <= 0.0 || m <= 1.0 {
+            return f64::INFINITY;
+        }
+        let alpha = 1.0 - level;
+        ((alpha.powf(-1.0 / (m - 1.0)) - 1.0) * (1.0 - g) / g).sqrt()
+    }
 }
 
 /// An interpolated spectral peak.
@@ -344,6 +463,8 @@ pub fn cross_correlation(a: &[f64], b: &[f64]) -> Result<Vec<f64>> {
 /// Auto- and cross-spectral densities of two signals, on the bins of [`Spectrum`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct CrossSpectra {
+    /// Frequencies, Hz.
+    pub freq_hz: Vec<f64>,
     /// Input auto-spectrum.
     pub pxx: Vec<f64>,
     /// Output auto-spectrum.
@@ -352,52 +473,159 @@ pub struct CrossSpectra {
     pub pxy: Vec<Complex64>,
     /// The segmenting used.
     pub welch: Welch,
+    /// Segments averaged.
+    pub segments: usize,
+    /// Sample rate, Hz.
+    pub rate_hz: f64,
+}
+
+impl CrossSpectra {
+    /// H1, H2, Hv and the coherence.
+    pub fn frf(&self) -> Frf {
+        let tiny = f64::MIN_POSITIVE;
+        let (pxx, pyy, pxy) = (&self.pxx, &self.pyy, &self.pxy);
+        let h1 = pxy.iter().zip(pxx).map(|(c, a)| c / a.max(tiny)).collect();
+        let h2 = pxy.iter().zip(pyy).map(|(c, b)| Complex64::new(*b, 0.0) / c.conj()).collect();
+        let hv = pxy
+            .iter()
+            .zip(pxx.iter().zip(pyy))
+            .map(|(c, (a, b))| {
+                // Two forms of one value, each without cancellation on its side: the
+                // spectra of a force and a displacement differ by ten orders.
+                let root = ((a - b) * (a - b) + 4.0 * c.norm_sqr()).sqrt();
+                if a >= b { 2.0 * c / (a - b + root) } else { Complex64::new(b - a + root, 0.0) / (2.0 * c.conj()) }
+            })
+            .collect();
+        let coherence =
+            pxy.iter().zip(pxx.iter().zip(pyy)).map(|(c, (a, b))| c.norm_sqr() / (a * b).max(tiny)).collect();
+        Frf {
+            freq_hz: self.freq_hz.clone(),
+            h1,
+            h2,
+            hv,
+            coherence,
+            segments: self.segments,
+            averages: self.welch.effective_averages(self.segments),
+            resolution_hz: self.rate_hz / self.welch.segment_len as f64,
+        }
+    }
 }
 
 /// Welch cross-spectral density with the auto-spectra of both signals.
 pub fn csd(x: &[f64], y: &[f64], rate_hz: f64, welch: Welch) -> Result<CrossSpectra> {
-    check_finite("FRF input", x)?;
-    check_finite("FRF output", y)?;
     if x.len() != y.len() {
         return Err(IdentifyError::LengthMismatch { what: "FRF", left: x.len(), right: y.len() });
     }
+    check_finite("FRF input", x)?;
+    check_finite("FRF output", y)?;
     welch.check("FRF", x.len(), rate_hz)?;
-    let mut est = Estimator::new(welch, rate_hz);
-    let n = est.bins();
-    let (mut pxx, mut pyy, mut pxy) = (vec![0.0; n], vec![0.0; n], vec![Complex64::new(0.0, 0.0); n]);
-    for start in est.starts(x.len()) {
-        let fx = est.transform(&x[start..start + welch.segment_len]).to_vec();
-        let fy = est.transform(&y[start..start + welch.segment_len]);
-        for k in 0..n {
-            pxx[k] += fx[k].norm_sqr();
-            pyy[k] += fy[k].norm_sqr();
-            pxy[k] += fx[k].conj() * fy[k];
-        }
-    }
-    let segments = welch.segments(x.len());
-    let pxx = est.scale(pxx.into_iter(), segments).collect();
-    let pyy = est.scale(pyy.into_iter(), segments).collect();
-    let factors: Vec<f64> = est.scale(std::iter::repeat_n(1.0, n), segments).collect();
-    let pxy = pxy.into_iter().zip(factors).map(|(v, f)| v * f).collect();
-    Ok(CrossSpectra { pxx, pyy, pxy, welch })
+    let mut s = CsdStream::new(rate_hz, welch)?;
+    s.push(x, y)?;
+    s.finish()
 }
 
-/// Frequency response from `input` to `output` (H1, H2) and their coherence.
+/// Frequency response from `input` to `output` (H1, H2, Hv) and their coherence.
 pub fn frf(input: &[f64], output: &[f64], rate_hz: f64, welch: Welch) -> Result<Frf> {
-    let CrossSpectra { pxx, pyy, pxy, welch } = csd(input, output, rate_hz, welch)?;
-    let tiny = f64::MIN_POSITIVE;
-    let h1 = pxy.iter().zip(&pxx).map(|(c, a)| c / a.max(tiny)).collect();
-    let h2 = pxy.iter().zip(&pyy).map(|(c, b)| Complex64::new(*b, 0.0) / c.conj()).collect();
-    let coherence = pxy.iter().zip(pxx.iter().zip(&pyy)).map(|(c, (a, b))| c.norm_sqr() / (a * b).max(tiny)).collect();
-    let est = Estimator::new(welch, rate_hz);
-    Ok(Frf {
-        freq_hz: est.freqs(),
-        h1,
-        h2,
-        coherence,
-        segments: welch.segments(input.len()),
-        resolution_hz: rate_hz / welch.segment_len as f64,
-    })
+    Ok(csd(input, output, rate_hz, welch)?.frf())
+}
+
+/// Cross-spectra computed as the samples arrive, in the memory of one segment of
+/// each signal: the same segments in the same order as [`csd`] on the whole records.
+pub struct CsdStream {
+    welch: Welch,
+    est: Estimator,
+    pxx: Vec<f64>,
+    pyy: Vec<f64>,
+    pxy: Vec<Complex64>,
+    pending: [Vec<f64>; 2],
+    fx: Vec<Complex64>,
+    samples: usize,
+    segments: usize,
+}
+
+impl std::fmt::Debug for CsdStream {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CsdStream").field("welch", &self.welch).field("samples", &self.samples).finish()
+    }
+}
+
+impl CsdStream {
+    /// A stream at `rate_hz` cut as `welch` says.
+    pub fn new(rate_hz: f64, welch: Welch) -> Result<CsdStream> {
+        welch.check("FRF", welch.segment_len, rate_hz)?;
+        let est = Estimator::new(welch, rate_hz);
+        let n = est.bins();
+        Ok(CsdStream {
+            pxx: vec![0.0; n],
+            pyy: vec![0.0; n],
+            pxy: vec![Complex64::new(0.0, 0.0); n],
+            pending: [Vec::with_capacity(2 * welch.segment_len), Vec::with_capacity(2 * welch.segment_len)],
+            fx: vec![Complex64::new(0.0, 0.0); n],
+            welch,
+            est,
+            samples: 0,
+            segments: 0,
+        })
+    }
+
+    /// Take the next samples of the input `x` and the output `y`, as many of each;
+    /// a NaN or infinite one is refused with its index in the whole record.
+    pub fn push(&mut self, x: &[f64], y: &[f64]) -> Result<()> {
+        if x.len() != y.len() {
+            return Err(IdentifyError::LengthMismatch { what: "FRF", left: x.len(), right: y.len() });
+        }
+        for (what, v) in [("FRF input", x), ("FRF output", y)] {
+            if let Some(i) = v.iter().position(|v| !v.is_finite()) {
+                return Err(IdentifyError::NonFinite { what, index: self.samples + i, value: v[i] });
+            }
+        }
+        self.samples += x.len();
+        let (len, step) = (self.welch.segment_len, self.welch.segment_len - self.welch.overlap);
+        let mut at = 0;
+        while at < x.len() {
+            let take = (len - self.pending[0].len()).min(x.len() - at);
+            self.pending[0].extend_from_slice(&x[at..at + take]);
+            self.pending[1].extend_from_slice(&y[at..at + take]);
+            at += take;
+            if self.pending[0].len() == len {
+                self.fx.copy_from_slice(self.est.transform(&self.pending[0]));
+                let fy = self.est.transform(&self.pending[1]);
+                for (k, (x, y)) in self.fx.iter().zip(fy).enumerate() {
+                    self.pxx[k] += x.norm_sqr();
+                    self.pyy[k] += y.norm_sqr();
+                    self.pxy[k] += x.conj() * y;
+                }
+                self.segments += 1;
+                self.pending.iter_mut().for_each(|p| drop(p.drain(..step)));
+            }
+        }
+        Ok(())
+    }
+
+    /// Samples of each signal taken so far.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// The spectra of everything pushed (a partial last segment is not used).
+    pub fn finish(self) -> Result<CrossSpectra> {
+        if self.samples == 0 {
+            return Err(IdentifyError::Empty { what: "FRF input" });
+        }
+        self.welch.check("FRF", self.samples, self.est.rate_hz)?;
+        let n = self.est.bins();
+        let segments = self.segments;
+        let factors: Vec<f64> = self.est.scale(std::iter::repeat_n(1.0, n), segments).collect();
+        Ok(CrossSpectra {
+            freq_hz: self.est.freqs(),
+            pxx: self.est.scale(self.pxx.iter().copied(), segments).collect(),
+            pyy: self.est.scale(self.pyy.iter().copied(), segments).collect(),
+            pxy: self.pxy.iter().zip(factors).map(|(v, f)| v * f).collect(),
+            welch: self.welch,
+            segments,
+            rate_hz: self.est.rate_hz,
+        })
+    }
 }
 
 /// Windowed FFT of segments, shared by the auto- and cross-spectra.
@@ -414,8 +642,7 @@ struct Estimator {
 impl Estimator {
     fn new(welch: Welch, rate_hz: f64) -> Estimator {
         let n = welch.segment_len;
-        // Periodic ("DFT-even") Hann, as scipy.signal.get_window('hann', n).
-        let window: Vec<f64> = (0..n).map(|i| 0.5 - 0.5 * (2.0 * PI * i as f64 / n as f64).cos()).collect();
+        let window = welch.taper.coefficients(n);
         let window_power = window.iter().map(|w| w * w).sum();
         let fft = FftPlanner::new().plan_fft_forward(n);
         let scratch = vec![Complex64::new(0.0, 0.0); fft.get_inplace_scratch_len()];
@@ -477,7 +704,7 @@ mod tests {
     fn cosine_on_a_bin_matches_the_closed_form() {
         let (n, fs, a) = (32usize, 64.0, 3.0);
         let x: Vec<f64> = (0..n).map(|i| a * (2.0 * PI * 4.0 * i as f64 / n as f64).cos()).collect();
-        let s = psd(&x, fs, Welch { segment_len: n, overlap: 0 }).unwrap();
+        let s = psd(&x, fs, Welch { segment_len: n, overlap: 0, taper: Taper::Hann }).unwrap();
         let want = 2.0 * (a * n as f64 / 4.0).powi(2) / (fs * 3.0 * n as f64 / 8.0);
         assert!((s.density[4] - want).abs() / want < 1e-12, "{} vs {want}", s.density[4]);
         assert!((s.freq_hz[4] - 8.0).abs() < 1e-12);
@@ -516,7 +743,9 @@ mod tests {
         use rand::RngExt;
         let mut rng = rand_pcg::Pcg64::seed_from_u64(4970);
         let noise = Normal::new(0.0, 0.5).unwrap();
-        for (n, welch) in [(100_000, Welch::new(1024)), (54_321, Welch { segment_len: 1000, overlap: 300 })] {
+        for (n, welch) in
+            [(100_000, Welch::new(1024)), (54_321, Welch { segment_len: 1000, overlap: 300, taper: Taper::Hamming })]
+        {
             let x: Vec<f64> = (0..n).map(|i| 2.0 + (0.01 * i as f64).sin() + noise.sample(&mut rng)).collect();
             let mut s = PsdStream::new(256.0, welch).unwrap();
             let mut at = 0;
@@ -531,7 +760,7 @@ mod tests {
         s.push(&[0.0; 100]).unwrap();
         assert!(s.push(&[1.0, f64::INFINITY]).unwrap_err().to_string().contains("sample 101 is inf"));
         assert!(s.finish().unwrap_err().to_string().contains("100 samples"));
-        assert!(PsdStream::new(256.0, Welch { segment_len: 8, overlap: 8 }).is_err());
+        assert!(PsdStream::new(256.0, Welch { segment_len: 8, overlap: 8, taper: Taper::Hann }).is_err());
     }
 
     /// White noise of variance σ²: flat density σ²/(fs/2) and total power σ², from a
@@ -594,6 +823,48 @@ mod tests {
         assert!(matches!(frf(&x, &x[..50], 1280.0, Welch::new(32)), Err(IdentifyError::LengthMismatch { .. })));
         assert!(psd(&x, -1.0, Welch::new(32)).is_err());
         assert!(Welch::for_resolution(1280.0, 0.0).is_err());
+    }
+
+    /// Cross-spectra streamed in chunks of random length equal [`csd`]'s on the whole
+    /// records bit for bit; Hv of a noise-free response is the response; Welch's
+    /// equivalent averages are the textbook's for Hann at 50 % (ρ = 1/6: 1/(1 + 2/36))
+    /// and all of them for disjoint rectangular segments.
+    #[test]
+    fn streaming_csd_and_the_estimators() {
+        use rand::RngExt;
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
+        let noise = Normal::new(0.0, 1.0).unwrap();
+        let n = 40_000;
+        let x: Vec<f64> = (0..n).map(|_| noise.sample(&mut rng)).collect();
+        let y: Vec<f64> = (0..n).map(|i| x[i] - 0.6 * if i > 2 { x[i - 3] } else { 0.0 }).collect();
+        let welch = Welch::new(500).with(0.75, Taper::Hamming).unwrap();
+        assert_eq!(welch.overlap, 375);
+        let mut s = CsdStream::new(200.0, welch).unwrap();
+        let mut at = 0;
+        while at < n {
+            let k = rng.random_range(1..1500).min(n - at);
+            s.push(&x[at..at + k], &y[at..at + k]).unwrap();
+            at += k;
+        }
+        assert_eq!(s.finish().unwrap(), csd(&x, &y, 200.0, welch).unwrap());
+        // A gain (no memory, so no leakage between segments) is recovered exactly.
+        let y: Vec<f64> = x.iter().map(|v| -2.5 * v).collect();
+        let r = frf(&x, &y, 200.0, Welch::new(256)).unwrap();
+        for k in 1..128 {
+            let want = Complex64::new(-2.5, 0.0);
+            for h in [&r.h1, &r.h2, &r.hv] {
+                assert!((h[k] - want).norm() < 1e-9, "bin {k}: {} vs {want}", h[k]);
+            }
+            assert!((r.coherence[k] - 1.0).abs() < 1e-9);
+            assert!(r.relative_radius(k, 0.95) < 1e-4);
+        }
+        let hann = Welch::new(1024);
+        assert!((hann.effective_averages(10_000) - 10_000.0 / (1.0 + 2.0 / 36.0)).abs() < 2.0);
+        let boxcar = Welch::new(1024).with(0.0, Taper::Boxcar).unwrap();
+        assert_eq!(boxcar.effective_averages(37), 37.0);
+        assert!(Welch::new(64).with(1.0, Taper::Hann).is_err());
+        let mut s = CsdStream::new(200.0, Welch::new(64)).unwrap();
+        assert!(matches!(s.push(&x, &x[1..]), Err(IdentifyError::LengthMismatch { .. })));
     }
 
     proptest! {

@@ -56,6 +56,20 @@ proptest! {
         let _ = Welch::for_resolution(fs, res);
         let _ = spectral::crossing_frequency(&x, fs);
         let _ = spectral::peak(&x, &y, 0.0, 10.0);
+        if let Ok(w) = w.with(0.75, spectral::Taper::Boxcar)
+            && let Ok(mut s) = spectral::CsdStream::new(fs, w)
+        {
+            let n = x.len().min(y.len());
+            let _ = s.push(&x[..n / 2], &y[..n / 2]);
+            let _ = s.push(&x[n / 2..n], &y[n / 2..n]);
+            let _ = s.push(&x, &y[..y.len().min(1)]);
+            if let Ok(c) = s.finish() {
+                let f = c.frf();
+                let _ = f.relative_radius(0, 0.95);
+                let opts = identify::modal::ModalOptions { band_hz: (0.0, fs.abs()), ..Default::default() };
+                let _ = identify::modal::lscf(&f.freq_hz, &[&f.h1], Some(&f.coherence), &opts);
+            }
+        }
     }
 
     #[test]

@@ -105,6 +105,18 @@ impl AirSpring {
         self.polytropic_n * (p + ATMOSPHERE_PA) * a * a / self.volume_m3(height_m) - p * self.area_slope(height_m)
     }
 
+    /// The dynamic stiffness of the spring's linear part for a small motion about
+    /// `height_m` at `freq_hz`: `K* = k + jωc`, the gas's stiffness at the spring's
+    /// polytropic exponent and the viscous term; its magnitude is |K*| (N/m) and its
+    /// argument the loss angle δ. The friction (rate-independent, amplitude-dependent:
+    /// it stiffens a small motion and adds a loss of its own) is not in it.
+    pub fn linear_dynamic_stiffness(&self, charge: Charge, height_m: f64, freq_hz: f64) -> num_complex::Complex64 {
+        num_complex::Complex64::new(
+            self.stiffness_n_m(charge, height_m),
+            2.0 * std::f64::consts::PI * freq_hz * self.viscous_n_s_m,
+        )
+    }
+
     /// Natural frequency of the mass the spring carries statically at `height_m`, Hz:
     /// nearly constant with load for an air spring, since stiffness grows with pressure.
     pub fn natural_freq_hz(&self, charge: Charge, height_m: f64) -> f64 {
