@@ -10,7 +10,8 @@
 #  - a Python venv in .venv with the official MCAP reader, python-can, cantools and
 #    pyarrow, numpy and scipy (tests/interop/requirements.txt; scipy for bench/), can-j1939, the
 #    independent peers the interop tests compare against, asammdf (MDF4), rpc3-file and
-#    rpc-reader (RPC III), rainflow, fatpack and FLife (fatigue), and fusepy
+#    rpc-reader (RPC III), rainflow, fatpack and FLife (fatigue), sdypy-FRF and
+#    sdypy-EMA (frequency response, modes), and fusepy
 #    (the slow disk); and for the Python package's tests (python/tests/requirements.txt)
 #    pytest, polars, Ray and mypy;
 #  - npm packages in tests/interop/js: Foxglove's own MCAP reader and protobuf decoder.
@@ -44,7 +45,7 @@ if ! ls .cache/vm/kernel/boot/vmlinuz-* >/dev/null 2>&1; then
   (cd .cache/vm && rm -f linux-image-*.deb && apt-get download "$pkg" >/dev/null && dpkg -x linux-image-*.deb kernel && rm -f linux-image-*.deb)
 fi
 
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c 'import mcap, mcap_protobuf, can, cantools, j1939, pyarrow, numpy, scipy, fuse, asammdf, rpc3, rpc_reader, rainflow, fatpack, FLife, pytest, polars, ray, mypy' 2>/dev/null; then
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c 'import mcap, mcap_protobuf, can, cantools, j1939, pyarrow, numpy, scipy, fuse, asammdf, rpc3, rpc_reader, rainflow, fatpack, FLife, pyFRF, sdypy.FRF, sdypy.EMA, pytest, polars, ray, mypy' 2>/dev/null; then
   echo "setup: python venv with mcap, mcap-protobuf-support, python-can, cantools, can-j1939, asammdf, rpc3-file, rpc-reader, rainflow, fatpack, FLife; pytest, polars, ray, mypy"
   python3 -m venv .venv
   .venv/bin/pip install -q --disable-pip-version-check -r tests/interop/requirements.txt -r python/tests/requirements.txt

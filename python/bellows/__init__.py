@@ -51,6 +51,7 @@ if TYPE_CHECKING:
         AlignOptions,
         CompareOptions,
         FatigueOptions,
+        FrfOptions,
         LeqOptions,
         NatfreqOptions,
         PsdOptions,
@@ -275,6 +276,35 @@ def psd(
     if names["signal"] is None:
         raise UsageError("give the signal")
     return json.loads(_native.psd(src, names["signal"], start, end, rate_hz, _plot(plot_dir), **options))
+
+
+def frf(
+    source: Any = None,
+    input: Union[str, ArrayLike, None] = None,
+    output: Union[str, ArrayLike, None] = None,
+    *,
+    rate_hz: Optional[float] = None,
+    start: Optional[float] = None,
+    end: Optional[float] = None,
+    unit: str = "",
+    plot_dir: Optional[PathLike] = None,
+    **options: Unpack[FrfOptions],
+) -> dict[str, Any]:
+    """The frequency response from ``input`` to ``output`` by Welch averaging: the
+    fields of ``bellows frf --json`` (``freq_hz``, ``magnitude``, ``phase_deg``, their
+    bands, ``coherence``, ``h1``/``h2``/``hv`` as ``[re, im]``, ``kind``: a force over a
+    displacement is a ``dynamic_stiffness``, ``modal`` with ``modes``).
+
+    ``source`` is a :class:`Recording` or a path (the signals are then names), or
+    ``None`` with both signals arrays sampled at ``rate_hz`` (in ``unit``). The
+    options and their defaults: ``bellows.options("frf")``.
+    """
+    src, names = _inputs(source, {"input": input, "output": output}, rate_hz, unit)
+    if names["input"] is None or names["output"] is None:
+        raise UsageError("give the input and the output")
+    return json.loads(
+        _native.frf(src, names["input"], names["output"], start, end, rate_hz, _plot(plot_dir), **options)
+    )
 
 
 def fatigue(
@@ -583,6 +613,7 @@ def campaign(
 __all__ = [
     "Recording",
     "psd",
+    "frf",
     "fatigue",
     "align",
     "natfreq",

@@ -11,6 +11,7 @@ from bellows._options import (
     AlignOptions,
     CompareOptions,
     FatigueOptions,
+    FrfOptions,
     LeqOptions,
     NatfreqOptions,
     PsdOptions,
@@ -28,6 +29,7 @@ __all__ = [
     "find_recordings",
     "fit_airspring",
     "fit_airspring_table",
+    "frf",
     "leq",
     "natfreq",
     "psd",
@@ -68,6 +70,16 @@ def psd(
     rate_hz: Optional[float],
     plot_dir: Optional[_Path],
     **options: Unpack[PsdOptions],
+) -> str: ...
+def frf(
+    source: _Source,
+    input: str,
+    output: str,
+    start_s: Optional[float],
+    end_s: Optional[float],
+    rate_hz: Optional[float],
+    plot_dir: Optional[_Path],
+    **options: Unpack[FrfOptions],
 ) -> str: ...
 def fatigue(
     source: _Source,

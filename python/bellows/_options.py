@@ -15,6 +15,16 @@ class PsdOptions(TypedDict, total=False):
     band_hz: tuple[float, float]
 
 
+class FrfOptions(TypedDict, total=False):
+    estimator: str
+    resolution_hz: float
+    window: str
+    overlap: float
+    band_hz: tuple[float, float]
+    confidence: float
+    modes: int
+
+
 class AlignOptions(TypedDict, total=False):
     window_s: float
     windows: int
@@ -69,6 +79,7 @@ class FatigueOptions(TypedDict, total=False):
 #: The options dictionary of each analysis, by the name ``bellows.options`` takes.
 BY_ANALYSIS = {
     "psd": PsdOptions,
+    "frf": FrfOptions,
     "align": AlignOptions,
     "natfreq": NatfreqOptions,
     "leq": LeqOptions,

@@ -265,6 +265,33 @@ fn psd(
     json(&r)
 }
 
+/// The frequency response from `input` to `output`, as `bellows frf --json`.
+#[pyfunction]
+#[pyo3(signature = (source, input, output, start_s, end_s, rate_hz, plot_dir, **options))]
+#[allow(clippy::too_many_arguments)]
+fn frf(
+    py: Python<'_>,
+    source: SourceArg,
+    input: String,
+    output: String,
+    start_s: Option<f64>,
+    end_s: Option<f64>,
+    rate_hz: Option<f64>,
+    plot_dir: Option<PathBuf>,
+    options: Option<&Bound<'_, PyDict>>,
+) -> PyResult<String> {
+    let c = validate::frf::FrfConfig {
+        file: source.source(),
+        input,
+        output,
+        window: Window { start_s, end_s, rate_hz },
+        options: self::options("frf", options)?,
+        plot_dir,
+    };
+    let r = py.detach(|| validate::frf::frf(&c)).raise(py)?;
+    json(&r)
+}
+
 /// Rainflow cycles, damage and the damage-equivalent range, as `bellows fatigue --json`.
 #[pyfunction]
 #[pyo3(signature = (source, signal, start_s, end_s, rate_hz, plot_dir, **options))]
@@ -458,8 +485,8 @@ fn version() -> &'static str {
 mod _native {
     #[pymodule_export]
     use super::{
-        PyRecording, PyTable, align, compare, defaults, fatigue, fit_airspring, fit_airspring_table, leq, natfreq, psd,
-        version,
+        PyRecording, PyTable, align, compare, defaults, fatigue, fit_airspring, fit_airspring_table, frf, leq, natfreq,
+        psd, version,
     };
 
     #[pymodule_export]

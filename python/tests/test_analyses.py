@@ -36,6 +36,28 @@ def test_psd_equals_the_cli(recs: dict[str, Path]) -> None:
     assert 0.5 <= got["peak"]["freq_hz"] <= 20.0
 
 
+def test_frf_equals_the_cli(recs: dict[str, Path]) -> None:
+    args = dict(resolution_hz=0.25, band_hz=(0.5, 20.0))
+    got = bellows.frf(recs["ride"], "floor_rear_z_m_s2", "seat_rear_z_m_s2", **args)
+    want = cli_json(
+        "frf", recs["ride"], "--input", "floor_rear_z_m_s2", "--output", "seat_rear_z_m_s2",
+        "--resolution-hz", "0.25", "--band-hz", "0.5,20",
+    )
+    assert got == want
+    assert got["kind"] == "transmissibility"
+
+
+def test_frf_of_arrays_recovers_a_gain_and_its_modes_on_request() -> None:
+    rng = np.random.default_rng(3)
+    x = rng.standard_normal(40_000)
+    r = bellows.frf(input=x, output=-2.5 * x, rate_hz=100.0, resolution_hz=0.5, band_hz=(1.0, 40.0))
+    assert np.allclose(r["magnitude"], 2.5, rtol=1e-12)
+    assert np.allclose(np.abs(r["phase_deg"]), 180.0, atol=1e-9)
+    assert min(r["coherence"]) > 1 - 1e-12
+    with pytest.raises(bellows.UsageError, match="frf has no option `windows`"):
+        bellows.frf(input=x, output=x, rate_hz=100.0, windows="hann")  # type: ignore[call-arg]
+
+
 def test_natfreq_equals_the_cli_with_the_body_modes(recs: dict[str, Path]) -> None:
     args = dict(method="decay", lowpass_hz=4.0, resolution_hz=0.1, modes=2)
     got = bellows.natfreq(recs["drop"], SEATS_Z, **args)

@@ -15,7 +15,7 @@ from bellows import _options
 from conftest import cli
 
 # The CLI command of each analysis.
-COMMANDS = {"psd": ["psd"], "align": ["align"], "natfreq": ["natfreq"], "leq": ["leq"], "fit_airspring": ["fit", "airspring"], "compare": ["compare"], "fatigue": ["fatigue"]}
+COMMANDS = {"psd": ["psd"], "frf": ["frf"], "align": ["align"], "natfreq": ["natfreq"], "leq": ["leq"], "fit_airspring": ["fit", "airspring"], "compare": ["compare"], "fatigue": ["fatigue"]}
 
 
 def fits(value: Any, hint: Any) -> bool:

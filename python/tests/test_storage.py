@@ -166,7 +166,7 @@ def test_a_campaign_in_s3_equals_the_local_campaign(s3: S3, inputs: Path, tmp_pa
     s3.requests.clear()
     again = bellows.campaign(s3.uri("bench/rides/"), s3.uri("bench/out"), staging=tmp_path / "other")
     assert (again["analysed"], again["reused"]) == (0, 7)
-    rig = sorted(f"bench/rides/{f.name}" for f in inputs.iterdir() if f.name.startswith("rig_sweep"))
+    rig = sorted(f"bench/rides/{f.name}" for f in inputs.iterdir() if f.name.startswith("rig_triangle"))
     assert len(rig) == 3 and sorted(s3.gets("bench/rides/")) == rig
     assert named(s3_rows(s3, "bench/out"), "s3://bench/rides") == named(rows(tmp_path / "local"), str(inputs))
 

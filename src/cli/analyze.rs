@@ -1,4 +1,4 @@
-//! Arguments of the analysis commands (`psd`, `align`, `natfreq`, `leq`, `fit airspring`) and
+//! Arguments of the analysis commands (`psd`, `frf`, `align`, `natfreq`, `leq`, `fit airspring`) and
 //! their text output; the work is `validate::analyze`.
 
 use std::fmt::Write;
@@ -11,6 +11,7 @@ use validate::analyze::{
     self as an, AirspringOptions, AlignOptions, FatigueOptions, LeqOptions, NatfreqOptions, Posture, PsdOptions, Window,
 };
 use validate::compare::CompareOptions;
+use validate::options::FrfOptions;
 
 /// The window and the outputs, shared by the analysis commands.
 #[derive(Args, Debug, Clone)]
@@ -55,6 +56,24 @@ pub struct PsdArgs {
     pub signal: String,
     #[command(flatten)]
     pub options: PsdOptions,
+    #[command(flatten)]
+    pub w: WindowArgs,
+}
+
+#[derive(Args, Debug)]
+pub struct FrfArgs {
+    /// MCAP recording (decoded channels), CSV/Parquet table with a time_s column, or RPC
+    /// III file.
+    pub file: PathBuf,
+    /// The excitation (a displacement; a floor's or an axle's acceleration): name,
+    /// Message.signal or bus/Message.signal; for tables the column.
+    #[arg(long)]
+    pub input: String,
+    /// The response (the load; the seat's or the body's acceleration).
+    #[arg(long)]
+    pub output: String,
+    #[command(flatten)]
+    pub options: FrfOptions,
     #[command(flatten)]
     pub w: WindowArgs,
 }
@@ -224,6 +243,76 @@ pub fn psd(a: PsdArgs) -> Result<ExitCode> {
         if let Some(p) = r.peak {
             let unit = if r.signal.unit.is_empty() { "1" } else { &r.signal.unit };
             let _ = writeln!(s, "peak:       {:.4} Hz ({:.4e} ({unit})²/Hz)", p.freq_hz, p.value);
+        }
+        for w in &r.warnings {
+            let _ = writeln!(s, "warning: {w}");
+        }
+        plots(&mut s, &r.plots);
+        s
+    })
+}
+
+pub fn frf(a: FrfArgs) -> Result<ExitCode> {
+    let r = validate::frf::frf(&validate::frf::FrfConfig {
+        file: a.file.into(),
+        input: a.input,
+        output: a.output,
+        window: a.w.window(),
+        options: a.options,
+        plot_dir: a.w.plot.clone(),
+    })?;
+    emit(a.w.json, &r, |r| {
+        use validate::frf::FrfKind;
+        let mut s = String::new();
+        signal_line(&mut s, &r.input, 12);
+        signal_line(&mut s, &r.output, 12);
+        let _ = writeln!(
+            s,
+            "welch:      {} of {} samples ({:?}, {} overlap), resolution {:.4} Hz, {:.1} independent averages",
+            an::segments(r.segments),
+            r.segment_len,
+            r.window,
+            r.overlap,
+            r.resolution_hz,
+            r.averages
+        );
+        let (what, mag, phase) = match r.kind {
+            FrfKind::DynamicStiffness => ("dynamic stiffness", "|K*| N/m", "δ °"),
+            FrfKind::Transmissibility => ("transmissibility", "|T|", "phase °"),
+            FrfKind::Response => ("response", "|H|", "phase °"),
+        };
+        let est = format!("{:?}", r.estimator).to_uppercase();
+        let band = format!("{:.0} % band", r.confidence * 100.0);
+        let _ = writeln!(s, "{what} ({est}, {}):", r.unit);
+        let _ = writeln!(s, "  {:>8}  {:>12}  {:>23}  {:>8}  {:>6}  {:>6}", "f Hz", mag, band, phase, "±", "γ²");
+        let (lo, hi) = (r.freq_hz[0], r.freq_hz[r.freq_hz.len() - 1]);
+        for f in [0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0].into_iter().filter(|f| *f >= lo && *f <= hi) {
+            let k = r.freq_hz.iter().position(|x| *x >= f).unwrap_or(0);
+            let _ = writeln!(
+                s,
+                "  {:>8.3}  {:>12.5e}  {:>11.4e}-{:<11.4e}  {:>8.2}  {:>6.2}  {:>6.3}",
+                r.freq_hz[k],
+                r.magnitude[k],
+                r.magnitude_low[k],
+                r.magnitude_high[k],
+                r.phase_deg[k],
+                r.phase_band_deg[k],
+                r.coherence[k]
+            );
+        }
+        if let Some(m) = &r.modal {
+            for (i, mode) in m.modes.iter().enumerate() {
+                let _ = writeln!(
+                    s,
+                    "mode {}:     {:.4} Hz, ζ {:.4} (spread {:.4} Hz, {:.4}; stable over {} orders)",
+                    i + 1,
+                    mode.natural_freq_hz,
+                    mode.damping_ratio,
+                    mode.natural_freq_spread_hz,
+                    mode.damping_ratio_spread,
+                    mode.stable_orders.len()
+                );
+            }
         }
         for w in &r.warnings {
             let _ = writeln!(s, "warning: {w}");

@@ -178,6 +178,10 @@ pub enum Command {
     Sim(crate::cli::sim::SimCommand),
     /// Power spectral density of a signal (Welch), with its peak.
     Psd(crate::cli::analyze::PsdArgs),
+    /// Frequency response between two signals (Welch: H1, H2, Hv) with coherence and
+    /// confidence bands: the dynamic stiffness and loss angle of a spring (force over
+    /// displacement), a seat's transmissibility (seat over floor), and modes by LSCF.
+    Frf(crate::cli::analyze::FrfArgs),
     /// Durability of one signal: rainflow cycles (ASTM E1049-85), Miner damage on a
     /// Basquin S-N curve, the damage-equivalent range, rainflow matrices and level
     /// crossings; streams, so an eight-hour channel costs its residue.
@@ -432,6 +436,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Demo { out, ride_seconds, seed, json } => crate::cli::demo::run(out, ride_seconds, seed, json),
         Command::Sim(c) => crate::cli::sim::run(c),
         Command::Psd(a) => crate::cli::analyze::psd(a),
+        Command::Frf(a) => crate::cli::analyze::frf(a),
         Command::Fatigue(a) => crate::cli::analyze::fatigue(a),
         Command::Align(a) => crate::cli::analyze::align(a),
         Command::Natfreq(a) => crate::cli::analyze::natfreq(a),

@@ -227,7 +227,12 @@ type Consumer<'a> = dyn FnMut(usize, &str, f64, &[f64]) -> Result<()> + 'a;
 /// start with.
 /// Returns each signal's description (its `values` left empty) and the damage
 /// warning, if any.
-fn stream_checked(source: &Source, names: &[&str], w: &Window, consume: &mut Consumer<'_>) -> Result<Vec<Signal>> {
+pub(crate) fn stream_checked(
+    source: &Source,
+    names: &[&str],
+    w: &Window,
+    consume: &mut Consumer<'_>,
+) -> Result<Vec<Signal>> {
     let input = source.open()?;
     let file = source.path();
     for n in names {
@@ -255,7 +260,7 @@ fn stream_checked(source: &Source, names: &[&str], w: &Window, consume: &mut Con
     Ok(out)
 }
 
-fn identify_err(sig: &Signal, e: identify::IdentifyError) -> ValidateError {
+pub(crate) fn identify_err(sig: &Signal, e: identify::IdentifyError) -> ValidateError {
     ValidateError::Identify { path: sig.file.clone(), signal: sig.name.clone(), source: e }
 }
 
@@ -266,7 +271,7 @@ pub(crate) fn plot_path(dir: &Path, name: &str) -> Result<PathBuf> {
 }
 
 /// Make a signal name safe as a file name.
-fn stem(name: &str) -> String {
+pub(crate) fn stem(name: &str) -> String {
     name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '_' || c == '-' { c } else { '_' }).collect()
 }
 

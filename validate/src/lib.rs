@@ -16,6 +16,7 @@ pub mod analyze;
 pub mod campaign;
 pub mod compare;
 pub mod external;
+pub mod frf;
 pub mod metrics;
 pub mod model;
 pub mod number;

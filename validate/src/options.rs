@@ -15,6 +15,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::ValidateError;
 pub use identify::comfort::Posture;
+pub use identify::spectral::{FrfEstimator, Taper};
 
 /// A frequency band, Hz: `LOW,HIGH` on the command line, `[low, high]` in a config
 /// file or from Python; `0 <= low < high` whichever way it comes.
@@ -93,6 +94,50 @@ pub struct PsdOptions {
 impl Default for PsdOptions {
     fn default() -> PsdOptions {
         PsdOptions { resolution_hz: 0.05, band_hz: Band(0.3, 80.0) }
+    }
+}
+
+/// How `bellows frf` estimates a frequency response.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+#[cfg_attr(feature = "clap", derive(clap::Args))]
+pub struct FrfOptions {
+    /// The estimate reported (and plotted): h1 (noise on the output), h2 (noise on the
+    /// input) or hv (on both); all three are in --json.
+    #[cfg_attr(feature = "clap", arg(long, value_enum, default_value_t = FrfOptions::default().estimator))]
+    pub estimator: FrfEstimator,
+    /// Frequency resolution, Hz (sets the Welch segment length).
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = FrfOptions::default().resolution_hz))]
+    pub resolution_hz: f64,
+    /// The window of each segment.
+    #[cfg_attr(feature = "clap", arg(long, value_enum, default_value_t = FrfOptions::default().window))]
+    pub window: Taper,
+    /// Overlap of neighbouring segments, as a fraction of one.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = FrfOptions::default().overlap))]
+    pub overlap: f64,
+    /// Band reported (and fitted for modes), Hz, as LOW,HIGH.
+    #[cfg_attr(feature = "clap", arg(long, alias = "band", value_name = "LOW,HIGH",
+        default_value_t = FrfOptions::default().band_hz))]
+    pub band_hz: Band,
+    /// Probability of the confidence bands.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = FrfOptions::default().confidence))]
+    pub confidence: f64,
+    /// Modes to fit to the FRF (LSCF with a stabilisation diagram); 0: none.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = FrfOptions::default().modes))]
+    pub modes: usize,
+}
+
+impl Default for FrfOptions {
+    fn default() -> FrfOptions {
+        FrfOptions {
+            estimator: FrfEstimator::H1,
+            resolution_hz: 0.1,
+            window: Taper::Hann,
+            overlap: 0.5,
+            band_hz: Band(0.5, 25.0),
+            confidence: 0.95,
+            modes: 0,
+        }
     }
 }
 
@@ -409,13 +454,14 @@ impl Default for FatigueOptions {
 }
 
 /// The analyses with options, by the name the Python binding and [`defaults`] use.
-pub const ANALYSES: [&str; 7] = ["psd", "align", "natfreq", "leq", "fit_airspring", "compare", "fatigue"];
+pub const ANALYSES: [&str; 8] = ["psd", "frf", "align", "natfreq", "leq", "fit_airspring", "compare", "fatigue"];
 
 /// The options of `analysis` (one of [`ANALYSES`]) with their defaults, as JSON: the
 /// names and values the Python binding accepts as keyword arguments.
 pub fn defaults(analysis: &str) -> Result<serde_json::Map<String, serde_json::Value>, ValidateError> {
     let v = match analysis {
         "psd" => serde_json::to_value(PsdOptions::default()),
+        "frf" => serde_json::to_value(FrfOptions::default()),
         "align" => serde_json::to_value(AlignOptions::default()),
         "natfreq" => serde_json::to_value(NatfreqOptions::default()),
         "leq" => serde_json::to_value(LeqOptions::default()),

@@ -34,6 +34,8 @@ pub enum Scale {
     LogY,
     /// Logarithmic x and y.
     LogLog,
+    /// Logarithmic x, linear y (a phase or a coherence over frequency).
+    LogX,
 }
 
 /// A chart to draw.
@@ -123,6 +125,26 @@ pub fn draw(path: &Path, chart: &Chart) -> Result<()> {
     }
 }
 
+/// Charts stacked one above another in one file, each 900 × 320 (a frequency
+/// response's magnitude, phase and coherence on one x axis): PNG for `.png`, else SVG.
+pub fn draw_stacked(path: &Path, charts: &[Chart]) -> Result<()> {
+    register_font();
+    let err = |message: String| ValidateError::Plot { path: path.to_path_buf(), message };
+    let size = (900, 320 * charts.len().max(1) as u32);
+    let png = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    macro_rules! stack {
+        ($root:expr) => {{
+            let root = $root.into_drawing_area();
+            root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+            for (area, chart) in root.split_evenly((charts.len().max(1), 1)).into_iter().zip(charts) {
+                render_into(&area, chart, &err)?;
+            }
+            root.present().map_err(|e| err(e.to_string()))
+        }};
+    }
+    if png { stack!(BitMapBackend::new(path, size)) } else { stack!(SVGBackend::new(path, size)) }
+}
+
 /// The same chart as SVG and, with `png`, also as PNG beside it (same stem).
 pub fn draw_with_png(path: &Path, chart: &Chart, png: bool) -> Result<()> {
     draw(path, chart)?;
@@ -137,6 +159,17 @@ fn render<DB: DrawingBackend>(
     chart: &Chart,
     err: &dyn Fn(String) -> ValidateError,
 ) -> Result<()> {
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    render_into(&root, chart, err)?;
+    root.present().map_err(|e| err(e.to_string()))?;
+    Ok(())
+}
+
+fn render_into<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    chart: &Chart,
+    err: &dyn Fn(String) -> ValidateError,
+) -> Result<()> {
     let keep = |x: f64, y: f64| {
         x.is_finite()
             && y.is_finite()
@@ -144,6 +177,7 @@ fn render<DB: DrawingBackend>(
                 Scale::Linear => true,
                 Scale::LogY => y > 0.0,
                 Scale::LogLog => x > 0.0 && y > 0.0,
+                Scale::LogX => x > 0.0,
             }
     };
     let filtered = |ls: &[Line]| -> Vec<(String, Vec<(f64, f64)>)> {
@@ -165,21 +199,20 @@ fn render<DB: DrawingBackend>(
     if y1 <= y0 {
         let d = if y0 == 0.0 { 1.0 } else { y0.abs() * 0.1 };
         (y0, y1) = (y0 - d, y1 + d);
-    } else if chart.scale == Scale::Linear {
+    } else if matches!(chart.scale, Scale::Linear | Scale::LogX) {
         let pad = 0.05 * (y1 - y0);
         (y0, y1) = (y0 - pad, y1 + pad);
     }
     if chart.scale == Scale::LogLog && x0 <= 0.0 {
         x0 = x1 * 1e-3;
     }
-    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-    let mut builder = ChartBuilder::on(&root);
+    let mut builder = ChartBuilder::on(root);
     builder.caption(chart.title, ("sans-serif", 20)).margin(12).x_label_area_size(40).y_label_area_size(70);
     macro_rules! body {
         ($ctx:expr) => {{
             let mut ctx = $ctx.map_err(|e| err(e.to_string()))?;
-            let log_y = chart.scale != Scale::Linear;
-            let log_x = chart.scale == Scale::LogLog;
+            let log_y = matches!(chart.scale, Scale::LogY | Scale::LogLog);
+            let log_x = matches!(chart.scale, Scale::LogLog | Scale::LogX);
             let short = |v: &f64| {
                 if v.abs() >= 1e4 || (v.abs() < 1e-2 && *v != 0.0) { format!("{v:.0e}") } else { format!("{v}") }
             };
@@ -232,8 +265,8 @@ fn render<DB: DrawingBackend>(
         Scale::Linear => body!(builder.build_cartesian_2d(x0..x1, y0..y1)),
         Scale::LogY => body!(builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale())),
         Scale::LogLog => body!(builder.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())),
+        Scale::LogX => body!(builder.build_cartesian_2d((x0..x1).log_scale(), y0..y1)),
     }
-    root.present().map_err(|e| err(e.to_string()))?;
     Ok(())
 }
 
