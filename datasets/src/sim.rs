@@ -208,6 +208,40 @@ pub enum RigProgram {
         /// Time at each load, s.
         hold_s: f64,
     },
+    /// A logarithmic sine sweep about the initial height (frequency response and
+    /// dynamic stiffness over frequency): `amplitude_m · sin φ(t)`, the frequency
+    /// rising from `start_hz` to `end_hz` by the same factor each second, over
+    /// `duration_s`.
+    Sweep {
+        /// Amplitude, m.
+        amplitude_m: f64,
+        /// Frequency at the start, Hz.
+        start_hz: f64,
+        /// Frequency at the end, Hz.
+        end_hz: f64,
+        /// Length, s.
+        duration_s: f64,
+    },
+    /// Band-limited random excitation about the initial height: a sum of sines on
+    /// every `1/duration_s` from `low_hz` to `high_hz`, of equal amplitude and random
+    /// phase (a flat spectrum in the band and none outside, Gaussian in distribution),
+    /// scaled to `rms_m`. Made by [`RigProgram::random`].
+    Random {
+        /// r.m.s. of the compression, m.
+        rms_m: f64,
+        /// Band, Hz.
+        low_hz: f64,
+        /// Band, Hz.
+        high_hz: f64,
+        /// Length, s.
+        duration_s: f64,
+        /// Seed of the phases.
+        seed: u64,
+        /// The compression at the rig's rate, m (the program's parameters say how to
+        /// make it again).
+        #[serde(skip)]
+        compression_m: Vec<f64>,
+    },
     /// A drive file played in displacement control (a road-load time history as an
     /// MTS rig plays an RPC drive): the compression at each of its points, linearly
     /// interpolated between them. Made by [`RigProgram::drive`].
@@ -230,6 +264,38 @@ pub enum RigProgram {
 }
 
 impl RigProgram {
+    /// A band-limited random program (see [`RigProgram::Random`]), checked: a band
+    /// within 0 to half the rig's rate, a positive r.m.s. and a length of 1 s to an
+    /// hour.
+    pub fn random(rms_m: f64, low_hz: f64, high_hz: f64, duration_s: f64, seed: u64) -> Result<RigProgram> {
+        let bad = |why: String| SimError::Parameter { what: "random program", why };
+        if !(low_hz >= 0.0 && high_hz > low_hz && high_hz < RIG_RATE_HZ / 2.0) {
+            return Err(bad(format!("the band {low_hz}-{high_hz} Hz must rise, within 0 to {} Hz", RIG_RATE_HZ / 2.0)));
+        }
+        if !(rms_m > 0.0 && rms_m.is_finite() && (1.0..=3600.0).contains(&duration_s)) {
+            return Err(bad(format!("r.m.s. {rms_m} m must be positive and the length {duration_s} s 1 to 3600 s")));
+        }
+        let n = (duration_s * RIG_RATE_HZ).round() as usize;
+        let df = RIG_RATE_HZ / n as f64;
+        let bins: Vec<usize> = (1..n / 2).filter(|k| (low_hz..=high_hz).contains(&(*k as f64 * df))).collect();
+        if bins.is_empty() {
+            return Err(bad(format!("the band {low_hz}-{high_hz} Hz holds no multiple of 1/{duration_s} s")));
+        }
+        // Each sine's amplitude A gives A²/2 of the variance: A = rms·√(2/K).
+        let amp = rms_m * (2.0 / bins.len() as f64).sqrt();
+        let mut rng = Pcg64::seed_from_u64(seed);
+        let mut spectrum = vec![rustfft::num_complex::Complex64::new(0.0, 0.0); n];
+        for &k in &bins {
+            let phase = rng.random_range(0.0..2.0 * PI);
+            let c = rustfft::num_complex::Complex64::from_polar(amp / 2.0, phase);
+            spectrum[k] = c;
+            spectrum[n - k] = c.conj();
+        }
+        rustfft::FftPlanner::new().plan_fft_inverse(n).process(&mut spectrum);
+        let compression_m = spectrum.iter().map(|c| c.re).collect();
+        Ok(RigProgram::Random { rms_m, low_hz, high_hz, duration_s, seed, compression_m })
+    }
+
     /// A drive program: `compression_m` (positive compresses the spring) at `rate_hz`,
     /// from `source`; at least two finite points.
     pub fn drive(source: &str, rate_hz: f64, compression_m: Vec<f64>) -> Result<RigProgram> {
@@ -292,6 +358,11 @@ pub fn polytropic_for(program: &RigProgram) -> f64 {
         // The air is let in and out over tens of seconds.
         RigProgram::Levelling { hold_s, .. } => 2.0 * hold_s,
         RigProgram::Drive { period_s, .. } => period_s,
+        // The band's geometric centre: one exponent for the run (the model has no heat
+        // flow of its own, so the gas's stiffness does not change with frequency).
+        RigProgram::Sweep { start_hz: a, end_hz: b, .. } | RigProgram::Random { low_hz: a, high_hz: b, .. } => {
+            1.0 / (a.max(0.01) * b).sqrt()
+        }
     };
     identify::model::airspring::polytropic_for_period(period_s)
 }
@@ -331,12 +402,18 @@ pub fn sine_campaign(spring: AirSpring) -> Vec<RigTest> {
 }
 
 impl RigTest {
-    /// The file stem of the test, e.g. `rig_sweep_500kPa_320mm`.
+    /// The file stem of the test, e.g. `rig_triangle_500kPa_320mm`.
     pub fn name(&self) -> String {
         let kind = match &self.program {
-            RigProgram::Triangle { .. } => "sweep".to_string(),
+            RigProgram::Triangle { .. } => "triangle".to_string(),
             RigProgram::Sine { freq_hz, amplitude_m, .. } => format!("sine_{freq_hz}Hz_{:.0}mm", amplitude_m * 1e3),
             RigProgram::Levelling { load_step, .. } => format!("levelling_{:+.0}pct", load_step * 100.0),
+            RigProgram::Sweep { amplitude_m, start_hz, end_hz, .. } => {
+                format!("sweep_{start_hz}-{end_hz}Hz_{:.0}mm", amplitude_m * 1e3)
+            }
+            RigProgram::Random { rms_m, low_hz, high_hz, .. } => {
+                format!("random_{low_hz}-{high_hz}Hz_{:.1}mm", rms_m * 1e3)
+            }
             RigProgram::Drive { source, .. } => format!(
                 "drive_{}",
                 source.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' }).collect::<String>()
@@ -353,6 +430,7 @@ impl RigTest {
             RigProgram::Drive { rate_hz, ref compression_m, .. } => {
                 compression_m.len().saturating_sub(1) as f64 / rate_hz
             }
+            RigProgram::Sweep { duration_s, .. } | RigProgram::Random { duration_s, .. } => duration_s,
         }
     }
 
@@ -374,6 +452,19 @@ impl RigTest {
             &RigProgram::Sine { amplitude_m, freq_hz, .. } => amplitude_m * (2.0 * PI * freq_hz * t).sin(),
             // In load control there is no displacement command.
             RigProgram::Levelling { .. } => 0.0,
+            &RigProgram::Sweep { amplitude_m, start_hz, end_hz, duration_s } => {
+                let rate = (end_hz / start_hz).ln() / duration_s;
+                let phase = if rate.abs() < 1e-12 {
+                    2.0 * PI * start_hz * t
+                } else {
+                    2.0 * PI * start_hz * ((rate * t).exp() - 1.0) / rate
+                };
+                amplitude_m * phase.sin()
+            }
+            RigProgram::Random { compression_m, .. } => {
+                let i = ((t * RIG_RATE_HZ).round().max(0.0) as usize).min(compression_m.len().saturating_sub(1));
+                compression_m.get(i).copied().unwrap_or(0.0)
+            }
             RigProgram::Drive { rate_hz, compression_m, .. } => {
                 if compression_m.len() < 2 {
                     return compression_m.first().copied().unwrap_or(0.0);
@@ -403,7 +494,25 @@ impl RigTest {
         let msg = |name: &str| db.message(name).ok_or_else(|| SimError::Layout(format!("mts_rig.dbc has no {name}")));
         let (motion, pneumatic, setpoint) = (msg("RigMotion")?, msg("RigPneumatic")?, msg("RigSetpoint")?);
         let spring = AirSpring { polytropic_n: polytropic_for(&self.program), ..self.spring };
-        if let RigProgram::Drive { source, compression_m, .. } = &self.program {
+        let range = match &self.program {
+            RigProgram::Drive { source, compression_m, .. } => Some((source.clone(), compression_m.clone())),
+            RigProgram::Random { compression_m, .. } => Some((self.name(), compression_m.clone())),
+            &RigProgram::Sweep { amplitude_m, .. } => Some((self.name(), vec![-amplitude_m, amplitude_m])),
+            _ => None,
+        };
+        if let RigProgram::Sweep { start_hz, end_hz, duration_s, .. } = self.program
+            && !(start_hz > 0.0 && end_hz > 0.0 && end_hz < RIG_RATE_HZ / 2.0 && (0.1..=3600.0).contains(&duration_s))
+        {
+            return Err(SimError::Parameter {
+                what: "sweep",
+                why: format!(
+                    "{start_hz} to {end_hz} Hz over {duration_s} s: the frequencies must be positive and below {} Hz, \
+                     the length 0.1 to 3600 s",
+                    RIG_RATE_HZ / 2.0
+                ),
+            });
+        }
+        if let Some((source, compression_m)) = &range {
             let (lo, hi) = compression_m.iter().fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
             if h0 - hi < 0.175 || h0 - lo > 0.425 {
                 return Err(SimError::Parameter {
@@ -496,6 +605,8 @@ impl RigTest {
             RigProgram::Sine { freq_hz, amplitude_m, .. } => (freq_hz, amplitude_m),
             RigProgram::Levelling { .. } => (0.0, 0.0),
             RigProgram::Drive { peak_m, .. } => (0.0, peak_m),
+            RigProgram::Sweep { amplitude_m, .. } => (0.0, amplitude_m),
+            RigProgram::Random { rms_m, .. } => (0.0, rms_m),
         };
         let t0 = DEFAULT_START_NS;
         let stamp = |i: usize, rate: f64, rng: &mut Pcg64| -> u64 {

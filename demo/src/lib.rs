@@ -14,7 +14,10 @@
 //!    response and the drive; the rig plays the drive (read back through the one
 //!    reader) on the same spring, the recording is counted by rainflow beside the road
 //!    and the rig's pseudo-damage is compared with the road's.
-//! 4. The index page puts the numbers beside the model's own values (eigenvalues, the
+//! 4. Stiffness over frequency: the same spring on the rig under band-limited random
+//!    excitation, its dynamic stiffness and loss angle by FRF (`bellows frf`) against
+//!    the model's linear part.
+//! 5. The index page puts the numbers beside the model's own values (eigenvalues, the
 //!    specimen's parameters) so the deviations can be read off, and links the seed
 //!    papers' numbers recomputed (`seeds/`).
 
@@ -99,6 +102,36 @@ pub struct DemoReport {
     pub seeds: Vec<validate::seeds::SeedRow>,
     /// The road load played on the rig, counted and compared.
     pub durability: Durability,
+    /// The spring's dynamic stiffness over frequency from random excitation.
+    pub stiffness: Stiffness,
+}
+
+/// The demo's stiffness-over-frequency step: the spring on the rig under band-limited
+/// random excitation, its dynamic stiffness by FRF against the model's.
+#[derive(Debug, Clone, Serialize)]
+pub struct Stiffness {
+    /// The rig's recording.
+    pub rig: PathBuf,
+    /// `bellows frf` of the load over the displacement.
+    pub frf: validate::frf::FrfReport,
+    /// At 0.5, 1, 2, 5, 10 and 20 Hz: the measured |K*| and δ against the model's
+    /// linear part k + jωc (the friction is not in it).
+    pub points: Vec<StiffnessPoint>,
+}
+
+/// The measured dynamic stiffness at one frequency against the model's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StiffnessPoint {
+    /// Frequency, Hz.
+    pub freq_hz: f64,
+    /// |K*| from the FRF, N/m.
+    pub measured_n_m: f64,
+    /// The model's |k + jωc|, N/m.
+    pub model_n_m: f64,
+    /// The loss angle from the FRF, degrees.
+    pub measured_loss_deg: f64,
+    /// The model's atan(ωc/k), degrees.
+    pub model_loss_deg: f64,
 }
 
 /// The demo's durability step: a road's load on a rear air spring played on the rig.
@@ -162,9 +195,9 @@ pub fn run(
     let tests = campaign(spring);
     const RANDOM_KMH: [f64; 3] = [40.0, 50.0, 60.0];
     const PULSE_KMH: [f64; 4] = [30.0, 40.0, 50.0, 60.0];
-    // Rig tests, ride tests (random, pulse, drop), durability, the campaign, the drop's
-    // modes, the seeds.
-    let steps = tests.len() + RANDOM_KMH.len() + PULSE_KMH.len() + 1 + 1 + 2 + 1;
+    // Rig tests, ride tests (random, pulse, drop), durability, stiffness over frequency,
+    // the campaign, the drop's modes, the seeds.
+    let steps = tests.len() + RANDOM_KMH.len() + PULSE_KMH.len() + 1 + 1 + 1 + 2 + 1;
     let mut step = 0;
     let mut progress = |what: &str| {
         step += 1;
@@ -255,6 +288,27 @@ pub fn run(
         rig: rig_file,
     };
 
+    progress("stiffness: the spring under random excitation (0.5-25 Hz, 5 mm r.m.s.), K*(f) by FRF");
+    let stiff_test = datasets::sim::RigTest {
+        spring: bus.spring,
+        initial_pressure_pa: 0.5e6,
+        initial_height_m: 0.32,
+        program: datasets::sim::RigProgram::random(0.005, 0.5, 25.0, 120.0, c.seed + 500)?,
+    };
+    let stiff_rig = record(
+        stiff_test.simulate(c.seed + 501, Noise::default())?,
+        dur_dir.join(format!("{}.mcap", stiff_test.name())),
+    )?;
+    let frf = validate::frf::frf(&validate::frf::FrfConfig {
+        file: stiff_rig.clone().into(),
+        input: "actuator_displacement_m".into(),
+        output: "load_n".into(),
+        window: Window::default(),
+        options: validate::options::FrfOptions::default(),
+        plot_dir: Some(plots.join("stiffness")),
+    })?;
+    let stiffness = stiffness_step(&stiff_test, stiff_rig, frf, &plots.join("stiffness"))?;
+
     progress("identify: campaign over the recordings (each by its kind, then the joint air-spring fit and the tables)");
     let inputs = recordings.iter().map(|p| p.display().to_string()).collect();
     let camp = validate::campaign::run(
@@ -337,11 +391,74 @@ pub fn run(
         campaign: camp.summary.index.clone(),
         pulse_max_m_s2: pulse_max,
         durability,
+        stiffness,
     };
     std::fs::write(&index, index_html(&report, &spring)).map_err(|e| io(&index, e))?;
     let json = c.out.join("results.json");
     std::fs::write(&json, serde_json::to_string_pretty(&report).expect("plain data")).map_err(|e| io(&json, e))?;
     Ok(report)
+}
+
+/// The measured K*(f) beside the model's linear part at the test's pressure, height and
+/// polytropic exponent, with a plot of both.
+fn stiffness_step(
+    test: &datasets::sim::RigTest,
+    rig: PathBuf,
+    frf: validate::frf::FrfReport,
+    plots: &Path,
+) -> Result<Stiffness> {
+    let spring = AirSpring { polytropic_n: datasets::sim::polytropic_for(&test.program), ..test.spring };
+    let charge = spring.charge(test.initial_pressure_pa, test.initial_height_m);
+    let model = |f: f64| spring.linear_dynamic_stiffness(charge, test.initial_height_m, f);
+    let points = [0.5, 1.0, 2.0, 5.0, 10.0, 20.0]
+        .into_iter()
+        .filter_map(|f| {
+            Some(StiffnessPoint {
+                freq_hz: f,
+                measured_n_m: frf.magnitude_at(f)?,
+                model_n_m: model(f).norm(),
+                measured_loss_deg: frf.phase_at(f)?,
+                model_loss_deg: model(f).arg().to_degrees(),
+            })
+        })
+        .collect();
+    let model_k: Vec<f64> = frf.freq_hz.iter().map(|f| model(*f).norm()).collect();
+    let model_d: Vec<f64> = frf.freq_hz.iter().map(|f| model(*f).arg().to_degrees()).collect();
+    use validate::plot::{Chart, Line, Scale};
+    let path = plots.join("stiffness_model.svg");
+    let f = &frf.freq_hz;
+    validate::plot::draw_stacked(
+        &path,
+        &[
+            Chart {
+                title: "air spring K*(f): random excitation on the rig against the model (k + jωc)",
+                x_label: "frequency [Hz]",
+                y_label: "|K*| [N/m]",
+                lines: vec![
+                    Line { label: "rig (H1)", x: f, y: &frf.magnitude },
+                    Line { label: "95 % band", x: f, y: &frf.magnitude_high },
+                    Line { label: "", x: f, y: &frf.magnitude_low },
+                    Line { label: "model, no friction", x: f, y: &model_k },
+                ],
+                scale: Scale::LogX,
+                points: vec![],
+            },
+            Chart {
+                title: "",
+                x_label: "frequency [Hz]",
+                y_label: "loss angle δ [°]",
+                lines: vec![
+                    Line { label: "rig (H1)", x: f, y: &frf.phase_deg },
+                    Line { label: "model, no friction", x: f, y: &model_d },
+                ],
+                scale: Scale::LogX,
+                points: vec![],
+            },
+        ],
+    )?;
+    let mut frf = frf;
+    frf.plots.push(path);
+    Ok(Stiffness { rig, frf, points })
 }
 
 /// `load` as an RPC III file in 16-bit integers: the road-load response (`response`:
@@ -615,6 +732,27 @@ fn index_html(r: &DemoReport, truth: &AirSpring) -> String {
             )) }
         }
         @for p in d.road.plots.iter().chain(&d.rig_fatigue.plots).filter(|p| p.to_string_lossy().contains("matrix")) {
+            p { img src=(rel(r, p)); }
+        }
+        h2 { "Dynamic stiffness over frequency" }
+        @let st = &r.stiffness;
+        p { "The rear spring at 0.5 MPa and 320 mm on the rig under band-limited random excitation (0.5 to 25 Hz, 5 mm r.m.s., 120 s: "
+            a href=(rel(r, &st.rig)) { (rel(r, &st.rig)) } "), its load over its displacement by Welch averaging ("
+            (format!("{:.0}", st.frf.averages)) " independent averages at " (format!("{:.2}", st.frf.resolution_hz))
+            " Hz), against the model's linear part: the gas's stiffness at the run's exponent and the viscous term. The model's friction is not in that line: it stiffens a small motion and adds a loss of its own, and the coherence below 1 is its mark." }
+        table {
+            tr { th { "frequency" } th { "|K*| rig" } th { "|K*| model" } th { "δ rig" } th { "δ model" } }
+            @for pt in &st.points {
+                tr {
+                    td.num { (format!("{} Hz", pt.freq_hz)) }
+                    td.num { (format!("{:.1} kN/m", pt.measured_n_m / 1e3)) }
+                    td.num { (format!("{:.1} kN/m", pt.model_n_m / 1e3)) }
+                    td.num { (format!("{:.1}°", pt.measured_loss_deg)) }
+                    td.num { (format!("{:.1}°", pt.model_loss_deg)) }
+                }
+            }
+        }
+        @for p in &st.frf.plots {
             p { img src=(rel(r, p)); }
         }
         h2 { "The seed papers, recomputed" }

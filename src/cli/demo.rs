@@ -64,6 +64,19 @@ pub fn run(out: PathBuf, ride_seconds: f64, seed: u64, json: bool) -> Result<Exi
             r.durability.road.del_range, r.durability.rig_fatigue.del_range, p.ratio
         );
     }
+    let at = |f: f64| r.stiffness.points.iter().find(|p| p.freq_hz == f);
+    if let (Some(a), Some(b)) = (at(1.0), at(20.0)) {
+        println!(
+            "  dynamic stiffness by FRF (random 0.5-25 Hz): {:.1} kN/m δ {:.1}° at 1 Hz, {:.1} kN/m δ {:.1}° at 20 Hz \
+             (model without friction {:.1}, {:.1} kN/m)",
+            a.measured_n_m / 1e3,
+            a.measured_loss_deg,
+            b.measured_n_m / 1e3,
+            b.measured_loss_deg,
+            a.model_n_m / 1e3,
+            b.model_n_m / 1e3
+        );
+    }
     let passed = r.seeds.iter().filter(|s| s.pass).count();
     println!(
         "  seed papers: {passed} of {} numbers within tolerance ({})",

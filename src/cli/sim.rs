@@ -16,7 +16,12 @@ use identify::model::vehicle::HalfCar;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum ProgramKind {
     /// Quasi-static triangle at --speed-mm-s.
+    Triangle,
+    /// Logarithmic sine sweep over --band-hz in --seconds, --amplitude-mm (default 5).
     Sweep,
+    /// Band-limited random over --band-hz for --seconds, --amplitude-mm r.m.s.
+    /// (default 5).
+    Random,
     /// Sinusoid at --freq-hz.
     Sine,
     /// Levelling in load control: --load-step-pct more load for --hold-s, then back;
@@ -44,7 +49,8 @@ fn road_class(s: &str) -> Result<RoadClass, String> {
 
 #[derive(Subcommand, Debug)]
 pub enum SimCommand {
-    /// An MTS rig test of the air spring (quasi-static triangle or sinusoid), or with
+    /// An MTS rig test of the air spring (quasi-static triangle, sinusoid, sine sweep,
+    /// random, levelling or a drive file), or with
     /// --campaign the nine tests of Cai & Gu (0.3/0.5/0.8 MPa at 300/320/340 mm).
     Rig(RigArgs),
     /// A ride test of the bus: random road (ISO 8608), pulse (bump) or drop (free decay).
@@ -87,8 +93,8 @@ pub struct RigArgs {
     /// Initial height, mm.
     #[arg(long, default_value_t = 320.0)]
     pub height_mm: f64,
-    /// sweep (triangle), sine, level or drive.
-    #[arg(long, value_enum, default_value_t = ProgramKind::Sweep)]
+    /// triangle, sine, sweep (logarithmic sine sweep), random, level or drive.
+    #[arg(long, value_enum, default_value_t = ProgramKind::Triangle)]
     pub program: ProgramKind,
     /// Drive: the file to play (an RPC III .drv/.rsp, a CSV or Parquet table, a
     /// recording), its channel a displacement (compression positive) in m or mm.
@@ -103,9 +109,20 @@ pub struct RigArgs {
     /// Levelling: time at each load, s.
     #[arg(long, default_value_t = 60.0)]
     pub hold_s: f64,
-    /// Compression amplitude, mm.
-    #[arg(long, default_value_t = 50.0)]
-    pub amplitude_mm: f64,
+    /// Compression amplitude, mm: 50 for a triangle or a sine, 5 for a sweep; for
+    /// random excitation its r.m.s., 5.
+    #[arg(long)]
+    pub amplitude_mm: Option<f64>,
+    /// Sweep and random: the band, Hz, as LOW,HIGH.
+    #[arg(long, value_name = "LOW,HIGH", default_value = "0.5,25")]
+    pub band_hz: validate::options::Band,
+    /// The specimen's friction (Berg's law, its largest force), N; the default is the
+    /// SRI1R230a model's. 0 leaves the spring's linear part (gas and viscous term).
+    #[arg(long, default_value_t = AirSpring::sri1r230a().friction_max_n)]
+    pub friction_n: f64,
+    /// Sweep and random: the length, s.
+    #[arg(long, default_value_t = 120.0)]
+    pub seconds: f64,
     /// Sweep speed, mm/s.
     #[arg(long, default_value_t = 10.0)]
     pub speed_mm_s: f64,
@@ -115,9 +132,9 @@ pub struct RigArgs {
     /// Number of triangle or sine cycles.
     #[arg(long, default_value_t = 3)]
     pub cycles: u32,
-    /// Write a campaign into --to DIR, one MCAP per test: `sweep` (the nine quasi-static
-    /// tests) or `sine` (0.5 to 10 Hz at 5 and 10 mm).
-    #[arg(long, value_enum, num_args = 0..=1, default_missing_value = "sweep")]
+    /// Write a campaign into --to DIR, one MCAP per test: `triangle` (the nine
+    /// quasi-static tests) or `sine` (0.5 to 10 Hz at 5 and 10 mm).
+    #[arg(long, value_enum, num_args = 0..=1, default_missing_value = "triangle")]
     pub campaign: Option<ProgramKind>,
     #[command(flatten)]
     pub t: TargetArgs,
@@ -203,8 +220,8 @@ pub fn run(c: SimCommand) -> Result<ExitCode> {
             if let Some(kind) = a.campaign {
                 let dir = PathBuf::from(&a.t.to);
                 let mut done = Vec::new();
-                if matches!(kind, ProgramKind::Level | ProgramKind::Drive) {
-                    bail!("--campaign is sweep or sine; a levelling test or a drive is one run: --program level|drive");
+                if !matches!(kind, ProgramKind::Triangle | ProgramKind::Sine) {
+                    bail!("--campaign is triangle or sine; the other programs are one run each: --program NAME");
                 }
                 let tests = if kind == ProgramKind::Sine {
                     datasets::sim::sine_campaign(AirSpring::sri1r230a())
@@ -220,26 +237,41 @@ pub fn run(c: SimCommand) -> Result<ExitCode> {
                 }
                 return report(a.t.json, &done);
             }
+            let dynamic = matches!(a.program, ProgramKind::Sweep | ProgramKind::Random);
+            let amplitude_mm = a.amplitude_mm.unwrap_or(if dynamic { 5.0 } else { 50.0 });
+            if !(amplitude_mm > 0.0 && a.speed_mm_s > 0.0 && a.freq_hz > 0.0 && a.cycles > 0) {
+                bail!("--amplitude-mm, --speed-mm-s, --freq-hz and --cycles must be positive");
+            }
+            let (low_hz, high_hz) = a.band_hz.hz();
             let program = match a.program {
                 ProgramKind::Sine => {
-                    RigProgram::Sine { amplitude_m: a.amplitude_mm / 1e3, freq_hz: a.freq_hz, cycles: a.cycles }
+                    RigProgram::Sine { amplitude_m: amplitude_mm / 1e3, freq_hz: a.freq_hz, cycles: a.cycles }
                 }
-                ProgramKind::Sweep => RigProgram::Triangle {
-                    amplitude_m: a.amplitude_mm / 1e3,
+                ProgramKind::Triangle => RigProgram::Triangle {
+                    amplitude_m: amplitude_mm / 1e3,
                     speed_m_s: a.speed_mm_s / 1e3,
                     cycles: a.cycles,
                 },
+                ProgramKind::Sweep => RigProgram::Sweep {
+                    amplitude_m: amplitude_mm / 1e3,
+                    start_hz: low_hz,
+                    end_hz: high_hz,
+                    duration_s: a.seconds,
+                },
+                ProgramKind::Random => RigProgram::random(amplitude_mm / 1e3, low_hz, high_hz, a.seconds, a.t.seed)?,
                 ProgramKind::Level => RigProgram::Levelling { load_step: a.load_step_pct / 100.0, hold_s: a.hold_s },
                 ProgramKind::Drive => match (&a.drive, &a.drive_signal) {
                     (Some(file), Some(signal)) => demo::simulate::drive(file, signal)?,
                     _ => bail!("--program drive plays --drive FILE's channel --drive-signal NAME: give both"),
                 },
             };
-            if !(a.amplitude_mm > 0.0 && a.speed_mm_s > 0.0 && a.freq_hz > 0.0 && a.cycles > 0) {
-                bail!("--amplitude-mm, --speed-mm-s, --freq-hz and --cycles must be positive");
+            let specimen = AirSpring::sri1r230a();
+            let friction_max_n = a.friction_n;
+            if !(friction_max_n >= 0.0 && friction_max_n.is_finite()) {
+                bail!("--friction-n must be 0 or more");
             }
             let test = RigTest {
-                spring: AirSpring::sri1r230a(),
+                spring: AirSpring { friction_max_n, ..specimen },
                 initial_pressure_pa: a.pressure_mpa * 1e6,
                 initial_height_m: a.height_mm / 1e3,
                 program,

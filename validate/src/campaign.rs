@@ -72,8 +72,8 @@ pub enum Kind {
     Ride,
     /// A free decay (a drop test): natural frequency, damping, body modes.
     FreeDecay,
-    /// A drive file played on the rig (a durability test): the rainflow rows of its
-    /// load cell.
+    /// A drive file played on the rig (a durability test), or a sine sweep or random
+    /// excitation in displacement control: the rainflow rows of its load cell.
     RigDrive,
     /// Nothing Bellows knows how to analyse: listed, with its signals in the dataset.
     Other,
@@ -746,7 +746,7 @@ pub fn classify(run: &TestRun, signals: &[String]) -> Kind {
             Some("sine") => Kind::RigSine,
             // The air in the spring changes: no closed-spring fit applies.
             Some("levelling") => Kind::Other,
-            Some("drive") => Kind::RigDrive,
+            Some("drive" | "sweep" | "random") => Kind::RigDrive,
             _ => Kind::RigQuasiStatic,
         },
         Some(TestKind::Ride) => match road {
