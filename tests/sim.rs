@@ -308,11 +308,25 @@ fn demo_runs_the_whole_job() {
         "DEL {road} N on the road, {rig} N on the rig"
     );
     assert!(index.contains("Durability") && index.contains("fatigue_matrix"), "the index shows the durability step");
+    // The stiffness step: the spring under random excitation, stiffer than its linear
+    // part at 20 Hz (the friction) and within 5 % of it at 1 Hz.
+    let points = r["stiffness"]["points"].as_array().unwrap();
+    let at = |f: f64| points.iter().find(|p| p["freq_hz"].as_f64() == Some(f)).unwrap();
+    let (one, twenty) = (at(1.0), at(20.0));
+    let stiff = |p: &serde_json::Value| p["measured_n_m"].as_f64().unwrap() / p["model_n_m"].as_f64().unwrap();
+    assert!((stiff(one) - 1.0).abs() < 0.05 && stiff(twenty) > 1.1, "{points:?}");
+    assert!(index.contains("Dynamic stiffness over frequency") && index.contains("stiffness_model.svg"));
     let kept: Vec<serde_json::Value> = std::fs::read_dir(out.join("campaign/.campaign/recordings"))
         .unwrap()
         .map(|e| serde_json::from_str(&std::fs::read_to_string(e.unwrap().path()).unwrap()).unwrap())
         .collect();
-    let drive = kept.iter().find(|k| k["kind"] == "rig_drive").expect("the rig's drive recording, as a drive");
+    // The played drive (the stiffness step's random excitation is of that kind too).
+    let drive = kept
+        .iter()
+        .find(|k| {
+            k["kind"] == "rig_drive" && k["metadata"]["program"].as_str().is_some_and(|p| p.contains("\"drive\""))
+        })
+        .expect("the rig's drive recording, as a drive");
     let row = drive["rows"].as_array().unwrap().iter().find(|x| x["analysis"] == "fatigue" && x["subject"] == "load_n");
     assert_eq!(row.unwrap()["values"]["del_range_n"], d["rig_fatigue"]["del_range"], "{drive}");
 }
