@@ -435,6 +435,76 @@ impl RigTest {
     }
 
     /// Commanded compression at time t (positive = spring compressed), m.
+    /// Compression, load, pressure and gas temperature of `n` samples on `servo`.
+    #[allow(clippy::type_complexity)]
+    fn on_servo(
+        &self,
+        spring: &AirSpring,
+        servo: &identify::model::servo::ServoActuator,
+        n: usize,
+    ) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)> {
+        const SUBSTEPS: usize = 32;
+        let h0 = self.initial_height_m;
+        let charge = spring.charge(self.initial_pressure_pa, h0);
+        let p0_abs = self.initial_pressure_pa + identify::model::ATMOSPHERE_PA;
+        let mut friction = spring.friction();
+        let (load0, _) = spring.load_n(charge, h0, 0.0, &mut friction);
+        let rating_n = servo.piston_area_m2 * servo.supply_pa;
+        let mut state = servo.at_rest(0.0, load0);
+        let dt = 1.0 / (RIG_RATE_HZ * SUBSTEPS as f64);
+        let mut pressure_now = self.initial_pressure_pa;
+        let mut load_now = load0;
+        let mut out = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+        for i in 0..n {
+            if i > 0 {
+                for j in 0..SUBSTEPS {
+                    let t = ((i - 1) * SUBSTEPS + j + 1) as f64 * dt;
+                    let cmd = self.command(t);
+                    state.step(servo, cmd, dt, &mut |x, v| {
+                        let (l, p) = spring.load_n(charge, h0 - x, v, &mut friction);
+                        (load_now, pressure_now) = (l, p);
+                        l
+                    });
+                }
+            }
+            let x = state.x_m;
+            if !(h0 - x > 0.17 && h0 - x < 0.43 && load_now.abs() < rating_n && x.is_finite()) {
+                return Err(SimError::Parameter {
+                    what: "rig dynamics",
+                    why: format!(
+                        "at {:.3} s the actuator is at {:.1} mm compression and {:.1} kN: beyond the spring's \
+                         travel or the actuator's {:.0} kN; is the drive in metres and within the rig's reach?",
+                        i as f64 / RIG_RATE_HZ,
+                        x * 1e3,
+                        load_now / 1e3,
+                        rating_n / 1e3
+                    ),
+                });
+            }
+            out.0.push(x);
+            out.1.push(load_now);
+            out.2.push(pressure_now);
+            out.3.push(identify::model::airspring::polytropic_temperature_k(
+                296.15,
+                p0_abs,
+                pressure_now + identify::model::ATMOSPHERE_PA,
+                spring.polytropic_n,
+            ));
+        }
+        if state.peak_spool >= 1.0 {
+            return Err(SimError::Parameter {
+                what: "rig dynamics",
+                why: format!(
+                    "the servovalve saturated (the command asks for more than its {:.0} L/min, {:.2} m/s of the \
+                     actuator): lower the drive's amplitude or its high frequencies",
+                    servo.rated_flow_m3_s * 6e4,
+                    servo.rated_flow_m3_s / servo.piston_area_m2
+                ),
+            });
+        }
+        Ok(out)
+    }
+
     fn command(&self, t: f64) -> f64 {
         match &self.program {
             &RigProgram::Triangle { amplitude_m, speed_m_s, .. } => {
@@ -479,6 +549,21 @@ impl RigTest {
 
     /// The test as CAN traffic on bus `rig` through `mts_rig.dbc`.
     pub fn simulate(&self, seed: u64, noise: Noise) -> Result<SimRun> {
+        self.simulate_on(seed, noise, None)
+    }
+
+    /// The test on a rig whose actuator has `servo`'s dynamics (valve, oil column,
+    /// moving mass: [`identify::model::servo`]) instead of an ideal one that follows its
+    /// command with a 5 ms lag: the specimen's force is then evaluated inside the
+    /// integration (32 steps per sample), and the displacement recorded is the
+    /// actuator's, not its command. Refused where the valve saturates (the command asks
+    /// for more flow than it has) or the load passes the actuator's rating.
+    pub fn simulate_on(
+        &self,
+        seed: u64,
+        noise: Noise,
+        servo: Option<&identify::model::servo::ServoActuator>,
+    ) -> Result<SimRun> {
         let h0 = self.initial_height_m;
         if !((0.17..=0.43).contains(&h0) && self.initial_pressure_pa > 0.0 && self.initial_pressure_pa < 1.6e6) {
             return Err(SimError::Parameter {
@@ -572,6 +657,8 @@ impl RigTest {
                 })
                 .collect();
             (r.height_m.iter().map(|h| h0 - h).collect(), load, r.pressure_pa, temperature)
+        } else if let Some(servo) = servo {
+            self.on_servo(&spring, servo, n)?
         } else {
             let lag = (-1.0 / (RIG_RATE_HZ * 0.005)).exp();
             let mut x = 0.0;
@@ -660,8 +747,19 @@ impl RigTest {
             }
         }
         frames.sort_by_key(|(_, f)| f.time_ns);
+        let rig = match servo {
+            None => "MTS servo-hydraulic (simulated by bellows)".to_string(),
+            Some(a) => format!(
+                "MTS servo-hydraulic (simulated by bellows, with its dynamics: {:.0} kN actuator, valve {:.0} Hz, \
+                 oil column {:.0} Hz, loop gain {:.0} 1/s)",
+                a.piston_area_m2 * a.supply_pa / 1e3,
+                a.valve_freq_hz,
+                a.oil_column_hz(),
+                a.loop_gain_1_s
+            ),
+        };
         let metadata = TestRun {
-            rig: Some("MTS servo-hydraulic (simulated by bellows)".into()),
+            rig: Some(rig),
             specimen: Some("SRI1R230a diaphragm air spring (bellows model)".into()),
             test: Some(self.name()),
             test_kind: Some(TestKind::Rig),

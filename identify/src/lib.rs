@@ -14,11 +14,13 @@
 //!   dynamic stiffness;
 //! - [`align`]: the offset and drift between the clocks of two records of one motion;
 //! - [`fatigue`]: rainflow counting, Miner damage on a Basquin curve, damage-equivalent
-//!   loads, rainflow matrices and level crossings, streaming.
+//!   loads, rainflow matrices and level crossings, streaming;
+//! - [`drive`]: drive-file iteration, the inverse FRF applied to a target and an error.
 
 pub mod airspring_fit;
 pub mod align;
 pub mod comfort;
+pub mod drive;
 pub mod error;
 pub mod exposure;
 pub mod fatigue;

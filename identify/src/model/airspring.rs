@@ -127,17 +127,30 @@ impl AirSpring {
     /// Load and gauge pressure along a height history sampled at `rate_hz`, friction
     /// starting at zero. Velocity is the central difference of the heights.
     pub fn simulate(&self, charge: Charge, height_m: &[f64], rate_hz: f64) -> (Vec<f64>, Vec<f64>) {
-        let mut friction = BergFriction::new(self.friction_max_n, self.friction_x2_m);
+        let mut friction = self.friction();
         let mut load = Vec::with_capacity(height_m.len());
         let mut pressure = Vec::with_capacity(height_m.len());
         for i in 0..height_m.len() {
             let h = height_m[i];
             let v_compress = -central_difference(height_m, i, rate_hz);
-            let p = self.pressure_pa(charge, h);
+            let (l, p) = self.load_n(charge, h, v_compress, &mut friction);
+            load.push(l);
             pressure.push(p);
-            load.push(p * self.area_m2(h) + friction.force_n(-h) + self.viscous_n_s_m * v_compress);
         }
         (load, pressure)
+    }
+
+    /// The load and gauge pressure at `height_m` moving at `compress_m_s` (compression
+    /// positive) after `friction`'s path: the gas's force, the friction and the viscous
+    /// term. A new [`BergFriction`] for this spring is `self.friction()`.
+    pub fn load_n(&self, charge: Charge, height_m: f64, compress_m_s: f64, friction: &mut BergFriction) -> (f64, f64) {
+        let p = self.pressure_pa(charge, height_m);
+        (p * self.area_m2(height_m) + friction.force_n(-height_m) + self.viscous_n_s_m * compress_m_s, p)
+    }
+
+    /// The spring's friction at rest, for [`AirSpring::load_n`].
+    pub fn friction(&self) -> BergFriction {
+        BergFriction::new(self.friction_max_n, self.friction_x2_m)
     }
 }
 

@@ -11,6 +11,8 @@
 //! - [`pneumatic`]: Li & McLean's ride-height valve, transmission lines and back-flow
 //!   height.
 //! - [`seat`]: a seat cushion with its occupant, one vertical mode.
+//! - [`servo`]: a servo-hydraulic actuator in displacement control (valve, oil
+//!   column, moving mass) against a specimen.
 //!
 //! Pure numerics like the rest of the crate: parameters in, time series out.
 
@@ -19,6 +21,7 @@ pub mod pneumatic;
 pub mod ride;
 pub mod road;
 pub mod seat;
+pub mod servo;
 pub mod vehicle;
 
 use nalgebra::{DMatrix, DVector};
