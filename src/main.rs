@@ -14,7 +14,7 @@ fn main() -> ExitCode {
     // a staging path in an import), so there it only speaks up for warnings.
     let default = match (&args.command, args.quiet) {
         (_, true) => "warn",
-        (cli::Command::Demo { .. } | cli::Command::Import { .. }, false) => "info,daq=warn",
+        (cli::Command::Demo { .. } | cli::Command::Import { .. } | cli::Command::Drive(_), false) => "info,daq=warn",
         _ => "info",
     };
     let filter = tracing_subscriber::EnvFilter::try_from_env("BELLOWS_LOG")

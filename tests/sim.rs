@@ -316,6 +316,16 @@ fn demo_runs_the_whole_job() {
     let stiff = |p: &serde_json::Value| p["measured_n_m"].as_f64().unwrap() / p["model_n_m"].as_f64().unwrap();
     assert!((stiff(one) - 1.0).abs() < 0.05 && stiff(twenty) > 1.1, "{points:?}");
     assert!(index.contains("Dynamic stiffness over frequency") && index.contains("stiffness_model.svg"));
+    // The drive iteration: the road's spring load on the rig with its dynamics, below
+    // 5 % within 6 plays, more than one needed, each drive a file.
+    let dr = &r["drive"];
+    let errors: Vec<f64> = dr["iterations"].as_array().unwrap().iter().map(|i| i["nrmse"].as_f64().unwrap()).collect();
+    assert!(dr["converged"].as_bool().unwrap() && errors.len() >= 2 && errors.len() <= 6, "{errors:?}");
+    assert!(*errors.last().unwrap() < 0.05 && errors[0] > 0.05, "{errors:?}");
+    for i in dr["iterations"].as_array().unwrap() {
+        assert!(Path::new(i["drive"].as_str().unwrap()).is_file());
+    }
+    assert!(index.contains("Road simulation: drive iteration") && index.contains("iterate.svg"));
     let kept: Vec<serde_json::Value> = std::fs::read_dir(out.join("campaign/.campaign/recordings"))
         .unwrap()
         .map(|e| serde_json::from_str(&std::fs::read_to_string(e.unwrap().path()).unwrap()).unwrap())

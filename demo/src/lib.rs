@@ -14,10 +14,13 @@
 //!    response and the drive; the rig plays the drive (read back through the one
 //!    reader) on the same spring, the recording is counted by rainflow beside the road
 //!    and the rig's pseudo-damage is compared with the road's.
-//! 4. Stiffness over frequency: the same spring on the rig under band-limited random
+//! 4. Road simulation: the road's spring load as a target on the rig with its servo
+//!    dynamics (`demo::drive`, `bellows drive`), the drive iterated until the load cell
+//!    gives it.
+//! 5. Stiffness over frequency: the same spring on the rig under band-limited random
 //!    excitation, its dynamic stiffness and loss angle by FRF (`bellows frf`) against
 //!    the model's linear part.
-//! 5. The index page puts the numbers beside the model's own values (eigenvalues, the
+//! 6. The index page puts the numbers beside the model's own values (eigenvalues, the
 //!    specimen's parameters) so the deviations can be read off, and links the seed
 //!    papers' numbers recomputed (`seeds/`).
 
@@ -34,6 +37,7 @@ use serde::Serialize;
 use validate::analyze::Window;
 use validate::{ValidateError, analyze};
 
+pub mod drive;
 pub mod simulate;
 
 /// Errors of the demo: the simulator's, the recorder's, the analyses', and a
@@ -104,7 +108,13 @@ pub struct DemoReport {
     pub durability: Durability,
     /// The spring's dynamic stiffness over frequency from random excitation.
     pub stiffness: Stiffness,
+    /// The road load reproduced on the rig with its dynamics by drive iteration.
+    pub drive: drive::IterateReport,
 }
+
+/// The demo's drive iteration: the road-load response's channel it reproduces and the
+/// rig's signal that answers it.
+const DRIVE_RESPONSE: (&str, &str) = ("spring_load_n", "load_n");
 
 /// The demo's stiffness-over-frequency step: the spring on the rig under band-limited
 /// random excitation, its dynamic stiffness by FRF against the model's.
@@ -159,6 +169,26 @@ fn demo_err(path: &Path, message: String) -> DemoError {
     ValidateError::Input { path: path.to_path_buf(), message }.into()
 }
 
+/// Record `run` into the MCAP file `path` through the recorder, replacing a file of
+/// that name (the demo and `bellows drive` own their folders), and check that the file
+/// holds every frame sent; returns the frames.
+pub(crate) fn record_file(run: datasets::sim::SimRun, path: &Path, shutdown: &recording::Shutdown) -> Result<u64> {
+    let sent = run.frame_count();
+    if path.is_file() {
+        std::fs::remove_file(path).map_err(|e| io(path, e))?;
+    }
+    let d = deliver(simulate::traffic(&run), &Target::Mcap(path.to_path_buf()), false, shutdown, &mut |_| {})?;
+    let rec = recording::Recording::open(path)?;
+    let written = rec.frame_count();
+    if !rec.complete() || written != sent || d.frames != sent {
+        return Err(demo_err(
+            path,
+            format!("sent {sent} frames, the file holds {written} (complete: {})", rec.complete()),
+        ));
+    }
+    Ok(sent)
+}
+
 /// Run the demo; `progress` is told each step as (step, steps, what), counted from 1.
 pub fn run(
     c: &DemoConfig,
@@ -172,21 +202,7 @@ pub fn run(
     let mut recordings = Vec::new();
     let mut frames = 0;
     let mut record = |run: datasets::sim::SimRun, path: PathBuf| -> Result<PathBuf> {
-        let sent = run.frame_count();
-        // The demo owns its folder: a second run replaces the first run's recordings.
-        if path.is_file() {
-            std::fs::remove_file(&path).map_err(|e| io(&path, e))?;
-        }
-        let d = deliver(simulate::traffic(&run), &Target::Mcap(path.clone()), false, shutdown, &mut |_| {})?;
-        let rec = recording::Recording::open(&path)?;
-        let written = rec.frame_count();
-        if !rec.complete() || written != sent || d.frames != sent {
-            return Err(demo_err(
-                &path,
-                format!("sent {sent} frames, the file holds {written} (complete: {})", rec.complete()),
-            ));
-        }
-        frames += sent;
+        frames += record_file(run, &path, shutdown)?;
         recordings.push(path.clone());
         Ok(path)
     };
@@ -195,9 +211,9 @@ pub fn run(
     let tests = campaign(spring);
     const RANDOM_KMH: [f64; 3] = [40.0, 50.0, 60.0];
     const PULSE_KMH: [f64; 4] = [30.0, 40.0, 50.0, 60.0];
-    // Rig tests, ride tests (random, pulse, drop), durability, stiffness over frequency,
+    // Rig tests, ride tests (random, pulse, drop), durability, drive iteration, stiffness over frequency,
     // the campaign, the drop's modes, the seeds.
-    let steps = tests.len() + RANDOM_KMH.len() + PULSE_KMH.len() + 1 + 1 + 1 + 2 + 1;
+    let steps = tests.len() + RANDOM_KMH.len() + PULSE_KMH.len() + 1 + 1 + 1 + 1 + 2 + 1;
     let mut step = 0;
     let mut progress = |what: &str| {
         step += 1;
@@ -248,8 +264,8 @@ pub fn run(
     let load = road_test.road_load(c.seed + 400)?;
     let road_file = dur_dir.join(format!("{}.rsp", load.name));
     let drive_file = dur_dir.join(format!("{}.drv", load.name));
-    write_rpc(&road_file, &load, true)?;
-    write_rpc(&drive_file, &load, false)?;
+    write_road_load(&road_file, &load, true)?;
+    write_road_load(&drive_file, &load, false)?;
     let rig_test = datasets::sim::RigTest {
         spring: bus.spring,
         initial_pressure_pa: load.initial_pressure_pa,
@@ -286,6 +302,33 @@ pub fn run(
         road_load: road_file,
         drive: drive_file,
         rig: rig_file,
+    };
+
+    progress("drive iteration: the road's spring load reproduced on the rig with its servo dynamics");
+    let drive = {
+        let out = dur_dir.join("drive");
+        let rig = drive::Rig::bus_rear();
+        let frf = drive::identify(
+            &drive::IdentifyConfig::new(out.clone(), rig, DRIVE_RESPONSE.1.into(), c.seed + 450),
+            shutdown,
+        )?;
+        drive::iterate(
+            &drive::IterateConfig {
+                target: durability.road_load.clone(),
+                target_signal: DRIVE_RESPONSE.0.into(),
+                frf,
+                out,
+                rig,
+                iterations: 6,
+                gain: 0.8,
+                tolerance: 0.05,
+                band_hz: (0.5, 25.0),
+                min_coherence: 0.5,
+                slope_m: analyze::FatigueOptions::default().slope_m,
+                seed: c.seed + 460,
+            },
+            shutdown,
+        )?
     };
 
     progress("stiffness: the spring under random excitation (0.5-25 Hz, 5 mm r.m.s.), K*(f) by FRF");
@@ -392,6 +435,7 @@ pub fn run(
         pulse_max_m_s2: pulse_max,
         durability,
         stiffness,
+        drive,
     };
     std::fs::write(&index, index_html(&report, &spring)).map_err(|e| io(&index, e))?;
     let json = c.out.join("results.json");
@@ -464,7 +508,7 @@ fn stiffness_step(
 /// `load` as an RPC III file in 16-bit integers: the road-load response (`response`:
 /// the compression and the force, `TIME_TYPE RESPONSE`) or the drive (the compression
 /// alone, `TIME_TYPE DRIVE`).
-fn write_rpc(path: &Path, load: &datasets::sim::RoadLoad, response: bool) -> Result<()> {
+pub fn write_road_load(path: &Path, load: &datasets::sim::RoadLoad, response: bool) -> Result<()> {
     use export::rpc3::{DataType, Rpc3Writer, WriteSpec};
     let mut columns = vec![("spring_compression_m", "m", &load.compression_m)];
     if response {
@@ -734,6 +778,29 @@ fn index_html(r: &DemoReport, truth: &AirSpring) -> String {
         @for p in d.road.plots.iter().chain(&d.rig_fatigue.plots).filter(|p| p.to_string_lossy().contains("matrix")) {
             p { img src=(rel(r, p)); }
         }
+        h2 { "Road simulation: drive iteration" }
+        @let dr = &r.drive;
+        p { "The same road's " (dr.target_signal) " as the target, on a rig with its dynamics: a 50 kN actuator whose \
+             position loop, servovalve (100 Hz) and oil column (130 Hz) stand between the drive and the spring. Its FRF \
+             from a random drive to the load cell, then the drive corrected by the inverse FRF with a gain of "
+            (dr.gain) ", each drive an RPC III file and each play a recording, the error measured from "
+            (format!("{}-{} Hz", dr.band_hz.0, dr.band_hz.1)) "." }
+        table {
+            tr { th { "iteration" } th { "normalised r.m.s. error" } th { "pseudo-damage ratio" } th { "drive" } }
+            @for it in &dr.iterations {
+                tr {
+                    td.num { (it.index) }
+                    td.num { (format!("{:.2} %", it.nrmse * 100.0)) }
+                    td.num { (format!("{:.3}", it.damage_ratio)) }
+                    td { a href=(rel(r, &it.drive)) { (rel(r, &it.drive)) } }
+                }
+            }
+        }
+        p { @match &dr.stopped {
+            None => (format!("Below {:.0} % at iteration {}.", dr.tolerance * 100.0, dr.best)),
+            Some(why) => (format!("Stopped: {why}")),
+        } }
+        @if let Some(p) = &dr.plot { p { img src=(rel(r, p)); } }
         h2 { "Dynamic stiffness over frequency" }
         @let st = &r.stiffness;
         p { "The rear spring at 0.5 MPa and 320 mm on the rig under band-limited random excitation (0.5 to 25 Hz, 5 mm r.m.s., 120 s: "

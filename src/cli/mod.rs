@@ -176,6 +176,10 @@ pub enum Command {
     /// Simulate the rig or the vehicle and emit its CAN traffic (log, MCAP, socketcand, SocketCAN).
     #[command(subcommand)]
     Sim(crate::cli::sim::SimCommand),
+    /// Road simulation by drive-file iteration on the simulated servo-hydraulic rig:
+    /// identify its FRF, then iterate a drive until it reproduces a target response.
+    #[command(subcommand)]
+    Drive(crate::cli::drive::DriveCommand),
     /// Power spectral density of a signal (Welch), with its peak.
     Psd(crate::cli::analyze::PsdArgs),
     /// Frequency response between two signals (Welch: H1, H2, Hv) with coherence and
@@ -435,6 +439,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         }
         Command::Demo { out, ride_seconds, seed, json } => crate::cli::demo::run(out, ride_seconds, seed, json),
         Command::Sim(c) => crate::cli::sim::run(c),
+        Command::Drive(c) => crate::cli::drive::run(c),
         Command::Psd(a) => crate::cli::analyze::psd(a),
         Command::Frf(a) => crate::cli::analyze::frf(a),
         Command::Fatigue(a) => crate::cli::analyze::fatigue(a),
@@ -638,6 +643,7 @@ fn ctl(a: CtlArgs) -> Result<ExitCode> {
 pub mod analyze;
 pub mod campaign;
 pub mod demo;
+pub mod drive;
 pub mod report;
 pub mod sim;
 

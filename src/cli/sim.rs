@@ -172,7 +172,7 @@ fn noise(t: &TargetArgs) -> Noise {
     if t.no_noise { Noise::none() } else { Noise::default() }
 }
 
-fn shutdown() -> Result<recording::Shutdown> {
+pub(crate) fn shutdown() -> Result<recording::Shutdown> {
     let s = recording::Shutdown::new();
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(sig, s.flag()).context("cannot install signal handler")?;
