@@ -77,6 +77,15 @@ pub fn run(out: PathBuf, ride_seconds: f64, seed: u64, json: bool) -> Result<Exi
             b.model_n_m / 1e3
         );
     }
+    let errors: Vec<String> = r.drive.iterations.iter().map(|i| format!("{:.1} %", i.nrmse * 100.0)).collect();
+    if !errors.is_empty() {
+        println!(
+            "  drive iteration on the rig's dynamics ({} as the target): error per play {}{}",
+            r.drive.target_signal,
+            errors.join(", "),
+            if r.drive.converged { "" } else { " (did not converge)" }
+        );
+    }
     let passed = r.seeds.iter().filter(|s| s.pass).count();
     println!(
         "  seed papers: {passed} of {} numbers within tolerance ({})",
