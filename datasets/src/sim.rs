@@ -434,7 +434,6 @@ impl RigTest {
         }
     }
 
-    /// Commanded compression at time t (positive = spring compressed), m.
     /// Compression, load, pressure and gas temperature of `n` samples on `servo`.
     #[allow(clippy::type_complexity)]
     fn on_servo(
@@ -505,6 +504,7 @@ impl RigTest {
         Ok(out)
     }
 
+    /// Commanded compression at time t (positive = spring compressed), m.
     fn command(&self, t: f64) -> f64 {
         match &self.program {
             &RigProgram::Triangle { amplitude_m, speed_m_s, .. } => {
