@@ -271,7 +271,12 @@ pub fn parse_line(line: &str, state: &mut TrcState) -> std::result::Result<TrcLi
         match key.trim() {
             "$FILEVERSION" => {
                 let (major, minor) = value.trim().split_once('.').ok_or_else(|| format!("version `{value}`"))?;
-                let v = major.parse::<u32>().ok().zip(minor.parse::<u32>().ok()).map(|(a, b)| a * 10 + b);
+                // Digits only: `4294967295.0` is refused, not multiplied past u32.
+                let v = major
+                    .parse::<u32>()
+                    .ok()
+                    .zip(minor.parse::<u32>().ok())
+                    .and_then(|(a, b)| a.checked_mul(10)?.checked_add(b));
                 state.version = v
                     .filter(|v| matches!(v, 10..=13 | 20 | 21))
                     .ok_or_else(|| format!("file version `{}` (read: 1.0 to 1.3, 2.0, 2.1)", value.trim()))?;
@@ -425,5 +430,7 @@ mod tests {
         }
         let mut st = TrcState::default();
         assert!(parse_line(";$FILEVERSION=3.0", &mut st).unwrap_err().contains("3.0"));
+        // Found by the fuzzer: a version number past u32 once multiplied by ten.
+        assert!(parse_line(";$FILEVERSION=4294967295.0", &mut st).unwrap_err().contains("4294967295.0"));
     }
 }
