@@ -11,6 +11,8 @@
 //!   stiffness is the model's linear one, k + jωc, within 2 % and 1°, and inside the
 //!   95 % bands at nine bins in ten or more; with it the spring stiffens with
 //!   frequency above that and the coherence says the response is not linear.
+//! - Two messages of one controller sample (RigMotion, RigPneumatic) pair by their
+//!   sample counter, not their stamps: pressure over displacement keeps its phase of 0.
 #![allow(clippy::unwrap_used)] // a test: a panic is its failure, with the location
 
 mod common;
@@ -205,6 +207,105 @@ fn the_simulated_spring_by_random_excitation() {
         let (m, _) = model_stiffness(fk);
         assert!((reals(&s["magnitude"])[k] / m - 1.0).abs() < 0.02, "sweep at {fk} Hz");
     }
+}
+
+/// The delay a straight line through the phase gives, s (least squares over the band).
+fn phase_delay_s(r: &serde_json::Value) -> f64 {
+    let (f, p) = (reals(&r["freq_hz"]), reals(&r["phase_deg"]));
+    let n = f.len() as f64;
+    let (mf, mp) = (f.iter().sum::<f64>() / n, p.iter().sum::<f64>() / n);
+    let sxy: f64 = f.iter().zip(&p).map(|(f, p)| (f - mf) * (p - mp)).sum();
+    let sxx: f64 = f.iter().map(|f| (f - mf).powi(2)).sum();
+    -(sxy / sxx) / 360.0
+}
+
+/// Pressure over displacement is a purely elastic ratio without friction (phase 0),
+/// but the two come in different messages: RigPneumatic is stamped 20 µs after
+/// RigMotion, both carrying one controller sample (one `sample_counter`). Paired by
+/// the counter the phase stays at 0; a correction for the stamps' 20 µs would turn it
+/// by −2πf·20 µs (−0.17° at 24 Hz) and a pairing one sample off by 8° at 24 Hz.
+#[test]
+fn two_messages_pair_by_their_sample_counter() {
+    let dir = tempfile::tempdir().unwrap();
+    // 1 mm r.m.s. keeps the gas spring's own nonlinearity (a scatter of the phase)
+    // under 0.05°.
+    let args = ["--program", "random", "--seconds", "120", "--amplitude-mm", "1", "--friction-n", "0", "--no-noise"];
+    let file = rig(dir.path(), "linear.mcap", &args);
+    let pressure = |extra: &[&str]| {
+        json(
+            bellows()
+                .arg("frf")
+                .arg(&file)
+                .args(["--input", "actuator_displacement_m", "--output", "spring_pressure_pa"])
+                .args(extra),
+        )
+    };
+    let r = pressure(&[]);
+    assert_eq!((r["pairing"].as_str(), r["output_delay_s"].as_f64()), (Some("sample_counter"), Some(0.0)));
+    let rms = |r: &serde_json::Value| {
+        let p = reals(&r["phase_deg"]);
+        (p.iter().map(|p| p * p).sum::<f64>() / p.len() as f64).sqrt()
+    };
+    eprintln!("pressure over displacement: phase r.m.s. {:.4}°, delay {:.2} µs", rms(&r), phase_delay_s(&r) * 1e6);
+    assert!(rms(&r) < 0.05, "phase r.m.s. {}°", rms(&r));
+    assert!(phase_delay_s(&r).abs() < 3e-6, "a delay of {} s in the phase", phase_delay_s(&r));
+    // A window that begins between the two frames of one sample: RigPneumatic's first
+    // frame is a sample before RigMotion's, and is left out.
+    let r = pressure(&["--start", "0.00001"]);
+    assert_eq!(r["pairing"], "sample_counter");
+    assert!(r["input"]["start_s"].as_f64().unwrap() > r["output"]["start_s"].as_f64().unwrap());
+    assert!(phase_delay_s(&r).abs() < 3e-6, "a delay of {} s with the window's start", phase_delay_s(&r));
+    // Within one message there is nothing to pair by: stamps, and no delay.
+    let r = json(bellows().arg("frf").arg(&file).args(["--input", "actuator_displacement_m", "--output", "load_n"]));
+    assert_eq!((r["pairing"].as_str(), r["output_delay_s"].as_f64()), (Some("time_stamps"), Some(0.0)));
+
+    // The same traffic as a candump log, its RigPneumatic frames' counters (bytes 6
+    // and 7, little-endian) edited, decoded again.
+    let log = dir.path().join("rig.log");
+    run_ok(bellows().args(["sim", "rig", "--to"]).arg(&log).args([
+        "--fast",
+        "--json",
+        "--program",
+        "random",
+        "--seconds",
+        "10",
+    ]));
+    let text = std::fs::read_to_string(&log).unwrap();
+    let dbc = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/dbc/mts_rig.dbc");
+    let edited = |name: &str, counter: &dyn Fn(usize, u16) -> u16| {
+        let mut seen = 0;
+        let mut out = String::new();
+        for l in text.lines() {
+            match l.split_once(" 101#") {
+                Some((head, data)) => {
+                    let c = u16::from_str_radix(&format!("{}{}", &data[14..16], &data[12..14]), 16).unwrap();
+                    let c = counter(seen, c).to_le_bytes();
+                    out.push_str(&format!("{head} 101#{}{:02X}{:02X}\n", &data[..12], c[0], c[1]));
+                    seen += 1;
+                }
+                None => out.push_str(&format!("{l}\n")),
+            }
+        }
+        let (log, mcap) = (dir.path().join(format!("{name}.log")), dir.path().join(format!("{name}.mcap")));
+        std::fs::write(&log, out).unwrap();
+        run_ok(bellows().arg("import").arg(&log).arg("--dbc").arg(&dbc).arg("-o").arg(&mcap).arg("-q"));
+        bellows()
+            .arg("frf")
+            .arg(&mcap)
+            .args(["--input", "actuator_displacement_m", "--output", "spring_pressure_pa", "--json"])
+            .output()
+            .unwrap()
+    };
+    // Counters 100 apart are two senders' own: paired by the stamps, the phase
+    // corrected for RigPneumatic's 20 µs.
+    let out = edited("other_sender", &|_, c| c.wrapping_add(100));
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(r["pairing"], "time_stamps");
+    assert!((r["output_delay_s"].as_f64().unwrap() - 20e-6).abs() < 1e-9, "{}", r["output_delay_s"]);
+    // One frame that carries another sample's number is refused where the counters part.
+    let out = edited("parting", &|n, c| if n == 5000 { 0xFFFF } else { c });
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && e.contains("sample counter parts") && e.contains("paired sample 5000"), "{e}");
 }
 
 #[test]

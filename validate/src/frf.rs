@@ -4,10 +4,12 @@
 //! stiffness and loss angle when it is a force over a displacement, and the modes of a
 //! least-squares complex-frequency fit with its stabilisation diagram when asked.
 //!
-//! The two signals' samples are paired one to one. They must share a rate; a first
-//! sample of the output up to one sample period after (or before) the input's is a
-//! delay that the phase is corrected for (two CAN messages of one rate), more is
-//! refused (give `--start`, so both begin together).
+//! The two signals' samples are paired one to one, and they must share a rate. Two
+//! messages of one sender that both carry its sample counter pair by that counter
+//! (one pair, one controller sample; the stamps differ by the frames' transmission).
+//! Otherwise a first sample of the output up to one sample period after (or before)
+//! the input's is a delay that the phase is corrected for, more is refused (give
+//! `--start`, so both begin together).
 
 use std::path::PathBuf;
 
@@ -53,6 +55,57 @@ pub enum FrfKind {
     Response,
 }
 
+/// How `bellows frf` paired the input's samples with the output's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Pairing {
+    /// Both signals' messages (of one bus) carry a [`SAMPLE_COUNTER`] and their first
+    /// counters in the window agree to a sample: each pair is one controller sample,
+    /// whatever the frames' stamps, and the phase is not corrected.
+    SampleCounter,
+    /// One to one from the first sample; the phase is corrected for the output's
+    /// first stamp after the input's (under one sample period).
+    TimeStamps,
+}
+
+/// The signal by which a rig controller numbers its samples, in each message it
+/// sends (the MTS rig's DBC); two messages carrying it are paired by it.
+pub const SAMPLE_COUNTER: &str = "sample_counter";
+
+/// The counters of the input's and the output's messages, when the two are different
+/// messages of one bus and both carry a [`SAMPLE_COUNTER`]. Whether they are one
+/// sender's is judged on the first samples: counters more than a sample apart are two
+/// senders' own (two accelerometers), and those pair by their stamps.
+fn sample_counters(c: &FrfConfig) -> Result<Option<[String; 2]>> {
+    let input = c.file.open()?;
+    let Some(rec) = input.recording() else { return Ok(None) };
+    let (Ok(a), Ok(b)) = (rec.resolve(&c.input), rec.resolve(&c.output)) else { return Ok(None) };
+    if a.bus != b.bus || a.message == b.message {
+        return Ok(None);
+    }
+    let counter = |r: &recording::read::SignalRef| {
+        let name = format!("{}/{}.{SAMPLE_COUNTER}", r.bus, r.message);
+        rec.resolve(&name).is_ok().then_some(name)
+    };
+    Ok(counter(&a).zip(counter(&b)).map(|(a, b)| [a, b]))
+}
+
+/// Which of two messages' first counters in a window is one sample early: `Ok(None)`
+/// when they are equal, `Ok(Some(0))` when `a`'s (`b` is `a + 1`), `Ok(Some(1))` when
+/// `b`'s; a step without a wrap is taken first, then a wrap to 0 from the top of a
+/// counter of 4 bits or more (15, 255, 65535). More than a sample apart is `Err`.
+fn early(a: f64, b: f64) -> std::result::Result<Option<usize>, ()> {
+    let wraps = |top: f64| top >= 15.0 && ((top + 1.0) as u64).is_power_of_two();
+    match () {
+        _ if a == b => Ok(None),
+        _ if b == a + 1.0 => Ok(Some(0)),
+        _ if a == b + 1.0 => Ok(Some(1)),
+        _ if b == 0.0 && wraps(a) => Ok(Some(0)),
+        _ if a == 0.0 && wraps(b) => Ok(Some(1)),
+        _ => Err(()),
+    }
+}
+
 #[derive(Debug, Clone, Serialize)]
 /// What `bellows frf` found; every array is over the band asked for.
 pub struct FrfReport {
@@ -78,7 +131,10 @@ pub struct FrfReport {
     pub segments: usize,
     /// The independent averages they are worth (overlapping segments are not).
     pub averages: f64,
-    /// The output's first sample after the input's, s; the phase is corrected for it.
+    /// How the two signals' samples were paired.
+    pub pairing: Pairing,
+    /// The output's first sample after the input's, s, that the phase is corrected
+    /// for (0 when paired by sample counter).
     pub output_delay_s: f64,
     /// Probability of the bands.
     pub confidence: f64,
@@ -146,43 +202,99 @@ pub fn frf(c: &FrfConfig) -> Result<FrfReport> {
         )));
     }
     let path = c.file.path().to_path_buf();
+    let counters = sample_counters(c)?;
     let mut stream: Option<CsdStream> = None;
     let mut rates: [Option<f64>; 2] = [None, None];
-    let mut pending: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
-    let names = [c.input.as_str(), c.output.as_str()];
+    // The input, the output and, when paired by counter, their messages' counters.
+    let mut pending: [Vec<f64>; 4] = Default::default();
+    let mut by_counter = counters.is_some();
+    let mut aligned = !by_counter;
+    let mut paired: u64 = 0;
+    let mut names = vec![c.input.as_str(), c.output.as_str()];
+    if let Some([a, b]) = &counters {
+        names.extend([a.as_str(), b.as_str()]);
+    }
     let sigs = stream_checked(&c.file, &names, &c.window, &mut |i, name, rate, x| {
         let e = |e| ValidateError::Identify { path: path.clone(), signal: name.to_string(), source: e };
-        rates[i].get_or_insert(rate);
-        if let [Some(a), Some(b)] = rates
-            && (a / b - 1.0).abs() > 1e-3
-        {
+        if i >= 2 && !by_counter {
+            return Ok(());
+        }
+        pending[i].extend_from_slice(x);
+        if i < 2 {
+            rates[i].get_or_insert(rate);
+            if let [Some(a), Some(b)] = rates
+                && (a / b - 1.0).abs() > 1e-3
+            {
+                return Err(ValidateError::Data {
+                    path: path.clone(),
+                    signal: name.to_string(),
+                    message: format!(
+                        "{} is sampled at {a:.6} Hz and {} at {b:.6} Hz: an FRF pairs their samples one to one; \
+                         record both at one rate (or resample one, `bellows export --resample-hz`)",
+                        names[0], names[1]
+                    ),
+                });
+            }
+        }
+        if !aligned && !pending[2].is_empty() && !pending[3].is_empty() {
+            // The first samples of the two messages in the window need not be one
+            // controller sample: a lead of one sample is dropped. Counters further
+            // apart are two senders' own: pair by the stamps.
+            match early(pending[2][0], pending[3][0]) {
+                Err(()) => {
+                    by_counter = false;
+                    pending[2..].iter_mut().for_each(Vec::clear);
+                }
+                Ok(Some(k)) => {
+                    if pending[k].is_empty() || pending[k + 2].is_empty() {
+                        return Ok(());
+                    }
+                    pending[k].remove(0);
+                    pending[k + 2].remove(0);
+                }
+                Ok(None) => {}
+            }
+            aligned = true;
+        }
+        if !aligned {
+            return Ok(());
+        }
+        let used = if by_counter { 4 } else { 2 };
+        let n = pending[..used].iter().map(Vec::len).min().unwrap_or(0);
+        if n == 0 {
+            return Ok(());
+        }
+        if by_counter && let Some(j) = (0..n).find(|&j| pending[2][j] != pending[3][j]) {
             return Err(ValidateError::Data {
                 path: path.clone(),
-                signal: name.to_string(),
+                signal: names[1].to_string(),
                 message: format!(
-                    "{} is sampled at {a:.6} Hz and {} at {b:.6} Hz: an FRF pairs their samples one to one; record \
-                     both at one rate (or resample one, `bellows export --resample-hz`)",
-                    names[0], names[1]
+                    "its message's sample counter parts from {}'s at paired sample {} ({} against {}): a frame of one \
+                     of the two messages was lost there; analyse a window before or after it (--start, --end)",
+                    names[0],
+                    paired + j as u64,
+                    pending[3][j],
+                    pending[2][j]
                 ),
             });
         }
-        pending[i].extend_from_slice(x);
         let s = match &mut stream {
             Some(s) => s,
             slot => {
+                let rate = rates[0].unwrap_or(rate);
                 let welch = Welch::for_resolution(rate, o.resolution_hz)
                     .and_then(|w| w.with(o.overlap, o.window))
                     .map_err(e)?;
                 slot.insert(CsdStream::new(rate, welch).map_err(e)?)
             }
         };
-        let n = pending[0].len().min(pending[1].len());
-        if n > 0 {
-            s.push(&pending[0][..n], &pending[1][..n]).map_err(e)?;
-            pending.iter_mut().for_each(|p| drop(p.drain(..n)));
-        }
+        s.push(&pending[0][..n], &pending[1][..n]).map_err(e)?;
+        pending[..used].iter_mut().for_each(|p| drop(p.drain(..n)));
+        paired += n as u64;
         Ok(())
     })?;
+    let mut sigs = sigs;
+    sigs.truncate(2);
     let [input, output]: [Signal; 2] = sigs.try_into().expect("two signals asked for, two described");
     let (fx, input) = si(input);
     let (fy, output) = si(output);
@@ -205,7 +317,10 @@ pub fn frf(c: &FrfConfig) -> Result<FrfReport> {
             ),
         });
     }
-    let delay_s = output.start_s - input.start_s;
+    // Paired by counter, each pair is one controller sample: the frames' stamps differ
+    // by their transmission, not by when they were sampled, and there is no delay.
+    let (pairing, delay_s) =
+        if by_counter { (Pairing::SampleCounter, 0.0) } else { (Pairing::TimeStamps, output.start_s - input.start_s) };
     if delay_s.abs() * rate >= 1.0 {
         return Err(ValidateError::Data {
             path,
@@ -299,6 +414,7 @@ pub fn frf(c: &FrfConfig) -> Result<FrfReport> {
         resolution_hz: r.resolution_hz,
         segments: r.segments,
         averages: r.averages,
+        pairing,
         output_delay_s: delay_s,
         confidence: o.confidence,
         freq_hz: pick(&r.freq_hz),
@@ -431,6 +547,20 @@ fn draw(dir: &std::path::Path, r: &FrfReport) -> Result<Vec<PathBuf>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn which_first_counter_is_early() {
+        assert_eq!(early(7.0, 7.0), Ok(None));
+        assert_eq!(early(1.0, 2.0), Ok(Some(0)));
+        // 1 then 0 is a step back, not a 1-bit counter's wrap.
+        assert_eq!(early(1.0, 0.0), Ok(Some(1)));
+        assert_eq!(early(65_535.0, 0.0), Ok(Some(0)));
+        assert_eq!(early(0.0, 255.0), Ok(Some(1)));
+        assert_eq!(early(0.0, 15.0), Ok(Some(1)));
+        assert_eq!(early(3.0, 0.0), Err(()), "no 2-bit counters");
+        assert_eq!(early(1000.0, 0.0), Err(()));
+        assert_eq!(early(10.0, 12.0), Err(()));
+    }
 
     #[test]
     fn kinds_and_interpolation() {
