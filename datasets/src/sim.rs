@@ -123,6 +123,10 @@ pub enum SimError {
         /// What is wrong and the range that works.
         why: String,
     },
+    /// The servo rig cannot play the program (its valve saturates, or the spring or
+    /// the actuator would leave its range): what a diverging drive ends in.
+    #[error("the rig refused the drive: {0}")]
+    RigRefused(String),
 }
 
 type Result<T, E = SimError> = std::result::Result<T, E>;
@@ -468,17 +472,14 @@ impl RigTest {
             }
             let x = state.x_m;
             if !(h0 - x > 0.17 && h0 - x < 0.43 && load_now.abs() < rating_n && x.is_finite()) {
-                return Err(SimError::Parameter {
-                    what: "rig dynamics",
-                    why: format!(
-                        "at {:.3} s the actuator is at {:.1} mm compression and {:.1} kN: beyond the spring's \
+                return Err(SimError::RigRefused(format!(
+                    "at {:.3} s the actuator is at {:.1} mm compression and {:.1} kN: beyond the spring's \
                          travel or the actuator's {:.0} kN; is the drive in metres and within the rig's reach?",
-                        i as f64 / RIG_RATE_HZ,
-                        x * 1e3,
-                        load_now / 1e3,
-                        rating_n / 1e3
-                    ),
-                });
+                    i as f64 / RIG_RATE_HZ,
+                    x * 1e3,
+                    load_now / 1e3,
+                    rating_n / 1e3
+                )));
             }
             out.0.push(x);
             out.1.push(load_now);
@@ -491,15 +492,12 @@ impl RigTest {
             ));
         }
         if state.peak_spool >= 1.0 {
-            return Err(SimError::Parameter {
-                what: "rig dynamics",
-                why: format!(
-                    "the servovalve saturated (the command asks for more than its {:.0} L/min, {:.2} m/s of the \
+            return Err(SimError::RigRefused(format!(
+                "the servovalve saturated (the command asks for more than its {:.0} L/min, {:.2} m/s of the \
                      actuator): lower the drive's amplitude or its high frequencies",
-                    servo.rated_flow_m3_s * 6e4,
-                    servo.rated_flow_m3_s / servo.piston_area_m2
-                ),
-            });
+                servo.rated_flow_m3_s * 6e4,
+                servo.rated_flow_m3_s / servo.piston_area_m2
+            )));
         }
         Ok(out)
     }
@@ -556,8 +554,10 @@ impl RigTest {
     /// moving mass: [`identify::model::servo`]) instead of an ideal one that follows its
     /// command with a 5 ms lag: the specimen's force is then evaluated inside the
     /// integration (32 steps per sample), and the displacement recorded is the
-    /// actuator's, not its command. Refused where the valve saturates (the command asks
-    /// for more flow than it has) or the load passes the actuator's rating.
+    /// actuator's, not its command. Refused ([`SimError::RigRefused`]) where the valve
+    /// saturates (the command asks for more flow than it has), the spring leaves its
+    /// travel or the load passes the actuator's rating. A levelling test is in load
+    /// control, where the actuator's dynamics do not enter: `servo` is not used for it.
     pub fn simulate_on(
         &self,
         seed: u64,

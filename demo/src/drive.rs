@@ -292,18 +292,16 @@ pub fn iterate(c: &IterateConfig, shutdown: &recording::Shutdown) -> Result<Iter
     let inv = c.frf.inverse(c.band_hz, c.min_coherence)?;
     let num = |e: identify::IdentifyError| bad(e.to_string());
     let t = &target.values;
-    let mean = t.iter().sum::<f64>() / t.len() as f64;
     // A drive in the target's quantity (a displacement) keeps its slow content; a drive
     // for a force starts from the rig's rest out of the band.
     let passthrough = target.unit == "m";
-    let centred: Vec<f64> = t.iter().map(|v| v - if passthrough { 0.0 } else { mean }).collect();
     let target_band = identify::drive::band_pass(t, rate, c.band_hz).map_err(num)?;
     let target_rms = rms(&target_band);
-    let damage_t = pseudo_damage(t, c.slope_m);
+    let damage_t = pseudo_damage(t, c.slope_m).map_err(num)?;
     let compare = |r: &[f64]| -> Result<(f64, f64, f64)> {
         let e = identify::drive::nrmse(t, r, rate, c.band_hz).map_err(num)?;
         let r_band = identify::drive::band_pass(&r[..t.len().min(r.len())], rate, c.band_hz).map_err(num)?;
-        Ok((e, pseudo_damage(r, c.slope_m) / damage_t, rms(&r_band)))
+        Ok((e, pseudo_damage(r, c.slope_m).map_err(num)? / damage_t, rms(&r_band)))
     };
     // The target itself played: what the rig does without iteration (only for a drive
     // in the target's quantity).
@@ -315,7 +313,7 @@ pub fn iterate(c: &IterateConfig, shutdown: &recording::Shutdown) -> Result<Iter
     } else {
         None
     };
-    let mut drive = inv.initial_drive(&centred, rate, passthrough).map_err(num)?;
+    let mut drive = inv.initial_drive(t, rate, passthrough).map_err(num)?;
     let mut iterations: Vec<Iteration> = Vec::new();
     let mut stopped = None;
     let mut converged = false;
@@ -327,9 +325,7 @@ pub fn iterate(c: &IterateConfig, shutdown: &recording::Shutdown) -> Result<Iter
             Ok(r) => r,
             // The rig refused the drive (the valve saturated, the spring's travel or the
             // actuator's force exceeded): what a diverging iteration ends in.
-            Err(DemoError::Sim(e @ datasets::sim::SimError::Parameter { what: "rig dynamics", .. }))
-                if !iterations.is_empty() =>
-            {
+            Err(DemoError::Sim(e @ datasets::sim::SimError::RigRefused(_))) if !iterations.is_empty() => {
                 stopped = Some(format!(
                     "the rig refused iteration {index}'s drive ({e}); the best drive is iteration {}",
                     index - 1
@@ -409,13 +405,13 @@ fn rms(x: &[f64]) -> f64 {
 }
 
 /// Σ n S^m of a signal's rainflow cycles (ASTM, half cycles for the residue).
-fn pseudo_damage(x: &[f64], slope_m: f64) -> f64 {
-    let cycles = identify::fatigue::cycles(x, Default::default(), Default::default()).unwrap_or_default();
+fn pseudo_damage(x: &[f64], slope_m: f64) -> std::result::Result<f64, identify::IdentifyError> {
+    let cycles = identify::fatigue::cycles(x, Default::default(), Default::default())?;
     let mut sum = identify::fatigue::DamageSum::default();
     cycles.iter().for_each(|c| {
         sum.add(c, slope_m);
     });
-    sum.sum_n_s_m
+    Ok(sum.sum_n_s_m)
 }
 
 /// A one-channel RPC III drive in m, 32-bit floats.
