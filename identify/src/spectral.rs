@@ -27,6 +27,8 @@ use rustfft::{Fft, FftPlanner};
 
 use crate::error::{IdentifyError, Result, check_finite, check_rate};
 
+pub mod mimo;
+
 /// The window each segment is multiplied by, periodic ("DFT-even") as
 /// `scipy.signal.get_window` makes them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
