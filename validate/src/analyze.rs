@@ -233,8 +233,17 @@ pub(crate) fn stream_checked(
     w: &Window,
     consume: &mut Consumer<'_>,
 ) -> Result<Vec<Signal>> {
-    let input = source.open()?;
-    let file = source.path();
+    stream_opened(&source.open()?, source.path(), names, w, consume)
+}
+
+/// [`stream_checked`] on a source already open (`file` names it).
+pub(crate) fn stream_opened(
+    input: &Input,
+    file: &Path,
+    names: &[&str],
+    w: &Window,
+    consume: &mut Consumer<'_>,
+) -> Result<Vec<Signal>> {
     for n in names {
         check_window(file, n, w)?;
     }

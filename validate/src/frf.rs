@@ -18,9 +18,9 @@ use identify::spectral::{CsdStream, FrfEstimator, Taper, Welch};
 use num_complex::Complex64;
 use serde::Serialize;
 
-use export::input::Source;
+use export::input::{Input, Source};
 
-use crate::analyze::{Signal, identify_err, plot_path, segments, stem, stream_checked};
+use crate::analyze::{Signal, identify_err, plot_path, segments, stem, stream_opened};
 pub use crate::options::{FrfOptions, Window};
 use crate::plot::{self, Chart, Line, Scale};
 use crate::{Result, ValidateError};
@@ -76,18 +76,17 @@ pub const SAMPLE_COUNTER: &str = "sample_counter";
 /// messages of one bus and both carry a [`SAMPLE_COUNTER`]. Whether they are one
 /// sender's is judged on the first samples: counters more than a sample apart are two
 /// senders' own (two accelerometers), and those pair by their stamps.
-fn sample_counters(c: &FrfConfig) -> Result<Option<[String; 2]>> {
-    let input = c.file.open()?;
-    let Some(rec) = input.recording() else { return Ok(None) };
-    let (Ok(a), Ok(b)) = (rec.resolve(&c.input), rec.resolve(&c.output)) else { return Ok(None) };
+fn sample_counters(input: &Input, c: &FrfConfig) -> Option<[String; 2]> {
+    let rec = input.recording()?;
+    let (Ok(a), Ok(b)) = (rec.resolve(&c.input), rec.resolve(&c.output)) else { return None };
     if a.bus != b.bus || a.message == b.message {
-        return Ok(None);
+        return None;
     }
     let counter = |r: &recording::read::SignalRef| {
         let name = format!("{}/{}.{SAMPLE_COUNTER}", r.bus, r.message);
         rec.resolve(&name).is_ok().then_some(name)
     };
-    Ok(counter(&a).zip(counter(&b)).map(|(a, b)| [a, b]))
+    counter(&a).zip(counter(&b)).map(|(a, b)| [a, b])
 }
 
 /// Which of two messages' first counters in a window is one sample early: `Ok(None)`
@@ -202,7 +201,8 @@ pub fn frf(c: &FrfConfig) -> Result<FrfReport> {
         )));
     }
     let path = c.file.path().to_path_buf();
-    let counters = sample_counters(c)?;
+    let opened = c.file.open()?;
+    let counters = sample_counters(&opened, c);
     let mut stream: Option<CsdStream> = None;
     let mut rates: [Option<f64>; 2] = [None, None];
     // The input, the output and, when paired by counter, their messages' counters.
@@ -214,7 +214,7 @@ pub fn frf(c: &FrfConfig) -> Result<FrfReport> {
     if let Some([a, b]) = &counters {
         names.extend([a.as_str(), b.as_str()]);
     }
-    let sigs = stream_checked(&c.file, &names, &c.window, &mut |i, name, rate, x| {
+    let sigs = stream_opened(&opened, &path, &names, &c.window, &mut |i, name, rate, x| {
         let e = |e| ValidateError::Identify { path: path.clone(), signal: name.to_string(), source: e };
         if i >= 2 && !by_counter {
             return Ok(());
