@@ -20,6 +20,8 @@ use rustfft::FftPlanner;
 
 use crate::error::{IdentifyError, Result, check_finite, check_rate};
 
+pub mod mimo;
+
 /// The inverse of a rig's FRF over a band, ready to turn an error into a drive
 /// correction.
 #[derive(Debug, Clone, PartialEq)]
@@ -125,22 +127,32 @@ fn check(x: &[f64], rate_hz: f64) -> Result<()> {
 /// `x` through the gain `g(f)` on the FFT of the whole record (`None`: zero).
 fn filter(x: &[f64], rate_hz: f64, g: impl Fn(f64) -> Option<Complex64>) -> Vec<f64> {
     let n = x.len();
-    let mut spec: Vec<Complex64> = x.iter().map(|v| Complex64::new(*v, 0.0)).collect();
-    let mut planner = FftPlanner::new();
-    planner.plan_fft_forward(n).process(&mut spec);
-    for k in 0..=n / 2 {
-        let f = k as f64 * rate_hz / n as f64;
-        let gain = g(f).unwrap_or_default();
-        spec[k] *= gain;
-        if k > 0 && k < n - k {
-            spec[n - k] = spec[k].conj();
-        }
+    let mut spec = forward(x);
+    for (k, s) in spec.iter_mut().enumerate().take(n / 2 + 1) {
+        *s *= g(k as f64 * rate_hz / n as f64).unwrap_or_default();
     }
-    if n.is_multiple_of(2) {
+    back(spec)
+}
+
+/// The FFT of a real record.
+fn forward(x: &[f64]) -> Vec<Complex64> {
+    let mut spec: Vec<Complex64> = x.iter().map(|v| Complex64::new(*v, 0.0)).collect();
+    FftPlanner::new().plan_fft_forward(x.len()).process(&mut spec);
+    spec
+}
+
+/// The real record whose spectrum's first half (bins 0 to n/2) is `spec`'s; the
+/// second half is made its mirror.
+fn back(mut spec: Vec<Complex64>) -> Vec<f64> {
+    let n = spec.len();
+    for k in 1..n.div_ceil(2) {
+        spec[n - k] = spec[k].conj();
+    }
+    if n.is_multiple_of(2) && n > 0 {
         // The Nyquist bin of a real signal is real.
         spec[n / 2].im = 0.0;
     }
-    planner.plan_fft_inverse(n).process(&mut spec);
+    FftPlanner::new().plan_fft_inverse(n).process(&mut spec);
     spec.iter().map(|c| c.re / n as f64).collect()
 }
 
